@@ -74,62 +74,57 @@ as in the reference path, where the stage masses overflow."""
 _JIT = dict(cache=True, nogil=True, fastmath=False, error_model="numpy")
 
 
+# Rows of the work array (one per thread, reused across vehicles): stage-count tangents of the
+# warm passes, the search state and the stage counts of the drag passes. The compiled helpers
+# take this one array and return scalars, so the loops touch no reference counts.
+PHI, SLOPE, DREF, WS, HIST = 0, 1, 2, 3, 4
+
+
 @nb.njit(**_JIT)
-def _stage_terms(dv, n, eps, cu, cl, log_pay, log1m, out):
+def _stage_terms(dv, n, eps, cu, cl, log_pay, log1m):
     """Exact terms of the n-stage vehicle at total delta-v dv [m/s].
 
-    Writes out[0] = phi without the reliability term (log m0 [log kg]), out[1] = d log m0 / d dv
-    [s/m], out[2] = g_l(x), out[3] = g_l'(x) (lower-stage log growth and its derivative, NaN for
-    n <= 2), out[4] = log growth of the bottom stage, out[5] = the largest per-stage derivative
-    g'(x) [s/m]. Returns False when a stage cannot be built.
+    Returns (ok, log m0 [log kg] (phi without the reliability term), d log m0 / d dv [s/m],
+    g_l(x), g_l'(x) (lower-stage log growth and its derivative [s/m], NaN for n <= 2), log growth
+    of the bottom stage, the largest per-stage derivative g'(x) [s/m]); ok is False when a stage
+    cannot be built.
     """
     x = dv / n
     qu = eps * math.exp(x / cu)
     if qu >= 1.0:
-        return False
+        return False, math.inf, 0.0, math.nan, math.nan, math.inf, 0.0
     # Eq. (mwet) as a log growth factor; log(1 - q) rather than log1p(-q): 1 - q is exact for
     # q >= 1/2 and the absolute error below that is 1e-16, and log is twice as fast
     gu = x / cu + log1m - math.log(1.0 - qu)
     gup = 1.0 / (cu * (1.0 - qu))
     if n <= 2:
-        out[0] = log_pay + n * gu
-        if out[0] > LOG_MASS_MAX:
-            return False
-        out[1] = gup
-        out[2] = math.nan
-        out[3] = math.nan
-        out[4] = gu
-        out[5] = gup
-        return True
+        lm0 = log_pay + n * gu
+        if lm0 > LOG_MASS_MAX:
+            return False, math.inf, 0.0, math.nan, math.nan, math.inf, 0.0
+        return True, lm0, gup, math.nan, math.nan, gu, gup
     ql = eps * math.exp(x / cl)
     if ql >= 1.0:
-        return False
+        return False, math.inf, 0.0, math.nan, math.nan, math.inf, 0.0
     gl = x / cl + log1m - math.log(1.0 - ql)
     glp = 1.0 / (cl * (1.0 - ql))
-    out[0] = log_pay + 2.0 * gu + (n - 2) * gl
-    if out[0] > LOG_MASS_MAX:
-        return False
-    out[1] = (2.0 * gup + (n - 2) * glp) / n
-    out[2] = gl
-    out[3] = glp
-    out[4] = gl
-    out[5] = max(gup, glp)
-    return True
+    lm0 = log_pay + 2.0 * gu + (n - 2) * gl
+    if lm0 > LOG_MASS_MAX:
+        return False, math.inf, 0.0, math.nan, math.nan, math.inf, 0.0
+    return True, lm0, (2.0 * gup + (n - 2) * glp) / n, gl, glp, gl, max(gup, glp)
 
 
 @nb.njit(**_JIT)
-def _bounds(dv, eps, cu, cl, log_pay, t):
-    """Constants of :func:`_certified` at total delta-v dv into t[6:9] = [delta, A, B]."""
+def _bounds(dv, eps, cu, cl, log_pay):
+    """Constants (delta, A, B) of :func:`_certified` at total delta-v dv."""
     inv1m = 1.0 / (1.0 - eps)
-    t[6] = (1.0 / cl - 1.0 / cu) * inv1m if cu >= cl else -1.0
-    t[7] = log_pay + dv / cl * inv1m
-    t[8] = 2.0 * dv * (1.0 / cu - 1.0 / cl) * inv1m
+    delta = (1.0 / cl - 1.0 / cu) * inv1m if cu >= cl else -1.0
+    return delta, log_pay + dv / cl * inv1m, 2.0 * dv * (1.0 / cu - 1.0 / cl) * inv1m
 
 
 @nb.njit(**_JIT)
-def _certified(dv, n, t, c_rel, best_phi):
-    """A value V <= phi(m) for every m >= n, or -inf when none is proven; t holds n's terms and,
-    in t[6:9], the constants of :func:`_bounds` at this dv.
+def _certified(dv, n, lm0, gl, glp, c_rel, best_phi, delta, a_lb, b_lb):
+    """A value V <= phi(m) for every m >= n, or -inf when none is proven; lm0, gl, glp are n's
+    terms (:func:`_stage_terms`) and delta, a_lb, b_lb the constants of :func:`_bounds` at dv.
 
     Strong certificate (c_u >= c_l, n >= 3, C > 0): with x = dv/n, if
     dv (x g_l'(x) - g_l(x) - C) <= 2 delta x^2, delta = (1/c_l - 1/c_u)/(1 - eps), then phi is
@@ -138,37 +133,12 @@ def _certified(dv, n, t, c_rel, best_phi):
     """
     if n < 3 or c_rel <= 0.0:
         return -math.inf
-    if t[6] >= 0.0:
+    if delta >= 0.0:
         x = dv / n
-        if dv * (x * t[3] - t[2] - c_rel) <= 2.0 * t[6] * x * x:
-            return t[0] + c_rel * n
-    lb = t[7] + min(t[8] / n, 0.0) + c_rel * n
+        if dv * (x * glp - gl - c_rel) <= 2.0 * delta * x * x:
+            return lm0 + c_rel * n
+    lb = a_lb + min(b_lb / n, 0.0) + c_rel * n
     return lb if lb >= best_phi else -math.inf
-
-
-@nb.njit(**_JIT)
-def _record(dv, n, ok, t, c_rel, phis, slopes, drefs):
-    """Store phi(n) and its slope in dv (inf, 0 when unbuildable) taken at dv; return phi(n)."""
-    drefs[n] = dv
-    if ok:
-        phis[n] = t[0] + c_rel * n
-        slopes[n] = t[1]
-    else:
-        phis[n] = math.inf
-        slopes[n] = 0.0
-    return phis[n]
-
-
-@nb.njit(**_JIT)
-def _certify(dv, n, t, c_rel, best_phi, ws):
-    """Try the certificate at n (terms in t); on success keep it in ws[5:8] and return True."""
-    cert = _certified(dv, n, t, c_rel, best_phi)
-    if cert == -math.inf:
-        return False
-    ws[5] = cert
-    ws[6] = t[5]
-    ws[7] = dv
-    return True
 
 
 @nb.njit(**_JIT)
@@ -185,180 +155,220 @@ def _first_buildable(dv, cu, cl, eps):
 
 
 @nb.njit(**_JIT)
-def _choose_stages(dv, eps, log1m, cu, cl, log_pay, c_rel, nmax, warm, ws, phis, slopes, drefs,
-                   t, res):
+def _choose_stages(dv, eps, log1m, cu, cl, log_pay, c_rel, nmax, warm, w):
     """Global argmin over n = 1..nmax of phi(n) = log m0(n) + C n (Eq. nstar in logs).
 
     Cold (warm = False): scan upward from the first buildable n until a certificate
     (:func:`_certified`) shows that no larger n can win; phi(n) and d phi / d dv are kept in
-    ``phis``/``slopes`` with the dv they were taken at in ``drefs``; ws = [cold dv, lo, hi,
-    last n, (fixed-n drag seed), certified value above hi, its slope bound, its dv].
-    Warm: phi_n is convex in dv, so phi_n(dv) >= phi_n(dref_n) + (dv - dref_n) slope_n; only
-    stage counts whose bound can beat the best are evaluated again (and their tangent renewed);
-    the certificate above the range is carried over the same way and renewed if it fails.
+    rows PHI and SLOPE of the work array ``w`` with the dv they were taken at in row DREF; row
+    WS = [cold dv, lo, hi, last n, (fixed-n drag seed), certified value above hi, its slope
+    bound, its dv]. Warm: phi_n is convex in dv, so phi_n(dv) >= phi_n(dref_n) + (dv - dref_n)
+    slope_n; only stage counts whose bound can beat the best are evaluated again (and their
+    tangent renewed); the certificate above the range is carried over the same way and renewed
+    if it fails.
 
-    Writes res = [n*, log m0, bottom-stage log growth]; n* = 0 when no n can be built.
+    Returns (n*, log m0, bottom-stage log growth); n* = 0 when no n can be built.
     """
     best_phi = math.inf
     best_n = 0
     best_lm0 = math.inf
     best_gb = math.inf
-    _bounds(dv, eps, cu, cl, log_pay, t)
+    delta, a_lb, b_lb = _bounds(dv, eps, cu, cl, log_pay)
     if not warm:
         n = _first_buildable(dv, cu, cl, eps)
-        ws[0] = dv
-        ws[5] = -math.inf  # no certificate above the scanned range (yet)
-        ws[1] = n
+        w[WS, 0] = dv
+        w[WS, 5] = -math.inf  # no certificate above the scanned range (yet)
+        w[WS, 1] = n
         top = n
         prev_phi = math.inf
         while n <= nmax:
-            ok = _stage_terms(dv, n, eps, cu, cl, log_pay, log1m, t)
+            ok, lm0, slope, gl, glp, gb, gmax = _stage_terms(dv, n, eps, cu, cl, log_pay, log1m)
             top = n
-            phi = _record(dv, n, ok, t, c_rel, phis, slopes, drefs)
+            w[DREF, n] = dv
             if ok:
+                phi = lm0 + c_rel * n
+                w[PHI, n] = phi
+                w[SLOPE, n] = slope
                 falling_fast = phi - prev_phi <= -c_rel
                 prev_phi = phi
                 if phi < best_phi:
-                    best_phi, best_n, best_lm0, best_gb = phi, n, t[0], t[4]
+                    best_phi, best_n, best_lm0, best_gb = phi, n, lm0, gb
                 # while phi still falls by more than C per stage count the optimum lies further
                 # on: skip the test there (skipping can only lengthen the scan, never end it)
-                if not falling_fast and _certify(dv, n, t, c_rel, best_phi, ws):
-                    break
+                if not falling_fast:
+                    cert = _certified(dv, n, lm0, gl, glp, c_rel, best_phi, delta, a_lb, b_lb)
+                    if cert != -math.inf:
+                        w[WS, 5] = cert
+                        w[WS, 6] = gmax
+                        w[WS, 7] = dv
+                        break
                 n += 1
             else:
+                w[PHI, n] = math.inf
+                w[SLOPE, n] = 0.0
                 if n >= 3 and best_n == 0:
                     nj = int(dv / (cl * -math.log(eps)))
                     if nj > n:
                         for k in range(n + 1, min(nj, nmax) + 1):
-                            _record(dv, k, False, t, c_rel, phis, slopes, drefs)
+                            w[DREF, k] = dv
+                            w[PHI, k] = math.inf
+                            w[SLOPE, k] = 0.0
                         n = nj
                         continue
                 n += 1
-        ws[2] = top
+        w[WS, 2] = top
     else:
-        lo = int(ws[1])
-        hi = int(ws[2])
-        d = dv - ws[0]  # against the cold scan, below whose range nothing was buildable
+        lo = int(w[WS, 1])
+        hi = int(w[WS, 2])
+        d = dv - w[WS, 0]  # against the cold scan, below whose range nothing was buildable
         # the previous choice first, to set a good bound
-        nprev = int(ws[3])
+        nprev = int(w[WS, 3])
         if nprev > 0:
-            ok = _stage_terms(dv, nprev, eps, cu, cl, log_pay, log1m, t)
-            phi = _record(dv, nprev, ok, t, c_rel, phis, slopes, drefs)
+            ok, lm0, slope, gl, glp, gb, gmax = _stage_terms(dv, nprev, eps, cu, cl, log_pay,
+                                                             log1m)
+            w[DREF, nprev] = dv
             if ok:
-                best_phi, best_n, best_lm0, best_gb = phi, nprev, t[0], t[4]
+                phi = lm0 + c_rel * nprev
+                w[PHI, nprev] = phi
+                w[SLOPE, nprev] = slope
+                best_phi, best_n, best_lm0, best_gb = phi, nprev, lm0, gb
+            else:
+                w[PHI, nprev] = math.inf
+                w[SLOPE, nprev] = 0.0
         # below the stored range: only if dv fell, smaller n may have become buildable
         if d < 0.0:
             for n in range(_first_buildable(dv, cu, cl, eps), lo):
-                if _stage_terms(dv, n, eps, cu, cl, log_pay, log1m, t):
-                    phi = t[0] + c_rel * n
+                ok, lm0, slope, gl, glp, gb, gmax = _stage_terms(dv, n, eps, cu, cl, log_pay,
+                                                                 log1m)
+                if ok:
+                    phi = lm0 + c_rel * n
                     if phi < best_phi or (phi == best_phi and n < best_n):
-                        best_phi, best_n, best_lm0, best_gb = phi, n, t[0], t[4]
+                        best_phi, best_n, best_lm0, best_gb = phi, n, lm0, gb
         for n in range(lo, hi + 1):
             if n == nprev:
                 continue
-            if phis[n] == math.inf:
-                if dv >= drefs[n]:
+            if w[PHI, n] == math.inf:
+                if dv >= w[DREF, n]:
                     continue
-            elif phis[n] + (dv - drefs[n]) * slopes[n] > best_phi:
+            elif w[PHI, n] + (dv - w[DREF, n]) * w[SLOPE, n] > best_phi:
                 continue
-            ok = _stage_terms(dv, n, eps, cu, cl, log_pay, log1m, t)
-            phi = _record(dv, n, ok, t, c_rel, phis, slopes, drefs)
-            if ok and (phi < best_phi or (phi == best_phi and n < best_n)):
-                best_phi, best_n, best_lm0, best_gb = phi, n, t[0], t[4]
+            ok, lm0, slope, gl, glp, gb, gmax = _stage_terms(dv, n, eps, cu, cl, log_pay, log1m)
+            w[DREF, n] = dv
+            if ok:
+                phi = lm0 + c_rel * n
+                w[PHI, n] = phi
+                w[SLOPE, n] = slope
+                if phi < best_phi or (phi == best_phi and n < best_n):
+                    best_phi, best_n, best_lm0, best_gb = phi, n, lm0, gb
+            else:
+                w[PHI, n] = math.inf
+                w[SLOPE, n] = 0.0
         # above the scanned range: phi_m(dv_c) >= V for all m >= hi at the certificate's dv_c;
         # by convexity in dv and g' increasing, phi_m(dv) >= V + (dv - dv_c) s with s the
         # largest per-stage derivative at hi when dv < dv_c and the smallest, 1/(c_max (1 -
         # eps)), when dv > dv_c. Only when that bound fails is the scan extended.
-        if ws[5] > -math.inf and hi < nmax:
-            dc = dv - ws[7]
+        if w[WS, 5] > -math.inf and hi < nmax:
+            dc = dv - w[WS, 7]
             if dc < 0.0:
-                bound = ws[5] + dc * ws[6]
+                bound = w[WS, 5] + dc * w[WS, 6]
             else:
-                bound = ws[5] + dc / (max(cu, cl) * (1.0 - eps))
+                bound = w[WS, 5] + dc / (max(cu, cl) * (1.0 - eps))
             if bound <= best_phi:
-                ws[5] = -math.inf
+                w[WS, 5] = -math.inf
                 n = hi + 1
                 while n <= nmax:
-                    ok = _stage_terms(dv, n, eps, cu, cl, log_pay, log1m, t)
-                    phi = _record(dv, n, ok, t, c_rel, phis, slopes, drefs)
-                    ws[2] = n
+                    ok, lm0, slope, gl, glp, gb, gmax = _stage_terms(dv, n, eps, cu, cl, log_pay,
+                                                                     log1m)
+                    w[DREF, n] = dv
+                    w[WS, 2] = n
                     if ok:
+                        phi = lm0 + c_rel * n
+                        w[PHI, n] = phi
+                        w[SLOPE, n] = slope
                         if phi < best_phi or (phi == best_phi and n < best_n):
-                            best_phi, best_n, best_lm0, best_gb = phi, n, t[0], t[4]
-                        if _certify(dv, n, t, c_rel, best_phi, ws):
+                            best_phi, best_n, best_lm0, best_gb = phi, n, lm0, gb
+                        cert = _certified(dv, n, lm0, gl, glp, c_rel, best_phi, delta, a_lb,
+                                          b_lb)
+                        if cert != -math.inf:
+                            w[WS, 5] = cert
+                            w[WS, 6] = gmax
+                            w[WS, 7] = dv
                             break
+                    else:
+                        w[PHI, n] = math.inf
+                        w[SLOPE, n] = 0.0
                     n += 1
-    ws[3] = best_n
-    res[0] = best_n
-    res[1] = best_lm0
-    res[2] = best_gb
+    w[WS, 3] = best_n
+    return best_n, best_lm0, best_gb
 
 
 _aitken = nb.njit(**_JIT)(aitken)
 
 
 @nb.njit(**_JIT)
-def _period_two(hist, it, passes):
-    """Whether the last ``passes`` stage counts alternate a, b, a, b, ..."""
+def _period_two(w, it, passes):
+    """Whether the last ``passes`` stage counts (row HIST of w) alternate a, b, a, b, ..."""
     for k in range(it - passes, it - 2):
-        if hist[k] != hist[k + 2]:
+        if w[HIST, k] != w[HIST, k + 2]:
             return False
     return True
 
 
 @nb.njit(**_JIT)
-def _fixed_point(v_base, q_drag, pbar, eps, log1m, cu, cl, log_pay, c_rel, nmax, fixed_n, ws,
-                 phis, slopes, drefs, t, res, hist):
-    """The drag fixed point (Sec. 2.5): returns (dv_drag [m/s], iterations, converged).
+def _fixed_point(v_base, q_drag, pbar, eps, log1m, cu, cl, log_pay, c_rel, nmax, fixed_n, w):
+    """The drag fixed point (Sec. 2.5).
 
-    res receives [n*, log m0, bottom-stage log growth] of the last vehicle sized;
-    hist[k] the stage count chosen at pass k + 1. With a fixed stage count the iteration starts
-    from ws[4] when it is set (>= 0): the ceiling search solves the same stage count at nearby
-    masses, and the fixed point does not depend on where the iteration starts. When the last two
-    passes kept the stage count and were linked by a plain step, the next drag is Aitken's
-    extrapolation of the three iterates (:func:`sfuq.reference.aitken`): the iteration converges
-    to the same fixed point and the same 1e-6 test, in one pass fewer.
+    Returns (dv_drag [m/s], iterations, converged, n*, log m0, bottom-stage log growth) of the
+    last vehicle sized; w[HIST, k] receives the stage count chosen at pass k + 1. With a fixed
+    stage count the iteration starts from w[WS, 4] when it is set (>= 0): the ceiling search
+    solves the same stage count at nearby masses, and the fixed point does not depend on where
+    the iteration starts. When the last two passes kept the stage count and were linked by a
+    plain step, the next drag is Aitken's extrapolation of the three iterates
+    (:func:`sfuq.reference.aitken`): the iteration converges to the same fixed point and the
+    same 1e-6 test, in one pass fewer.
     """
     dv_drag = DRAG_SEED_PER_BAR * pbar
-    if fixed_n > 0 and ws[4] >= 0.0:
-        dv_drag = ws[4]
+    if fixed_n > 0 and w[WS, 4] >= 0.0:
+        dv_drag = w[WS, 4]
     it = 0
     prev = dv_drag
     plain = False
+    n = 0
+    lm0 = math.inf
+    gb = math.inf
     for it in range(1, MAX_DRAG_ITERATIONS + 1):
         dv = v_base + dv_drag
         if fixed_n > 0:
-            if _stage_terms(dv, fixed_n, eps, cu, cl, log_pay, log1m, t):
-                res[0] = fixed_n
-                res[1] = t[0]
-                res[2] = t[4]
+            ok, lm0_f, slope, gl, glp, gb_f, gmax = _stage_terms(dv, fixed_n, eps, cu, cl,
+                                                                 log_pay, log1m)
+            if ok:
+                n, lm0, gb = fixed_n, lm0_f, gb_f
             else:
-                res[0] = 0
-                ws[4] = -1.0
+                n = 0
+                w[WS, 4] = -1.0
         else:
-            _choose_stages(dv, eps, log1m, cu, cl, log_pay, c_rel, nmax, it > 1, ws, phis,
-                           slopes, drefs, t, res)
-        hist[it - 1] = res[0]
-        if (it >= CYCLE_PASSES and hist[it - 1] != hist[it - 2]
-                and _period_two(hist, it, CYCLE_PASSES)):
+            n, lm0, gb = _choose_stages(dv, eps, log1m, cu, cl, log_pay, c_rel, nmax, it > 1, w)
+        w[HIST, it - 1] = n
+        if (it >= CYCLE_PASSES and w[HIST, it - 1] != w[HIST, it - 2]
+                and _period_two(w, it, CYCLE_PASSES)):
             # the stage count alternates between two values: a 2-cycle that cannot converge
-            return dv_drag, it, False
-        if res[0] == 0:
+            return dv_drag, it, False, n, lm0, gb
+        if n == 0:
             # nothing can be built at this iterate (the seed or an overshoot may be far above
             # the self-consistent drag): settle it with the fallback
-            return dv_drag, it, False
-        new_drag = _drag_of(q_drag, res[1], res[2])
+            return dv_drag, it, False, n, lm0, gb
+        new_drag = _drag_of(q_drag, lm0, gb)
         if abs(new_drag - dv_drag) <= DRAG_RTOL * abs(new_drag):
             if fixed_n > 0:
-                ws[4] = dv_drag
-            return dv_drag, it, True
+                w[WS, 4] = dv_drag
+            return dv_drag, it, True, n, lm0, gb
         nxt = new_drag
-        if plain and it >= 2 and hist[it - 1] == hist[it - 2]:
+        if plain and it >= 2 and w[HIST, it - 1] == w[HIST, it - 2]:
             nxt = _aitken(prev, dv_drag, new_drag)
         plain = nxt == new_drag
         prev = dv_drag
         dv_drag = nxt
-    return dv_drag, it, False
+    return dv_drag, it, False, n, lm0, gb
 
 
 @nb.njit(**_JIT)
@@ -379,7 +389,7 @@ def _drag_of(q_drag, lm0, gb):
 
 
 @nb.njit(**_JIT)
-def _own_fixed_point(n, v_base, q_drag, eps, cu, cl, log_pay, t):
+def _own_fixed_point(n, v_base, q_drag, eps, cu, cl, log_pay):
     """Self-consistent drag of the n-stage vehicle by bisection: D = v_base + drag_n(D).
 
     F(D) = v_base + drag_n(D) - D is positive at D = v_base and negative near the largest
@@ -388,16 +398,18 @@ def _own_fixed_point(n, v_base, q_drag, eps, cu, cl, log_pay, t):
     Returns the drag loss [m/s], or -1 when the n-stage vehicle cannot be built without drag.
     """
     log1m = math.log1p(-eps)
-    if not _stage_terms(v_base, n, eps, cu, cl, log_pay, log1m, t):
+    ok, lm0, slope, gl, glp, gb, gmax = _stage_terms(v_base, n, eps, cu, cl, log_pay, log1m)
+    if not ok:
         return -1.0
     lo = v_base
-    hi = v_base + _drag_of(q_drag, t[0], t[4])
+    hi = v_base + _drag_of(q_drag, lm0, gb)
     # drag_n(D) can grow with D for many small stages (m1/m0 grows), so widen the bracket until
     # F(hi) < 0; F < 0 near the largest buildable D, where m0 diverges and the drag vanishes
     for _ in range(200):
-        if not _stage_terms(hi, n, eps, cu, cl, log_pay, log1m, t):
+        ok, lm0, slope, gl, glp, gb, gmax = _stage_terms(hi, n, eps, cu, cl, log_pay, log1m)
+        if not ok:
             break
-        if v_base + _drag_of(q_drag, t[0], t[4]) - hi < 0.0:
+        if v_base + _drag_of(q_drag, lm0, gb) - hi < 0.0:
             break
         lo = hi
         hi = v_base + 2.0 * (hi - v_base)
@@ -407,8 +419,8 @@ def _own_fixed_point(n, v_base, q_drag, eps, cu, cl, log_pay, t):
         mid = 0.5 * (lo + hi)
         if mid <= lo or mid >= hi:
             break
-        if _stage_terms(mid, n, eps, cu, cl, log_pay, log1m, t) and (
-                v_base + _drag_of(q_drag, t[0], t[4]) - mid >= 0.0):
+        ok, lm0, slope, gl, glp, gb, gmax = _stage_terms(mid, n, eps, cu, cl, log_pay, log1m)
+        if ok and v_base + _drag_of(q_drag, lm0, gb) - mid >= 0.0:
             lo = mid
         else:
             hi = mid
@@ -416,65 +428,65 @@ def _own_fixed_point(n, v_base, q_drag, eps, cu, cl, log_pay, t):
 
 
 @nb.njit(**_JIT)
-def _fallback(v_base, q_drag, eps, cu, cl, log_pay, c_rel, nmax, fixed_n, t, res, lbs):
+def _fallback(v_base, q_drag, eps, cu, cl, log_pay, c_rel, nmax, fixed_n, w):
     """When the drag iteration does not converge (it cycles between stage counts near a switch,
     or oscillates when the drag loss exceeds a few km/s), size every stage count at its own
     self-consistent drag and keep the lowest m0 R_s^-n (ties to the smaller n); with fixed_n,
-    only that count. Same rule as :func:`sfuq.reference.solve_one`. Returns the drag loss.
+    only that count. Same rule as :func:`sfuq.reference.solve_one`.
 
-    phi_n grows with the drag, so phi_n without drag is a lower bound of phi_n at its own drag:
-    stage counts are bisected in order of that bound, and the search stops when the bound
-    reaches the best objective found.
+    Returns (drag loss [m/s], n, log m0, bottom-stage log growth), n = 0 when nothing can be
+    built. phi_n grows with the drag, so phi_n without drag is a lower bound of phi_n at its own
+    drag (kept in row PHI of w): stage counts are bisected in order of that bound, and the
+    search stops when the bound reaches the best objective found.
     """
     log1m = math.log1p(-eps)
     best = math.inf
     best_drag = 0.0
-    res[0] = 0
+    best_n = 0
+    best_lm0 = math.inf
+    best_gb = math.inf
     n_lo = fixed_n if fixed_n > 0 else 1
     n_hi = fixed_n if fixed_n > 0 else nmax
     for n in range(n_lo, n_hi + 1):
-        if _stage_terms(v_base, n, eps, cu, cl, log_pay, log1m, t):
-            lbs[n] = t[0] + c_rel * n
-        else:
-            lbs[n] = math.inf
+        ok, lm0, slope, gl, glp, gb, gmax = _stage_terms(v_base, n, eps, cu, cl, log_pay, log1m)
+        w[PHI, n] = lm0 + c_rel * n if ok else math.inf
     while True:
         n = 0
         low = math.inf
         for k in range(n_lo, n_hi + 1):
-            if lbs[k] < low:
-                low = lbs[k]
+            if w[PHI, k] < low:
+                low = w[PHI, k]
                 n = k
         if n == 0 or low > best:
             break
-        lbs[n] = math.inf
-        d = _own_fixed_point(n, v_base, q_drag, eps, cu, cl, log_pay, t)
+        w[PHI, n] = math.inf
+        d = _own_fixed_point(n, v_base, q_drag, eps, cu, cl, log_pay)
         if d < 0.0:
             continue
-        if not _stage_terms(v_base + d, n, eps, cu, cl, log_pay, log1m, t):
+        ok, lm0, slope, gl, glp, gb, gmax = _stage_terms(v_base + d, n, eps, cu, cl, log_pay,
+                                                         log1m)
+        if not ok:
             continue
-        obj = t[0] + c_rel * n
-        if obj < best or (obj == best and n < res[0]):
+        obj = lm0 + c_rel * n
+        if obj < best or (obj == best and n < best_n):
             best = obj
             best_drag = d
-            res[0] = n
-            res[1] = t[0]
-            res[2] = t[4]
-    return best_drag
+            best_n, best_lm0, best_gb = n, lm0, gb
+    return best_drag, best_n, best_lm0, best_gb
 
 
 @nb.njit(**_JIT)
 def _vehicle(mu, pbar, eps, isp_u, isp_l, cd, rs, twr, dp, beta, pay, temp, rho_f, ar, lg,
-             mdot_f1, dp0, eta, n_max_eng, m0_max, n_max, reliability, fixed_n, fout, iout,
-             scratch):
-    """Solve one vehicle; writes the FLOAT_OUTPUTS into fout and INT_OUTPUTS into iout.
+             mdot_f1, dp0, eta, n_max_eng, m0_max, n_max, reliability, fixed_n, w):
+    """Solve one vehicle: returns the FLOAT_OUTPUTS then the INT_OUTPUTS, in order.
 
     ``fixed_n > 0`` sizes that stage count instead of optimizing (used by the ceiling search).
     If the drag iteration cycles between stage counts (about 1 vehicle in 10^4 near a switch),
     each stage count is sized at its own self-consistent drag and the lowest m0 R_s^-n is kept
-    (the same rule as :func:`sfuq.reference.solve_one`); iout[4] says whether the paper's
-    iteration converged (1) or the fallback settled the vehicle (0).
+    (the same rule as :func:`sfuq.reference.solve_one`); drag_converged says whether the
+    paper's iteration converged (1) or the fallback settled the vehicle (0). ``w`` is the work
+    array of :func:`make_work`.
     """
-    phis, slopes, drefs, t, res, hist, ws = scratch
     mass = mu * EARTH_MASS
     radius = EARTH_RADIUS * mu**beta  # Eq. (radius)
     g = G * mass / (radius * radius)
@@ -484,8 +496,8 @@ def _vehicle(mu, pbar, eps, isp_u, isp_l, cd, rs, twr, dp, beta, pay, temp, rho_
     h = GAS_CONSTANT * temp / (AIR_MOLAR_MASS * g)  # Eq. (expatmo)
     a_net = (twr - 1.0) * g
     # dv_drag = q_drag m1^(2/3) / m0 (Eqs. drag, adrag and the tank geometry of Sec. 2.5)
-    w = np.cbrt(4.0 * (1.0 - eps) / (rho_f * ar * math.pi))
-    area_coef = math.pi / 4.0 * w * w
+    wd = np.cbrt(4.0 * (1.0 - eps) / (rho_f * ar * math.pi))
+    area_coef = math.pi / 4.0 * wd * wd
     q_drag = (rho_s * area_coef * cd * math.sqrt(2.0 * a_net) * h * math.sqrt(h)
               * DRAG_INTEGRAL_PAPER)
     cu = isp_u * G0
@@ -497,124 +509,128 @@ def _vehicle(mu, pbar, eps, isp_u, isp_l, cd, rs, twr, dp, beta, pay, temp, rho_
     nmax = int(n_max)
     v_base = v_esc + dv_grav
 
-    dv_drag, it, converged = _fixed_point(v_base, q_drag, pbar, eps, log1m, cu, cl, log_pay,
-                                          c_rel, nmax, fixed_n, ws, phis, slopes, drefs, t, res,
-                                          hist)
+    dv_drag, it, converged, n, lm0, gb = _fixed_point(v_base, q_drag, pbar, eps, log1m, cu, cl,
+                                                      log_pay, c_rel, nmax, fixed_n, w)
     if not converged:
-        dv_drag = _fallback(v_base, q_drag, eps, cu, cl, log_pay, c_rel, nmax, fixed_n, t, res,
-                            phis)
-    n = int(res[0])
-    lm0 = res[1]
-
+        dv_drag, n, lm0, gb = _fallback(v_base, q_drag, eps, cu, cl, log_pay, c_rel, nmax,
+                                        fixed_n, w)
     dv = v_base + dv_drag
-    fout[5] = dv
-    fout[6] = v_esc
-    fout[7] = g
-    fout[8] = dv_grav
-    fout[9] = dv_drag
-    fout[10] = dv_drag / dv
-    iout[2] = it
-    iout[4] = 1 if converged else 0
+    conv = 1 if converged else 0
     if n == 0:
-        fout[0] = math.inf
-        fout[1] = math.inf
-        fout[2] = math.inf
-        fout[3] = 0.0
-        fout[4] = math.inf
-        iout[0] = 0
-        iout[1] = -1
-        iout[3] = STAGING
-        return
+        return (math.inf, math.inf, math.inf, 0.0, math.inf, dv, v_esc, g, dv_grav, dv_drag,
+                dv_drag / dv, 0, -1, it, STAGING, conv)
     m0 = math.exp(lm0)
     demand = twr * m0 * g / (isp_l * G0) * dp / (mdot_f1 * dp0)  # Eqs. (mdot), (neng)
-    fout[0] = m0
-    fout[1] = m0 * _bottom_share(res[2])
-    fout[2] = demand
-    fout[3] = math.exp(n * log_rs)
-    fout[4] = math.exp(lm0 - n * log_rs)
-    iout[0] = n
     if demand < 9.0e18:
         engines = int(math.ceil(demand))
     else:
         engines = 9_000_000_000_000_000_000
-    iout[1] = engines
     if reliability and engines > n_max_eng:
-        iout[3] = ENGINES
+        code = ENGINES
     elif m0 > m0_max:
-        iout[3] = LAUNCH_MASS
+        code = LAUNCH_MASS
     else:
-        iout[3] = NONE
+        code = NONE
+    return (m0, m0 * _bottom_share(gb), demand, math.exp(n * log_rs), math.exp(lm0 - n * log_rs),
+            dv, v_esc, g, dv_grav, dv_drag, dv_drag / dv, n, engines, it, code, conv)
 
 
 @nb.njit(**_JIT)
-def _make_scratch(nmax):
-    return (np.empty(nmax + 2), np.empty(nmax + 2), np.empty(nmax + 2), np.empty(9), np.empty(3),
-            np.zeros(MAX_DRAG_ITERATIONS + 1), np.zeros(8))
+def make_work(nmax):
+    """The work array of one thread for stage counts up to nmax (rows PHI .. HIST)."""
+    w = np.zeros((5, max(nmax + 2, MAX_DRAG_ITERATIONS + 1, 8)))
+    w[WS, 4] = -1.0
+    return w
+
+
+BLOCK = 256
+"""Elements gathered from the inputs and written to the outputs together by the drivers."""
 
 
 @nb.njit(**_JIT)
-def _offsets(j, shape, strides, off):
-    """Element offsets of every input for flat index j of the broadcast shape (C order)."""
-    for i in range(off.shape[0]):
-        off[i] = 0
-    rem = j
-    for d in range(shape.shape[0] - 1, -1, -1):
-        c = rem % shape[d]
-        rem //= shape[d]
-        for i in range(off.shape[0]):
-            off[i] += c * strides[i, d]
+def _gather(inputs, shape, strides, j0, m, idx, buf):
+    """Inputs of flat elements j0 .. j0+m-1 of the broadcast grid (C order) into buf[:m, :]."""
+    nd = shape.shape[0]
+    if nd == 1:
+        for i in range(N_INPUTS):
+            a = inputs[i]
+            s = strides[i, 0]
+            for k in range(m):
+                buf[k, i] = a[(j0 + k) * s]
+        return
+    for k in range(m):
+        rem = j0 + k
+        for d in range(nd - 1, -1, -1):
+            idx[k, d] = rem % shape[d]
+            rem //= shape[d]
+    for i in range(N_INPUTS):
+        a = inputs[i]
+        for k in range(m):
+            o = 0
+            for d in range(nd):
+                o += idx[k, d] * strides[i, d]
+            buf[k, i] = a[o]
 
 
 @nb.njit(**_JIT)
 def solve_flat(inputs, shape, strides, reliability, start, stop, fout, iout):
     """Solve elements start..stop-1 of the broadcast grid into fout[:, k], iout[:, k]."""
-    scratch = _make_scratch(int(inputs[N_INPUTS - 1].max()))
-    off = np.zeros(len(inputs), dtype=np.int64)
-    fo = np.empty(fout.shape[0])
-    io = np.zeros(iout.shape[0], dtype=np.int64)
-    v = np.empty(N_INPUTS)
-    for j in range(start, stop):
-        _offsets(j, shape, strides, off)
-        for i in range(N_INPUTS):
-            v[i] = inputs[i][off[i]]
-        _vehicle(v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7], v[8], v[9], v[10], v[11],
-                 v[12], v[13], v[14], v[15], v[16], v[17], v[18], v[19], v[20], reliability, 0,
-                 fo, io, scratch)
-        k = j - start
-        for q in range(fo.shape[0]):
-            fout[q, k] = fo[q]
-        for q in range(io.shape[0]):
-            iout[q, k] = io[q]
+    w = make_work(int(inputs[N_INPUTS - 1].max()))
+    idx = np.empty((BLOCK, shape.shape[0]), dtype=np.int64)
+    v = np.empty((BLOCK, N_INPUTS))
+    for j0 in range(start, stop, BLOCK):
+        m = min(BLOCK, stop - j0)
+        _gather(inputs, shape, strides, j0, m, idx, v)
+        for k in range(m):
+            r = _vehicle(v[k, 0], v[k, 1], v[k, 2], v[k, 3], v[k, 4], v[k, 5], v[k, 6], v[k, 7],
+                         v[k, 8], v[k, 9], v[k, 10], v[k, 11], v[k, 12], v[k, 13], v[k, 14],
+                         v[k, 15], v[k, 16], v[k, 17], v[k, 18], v[k, 19], v[k, 20],
+                         reliability, 0, w)
+            c = j0 - start + k
+            fout[0, c] = r[0]
+            fout[1, c] = r[1]
+            fout[2, c] = r[2]
+            fout[3, c] = r[3]
+            fout[4, c] = r[4]
+            fout[5, c] = r[5]
+            fout[6, c] = r[6]
+            fout[7, c] = r[7]
+            fout[8, c] = r[8]
+            fout[9, c] = r[9]
+            fout[10, c] = r[10]
+            iout[0, c] = r[11]
+            iout[1, c] = r[12]
+            iout[2, c] = r[13]
+            iout[3, c] = r[14]
+            iout[4, c] = r[15]
 
 
 # ----------------------------------------------------------------------------------------------
 # Ceiling: the first planet mass at which the optimized vehicle is infeasible.
 
 @nb.njit(**_JIT)
-def _margin(v, mu, reliability, fixed_n, fo, io, scratch):
+def _margin(v, mu, reliability, fixed_n, w):
     """Feasibility margin of a vehicle at planet mass mu [log units]; < 0 means infeasible.
 
-    min(log(floor(N_max) / demand), log(m0_max / m0)); -inf when no vehicle exists. With
-    ``fixed_n`` the stage count is held fixed; otherwise it is optimized.
+    Returns (margin, stage count, binding code) with margin = min(log(floor(N_max) / demand),
+    log(m0_max / m0)), -inf when no vehicle exists. With ``fixed_n`` the stage count is held
+    fixed; otherwise it is optimized.
     """
-    _vehicle(mu, v[1], v[2], v[3], v[4], v[5], v[6], v[7], v[8], v[9], v[10], v[11], v[12],
-             v[13], v[14], v[15], v[16], v[17], v[18], v[19], v[20], reliability, fixed_n, fo, io,
-             scratch)
-    if io[3] == STAGING:
-        return -math.inf
-    m = math.log(v[19] / fo[0])
+    r = _vehicle(mu, v[1], v[2], v[3], v[4], v[5], v[6], v[7], v[8], v[9], v[10], v[11], v[12],
+                 v[13], v[14], v[15], v[16], v[17], v[18], v[19], v[20], reliability, fixed_n, w)
+    if r[14] == STAGING:
+        return -math.inf, r[11], r[14]
+    m = math.log(v[19] / r[0])
     if reliability:
         cap = np.floor(v[18])
         if cap <= 0.0:
-            return -math.inf
-        me = math.log(cap / fo[2])
+            return -math.inf, r[11], r[14]
+        me = math.log(cap / r[2])
         if me < m:
             m = me
-    return m
-
-
+    return m, r[11], r[14]
 @nb.njit(**_JIT)
-def _ceiling_one(v, reliability, m_lo, m_hi, tol, fo, io, scratch):
+def _ceiling_one(v, reliability, m_lo, m_hi, tol, w):
     """Ceiling [Earth masses] and binding code for one parameter set and pressure.
 
     From the lower bound upward: at a feasible mass M with optimal stage count n, the vehicle
@@ -626,22 +642,22 @@ def _ceiling_one(v, reliability, m_lo, m_hi, tol, fo, io, scratch):
     ``m_hi``, (m_lo, code) when already infeasible at ``m_lo``.
     """
     mu = m_lo
-    scratch[6][4] = -1.0  # no fixed-n drag to start from yet
-    if _margin(v, mu, reliability, 0, fo, io, scratch) < 0.0:
-        return m_lo, io[3]
+    w[WS, 4] = -1.0  # no fixed-n drag to start from yet
+    f0, n, code = _margin(v, mu, reliability, 0, w)
+    if f0 < 0.0:
+        return m_lo, code
     for _ in range(10000):
-        n = io[0]
         # bracket the crossing of V_n: geometric steps from mu
         a = mu
         b = mu
-        fa = _margin(v, a, reliability, n, fo, io, scratch)
+        fa = _margin(v, a, reliability, n, w)[0]
         fb = fa
         while fb >= 0.0:
             if b >= m_hi:
                 return math.inf, NONE
             a, fa = b, fb
             b = min(b * 1.5, m_hi)
-            fb = _margin(v, b, reliability, n, fo, io, scratch)
+            fb = _margin(v, b, reliability, n, w)[0]
         # regula falsi (Illinois) with bisection when a side is -inf
         side = 0
         while b - a > tol:
@@ -655,7 +671,7 @@ def _ceiling_one(v, reliability, m_lo, m_hi, tol, fo, io, scratch):
                     c = lo_c
                 elif c > hi_c:
                     c = hi_c
-            fc = _margin(v, c, reliability, n, fo, io, scratch)
+            fc = _margin(v, c, reliability, n, w)[0]
             if fc >= 0.0:
                 a, fa = c, fc
                 if side == 1:
@@ -667,14 +683,17 @@ def _ceiling_one(v, reliability, m_lo, m_hi, tol, fo, io, scratch):
                     fa *= 0.5
                 side = -1
         # the optimized vehicle just past the crossing
-        if _margin(v, b, reliability, 0, fo, io, scratch) < 0.0:
-            return b, io[3]
-        if io[0] == n:
+        fo, n_opt, code = _margin(v, b, reliability, 0, w)
+        if fo < 0.0:
+            return b, code
+        if n_opt == n:
             # same stage count yet feasible: the two drag iterations straddle the edge
             b = b + tol
-            if _margin(v, b, reliability, 0, fo, io, scratch) < 0.0:
-                return b, io[3]
+            fo, n_opt, code = _margin(v, b, reliability, 0, w)
+            if fo < 0.0:
+                return b, code
         mu = b
+        n = n_opt
     return math.nan, STAGING
 
 
@@ -682,15 +701,12 @@ def _ceiling_one(v, reliability, m_lo, m_hi, tol, fo, io, scratch):
 def ceiling_flat(inputs, shape, strides, reliability, m_lo, m_hi, tol, start, stop, mass_out,
                  code_out):
     """Ceilings for elements start..stop-1 of the broadcast grid (planet mass input ignored)."""
-    scratch = _make_scratch(int(inputs[N_INPUTS - 1].max()))
-    off = np.zeros(len(inputs), dtype=np.int64)
-    fo = np.empty(N_FLOAT)
-    io = np.zeros(N_INT, dtype=np.int64)
-    v = np.empty(N_INPUTS)
-    for j in range(start, stop):
-        _offsets(j, shape, strides, off)
-        for i in range(N_INPUTS):
-            v[i] = inputs[i][off[i]]
-        m, c = _ceiling_one(v, reliability, m_lo, m_hi, tol, fo, io, scratch)
-        mass_out[j - start] = m
-        code_out[j - start] = c
+    w = make_work(int(inputs[N_INPUTS - 1].max()))
+    idx = np.empty((BLOCK, shape.shape[0]), dtype=np.int64)
+    buf = np.empty((BLOCK, N_INPUTS))
+    for j0 in range(start, stop, BLOCK):
+        m = min(BLOCK, stop - j0)
+        _gather(inputs, shape, strides, j0, m, idx, buf)
+        for k in range(m):
+            c = j0 - start + k
+            mass_out[c], code_out[c] = _ceiling_one(buf[k], reliability, m_lo, m_hi, tol, w)

@@ -85,32 +85,36 @@ def _stage_terms(dv, n, eps, cu, cl, log_pay, log1m):
     """Exact terms of the n-stage vehicle at total delta-v dv [m/s].
 
     Returns (ok, log m0 [log kg] (phi without the reliability term), d log m0 / d dv [s/m],
-    g_l(x), g_l'(x) (lower-stage log growth and its derivative [s/m], NaN for n <= 2), log growth
-    of the bottom stage, the largest per-stage derivative g'(x) [s/m]); ok is False when a stage
-    cannot be built.
+    g_l(x), g_l'(x) (lower-stage log growth and its derivative [s/m], NaN for n <= 2), u and
+    exp(u) of the bottom stage (u = dv_i / c [-]), the largest per-stage derivative g'(x)
+    [s/m]); ok is False when a stage cannot be built.
     """
     x = dv / n
-    qu = eps * math.exp(x / cu)
+    uu = x / cu
+    eu = math.exp(uu)
+    qu = eps * eu
     if qu >= 1.0:
-        return False, math.inf, 0.0, math.nan, math.nan, math.inf, 0.0
+        return False, math.inf, 0.0, math.nan, math.nan, math.inf, math.inf, 0.0
     # Eq. (mwet) as a log growth factor; log(1 - q) rather than log1p(-q): 1 - q is exact for
     # q >= 1/2 and the absolute error below that is 1e-16, and log is twice as fast
-    gu = x / cu + log1m - math.log(1.0 - qu)
+    gu = uu + log1m - math.log(1.0 - qu)
     gup = 1.0 / (cu * (1.0 - qu))
     if n <= 2:
         lm0 = log_pay + n * gu
         if lm0 > LOG_MASS_MAX:
-            return False, math.inf, 0.0, math.nan, math.nan, math.inf, 0.0
-        return True, lm0, gup, math.nan, math.nan, gu, gup
-    ql = eps * math.exp(x / cl)
+            return False, math.inf, 0.0, math.nan, math.nan, math.inf, math.inf, 0.0
+        return True, lm0, gup, math.nan, math.nan, uu, eu, gup
+    ul = x / cl
+    el = math.exp(ul)
+    ql = eps * el
     if ql >= 1.0:
-        return False, math.inf, 0.0, math.nan, math.nan, math.inf, 0.0
-    gl = x / cl + log1m - math.log(1.0 - ql)
+        return False, math.inf, 0.0, math.nan, math.nan, math.inf, math.inf, 0.0
+    gl = ul + log1m - math.log(1.0 - ql)
     glp = 1.0 / (cl * (1.0 - ql))
     lm0 = log_pay + 2.0 * gu + (n - 2) * gl
     if lm0 > LOG_MASS_MAX:
-        return False, math.inf, 0.0, math.nan, math.nan, math.inf, 0.0
-    return True, lm0, (2.0 * gup + (n - 2) * glp) / n, gl, glp, gl, max(gup, glp)
+        return False, math.inf, 0.0, math.nan, math.nan, math.inf, math.inf, 0.0
+    return True, lm0, (2.0 * gup + (n - 2) * glp) / n, gl, glp, ul, el, max(gup, glp)
 
 
 @nb.njit(**_JIT)
@@ -142,10 +146,9 @@ def _certified(dv, n, lm0, gl, glp, c_rel, best_phi, delta, a_lb, b_lb):
 
 
 @nb.njit(**_JIT)
-def _first_buildable(dv, cu, cl, eps):
+def _first_buildable(dv, cu, cl, log_eps_inv):
     """A stage count below which no vehicle can be built: a stage needs dv/n < c log(1/eps),
     the upper stages always and the lower ones once n >= 3 (which is forced when n_u >= 2)."""
-    log_eps_inv = -math.log(eps)
     n = int(dv / (cu * log_eps_inv))
     if n >= 2:
         n = max(n, int(dv / (cl * log_eps_inv)))
@@ -155,7 +158,7 @@ def _first_buildable(dv, cu, cl, eps):
 
 
 @nb.njit(**_JIT)
-def _choose_stages(dv, eps, log1m, cu, cl, log_pay, c_rel, nmax, warm, w):
+def _choose_stages(dv, eps, lei, log1m, cu, cl, log_pay, c_rel, nmax, warm, w):
     """Global argmin over n = 1..nmax of phi(n) = log m0(n) + C n (Eq. nstar in logs).
 
     Cold (warm = False): scan upward from the first buildable n until a certificate
@@ -167,22 +170,23 @@ def _choose_stages(dv, eps, log1m, cu, cl, log_pay, c_rel, nmax, warm, w):
     tangent renewed); the certificate above the range is carried over the same way and renewed
     if it fails.
 
-    Returns (n*, log m0, bottom-stage log growth); n* = 0 when no n can be built.
+    Returns (n*, log m0, m1/m0 of the bottom stage); n* = 0 when no n can be built.
     """
     best_phi = math.inf
     best_n = 0
     best_lm0 = math.inf
-    best_gb = math.inf
+    best_ub = math.inf
+    best_eb = math.inf
     delta, a_lb, b_lb = _bounds(dv, eps, cu, cl, log_pay)
     if not warm:
-        n = _first_buildable(dv, cu, cl, eps)
+        n = _first_buildable(dv, cu, cl, lei)
         w[WS, 0] = dv
         w[WS, 5] = -math.inf  # no certificate above the scanned range (yet)
         w[WS, 1] = n
         top = n
         prev_phi = math.inf
         while n <= nmax:
-            ok, lm0, slope, gl, glp, gb, gmax = _stage_terms(dv, n, eps, cu, cl, log_pay, log1m)
+            ok, lm0, slope, gl, glp, ub, eb, gmax = _stage_terms(dv, n, eps, cu, cl, log_pay, log1m)
             top = n
             w[DREF, n] = dv
             if ok:
@@ -192,7 +196,7 @@ def _choose_stages(dv, eps, log1m, cu, cl, log_pay, c_rel, nmax, warm, w):
                 falling_fast = phi - prev_phi <= -c_rel
                 prev_phi = phi
                 if phi < best_phi:
-                    best_phi, best_n, best_lm0, best_gb = phi, n, lm0, gb
+                    best_phi, best_n, best_lm0, best_ub, best_eb = phi, n, lm0, ub, eb
                 # while phi still falls by more than C per stage count the optimum lies further
                 # on: skip the test there (skipping can only lengthen the scan, never end it)
                 if not falling_fast:
@@ -207,7 +211,7 @@ def _choose_stages(dv, eps, log1m, cu, cl, log_pay, c_rel, nmax, warm, w):
                 w[PHI, n] = math.inf
                 w[SLOPE, n] = 0.0
                 if n >= 3 and best_n == 0:
-                    nj = int(dv / (cl * -math.log(eps)))
+                    nj = int(dv / (cl * lei))
                     if nj > n:
                         for k in range(n + 1, min(nj, nmax) + 1):
                             w[DREF, k] = dv
@@ -224,26 +228,26 @@ def _choose_stages(dv, eps, log1m, cu, cl, log_pay, c_rel, nmax, warm, w):
         # the previous choice first, to set a good bound
         nprev = int(w[WS, 3])
         if nprev > 0:
-            ok, lm0, slope, gl, glp, gb, gmax = _stage_terms(dv, nprev, eps, cu, cl, log_pay,
+            ok, lm0, slope, gl, glp, ub, eb, gmax = _stage_terms(dv, nprev, eps, cu, cl, log_pay,
                                                              log1m)
             w[DREF, nprev] = dv
             if ok:
                 phi = lm0 + c_rel * nprev
                 w[PHI, nprev] = phi
                 w[SLOPE, nprev] = slope
-                best_phi, best_n, best_lm0, best_gb = phi, nprev, lm0, gb
+                best_phi, best_n, best_lm0, best_ub, best_eb = phi, nprev, lm0, ub, eb
             else:
                 w[PHI, nprev] = math.inf
                 w[SLOPE, nprev] = 0.0
         # below the stored range: only if dv fell, smaller n may have become buildable
         if d < 0.0:
-            for n in range(_first_buildable(dv, cu, cl, eps), lo):
-                ok, lm0, slope, gl, glp, gb, gmax = _stage_terms(dv, n, eps, cu, cl, log_pay,
+            for n in range(_first_buildable(dv, cu, cl, lei), lo):
+                ok, lm0, slope, gl, glp, ub, eb, gmax = _stage_terms(dv, n, eps, cu, cl, log_pay,
                                                                  log1m)
                 if ok:
                     phi = lm0 + c_rel * n
                     if phi < best_phi or (phi == best_phi and n < best_n):
-                        best_phi, best_n, best_lm0, best_gb = phi, n, lm0, gb
+                        best_phi, best_n, best_lm0, best_ub, best_eb = phi, n, lm0, ub, eb
         for n in range(lo, hi + 1):
             if n == nprev:
                 continue
@@ -252,14 +256,14 @@ def _choose_stages(dv, eps, log1m, cu, cl, log_pay, c_rel, nmax, warm, w):
                     continue
             elif w[PHI, n] + (dv - w[DREF, n]) * w[SLOPE, n] > best_phi:
                 continue
-            ok, lm0, slope, gl, glp, gb, gmax = _stage_terms(dv, n, eps, cu, cl, log_pay, log1m)
+            ok, lm0, slope, gl, glp, ub, eb, gmax = _stage_terms(dv, n, eps, cu, cl, log_pay, log1m)
             w[DREF, n] = dv
             if ok:
                 phi = lm0 + c_rel * n
                 w[PHI, n] = phi
                 w[SLOPE, n] = slope
                 if phi < best_phi or (phi == best_phi and n < best_n):
-                    best_phi, best_n, best_lm0, best_gb = phi, n, lm0, gb
+                    best_phi, best_n, best_lm0, best_ub, best_eb = phi, n, lm0, ub, eb
             else:
                 w[PHI, n] = math.inf
                 w[SLOPE, n] = 0.0
@@ -277,8 +281,8 @@ def _choose_stages(dv, eps, log1m, cu, cl, log_pay, c_rel, nmax, warm, w):
                 w[WS, 5] = -math.inf
                 n = hi + 1
                 while n <= nmax:
-                    ok, lm0, slope, gl, glp, gb, gmax = _stage_terms(dv, n, eps, cu, cl, log_pay,
-                                                                     log1m)
+                    ok, lm0, slope, gl, glp, ub, eb, gmax = _stage_terms(dv, n, eps, cu, cl,
+                                                                         log_pay, log1m)
                     w[DREF, n] = dv
                     w[WS, 2] = n
                     if ok:
@@ -286,7 +290,7 @@ def _choose_stages(dv, eps, log1m, cu, cl, log_pay, c_rel, nmax, warm, w):
                         w[PHI, n] = phi
                         w[SLOPE, n] = slope
                         if phi < best_phi or (phi == best_phi and n < best_n):
-                            best_phi, best_n, best_lm0, best_gb = phi, n, lm0, gb
+                            best_phi, best_n, best_lm0, best_ub, best_eb = phi, n, lm0, ub, eb
                         cert = _certified(dv, n, lm0, gl, glp, c_rel, best_phi, delta, a_lb,
                                           b_lb)
                         if cert != -math.inf:
@@ -299,7 +303,9 @@ def _choose_stages(dv, eps, log1m, cu, cl, log_pay, c_rel, nmax, warm, w):
                         w[SLOPE, n] = 0.0
                     n += 1
     w[WS, 3] = best_n
-    return best_n, best_lm0, best_gb
+    if best_n == 0:
+        return 0, math.inf, math.inf
+    return best_n, best_lm0, _bottom_share(best_ub, best_eb, eps)
 
 
 _aitken = nb.njit(**_JIT)(aitken)
@@ -315,10 +321,11 @@ def _period_two(w, it, passes):
 
 
 @nb.njit(**_JIT)
-def _fixed_point(v_base, q_drag, pbar, eps, log1m, cu, cl, log_pay, c_rel, nmax, fixed_n, w):
+def _fixed_point(v_base, q_drag, pbar, eps, lei, log1m, cu, cl, log_pay, c_rel, nmax, fixed_n,
+                 w):
     """The drag fixed point (Sec. 2.5).
 
-    Returns (dv_drag [m/s], iterations, converged, n*, log m0, bottom-stage log growth) of the
+    Returns (dv_drag [m/s], iterations, converged, n*, log m0, m1/m0) of the
     last vehicle sized; w[HIST, k] receives the stage count chosen at pass k + 1. With a fixed
     stage count the iteration starts from w[WS, 4] when it is set (>= 0): the ceiling search
     solves the same stage count at nearby masses, and the fixed point does not depend on where
@@ -335,57 +342,61 @@ def _fixed_point(v_base, q_drag, pbar, eps, log1m, cu, cl, log_pay, c_rel, nmax,
     plain = False
     n = 0
     lm0 = math.inf
-    gb = math.inf
+    share = math.inf
     for it in range(1, MAX_DRAG_ITERATIONS + 1):
         dv = v_base + dv_drag
         if fixed_n > 0:
-            ok, lm0_f, slope, gl, glp, gb_f, gmax = _stage_terms(dv, fixed_n, eps, cu, cl,
+            ok, lm0_f, slope, gl, glp, ub, eb, gmax = _stage_terms(dv, fixed_n, eps, cu, cl,
                                                                  log_pay, log1m)
             if ok:
-                n, lm0, gb = fixed_n, lm0_f, gb_f
+                n, lm0, share = fixed_n, lm0_f, _bottom_share(ub, eb, eps)
             else:
                 n = 0
                 w[WS, 4] = -1.0
         else:
-            n, lm0, gb = _choose_stages(dv, eps, log1m, cu, cl, log_pay, c_rel, nmax, it > 1, w)
+            n, lm0, share = _choose_stages(dv, eps, lei, log1m, cu, cl, log_pay, c_rel, nmax,
+                                           it > 1, w)
         w[HIST, it - 1] = n
         if (it >= CYCLE_PASSES and w[HIST, it - 1] != w[HIST, it - 2]
                 and _period_two(w, it, CYCLE_PASSES)):
             # the stage count alternates between two values: a 2-cycle that cannot converge
-            return dv_drag, it, False, n, lm0, gb
+            return dv_drag, it, False, n, lm0, share
         if n == 0:
             # nothing can be built at this iterate (the seed or an overshoot may be far above
             # the self-consistent drag): settle it with the fallback
-            return dv_drag, it, False, n, lm0, gb
-        new_drag = _drag_of(q_drag, lm0, gb)
+            return dv_drag, it, False, n, lm0, share
+        new_drag = _drag_of(q_drag, lm0, share)
         if abs(new_drag - dv_drag) <= DRAG_RTOL * abs(new_drag):
             if fixed_n > 0:
                 w[WS, 4] = dv_drag
-            return dv_drag, it, True, n, lm0, gb
+            return dv_drag, it, True, n, lm0, share
         nxt = new_drag
         if plain and it >= 2 and w[HIST, it - 1] == w[HIST, it - 2]:
             nxt = _aitken(prev, dv_drag, new_drag)
         plain = nxt == new_drag
         prev = dv_drag
         dv_drag = nxt
-    return dv_drag, it, False, n, lm0, gb
+    return dv_drag, it, False, n, lm0, share
 
 
 @nb.njit(**_JIT)
-def _bottom_share(gb):
-    """m1 / m0 = 1 - 1/f_bottom = 1 - exp(-gb) [-]; expm1 only where the difference is small."""
-    if gb > 0.5:
-        return 1.0 - math.exp(-gb)
-    return -math.expm1(-gb)
+def _bottom_share(ub, eb, eps):
+    """m1 / m0 [-] from u = dv_i / c of the bottom stage and eb = exp(u).
+
+    m1 = m_above (E - 1)/(1 - eps E) and m0 = m_above + m1 (Eq. mwet) give
+    m1 / m0 = (1 - 1/E)/(1 - eps); expm1 where 1 - 1/E would lose digits.
+    """
+    if ub > 0.125:
+        return (eb - 1.0) / (eb * (1.0 - eps))
+    return -math.expm1(-ub) / (1.0 - eps)
 
 
 @nb.njit(**_JIT)
-def _drag_of(q_drag, lm0, gb):
-    """dv_drag = q m1^(2/3) / m0 [m/s] with m1 = m0 (1 - 1/f_bottom) (Eqs. drag, adrag)."""
+def _drag_of(q_drag, lm0, share):
+    """dv_drag = q m1^(2/3) / m0 [m/s] with m1 = share m0 (Eqs. drag, adrag)."""
     if q_drag == 0.0:
         return 0.0
-    lm1 = lm0 + math.log(_bottom_share(gb))
-    return q_drag * math.exp(2.0 / 3.0 * lm1 - lm0)
+    return q_drag * math.exp((2.0 * math.log(share) - lm0) / 3.0)
 
 
 @nb.njit(**_JIT)
@@ -398,18 +409,18 @@ def _own_fixed_point(n, v_base, q_drag, eps, cu, cl, log_pay):
     Returns the drag loss [m/s], or -1 when the n-stage vehicle cannot be built without drag.
     """
     log1m = math.log1p(-eps)
-    ok, lm0, slope, gl, glp, gb, gmax = _stage_terms(v_base, n, eps, cu, cl, log_pay, log1m)
+    ok, lm0, slope, gl, glp, ub, eb, gmax = _stage_terms(v_base, n, eps, cu, cl, log_pay, log1m)
     if not ok:
         return -1.0
     lo = v_base
-    hi = v_base + _drag_of(q_drag, lm0, gb)
+    hi = v_base + _drag_of(q_drag, lm0, _bottom_share(ub, eb, eps))
     # drag_n(D) can grow with D for many small stages (m1/m0 grows), so widen the bracket until
     # F(hi) < 0; F < 0 near the largest buildable D, where m0 diverges and the drag vanishes
     for _ in range(200):
-        ok, lm0, slope, gl, glp, gb, gmax = _stage_terms(hi, n, eps, cu, cl, log_pay, log1m)
+        ok, lm0, slope, gl, glp, ub, eb, gmax = _stage_terms(hi, n, eps, cu, cl, log_pay, log1m)
         if not ok:
             break
-        if v_base + _drag_of(q_drag, lm0, gb) - hi < 0.0:
+        if v_base + _drag_of(q_drag, lm0, _bottom_share(ub, eb, eps)) - hi < 0.0:
             break
         lo = hi
         hi = v_base + 2.0 * (hi - v_base)
@@ -419,8 +430,8 @@ def _own_fixed_point(n, v_base, q_drag, eps, cu, cl, log_pay):
         mid = 0.5 * (lo + hi)
         if mid <= lo or mid >= hi:
             break
-        ok, lm0, slope, gl, glp, gb, gmax = _stage_terms(mid, n, eps, cu, cl, log_pay, log1m)
-        if ok and v_base + _drag_of(q_drag, lm0, gb) - mid >= 0.0:
+        ok, lm0, slope, gl, glp, ub, eb, gmax = _stage_terms(mid, n, eps, cu, cl, log_pay, log1m)
+        if ok and v_base + _drag_of(q_drag, lm0, _bottom_share(ub, eb, eps)) - mid >= 0.0:
             lo = mid
         else:
             hi = mid
@@ -434,7 +445,7 @@ def _fallback(v_base, q_drag, eps, cu, cl, log_pay, c_rel, nmax, fixed_n, w):
     self-consistent drag and keep the lowest m0 R_s^-n (ties to the smaller n); with fixed_n,
     only that count. Same rule as :func:`sfuq.reference.solve_one`.
 
-    Returns (drag loss [m/s], n, log m0, bottom-stage log growth), n = 0 when nothing can be
+    Returns (drag loss [m/s], n, log m0, m1/m0 of the bottom stage), n = 0 when nothing can be
     built. phi_n grows with the drag, so phi_n without drag is a lower bound of phi_n at its own
     drag (kept in row PHI of w): stage counts are bisected in order of that bound, and the
     search stops when the bound reaches the best objective found.
@@ -444,11 +455,11 @@ def _fallback(v_base, q_drag, eps, cu, cl, log_pay, c_rel, nmax, fixed_n, w):
     best_drag = 0.0
     best_n = 0
     best_lm0 = math.inf
-    best_gb = math.inf
+    best_share = math.inf
     n_lo = fixed_n if fixed_n > 0 else 1
     n_hi = fixed_n if fixed_n > 0 else nmax
     for n in range(n_lo, n_hi + 1):
-        ok, lm0, slope, gl, glp, gb, gmax = _stage_terms(v_base, n, eps, cu, cl, log_pay, log1m)
+        ok, lm0, slope, gl, glp, ub, eb, gmax = _stage_terms(v_base, n, eps, cu, cl, log_pay, log1m)
         w[PHI, n] = lm0 + c_rel * n if ok else math.inf
     while True:
         n = 0
@@ -463,7 +474,7 @@ def _fallback(v_base, q_drag, eps, cu, cl, log_pay, c_rel, nmax, fixed_n, w):
         d = _own_fixed_point(n, v_base, q_drag, eps, cu, cl, log_pay)
         if d < 0.0:
             continue
-        ok, lm0, slope, gl, glp, gb, gmax = _stage_terms(v_base + d, n, eps, cu, cl, log_pay,
+        ok, lm0, slope, gl, glp, ub, eb, gmax = _stage_terms(v_base + d, n, eps, cu, cl, log_pay,
                                                          log1m)
         if not ok:
             continue
@@ -471,8 +482,8 @@ def _fallback(v_base, q_drag, eps, cu, cl, log_pay, c_rel, nmax, fixed_n, w):
         if obj < best or (obj == best and n < best_n):
             best = obj
             best_drag = d
-            best_n, best_lm0, best_gb = n, lm0, gb
-    return best_drag, best_n, best_lm0, best_gb
+            best_n, best_lm0, best_share = n, lm0, _bottom_share(ub, eb, eps)
+    return best_drag, best_n, best_lm0, best_share
 
 
 @nb.njit(**_JIT)
@@ -491,7 +502,7 @@ def _vehicle(mu, pbar, eps, isp_u, isp_l, cd, rs, twr, dp, beta, pay, temp, rho_
     radius = EARTH_RADIUS * mu**beta  # Eq. (radius)
     g = G * mass / (radius * radius)
     v_esc = math.sqrt(2.0 * G * mass / radius)  # Eq. (dvbudget)
-    dv_grav = lg * math.sqrt(g / G0) * math.sqrt(0.5 / (twr - 1.0))
+    dv_grav = lg * math.sqrt(0.5 * g / (G0 * (twr - 1.0)))
     rho_s = pbar * BAR * AIR_MOLAR_MASS / (GAS_CONSTANT * temp)
     h = GAS_CONSTANT * temp / (AIR_MOLAR_MASS * g)  # Eq. (expatmo)
     a_net = (twr - 1.0) * g
@@ -509,10 +520,11 @@ def _vehicle(mu, pbar, eps, isp_u, isp_l, cd, rs, twr, dp, beta, pay, temp, rho_
     nmax = int(n_max)
     v_base = v_esc + dv_grav
 
-    dv_drag, it, converged, n, lm0, gb = _fixed_point(v_base, q_drag, pbar, eps, log1m, cu, cl,
-                                                      log_pay, c_rel, nmax, fixed_n, w)
+    dv_drag, it, converged, n, lm0, share = _fixed_point(v_base, q_drag, pbar, eps, -math.log(eps),
+                                                      log1m, cu, cl, log_pay, c_rel, nmax, fixed_n,
+                                                      w)
     if not converged:
-        dv_drag, n, lm0, gb = _fallback(v_base, q_drag, eps, cu, cl, log_pay, c_rel, nmax,
+        dv_drag, n, lm0, share = _fallback(v_base, q_drag, eps, cu, cl, log_pay, c_rel, nmax,
                                         fixed_n, w)
     dv = v_base + dv_drag
     conv = 1 if converged else 0
@@ -531,7 +543,8 @@ def _vehicle(mu, pbar, eps, isp_u, isp_l, cd, rs, twr, dp, beta, pay, temp, rho_
         code = LAUNCH_MASS
     else:
         code = NONE
-    return (m0, m0 * _bottom_share(gb), demand, math.exp(n * log_rs), math.exp(lm0 - n * log_rs),
+    r_mission = math.exp(n * log_rs)
+    return (m0, m0 * share, demand, r_mission, m0 / r_mission,
             dv, v_esc, g, dv_grav, dv_drag, dv_drag / dv, n, engines, it, code, conv)
 
 

@@ -137,6 +137,18 @@ def bench_kernel(cfg: dict) -> tuple[list[Figure], dict]:
     capacity = parallel_capacity(repeats=2) if threaded is not None else None
     t_flat = [kernel_only() for _ in range(cfg["repeats"])]
     flat_median = float(np.median(t_flat))
+    # the same loop writing into outputs that are already paged in: what remains once the
+    # first-touch page faults of 128 bytes of fresh output per vehicle are taken out
+    inputs, shape, kshape, strides = prepare_inputs(mass, 1.0, params)
+    size = int(np.prod(kshape))
+    fout = np.zeros((_kernel.N_FLOAT, size))
+    iout = np.zeros((_kernel.N_INT, size), dtype=np.int64)
+    t_warm = []
+    for _ in range(cfg["repeats"]):
+        t0 = time.perf_counter()
+        _kernel.solve_flat(inputs, kshape, strides, True, 0, size, fout, iout)
+        t_warm.append(time.perf_counter() - t0)
+    warm_median = float(np.median(t_warm))
     rate = n / t_solve.median
 
     # Scalar reference path on a subsample (same draws), per vehicle, in three batches.
@@ -163,6 +175,8 @@ def bench_kernel(cfg: dict) -> tuple[list[Figure], dict]:
                note="issue 5 target; 10^6 random vehicles at 1 bar"),
         Figure("kernel: solve evaluations/s vs kernel-issue target", rate, "1/s", 1.0e6),
         Figure("kernel: speed-up over scalar reference", ratio, "x", 1000.0),
+        Figure("kernel: compiled loop, outputs already paged in, 1 core", n / warm_median, "1/s",
+               note="solve_flat alone into reused arrays (no first-touch page faults)"),
     ]
     if threaded is not None:
         figs.append(Figure("kernel: solve evaluations/s, 2 threads (workers=2)",
@@ -175,6 +189,8 @@ def bench_kernel(cfg: dict) -> tuple[list[Figure], dict]:
         "solve_2_threads": threaded.record() if threaded is not None else None,
         "parallel_capacity": capacity,
         "solve_flat_only_median_s": flat_median, "solve_flat_rate_per_s": n / flat_median,
+        "solve_flat_reused_outputs_median_s": warm_median,
+        "solve_flat_reused_outputs_rate_per_s": n / warm_median,
         "wrapper_share": 1.0 - flat_median / t_solve.median,
         "reference_vehicles": m, "reference_per_vehicle_s": ref_t,
         "reference_batches_per_vehicle_s": per_vehicle, "kernel_per_vehicle_s": kern_t,

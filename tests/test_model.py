@@ -236,6 +236,18 @@ def test_spacefaring_combines_vehicle_and_geophysics():
     assert list(sol.spacefaring) == [False, True, True, False]
 
 
+def test_geophysics_plausible_is_the_ra_and_rm_screen():
+    """The log-form screen equals Ra >= 1e6 and Rm >= 50 taken from the power laws, including
+    masses packed around the boundary (about 0.083 Earth masses at beta = 0.27)."""
+    rng = np.random.default_rng(7)
+    mass = np.concatenate([np.geomspace(1e-3, 1e3, 20001), rng.uniform(0.07, 0.1, 20000)])
+    beta = rng.uniform(0.2, 0.34, mass.size)
+    direct = ((geophysics.rayleigh_number(mass, beta) >= geophysics.RA_ROBUST)
+              & (geophysics.magnetic_reynolds_number(mass, beta) >= geophysics.RM_ONSET))
+    np.testing.assert_array_equal(geophysics.geophysics_plausible(mass, beta), direct)
+    assert 0.0 < direct.mean() < 1.0
+
+
 def test_geophysics_labels_and_exponents():
     assert math.isclose(float(geophysics.rayleigh_exponent(0.27)), 1.71, abs_tol=1e-12)
     assert math.isclose((0.5 + 2 * 0.27) / 3, 0.3467, abs_tol=1e-4)

@@ -30,7 +30,13 @@ counts or finds nothing buildable, every stage count is sized at its own self-co
 (bisection) and the lowest expected mass is kept (:func:`_fallback`).
 
 Input layout: the wrapper passes every input as a 1-D array plus, per input, its element strides
-in the broadcast shape (0 along broadcast axes), so no broadcast copy of the inputs is made.
+in the broadcast shape (0 along broadcast axes), so no broadcast copy of the inputs is made; the
+drivers gather BLOCK elements at a time.
+
+Implementation: numba counts references to arrays with atomic operations whenever an array is
+passed to a compiled function that is not inlined, or taken out of a tuple. The helpers below
+therefore return tuples of scalars and share one work array per thread (:func:`make_work`):
+about 4 such operations per vehicle instead of 77, which had taken a third of the time.
 """
 
 from __future__ import annotations

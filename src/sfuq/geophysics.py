@@ -84,7 +84,16 @@ def dynamo_label(reynolds):
 def geophysics_plausible(planet_mass, mass_radius_exponent=0.27):
     """Whether convection is robust (Ra >= 1e6) and a dynamo active (Rm >= 50) [bool].
 
-    The geophysical half of MODEL.md's "spacefaring" definition.
+    The geophysical half of MODEL.md's "spacefaring" definition. Both numbers are power laws of
+    the planet mass [Earth masses], so the tests are taken on log(mu) (one vectorized log per
+    element instead of three powers): Ra_E mu^a >= 1e6 and Rm_E mu^b >= 50, with a from
+    :func:`rayleigh_exponent` and b = (0.5 + 2 beta)/3 + beta (Eqs. ucore, rm).
     """
-    return ((rayleigh_number(planet_mass, mass_radius_exponent) >= RA_ROBUST)
-            & (magnetic_reynolds_number(planet_mass, mass_radius_exponent) >= RM_ONSET))
+    mu = np.asarray(planet_mass, dtype=float)
+    beta = np.asarray(mass_radius_exponent, dtype=float)
+    with np.errstate(divide="ignore"):
+        log_mu = np.log(mu)
+    rm_earth = U_CORE_EARTH * (EARTH_RADIUS - MANTLE_DEPTH_EARTH) / MAGNETIC_DIFFUSIVITY
+    convects = rayleigh_exponent(beta) * log_mu >= np.log(RA_ROBUST / RA_EARTH)
+    dynamo = ((0.5 + 2.0 * beta) / 3.0 + beta) * log_mu >= np.log(RM_ONSET / rm_earth)
+    return convects & dynamo

@@ -255,3 +255,37 @@ def test_geophysics_labels_and_exponents():
         "none", "weak", "weak", "robust"]
     assert list(geophysics.dynamo_label([49.9, 50.0, 99.0, 100.0])) == [
         "none", "weak", "weak", "robust"]
+
+
+def test_stage_lower_bound_is_below_and_close_to_the_exact_objective():
+    """_phi_lower (no exp, no log) never exceeds the exact phi(n) of _stage_terms, and is within
+    3e-5 per stage where u = dv_i/c < 0.6 and q = eps e^u < 0.25 (the region of the optimum for
+    flown structural fractions, where the scan relies on it)."""
+    from sfuq import _kernel
+
+    rng = np.random.default_rng(11)
+    m = 20000
+    dv = rng.uniform(3e3, 4e4, m)
+    n = rng.integers(1, 60, m)
+    eps = rng.uniform(0.02, 0.3, m)
+    cu = rng.uniform(380.0, 470.0, m) * 9.80665
+    cl = rng.uniform(250.0, 370.0, m) * 9.80665
+    log_pay = np.log(rng.uniform(10.0, 1e5, m))
+    c_rel = -np.log(rng.uniform(0.85, 1.0, m))
+    below = close = 0
+    for i in range(m):
+        log1m = math.log1p(-eps[i])
+        ok, lm0, *_ = _kernel._stage_terms(dv[i], int(n[i]), eps[i], cu[i], cl[i], log_pay[i],
+                                            log1m)
+        lb = _kernel._phi_lower(dv[i], int(n[i]), 1.0 / n[i], eps[i], 1.0 / cu[i], 1.0 / cl[i],
+                                log_pay[i], log1m, c_rel[i])
+        if not ok:
+            continue
+        phi = lm0 + c_rel[i] * n[i]
+        assert lb <= phi + 1e-12 * abs(phi), (i, lb, phi)
+        below += 1
+        u = dv[i] / n[i] / min(cu[i], cl[i])
+        if u < 0.6 and eps[i] * math.exp(u) < 0.25:
+            assert phi - lb < 3e-5 * n[i], (i, phi - lb)
+            close += 1
+    assert below > 5000 and close > 2000

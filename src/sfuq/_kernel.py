@@ -18,7 +18,15 @@ as soon as F(x_n) <= 0: then phi is non-decreasing in m on [n, inf) and no large
 can win (strong certificate, usually one or two counts past n*). Otherwise
 the linear bound g(x) >= x / (c (1 - eps)) gives phi(m) >= A + min(B/n, 0) + C n for all m >= n,
 A = log m_pay + D / (c_l (1 - eps)), B = 2 D (1/c_u - 1/c_l)/(1 - eps) (weak certificate).
-Without the reliability penalty (C = 0) neither applies and every n is scanned.
+Without the reliability penalty (C = 0) neither applies and every n is bounded (below).
+
+Starting the scan (:func:`_phi_lower`). Polynomial lower bounds of phi, with e^u >= T5(u) and
+-log(1 - q) >= sum_{i <= 7} q^i / i, cost a quarter of an exact evaluation and are within
+3e-5 per stage of phi near the optimum (u <= 0.6, q = eps e^u <= 0.25: the remainder of T5 is
+below e^u u^6 / 720). They are taken from the first buildable n to their first rise; exact
+terms follow from their minimum upward to a certificate, and below it only where the bound does
+not exceed the best by SKIP_MARGIN. About 2.7 exact evaluations instead of 9 in the first pass
+on the default priors.
 
 Later drag passes (warm). phi_n is convex in D, so its tangent at the D where it was last
 evaluated bounds it below at any other D; only stage counts whose bound can still beat the best
@@ -83,7 +91,7 @@ _JIT = dict(cache=True, nogil=True, fastmath=False, error_model="numpy")
 # Rows of the work array (one per thread, reused across vehicles): stage-count tangents of the
 # warm passes, the search state and the stage counts of the drag passes. The compiled helpers
 # take this one array and return scalars, so the loops touch no reference counts.
-PHI, SLOPE, DREF, WS, HIST = 0, 1, 2, 3, 4
+PHI, SLOPE, DREF, WS, HIST, INV = 0, 1, 2, 3, 4, 5
 
 
 @nb.njit(**_JIT)
@@ -163,18 +171,66 @@ def _first_buildable(dv, cu, cl, log_eps_inv):
     return n
 
 
+SKIP_MARGIN = 1.0e-10
+"""A stage count is passed over only when its lower bound beats the best objective by more than
+this [log units]: far above the rounding of either, so the choice is the exact argmin's."""
+LB_ONLY = -1.0
+"""Row SLOPE marker of a stage count known only by its lower bound (:func:`_phi_lower`)."""
+
+
+_JIT_FMA = dict(_JIT, fastmath={"contract"})
+"""The lower bounds may fuse multiply-adds: that only makes them more accurate."""
+
+
+@nb.njit(**_JIT_FMA)
+def _lower_g(u, eps, log1m):
+    """Lower bound of g = u + log(1 - eps) - log(1 - eps e^u) for u >= 0 with no
+    transcendental function; inf when the stage certainly cannot be built.
+
+    e^u >= T5(u) (Taylor polynomial to u^5, all terms positive) gives q = eps e^u >= q_lb =
+    eps T5(u), and -log(1 - q) = sum q^i / i >= sum_{i <= 7} q_lb^i / i. Both polynomials in
+    Estrin's form, for a short dependency chain.
+    """
+    u2 = u * u
+    t = (1.0 + u) + u2 * ((0.5 + u * (1.0 / 6.0)) + u2 * (1.0 / 24.0 + u * (1.0 / 120.0)))
+    q = eps * t
+    if q >= 1.0:
+        return math.inf
+    q2 = q * q
+    s = q * ((1.0 + q * 0.5) + q2 * ((1.0 / 3.0 + q * 0.25)
+                                     + q2 * ((0.2 + q * (1.0 / 6.0)) + q2 * (1.0 / 7.0))))
+    return u + log1m + s
+
+
+@nb.njit(**_JIT_FMA)
+def _phi_lower(dv, n, inv_n, eps, icu, icl, log_pay, log1m, c_rel):
+    """A lower bound of phi(n) = log m0(n) + C n [log kg] at total delta-v dv [m/s] with no
+    transcendental function and no division (inv_n = 1/n, icu = 1/c_u, icl = 1/c_l [s/m]);
+    inf when a stage certainly cannot be built (:func:`_lower_g`). Within 3e-5 per stage near
+    the optimum, where u = dv_i / c is about 0.3-0.6 and q = eps e^u below 0.25.
+    """
+    x = dv * inv_n
+    gu = _lower_g(x * icu, eps, log1m)
+    if n <= 2:
+        return log_pay + n * gu + c_rel * n
+    return log_pay + 2.0 * gu + (n - 2) * _lower_g(x * icl, eps, log1m) + c_rel * n
+
+
 @nb.njit(**_JIT)
 def _choose_stages(dv, eps, lei, log1m, cu, cl, log_pay, c_rel, nmax, warm, w):
     """Global argmin over n = 1..nmax of phi(n) = log m0(n) + C n (Eq. nstar in logs).
 
-    Cold (warm = False): scan upward from the first buildable n until a certificate
-    (:func:`_certified`) shows that no larger n can win; phi(n) and d phi / d dv are kept in
-    rows PHI and SLOPE of the work array ``w`` with the dv they were taken at in row DREF; row
-    WS = [cold dv, lo, hi, last n, (fixed-n drag seed), certified value above hi, its slope
-    bound, its dv]. Warm: phi_n is convex in dv, so phi_n(dv) >= phi_n(dref_n) + (dv - dref_n)
-    slope_n; only stage counts whose bound can beat the best are evaluated again (and their
-    tangent renewed); the certificate above the range is carried over the same way and renewed
-    if it fails.
+    Cold (warm = False): the cheap lower bounds of :func:`_phi_lower` are taken upward from the
+    first buildable n to their first rise; from their minimum n^ the exact terms are taken
+    upward until a certificate (:func:`_certified`) shows that no larger n can win, then
+    downward only where the lower bound does not already exceed the best by SKIP_MARGIN.
+    phi(n) and d phi / d dv (or the lower bound and the marker LB_ONLY) are kept in rows PHI and
+    SLOPE of the work array ``w`` with the dv they were taken at in row DREF; row WS = [cold dv,
+    lo, hi, last n, (fixed-n drag seed), certified value above hi, its slope bound, its dv].
+    Warm: phi_n is convex and increasing in dv, so phi_n(dv) >= phi_n(dref_n) + (dv - dref_n)
+    slope_n, and a lower bound taken at dref_n <= dv still holds; only stage counts whose
+    bound can beat the best are evaluated again; the certificate above the range is carried
+    over the same way and renewed if it fails.
 
     Returns (n*, log m0, m1/m0 of the bottom stage); n* = 0 when no n can be built.
     """
@@ -184,14 +240,48 @@ def _choose_stages(dv, eps, lei, log1m, cu, cl, log_pay, c_rel, nmax, warm, w):
     best_ub = math.inf
     best_eb = math.inf
     delta, a_lb, b_lb = _bounds(dv, eps, cu, cl, log_pay)
+    icu = 1.0 / cu
+    icl = 1.0 / cl
     if not warm:
-        n = _first_buildable(dv, cu, cl, lei)
+        nfb = _first_buildable(dv, cu, cl, lei)
         w[WS, 0] = dv
         w[WS, 5] = -math.inf  # no certificate above the scanned range (yet)
-        w[WS, 1] = n
+        w[WS, 1] = nfb
+        # 1. lower bounds up to their first rise past a finite minimum
+        n_hat = 0
+        lb_min = math.inf
+        m = nfb
+        while m <= nmax:
+            lb = _phi_lower(dv, m, w[INV, m], eps, icu, icl, log_pay, log1m, c_rel)
+            w[PHI, m] = lb
+            w[SLOPE, m] = LB_ONLY
+            w[DREF, m] = dv
+            if lb < lb_min:
+                lb_min = lb
+                n_hat = m
+            elif lb > lb_min:
+                break
+            m += 1
+        if n_hat == 0:
+            # every stage count certainly has an unbuildable stage
+            w[WS, 2] = min(m, nmax)
+            w[WS, 3] = 0
+            return 0, math.inf, math.inf
+        # 2. exact terms from n^ upward to a certificate
+        n = n_hat
         top = n
-        prev_phi = math.inf
+        prev_phi = -math.inf  # n^ is near the optimum: test the certificate there already
         while n <= nmax:
+            if c_rel <= 0.0 and n > n_hat:
+                # no certificate without the reliability penalty: bound before sizing
+                lb = _phi_lower(dv, n, w[INV, n], eps, icu, icl, log_pay, log1m, c_rel)
+                if lb > best_phi + SKIP_MARGIN:
+                    w[PHI, n] = lb
+                    w[SLOPE, n] = LB_ONLY
+                    w[DREF, n] = dv
+                    top = n
+                    n += 1
+                    continue
             ok, lm0, slope, gl, glp, ub, eb, gmax = _stage_terms(dv, n, eps, cu, cl, log_pay, log1m)
             top = n
             w[DREF, n] = dv
@@ -212,21 +302,25 @@ def _choose_stages(dv, eps, lei, log1m, cu, cl, log_pay, c_rel, nmax, warm, w):
                         w[WS, 6] = gmax
                         w[WS, 7] = dv
                         break
-                n += 1
             else:
                 w[PHI, n] = math.inf
                 w[SLOPE, n] = 0.0
-                if n >= 3 and best_n == 0:
-                    nj = int(dv / (cl * lei))
-                    if nj > n:
-                        for k in range(n + 1, min(nj, nmax) + 1):
-                            w[DREF, k] = dv
-                            w[PHI, k] = math.inf
-                            w[SLOPE, k] = 0.0
-                        n = nj
-                        continue
-                n += 1
+            n += 1
         w[WS, 2] = top
+        # 3. below n^: exact terms only where the lower bound could still win
+        for m in range(n_hat - 1, nfb - 1, -1):
+            if w[PHI, m] > best_phi + SKIP_MARGIN:
+                continue
+            ok, lm0, slope, gl, glp, ub, eb, gmax = _stage_terms(dv, m, eps, cu, cl, log_pay, log1m)
+            if ok:
+                phi = lm0 + c_rel * m
+                w[PHI, m] = phi
+                w[SLOPE, m] = slope
+                if phi <= best_phi:  # ties to the smaller n
+                    best_phi, best_n, best_lm0, best_ub, best_eb = phi, m, lm0, ub, eb
+            else:
+                w[PHI, m] = math.inf
+                w[SLOPE, m] = 0.0
     else:
         lo = int(w[WS, 1])
         hi = int(w[WS, 2])
@@ -248,6 +342,9 @@ def _choose_stages(dv, eps, lei, log1m, cu, cl, log_pay, c_rel, nmax, warm, w):
         # below the stored range: only if dv fell, smaller n may have become buildable
         if d < 0.0:
             for n in range(_first_buildable(dv, cu, cl, lei), lo):
+                if (_phi_lower(dv, n, w[INV, n], eps, icu, icl, log_pay, log1m, c_rel)
+                        > best_phi + SKIP_MARGIN):
+                    continue
                 ok, lm0, slope, gl, glp, ub, eb, gmax = _stage_terms(dv, n, eps, cu, cl, log_pay,
                                                                  log1m)
                 if ok:
@@ -257,10 +354,18 @@ def _choose_stages(dv, eps, lei, log1m, cu, cl, log_pay, c_rel, nmax, warm, w):
         for n in range(lo, hi + 1):
             if n == nprev:
                 continue
-            if w[PHI, n] == math.inf:
+            s = w[SLOPE, n]
+            if s == LB_ONLY:
+                # phi_n grows with dv: a bound taken at a larger dv lapses and is renewed
+                if dv < w[DREF, n]:
+                    w[PHI, n] = _phi_lower(dv, n, w[INV, n], eps, icu, icl, log_pay, log1m, c_rel)
+                    w[DREF, n] = dv
+                if w[PHI, n] > best_phi + SKIP_MARGIN:
+                    continue
+            elif w[PHI, n] == math.inf:
                 if dv >= w[DREF, n]:
                     continue
-            elif w[PHI, n] + (dv - w[DREF, n]) * w[SLOPE, n] > best_phi:
+            elif w[PHI, n] + (dv - w[DREF, n]) * s > best_phi:
                 continue
             ok, lm0, slope, gl, glp, ub, eb, gmax = _stage_terms(dv, n, eps, cu, cl, log_pay, log1m)
             w[DREF, n] = dv
@@ -557,7 +662,9 @@ def _vehicle(mu, pbar, eps, isp_u, isp_l, cd, rs, twr, dp, beta, pay, temp, rho_
 @nb.njit(**_JIT)
 def make_work(nmax):
     """The work array of one thread for stage counts up to nmax (rows PHI .. HIST)."""
-    w = np.zeros((5, max(nmax + 2, MAX_DRAG_ITERATIONS + 1, 8)))
+    w = np.zeros((6, max(nmax + 2, MAX_DRAG_ITERATIONS + 1, 8)))
+    for n in range(1, nmax + 2):
+        w[INV, n] = 1.0 / n
     w[WS, 4] = -1.0
     return w
 

@@ -217,7 +217,7 @@ def _phi_lower(dv, n, inv_n, eps, icu, icl, log_pay, log1m, c_rel):
 
 
 @nb.njit(**_JIT)
-def _choose_stages(dv, eps, lei, log1m, cu, cl, log_pay, c_rel, nmax, warm, w):
+def _choose_stages(dv, dv_floor, eps, lei, log1m, cu, cl, log_pay, c_rel, nmax, warm, w):
     """Global argmin over n = 1..nmax of phi(n) = log m0(n) + C n (Eq. nstar in logs).
 
     Cold (warm = False): the cheap lower bounds of :func:`_phi_lower` are taken upward from the
@@ -242,6 +242,9 @@ def _choose_stages(dv, eps, lei, log1m, cu, cl, log_pay, c_rel, nmax, warm, w):
     delta, a_lb, b_lb = _bounds(dv, eps, cu, cl, log_pay)
     icu = 1.0 / cu
     icl = 1.0 / cl
+    # d phi_n / d dv >= 1 / (c_max (1 - eps)) for every n (each g' >= 1/(c (1 - eps))), so a
+    # bound taken at dv_floor <= dv rises by at least (dv - dv_floor) s_lo
+    s_lo = 1.0 / (max(cu, cl) * (1.0 - eps))
     if not warm:
         nfb = _first_buildable(dv, cu, cl, lei)
         w[WS, 0] = dv
@@ -252,10 +255,10 @@ def _choose_stages(dv, eps, lei, log1m, cu, cl, log_pay, c_rel, nmax, warm, w):
         lb_min = math.inf
         m = nfb
         while m <= nmax:
-            lb = _phi_lower(dv, m, w[INV, m], eps, icu, icl, log_pay, log1m, c_rel)
+            lb = _phi_lower(dv_floor, m, w[INV, m], eps, icu, icl, log_pay, log1m, c_rel)
             w[PHI, m] = lb
             w[SLOPE, m] = LB_ONLY
-            w[DREF, m] = dv
+            w[DREF, m] = dv_floor
             if lb < lb_min:
                 lb_min = lb
                 n_hat = m
@@ -309,9 +312,13 @@ def _choose_stages(dv, eps, lei, log1m, cu, cl, log_pay, c_rel, nmax, warm, w):
         w[WS, 2] = top
         # 3. below n^: exact terms only where the lower bound could still win
         for m in range(n_hat - 1, nfb - 1, -1):
-            if w[PHI, m] > best_phi + SKIP_MARGIN:
+            if w[PHI, m] + (dv - dv_floor) * s_lo > best_phi + SKIP_MARGIN:
+                continue
+            if (_phi_lower(dv, m, w[INV, m], eps, icu, icl, log_pay, log1m, c_rel)
+                    > best_phi + SKIP_MARGIN):
                 continue
             ok, lm0, slope, gl, glp, ub, eb, gmax = _stage_terms(dv, m, eps, cu, cl, log_pay, log1m)
+            w[DREF, m] = dv
             if ok:
                 phi = lm0 + c_rel * m
                 w[PHI, m] = phi
@@ -356,11 +363,13 @@ def _choose_stages(dv, eps, lei, log1m, cu, cl, log_pay, c_rel, nmax, warm, w):
                 continue
             s = w[SLOPE, n]
             if s == LB_ONLY:
-                # phi_n grows with dv: a bound taken at a larger dv lapses and is renewed
-                if dv < w[DREF, n]:
-                    w[PHI, n] = _phi_lower(dv, n, w[INV, n], eps, icu, icl, log_pay, log1m, c_rel)
-                    w[DREF, n] = dv
-                if w[PHI, n] > best_phi + SKIP_MARGIN:
+                # taken at dref <= dv (dv_floor in the first pass): it rises by at least
+                # (dv - dref) s_lo; when that is not enough, the bound at this dv is tighter
+                dd = dv - w[DREF, n]
+                if dd >= 0.0 and w[PHI, n] + dd * s_lo > best_phi + SKIP_MARGIN:
+                    continue
+                if (_phi_lower(dv, n, w[INV, n], eps, icu, icl, log_pay, log1m, c_rel)
+                        > best_phi + SKIP_MARGIN):
                     continue
             elif w[PHI, n] == math.inf:
                 if dv >= w[DREF, n]:
@@ -465,8 +474,8 @@ def _fixed_point(v_base, q_drag, pbar, eps, lei, log1m, cu, cl, log_pay, c_rel, 
                 n = 0
                 w[WS, 4] = -1.0
         else:
-            n, lm0, share = _choose_stages(dv, eps, lei, log1m, cu, cl, log_pay, c_rel, nmax,
-                                           it > 1, w)
+            n, lm0, share = _choose_stages(dv, v_base, eps, lei, log1m, cu, cl, log_pay, c_rel,
+                                           nmax, it > 1, w)
         w[HIST, it - 1] = n
         if (it >= CYCLE_PASSES and w[HIST, it - 1] != w[HIST, it - 2]
                 and _period_two(w, it, CYCLE_PASSES)):

@@ -43,8 +43,11 @@ drivers gather BLOCK elements at a time.
 
 Implementation: numba counts references to arrays with atomic operations whenever an array is
 passed to a compiled function that is not inlined, or taken out of a tuple. The helpers below
-therefore return tuples of scalars and share one work array per thread (:func:`make_work`):
-about 4 such operations per vehicle instead of 77, which had taken a third of the time.
+therefore return tuples of scalars and share one work array per thread (:func:`make_work`),
+passed as a borrowed view with no count (:func:`_borrow`): 77 atomic operations per vehicle,
+which had taken a third of the time, became none. The vehicle, its drag fixed point and the
+stage search are inlined into the drivers (numba-level ``inline='always'``): 9% faster, for
+about 25 s more compilation on the first call after an install (then cached).
 """
 
 from __future__ import annotations
@@ -53,6 +56,8 @@ import math
 
 import numba as nb
 import numpy as np
+from numba.core import types
+from numba.extending import intrinsic
 
 from .atmosphere import DRAG_INTEGRAL_PAPER
 from .constants import AIR_MOLAR_MASS, BAR, EARTH_MASS, EARTH_RADIUS, G0, GAS_CONSTANT, G
@@ -216,7 +221,7 @@ def _phi_lower(dv, n, inv_n, eps, icu, icl, log_pay, log1m, c_rel):
     return log_pay + 2.0 * gu + (n - 2) * _lower_g(x * icl, eps, log1m) + c_rel * n
 
 
-@nb.njit(**_JIT)
+@nb.njit(inline='always', **_JIT)
 def _choose_stages(dv, dv_floor, eps, lei, log1m, cu, cl, log_pay, c_rel, nmax, warm, w):
     """Global argmin over n = 1..nmax of phi(n) = log m0(n) + C n (Eq. nstar in logs).
 
@@ -440,7 +445,7 @@ def _period_two(w, it, passes):
     return True
 
 
-@nb.njit(**_JIT)
+@nb.njit(inline='always', **_JIT)
 def _fixed_point(v_base, q_drag, pbar, eps, lei, log1m, cu, cl, log_pay, c_rel, nmax, fixed_n,
                  w):
     """The drag fixed point (Sec. 2.5).
@@ -606,7 +611,7 @@ def _fallback(v_base, q_drag, eps, cu, cl, log_pay, c_rel, nmax, fixed_n, w):
     return best_drag, best_n, best_lm0, best_share
 
 
-@nb.njit(**_JIT)
+@nb.njit(inline='always', **_JIT)
 def _vehicle(mu, pbar, eps, isp_u, isp_l, cd, rs, twr, dp, beta, pay, temp, rho_f, ar, lg,
              mdot_f1, dp0, eta, n_max_eng, m0_max, n_max, reliability, fixed_n, w):
     """Solve one vehicle: returns the FLOAT_OUTPUTS then the INT_OUTPUTS, in order.
@@ -668,6 +673,28 @@ def _vehicle(mu, pbar, eps, isp_u, isp_l, cd, rs, twr, dp, beta, pay, temp, rho_
             dv, v_esc, g, dv_grav, dv_drag, dv_drag / dv, n, engines, it, code, conv)
 
 
+@intrinsic
+def _as_f64_pointer(typingctx, address):
+    """The float64 pointer at an integer address (for :func:`_borrow`)."""
+    sig = types.CPointer(types.float64)(types.intp)
+
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], context.get_value_type(signature.return_type))
+
+    return sig, codegen
+
+
+@nb.njit(**_JIT)
+def _borrow(w):
+    """A view of the 2-D work array w with no reference count of its own.
+
+    numba counts references to an array with atomic operations each time it is passed to a
+    compiled function; a view made by ``carray`` from a bare pointer has no count, so passing it
+    costs nothing. The caller keeps ``w`` alive (and uses it after the last use of the view).
+    """
+    return nb.carray(_as_f64_pointer(w.ctypes.data), w.shape)
+
+
 @nb.njit(**_JIT)
 def make_work(nmax):
     """The work array of one thread for stage counts up to nmax (rows PHI .. HIST)."""
@@ -710,7 +737,8 @@ def _gather(inputs, shape, strides, j0, m, idx, buf):
 @nb.njit(**_JIT)
 def solve_flat(inputs, shape, strides, reliability, start, stop, fout, iout):
     """Solve elements start..stop-1 of the broadcast grid into fout[:, k], iout[:, k]."""
-    w = make_work(int(inputs[N_INPUTS - 1].max()))
+    w_owner = make_work(int(inputs[N_INPUTS - 1].max()))
+    w = _borrow(w_owner)
     idx = np.empty((BLOCK, shape.shape[0]), dtype=np.int64)
     v = np.empty((BLOCK, N_INPUTS))
     for j0 in range(start, stop, BLOCK):
@@ -738,6 +766,7 @@ def solve_flat(inputs, shape, strides, reliability, start, stop, fout, iout):
             iout[2, c] = r[13]
             iout[3, c] = r[14]
             iout[4, c] = r[15]
+    w_owner[WS, 0] = 0.0  # w_owner outlives its borrowed view w
 
 
 # ----------------------------------------------------------------------------------------------
@@ -836,7 +865,8 @@ def _ceiling_one(v, reliability, m_lo, m_hi, tol, w):
 def ceiling_flat(inputs, shape, strides, reliability, m_lo, m_hi, tol, start, stop, mass_out,
                  code_out):
     """Ceilings for elements start..stop-1 of the broadcast grid (planet mass input ignored)."""
-    w = make_work(int(inputs[N_INPUTS - 1].max()))
+    w_owner = make_work(int(inputs[N_INPUTS - 1].max()))
+    w = _borrow(w_owner)
     idx = np.empty((BLOCK, shape.shape[0]), dtype=np.int64)
     buf = np.empty((BLOCK, N_INPUTS))
     for j0 in range(start, stop, BLOCK):
@@ -845,3 +875,4 @@ def ceiling_flat(inputs, shape, strides, reliability, m_lo, m_hi, tol, start, st
         for k in range(m):
             c = j0 - start + k
             mass_out[c], code_out[c] = _ceiling_one(buf[k], reliability, m_lo, m_hi, tol, w)
+    w_owner[WS, 0] = 0.0  # w_owner outlives its borrowed view w

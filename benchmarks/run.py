@@ -658,7 +658,7 @@ def bench_jobs(cfg: dict) -> tuple[list[Figure], dict]:
         t = measure_interleaved({
             "1": lambda: run_study(s1, tmp / "o1", n_jobs=1, quiet=True),
             "2": lambda: run_study(s2, tmp / "o2", n_jobs=2, quiet=True),
-        }, repeats=cfg["repeats"] - 1 or 1, warmup=0)
+        }, repeats=cfg["repeats"] - 1 or 1, warmup=1)  # first full-size run each: untimed
     cap1 = parallel_capacity(repeats=2)
     sp = t["1"].median / t["2"].median
     detail.update({"one_job": t["1"].record(), "two_jobs": t["2"].record(), "speed_up": sp,

@@ -371,9 +371,14 @@ def _sha256(data: bytes) -> str:
     return hashlib.sha256(data).hexdigest()
 
 
-def _save_manifest(out: Path, manifest: dict[str, Any]) -> None:
+def _save_manifest(out: Path, manifest: dict[str, Any], final: bool = False) -> None:
+    """Write the manifest atomically. Saves after each chunk are compact (json's C encoder,
+    about 10x faster than the indented one, whose cost grows with the number of chunks); the
+    last save of a run, complete or not, is indented for people to read."""
     manifest["updated"] = _now()
-    _atomic_write(out / MANIFEST_NAME, (json.dumps(manifest, indent=1) + "\n").encode())
+    text = json.dumps(manifest, indent=1) if final else json.dumps(manifest,
+                                                                    separators=(",", ":"))
+    _atomic_write(out / MANIFEST_NAME, (text + "\n").encode())
 
 
 def _git_commit() -> str | None:
@@ -685,7 +690,7 @@ def run_study(
         manifest["error"] = f"{type(exc).__name__}: {exc}"
         session["finished"] = _now()
         try:
-            _save_manifest(out, manifest)
+            _save_manifest(out, manifest, final=True)
         except OSError:  # a full disk: keep the last manifest written, report the first error
             pass
         raise
@@ -696,7 +701,7 @@ def run_study(
         "seconds": session["seconds"],
         "runs": {k: r.get("timings", {}) for k, r in manifest["runs"].items()},
     }
-    _save_manifest(out, manifest)
+    _save_manifest(out, manifest, final=True)
     return manifest
 
 

@@ -119,8 +119,9 @@ def bench_kernel(cfg: dict) -> tuple[list[Figure], dict]:
         size = int(np.prod(kshape))
         fout = np.empty((_kernel.N_FLOAT, size))
         iout = np.empty((_kernel.N_INT, size), dtype=np.int64)
+        bout = np.empty((_kernel.N_FLAG, size), dtype=np.int8)
         t0 = time.perf_counter()
-        _kernel.solve_flat(inputs, kshape, strides, True, 0, size, fout, iout)
+        _kernel.solve_flat(inputs, kshape, strides, True, 0, size, fout, iout, bout)
         return time.perf_counter() - t0
 
     keep: dict[str, Any] = {}
@@ -143,10 +144,11 @@ def bench_kernel(cfg: dict) -> tuple[list[Figure], dict]:
     size = int(np.prod(kshape))
     fout = np.zeros((_kernel.N_FLOAT, size))
     iout = np.zeros((_kernel.N_INT, size), dtype=np.int64)
+    bout = np.zeros((_kernel.N_FLAG, size), dtype=np.int8)
     t_warm = []
     for _ in range(cfg["repeats"]):
         t0 = time.perf_counter()
-        _kernel.solve_flat(inputs, kshape, strides, True, 0, size, fout, iout)
+        _kernel.solve_flat(inputs, kshape, strides, True, 0, size, fout, iout, bout)
         t_warm.append(time.perf_counter() - t0)
     warm_median = float(np.median(t_warm))
     rate = n / t_solve.median

@@ -234,6 +234,16 @@ def test_spacefaring_combines_vehicle_and_geophysics():
     plausible = geophysics.geophysics_plausible(masses)
     np.testing.assert_array_equal(sol.spacefaring, sol.feasible & plausible)
     assert list(sol.spacefaring) == [False, True, True, False]
+    # the kernel's screen (decided per vehicle) against the numpy one, across the geophysical
+    # boundary (about 0.083 Earth masses) and for several mass-radius exponents
+    rng = np.random.default_rng(3)
+    mass = np.concatenate([np.linspace(0.05, 0.15, 2001), rng.uniform(0.01, 2.0, 2000)])
+    beta = rng.uniform(0.22, 0.32, mass.size)
+    sol = solve(mass, 0.01, Params(mass_radius_exponent=beta))
+    plausible = geophysics.geophysics_plausible(mass, beta)
+    assert 0.1 < plausible.mean() < 0.9 and sol.feasible.mean() > 0.9
+    np.testing.assert_array_equal(sol.spacefaring, sol.feasible & plausible)
+    assert sol.spacefaring.dtype == bool and sol.drag_converged.dtype == bool
 
 
 def test_geophysics_plausible_is_the_ra_and_rm_screen():

@@ -61,6 +61,7 @@ from numba.extending import intrinsic
 
 from .atmosphere import DRAG_INTEGRAL_PAPER
 from .constants import AIR_MOLAR_MASS, BAR, EARTH_MASS, EARTH_RADIUS, G0, GAS_CONSTANT, G
+from .geophysics import LOG_RA_THRESHOLD, LOG_RM_THRESHOLD
 from .reference import CYCLE_PASSES, DRAG_RTOL, DRAG_SEED_PER_BAR, MAX_DRAG_ITERATIONS, aitken
 
 # Input order of the kernel: planet mass, surface pressure, then the Params fields in table order.
@@ -79,9 +80,12 @@ FLOAT_OUTPUTS = (
     "launch_mass", "first_stage_mass", "engine_demand", "mission_reliability", "expected_mass",
     "delta_v", "escape_velocity", "surface_gravity", "gravity_loss", "drag_loss", "drag_fraction",
 )
-INT_OUTPUTS = ("stages", "engines", "drag_iterations", "binding_code", "drag_converged")
+INT_OUTPUTS = ("stages", "engines", "drag_iterations")
+FLAG_OUTPUTS = ("binding_code", "drag_converged", "spacefaring")
+"""int8 outputs: the binding constraint's code, and two booleans (as 0/1)."""
 N_FLOAT = len(FLOAT_OUTPUTS)
 N_INT = len(INT_OUTPUTS)
+N_FLAG = len(FLAG_OUTPUTS)
 
 BINDING_NAMES = ("none", "engines", "launch_mass", "staging")
 NONE, ENGINES, LAUNCH_MASS, STAGING = 0, 1, 2, 3
@@ -735,8 +739,19 @@ def _gather(inputs, shape, strides, j0, m, idx, buf):
 
 
 @nb.njit(**_JIT)
-def solve_flat(inputs, shape, strides, reliability, start, stop, fout, iout):
-    """Solve elements start..stop-1 of the broadcast grid into fout[:, k], iout[:, k]."""
+def _geophysics_plausible(mu, beta):
+    """Robust convection and an active dynamo at planet mass mu [Earth masses] and
+    mass-radius exponent beta [-]: :func:`sfuq.geophysics.geophysics_plausible`, same tests."""
+    log_mu = math.log(mu)
+    a = 0.2 + 0.5 + 0.84 + (0.75 * (1.0 - 2.0 * beta) - 0.175)
+    b = (0.5 + 2.0 * beta) / 3.0 + beta
+    return a * log_mu >= LOG_RA_THRESHOLD and b * log_mu >= LOG_RM_THRESHOLD
+
+
+@nb.njit(**_JIT)
+def solve_flat(inputs, shape, strides, reliability, start, stop, fout, iout, bout):
+    """Solve elements start..stop-1 of the broadcast grid into fout[:, k] (FLOAT_OUTPUTS),
+    iout[:, k] (INT_OUTPUTS, int64) and bout[:, k] (FLAG_OUTPUTS, int8)."""
     w_owner = make_work(int(inputs[N_INPUTS - 1].max()))
     w = _borrow(w_owner)
     idx = np.empty((BLOCK, shape.shape[0]), dtype=np.int64)
@@ -764,8 +779,9 @@ def solve_flat(inputs, shape, strides, reliability, start, stop, fout, iout):
             iout[0, c] = r[11]
             iout[1, c] = r[12]
             iout[2, c] = r[13]
-            iout[3, c] = r[14]
-            iout[4, c] = r[15]
+            bout[0, c] = r[14]
+            bout[1, c] = r[15]
+            bout[2, c] = 1 if r[14] == NONE and _geophysics_plausible(v[k, 0], v[k, 9]) else 0
     w_owner[WS, 0] = 0.0  # w_owner outlives its borrowed view w
 
 

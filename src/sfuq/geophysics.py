@@ -7,6 +7,8 @@ Labels: convection "robust" for Ra >= 1e6, "weak" for 1e3 <= Ra < 1e6, "none" be
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .constants import EARTH_RADIUS
@@ -14,6 +16,7 @@ from .constants import EARTH_RADIUS
 __all__ = [
     "RA_EARTH", "U_CORE_EARTH", "MAGNETIC_DIFFUSIVITY", "MANTLE_DEPTH_EARTH",
     "RA_ROBUST", "RA_ONSET", "RM_ROBUST", "RM_ONSET",
+    "RM_EARTH", "LOG_RA_THRESHOLD", "LOG_RM_THRESHOLD",
     "rayleigh_exponent", "rayleigh_number", "core_velocity", "core_radius",
     "magnetic_reynolds_number", "convection_label", "dynamo_label", "geophysics_plausible",
 ]
@@ -81,19 +84,27 @@ def dynamo_label(reynolds):
     return _label(reynolds, RM_ONSET, RM_ROBUST)
 
 
+RM_EARTH = U_CORE_EARTH * (EARTH_RADIUS - MANTLE_DEPTH_EARTH) / MAGNETIC_DIFFUSIVITY
+"""Rm at one Earth mass, U_E R_core,E / eta_mag [-] (Eq. rm)."""
+LOG_RA_THRESHOLD = math.log(RA_ROBUST / RA_EARTH)
+"""log(1e6 / Ra_E): robust convection needs a log(mu) >= this [-]."""
+LOG_RM_THRESHOLD = math.log(RM_ONSET / RM_EARTH)
+"""log(50 / Rm_E): an active dynamo needs b log(mu) >= this [-]."""
+
+
 def geophysics_plausible(planet_mass, mass_radius_exponent=0.27):
     """Whether convection is robust (Ra >= 1e6) and a dynamo active (Rm >= 50) [bool].
 
     The geophysical half of MODEL.md's "spacefaring" definition. Both numbers are power laws of
     the planet mass [Earth masses], so the tests are taken on log(mu) (one vectorized log per
     element instead of three powers): Ra_E mu^a >= 1e6 and Rm_E mu^b >= 50, with a from
-    :func:`rayleigh_exponent` and b = (0.5 + 2 beta)/3 + beta (Eqs. ucore, rm).
+    :func:`rayleigh_exponent` and b = (0.5 + 2 beta)/3 + beta (Eqs. ucore, rm). The compiled
+    kernel applies the same tests to every vehicle it solves.
     """
     mu = np.asarray(planet_mass, dtype=float)
     beta = np.asarray(mass_radius_exponent, dtype=float)
     with np.errstate(divide="ignore"):
         log_mu = np.log(mu)
-    rm_earth = U_CORE_EARTH * (EARTH_RADIUS - MANTLE_DEPTH_EARTH) / MAGNETIC_DIFFUSIVITY
-    convects = rayleigh_exponent(beta) * log_mu >= np.log(RA_ROBUST / RA_EARTH)
-    dynamo = ((0.5 + 2.0 * beta) / 3.0 + beta) * log_mu >= np.log(RM_ONSET / rm_earth)
+    convects = rayleigh_exponent(beta) * log_mu >= LOG_RA_THRESHOLD
+    dynamo = ((0.5 + 2.0 * beta) / 3.0 + beta) * log_mu >= LOG_RM_THRESHOLD
     return convects & dynamo

@@ -20,7 +20,6 @@ import numpy as np
 import pandas as pd
 
 from . import _kernel
-from .geophysics import geophysics_plausible
 from .params import Params, ParamSpec, validate_array
 
 __all__ = ["Params", "Solution", "solve", "STAGING_RULES", "BINDING_NAMES", "prepare_inputs",
@@ -237,16 +236,18 @@ def solve(planet_mass, surface_pressure, params: Params | None = None,
     size = int(np.prod(kshape))
     fout = np.empty((_kernel.N_FLOAT, size))
     iout = np.empty((_kernel.N_INT, size), dtype=np.int64)
+    bout = np.empty((_kernel.N_FLAG, size), dtype=np.int8)
     run_parallel(lambda a, b: _kernel.solve_flat(inputs, kshape, strides, reliability, a, b,
-                                                 fout[:, a:b], iout[:, a:b]), size, workers)
+                                                 fout[:, a:b], iout[:, a:b], bout[:, a:b]),
+                 size, workers)
     out = {name: fout[i].reshape(shape) for i, name in enumerate(_kernel.FLOAT_OUTPUTS)}
     for i, name in enumerate(_kernel.INT_OUTPUTS):
         out[name] = iout[i].reshape(shape)
-    out["binding_code"] = out["binding_code"].astype(np.int8)
-    out["drag_converged"] = out["drag_converged"].astype(bool)
+    out["binding_code"] = bout[0].reshape(shape)
+    # spacefaring: binding "none" and geophysics_plausible, decided in the kernel
+    out["drag_converged"] = bout[1].view(bool).reshape(shape)
+    out["spacefaring"] = bout[2].view(bool).reshape(shape)
     mass = np.broadcast_to(inputs[0].reshape(np.shape(planet_mass)), shape)
-    beta = np.broadcast_to(np.asarray(params.mass_radius_exponent, dtype=float), shape)
-    out["spacefaring"] = (out["binding_code"] == 0) & geophysics_plausible(mass, beta)
     return Solution(
         planet_mass=np.array(mass),
         surface_pressure=np.array(np.broadcast_to(np.asarray(surface_pressure, dtype=float),

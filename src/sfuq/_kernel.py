@@ -225,6 +225,29 @@ def _phi_lower(dv, n, inv_n, eps, icu, icl, log_pay, log1m, c_rel):
     return log_pay + 2.0 * gu + (n - 2) * _lower_g(x * icl, eps, log1m) + c_rel * n
 
 
+@nb.njit(inline="always", **_JIT)
+def _record(w, n, dv, ok, lm0, slope, c_rel):
+    """Keep phi(n) [log kg] and its slope d phi / d dv [s/m], taken at dv [m/s], in the work
+    array (inf and 0 when n cannot be built); return phi(n)."""
+    w[DREF, n] = dv
+    if ok:
+        phi = lm0 + c_rel * n
+        w[PHI, n] = phi
+        w[SLOPE, n] = slope
+        return phi
+    w[PHI, n] = math.inf
+    w[SLOPE, n] = 0.0
+    return math.inf
+
+
+@nb.njit(inline="always", **_JIT)
+def _keep_certificate(w, value, slope_bound, dv):
+    """Keep the certified lower bound above the scanned range, its slope bound and its dv."""
+    w[WS, 5] = value
+    w[WS, 6] = slope_bound
+    w[WS, 7] = dv
+
+
 @nb.njit(inline='always', **_JIT)
 def _choose_stages(dv, dv_floor, eps, lei, log1m, cu, cl, log_pay, c_rel, nmax, warm, w):
     """Global argmin over n = 1..nmax of phi(n) = log m0(n) + C n (Eq. nstar in logs).
@@ -296,11 +319,8 @@ def _choose_stages(dv, dv_floor, eps, lei, log1m, cu, cl, log_pay, c_rel, nmax, 
                     continue
             ok, lm0, slope, gl, glp, ub, eb, gmax = _stage_terms(dv, n, eps, cu, cl, log_pay, log1m)
             top = n
-            w[DREF, n] = dv
+            phi = _record(w, n, dv, ok, lm0, slope, c_rel)
             if ok:
-                phi = lm0 + c_rel * n
-                w[PHI, n] = phi
-                w[SLOPE, n] = slope
                 falling_fast = phi - prev_phi <= -c_rel
                 prev_phi = phi
                 if phi < best_phi:
@@ -310,13 +330,8 @@ def _choose_stages(dv, dv_floor, eps, lei, log1m, cu, cl, log_pay, c_rel, nmax, 
                 if not falling_fast:
                     cert = _certified(dv, n, lm0, gl, glp, c_rel, best_phi, delta, a_lb, b_lb)
                     if cert != -math.inf:
-                        w[WS, 5] = cert
-                        w[WS, 6] = gmax
-                        w[WS, 7] = dv
+                        _keep_certificate(w, cert, gmax, dv)
                         break
-            else:
-                w[PHI, n] = math.inf
-                w[SLOPE, n] = 0.0
             n += 1
         w[WS, 2] = top
         # 3. below n^: exact terms only where the lower bound could still win
@@ -327,16 +342,9 @@ def _choose_stages(dv, dv_floor, eps, lei, log1m, cu, cl, log_pay, c_rel, nmax, 
                     > best_phi + SKIP_MARGIN):
                 continue
             ok, lm0, slope, gl, glp, ub, eb, gmax = _stage_terms(dv, m, eps, cu, cl, log_pay, log1m)
-            w[DREF, m] = dv
-            if ok:
-                phi = lm0 + c_rel * m
-                w[PHI, m] = phi
-                w[SLOPE, m] = slope
-                if phi <= best_phi:  # ties to the smaller n
-                    best_phi, best_n, best_lm0, best_ub, best_eb = phi, m, lm0, ub, eb
-            else:
-                w[PHI, m] = math.inf
-                w[SLOPE, m] = 0.0
+            phi = _record(w, m, dv, ok, lm0, slope, c_rel)
+            if ok and phi <= best_phi:  # ties to the smaller n
+                best_phi, best_n, best_lm0, best_ub, best_eb = phi, m, lm0, ub, eb
     else:
         lo = int(w[WS, 1])
         hi = int(w[WS, 2])
@@ -346,15 +354,9 @@ def _choose_stages(dv, dv_floor, eps, lei, log1m, cu, cl, log_pay, c_rel, nmax, 
         if nprev > 0:
             ok, lm0, slope, gl, glp, ub, eb, gmax = _stage_terms(dv, nprev, eps, cu, cl, log_pay,
                                                              log1m)
-            w[DREF, nprev] = dv
+            phi = _record(w, nprev, dv, ok, lm0, slope, c_rel)
             if ok:
-                phi = lm0 + c_rel * nprev
-                w[PHI, nprev] = phi
-                w[SLOPE, nprev] = slope
                 best_phi, best_n, best_lm0, best_ub, best_eb = phi, nprev, lm0, ub, eb
-            else:
-                w[PHI, nprev] = math.inf
-                w[SLOPE, nprev] = 0.0
         # below the stored range: only if dv fell, smaller n may have become buildable
         if d < 0.0:
             for n in range(_first_buildable(dv, cu, cl, lei), lo):
@@ -386,16 +388,9 @@ def _choose_stages(dv, dv_floor, eps, lei, log1m, cu, cl, log_pay, c_rel, nmax, 
             elif w[PHI, n] + (dv - w[DREF, n]) * s > best_phi:
                 continue
             ok, lm0, slope, gl, glp, ub, eb, gmax = _stage_terms(dv, n, eps, cu, cl, log_pay, log1m)
-            w[DREF, n] = dv
-            if ok:
-                phi = lm0 + c_rel * n
-                w[PHI, n] = phi
-                w[SLOPE, n] = slope
-                if phi < best_phi or (phi == best_phi and n < best_n):
-                    best_phi, best_n, best_lm0, best_ub, best_eb = phi, n, lm0, ub, eb
-            else:
-                w[PHI, n] = math.inf
-                w[SLOPE, n] = 0.0
+            phi = _record(w, n, dv, ok, lm0, slope, c_rel)
+            if ok and (phi < best_phi or (phi == best_phi and n < best_n)):
+                best_phi, best_n, best_lm0, best_ub, best_eb = phi, n, lm0, ub, eb
         # above the scanned range: phi_m(dv_c) >= V for all m >= hi at the certificate's dv_c;
         # by convexity in dv and g' increasing, phi_m(dv) >= V + (dv - dv_c) s with s the
         # largest per-stage derivative at hi when dv < dv_c and the smallest, 1/(c_max (1 -
@@ -412,24 +407,16 @@ def _choose_stages(dv, dv_floor, eps, lei, log1m, cu, cl, log_pay, c_rel, nmax, 
                 while n <= nmax:
                     ok, lm0, slope, gl, glp, ub, eb, gmax = _stage_terms(dv, n, eps, cu, cl,
                                                                          log_pay, log1m)
-                    w[DREF, n] = dv
+                    phi = _record(w, n, dv, ok, lm0, slope, c_rel)
                     w[WS, 2] = n
                     if ok:
-                        phi = lm0 + c_rel * n
-                        w[PHI, n] = phi
-                        w[SLOPE, n] = slope
                         if phi < best_phi or (phi == best_phi and n < best_n):
                             best_phi, best_n, best_lm0, best_ub, best_eb = phi, n, lm0, ub, eb
                         cert = _certified(dv, n, lm0, gl, glp, c_rel, best_phi, delta, a_lb,
                                           b_lb)
                         if cert != -math.inf:
-                            w[WS, 5] = cert
-                            w[WS, 6] = gmax
-                            w[WS, 7] = dv
+                            _keep_certificate(w, cert, gmax, dv)
                             break
-                    else:
-                        w[PHI, n] = math.inf
-                        w[SLOPE, n] = 0.0
                     n += 1
     w[WS, 3] = best_n
     if best_n == 0:

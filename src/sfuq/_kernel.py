@@ -726,6 +726,14 @@ def _gather(inputs, shape, strides, j0, m, idx, buf):
 
 
 @nb.njit(**_JIT)
+def _scratch(inputs, shape):
+    """One thread's work array (:func:`make_work`), and the index and input blocks of
+    :func:`_gather`."""
+    return (make_work(int(inputs[N_INPUTS - 1].max())),
+            np.empty((BLOCK, shape.shape[0]), dtype=np.int64), np.empty((BLOCK, N_INPUTS)))
+
+
+@nb.njit(**_JIT)
 def _geophysics_plausible(mu, beta):
     """Robust convection and an active dynamo at planet mass mu [Earth masses] and
     mass-radius exponent beta [-]: :func:`sfuq.geophysics.geophysics_plausible`, same tests."""
@@ -739,10 +747,8 @@ def _geophysics_plausible(mu, beta):
 def solve_flat(inputs, shape, strides, reliability, start, stop, fout, iout, bout):
     """Solve elements start..stop-1 of the broadcast grid into fout[:, k] (FLOAT_OUTPUTS),
     iout[:, k] (INT_OUTPUTS, int64) and bout[:, k] (FLAG_OUTPUTS, int8)."""
-    w_owner = make_work(int(inputs[N_INPUTS - 1].max()))
+    w_owner, idx, v = _scratch(inputs, shape)
     w = _borrow(w_owner)
-    idx = np.empty((BLOCK, shape.shape[0]), dtype=np.int64)
-    v = np.empty((BLOCK, N_INPUTS))
     for j0 in range(start, stop, BLOCK):
         m = min(BLOCK, stop - j0)
         _gather(inputs, shape, strides, j0, m, idx, v)
@@ -868,10 +874,8 @@ def _ceiling_one(v, reliability, m_lo, m_hi, tol, w):
 def ceiling_flat(inputs, shape, strides, reliability, m_lo, m_hi, tol, start, stop, mass_out,
                  code_out):
     """Ceilings for elements start..stop-1 of the broadcast grid (planet mass input ignored)."""
-    w_owner = make_work(int(inputs[N_INPUTS - 1].max()))
+    w_owner, idx, buf = _scratch(inputs, shape)
     w = _borrow(w_owner)
-    idx = np.empty((BLOCK, shape.shape[0]), dtype=np.int64)
-    buf = np.empty((BLOCK, N_INPUTS))
     for j0 in range(start, stop, BLOCK):
         m = min(BLOCK, stop - j0)
         _gather(inputs, shape, strides, j0, m, idx, buf)

@@ -47,7 +47,7 @@ therefore return tuples of scalars and share one work array per thread (:func:`m
 passed as a borrowed view with no count (:func:`_borrow`): 77 atomic operations per vehicle,
 which had taken a third of the time, became none. The vehicle, its drag fixed point and the
 stage search are inlined into the drivers (numba-level ``inline='always'``): 9% faster, for
-about 25 s more compilation on the first call after an install (then cached).
+a longer first compilation after an install or an edit (35-50 s instead of 10 s; then cached).
 """
 
 from __future__ import annotations

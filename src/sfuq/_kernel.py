@@ -252,8 +252,10 @@ def _keep_certificate(w, value, slope_bound, dv):
 def _choose_stages(dv, dv_floor, eps, lei, log1m, cu, cl, log_pay, c_rel, nmax, warm, w):
     """Global argmin over n = 1..nmax of phi(n) = log m0(n) + C n (Eq. nstar in logs).
 
-    Cold (warm = False): the cheap lower bounds of :func:`_phi_lower` are taken upward from the
-    first buildable n to their first rise; from their minimum n^ the exact terms are taken
+    dv and dv_floor (the drag-free delta-v, <= dv in every pass) are in m/s. Cold (warm =
+    False): the cheap lower bounds of :func:`_phi_lower`, taken at dv_floor so that they hold
+    in every later pass, run upward from the first buildable n to their first rise; from their
+    minimum n^ the exact terms are taken
     upward until a certificate (:func:`_certified`) shows that no larger n can win, then
     downward only where the lower bound does not already exceed the best by SKIP_MARGIN.
     phi(n) and d phi / d dv (or the lower bound and the marker LB_ONLY) are kept in rows PHI and

@@ -299,3 +299,43 @@ def test_stage_lower_bound_is_below_and_close_to_the_exact_objective():
             assert phi - lb < 3e-5 * n[i], (i, phi - lb)
             close += 1
     assert below > 5000 and close > 2000
+
+
+def test_taylor_step_matches_a_fresh_sizing_and_refuses_long_steps():
+    """_taylor_step moves a stored stage count to a nearby delta-v to 1e-13 of _stage_terms
+    (phi, u and E of the bottom stage), refuses steps above TAYLOR_STEP or stages with q > 1/2,
+    and does not move an entry twice."""
+    from sfuq import _kernel
+
+    rng = np.random.default_rng(2)
+    moved = refused = 0
+    for _ in range(3000):
+        n = int(rng.integers(1, 40))
+        dv = rng.uniform(5e3, 3e4)
+        eps = rng.uniform(0.03, 0.2)
+        cu, cl = rng.uniform(400, 460) * 9.80665, rng.uniform(280, 360) * 9.80665
+        c_rel, log_pay, log1m = -math.log(rng.uniform(0.9, 0.999)), math.log(1e3), math.log1p(-eps)
+        ok, lm0, slope, gl, glp, ub, eb, gmax = _kernel._stage_terms(dv, n, eps, cu, cl, log_pay,
+                                                                      log1m)
+        if not ok:
+            continue
+        w = _kernel.make_work(60)
+        _kernel._record(w, n, dv, ok, lm0, slope, c_rel, glp, ub, eb)
+        step = _kernel.TAYLOR_STEP * n * min(cu, cl) * rng.uniform(-1.5, 1.5)
+        res = _kernel._taylor_step(w, n, dv + step, cu, cl, c_rel)
+        exact = _kernel._stage_terms(dv + step, n, eps, cu, cl, log_pay, log1m)
+        q_max = eps * math.exp(dv / n / min(cu, cl)) if n > 2 else eps * math.exp(dv / n / cu)
+        if abs(abs(step) / (_kernel.TAYLOR_STEP * n * min(cu, cl)) - 1) < 1e-9 or abs(
+                q_max - 0.5) < 1e-9:
+            continue  # on a threshold: either answer is right
+        if abs(step) > _kernel.TAYLOR_STEP * n * min(cu, cl) or q_max > 0.5:
+            assert not res[0]
+            refused += 1
+            continue
+        assert res[0] and exact[0]
+        assert abs(res[1] - (exact[1] + c_rel * n)) < 1e-13 * abs(res[1])
+        assert abs(res[3] - exact[5]) < 1e-13 * exact[5]
+        assert abs(res[4] - exact[6]) < 1e-13 * exact[6]
+        assert not _kernel._taylor_step(w, n, dv + 2 * step, cu, cl, c_rel)[0]  # not twice
+        moved += 1
+    assert moved > 500 and refused > 500

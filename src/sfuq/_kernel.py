@@ -31,6 +31,9 @@ on the default priors.
 Later drag passes (warm). phi_n is convex in D, so its tangent at the D where it was last
 evaluated bounds it below at any other D; only stage counts whose bound can still beat the best
 are evaluated again, and the certificate above the scanned range is carried over the same way.
+The previous choice is sized again, or, when D moved by less than TAYLOR_STEP per stage (the
+last pass, about 0.05 m/s), moved by a second-order Taylor step (:func:`_taylor_step`, within
+1e-13 of a fresh sizing).
 
 Drag fixed point. The reference path's iteration from the 118 m/s-per-bar seed, with Aitken's
 extrapolation after two plain passes at the same stage count; when it cycles between stage
@@ -100,7 +103,7 @@ _JIT = dict(cache=True, nogil=True, fastmath=False, error_model="numpy")
 # Rows of the work array (one per thread, reused across vehicles): stage-count tangents of the
 # warm passes, the search state and the stage counts of the drag passes. The compiled helpers
 # take this one array and return scalars, so the loops touch no reference counts.
-PHI, SLOPE, DREF, WS, HIST, INV = 0, 1, 2, 3, 4, 5
+PHI, SLOPE, DREF, WS, HIST, INV, GLP, UB, EB = 0, 1, 2, 3, 4, 5, 6, 7, 8
 
 
 @nb.njit(**_JIT)
@@ -226,18 +229,70 @@ def _phi_lower(dv, n, inv_n, eps, icu, icl, log_pay, log1m, c_rel):
 
 
 @nb.njit(inline="always", **_JIT)
-def _record(w, n, dv, ok, lm0, slope, c_rel):
-    """Keep phi(n) [log kg] and its slope d phi / d dv [s/m], taken at dv [m/s], in the work
-    array (inf and 0 when n cannot be built); return phi(n)."""
+def _record(w, n, dv, ok, lm0, slope, c_rel, glp, ub, eb):
+    """Keep phi(n) [log kg], its slope d phi / d dv [s/m], g_l' and the bottom stage's u and
+    E, taken at dv [m/s], in the work array (inf and 0 when n cannot be built); return phi(n)."""
     w[DREF, n] = dv
     if ok:
         phi = lm0 + c_rel * n
         w[PHI, n] = phi
         w[SLOPE, n] = slope
+        w[GLP, n] = glp if n > 2 else 0.0  # NaN marks an entry moved by _taylor_step
+        w[UB, n] = ub
+        w[EB, n] = eb
         return phi
     w[PHI, n] = math.inf
     w[SLOPE, n] = 0.0
     return math.inf
+
+
+TAYLOR_STEP = 1.0e-5
+"""Largest per-stage step |d dv| / (n c_min) [-] over which the last choice is moved by a
+second-order Taylor step instead of sized again (with q <= 1/2 the third-order remainder is
+below 1e-15 per stage)."""
+
+
+@nb.njit(inline="always", **_JIT)
+def _taylor_step(w, n, dv, cu, cl, c_rel):
+    """phi(n), log m0, u and E of the bottom stage moved from the stored dv to dv by a
+    second-order Taylor step, or ok = False when the step is too long or a stage too close to
+    its limit (q > 1/2). The curvature comes from the stored slopes: g' = 1/(c (1 - q)) gives
+    q = 1 - 1/(c g') and g'' = q g'^2; d2 log m0 / d dv2 = (2 q_u g_u'^2 + (n-2) q_l g_l'^2)/n^2.
+    The entry is stored as moved, with g_l' cleared so that it is not moved twice.
+    """
+    dd = dv - w[DREF, n]
+    s1 = w[SLOPE, n]
+    glp = w[GLP, n]
+    if w[PHI, n] == math.inf or s1 <= 0.0 or glp != glp:
+        return False, 0.0, 0.0, 0.0, 0.0
+    if abs(dd) > TAYLOR_STEP * n * min(cu, cl):
+        return False, 0.0, 0.0, 0.0, 0.0
+    if n <= 2:
+        gup = s1
+        qu = 1.0 - 1.0 / (cu * gup)
+        if qu > 0.5:
+            return False, 0.0, 0.0, 0.0, 0.0
+        s2 = qu * gup * gup / n
+        cb = cu
+    else:
+        gup = (n * s1 - (n - 2) * glp) / 2.0
+        qu = 1.0 - 1.0 / (cu * gup)
+        ql = 1.0 - 1.0 / (cl * glp)
+        if qu > 0.5 or ql > 0.5:
+            return False, 0.0, 0.0, 0.0, 0.0
+        s2 = (2.0 * qu * gup * gup + (n - 2) * ql * glp * glp) / (n * n)
+        cb = cl
+    phi = w[PHI, n] + dd * (s1 + 0.5 * dd * s2)
+    db = dd / (n * cb)
+    ub = w[UB, n] + db
+    eb = w[EB, n] * (1.0 + db * (1.0 + db * (0.5 + db * (1.0 / 6.0))))
+    w[DREF, n] = dv
+    w[PHI, n] = phi
+    w[SLOPE, n] = s1 + dd * s2
+    w[GLP, n] = math.nan
+    w[UB, n] = ub
+    w[EB, n] = eb
+    return True, phi, phi - c_rel * n, ub, eb
 
 
 @nb.njit(inline="always", **_JIT)
@@ -321,7 +376,7 @@ def _choose_stages(dv, dv_floor, eps, lei, log1m, cu, cl, log_pay, c_rel, nmax, 
                     continue
             ok, lm0, slope, gl, glp, ub, eb, gmax = _stage_terms(dv, n, eps, cu, cl, log_pay, log1m)
             top = n
-            phi = _record(w, n, dv, ok, lm0, slope, c_rel)
+            phi = _record(w, n, dv, ok, lm0, slope, c_rel, glp, ub, eb)
             if ok:
                 falling_fast = phi - prev_phi <= -c_rel
                 prev_phi = phi
@@ -344,7 +399,7 @@ def _choose_stages(dv, dv_floor, eps, lei, log1m, cu, cl, log_pay, c_rel, nmax, 
                     > best_phi + SKIP_MARGIN):
                 continue
             ok, lm0, slope, gl, glp, ub, eb, gmax = _stage_terms(dv, m, eps, cu, cl, log_pay, log1m)
-            phi = _record(w, m, dv, ok, lm0, slope, c_rel)
+            phi = _record(w, m, dv, ok, lm0, slope, c_rel, glp, ub, eb)
             if ok and phi <= best_phi:  # ties to the smaller n
                 best_phi, best_n, best_lm0, best_ub, best_eb = phi, m, lm0, ub, eb
     else:
@@ -354,9 +409,12 @@ def _choose_stages(dv, dv_floor, eps, lei, log1m, cu, cl, log_pay, c_rel, nmax, 
         # the previous choice first, to set a good bound
         nprev = int(w[WS, 3])
         if nprev > 0:
-            ok, lm0, slope, gl, glp, ub, eb, gmax = _stage_terms(dv, nprev, eps, cu, cl, log_pay,
-                                                             log1m)
-            phi = _record(w, nprev, dv, ok, lm0, slope, c_rel)
+            # a short step (the last pass): Taylor; otherwise sized again
+            ok, phi, lm0, ub, eb = _taylor_step(w, nprev, dv, cu, cl, c_rel)
+            if not ok:
+                ok, lm0, slope, gl, glp, ub, eb, gmax = _stage_terms(dv, nprev, eps, cu, cl,
+                                                                 log_pay, log1m)
+                phi = _record(w, nprev, dv, ok, lm0, slope, c_rel, glp, ub, eb)
             if ok:
                 best_phi, best_n, best_lm0, best_ub, best_eb = phi, nprev, lm0, ub, eb
         # below the stored range: only if dv fell, smaller n may have become buildable
@@ -390,7 +448,7 @@ def _choose_stages(dv, dv_floor, eps, lei, log1m, cu, cl, log_pay, c_rel, nmax, 
             elif w[PHI, n] + (dv - w[DREF, n]) * s > best_phi:
                 continue
             ok, lm0, slope, gl, glp, ub, eb, gmax = _stage_terms(dv, n, eps, cu, cl, log_pay, log1m)
-            phi = _record(w, n, dv, ok, lm0, slope, c_rel)
+            phi = _record(w, n, dv, ok, lm0, slope, c_rel, glp, ub, eb)
             if ok and (phi < best_phi or (phi == best_phi and n < best_n)):
                 best_phi, best_n, best_lm0, best_ub, best_eb = phi, n, lm0, ub, eb
         # above the scanned range: phi_m(dv_c) >= V for all m >= hi at the certificate's dv_c;
@@ -409,7 +467,7 @@ def _choose_stages(dv, dv_floor, eps, lei, log1m, cu, cl, log_pay, c_rel, nmax, 
                 while n <= nmax:
                     ok, lm0, slope, gl, glp, ub, eb, gmax = _stage_terms(dv, n, eps, cu, cl,
                                                                          log_pay, log1m)
-                    phi = _record(w, n, dv, ok, lm0, slope, c_rel)
+                    phi = _record(w, n, dv, ok, lm0, slope, c_rel, glp, ub, eb)
                     w[WS, 2] = n
                     if ok:
                         if phi < best_phi or (phi == best_phi and n < best_n):
@@ -691,7 +749,7 @@ def _borrow(w):
 @nb.njit(**_JIT)
 def make_work(nmax):
     """The work array of one thread for stage counts up to nmax (rows PHI .. HIST)."""
-    w = np.zeros((6, max(nmax + 2, MAX_DRAG_ITERATIONS + 1, 8)))
+    w = np.zeros((9, max(nmax + 2, MAX_DRAG_ITERATIONS + 1, 8)))
     for n in range(1, nmax + 2):
         w[INV, n] = 1.0 / n
     w[WS, 4] = -1.0

@@ -114,14 +114,14 @@ def bench_kernel(cfg: dict) -> tuple[list[Figure], dict]:
     params = pr.params(x)
     solve(mass[:1000], 1.0, pr.params(x[:1000]))  # compile / load the cache
 
-    def kernel_only():
-        inputs, shape, kshape, strides = prepare_inputs(mass, 1.0, params)
-        size = int(np.prod(kshape))
-        fout = np.empty((_kernel.N_FLOAT, size))
-        iout = np.empty((_kernel.N_INT, size), dtype=np.int64)
-        bout = np.empty((_kernel.N_FLAG, size), dtype=np.int8)
+    inputs, shape, kshape, strides = prepare_inputs(mass, 1.0, params)
+    size = int(np.prod(kshape))
+
+    def kernel_only(outputs=None):
+        """Seconds of the compiled loop alone, into fresh arrays or the ones given."""
+        out = _kernel.empty_outputs(size) if outputs is None else outputs
         t0 = time.perf_counter()
-        _kernel.solve_flat(inputs, kshape, strides, True, 0, size, fout, iout, bout)
+        _kernel.solve_flat(inputs, kshape, strides, True, 0, size, *out)
         return time.perf_counter() - t0
 
     keep: dict[str, Any] = {}
@@ -139,18 +139,9 @@ def bench_kernel(cfg: dict) -> tuple[list[Figure], dict]:
     t_flat = [kernel_only() for _ in range(cfg["repeats"])]
     flat_median = float(np.median(t_flat))
     # the same loop writing into outputs that are already paged in: what remains once the
-    # first-touch page faults of 128 bytes of fresh output per vehicle are taken out
-    inputs, shape, kshape, strides = prepare_inputs(mass, 1.0, params)
-    size = int(np.prod(kshape))
-    fout = np.zeros((_kernel.N_FLOAT, size))
-    iout = np.zeros((_kernel.N_INT, size), dtype=np.int64)
-    bout = np.zeros((_kernel.N_FLAG, size), dtype=np.int8)
-    t_warm = []
-    for _ in range(cfg["repeats"]):
-        t0 = time.perf_counter()
-        _kernel.solve_flat(inputs, kshape, strides, True, 0, size, fout, iout, bout)
-        t_warm.append(time.perf_counter() - t0)
-    warm_median = float(np.median(t_warm))
+    # first-touch page faults of 115 bytes of fresh output per vehicle are taken out
+    reused = tuple(np.zeros_like(a) for a in _kernel.empty_outputs(size))
+    warm_median = float(np.median([kernel_only(reused) for _ in range(cfg["repeats"])]))
     rate = n / t_solve.median
 
     # Scalar reference path on a subsample (same draws), per vehicle, in three batches.

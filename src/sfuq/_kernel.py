@@ -93,7 +93,6 @@ N_FLAG = len(FLAG_OUTPUTS)
 BINDING_NAMES = ("none", "engines", "launch_mass", "staging")
 NONE, ENGINES, LAUNCH_MASS, STAGING = 0, 1, 2, 3
 
-_LOG_INF = math.inf
 LOG_MASS_MAX = 709.0
 """A vehicle heavier than exp(709) kg (the float64 limit) counts as one that cannot be built,
 as in the reference path, where the stage masses overflow."""
@@ -104,6 +103,10 @@ _JIT = dict(cache=True, nogil=True, fastmath=False, error_model="numpy")
 # warm passes, the search state and the stage counts of the drag passes. The compiled helpers
 # take this one array and return scalars, so the loops touch no reference counts.
 PHI, SLOPE, DREF, WS, HIST, INV, GLP, UB, EB = 0, 1, 2, 3, 4, 5, 6, 7, 8
+
+
+_UNBUILDABLE = (False, math.inf, 0.0, math.nan, math.nan, math.inf, math.inf, 0.0)
+"""What :func:`_stage_terms` returns for a stage count that cannot be built."""
 
 
 @nb.njit(**_JIT)
@@ -120,7 +123,7 @@ def _stage_terms(dv, n, eps, cu, cl, log_pay, log1m):
     eu = math.exp(uu)
     qu = eps * eu
     if qu >= 1.0:
-        return False, math.inf, 0.0, math.nan, math.nan, math.inf, math.inf, 0.0
+        return _UNBUILDABLE
     # Eq. (mwet) as a log growth factor; log(1 - q) rather than log1p(-q): 1 - q is exact for
     # q >= 1/2 and the absolute error below that is 1e-16, and log is twice as fast
     gu = uu + log1m - math.log(1.0 - qu)
@@ -128,18 +131,18 @@ def _stage_terms(dv, n, eps, cu, cl, log_pay, log1m):
     if n <= 2:
         lm0 = log_pay + n * gu
         if lm0 > LOG_MASS_MAX:
-            return False, math.inf, 0.0, math.nan, math.nan, math.inf, math.inf, 0.0
+            return _UNBUILDABLE
         return True, lm0, gup, math.nan, math.nan, uu, eu, gup
     ul = x / cl
     el = math.exp(ul)
     ql = eps * el
     if ql >= 1.0:
-        return False, math.inf, 0.0, math.nan, math.nan, math.inf, math.inf, 0.0
+        return _UNBUILDABLE
     gl = ul + log1m - math.log(1.0 - ql)
     glp = 1.0 / (cl * (1.0 - ql))
     lm0 = log_pay + 2.0 * gu + (n - 2) * gl
     if lm0 > LOG_MASS_MAX:
-        return False, math.inf, 0.0, math.nan, math.nan, math.inf, math.inf, 0.0
+        return _UNBUILDABLE
     return True, lm0, (2.0 * gup + (n - 2) * glp) / n, gl, glp, ul, el, max(gup, glp)
 
 
@@ -783,6 +786,12 @@ def _gather(inputs, shape, strides, j0, m, idx, buf):
             for d in range(nd):
                 o += idx[k, d] * strides[i, d]
             buf[k, i] = a[o]
+
+
+def empty_outputs(size):
+    """The output arrays of :func:`solve_flat` for ``size`` elements: (fout, iout, bout)."""
+    return (np.empty((N_FLOAT, size)), np.empty((N_INT, size), dtype=np.int64),
+            np.empty((N_FLAG, size), dtype=np.int8))
 
 
 @nb.njit(**_JIT)

@@ -234,9 +234,7 @@ def solve(planet_mass, surface_pressure, params: Params | None = None,
     reliability = _check_staging(staging)
     inputs, shape, kshape, strides = prepare_inputs(planet_mass, surface_pressure, params)
     size = int(np.prod(kshape))
-    fout = np.empty((_kernel.N_FLOAT, size))
-    iout = np.empty((_kernel.N_INT, size), dtype=np.int64)
-    bout = np.empty((_kernel.N_FLAG, size), dtype=np.int8)
+    fout, iout, bout = _kernel.empty_outputs(size)
     run_parallel(lambda a, b: _kernel.solve_flat(inputs, kshape, strides, reliability, a, b,
                                                  fout[:, a:b], iout[:, a:b], bout[:, a:b]),
                  size, workers)

@@ -164,6 +164,16 @@ class SobolRun:
         }
 
 
+def _grid_config(run) -> dict[str, Any]:
+    """The sampler, base size and (planet mass x pressure) grid of a gridded run, JSON-ready."""
+    return {
+        "sampler": run.sampler,
+        "samples": run.samples,
+        "planet_mass": list(run.planet_mass),
+        "surface_pressure": list(run.surface_pressure),
+    }
+
+
 @dataclass(frozen=True)
 class MapRun:
     """Probability-of-spacefaring maps on a planet-mass x pressure grid.
@@ -187,12 +197,7 @@ class MapRun:
 
     def config(self) -> dict[str, Any]:
         """JSON-ready description (stored in the manifest)."""
-        return {
-            "sampler": self.sampler,
-            "samples": self.samples,
-            "planet_mass": list(self.planet_mass),
-            "surface_pressure": list(self.surface_pressure),
-        }
+        return _grid_config(self)
 
 
 @dataclass(frozen=True)
@@ -234,10 +239,7 @@ class SensitivityMapRun:
     def config(self) -> dict[str, Any]:
         """JSON-ready description (stored in the manifest)."""
         return {
-            "sampler": self.sampler,
-            "samples": self.samples,
-            "planet_mass": list(self.planet_mass),
-            "surface_pressure": list(self.surface_pressure),
+            **_grid_config(self),
             "output": self.output,
             "log10": self.log10,
             "cap": self.cap,

@@ -68,6 +68,41 @@ def test_array_call_equals_scalar_calls():
         assert one.stages == sol.stages[i]
 
 
+def test_strided_reversed_and_read_only_inputs_give_the_contiguous_results():
+    """Columns of a sample matrix, reversed views, a transposed grid and read-only arrays are
+    laid out for the kernel without copies (or copied when they must be) and change nothing."""
+    rng = np.random.default_rng(11)
+    x = np.column_stack([rng.uniform(0.06, 0.12, 40), rng.uniform(250.0, 300.0, 40),
+                         rng.uniform(0.5, 12.0, 40)])
+    masses = x[:, 2]
+    eps = x[::-1, 0]                      # negative stride: copied
+    locked = x[:, 1].copy()
+    locked.setflags(write=False)          # read-only: passed as it is
+    pressure = np.array([[0.3, 1.0, 4.0]]).T  # (3, 1) against (40,)
+    sol = solve(masses, pressure, Params(structural_fraction=eps, isp_lower=locked))
+    ref = solve(masses.copy(), pressure.copy(),
+                Params(structural_fraction=eps.copy(), isp_lower=locked.copy()))
+    assert sol.shape == (3, 40)
+    for name in ("launch_mass", "drag_loss", "stages", "engines", "binding_code", "spacefaring"):
+        assert np.array_equal(getattr(sol, name), getattr(ref, name)), name
+    grid = solve(masses[:, None], pressure.T, Params(structural_fraction=eps[:, None]))
+    grid_t = solve(masses[:, None].T, pressure, Params(structural_fraction=eps[None, :]))
+    assert np.array_equal(grid.launch_mass.T, grid_t.launch_mass)
+
+
+def test_kernel_inputs_are_read_only_views_of_sample_columns():
+    from sfuq.model import prepare_inputs
+
+    x = np.random.default_rng(2).uniform(0.06, 0.12, (100, 4))
+    inputs, shape, kshape, strides = prepare_inputs(np.linspace(1, 5, 100), 1.0,
+                                                    Params(structural_fraction=x[:, 3]))
+    eps = inputs[2]
+    assert np.shares_memory(eps, x) and not eps.flags.writeable
+    assert shape == (100,) and strides[2, 0] == 4 and strides[1, 0] == 0
+    assert np.array_equal(eps[strides[2, 0] * np.arange(100)], x[:, 3])
+    assert all(not a.flags.writeable for a in inputs)
+
+
 def test_to_frame_is_tidy():
     sol = solve(np.array([1.0, 10.0, 30.0]), 1.0)
     df = sol.to_frame()

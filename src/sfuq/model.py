@@ -138,16 +138,18 @@ def _check_staging(staging: str) -> bool:
 
 
 def prepare_inputs(planet_mass, surface_pressure, params: Params):
-    """Validate and lay out the kernel inputs without broadcasting copies.
+    """Validate and lay out the kernel inputs without copies.
 
     Returns
     -------
     inputs : tuple of 1-D float arrays
-        In :data:`sfuq._kernel.INPUT_NAMES` order.
+        In :data:`sfuq._kernel.INPUT_NAMES` order: read-only views of the memory of each input
+        (a column of a sample matrix stays where it is, no contiguous copy).
     shape : tuple of int
         The broadcast shape.
     kshape, strides : ndarray of int64
-        Shape (at least 1-D) and per-input element strides for the kernel.
+        Shape (at least 1-D) and per-input element strides for the kernel: element ``idx`` of
+        the broadcast grid of input ``i`` is ``inputs[i][sum(idx * strides[i])]``.
     """
     if not isinstance(params, Params):
         raise TypeError(f"params must be a sfuq.model.Params, got {type(params).__name__}")
@@ -160,12 +162,31 @@ def prepare_inputs(planet_mass, surface_pressure, params: Params):
     strides = np.zeros((len(arrays), kshape.size), dtype=np.int64)
     flat = []
     for i, a in enumerate(arrays):
-        a = np.ascontiguousarray(a, dtype=np.float64)
-        if shape:
-            view = np.broadcast_to(a, shape)
-            strides[i] = [s // a.itemsize for s in view.strides]
-        flat.append(a.reshape(-1))
+        flat_i, strides_i = _flat_view(a, shape)
+        flat.append(flat_i)
+        strides[i] = strides_i
     return tuple(flat), shape, kshape, strides
+
+
+def _flat_view(a: np.ndarray, shape: tuple[int, ...]):
+    """A read-only 1-D float64 view spanning the memory of ``a``, and its element strides in
+    the broadcast ``shape`` (0 along broadcast axes).
+
+    Every input gets the same (read-only) type, so the compiled kernels have one signature
+    whatever the caller passes. Only an array that cannot be addressed by non-negative element
+    strides (reversed or misaligned views, other dtypes) is copied first.
+    """
+    a = np.asarray(a, dtype=np.float64)
+    item = a.itemsize
+    axes = list(zip(a.shape, a.strides, strict=True))
+    if a.size == 0 or not a.flags.aligned or any(n > 1 and (s < 0 or s % item) for n, s in axes):
+        a = np.ascontiguousarray(a)
+        axes = list(zip(a.shape, a.strides, strict=True))
+    span = 0 if a.size == 0 else 1 + sum((n - 1) * (s // item) for n, s in axes if n > 1)
+    flat = np.lib.stride_tricks.as_strided(a, shape=(span,), strides=(item,), writeable=False)
+    if not shape:
+        return flat, [0]
+    return flat, [s // item for s in np.broadcast_to(a, shape).strides]
 
 
 def run_parallel(work, size: int, workers: int | None) -> None:
@@ -245,9 +266,8 @@ def solve(planet_mass, surface_pressure, params: Params | None = None,
     # spacefaring: binding "none" and geophysics_plausible, decided in the kernel
     out["drag_converged"] = bout[1].view(bool).reshape(shape)
     out["spacefaring"] = bout[2].view(bool).reshape(shape)
-    mass = np.broadcast_to(inputs[0].reshape(np.shape(planet_mass)), shape)
     return Solution(
-        planet_mass=np.array(mass),
+        planet_mass=np.array(np.broadcast_to(np.asarray(planet_mass, dtype=float), shape)),
         surface_pressure=np.array(np.broadcast_to(np.asarray(surface_pressure, dtype=float),
                                                   shape)),
         staging=staging,

@@ -238,6 +238,25 @@ def test_non_converging_drag_iteration_is_settled_self_consistently():
     assert math.isclose(float(again), float(sol.drag_loss), rel_tol=1e-9)
 
 
+def test_fallback_keeps_a_drag_below_the_resolution_of_delta_v():
+    """A 1e72 kg vehicle (eps = 0.5, Isp = 150 s, 77 stages) has a drag loss of 1e-19 m/s, far
+    below one ulp of its 40 km/s budget. At 200 bar the 23.6 km/s seed overshoots what can be
+    built and the fallback settles the vehicle: its drag is still the vehicle's own (it was
+    once reported as 0, below the 1e-19 m/s found at 100 bar by the iteration)."""
+    p = Params(structural_fraction=0.5, isp_upper=150.0, isp_lower=150.0, drag_coefficient=1.0,
+               stage_reliability=1.0, thrust_to_weight=2.0, max_stages=77)
+    low, high = solve(100.0, 100.0, p), solve(100.0, 200.0, p)
+    assert low.drag_converged and not high.drag_converged
+    assert float(low.drag_loss) > 0.0
+    assert float(high.drag_loss) >= float(low.drag_loss)
+    assert float(high.delta_v) == float(high.escape_velocity + high.gravity_loss)
+    again = atmosphere.drag_loss(high.launch_mass, high.first_stage_mass, 200.0,
+                                 high.surface_gravity, 1.0, 2.0, 0.5)
+    assert math.isclose(float(again), float(high.drag_loss), rel_tol=1e-12)
+    ref = solve_one(100.0, 200.0, p)
+    assert math.isclose(ref["drag_loss"], float(high.drag_loss), rel_tol=1e-12)
+
+
 # --- infeasible vehicles and constraints ------------------------------------------------------
 
 def test_unbuildable_vehicle_is_flagged_not_raised():

@@ -580,41 +580,47 @@ def _drag_of(q_drag, lm0, share):
 
 @nb.njit(**_JIT)
 def _own_fixed_point(n, v_base, q_drag, eps, cu, cl, log_pay):
-    """Self-consistent drag of the n-stage vehicle by bisection: D = v_base + drag_n(D).
+    """Self-consistent drag of the n-stage vehicle by bisection: d = drag_n(v_base + d).
 
-    F(D) = v_base + drag_n(D) - D is positive at D = v_base and negative near the largest
-    buildable D (m0 diverges there and the drag per unit mass vanishes); the bracket is widened
-    from [v_base, v_base + drag_n(v_base)] by doubling until F < 0 at its top, then bisected.
+    F(d) = drag_n(v_base + d) - d is >= 0 at d = 0 and negative near the largest buildable
+    budget (m0 diverges there and the drag per unit mass vanishes); the bracket is widened from
+    [0, drag_n(v_base)] by doubling until F < 0 at its top, then bisected to 1e-13 of d. The
+    bracket is kept in d, not in the budget v_base + d, so that a drag below the resolution of
+    the budget is still found (a 1e72 kg vehicle has a drag of 1e-19 m/s on a 40 km/s budget).
     Returns the drag loss [m/s], or -1 when the n-stage vehicle cannot be built without drag.
     """
     log1m = math.log1p(-eps)
     ok, lm0, slope, gl, glp, ub, eb, gmax = _stage_terms(v_base, n, eps, cu, cl, log_pay, log1m)
     if not ok:
         return -1.0
-    lo = v_base
-    hi = v_base + _drag_of(q_drag, lm0, _bottom_share(ub, eb, eps))
-    # drag_n(D) can grow with D for many small stages (m1/m0 grows), so widen the bracket until
-    # F(hi) < 0; F < 0 near the largest buildable D, where m0 diverges and the drag vanishes
+    lo = 0.0
+    hi = _drag_of(q_drag, lm0, _bottom_share(ub, eb, eps))
+    if hi == 0.0:
+        return 0.0
+    # drag_n can grow with the budget for many small stages (m1/m0 grows), so widen the bracket
+    # until F(hi) < 0
     for _ in range(200):
-        ok, lm0, slope, gl, glp, ub, eb, gmax = _stage_terms(hi, n, eps, cu, cl, log_pay, log1m)
+        ok, lm0, slope, gl, glp, ub, eb, gmax = _stage_terms(v_base + hi, n, eps, cu, cl, log_pay,
+                                                             log1m)
         if not ok:
             break
-        if v_base + _drag_of(q_drag, lm0, _bottom_share(ub, eb, eps)) - hi < 0.0:
+        if _drag_of(q_drag, lm0, _bottom_share(ub, eb, eps)) - hi < 0.0:
             break
         lo = hi
-        hi = v_base + 2.0 * (hi - v_base)
+        hi = 2.0 * hi
     for _ in range(200):
         if hi - lo <= 1e-13 * hi:
             break
         mid = 0.5 * (lo + hi)
         if mid <= lo or mid >= hi:
             break
-        ok, lm0, slope, gl, glp, ub, eb, gmax = _stage_terms(mid, n, eps, cu, cl, log_pay, log1m)
-        if ok and v_base + _drag_of(q_drag, lm0, _bottom_share(ub, eb, eps)) - mid >= 0.0:
+        ok, lm0, slope, gl, glp, ub, eb, gmax = _stage_terms(v_base + mid, n, eps, cu, cl,
+                                                             log_pay, log1m)
+        if ok and _drag_of(q_drag, lm0, _bottom_share(ub, eb, eps)) - mid >= 0.0:
             lo = mid
         else:
             hi = mid
-    return lo - v_base
+    return lo
 
 
 @nb.njit(**_JIT)

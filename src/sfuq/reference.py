@@ -170,34 +170,35 @@ def solve_one(planet_mass, surface_pressure, p, staging="reliability"):
     if not converged:
         # the iteration cycles between stage counts (near a switch) or oscillates (drag losses of
         # several km/s): size every stage count at its own self-consistent drag, found by
-        # bisection on F(D) = v_base + drag_n(D) - D (positive at D = v_base, negative where
-        # the vehicle grows without bound), and keep the lowest objective, ties to the smaller n
+        # bisection on F(d) = drag_n(v_base + d) - d (>= 0 at d = 0, negative where the vehicle
+        # grows without bound), and keep the lowest objective, ties to the smaller n; the
+        # bracket is kept in d, so that a drag below the resolution of the budget is still found
         v_base = v_esc + dv_grav
         candidates = []
         for n in range(1, nmax + 1):
             sized = _launch_mass(v_base, n, eps, isp_u, isp_l, payload)
             if sized is None:
                 continue
-            lo, hi = v_base, v_base + drag_of(*sized)
-            for _ in range(200):  # widen until F(hi) < 0 (drag_n may grow with D)
-                s_hi = _launch_mass(hi, n, eps, isp_u, isp_l, payload)
-                if s_hi is None or v_base + drag_of(*s_hi) - hi < 0.0:
+            lo, hi = 0.0, drag_of(*sized)
+            for _ in range(200 if hi > 0.0 else 0):  # widen until F(hi) < 0 (drag_n may grow)
+                s_hi = _launch_mass(v_base + hi, n, eps, isp_u, isp_l, payload)
+                if s_hi is None or drag_of(*s_hi) - hi < 0.0:
                     break
-                lo, hi = hi, v_base + 2.0 * (hi - v_base)
-            for _ in range(200):
+                lo, hi = hi, 2.0 * hi
+            for _ in range(200 if hi > 0.0 else 0):
                 mid = 0.5 * (lo + hi)
                 if hi - lo <= 1e-13 * hi or mid <= lo or mid >= hi:
                     break
-                s_mid = _launch_mass(mid, n, eps, isp_u, isp_l, payload)
-                if s_mid is not None and v_base + drag_of(*s_mid) - mid >= 0.0:
+                s_mid = _launch_mass(v_base + mid, n, eps, isp_u, isp_l, payload)
+                if s_mid is not None and drag_of(*s_mid) - mid >= 0.0:
                     lo = mid
                 else:
                     hi = mid
-            sized = _launch_mass(lo, n, eps, isp_u, isp_l, payload)
+            sized = _launch_mass(v_base + lo, n, eps, isp_u, isp_l, payload)
             if sized is None:
                 continue
             objective = math.log(sized[0]) - (n * math.log(rs) if reliability else 0.0)
-            candidates.append((objective, n, lo - v_base, sized))
+            candidates.append((objective, n, lo, sized))
         best = None
         if candidates:
             objective, n, dv_drag, sized = min(candidates)

@@ -355,6 +355,51 @@ def test_stage_lower_bound_is_below_and_close_to_the_exact_objective():
     assert below > 5000 and close > 2000
 
 
+def test_block_of_lower_bounds_equals_the_bounds_one_at_a_time():
+    """The vectorized first-pass bounds (_phi_lower_block, no branch in the loop) are the scalar
+    _phi_lower, unbuildable stages (inf) included, and mark their rows as bounds only."""
+    from sfuq import _kernel
+
+    rng = np.random.default_rng(5)
+    for _ in range(300):
+        dv = rng.uniform(3e3, 6e4)
+        eps = rng.uniform(0.02, 0.5)
+        icu, icl = 1.0 / (rng.uniform(150.0, 470.0, 2) * 9.80665)
+        log_pay, c_rel = math.log(rng.uniform(1.0, 1e5)), -math.log(rng.uniform(0.85, 1.0))
+        m0 = int(rng.integers(1, 30))
+        m1 = m0 + int(rng.integers(0, 2 * _kernel.LB_BLOCK))
+        w = _kernel.make_work(m1 + 1)
+        w[_kernel.PHI] = w[_kernel.SLOPE] = -7.0
+        _kernel._phi_lower_block(dv, m0, m1, eps, icu, icl, log_pay, math.log1p(-eps), c_rel,
+                                 w[_kernel.PHI], w[_kernel.SLOPE], w[_kernel.DREF],
+                                 w[_kernel.GLP], w[_kernel.INV])
+        one = [_kernel._phi_lower(dv, n, 1.0 / n, eps, icu, icl, log_pay, math.log1p(-eps),
+                                  c_rel) for n in range(m0, m1)]
+        np.testing.assert_allclose(w[_kernel.PHI, m0:m1], one, rtol=1e-15)
+        assert np.all(w[_kernel.SLOPE, m0:m1] == _kernel.LB_ONLY)
+        assert np.all(w[_kernel.DREF, m0:m1] == dv)
+        assert np.all(w[_kernel.PHI, m1:] == -7.0) and np.all(w[_kernel.PHI, :m0] == -7.0)
+
+
+def test_repeated_and_changing_parameters_give_the_scalar_results():
+    """The kernel keeps the terms of the last parameter values seen (logs of payload, R_s and
+    eps, the tank width) and reuses them while they repeat: runs of equal and changing values,
+    in any order, give each vehicle's own scalar result."""
+    pay = np.array([1000.0, 1000.0, 5.0, 5.0, 1000.0, 20.0, 20.0, 20.0])
+    eps = np.array([0.08, 0.08, 0.08, 0.12, 0.12, 0.08, 0.08, 0.10])
+    rs = np.array([0.99, 0.95, 0.95, 0.95, 0.99, 0.99, 0.99, 0.99])
+    rho = np.array([1000.0, 1000.0, 1000.0, 1000.0, 1000.0, 1000.0, 800.0, 800.0])
+    mass = np.array([2.0, 2.0, 2.0, 7.0, 7.0, 0.5, 0.5, 12.0])
+    p = Params(payload_mass=pay, structural_fraction=eps, stage_reliability=rs,
+               propellant_density=rho)
+    sol = solve(mass, 1.0, p)
+    for i in range(len(mass)):
+        one = solve(mass[i], 1.0, Params(payload_mass=pay[i], structural_fraction=eps[i],
+                                         stage_reliability=rs[i], propellant_density=rho[i]))
+        for name in ("launch_mass", "drag_loss", "stages", "engines", "mission_reliability"):
+            assert getattr(sol, name)[i] == getattr(one, name), (name, i)
+
+
 def test_taylor_step_matches_a_fresh_sizing_and_refuses_long_steps():
     """_taylor_step moves a stored stage count to a nearby delta-v to 1e-13 of _stage_terms
     (phi, u and E of the bottom stage), refuses steps above TAYLOR_STEP or stages with q > 1/2,

@@ -26,7 +26,10 @@ Starting the scan (:func:`_phi_lower`). Polynomial lower bounds of phi, with e^u
 below e^u u^6 / 720). They are taken from the first buildable n to their first rise; exact
 terms follow from their minimum upward to a certificate, and below it only where the bound does
 not exceed the best by SKIP_MARGIN. About 2.7 exact evaluations instead of 9 in the first pass
-on the default priors.
+on the default priors. The first-pass bounds are computed 12 stage counts at a time in a loop
+with no branch, which numba/LLVM vectorizes (AVX2): 8% faster than one at a time. Up to n^
+they do not increase with n, so a later pass passes over all of them when the one at n^ - 1
+cannot win.
 
 Later drag passes (warm). phi_n is convex in D, so its tangent at the D where it was last
 evaluated bounds it below at any other D; only stage counts whose bound can still beat the best
@@ -100,9 +103,10 @@ _JIT = dict(cache=True, nogil=True, fastmath=False, error_model="numpy")
 
 
 # Rows of the work array (one per thread, reused across vehicles): stage-count tangents of the
-# warm passes, the search state and the stage counts of the drag passes. The compiled helpers
-# take this one array and return scalars, so the loops touch no reference counts.
-PHI, SLOPE, DREF, WS, HIST, INV, GLP, UB, EB = 0, 1, 2, 3, 4, 5, 6, 7, 8
+# warm passes, the search state, the stage counts of the drag passes and (MEMO) the terms of
+# the last parameter values seen. The compiled helpers take this one array and return
+# scalars, so the loops touch no reference counts.
+PHI, SLOPE, DREF, WS, HIST, INV, GLP, UB, EB, MEMO = 0, 1, 2, 3, 4, 5, 6, 7, 8, 9
 
 
 _UNBUILDABLE = (False, math.inf, 0.0, math.nan, math.nan, math.inf, math.inf, 0.0)
@@ -231,6 +235,48 @@ def _phi_lower(dv, n, inv_n, eps, icu, icl, log_pay, log1m, c_rel):
     return log_pay + 2.0 * gu + (n - 2) * _lower_g(x * icl, eps, log1m) + c_rel * n
 
 
+LB_BLOCK = 12
+"""Stage counts whose first-pass lower bounds are computed together (one vectorized loop)."""
+
+
+@nb.njit(**_JIT_FMA)
+def _phi_lower_block(dv, m0, m1, eps, icu, icl, log_pay, log1m, c_rel, phi, slope, dref, glp,
+                     inv):
+    """:func:`_phi_lower` for n = m0 .. m1-1 into phi (row PHI of the work array), with the
+    marker LB_ONLY in slope (row SLOPE), dv in dref (row DREF) and inf in glp (row GLP: no
+    slope bound); inv is row INV. For n >= 3 the loop body has no branch (an unbuildable
+    stage is selected away), so that it runs on vector lanes: the rows are passed one by one
+    because the vectorizer does not split one 2-D array into non-overlapping rows.
+    """
+    for n in range(m0, min(m1, 3)):
+        phi[n] = _phi_lower(dv, n, inv[n], eps, icu, icl, log_pay, log1m, c_rel)
+    for n in range(max(m0, 3), m1):
+        x = dv * inv[n]
+        uu = x * icu
+        ul = x * icl
+        u2 = uu * uu
+        tu = (1.0 + uu) + u2 * ((0.5 + uu * (1.0 / 6.0)) + u2 * (1.0 / 24.0 + uu * (1.0 / 120.0)))
+        l2 = ul * ul
+        tl = (1.0 + ul) + l2 * ((0.5 + ul * (1.0 / 6.0)) + l2 * (1.0 / 24.0 + ul * (1.0 / 120.0)))
+        qu = eps * tu
+        ql = eps * tl
+        qu2 = qu * qu
+        ql2 = ql * ql
+        su = qu * ((1.0 + qu * 0.5) + qu2 * ((1.0 / 3.0 + qu * 0.25)
+                                            + qu2 * ((0.2 + qu * (1.0 / 6.0)) + qu2 * (1.0 / 7.0))))
+        sl = ql * ((1.0 + ql * 0.5) + ql2 * ((1.0 / 3.0 + ql * 0.25)
+                                            + ql2 * ((0.2 + ql * (1.0 / 6.0)) + ql2 * (1.0 / 7.0))))
+        gu = uu + log1m + su
+        gl = ul + log1m + sl
+        fn = float(n)
+        lb = log_pay + 2.0 * gu + (fn - 2.0) * gl + c_rel * fn
+        phi[n] = math.inf if (qu >= 1.0) | (ql >= 1.0) else lb
+    for n in range(m0, m1):
+        slope[n] = LB_ONLY
+        dref[n] = dv
+        glp[n] = math.inf
+
+
 @nb.njit(inline="always", **_JIT)
 def _record(w, n, dv, ok, lm0, slope, c_rel, glp, ub, eb):
     """Keep phi(n) [log kg], its slope d phi / d dv [s/m], g_l' and the bottom stage's u and
@@ -318,7 +364,9 @@ def _choose_stages(dv, dv_floor, eps, lei, log1m, cu, cl, log_pay, c_rel, nmax, 
     downward only where the lower bound does not already exceed the best by SKIP_MARGIN.
     phi(n) and d phi / d dv (or the lower bound and the marker LB_ONLY) are kept in rows PHI and
     SLOPE of the work array ``w`` with the dv they were taken at in row DREF; row WS = [cold dv,
-    lo, hi, last n, (fixed-n drag seed), certified value above hi, its slope bound, its dv].
+    lo, hi, last n, (fixed-n drag seed), certified value above hi, its slope bound, its dv,
+    smallest bound below n^, n^]. The first-pass bounds are computed LB_BLOCK at a time
+    (:func:`_phi_lower_block`, on vector lanes).
     Warm: phi_n is convex and increasing in dv, so phi_n(dv) >= phi_n(dref_n) + (dv - dref_n)
     slope_n, and a lower bound taken at dref_n <= dv still holds; only stage counts whose
     bound can beat the best are evaluated again; the certificate above the range is carried
@@ -346,22 +394,30 @@ def _choose_stages(dv, dv_floor, eps, lei, log1m, cu, cl, log_pay, c_rel, nmax, 
         n_hat = 0
         lb_min = math.inf
         m = nfb
-        while m <= nmax:
-            lb = _phi_lower(dv_floor, m, w[INV, m], eps, icu, icl, log_pay, log1m, c_rel)
-            w[PHI, m] = lb
-            w[SLOPE, m] = LB_ONLY
-            w[DREF, m] = dv_floor
-            if lb < lb_min:
-                lb_min = lb
-                n_hat = m
-            elif lb > lb_min:
-                break
-            m += 1
+        rising = False
+        while m <= nmax and not rising:
+            m_end = min(m + LB_BLOCK, nmax + 1)
+            _phi_lower_block(dv_floor, m, m_end, eps, icu, icl, log_pay, log1m, c_rel, w[PHI],
+                             w[SLOPE], w[DREF], w[GLP], w[INV])
+            while m < m_end:
+                lb = w[PHI, m]
+                if lb < lb_min:
+                    lb_min = lb
+                    n_hat = m
+                elif lb > lb_min:
+                    rising = True
+                    break
+                m += 1
         if n_hat == 0:
             # every stage count certainly has an unbuildable stage
             w[WS, 2] = min(m, nmax)
             w[WS, 3] = 0
+            w[WS, 8] = -math.inf
             return 0, math.inf, math.inf
+        # the bounds below n^ do not increase with n: the one at n^ - 1 is their minimum, and
+        # while it exceeds the best by SKIP_MARGIN a warm pass can pass over them all at once
+        w[WS, 8] = w[PHI, n_hat - 1] if n_hat > nfb else math.inf
+        w[WS, 9] = n_hat
         # 2. exact terms from n^ upward to a certificate
         n = n_hat
         top = n
@@ -403,6 +459,7 @@ def _choose_stages(dv, dv_floor, eps, lei, log1m, cu, cl, log_pay, c_rel, nmax, 
                 continue
             ok, lm0, slope, gl, glp, ub, eb, gmax = _stage_terms(dv, m, eps, cu, cl, log_pay, log1m)
             phi = _record(w, m, dv, ok, lm0, slope, c_rel, glp, ub, eb)
+            w[WS, 8] = -math.inf  # an exact entry below n^: no skipping them all at once
             if ok and phi <= best_phi:  # ties to the smaller n
                 best_phi, best_n, best_lm0, best_ub, best_eb = phi, m, lm0, ub, eb
     else:
@@ -432,7 +489,12 @@ def _choose_stages(dv, dv_floor, eps, lei, log1m, cu, cl, log_pay, c_rel, nmax, 
                     phi = lm0 + c_rel * n
                     if phi < best_phi or (phi == best_phi and n < best_n):
                         best_phi, best_n, best_lm0, best_ub, best_eb = phi, n, lm0, ub, eb
-        for n in range(lo, hi + 1):
+        # the bounds below the cold scan's n^ (row WS, 8 their minimum) can all be passed over
+        # when even their minimum, taken at dv_floor <= dv, exceeds the best
+        start = lo
+        if w[WS, 8] > best_phi + SKIP_MARGIN:
+            start = int(w[WS, 9])
+        for n in range(start, hi + 1):
             if n == nprev:
                 continue
             s = w[SLOPE, n]
@@ -452,6 +514,8 @@ def _choose_stages(dv, dv_floor, eps, lei, log1m, cu, cl, log_pay, c_rel, nmax, 
                 continue
             ok, lm0, slope, gl, glp, ub, eb, gmax = _stage_terms(dv, n, eps, cu, cl, log_pay, log1m)
             phi = _record(w, n, dv, ok, lm0, slope, c_rel, glp, ub, eb)
+            if n < w[WS, 9]:
+                w[WS, 8] = -math.inf
             if ok and (phi < best_phi or (phi == best_phi and n < best_n)):
                 best_phi, best_n, best_lm0, best_ub, best_eb = phi, n, lm0, ub, eb
         # above the scanned range: phi_m(dv_c) >= V for all m >= hi at the certificate's dv_c;
@@ -672,9 +736,15 @@ def _fallback(v_base, q_drag, eps, cu, cl, log_pay, c_rel, nmax, fixed_n, w):
 
 
 @nb.njit(inline='always', **_JIT)
-def _vehicle(mu, pbar, eps, isp_u, isp_l, cd, rs, twr, dp, beta, pay, temp, rho_f, ar, lg,
-             mdot_f1, dp0, eta, n_max_eng, m0_max, n_max, reliability, fixed_n, w):
+def _vehicle(mu, log_mu, pbar, eps, isp_u, isp_l, cd, rs, twr, dp, beta, pay, temp, rho_f, ar,
+             lg, mdot_f1, dp0, eta, n_max_eng, m0_max, n_max, reliability, fixed_n, w):
     """Solve one vehicle: returns the FLOAT_OUTPUTS then the INT_OUTPUTS, in order.
+
+    ``log_mu`` is log(mu) (the driver shares it with the geophysical screen). The terms that
+    depend on the parameters alone (logs of the payload, R_s and eps, the tank width) are kept
+    in row MEMO of ``w`` with the values they came from, and taken from there when the next
+    vehicle has the same ones: the ceiling search solves one parameter set at many masses, and
+    a fixed payload is shared by every vehicle of a study.
 
     ``fixed_n > 0`` sizes that stage count instead of optimizing (used by the ceiling search).
     If the drag iteration cycles between stage counts (about 1 vehicle in 10^4 near a switch),
@@ -684,30 +754,44 @@ def _vehicle(mu, pbar, eps, isp_u, isp_l, cd, rs, twr, dp, beta, pay, temp, rho_
     array of :func:`make_work`.
     """
     mass = mu * EARTH_MASS
-    radius = EARTH_RADIUS * mu**beta  # Eq. (radius)
+    radius = EARTH_RADIUS * math.exp(beta * log_mu)  # Eq. (radius)
     g = G * mass / (radius * radius)
     v_esc = math.sqrt(2.0 * G * mass / radius)  # Eq. (dvbudget)
     dv_grav = lg * math.sqrt(0.5 * g / (G0 * (twr - 1.0)))
     rho_s = pbar * BAR * AIR_MOLAR_MASS / (GAS_CONSTANT * temp)
     h = GAS_CONSTANT * temp / (AIR_MOLAR_MASS * g)  # Eq. (expatmo)
     a_net = (twr - 1.0) * g
+    if pay != w[MEMO, 0]:
+        w[MEMO, 0] = pay
+        w[MEMO, 1] = math.log(pay)
+    if rs != w[MEMO, 2]:
+        w[MEMO, 2] = rs
+        w[MEMO, 3] = math.log(rs)
+    if eps != w[MEMO, 4] or rho_f != w[MEMO, 5] or ar != w[MEMO, 6]:
+        w[MEMO, 4] = eps
+        w[MEMO, 5] = rho_f
+        w[MEMO, 6] = ar
+        w[MEMO, 7] = math.log1p(-eps)
+        w[MEMO, 8] = -math.log(eps)
+        # tank width [m] per kg^(1/3) of the bottom stage (tank geometry of Sec. 2.5)
+        w[MEMO, 9] = np.cbrt(4.0 * (1.0 - eps) / (rho_f * ar * math.pi))
+    log_pay = w[MEMO, 1]
+    log_rs = w[MEMO, 3]
+    log1m = w[MEMO, 7]
+    lei = w[MEMO, 8]
+    wd = w[MEMO, 9]
     # dv_drag = q_drag m1^(2/3) / m0 (Eqs. drag, adrag and the tank geometry of Sec. 2.5)
-    wd = np.cbrt(4.0 * (1.0 - eps) / (rho_f * ar * math.pi))
     area_coef = math.pi / 4.0 * wd * wd
     q_drag = (rho_s * area_coef * cd * math.sqrt(2.0 * a_net) * h * math.sqrt(h)
               * DRAG_INTEGRAL_PAPER)
     cu = isp_u * G0
     cl = isp_l * G0
-    log_pay = math.log(pay)
-    log_rs = math.log(rs)
     c_rel = -log_rs if reliability else 0.0
-    log1m = math.log1p(-eps)
     nmax = int(n_max)
     v_base = v_esc + dv_grav
 
-    dv_drag, it, converged, n, lm0, share = _fixed_point(v_base, q_drag, pbar, eps, -math.log(eps),
-                                                      log1m, cu, cl, log_pay, c_rel, nmax, fixed_n,
-                                                      w)
+    dv_drag, it, converged, n, lm0, share = _fixed_point(v_base, q_drag, pbar, eps, lei, log1m,
+                                                      cu, cl, log_pay, c_rel, nmax, fixed_n, w)
     if not converged:
         dv_drag, n, lm0, share = _fallback(v_base, q_drag, eps, cu, cl, log_pay, c_rel, nmax,
                                         fixed_n, w)
@@ -757,11 +841,12 @@ def _borrow(w):
 
 @nb.njit(**_JIT)
 def make_work(nmax):
-    """The work array of one thread for stage counts up to nmax (rows PHI .. HIST)."""
-    w = np.zeros((9, max(nmax + 2, MAX_DRAG_ITERATIONS + 1, 8)))
+    """The work array of one thread for stage counts up to nmax (rows PHI .. MEMO)."""
+    w = np.zeros((10, max(nmax + 2, MAX_DRAG_ITERATIONS + 1, 10)))
     for n in range(1, nmax + 2):
         w[INV, n] = 1.0 / n
     w[WS, 4] = -1.0
+    w[MEMO, :] = math.nan  # no parameter seen yet (inputs are never NaN)
     return w
 
 
@@ -809,10 +894,9 @@ def _scratch(inputs, shape):
 
 
 @nb.njit(**_JIT)
-def _geophysics_plausible(mu, beta):
-    """Robust convection and an active dynamo at planet mass mu [Earth masses] and
+def _geophysics_plausible(log_mu, beta):
+    """Robust convection and an active dynamo at planet mass exp(log_mu) [Earth masses] and
     mass-radius exponent beta [-]: :func:`sfuq.geophysics.geophysics_plausible`, same tests."""
-    log_mu = math.log(mu)
     a = 0.2 + 0.5 + 0.84 + (0.75 * (1.0 - 2.0 * beta) - 0.175)
     b = (0.5 + 2.0 * beta) / 3.0 + beta
     return a * log_mu >= LOG_RA_THRESHOLD and b * log_mu >= LOG_RM_THRESHOLD
@@ -828,9 +912,10 @@ def solve_flat(inputs, shape, strides, reliability, start, stop, fout, iout, bou
         m = min(BLOCK, stop - j0)
         _gather(inputs, shape, strides, j0, m, idx, v)
         for k in range(m):
-            r = _vehicle(v[k, 0], v[k, 1], v[k, 2], v[k, 3], v[k, 4], v[k, 5], v[k, 6], v[k, 7],
-                         v[k, 8], v[k, 9], v[k, 10], v[k, 11], v[k, 12], v[k, 13], v[k, 14],
-                         v[k, 15], v[k, 16], v[k, 17], v[k, 18], v[k, 19], v[k, 20],
+            log_mu = math.log(v[k, 0])
+            r = _vehicle(v[k, 0], log_mu, v[k, 1], v[k, 2], v[k, 3], v[k, 4], v[k, 5], v[k, 6],
+                         v[k, 7], v[k, 8], v[k, 9], v[k, 10], v[k, 11], v[k, 12], v[k, 13],
+                         v[k, 14], v[k, 15], v[k, 16], v[k, 17], v[k, 18], v[k, 19], v[k, 20],
                          reliability, 0, w)
             c = j0 - start + k
             fout[0, c] = r[0]
@@ -849,7 +934,7 @@ def solve_flat(inputs, shape, strides, reliability, start, stop, fout, iout, bou
             iout[2, c] = r[13]
             bout[0, c] = r[14]
             bout[1, c] = r[15]
-            bout[2, c] = 1 if r[14] == NONE and _geophysics_plausible(v[k, 0], v[k, 9]) else 0
+            bout[2, c] = 1 if r[14] == NONE and _geophysics_plausible(log_mu, v[k, 9]) else 0
     w_owner[WS, 0] = 0.0  # w_owner outlives its borrowed view w
 
 
@@ -864,8 +949,9 @@ def _margin(v, mu, reliability, fixed_n, w):
     log(m0_max / m0)), -inf when no vehicle exists. With ``fixed_n`` the stage count is held
     fixed; otherwise it is optimized.
     """
-    r = _vehicle(mu, v[1], v[2], v[3], v[4], v[5], v[6], v[7], v[8], v[9], v[10], v[11], v[12],
-                 v[13], v[14], v[15], v[16], v[17], v[18], v[19], v[20], reliability, fixed_n, w)
+    r = _vehicle(mu, math.log(mu), v[1], v[2], v[3], v[4], v[5], v[6], v[7], v[8], v[9], v[10],
+                 v[11], v[12], v[13], v[14], v[15], v[16], v[17], v[18], v[19], v[20], reliability,
+                 fixed_n, w)
     if r[14] == STAGING:
         return -math.inf, r[11], r[14]
     m = math.log(v[19] / r[0])

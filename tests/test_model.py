@@ -90,6 +90,20 @@ def test_strided_reversed_and_read_only_inputs_give_the_contiguous_results():
     assert np.array_equal(grid.launch_mass.T, grid_t.launch_mass)
 
 
+def test_solution_inputs_are_read_only_copies_on_the_grid():
+    masses = np.array([1.0, 2.0, 4.0])
+    pressures = np.array([[0.5], [2.0]])
+    sol = solve(masses, pressures)
+    assert sol.planet_mass.shape == sol.surface_pressure.shape == (2, 3)
+    assert np.array_equal(sol.planet_mass, np.broadcast_to(masses, (2, 3)))
+    assert np.array_equal(sol.surface_pressure, np.broadcast_to(pressures, (2, 3)))
+    assert not np.shares_memory(sol.planet_mass, masses)
+    assert not sol.planet_mass.flags.writeable and not sol.surface_pressure.flags.writeable
+    masses[0] = 9.0  # the caller's array is theirs
+    assert sol.planet_mass[0, 0] == 1.0
+    assert list(sol.to_frame()["surface_pressure"]) == [0.5] * 3 + [2.0] * 3
+
+
 def test_kernel_inputs_are_read_only_views_of_sample_columns():
     from sfuq.model import prepare_inputs
 

@@ -45,9 +45,9 @@ class Solution:
     Attributes
     ----------
     planet_mass : ndarray
-        [Earth masses] (broadcast).
+        [Earth masses] (broadcast; a read-only view of a copy of the input).
     surface_pressure : ndarray
-        [bar] (broadcast).
+        [bar] (broadcast; a read-only view of a copy of the input).
     launch_mass : ndarray
         Gross lift-off mass m0 [kg]; inf where no vehicle exists.
     first_stage_mass : ndarray
@@ -266,10 +266,11 @@ def solve(planet_mass, surface_pressure, params: Params | None = None,
     # spacefaring: binding "none" and geophysics_plausible, decided in the kernel
     out["drag_converged"] = bout[1].view(bool).reshape(shape)
     out["spacefaring"] = bout[2].view(bool).reshape(shape)
+    # the inputs as read-only broadcast views of private copies: not materialized on the grid
+    # (a scalar pressure costs nothing), and not tied to the caller's arrays
     return Solution(
-        planet_mass=np.array(np.broadcast_to(np.asarray(planet_mass, dtype=float), shape)),
-        surface_pressure=np.array(np.broadcast_to(np.asarray(surface_pressure, dtype=float),
-                                                  shape)),
+        planet_mass=np.broadcast_to(np.array(planet_mass, dtype=float), shape),
+        surface_pressure=np.broadcast_to(np.array(surface_pressure, dtype=float), shape),
         staging=staging,
         **out,
     )

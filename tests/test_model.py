@@ -415,13 +415,15 @@ def test_repeated_and_changing_parameters_give_the_scalar_results():
 
 
 def test_taylor_step_matches_a_fresh_sizing_and_refuses_long_steps():
-    """_taylor_step moves a stored stage count to a nearby delta-v to 1e-13 of _stage_terms
-    (phi, u and E of the bottom stage), refuses steps above TAYLOR_STEP or stages with q > 1/2,
-    and does not move an entry twice."""
+    """_taylor_step moves a stored stage count to another delta-v by a sixth-order series in
+    each stage: within TAYLOR_ERROR plus a few ulps of _stage_terms (phi, u and E of the bottom
+    stage, the slope), also when an entry is moved twice (seed -> second pass -> last pass);
+    it refuses per-stage steps above TAYLOR_STEP, and accepts every shorter step of a stage
+    far from its limit."""
     from sfuq import _kernel
 
     rng = np.random.default_rng(2)
-    moved = refused = 0
+    moved = twice = refused = 0
     for _ in range(3000):
         n = int(rng.integers(1, 40))
         dv = rng.uniform(5e3, 3e4)
@@ -434,21 +436,35 @@ def test_taylor_step_matches_a_fresh_sizing_and_refuses_long_steps():
             continue
         w = _kernel.make_work(60)
         _kernel._record(w, n, dv, ok, lm0, slope, c_rel, glp, ub, eb)
-        step = _kernel.TAYLOR_STEP * n * min(cu, cl) * rng.uniform(-1.5, 1.5)
-        res = _kernel._taylor_step(w, n, dv + step, cu, cl, c_rel)
+        c_step = n * (min(cu, cl) if n > 2 else cu)  # dv per unit of per-stage step
+        step = _kernel.TAYLOR_STEP * c_step * rng.uniform(-1.5, 1.5)
+        res = _kernel._taylor_step(w, n, dv + step, cu, cl, 1.0 / cu, 1.0 / cl, c_rel)
         exact = _kernel._stage_terms(dv + step, n, eps, cu, cl, log_pay, log1m)
-        q_max = eps * math.exp(dv / n / min(cu, cl)) if n > 2 else eps * math.exp(dv / n / cu)
-        if abs(abs(step) / (_kernel.TAYLOR_STEP * n * min(cu, cl)) - 1) < 1e-9 or abs(
-                q_max - 0.5) < 1e-9:
-            continue  # on a threshold: either answer is right
-        if abs(step) > _kernel.TAYLOR_STEP * n * min(cu, cl) or q_max > 0.5:
+        b = abs(step) / c_step
+        if abs(b / _kernel.TAYLOR_STEP - 1.0) < 1e-9:
+            continue  # on the threshold: either answer is right
+        if b > _kernel.TAYLOR_STEP:
             assert not res[0]
             refused += 1
             continue
-        assert res[0] and exact[0]
-        assert abs(res[1] - (exact[1] + c_rel * n)) < 1e-13 * abs(res[1])
+        q_max = eps * math.exp((dv + abs(step)) / n / (min(cu, cl) if n > 2 else cu))
+        if not res[0]:
+            assert not (q_max < 0.3 and b < 5e-3), (n, b, q_max)
+            refused += 1
+            continue
+        assert exact[0]
+        phi = exact[1] + c_rel * n
+        tol = _kernel.TAYLOR_ERROR + 1e-14 * abs(phi)
+        assert abs(res[1] - phi) < tol, (res[1] - phi, b, q_max)
         assert abs(res[3] - exact[5]) < 1e-13 * exact[5]
         assert abs(res[4] - exact[6]) < 1e-13 * exact[6]
-        assert not _kernel._taylor_step(w, n, dv + 2 * step, cu, cl, c_rel)[0]  # not twice
+        assert abs(w[_kernel.SLOPE, n] - exact[2]) < 1e-13 * exact[2]
         moved += 1
-    assert moved > 500 and refused > 500
+        # and once more, by a short step (the last drag pass)
+        back = step * 1e-3
+        res2 = _kernel._taylor_step(w, n, dv + step + back, cu, cl, 1.0 / cu, 1.0 / cl, c_rel)
+        exact2 = _kernel._stage_terms(dv + step + back, n, eps, cu, cl, log_pay, log1m)
+        if res2[0]:
+            assert abs(res2[1] - (exact2[1] + c_rel * n)) < 2 * tol
+            twice += 1
+    assert moved > 1000 and refused > 500 and twice > 1000

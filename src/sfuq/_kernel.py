@@ -34,9 +34,11 @@ cannot win.
 Later drag passes (warm). phi_n is convex in D, so its tangent at the D where it was last
 evaluated bounds it below at any other D; only stage counts whose bound can still beat the best
 are evaluated again, and the certificate above the scanned range is carried over the same way.
-The previous choice is sized again, or, when D moved by less than TAYLOR_STEP per stage (the
-last pass, about 0.05 m/s), moved by a second-order Taylor step (:func:`_taylor_step`, within
-1e-13 of a fresh sizing).
+The previous choice is moved to the new D by a sixth-order Taylor series in each stage
+(:func:`_taylor_step`: no exp or log, within 1e-14 of a fresh sizing, 2 ulps of phi in the
+tests) when the per-stage step is below TAYLOR_STEP and the remainder bound below TAYLOR_ERROR
+(in about 90% of the second passes, whose D moved from the seed, and in the last ones), and sized
+again otherwise.
 
 Drag fixed point. The reference path's iteration from the 118 m/s-per-bar seed, with Aitken's
 extrapolation after two plain passes at the same stage count; when it cycles between stage
@@ -286,7 +288,7 @@ def _record(w, n, dv, ok, lm0, slope, c_rel, glp, ub, eb):
         phi = lm0 + c_rel * n
         w[PHI, n] = phi
         w[SLOPE, n] = slope
-        w[GLP, n] = glp if n > 2 else 0.0  # NaN marks an entry moved by _taylor_step
+        w[GLP, n] = glp if n > 2 else 0.0
         w[UB, n] = ub
         w[EB, n] = eb
         return phi
@@ -295,50 +297,92 @@ def _record(w, n, dv, ok, lm0, slope, c_rel, glp, ub, eb):
     return math.inf
 
 
-TAYLOR_STEP = 1.0e-5
-"""Largest per-stage step |d dv| / (n c_min) [-] over which the last choice is moved by a
-second-order Taylor step instead of sized again (with q <= 1/2 the third-order remainder is
-below 1e-15 per stage)."""
+TAYLOR_STEP = 2.0e-2
+"""Largest per-stage step b = |d dv| / (n c) [-] over which a stored stage count is moved by
+:func:`_taylor_step` instead of sized again; the step is taken only where its remainder bound
+is below TAYLOR_ERROR."""
+TAYLOR_ERROR = 1.0e-15
+"""Largest bound of the remainder of :func:`_taylor_step`, summed over the stages [log units]."""
+
+
+@nb.njit(**_JIT_FMA)
+def _stage_series(r, b):
+    """One stage moved by b = d u (u = dv_i / c [-]), from r = 1/(1 - q), q = eps e^u: returns
+    (the change of g [-] to sixth order, e^b - 1 to seventh order, the bound of the seventh-order
+    term over the step).
+
+    With g = u + log(1 - eps) - log(1 - eps e^u) and t = r (r - 1) = q r^2, the derivatives in
+    u are g1 = r, g2 = t, g3 = t (2r - 1), g4 = t (6t + 1), g5 = t (2r - 1)(12t + 1),
+    g6 = t (120 t^2 + 30 t + 1), g7 = t (2r - 1)(360 t^2 + 60 t + 1) (each derivative of
+    -log(1 - q) is a polylogarithm of q: rational in q, polynomial in r). The bound takes g7 at
+    r (1 + 2|b| r), above r all along the step (dr/du = t < r^2).
+    """
+    t = r * (r - 1.0)
+    s = 2.0 * r - 1.0
+    c3 = t * s * (1.0 / 6.0)
+    c4 = t * (6.0 * t + 1.0) * (1.0 / 24.0)
+    c5 = t * s * (12.0 * t + 1.0) * (1.0 / 120.0)
+    c6 = t * (t * (120.0 * t + 30.0) + 1.0) * (1.0 / 720.0)
+    dg = b * (r + b * (0.5 * t + b * (c3 + b * (c4 + b * (c5 + b * c6)))))
+    em1 = b * (1.0 + b * (0.5 + b * (1.0 / 6.0 + b * (1.0 / 24.0 + b * (
+        1.0 / 120.0 + b * (1.0 / 720.0 + b * (1.0 / 5040.0)))))))
+    rm = r * (1.0 + 2.0 * abs(b) * r)
+    tm = rm * (rm - 1.0)
+    b2 = b * b
+    rem = (tm * (2.0 * rm - 1.0) * (tm * (360.0 * tm + 60.0) + 1.0) * (b2 * b2 * b2 * abs(b))
+           * (1.0 / 5040.0))
+    return dg, em1, rem
 
 
 @nb.njit(inline="always", **_JIT)
-def _taylor_step(w, n, dv, cu, cl, c_rel):
-    """phi(n), log m0, u and E of the bottom stage moved from the stored dv to dv by a
-    second-order Taylor step, or ok = False when the step is too long or a stage too close to
-    its limit (q > 1/2). The curvature comes from the stored slopes: g' = 1/(c (1 - q)) gives
-    q = 1 - 1/(c g') and g'' = q g'^2; d2 log m0 / d dv2 = (2 q_u g_u'^2 + (n-2) q_l g_l'^2)/n^2.
-    The entry is stored as moved, with g_l' cleared so that it is not moved twice.
+def _taylor_step(w, n, dv, cu, cl, icu, icl, c_rel):
+    """phi(n), log m0, u and E of the bottom stage moved from the stored dv to dv [m/s] by a
+    sixth-order Taylor step in each stage (:func:`_stage_series`), or ok = False when the step
+    is longer than TAYLOR_STEP per stage or its remainder bound exceeds TAYLOR_ERROR.
+
+    r = 1/(1 - q) of each stage is c g' from the stored slopes (g_u' = (n s - (n-2) g_l')/2),
+    and the new one r / (1 - (r - 1)(e^b - 1)); the moved entry is stored like a fresh sizing,
+    so it can be moved again. No exp and no log: the second drag pass moves the previous choice
+    from the seed's budget this way (per-stage steps of about 0.004), the last pass by about
+    1e-6.
     """
     dd = dv - w[DREF, n]
     s1 = w[SLOPE, n]
     glp = w[GLP, n]
-    if w[PHI, n] == math.inf or s1 <= 0.0 or glp != glp:
+    if w[PHI, n] == math.inf or s1 <= 0.0:
         return False, 0.0, 0.0, 0.0, 0.0
-    if abs(dd) > TAYLOR_STEP * n * min(cu, cl):
-        return False, 0.0, 0.0, 0.0, 0.0
+    step = dd * w[INV, n]
+    bu = step * icu
     if n <= 2:
-        gup = s1
-        qu = 1.0 - 1.0 / (cu * gup)
-        if qu > 0.5:
+        ru = cu * s1
+        dgu, eu1, remu = _stage_series(ru, bu)
+        if abs(bu) > TAYLOR_STEP or n * remu > TAYLOR_ERROR:
             return False, 0.0, 0.0, 0.0, 0.0
-        s2 = qu * gup * gup / n
-        cb = cu
+        dlm0 = n * dgu
+        slope1 = ru / (1.0 - (ru - 1.0) * eu1) * icu
+        glp1 = 0.0
+        db, e_db = bu, eu1
     else:
-        gup = (n * s1 - (n - 2) * glp) / 2.0
-        qu = 1.0 - 1.0 / (cu * gup)
-        ql = 1.0 - 1.0 / (cl * glp)
-        if qu > 0.5 or ql > 0.5:
+        bl = step * icl
+        ru = cu * (0.5 * (n * s1 - (n - 2) * glp))
+        rl = cl * glp
+        dgu, eu1, remu = _stage_series(ru, bu)
+        dgl, el1, reml = _stage_series(rl, bl)
+        if (max(abs(bu), abs(bl)) > TAYLOR_STEP or ru < 1.0
+                or 2.0 * remu + (n - 2) * reml > TAYLOR_ERROR):
             return False, 0.0, 0.0, 0.0, 0.0
-        s2 = (2.0 * qu * gup * gup + (n - 2) * ql * glp * glp) / (n * n)
-        cb = cl
-    phi = w[PHI, n] + dd * (s1 + 0.5 * dd * s2)
-    db = dd / (n * cb)
+        dlm0 = 2.0 * dgu + (n - 2) * dgl
+        gup1 = ru / (1.0 - (ru - 1.0) * eu1) * icu
+        glp1 = rl / (1.0 - (rl - 1.0) * el1) * icl
+        slope1 = (2.0 * gup1 + (n - 2) * glp1) * w[INV, n]
+        db, e_db = bl, el1
+    phi = w[PHI, n] + dlm0
     ub = w[UB, n] + db
-    eb = w[EB, n] * (1.0 + db * (1.0 + db * (0.5 + db * (1.0 / 6.0))))
+    eb = w[EB, n] + w[EB, n] * e_db
     w[DREF, n] = dv
     w[PHI, n] = phi
-    w[SLOPE, n] = s1 + dd * s2
-    w[GLP, n] = math.nan
+    w[SLOPE, n] = slope1
+    w[GLP, n] = glp1
     w[UB, n] = ub
     w[EB, n] = eb
     return True, phi, phi - c_rel * n, ub, eb
@@ -470,7 +514,7 @@ def _choose_stages(dv, dv_floor, eps, lei, log1m, cu, cl, log_pay, c_rel, nmax, 
         nprev = int(w[WS, 3])
         if nprev > 0:
             # a short step (the last pass): Taylor; otherwise sized again
-            ok, phi, lm0, ub, eb = _taylor_step(w, nprev, dv, cu, cl, c_rel)
+            ok, phi, lm0, ub, eb = _taylor_step(w, nprev, dv, cu, cl, icu, icl, c_rel)
             if not ok:
                 ok, lm0, slope, gl, glp, ub, eb, gmax = _stage_terms(dv, nprev, eps, cu, cl,
                                                                  log_pay, log1m)

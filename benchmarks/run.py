@@ -55,7 +55,7 @@ RESULTS = HERE / "results.json"
 
 # Sizes. Targets are stated for the full sizes; in --quick mode size-dependent targets are n/a.
 FULL = dict(
-    quick=False, repeats=3, study_repeats=2,
+    quick=False, repeats=3, study_repeats=2, kernel_repeats=7,
     kernel_n=10**6, ref_n=300,
     ceil_n=2**15, grid_sets=3,
     sobol_base=2**14, sobol_second_order=True,
@@ -66,7 +66,7 @@ FULL = dict(
     overhead_scale=4,  # overhead and profile runs use 1/4 of the map samples and Sobol' N
 )
 QUICK = dict(
-    quick=True, repeats=2, study_repeats=1,
+    quick=True, repeats=2, study_repeats=1, kernel_repeats=2,
     kernel_n=10**5, ref_n=20,
     ceil_n=2**12, grid_sets=1,
     sobol_base=2**10, sobol_second_order=False,
@@ -132,16 +132,19 @@ def bench_kernel(cfg: dict) -> tuple[list[Figure], dict]:
     fns = {"one": one}
     if CORES >= 2 and _accepts(solve, "workers"):  # the library's own threading, if present
         fns["two"] = lambda: solve(mass, 1.0, params, workers=2)
-    timings = measure_interleaved(fns, cfg["repeats"], warmup=1)
+    # 7 repeats of half a second each: a median that one slow spell of this shared VM (seen:
+    # 0.48 s and 0.76 s for the same call a second apart) cannot move
+    reps = cfg["kernel_repeats"]
+    timings = measure_interleaved(fns, reps, warmup=1)
     t_solve, sol = timings["one"], keep["sol"]
     threaded = timings.get("two")
     capacity = parallel_capacity(repeats=2) if threaded is not None else None
-    t_flat = [kernel_only() for _ in range(cfg["repeats"])]
+    t_flat = [kernel_only() for _ in range(reps)]
     flat_median = float(np.median(t_flat))
     # the same loop writing into outputs that are already paged in: what remains once the
     # first-touch page faults of 115 bytes of fresh output per vehicle are taken out
     reused = tuple(np.zeros_like(a) for a in _kernel.empty_outputs(size))
-    warm_median = float(np.median([kernel_only(reused) for _ in range(cfg["repeats"])]))
+    warm_median = float(np.median([kernel_only(reused) for _ in range(reps)]))
     rate = n / t_solve.median
 
     # Scalar reference path on a subsample (same draws), per vehicle, in three batches.

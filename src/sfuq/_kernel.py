@@ -811,21 +811,24 @@ def _vehicle(mu, log_mu, pbar, eps, isp_u, isp_l, cd, rs, twr, dp, beta, pay, te
     if rs != w[MEMO, 2]:
         w[MEMO, 2] = rs
         w[MEMO, 3] = math.log(rs)
-    if eps != w[MEMO, 4] or rho_f != w[MEMO, 5] or ar != w[MEMO, 6]:
-        w[MEMO, 4] = eps
+    if rho_f != w[MEMO, 5] or ar != w[MEMO, 6]:
         w[MEMO, 5] = rho_f
         w[MEMO, 6] = ar
+        w[MEMO, 10] = math.log(4.0 / (rho_f * ar * math.pi))
+        w[MEMO, 4] = math.nan  # the area below depends on them too
+    if eps != w[MEMO, 4]:
+        w[MEMO, 4] = eps
         w[MEMO, 7] = math.log1p(-eps)
         w[MEMO, 8] = -math.log(eps)
-        # tank width [m] per kg^(1/3) of the bottom stage (tank geometry of Sec. 2.5)
-        w[MEMO, 9] = np.cbrt(4.0 * (1.0 - eps) / (rho_f * ar * math.pi))
+        # dv_drag = q_drag m1^(2/3) / m0 (Eqs. drag, adrag and the tank geometry of Sec. 2.5):
+        # the cross-section per kg^(2/3) of the bottom stage is pi/4 d^2 with the tank width
+        # d = (4 (1 - eps) / (rho_f AR pi))^(1/3) [m kg^-1/3]
+        w[MEMO, 9] = math.pi / 4.0 * math.exp((2.0 / 3.0) * (w[MEMO, 10] + w[MEMO, 7]))
     log_pay = w[MEMO, 1]
     log_rs = w[MEMO, 3]
     log1m = w[MEMO, 7]
     lei = w[MEMO, 8]
-    wd = w[MEMO, 9]
-    # dv_drag = q_drag m1^(2/3) / m0 (Eqs. drag, adrag and the tank geometry of Sec. 2.5)
-    area_coef = math.pi / 4.0 * wd * wd
+    area_coef = w[MEMO, 9]
     q_drag = (rho_s * area_coef * cd * math.sqrt(2.0 * a_net) * h * math.sqrt(h)
               * DRAG_INTEGRAL_PAPER)
     cu = isp_u * G0
@@ -886,7 +889,7 @@ def _borrow(w):
 @nb.njit(**_JIT)
 def make_work(nmax):
     """The work array of one thread for stage counts up to nmax (rows PHI .. MEMO)."""
-    w = np.zeros((10, max(nmax + 2, MAX_DRAG_ITERATIONS + 1, 10)))
+    w = np.zeros((10, max(nmax + 2, MAX_DRAG_ITERATIONS + 1, 12)))
     for n in range(1, nmax + 2):
         w[INV, n] = 1.0 / n
     w[WS, 4] = -1.0

@@ -90,6 +90,21 @@ def test_strided_reversed_and_read_only_inputs_give_the_contiguous_results():
     assert np.array_equal(grid.launch_mass.T, grid_t.launch_mass)
 
 
+def test_a_vehicle_does_not_depend_on_its_neighbours():
+    """The kernel reuses one work array across the vehicles of a call (bounds, stored sizings,
+    the parameter terms): a vehicle's result must not depend on which vehicles came before it.
+    Wide random inputs, solved in one call, in a shuffled order, and one at a time."""
+    p, m, pr, kw = random_inputs(20000, seed=8, log_pressure=(-2, 2))
+    sol = solve(m, pr, p)
+    perm = np.random.default_rng(1).permutation(len(m))
+    shuffled = solve(m[perm], pr[perm], Params(**{k: v[perm] for k, v in kw.items()}))
+    for name in ("launch_mass", "drag_loss", "stages", "engines", "drag_iterations"):
+        np.testing.assert_array_equal(getattr(sol, name)[perm], getattr(shuffled, name), name)
+    for i in range(0, len(m), 97):
+        one = solve(m[i], pr[i], Params(**{k: v[i] for k, v in kw.items()}))
+        assert one.launch_mass == sol.launch_mass[i] and one.stages == sol.stages[i], i
+
+
 def test_solution_inputs_are_read_only_copies_on_the_grid():
     masses = np.array([1.0, 2.0, 4.0])
     pressures = np.array([[0.5], [2.0]])

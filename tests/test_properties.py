@@ -391,7 +391,7 @@ def test_stage_count_is_the_global_minimum_of_the_reference_scan(kw, mass, press
     rtol = 1e-9 + 1e-13 * dv / (c * margin)
     assert bool(scalar(sol, "drag_converged")) == ref["drag_converged"]
     if not ref["drag_converged"]:
-        # settled by the fallback: both paths bisect the self-consistent drag to 1e-13 of dv and
+        # settled by the fallback: both paths bisect the self-consistent drag to 1e-13 of it and
         # may stop a few last bits apart; m0 amplifies that by d log m0 / d log dv
         rtol += 1e-12 * dv / (c * margin)
     np.testing.assert_allclose(scalar(sol, "launch_mass"), ref["launch_mass"], rtol=rtol)

@@ -529,10 +529,11 @@ def _choose_stages(dv, dv_floor, eps, lei, log1m, cu, cl, log_pay, c_rel, nmax, 
                     continue
                 ok, lm0, slope, gl, glp, ub, eb, gmax = _stage_terms(dv, n, eps, cu, cl, log_pay,
                                                                  log1m)
-                if ok:
-                    phi = lm0 + c_rel * n
-                    if phi < best_phi or (phi == best_phi and n < best_n):
-                        best_phi, best_n, best_lm0, best_ub, best_eb = phi, n, lm0, ub, eb
+                # recorded: if it wins, the next pass moves it from this entry (an entry left
+                # from an earlier vehicle must never be taken for it)
+                phi = _record(w, n, dv, ok, lm0, slope, c_rel, glp, ub, eb)
+                if ok and (phi < best_phi or (phi == best_phi and n < best_n)):
+                    best_phi, best_n, best_lm0, best_ub, best_eb = phi, n, lm0, ub, eb
         # the bounds below the cold scan's n^ (row WS, 8 their minimum) can all be passed over
         # when even their minimum, taken at dv_floor <= dv, exceeds the best
         start = lo

@@ -412,8 +412,8 @@ def test_block_of_lower_bounds_equals_the_bounds_one_at_a_time():
 
 def test_repeated_and_changing_parameters_give_the_scalar_results():
     """The kernel keeps the terms of the last parameter values seen (logs of payload, R_s and
-    eps, the tank width) and reuses them while they repeat: runs of equal and changing values,
-    in any order, give each vehicle's own scalar result."""
+    eps, the tank cross-section) and reuses them while they repeat: runs of equal and changing
+    values, in any order, give each vehicle's own scalar result."""
     pay = np.array([1000.0, 1000.0, 5.0, 5.0, 1000.0, 20.0, 20.0, 20.0])
     eps = np.array([0.08, 0.08, 0.08, 0.12, 0.12, 0.08, 0.08, 0.10])
     rs = np.array([0.99, 0.95, 0.95, 0.95, 0.99, 0.99, 0.99, 0.99])

@@ -786,10 +786,10 @@ def _vehicle(mu, log_mu, pbar, eps, isp_u, isp_l, cd, rs, twr, dp, beta, pay, te
     """Solve one vehicle: returns the FLOAT_OUTPUTS then the INT_OUTPUTS, in order.
 
     ``log_mu`` is log(mu) (the driver shares it with the geophysical screen). The terms that
-    depend on the parameters alone (logs of the payload, R_s and eps, the tank width) are kept
-    in row MEMO of ``w`` with the values they came from, and taken from there when the next
-    vehicle has the same ones: the ceiling search solves one parameter set at many masses, and
-    a fixed payload is shared by every vehicle of a study.
+    depend on the parameters alone (logs of the payload, R_s and eps, the tank cross-section)
+    are kept in row MEMO of ``w`` with the values they came from, and taken from there when the
+    next vehicle has the same ones: the ceiling search solves one parameter set at many masses,
+    and a fixed payload is shared by every vehicle of a study.
 
     ``fixed_n > 0`` sizes that stage count instead of optimizing (used by the ceiling search).
     If the drag iteration cycles between stage counts (about 1 vehicle in 10^4 near a switch),
@@ -889,8 +889,14 @@ def _borrow(w):
 
 @nb.njit(**_JIT)
 def make_work(nmax):
-    """The work array of one thread for stage counts up to nmax (rows PHI .. MEMO)."""
-    w = np.zeros((10, max(nmax + 2, MAX_DRAG_ITERATIONS + 1, 12)))
+    """The work array of one thread for stage counts up to nmax (rows PHI .. MEMO).
+
+    Row WS holds the search state (see :func:`_choose_stages`, 10 entries); row MEMO the last
+    parameter values seen and their terms (:func:`_vehicle`): payload, its log, R_s, its log,
+    eps, rho_f, AR, log(1 - eps), -log(eps), the cross-section per kg^(2/3), log(4/(rho_f AR
+    pi)) (11 entries).
+    """
+    w = np.zeros((10, max(nmax + 2, MAX_DRAG_ITERATIONS + 1, 11)))
     for n in range(1, nmax + 2):
         w[INV, n] = 1.0 / n
     w[WS, 4] = -1.0

@@ -132,8 +132,8 @@ def bench_kernel(cfg: dict) -> tuple[list[Figure], dict]:
     fns = {"one": one}
     if CORES >= 2 and _accepts(solve, "workers"):  # the library's own threading, if present
         fns["two"] = lambda: solve(mass, 1.0, params, workers=2)
-    # 7 repeats of half a second each: a median that one slow spell of this shared VM (seen:
-    # 0.48 s and 0.76 s for the same call a second apart) cannot move
+    # 7 repeats of half a second each: slow spells of this shared VM (seen: 0.48 s and 0.76 s
+    # for the same call a second apart) that hit up to three of them do not move the median
     reps = cfg["kernel_repeats"]
     timings = measure_interleaved(fns, reps, warmup=1)
     t_solve, sol = timings["one"], keep["sol"]

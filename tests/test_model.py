@@ -401,7 +401,7 @@ def test_block_of_lower_bounds_equals_the_bounds_one_at_a_time():
         w[_kernel.PHI] = w[_kernel.SLOPE] = -7.0
         _kernel._phi_lower_block(dv, m0, m1, eps, icu, icl, log_pay, math.log1p(-eps), c_rel,
                                  w[_kernel.PHI], w[_kernel.SLOPE], w[_kernel.DREF],
-                                 w[_kernel.GLP], w[_kernel.INV])
+                                 w[_kernel.INV])
         one = [_kernel._phi_lower(dv, n, 1.0 / n, eps, icu, icl, log_pay, math.log1p(-eps),
                                   c_rel) for n in range(m0, m1)]
         np.testing.assert_allclose(w[_kernel.PHI, m0:m1], one, rtol=1e-15)

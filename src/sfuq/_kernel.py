@@ -203,6 +203,19 @@ _JIT_FMA = dict(_JIT, fastmath={"contract"})
 """The lower bounds may fuse multiply-adds: that only makes them more accurate."""
 
 
+@nb.njit(inline="always", **_JIT_FMA)
+def _lower_q_sum(u, eps):
+    """(q_lb, S): q_lb = eps T5(u) <= eps e^u and S = sum_{i <= 7} q_lb^i / i, the pieces of
+    :func:`_lower_g`, with no branch (so that :func:`_phi_lower_block` runs on vector lanes)."""
+    u2 = u * u
+    t = (1.0 + u) + u2 * ((0.5 + u * (1.0 / 6.0)) + u2 * (1.0 / 24.0 + u * (1.0 / 120.0)))
+    q = eps * t
+    q2 = q * q
+    s = q * ((1.0 + q * 0.5) + q2 * ((1.0 / 3.0 + q * 0.25)
+                                     + q2 * ((0.2 + q * (1.0 / 6.0)) + q2 * (1.0 / 7.0))))
+    return q, s
+
+
 @nb.njit(**_JIT_FMA)
 def _lower_g(u, eps, log1m):
     """Lower bound of g = u + log(1 - eps) - log(1 - eps e^u) for u >= 0 with no
@@ -210,16 +223,11 @@ def _lower_g(u, eps, log1m):
 
     e^u >= T5(u) (Taylor polynomial to u^5, all terms positive) gives q = eps e^u >= q_lb =
     eps T5(u), and -log(1 - q) = sum q^i / i >= sum_{i <= 7} q_lb^i / i. Both polynomials in
-    Estrin's form, for a short dependency chain.
+    Estrin's form, for a short dependency chain (:func:`_lower_q_sum`).
     """
-    u2 = u * u
-    t = (1.0 + u) + u2 * ((0.5 + u * (1.0 / 6.0)) + u2 * (1.0 / 24.0 + u * (1.0 / 120.0)))
-    q = eps * t
+    q, s = _lower_q_sum(u, eps)
     if q >= 1.0:
         return math.inf
-    q2 = q * q
-    s = q * ((1.0 + q * 0.5) + q2 * ((1.0 / 3.0 + q * 0.25)
-                                     + q2 * ((0.2 + q * (1.0 / 6.0)) + q2 * (1.0 / 7.0))))
     return u + log1m + s
 
 
@@ -242,13 +250,12 @@ LB_BLOCK = 12
 
 
 @nb.njit(**_JIT_FMA)
-def _phi_lower_block(dv, m0, m1, eps, icu, icl, log_pay, log1m, c_rel, phi, slope, dref, glp,
-                     inv):
+def _phi_lower_block(dv, m0, m1, eps, icu, icl, log_pay, log1m, c_rel, phi, slope, dref, inv):
     """:func:`_phi_lower` for n = m0 .. m1-1 into phi (row PHI of the work array), with the
-    marker LB_ONLY in slope (row SLOPE), dv in dref (row DREF) and inf in glp (row GLP: no
-    slope bound); inv is row INV. For n >= 3 the loop body has no branch (an unbuildable
-    stage is selected away), so that it runs on vector lanes: the rows are passed one by one
-    because the vectorizer does not split one 2-D array into non-overlapping rows.
+    marker LB_ONLY in slope (row SLOPE) and dv in dref (row DREF); inv is row INV. For n >= 3
+    the loop body has no branch (an unbuildable stage is selected away), so that it runs on
+    vector lanes: the rows are passed one by one because the vectorizer does not split one 2-D
+    array into non-overlapping rows.
     """
     for n in range(m0, min(m1, 3)):
         phi[n] = _phi_lower(dv, n, inv[n], eps, icu, icl, log_pay, log1m, c_rel)
@@ -256,18 +263,8 @@ def _phi_lower_block(dv, m0, m1, eps, icu, icl, log_pay, log1m, c_rel, phi, slop
         x = dv * inv[n]
         uu = x * icu
         ul = x * icl
-        u2 = uu * uu
-        tu = (1.0 + uu) + u2 * ((0.5 + uu * (1.0 / 6.0)) + u2 * (1.0 / 24.0 + uu * (1.0 / 120.0)))
-        l2 = ul * ul
-        tl = (1.0 + ul) + l2 * ((0.5 + ul * (1.0 / 6.0)) + l2 * (1.0 / 24.0 + ul * (1.0 / 120.0)))
-        qu = eps * tu
-        ql = eps * tl
-        qu2 = qu * qu
-        ql2 = ql * ql
-        su = qu * ((1.0 + qu * 0.5) + qu2 * ((1.0 / 3.0 + qu * 0.25)
-                                            + qu2 * ((0.2 + qu * (1.0 / 6.0)) + qu2 * (1.0 / 7.0))))
-        sl = ql * ((1.0 + ql * 0.5) + ql2 * ((1.0 / 3.0 + ql * 0.25)
-                                            + ql2 * ((0.2 + ql * (1.0 / 6.0)) + ql2 * (1.0 / 7.0))))
+        qu, su = _lower_q_sum(uu, eps)
+        ql, sl = _lower_q_sum(ul, eps)
         gu = uu + log1m + su
         gl = ul + log1m + sl
         fn = float(n)
@@ -276,7 +273,6 @@ def _phi_lower_block(dv, m0, m1, eps, icu, icl, log_pay, log1m, c_rel, phi, slop
     for n in range(m0, m1):
         slope[n] = LB_ONLY
         dref[n] = dv
-        glp[n] = math.inf
 
 
 @nb.njit(inline="always", **_JIT)
@@ -442,7 +438,7 @@ def _choose_stages(dv, dv_floor, eps, lei, log1m, cu, cl, log_pay, c_rel, nmax, 
         while m <= nmax and not rising:
             m_end = min(m + LB_BLOCK, nmax + 1)
             _phi_lower_block(dv_floor, m, m_end, eps, icu, icl, log_pay, log1m, c_rel, w[PHI],
-                             w[SLOPE], w[DREF], w[GLP], w[INV])
+                             w[SLOPE], w[DREF], w[INV])
             while m < m_end:
                 lb = w[PHI, m]
                 if lb < lb_min:

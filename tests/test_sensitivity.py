@@ -232,7 +232,16 @@ def test_sobol_study_keeps_going_past_a_bad_output():
     assert isinstance(res["nan"], SfuqError) and "first bad samples [9]" in str(res["nan"])
     r, c = res["censored"]
     assert r.nonfinite["n_replaced"] == 1 and c.table["n_base"].max() == 64
-    r, _ = res["good"]
+    r, c = res["good"]
+    # the convergence's full-N row is the study's own analysis (not a second bootstrap of it),
+    # and its smaller N are the prefixes of the design
+    last = c.table[c.table["n_base"] == 64].reset_index(drop=True)
+    cols = ["parameter", "S1", "S1_conf", "ST", "ST_conf"]
+    pd.testing.assert_frame_equal(last[cols], r.indices[cols].reset_index(drop=True))
+    assert c.worst_half_width == pytest.approx(r.indices[["S1_conf", "ST_conf"]].to_numpy().max())
+    half = sobol_indices(prob, good[: 32 * 4], n_base=32, second_order=False, num_resamples=20)
+    row = c.table[c.table["n_base"] == 32].set_index("parameter")
+    np.testing.assert_allclose(row["S1"], half.indices.set_index("parameter")["S1"])
     ind = pd.concat([res[k][0].indices for k in ("good", "censored")])
     assert r.indices.set_index("parameter").loc["a", "ST"] > 0.9
     fig = plot_sobol_bars(ind)

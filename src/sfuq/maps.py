@@ -24,6 +24,7 @@ from matplotlib.figure import Figure
 
 from .constants import TONNE
 from .errors import SfuqError
+from .figstyle import margins
 
 __all__ = [
     "DEFAULT_LEVELS",
@@ -434,7 +435,8 @@ def plot_probability_map(
     """
     m, p, z = to_grid(table, value)
     mlog, plog = _log_ok(m), _log_ok(p)
-    fig = Figure(figsize=(7.5, 5), layout="constrained")
+    fig = Figure(figsize=(7.5, 5))
+    margins(fig, left=0.8, right=0.3, bottom=0.6, top=0.4)  # the colour bar takes its share
     ax = fig.subplots()
     mesh = ax.pcolormesh(_edges(m, mlog), _edges(p, plog), z, cmap="viridis", vmin=0, vmax=1,
                          shading="flat")
@@ -497,7 +499,8 @@ def plot_median_map(
     """
     m, p, z = to_grid(table, value)
     mlog, plog = _log_ok(m), _log_ok(p)
-    fig = Figure(figsize=(7.5, 5), layout="constrained")
+    fig = Figure(figsize=(7.5, 5))
+    margins(fig, left=0.8, right=0.3, bottom=0.6, top=0.4)  # the colour bar takes its share
     ax = fig.subplots()
     ax.set_facecolor("0.85")
     finite = z[np.isfinite(z) & (z > 0)]
@@ -587,7 +590,8 @@ def plot_dominant_map(dom: pd.DataFrame, *, index: str = "ST",
     colours = sns.color_palette("tab10", len(names))
     cmap = ListedColormap(colours)
     norm = BoundaryNorm(np.arange(len(names) + 1) - 0.5, len(names))
-    fig = Figure(figsize=(8, 5), layout="constrained")
+    fig = Figure(figsize=(8, 5))
+    margins(fig, left=0.8, right=2.3, bottom=0.6, top=0.4)  # the legend beside the axes
     ax = fig.subplots()
     ax.pcolormesh(_edges(m, mlog), _edges(p, plog), z, cmap=cmap, norm=norm, shading="flat")
     if m.size * p.size <= 400:

@@ -332,6 +332,15 @@ class Workers:
             self._executor = get_memmapping_executor(self.n, max_nbytes=None)
         return self._executor
 
+    def warm(self) -> None:
+        """Start the worker processes now and have each import the analysis and plotting
+        modules, so that this start-up overlaps the caller's own work (the integrity check,
+        the first merges) instead of delaying the first analysis."""
+        if self.n > 1:
+            pool = self._pool()
+            for _ in range(self.n):
+                pool.submit(_warm_worker)
+
     def __call__(self, fn: Callable, tasks: list) -> list:
         """``[fn(t) for t in tasks]``, on the workers when there are several tasks."""
         if self.n <= 1 or len(tasks) < 2:
@@ -343,6 +352,14 @@ class Workers:
         if self.n <= 1:
             return _Done(fn(task))
         return self._pool().submit(fn, task)
+
+
+def _warm_worker() -> None:
+    """Import what the report's tasks need (the task of :meth:`Workers.warm`)."""
+    import matplotlib.figure  # noqa: F401
+    import scipy.stats  # noqa: F401
+
+    from . import analyses, sensitivity  # noqa: F401
 
 
 class _Done:
@@ -395,6 +412,30 @@ def _merged_state(study_dir: Path, manifest: dict, analysis, loader, injected: b
              iter_chunk_tables(study_dir, analysis.run, need, analysis.columns,
                                verify=not verified))
     return analysis.merge(parts, info), "points"
+
+
+class _Prefetch:
+    """``fn(item)`` for each item in order, each computed in a background thread while the
+    caller uses the previous one. :meth:`next` returns the next result (or raises its
+    exception)."""
+
+    def __init__(self, fn: Callable, items: list):
+        from concurrent.futures import ThreadPoolExecutor
+
+        self._fn, self._items = fn, list(items)
+        self._pool = ThreadPoolExecutor(1, thread_name_prefix="sfuq-merge")
+        self._next = self._pool.submit(fn, self._items[0]) if self._items else None
+        self._i = 0
+
+    def next(self):
+        fut = self._next
+        self._i += 1
+        # the next one starts only when this one is taken: two states at most at a time
+        self._next = (self._pool.submit(self._fn, self._items[self._i])
+                      if self._i < len(self._items) else None)
+        if self._next is None:
+            self._pool.shutdown(wait=False)
+        return fut.result()
 
 
 def _run_info(manifest: dict, run: str) -> dict:
@@ -478,9 +519,11 @@ def build_report(
     study_dir = Path(study_dir)
     if not study_dir.is_dir():
         raise SfuqError(f"{study_dir}: no such results directory")
+    parallel = make_parallel(n_jobs)
+    parallel.warm()  # the workers start while the results are checked
     opts = dict(load_run=load_run, rng=rng, n_boot=n_boot, num_resamples=num_resamples,
                 conf_level=conf_level, convergence_target=convergence_target, dpi=dpi,
-                figures=figures, n_jobs=n_jobs)
+                figures=figures, parallel=parallel)
     if load_run is not None:
         return _build_report(study_dir, out, None, verified=False, **opts)
     from .integrity import verified_for_report
@@ -491,7 +534,7 @@ def build_report(
 
 def _build_report(study_dir: Path, out, banner: str | None, *, verified: bool, load_run, rng,
                   n_boot, num_resamples, conf_level, convergence_target, dpi, figures,
-                  n_jobs) -> dict[str, Any]:
+                  parallel: Workers) -> dict[str, Any]:
     """The body of :func:`build_report`; ``banner``: the first line (a partial report)."""
     from .analyses import ANALYSES, SEED_INDEX, SUMMARIES
     from .analyses.base import ReportContext
@@ -514,7 +557,6 @@ def _build_report(study_dir: Path, out, banner: str | None, *, verified: bool, l
         rng = seed if isinstance(seed, int) and seed >= 0 else 0
     # one child per analysis at a fixed index, so that adding one changes no other's numbers
     children = np.random.default_rng(rng).spawn(max(SEED_INDEX.values()) + 1)
-    parallel = make_parallel(n_jobs)
 
     notes: list[str] = [manifest_note] if manifest_note else []
     failures: list[str] = []
@@ -530,15 +572,24 @@ def _build_report(study_dir: Path, out, banner: str | None, *, verified: bool, l
     computed = 0
     sources: dict[str, str] = {}
     runs_present = {a.run for a in present}
+
+    def status_of(analysis) -> str:
+        return ((recorded or {}).get(analysis.run) or {}).get("status", "complete")
+
+    # the merges run one analysis ahead, in a thread, while the previous section computes
+    # (reading files and numpy release the GIL); one ahead, so that at most two merged states
+    # are held at a time
+    merging = [a for a in present if status_of(a) == "complete"]
+    prefetch = _Prefetch(lambda a: _merged_state(study_dir, manifest, a, load_run, injected,
+                                                 verified), merging)
     for analysis in present:
         info = _run_info(manifest, analysis.run)
-        status = ((recorded or {}).get(analysis.run) or {}).get("status", "complete")
+        status = status_of(analysis)
         if status != "complete":  # a partial report (the caller accepted an incomplete study)
             notes.append(f"run `{analysis.run}` is {status}: not analysed")
             continue
         try:
-            state, source = _merged_state(study_dir, manifest, analysis, load_run, injected,
-                                          verified)
+            state, source = prefetch.next()
         except (SfuqError, OSError, KeyError) as exc:
             if recorded is None:  # no manifest: the run may simply not exist
                 notes.append(f"run `{analysis.run}` not read: {exc}")

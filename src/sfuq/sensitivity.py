@@ -29,6 +29,7 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from .errors import SfuqError
+from .figstyle import margins
 
 __all__ = [
     "OutputSpec",
@@ -505,6 +506,7 @@ def sobol_convergence(
     output_name: str = "output",
     nonfinite: str = "error",
     labels=None,
+    full: SobolResult | None = None,
 ) -> SobolConvergence:
     """Follow the Sobol' indices and their confidence half-widths as N grows.
 
@@ -518,6 +520,11 @@ def sobol_convergence(
         Smallest number of base samples analysed (rounded up to a power of two).
     rng : None, int, SeedSequence or Generator
         Bootstrap randomness (SPEC 7); one child generator per N.
+    full : SobolResult, optional
+        The indices of the whole design (:func:`sobol_indices` of the same ``Y``, problem and
+        options): its table is the convergence's last row instead of a second analysis of the
+        full N (which would cost as much as all the smaller N together and give the same
+        estimates with other bootstrap draws).
 
     Returns
     -------
@@ -534,13 +541,19 @@ def sobol_convergence(
     n_base = int(n_base)
     sizes = _base_sizes(n_base, min_base)
     children = np.random.default_rng(rng).spawn(len(sizes))
+    if full is not None and (full.n_base != n_base or full.output != output_name):
+        raise SfuqError(f"Sobol convergence of {output_name!r}: the full-design result given "
+                        f"is of {full.output!r} at N = {full.n_base}, not N = {n_base}")
     parts = []
     for n, child in zip(sizes, children, strict=True):
-        r = sobol_indices(
-            problem, y[: n * step], n_base=n, second_order=second_order,
-            num_resamples=num_resamples, conf_level=conf_level, rng=child,
-            output_name=output_name,
-        )
+        if full is not None and n == n_base:
+            r = full
+        else:
+            r = sobol_indices(
+                problem, y[: n * step], n_base=n, second_order=second_order,
+                num_resamples=num_resamples, conf_level=conf_level, rng=child,
+                output_name=output_name,
+            )
         t = r.indices.drop(columns="n_base")
         t.insert(1, "n_base", n)
         t.insert(2, "n_rows", n * step)
@@ -768,15 +781,10 @@ def sobol_study(
                       second_order=second_order,
                       num_resamples=num_resamples, conf_level=conf_level, output_name=name,
                       nonfinite=nonfinite.get(name, "error"), labels=samples)
-        tasks.append(("indices", dict(common, rng=a)))
-        tasks.append(("convergence", dict(common, rng=b, target=target, min_base=min_base)))
+        tasks.append((dict(common, rng=a), dict(common, rng=b, target=target,
+                                                min_base=min_base)))
     done = (parallel or _serial)(_sobol_task, tasks)
-    results: dict = {}
-    for k, name in enumerate(outputs.columns):
-        res, conv = done[2 * k], done[2 * k + 1]
-        results[name] = res if isinstance(res, SfuqError) else (
-            conv if isinstance(conv, SfuqError) else (res, conv))
-    return results
+    return dict(zip(outputs.columns, done, strict=True))
 
 
 def _serial(fn, tasks):
@@ -784,10 +792,13 @@ def _serial(fn, tasks):
 
 
 def _sobol_task(task):
-    """One independent piece of :func:`sobol_study` (picklable for worker processes)."""
-    kind, kw = task
+    """One output of :func:`sobol_study`: its indices, then its convergence, which reuses them
+    at the full N (picklable for worker processes). Returns (SobolResult, SobolConvergence) or
+    the SfuqError that stopped it."""
+    indices_kw, convergence_kw = task
     try:
-        return sobol_indices(**kw) if kind == "indices" else sobol_convergence(**kw)
+        res = sobol_indices(**indices_kw)
+        return res, sobol_convergence(**convergence_kw, full=res)
     except SfuqError as exc:
         return exc
 
@@ -822,7 +833,13 @@ def plot_sobol_bars(indices: pd.DataFrame, *, ncols: int = 2,
     nrows = math.ceil(len(outputs) / ncols)
     names = list(dict.fromkeys(indices["parameter"]))
     width = max(4.5, 0.55 * len(names) + 1.5)
-    fig = Figure(figsize=(width * ncols, 3.4 * nrows), layout="constrained")
+    fig = Figure(figsize=(width * ncols, 3.4 * nrows))
+    # fixed margins (room for the slanted parameter names), no layout engine (figstyle); rows
+    # 1.65 inch apart (names and the next panel's title)
+    gap, bottom, top = 1.65, 1.25, 0.65
+    axes_height = (3.4 * nrows - bottom - top - (nrows - 1) * gap) / nrows
+    margins(fig, left=0.7, right=0.15, bottom=bottom, top=top, wspace=0.3,
+            hspace=gap / axes_height)
     axes = np.atleast_1d(fig.subplots(nrows, ncols, squeeze=False)).ravel()
     x = np.arange(len(names))
     for ax, out in zip(axes, outputs, strict=False):
@@ -900,7 +917,8 @@ def plot_convergence(conv: SobolConvergence, *, title: str | None = None) -> Fig
     t = conv.table
     names = list(dict.fromkeys(t["parameter"]))
     colours = dict(zip(names, sns.color_palette("tab10", len(names)), strict=False))
-    fig = Figure(figsize=(11, 4.2), layout="constrained")
+    fig = Figure(figsize=(11, 4.2))
+    margins(fig, left=0.75, right=0.15, bottom=0.6, top=0.7, wspace=0.22)
     ax1, ax2 = fig.subplots(1, 2)
     for name in names:
         g = t[t["parameter"] == name]

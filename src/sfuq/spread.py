@@ -35,6 +35,7 @@ from scipy.stats import norm
 
 from .conventions import BINDING_NAMES
 from .errors import SfuqError
+from .figstyle import margins
 
 __all__ = [
     "DEFAULT_PROBS",
@@ -687,7 +688,8 @@ def plot_ceiling_distribution(
     import seaborn as sns
 
     marks = REFERENCE_MASSES if marks is None else marks
-    fig = Figure(figsize=(7.5, 4.5), layout="constrained")
+    fig = Figure(figsize=(7.5, 4.5))
+    margins(fig, left=0.8, right=0.2, bottom=0.6, top=0.4)
     ax = fig.subplots()
     groups = list(_groups(ceilings, pressure_col, ceiling_col))
     colours = _pressure_colours([p for p, _ in groups])
@@ -753,7 +755,8 @@ def plot_ceiling_ecdf(
     matplotlib.figure.Figure
     """
     marks = REFERENCE_MASSES if marks is None else marks
-    fig = Figure(figsize=(7.5, 4.5), layout="constrained")
+    fig = Figure(figsize=(7.5, 4.5))
+    margins(fig, left=0.8, right=0.2, bottom=0.6, top=0.4)
     ax = fig.subplots()
     groups = list(_groups(ceilings, pressure_col, ceiling_col))
     colours = _pressure_colours([p for p, _ in groups])

@@ -36,6 +36,7 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from ..errors import SfuqError
+from ..figstyle import margins
 from .base import Analysis, ReportContext, binding_codes, grid_index
 
 __all__ = ["Frontier", "frontier_tables", "requirement", "plot_frontier", "summary_lines"]
@@ -366,7 +367,8 @@ def plot_frontier(table: pd.DataFrame, spec: dict[str, Any], bound: float) -> Fi
     xn, yn = spec["x"]["parameter"], spec["y"]["parameter"]
     xv, yv = np.asarray(spec["x"]["values"]), np.asarray(spec["y"]["values"])
     pressures = sorted(table["surface_pressure"].unique())
-    fig = Figure(figsize=(6.2 * len(pressures) + 0.8, 5.0), layout="constrained")
+    fig = Figure(figsize=(6.2 * len(pressures) + 0.8, 5.0))
+    margins(fig, left=0.85, right=0.35, bottom=0.6, top=0.4, wspace=0.3)
     axes = np.atleast_1d(fig.subplots(1, len(pressures), squeeze=False)[0])
     levels = sorted(float(v) for v in spec["levels"])
     for ax, p in zip(axes, pressures, strict=True):

@@ -57,6 +57,7 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from ..errors import InputFileError, SfuqError
+from ..figstyle import margins
 from ..sketch import _unique_pairs
 from .base import Analysis, ReportContext, grid_index
 
@@ -658,7 +659,8 @@ def plot_moment_independent(table: pd.DataFrame, pressure: float) -> Figure:
     errs = {"delta": "delta_conf", "ST": "ST_conf"}
     x = np.arange(len(table))
     w = 0.8 / len(cols)
-    fig = Figure(figsize=(max(5.0, 0.8 * len(table) + 2.0), 3.8), layout="constrained")
+    fig = Figure(figsize=(max(5.0, 0.8 * len(table) + 2.0), 3.8))
+    margins(fig, left=0.7, right=0.15, bottom=1.3, top=0.4)  # room for the slanted names
     ax = fig.subplots()
     for k, c in enumerate(cols):
         e = table[errs[c]].to_numpy(dtype=float) if c in errs else None

@@ -165,6 +165,13 @@ def test_bounded_bootstrap_gives_salib_numbers(d, second, groups, monkeypatch):
     keys = ["S1", "S1_conf", "ST", "ST_conf"] + (["S2", "S2_conf"] if second else [])
     for k in keys:  # one batch: bit for bit
         assert np.array_equal(np.asarray(ref[k]), ours[k], equal_nan=True), k
+    # the indices drawn 7 rows at a time (into 32-bit integers) are SALib's draw
+    monkeypatch.setattr(sens, "INDEX_BLOCK", 7 * 50)
+    blocks = sens.salib_sobol_analyze(prob, y, calc_second_order=second, num_resamples=50,
+                                      conf_level=0.95, seed=11)
+    for k in keys:
+        assert np.array_equal(np.asarray(ref[k]), blocks[k], equal_nan=True), k
+    monkeypatch.undo()
     monkeypatch.setattr(sens, "BATCH_ELEMENTS", 64 * 16)  # batches of 16 resamples
     batched = sens.salib_sobol_analyze(prob, y, calc_second_order=second, num_resamples=50,
                                        conf_level=0.95, seed=11)

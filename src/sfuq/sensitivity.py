@@ -235,7 +235,7 @@ def salib_sobol_analyze(problem: dict, Y, *, calc_second_order: bool, num_resamp
     N = y.size // step
     y = (y - y.mean()) / y.std()
     A, B, AB, BA = separate_output_values(y, D, N, calc_second_order)
-    r = np.random.default_rng(seed).integers(N, size=(N, num_resamples))
+    r = _resample_indices(seed, N, int(num_resamples))
     Z = norm.ppf(0.5 + conf_level / 2)
     eps = np.finfo(float).eps
     R = int(num_resamples)
@@ -293,6 +293,24 @@ def salib_sobol_analyze(problem: dict, Y, *, calc_second_order: bool, num_resamp
                 out["S2"][j, k] = second_order(A, AB[:, j], AB[:, k], BA[:, j], B)
                 out["S2_conf"][j, k] = Z * s2_all[:, j, k].std(ddof=1)
     return out
+
+
+INDEX_BLOCK = 1 << 20
+"""Bootstrap indices drawn per block by :func:`_resample_indices` (values)."""
+
+
+def _resample_indices(seed: int, n: int, resamples: int) -> np.ndarray:
+    """SALib's bootstrap indices, ``default_rng(seed).integers(n, size=(n, resamples))``, the
+    same values drawn a block of rows at a time into 32-bit integers (half the memory: 100 MiB
+    instead of 200 at n = 2^18 and 100 resamples) when ``n`` allows it."""
+    gen = np.random.default_rng(seed)
+    if n >= 2**31:
+        return gen.integers(n, size=(n, resamples))
+    r = np.empty((n, resamples), dtype=np.int32)
+    rows = max(1, INDEX_BLOCK // max(resamples, 1))
+    for i in range(0, n, rows):
+        r[i:i + rows] = gen.integers(n, size=(min(rows, n - i), resamples))
+    return r
 
 
 def _salib_seed(gen: np.random.Generator) -> int:

@@ -33,6 +33,7 @@ import base64
 import html
 import json
 from collections.abc import Callable
+from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
@@ -67,7 +68,8 @@ class Report:
         Whether to render figures (False: tables only, much faster).
     """
 
-    def __init__(self, out: Path, dpi: int = 110, figures: bool = True, workers=None):
+    def __init__(self, out: Path, dpi: int = 110, figures: bool = True, workers=None, *,
+                 clear: bool = True):
         self.out = out
         self.workers = workers
         self.dpi = dpi
@@ -79,7 +81,7 @@ class Report:
         for sub, pattern in (("tables", "*.csv"), ("figures", "*.png")):
             (out / sub).mkdir(parents=True, exist_ok=True)
             # a rebuilt report must not carry tables or figures of an earlier build
-            for stale in (out / sub).glob(pattern):
+            for stale in (out / sub).glob(pattern) if clear else ():
                 stale.unlink()
 
     def heading(self, text: str, level: int = 2) -> None:
@@ -414,28 +416,21 @@ def _merged_state(study_dir: Path, manifest: dict, analysis, loader, injected: b
     return analysis.merge(parts, info), "points"
 
 
-class _Prefetch:
-    """``fn(item)`` for each item in order, each computed in a background thread while the
-    caller uses the previous one. :meth:`next` returns the next result (or raises its
-    exception)."""
+_LISTED = ("diagnostics", "rules")
+"""Summary entries that several analyses append to (concatenated in report order)."""
 
-    def __init__(self, fn: Callable, items: list):
-        from concurrent.futures import ThreadPoolExecutor
 
-        self._fn, self._items = fn, list(items)
-        self._pool = ThreadPoolExecutor(1, thread_name_prefix="sfuq-merge")
-        self._next = self._pool.submit(fn, self._items[0]) if self._items else None
-        self._i = 0
+@dataclass
+class _SectionResult:
+    """What one analysis gives the report: its section, notes, failures and summary
+    entries."""
 
-    def next(self):
-        fut = self._next
-        self._i += 1
-        # the next one starts only when this one is taken: two states at most at a time
-        self._next = (self._pool.submit(self._fn, self._items[self._i])
-                      if self._i < len(self._items) else None)
-        if self._next is None:
-            self._pool.shutdown(wait=False)
-        return fut.result()
+    body: Report
+    notes: list = field(default_factory=list)
+    failures: list = field(default_factory=list)
+    summary: dict = field(default_factory=dict)
+    computed: bool = False
+    source: str | None = None
 
 
 def _run_info(manifest: dict, run: str) -> dict:
@@ -576,42 +571,78 @@ def _build_report(study_dir: Path, out, banner: str | None, *, verified: bool, l
     def status_of(analysis) -> str:
         return ((recorded or {}).get(analysis.run) or {}).get("status", "complete")
 
-    # the merges run one analysis ahead, in a thread, while the previous section computes
-    # (reading files and numpy release the GIL); one ahead, so that at most two merged states
-    # are held at a time
-    merging = [a for a in present if status_of(a) == "complete"]
-    prefetch = _Prefetch(lambda a: _merged_state(study_dir, manifest, a, load_run, injected,
-                                                 verified), merging)
-    for analysis in present:
-        info = _run_info(manifest, analysis.run)
+    def one(analysis, deps: list) -> _SectionResult:
+        """Merge one analysis's reductions and write its section, into its own body, notes
+        and summary entries (assembled in report order afterwards)."""
+        res = _SectionResult(Report(out, dpi=dpi, figures=figures, workers=parallel,
+                                    clear=False))
         status = status_of(analysis)
         if status != "complete":  # a partial report (the caller accepted an incomplete study)
-            notes.append(f"run `{analysis.run}` is {status}: not analysed")
-            continue
+            res.notes.append(f"run `{analysis.run}` is {status}: not analysed")
+            return res
+        # the summary entries of the analyses this one reads, once they are written
+        seed = {"conf_level": summary["conf_level"]}
+        for dep in deps:
+            seed.update({k: v for k, v in dep.result().summary.items()
+                         if k not in _LISTED})
         try:
-            state, source = prefetch.next()
+            state, res.source = _merged_state(study_dir, manifest, analysis, load_run,
+                                              injected, verified)
         except (SfuqError, OSError, KeyError) as exc:
             if recorded is None:  # no manifest: the run may simply not exist
-                notes.append(f"run `{analysis.run}` not read: {exc}")
-                continue
-            notes.append(f"run `{analysis.run}` ({analysis.name}) not read: {exc}")
-            failures.append(f"{analysis.name}: {exc}")
-            continue
-        sources[analysis.run] = source
+                res.notes.append(f"run `{analysis.run}` not read: {exc}")
+                return res
+            res.notes.append(f"run `{analysis.run}` ({analysis.name}) not read: {exc}")
+            res.failures.append(f"{analysis.name}: {exc}")
+            return res
+        res.summary = dict(seed)
         ctx = ReportContext(
-            manifest=manifest, info=info, opts=opts, analyses=analyses,
-            rng=children[SEED_INDEX.get(analysis.name, len(SEED_INDEX))], summary=summary,
-            notes=notes, failures=failures, parallel=parallel,
+            manifest=manifest, info=_run_info(manifest, analysis.run), opts=opts,
+            analyses=analyses, rng=children[SEED_INDEX.get(analysis.name, len(SEED_INDEX))],
+            summary=res.summary, notes=res.notes, failures=res.failures, parallel=parallel,
             from_reductions_only=bool(recorded) and not (recorded.get(analysis.run) or {}
                                                          ).get("tables"),
             extras={"has_sensitivity_map": "sensitivity_map" in runs_present},
         )
         try:
-            analysis.section(body, state, ctx)
-            computed += 1
+            analysis.section(res.body, state, ctx)
+            res.computed = True
         except SfuqError as exc:
-            notes.append(f"{analysis.name} not computed: {exc}")
-            failures.append(f"{analysis.name}: {exc}")
+            res.notes.append(f"{analysis.name} not computed: {exc}")
+            res.failures.append(f"{analysis.name}: {exc}")
+        res.summary = {k: v for k, v in res.summary.items()
+                       if k not in seed or v is not seed[k]}
+        return res
+
+    # Two sections at a time when the figures and tasks go to worker processes: while one
+    # waits for its tasks, the other merges and computes, so the workers stay busy. A section
+    # that reads another's summary entries (Analysis.after) waits for it; sections start in
+    # report order, so the one waited for has always started. The report is assembled in
+    # report order, so it does not depend on which section finished first.
+    from concurrent.futures import ThreadPoolExecutor
+
+    futures: dict[str, Any] = {}
+    with ThreadPoolExecutor(2 if parallel.n > 1 else 1,
+                            thread_name_prefix="sfuq-section") as pool:
+        for analysis in present:
+            deps = [futures[d] for d in analysis.after if d in futures]
+            futures[analysis.name] = pool.submit(one, analysis, deps)
+        results = [futures[a.name].result() for a in present]
+    for analysis, res in zip(present, results, strict=True):
+        notes += res.notes
+        failures += res.failures
+        for k, v in res.summary.items():
+            if k in _LISTED:
+                summary.setdefault(k, []).extend(v)
+            else:
+                summary[k] = v
+        body.blocks += res.body.blocks
+        body.jobs += res.body.jobs
+        body.tables.update(res.body.tables)
+        body.figures.update(res.body.figures)
+        computed += res.computed
+        if res.source is not None:
+            sources[analysis.run] = res.source
     if not computed and not sources:
         raise SfuqError(
             f"{study_dir}: no stored results could be read"

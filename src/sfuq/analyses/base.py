@@ -55,6 +55,9 @@ class Analysis(ABC):
     columns : dict of str to tuple of str, or None
         Per table, the columns ``reduce`` needs (None: all), so that a report computing
         reductions from stored points decodes only those.
+    after : tuple of str
+        Analyses whose summary entries this one's section reads (``ctx.summary``): the report
+        writes this section once theirs are written. Sections run two at a time otherwise.
     """
 
     name: str = ""
@@ -62,6 +65,7 @@ class Analysis(ABC):
     tables: tuple[str, ...] = ("points",)
     version: int = 1
     columns: dict[str, tuple[str, ...]] | None = None
+    after: tuple[str, ...] = ()
 
     def plan_info(self, study, run: str) -> dict[str, Any]:
         """JSON-ready entries this analysis adds to the run's record when the run is planned

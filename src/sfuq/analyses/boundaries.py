@@ -352,6 +352,7 @@ class Boundaries(Analysis):
     """Upper and lower envelope boundaries as quantiles of the ceiling and the floor."""
 
     name = "boundaries"
+    after = ("map",)  # the grid boundaries it cross-checks
     run = "ceiling"
     tables = ("ceilings",)
     version = 1

@@ -63,6 +63,7 @@ class Planets(Analysis):
     uncertainty into measurement, pressure and technology."""
 
     name = "planets"
+    after = ("map",)  # the map it draws the planets on
     run = "planets"
     tables = ("planets",)
     version = 1

@@ -183,6 +183,7 @@ class Regional(Analysis):
     """Monte Carlo filtering of the ceiling and moment-independent indices."""
 
     name = "regional"
+    after = ("sobol",)  # the Sobol' S_T it sets beside delta and PAWN
     run = "ceiling"
     tables = ("ceilings",)
     version = 1

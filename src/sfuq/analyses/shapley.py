@@ -240,6 +240,7 @@ class Shapley(Analysis):
     """Shapley effects with bootstrap intervals and their convergence."""
 
     name = "shapley"
+    after = ("sobol",)  # the Sobol' indices it compares with
     run = "shapley"
     tables = ("points", "ceilings")
     version = 1

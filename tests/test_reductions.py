@@ -274,6 +274,30 @@ def test_report_from_points_equals_report_from_reductions(smoke, tmp_path):
                                                                   f.name), obj=f.name)
 
 
+def test_the_report_does_not_depend_on_its_workers(smoke, tmp_path):
+    """Sections run two at a time with workers and one after the other without: the same
+    report, table for table and line for line (the build time aside)."""
+    a = build_report(smoke, tmp_path / "one", figures=False, n_jobs=1)
+    b = build_report(smoke, tmp_path / "two", figures=False, n_jobs=2)
+    assert not a["failures"] and not b["failures"]
+
+    def lines(r):
+        return [line for line in r["markdown"].read_text().splitlines()
+                if not line.startswith("Built ")]
+
+    assert lines(a) == lines(b)
+    headings = [line for line in lines(a) if line.startswith("## ")]
+    # sections that wait for another's summary entries are there (boundaries after the map,
+    # regional sensitivity and Shapley effects after Sobol')
+    for h in ("## Envelope boundaries", "## Regional sensitivity", "## Shapley effects"):
+        assert any(x.startswith(h) for x in headings), (h, headings)
+    names = sorted(f.name for f in (tmp_path / "one" / "tables").glob("*.csv"))
+    assert names == sorted(f.name for f in (tmp_path / "two" / "tables").glob("*.csv"))
+    for name in names:
+        assert (tmp_path / "one" / "tables" / name).read_bytes() == \
+            (tmp_path / "two" / "tables" / name).read_bytes(), name
+
+
 def test_reductions_only_report_has_every_table_and_figure(tmp_path):
     text = open(SMOKE).read()
     for section in ("[ceiling]", "[sobol]", "[map]", "[sensitivity_map]", "[shapley]"):

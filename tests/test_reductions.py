@@ -62,6 +62,38 @@ def test_log_histogram_merge_is_exact_and_order_free():
     assert np.array_equal(back.count, whole.count) and back.alpha == whole.alpha
 
 
+def test_packed_reductions_round_trip_smaller_and_repeatable():
+    """pack stores large int64 arrays narrowed and compressed; unpack gives back the same
+    arrays, dtype included; equal reductions give equal bytes; files of the earlier,
+    uncompressed format still read."""
+    import io
+    import time
+
+    rng = np.random.default_rng(0)
+    arrays = {
+        "map/bucket": np.sort(rng.integers(-300, 3000, 50_000)),  # fits int16
+        "map/count": rng.integers(0, 5, 50_000),  # fits int8
+        "map/big": np.full(1000, 2**40),  # needs int64
+        "map/small": np.arange(3),  # too small to narrow
+        "map/codes": np.arange(500, dtype=np.int8),  # not int64: kept
+        "map/x": rng.random(1000),
+        "map/flag": rng.random(1000) < 0.5,
+        "map/alpha": np.float64(0.005),
+    }
+    data = pack(arrays)
+    back = unpack(data)
+    assert sorted(back) == sorted(arrays)
+    for k, a in arrays.items():
+        assert back[k].dtype == np.asarray(a).dtype and np.array_equal(back[k], a), k
+    plain = io.BytesIO()
+    np.savez(plain, **arrays)
+    assert len(data) < len(plain.getvalue()) / 3
+    time.sleep(2.1)  # zip time stamps have a 2-second resolution
+    assert pack(arrays) == data
+    old = unpack(plain.getvalue())
+    assert all(np.array_equal(old[k], a) for k, a in arrays.items())
+
+
 @pytest.mark.parametrize("bad", [np.nan, -np.inf, 0.0, -1.0])
 def test_log_histogram_refuses_values_it_cannot_hold(bad):
     with pytest.raises(SfuqError, match="not positive"):

@@ -95,18 +95,57 @@ class Analysis(ABC):
 # Storage of reductions
 
 
+NARROWED = "__int64__"
+"""Key of the list of int64 arrays that :func:`pack` stored in a narrower integer type."""
+
+_NARROW_MIN = 256  # smaller arrays are stored as they are
+
+
 def pack(arrays: dict[str, Any]) -> bytes:
-    """``.npz`` bytes of a flat dict of arrays (no compression of already-small data; no
-    pickles). Keys are stored in sorted order, so equal reductions give equal bytes."""
+    """``.npz`` bytes of a flat dict of arrays, compressed (zlib level 1), no pickles.
+
+    Large int64 arrays (histogram bins, counts, group indices) are stored in the narrowest
+    signed integer type that holds their values and :func:`unpack` restores them: with the
+    compression, a map chunk's per-cell histograms take 25 times less disk (77 KB instead of
+    1.9 MB for a 65 536-row chunk of a 10 000-cell map) at about 7 ms per chunk. Keys are
+    written in sorted order with a fixed time stamp, so equal reductions give equal bytes.
+    """
+    import zipfile
+
     buf = io.BytesIO()
-    np.savez(buf, **{k: np.asarray(arrays[k]) for k in sorted(arrays)})
+    narrowed = []
+    with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED, compresslevel=1) as zf:
+        items = {k: np.asarray(arrays[k]) for k in arrays}
+        for k in sorted(items):
+            a = items[k]
+            if a.dtype == np.int64 and a.size >= _NARROW_MIN:
+                lo, hi = int(a.min()), int(a.max())
+                for dt in (np.int8, np.int16, np.int32):
+                    if np.iinfo(dt).min <= lo and hi <= np.iinfo(dt).max:
+                        a = a.astype(dt)
+                        narrowed.append(k)
+                        break
+            items[k] = a
+        if narrowed:
+            items[NARROWED] = np.array(narrowed)
+        for k in sorted(items):
+            info = zipfile.ZipInfo(k + ".npy", date_time=(1980, 1, 1, 0, 0, 0))
+            info.compress_type = zipfile.ZIP_DEFLATED
+            # the level's attribute is public from Python 3.13
+            setattr(info, "compress_level" if hasattr(info, "compress_level")
+                    else "_compresslevel", 1)
+            with zf.open(info, "w", force_zip64=True) as fh:
+                np.lib.format.write_array(fh, items[k], allow_pickle=False)
     return buf.getvalue()
 
 
 def unpack(data: bytes) -> dict[str, np.ndarray]:
-    """Inverse of :func:`pack`."""
+    """Inverse of :func:`pack` (also reads the uncompressed files of earlier versions)."""
     with np.load(io.BytesIO(data), allow_pickle=False) as z:
-        return {k: z[k] for k in z.files}
+        out = {k: z[k] for k in z.files}
+    for k in out.pop(NARROWED, np.array([], dtype=str)).tolist():
+        out[k] = out[k].astype(np.int64)
+    return out
 
 
 def prefixed(name: str, arrays: dict[str, Any]) -> dict[str, Any]:

@@ -73,6 +73,11 @@ PROBES = {
     "planets.sobol": lambda bogus: _study_with("planets", {
         "catalog": str(ROOT / "planets" / "known.csv"), "samples": 1, "sobol": bogus}),
     "frontier.axis": lambda bogus: _study_with("frontier", {"x": bogus}),
+    "sobol.outputs": lambda bogus: _study_with("sobol", {"samples": 4, "outputs": [
+        {"quantity": "ceiling", "surface_pressure": 1.0, **bogus}]}),
+    "sensitivity_map.output": lambda bogus: _study_with("sensitivity_map", {
+        "samples": 4, "planet_mass": [1.0], "surface_pressure": [1.0],
+        "output": {"quantity": "launch_mass", **bogus}}),
 }
 """Section -> a study in which only that section holds an unknown key, for the sections that
 are not a top-level table (a top-level table is probed by itself)."""
@@ -133,6 +138,73 @@ def test_file_format_page_lists_every_study_key_and_no_other():
         SENSITIVITY_OUTPUTS)
     assert SECTION_KEYS["ceiling"]["sampler"].allowed.split(", ") == [
         k for k in SAMPLERS if k != "saltelli"]
+
+
+def test_every_number_of_a_study_file_has_a_unit_and_nothing_else_does():
+    numeric = ("number", "integer", "list of numbers", "list of [mass, pressure]")
+    for section, keys in SECTION_KEYS.items():
+        for key, spec in keys.items():
+            where = f"[{section}] {key} ({spec.type})"
+            if spec.type.startswith(numeric):
+                assert spec.unit, f"{where}: no unit"
+            else:
+                assert not spec.unit, f"{where}: a unit for a value that is not a number"
+
+
+def test_the_output_tables_apply_their_documented_defaults_and_ranges(tmp_path):
+    from sfuq.outputs import (
+        NONFINITE_RULES,
+        OUTPUT_KEY_SPECS,
+        QUANTITIES,
+        SENSITIVITY_OUTPUT_KEY_SPECS,
+        TRANSFORMS,
+        output_name,
+    )
+
+    sobol, smap = SECTION_KEYS["sobol.outputs"], SECTION_KEYS["sensitivity_map.output"]
+    assert sobol is OUTPUT_KEY_SPECS and smap is SENSITIVITY_OUTPUT_KEY_SPECS
+    assert sobol["quantity"].allowed.split(", ") == list(QUANTITIES)
+    assert smap["quantity"].allowed.split(", ") == list(SENSITIVITY_OUTPUTS)
+    assert sobol["nonfinite"].allowed.split(", ") == list(NONFINITE_RULES)
+    for spec in (sobol["transform"], smap["transform"]):
+        assert spec.allowed.split(";")[0].split(", ") == list(TRANSFORMS)
+
+    def outputs(*tables):
+        data = _study_with("sobol", {"samples": 4, "outputs": list(tables)})
+        return parse_study(data, tmp_path / "s.toml").sobol.outputs
+
+    def sensitivity(table):
+        data = _study_with("sensitivity_map", {"samples": 4, "planet_mass": [1.0],
+                                               "surface_pressure": [1.0], "output": table})
+        return parse_study(data, tmp_path / "s.toml").sensitivity_map
+
+    # the defaults shown are the ones applied
+    vehicle, ceiling = outputs({"quantity": "launch_mass", "planet_mass": 2.0,
+                                "surface_pressure": 0.0}, {"quantity": "ceiling",
+                                                           "surface_pressure": 1.0})
+    assert sobol["transform"].default == '"none"' and not vehicle.log10
+    assert sobol["nonfinite"].default == '"clip" for the ceiling, else "error"'
+    assert (ceiling.nonfinite, vehicle.nonfinite) == ("clip", "error")
+    assert vehicle.name == output_name("launch_mass", 2.0, 0.0, "none")
+    assert sobol["name"].default.endswith(output_name("launch_mass", 6.0, 1.0, "log10"))
+    s = sensitivity({"quantity": "launch_mass"})
+    assert smap["transform"].default == '"log10"' and s.log10
+    assert s.cap == QUANTITIES["launch_mass"].cap
+    # the ranges shown are the ones enforced: surface_pressure >= 0 (0 was accepted above),
+    # planet_mass > 0, cap > 0
+    assert (sobol["surface_pressure"].allowed, sobol["planet_mass"].allowed,
+            smap["cap"].allowed) == (">= 0", "> 0", "> 0")
+    for table, key in (({"quantity": "launch_mass", "planet_mass": 2.0,
+                         "surface_pressure": -1e-9}, "surface_pressure"),
+                       ({"quantity": "launch_mass", "planet_mass": 0.0,
+                         "surface_pressure": 1.0}, "planet_mass")):
+        with pytest.raises(InputFileError) as err:
+            outputs(table)
+        assert err.value.key == f"sobol.outputs[0].{key}"
+    with pytest.raises(InputFileError) as err:
+        sensitivity({"quantity": "launch_mass", "cap": 0.0})
+    assert err.value.key == "sensitivity_map.output.cap"
+    assert sensitivity({"quantity": "launch_mass", "cap": 1e-300}).cap == 1e-300
 
 
 def test_shipped_studies_use_only_documented_keys():

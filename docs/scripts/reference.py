@@ -1,6 +1,7 @@
 """The generated parts of the file-format and results references.
 
-Every table below is built from the code's own tables (:data:`sfuq.study.SECTION_KEYS`,
+Every table below is built from the code's own tables (:data:`sfuq.study.SECTION_KEYS`, which
+holds the output tables of :mod:`sfuq.outputs` too, :data:`sfuq.outputs.QUANTITIES`,
 :data:`sfuq.priors.DISTRIBUTIONS`, :data:`sfuq.params.PARAMETERS`, the catalog reader's columns,
 :data:`sfuq.runner.POINT_OUTPUTS` and :data:`sfuq.runner.UNITS`), so the pages cannot drift from
 what the code accepts and writes. Where a description lives here (the meaning of a prior file's
@@ -64,6 +65,8 @@ def section_title(section: str) -> str:
         return "Grid tables {start, stop, num, spacing}"
     if section == "frontier.axis":
         return "Frontier axes (the tables x and y of [frontier])"
+    if section == "sobol.outputs":
+        return "[[sobol.outputs]]"
     return f"[{section}]"
 
 
@@ -73,8 +76,8 @@ def study_keys() -> str:
     out = []
     for section, keys in SECTION_KEYS.items():
         out.append(f"### {section_title(section)}\n")
-        out.append(_table(("key", "type", "default", "allowed", "meaning"),
-                          ((f"`{k}`", s.type, s.default, s.allowed, s.meaning)
+        out.append(_table(("key", "type", "default", "allowed", "unit", "meaning"),
+                          ((f"`{k}`", s.type, s.default, s.allowed, s.unit, s.meaning)
                            for k, s in keys.items())))
         out.append("")
     return "\n".join(out)
@@ -87,15 +90,23 @@ def analyses_keys() -> str:
                   ((f"`{k}`", allowed, meaning) for k, allowed, meaning in analysis_options()))
 
 
-def output_keys() -> str:
-    from sfuq.outputs import OUTPUT_KEYS, SENSITIVITY_OUTPUT_KEYS
+def quantities() -> str:
+    from sfuq.outputs import QUANTITIES
 
-    return ("Keys of each `[[sobol.outputs]]` table: "
-            + ", ".join(f"`{k}`" for k in OUTPUT_KEYS)
-            + ". Keys of `[sensitivity_map.output]`: "
-            + ", ".join(f"`{k}`" for k in SENSITIVITY_OUTPUT_KEYS)
-            + ". Their meanings, the quantities and their defaults are in the API reference of "
-              "`sfuq.outputs`.")
+    kinds = {"continuous": "number", "integer": "integer", "boolean": "boolean (0 or 1)"}
+
+    def cap(q) -> str:
+        if q.table != "points":
+            return "n/a (not in the map)"
+        if q.cap is None:
+            return "none"
+        mantissa, exponent = f"{q.cap:.6e}".split("e")
+        return f"{float(mantissa):g}e{int(exponent)}"
+
+    return _table(("quantity", "table", "unit", "kind", "default cap (sensitivity map)",
+                   "meaning"),
+                  ((f"`{q.name}`", q.table, q.unit, kinds[q.kind], cap(q), q.description)
+                   for q in QUANTITIES.values()))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -407,7 +418,7 @@ BLOCKS: dict[str, Callable[[], str]] = {
     "output_columns": output_columns,
     "manifest_keys": manifest_keys,
     "analyses_keys": analyses_keys,
-    "output_keys": output_keys,
+    "quantities": quantities,
 }
 """Marker name -> the function that renders its table."""
 

@@ -2,7 +2,9 @@
 
 The stage-count rules, the names of the binding constraints, the execution backends and the
 meaning of a worker count are used by the compiled kernel, the model, the study files, the
-engine and the analyses alike; they are defined here and imported everywhere else. This module
+engine and the analyses alike; they are defined here and imported everywhere else, and so is
+:class:`KeySpec`, the description of one key of an input file, which the readers of study
+files and of their output tables (:mod:`sfuq.study`, :mod:`sfuq.outputs`) share. This module
 imports nothing heavy (no numpy, no numba), so that the study parser and the analyses can read
 them without loading the kernel.
 """
@@ -10,10 +12,11 @@ them without loading the kernel.
 from __future__ import annotations
 
 import os
+from dataclasses import dataclass
 
 from .errors import DomainError
 
-__all__ = ["STAGING_RULES", "BINDING_NAMES", "BACKENDS", "JOBS_RULE", "jobs_problem",
+__all__ = ["STAGING_RULES", "BINDING_NAMES", "BACKENDS", "JOBS_RULE", "KeySpec", "jobs_problem",
            "check_jobs", "resolve_jobs", "cpu_count"]
 
 STAGING_RULES: tuple[str, ...] = ("reliability", "idealized")
@@ -78,3 +81,33 @@ def resolve_jobs(n, what: str = "n_jobs") -> int:
         return 1
     n = check_jobs(n, what)
     return cpu_count() if n == -1 else n
+
+
+@dataclass(frozen=True)
+class KeySpec:
+    """One key a table of an input file accepts: a row of the file-format reference.
+
+    The tables of these (:data:`sfuq.study.SECTION_KEYS`, :data:`sfuq.outputs.OUTPUT_KEY_SPECS`,
+    :data:`sfuq.outputs.SENSITIVITY_OUTPUT_KEY_SPECS`) list exactly the keys the readers accept
+    (the tests compare them), and the reference is generated from them.
+
+    Attributes
+    ----------
+    type : str
+        What the value is, as written in TOML (``integer``, ``string``, ``list of numbers``, ...).
+    default : str
+        The value used when the key is absent, or ``required``.
+    allowed : str
+        The values or the range the reader accepts (in ``unit``).
+    meaning : str
+        What the key does, in one line.
+    unit : str
+        Unit of the value: ``-`` for a dimensionless number or a count, empty for a value that
+        is not a number (a string, a boolean, a table).
+    """
+
+    type: str
+    default: str
+    allowed: str
+    meaning: str
+    unit: str = ""

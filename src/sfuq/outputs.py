@@ -35,8 +35,11 @@ import re
 from dataclasses import dataclass
 from typing import Any
 
+from .conventions import KeySpec
+
 __all__ = ["QUANTITIES", "Quantity", "TRANSFORMS", "NONFINITE_RULES", "OUTPUT_KEYS",
-           "SENSITIVITY_OUTPUT_KEYS", "output_name", "output_label", "parse_output",
+           "OUTPUT_KEY_SPECS", "SENSITIVITY_OUTPUT_KEYS", "SENSITIVITY_OUTPUT_KEY_SPECS",
+           "output_name", "output_label", "parse_output",
            "parse_sensitivity_output", "sobol_outputs_of", "sobol_rule", "spec_config",
            "spec_from_config", "transformed_clip"]
 
@@ -103,14 +106,13 @@ QUANTITIES: dict[str, Quantity] = {q.name: q for q in (
 """Quantities an output may read, keyed by name (the stored column)."""
 
 TRANSFORMS = ("none", "log10")
+"""What is analysed: the value itself, or its base-10 logarithm."""
 NONFINITE_RULES = ("error", "clip")
-OUTPUT_KEYS = ("quantity", "planet_mass", "surface_pressure", "transform", "nonfinite", "clip",
-               "name")
-"""Keys of a ``[[sobol.outputs]]`` table."""
-SENSITIVITY_OUTPUT_KEYS = ("quantity", "transform", "cap")
-"""Keys of a ``[sensitivity_map.output]`` table."""
+"""What a Sobol' output does with +inf (see the module's docstring)."""
 
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.\-]*$")
+_BOOLEAN = ", ".join(q.name for q in QUANTITIES.values() if q.kind == "boolean")
+_NO_LOG = f"; not log10 of {_BOOLEAN} (0 or 1)"
 
 
 def _num(v: float) -> str:
@@ -124,6 +126,53 @@ def output_name(quantity: str, planet_mass: float | None, surface_pressure: floa
     where = (f"{_num(planet_mass)}ME_" if planet_mass is not None else "") + \
         f"{_num(surface_pressure)}bar"
     return f"{prefix}{quantity}_{where}"
+
+
+OUTPUT_KEY_SPECS: dict[str, KeySpec] = {
+    "quantity": KeySpec("string", "required", ", ".join(QUANTITIES),
+                        "what is analysed: a column of the points table, or the ceiling or "
+                        "the floor (the table of quantities gives each one's unit)"),
+    "planet_mass": KeySpec("number", "required; absent for the ceiling and the floor", "> 0",
+                           "planet mass of the vehicle read", "Earth masses"),
+    "surface_pressure": KeySpec("number", "required", ">= 0",
+                                "surface pressure of the vehicle, ceiling or floor read", "bar"),
+    "transform": KeySpec("string", '"none"', ", ".join(TRANSFORMS) + _NO_LOG,
+                         "applied to the value (after the clip) before the indices"),
+    "nonfinite": KeySpec("string", '"clip" for the ceiling, else "error"',
+                         ", ".join(NONFINITE_RULES),
+                         "what +inf becomes: error (the output is not analysed, and the report "
+                         "says why) or clip (it is replaced by clip)"),
+    "clip": KeySpec("number", "for the ceiling: [analyses] ceiling_clip, else the upper bound of "
+                    "the ceiling search; required for another quantity with nonfinite = "
+                    '"clip"', 'only with nonfinite = "clip"; > 0 with log10',
+                    "the value that replaces +inf (no vehicle, or a ceiling above the search "
+                    "bound)", "unit of the quantity"),
+    "name": KeySpec("string", "<log10_>quantity_<mass>ME_<pressure>bar, e.g. "
+                    + output_name("launch_mass", 6.0, 1.0, "log10"),
+                    "letters, digits, _ . -; one per output",
+                    "the output's name in the report's tables and files"),
+}
+"""Every key of a ``[[sobol.outputs]]`` table, as :func:`parse_output` reads it
+(:class:`sfuq.conventions.KeySpec`; the file-format reference is generated from it)."""
+OUTPUT_KEYS = tuple(OUTPUT_KEY_SPECS)
+"""Keys of a ``[[sobol.outputs]]`` table."""
+
+SENSITIVITY_OUTPUT_KEY_SPECS: dict[str, KeySpec] = {
+    "quantity": KeySpec("string", "required",
+                        ", ".join(k for k, q in QUANTITIES.items() if q.table == "points"),
+                        "the column of the points table analysed in every cell of the grid "
+                        "(its planet mass and pressure are the grid's)"),
+    "transform": KeySpec("string", '"log10"', ", ".join(TRANSFORMS) + _NO_LOG,
+                         "applied to the capped value before the indices"),
+    "cap": KeySpec("number", "the quantity's default cap (the table of quantities); none for a "
+                   "quantity without one", "> 0",
+                   "the value is clipped at min(value, cap) first; +inf (no vehicle) becomes "
+                   "the cap", "unit of the quantity"),
+}
+"""Every key of a ``[sensitivity_map.output]`` table, as :func:`parse_sensitivity_output` reads
+it."""
+SENSITIVITY_OUTPUT_KEYS = tuple(SENSITIVITY_OUTPUT_KEY_SPECS)
+"""Keys of a ``[sensitivity_map.output]`` table."""
 
 
 def output_label(quantity: str, planet_mass: float | None, surface_pressure: float | None,

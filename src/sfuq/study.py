@@ -121,9 +121,16 @@ from typing import Any
 
 import numpy as np
 
-from .conventions import BACKENDS, STAGING_RULES, jobs_problem
+from .conventions import BACKENDS, STAGING_RULES, KeySpec, jobs_problem
 from .errors import InputFileError, read_toml
-from .outputs import QUANTITIES, SENSITIVITY_OUTPUT_KEYS, parse_sensitivity_output, spec_config
+from .outputs import (
+    OUTPUT_KEY_SPECS,
+    QUANTITIES,
+    SENSITIVITY_OUTPUT_KEY_SPECS,
+    SENSITIVITY_OUTPUT_KEYS,
+    parse_sensitivity_output,
+    spec_config,
+)
 from .priors import PriorSet, load_priors
 from .sampling import SAMPLERS
 
@@ -163,34 +170,26 @@ _GRID_SAMPLERS = tuple(k for k in SAMPLERS if k != "saltelli")
 _NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.\-]*$")
 
 
-@dataclass(frozen=True)
-class KeySpec:
-    """One key a table of a study file accepts (a row of :data:`SECTION_KEYS`).
+FRONTIER_OTHERS = ("nominal", "priors")
+"""What a frontier holds the parameters off its grid at: the paper's nominal values, or a
+sample of the study's priors at every grid point."""
 
-    Attributes
-    ----------
-    type : str
-        What the value is, as written in TOML (``integer``, ``string``, ``list of numbers``, ...).
-    default : str
-        The value used when the key is absent, or ``required``.
-    allowed : str
-        The values or the range the reader accepts, with units.
-    meaning : str
-        What the key does, in one line.
-    """
-
-    type: str
-    default: str
-    allowed: str
-    meaning: str
-
+FRONTIER_LEVELS = (8.0, 10.0, 11.5, 15.0, 20.0)
+"""Default contour levels of a frontier [Earth masses]: 8 (about the mass of the large rocky
+planets found so far), Hippke's 10, the paper's 11.5 and two beyond."""
 
 _GRID = "list of numbers, or a grid table"
-_MASS_GRID = "each > 0 [Earth masses]"
-_PRESSURE_GRID = "each >= 0 [bar]"
+_MASS_GRID = "each > 0"
+_PRESSURE_GRID = "each >= 0"
+_MASSES = "Earth masses"
+_BAR = "bar"
 _KEEP = KeySpec("boolean", "true", "true, false",
                 "store every evaluated point as Parquet; false stores only the per-chunk "
                 "reductions the report needs")
+_REPLICATES = ("8 for sobol and lhs when samples is a multiple of 8 and >= 64, else 1",
+               ">= 1, dividing samples")
+_OUTPUT_CAP = ("the output's default cap (sfuq.outputs.QUANTITIES); none for an output without "
+               "one")
 
 SECTION_KEYS: dict[str, dict[str, KeySpec]] = {
     "": {
@@ -199,7 +198,7 @@ SECTION_KEYS: dict[str, dict[str, KeySpec]] = {
         "priors": KeySpec("string", "required", "an existing prior file",
                           "the prior file, relative to the study file's directory"),
         "seed": KeySpec("integer", "required", ">= 0",
-                        "seed of the study's SeedSequence: fixes every run bit for bit"),
+                        "seed of the study's SeedSequence: fixes every run bit for bit", "-"),
         "staging": KeySpec("string", '"reliability"', ", ".join(STAGING_RULES),
                            "stage-count rule: n* minimizes m0 R_s^-n with both constraints, or "
                            "m0 with the launch-mass limit only"),
@@ -223,86 +222,99 @@ SECTION_KEYS: dict[str, dict[str, KeySpec]] = {
     "ceiling": {
         "sampler": KeySpec("string", '"sobol"', ", ".join(_GRID_SAMPLERS),
                            "how the priors are sampled"),
-        "samples": KeySpec("integer", "required", ">= 1", "number of parameter samples"),
-        "pressures": KeySpec("list of numbers", "required", "non-empty, each >= 0 [bar]",
-                             "surface pressures at which each sample's ceiling is found"),
+        "samples": KeySpec("integer", "required", ">= 1", "number of parameter samples", "-"),
+        "pressures": KeySpec("list of numbers", "required", "non-empty, each >= 0",
+                             "surface pressures at which each sample's ceiling is found", _BAR),
         "keep_points": _KEEP,
-        "replicates": KeySpec("integer", "8 for sobol and lhs when samples is a multiple of 8 "
-                              "and >= 64, else 1", ">= 1, dividing samples",
+        "replicates": KeySpec("integer", *_REPLICATES,
                               "independent replicates (scramblings) of the sample; their spread "
-                              "gives the error bars"),
+                              "gives the error bars", "-"),
     },
     "sobol": {
         "samples": KeySpec("integer", "required", ">= 1 (a power of two)",
                            "base size N; the design has N (D + 2) rows, N (2 D + 2) with "
-                           "second order"),
+                           "second order", "-"),
         "second_order": KeySpec("boolean", "false", "true, false",
                                 "add the rows for second-order indices"),
-        "ceiling_pressures": KeySpec("list of numbers", "[1.0]", "each >= 0 [bar]; may be empty",
-                                     "pressures at which the ceiling of every row is found"),
-        "points": KeySpec("list of [mass, pressure] pairs", "[]",
-                          "mass > 0 [Earth masses], pressure >= 0 [bar]",
-                          "(planet mass, surface pressure) vehicles solved on every row"),
-        "outputs": KeySpec("array of tables [[sobol.outputs]]", "the flagship's six outputs",
-                           "see [[sobol.outputs]]", "the outputs whose indices are computed"),
+        "ceiling_pressures": KeySpec("list of numbers", "the pressures the outputs read ([1.0] "
+                                     "with the default outputs)",
+                                     "each >= 0; may be empty; each read by an output",
+                                     "pressures at which the ceiling of every row is found",
+                                     _BAR),
+        "points": KeySpec("list of [mass, pressure] pairs", "the points the outputs read ([] "
+                          "with the default outputs)",
+                          "mass > 0, pressure >= 0; each read by an output",
+                          "(planet mass, surface pressure) vehicles solved on every row",
+                          f"[{_MASSES}, {_BAR}]"),
+        "outputs": KeySpec("array of tables [[sobol.outputs]]",
+                           "the default outputs (sfuq.sensitivity.SOBOL_OUTPUTS) at the points "
+                           "and ceiling pressures given", "see [[sobol.outputs]]",
+                           "the outputs whose indices are computed"),
         "groups": KeySpec("table of name = [parameters]", "{}",
                           "sampled parameters, each in one group at most",
                           "parameters treated as one factor"),
         "keep_points": _KEEP,
     },
+    "sobol.outputs": OUTPUT_KEY_SPECS,
     "map": {
         "sampler": KeySpec("string", '"sobol"', ", ".join(_GRID_SAMPLERS),
                            "how the priors are sampled"),
-        "samples": KeySpec("integer", "required", ">= 1", "number of parameter samples"),
-        "planet_mass": KeySpec(_GRID, "required", _MASS_GRID, "planet masses of the grid"),
+        "samples": KeySpec("integer", "required", ">= 1", "number of parameter samples", "-"),
+        "planet_mass": KeySpec(_GRID, "required", _MASS_GRID, "planet masses of the grid",
+                               _MASSES),
         "surface_pressure": KeySpec(_GRID, "required", _PRESSURE_GRID,
-                                    "surface pressures of the grid"),
+                                    "surface pressures of the grid", _BAR),
         "keep_points": _KEEP,
-        "replicates": KeySpec("integer", "8 for sobol and lhs when samples is a multiple of 8 "
-                              "and >= 64, else 1", ">= 1, dividing samples",
+        "replicates": KeySpec("integer", *_REPLICATES,
                               "independent replicates (scramblings) of the sample; their spread "
-                              "gives the error bars"),
+                              "gives the error bars", "-"),
         "crossings": KeySpec("boolean", "true", "true, false",
                              "also find every sample's ceiling and floor at each grid pressure "
                              "(the map's contours are drawn from their quantiles)"),
     },
     "sensitivity_map": {
         "samples": KeySpec("integer", "required", ">= 1 (a power of two)",
-                           "base size N of the Saltelli design (first and total order)"),
-        "planet_mass": KeySpec(_GRID, "required", _MASS_GRID, "planet masses of the grid"),
+                           "base size N of the Saltelli design (first and total order)", "-"),
+        "planet_mass": KeySpec(_GRID, "required", _MASS_GRID, "planet masses of the grid",
+                               _MASSES),
         "surface_pressure": KeySpec(_GRID, "required", _PRESSURE_GRID,
-                                    "surface pressures of the grid"),
-        "output": KeySpec("string", '"engine_demand"', ", ".join(SENSITIVITY_OUTPUTS),
-                          "column of the points table analysed in each cell"),
-        "log10": KeySpec("boolean", "true", "true, false", "analyse log10 of the capped output"),
-        "cap": KeySpec("number", "1.0e6", "> 0 [unit of the output]",
-                       "the output is clipped at min(value, cap) first; inf becomes the cap"),
+                                    "surface pressures of the grid", _BAR),
+        "output": KeySpec("string, or a table [sensitivity_map.output]", '"engine_demand"',
+                          ", ".join(SENSITIVITY_OUTPUTS),
+                          "column of the points table analysed in each cell (a table: "
+                          "quantity, transform and cap, without log10 and cap here)"),
+        "log10": KeySpec("boolean", "true", "true, false; false for feasible and spacefaring",
+                         "analyse log10 of the capped output"),
+        "cap": KeySpec("number", _OUTPUT_CAP, "> 0",
+                       "the output is clipped at min(value, cap) first; inf becomes the cap",
+                       "unit of the output"),
         "keep_points": _KEEP,
     },
+    "sensitivity_map.output": SENSITIVITY_OUTPUT_KEY_SPECS,
     "planets": {
         "catalog": KeySpec("string", "required", "an existing planet catalog (CSV)",
                            "the catalog, relative to the study file's directory"),
-        "samples": KeySpec("integer", "required", ">= 1", "samples per planet"),
+        "samples": KeySpec("integer", "required", ">= 1", "samples per planet", "-"),
         "sampler": KeySpec("string", '"mc"', ", ".join(_GRID_SAMPLERS),
                            "how the priors and the measurements are sampled"),
         "surface_pressure": KeySpec(
             "number, or a table {dist = ..., arguments}", "loguniform on [0.1, 10]",
-            ">= 0 [bar]; dist uniform, loguniform, truncnorm, lognormal, triangular or beta",
-            "the surface pressure of every planet, fixed or uncertain"),
+            ">= 0; dist uniform, loguniform, truncnorm, lognormal, triangular or beta",
+            "the surface pressure of every planet, fixed or uncertain", _BAR),
         "sobol": KeySpec("table, true or false", "{samples = 256}", "see [planets.sobol]",
                          "per-planet Sobol' indices (false: none)"),
         "keep_points": _KEEP,
-        "replicates": KeySpec("integer", "8 for sobol and lhs when samples is a multiple of 8 "
-                              "and >= 64, else 1", ">= 1, dividing samples",
-                              "independent replicates of each planet's sample"),
+        "replicates": KeySpec("integer", *_REPLICATES,
+                              "independent replicates of each planet's sample", "-"),
     },
     "planets.sobol": {
-        "samples": KeySpec("integer", "256", ">= 1", "base size N of each planet's design"),
+        "samples": KeySpec("integer", "256", ">= 1", "base size N of each planet's design", "-"),
         "output": KeySpec("string", '"engine_demand"', ", ".join(SENSITIVITY_OUTPUTS),
                           "column analysed"),
         "log10": KeySpec("boolean", "true", "true, false", "analyse log10 of the capped output"),
-        "cap": KeySpec("number", "1.0e6", "> 0 [unit of the output]",
-                       "the output is clipped at min(value, cap) first; inf becomes the cap"),
+        "cap": KeySpec("number", "1.0e6", "> 0",
+                       "the output is clipped at min(value, cap) first; inf becomes the cap",
+                       "unit of the output"),
     },
     "frontier": {
         "name": KeySpec("string", '"<x parameter>-<y parameter>"',
@@ -310,66 +322,74 @@ SECTION_KEYS: dict[str, dict[str, KeySpec]] = {
         "x": KeySpec("table", "required", "see frontier axes", "the first grid parameter"),
         "y": KeySpec("table", "required", "see frontier axes",
                      "the second grid parameter (another one)"),
-        "pressures": KeySpec("list of numbers", "required", "non-empty, each >= 0 [bar]",
-                             "surface pressures at which the ceiling is found"),
-        "others": KeySpec("string", '"nominal"', "nominal, priors",
+        "pressures": KeySpec("list of numbers", "required", "non-empty, each >= 0",
+                             "surface pressures at which the ceiling is found", _BAR),
+        "others": KeySpec("string", '"nominal"', ", ".join(FRONTIER_OTHERS),
                           "the parameters off the grid: the paper's values, or a sample of "
                           "the study's priors at every grid point"),
         "samples_per_point": KeySpec("integer", "64", '>= 1; only with others = "priors"',
-                                     "samples of the other parameters per grid point"),
+                                     "samples of the other parameters per grid point", "-"),
         "sampler": KeySpec("string", '"sobol"', ", ".join(_GRID_SAMPLERS)
                            + '; only with others = "priors"', "how they are sampled"),
-        "levels": KeySpec("list of numbers", "[8.0, 10.0, 11.5, 15.0, 20.0]",
-                          "increasing, each > 0 [Earth masses]", "contour levels of the figure"),
+        "levels": KeySpec("list of numbers", str(list(FRONTIER_LEVELS)),
+                          "increasing, each > 0", "contour levels of the figure", _MASSES),
     },
     "frontier.axis": {
         "parameter": KeySpec("string", "required", "a model parameter",
                              "the parameter varied along the axis"),
         "start": KeySpec("number", "required without values", "in the parameter's domain",
-                         "first value [unit of the parameter]"),
+                         "first value", "unit of the parameter"),
         "stop": KeySpec("number", "required without values", "> start, in the domain",
-                        "last value [unit of the parameter]"),
-        "num": KeySpec("integer", "required without values", ">= 2", "number of values"),
+                        "last value", "unit of the parameter"),
+        "num": KeySpec("integer", "required without values", ">= 2", "number of values", "-"),
         "spacing": KeySpec("string", '"linear"', "linear, log", "even steps or even ratios"),
         "values": KeySpec("list of numbers", "absent", "strictly increasing, >= 2, in the domain",
-                          "the values themselves, instead of start, stop, num"),
+                          "the values themselves, instead of start, stop, num",
+                          "unit of the parameter"),
     },
     "shapley": {
         "permutations": KeySpec('integer, or "exact"', "required",
                                 '>= 1, or "exact" (all d! orderings, d <= 12)',
-                                "random orderings of the sampled parameters"),
-        "n_outer": KeySpec("integer", "1", ">= 1", "outer draws per subset of an ordering"),
-        "n_inner": KeySpec("integer", "3", ">= 2", "inner (conditional) draws per outer draw"),
-        "n_var": KeySpec("integer", "10000", ">= 2", "independent draws for Var(Y)"),
-        "ceiling_pressures": KeySpec("list of numbers", "[1.0]", "each >= 0 [bar]; may be empty",
-                                     "pressures at which the ceiling of every row is found"),
-        "points": KeySpec("list of [mass, pressure] pairs", "[]",
-                          "mass > 0 [Earth masses], pressure >= 0 [bar]",
-                          "(planet mass, surface pressure) vehicles solved on every row"),
+                                "random orderings of the sampled parameters", "-"),
+        "n_outer": KeySpec("integer", "1", ">= 1", "outer draws per subset of an ordering", "-"),
+        "n_inner": KeySpec("integer", "3", ">= 2", "inner (conditional) draws per outer draw",
+                           "-"),
+        "n_var": KeySpec("integer", "10000", ">= 2", "independent draws for Var(Y)", "-"),
+        "ceiling_pressures": KeySpec("list of numbers", "[1.0]", "each >= 0; may be empty",
+                                     "pressures at which the ceiling of every row is found",
+                                     _BAR),
+        "points": KeySpec("list of [mass, pressure] pairs", "[]", "mass > 0, pressure >= 0",
+                          "(planet mass, surface pressure) vehicles solved on every row",
+                          f"[{_MASSES}, {_BAR}]"),
         "keep_points": _KEEP,
     },
     "execution": {
-        "n_jobs": KeySpec("integer", "1", ">= 1, or -1 (all cores)", "parallel workers (loky)"),
+        "n_jobs": KeySpec("integer", "1", ">= 1, or -1 (all cores)", "parallel workers (loky)",
+                          "-"),
         "backend": KeySpec("string", '"loky"', ", ".join(BACKENDS),
                            "local processes or a Dask cluster"),
         "chunk_size": KeySpec("integer", "65536", ">= 1",
-                              "model evaluations per chunk (bounds a worker's memory)"),
+                              "model evaluations per chunk (bounds a worker's memory)", "-"),
         "scheduler": KeySpec("string", '""', "empty, or tcp://host:port",
                              "address of a Dask scheduler; implies the dask backend"),
     },
     "grid": {
-        "start": KeySpec("number", "required", "finite; > 0 with log spacing",
-                         "first value [Earth masses or bar]"),
-        "stop": KeySpec("number", "required", ">= start", "last value [Earth masses or bar]"),
-        "num": KeySpec("integer", "required", ">= 1", "number of values"),
+        "start": KeySpec("number", "required", "finite; > 0 with log spacing", "first value",
+                         "Earth masses or bar (those of the grid key)"),
+        "stop": KeySpec("number", "required", ">= start", "last value",
+                        "Earth masses or bar (those of the grid key)"),
+        "num": KeySpec("integer", "required", ">= 1", "number of values", "-"),
         "spacing": KeySpec("string", '"linear"', "linear, log", "even steps or even ratios"),
     },
 }
 """Every key each table of a study file accepts: section -> key -> :class:`KeySpec`. ``""`` is
 the top level; ``grid`` is the ``{start, stop, num, spacing}`` table that a grid key
 (``planet_mass``, ``surface_pressure``) may hold instead of a list, ``frontier.axis`` the table
-of a frontier's ``x`` and ``y``, and ``planets.sobol`` the table of ``[planets] sobol``. The
+of a frontier's ``x`` and ``y``, ``planets.sobol`` the table of ``[planets] sobol``, and
+``sobol.outputs`` and ``sensitivity_map.output`` the output tables read by :mod:`sfuq.outputs`
+(:data:`sfuq.outputs.OUTPUT_KEY_SPECS`, :data:`sfuq.outputs.SENSITIVITY_OUTPUT_KEY_SPECS`). The
 readers accept exactly these keys, and the file-format reference is generated from this table."""
+
 
 
 def _keys(section: str) -> tuple[str, ...]:
@@ -636,15 +656,6 @@ class SensitivityMapRun:
             "log10": self.log10,
             "cap": self.cap,
         }
-
-
-FRONTIER_OTHERS = ("nominal", "priors")
-"""What a frontier holds the parameters off its grid at: the paper's nominal values, or a
-sample of the study's priors at every grid point."""
-
-FRONTIER_LEVELS = (8.0, 10.0, 11.5, 15.0, 20.0)
-"""Default contour levels of a frontier [Earth masses]: 8 (about the mass of the large rocky
-planets found so far), Hippke's 10, the paper's 11.5 and two beyond."""
 
 
 @dataclass(frozen=True)

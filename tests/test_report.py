@@ -403,3 +403,20 @@ def test_a_report_with_workers_leaves_joblib_usable(tmp_path):
     assert not build_report(tmp_path / "a", figures=False, n_jobs=2)["failures"]
     m = run_study(study, tmp_path / "b", n_jobs=2, quiet=True)
     assert m["status"] == "complete" and m["backend"]["name"] == "loky"
+
+
+def test_the_help_of_report_and_compare_shows_the_defaults_the_analyses_use():
+    from sfuq.commands import _stored
+    from sfuq.report import _DEFAULTS
+
+    for key, value in _stored.DEFAULTS.items():
+        assert _DEFAULTS[key] == value, key
+    helps = {}
+    for name in ("report", "compare"):
+        p = cli.build_parser()._subparsers._group_actions[0].choices[name]
+        helps[name] = {a.dest: a.help for a in p._actions}
+        # every analysis option is left to the analysis, which applies its default
+        assert all(a.default is None for a in p._actions
+                   if a.dest in ("seed", "n_boot", "num_resamples", "conf_level"))
+    assert "default 1000" in helps["compare"]["n_boot"]
+    assert "[analyses] n_boot, else 1000" in helps["report"]["n_boot"]

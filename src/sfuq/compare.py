@@ -28,7 +28,6 @@ and conservative). Planet masses are in Earth masses and pressures in bar.
 
 from __future__ import annotations
 
-import contextlib
 import math
 from datetime import UTC, datetime
 from pathlib import Path
@@ -674,9 +673,9 @@ def plot_ecdf_overlay(data: dict[str, pd.DataFrame], pressures) -> Figure:
 
 
 def compare_studies(study_dirs, out=None, *, labels: list[str] | None = None, rng=None,
-                    n_boot: int = 1000, num_resamples: int = 100, conf_level: float = 0.95,
-                    figures: bool = True, dpi: int = 110, n_jobs: int | None = None,
-                    partial: bool = False) -> dict[str, Any]:
+                    n_boot: int | None = None, num_resamples: int | None = None,
+                    conf_level: float | None = None, figures: bool = True, dpi: int = 110,
+                    n_jobs: int | None = None, partial: bool = False) -> dict[str, Any]:
     """Write a report comparing stored studies (the first is the baseline).
 
     Parameters
@@ -690,9 +689,10 @@ def compare_studies(study_dirs, out=None, *, labels: list[str] | None = None, rn
         Names of the studies in the report (default their study names, made unique).
     rng : None, int, SeedSequence or Generator
         Bootstrap randomness (SPEC 7); default 0, so the comparison is reproducible.
-    n_boot, num_resamples, conf_level
+    n_boot, num_resamples, conf_level : optional
         Bootstrap resamples of the quantile differences and of the Sobol' half-widths, and the
-        coverage of every interval.
+        coverage of every interval; default those of :func:`sfuq.report.build_report` (1000,
+        100 and 0.95; a comparison does not read the studies' ``[analyses]`` tables).
     figures, dpi, n_jobs
         As for :func:`sfuq.report.build_report`.
     partial : bool
@@ -711,26 +711,23 @@ def compare_studies(study_dirs, out=None, *, labels: list[str] | None = None, rn
         Fewer than two directories, an output directory that is one of them, or a study that
         cannot be read (damaged, being written, incomplete without ``partial``).
     """
-    from .integrity import verified_for_report
-    from .report import Report, _read_manifest, make_parallel
+    from .integrity import verified_studies
+    from .report import _DEFAULTS, Report, _read_manifest, make_parallel
     from .scenario import prior_differences, priors_of
 
     dirs = [Path(d) for d in study_dirs]
     if len(dirs) < 2:
         raise SfuqError("compare needs at least two results directories")
-    for d in dirs:
-        if not d.is_dir():
-            raise SfuqError(f"{d}: no such results directory")
     if len({d.resolve() for d in dirs}) != len(dirs):
         raise SfuqError("compare: a results directory is given twice")
-    opts = {"n_boot": int(n_boot), "num_resamples": int(num_resamples),
-            "conf_level": float(conf_level)}
+    opts = {k: cast(_DEFAULTS[k] if v is None else v) for k, v, cast in (
+        ("n_boot", n_boot, int), ("num_resamples", num_resamples, int),
+        ("conf_level", conf_level, float))}
     if not 0.0 < opts["conf_level"] < 1.0:
         raise SfuqError(f"--conf-level must lie in (0, 1), got {conf_level!r}")
     gen = np.random.default_rng(0 if rng is None else rng)
     parallel = make_parallel(n_jobs)
-    with contextlib.ExitStack() as stack:
-        banners = [stack.enter_context(verified_for_report(d, partial=partial)) for d in dirs]
+    with verified_studies(dirs, partial=partial) as banners:
         studies = []
         for d in dirs:
             manifest, problem = _read_manifest(d)

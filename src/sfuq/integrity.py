@@ -9,14 +9,16 @@ chunks it should, that every chunk holds each of the run's tables, and lists the
 
 :func:`verified_for_report` is the gate of ``sfuq report``: under the directory's shared lock
 (:mod:`sfuq.lock`) it refuses a study that fails the checks (naming the first bad file) or that
-did not complete, unless a partial report is asked for.
+did not complete, unless a partial report is asked for. :func:`verified_studies` passes several
+directories through it at once, after :func:`results_directory` has checked that each exists:
+the set-up that ``sfuq report`` and ``sfuq compare`` share.
 """
 
 from __future__ import annotations
 
 import json
 from collections.abc import Iterator
-from contextlib import contextmanager
+from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -24,7 +26,7 @@ from typing import Any
 from .errors import InputFileError, SfuqError
 
 __all__ = ["FileCheck", "RunCheck", "StudyCheck", "check_file", "check_study",
-           "verified_for_report"]
+           "results_directory", "verified_for_report", "verified_studies"]
 
 MANIFEST_NAME = "manifest.json"  # (as sfuq.runner.MANIFEST_NAME, without importing the engine)
 STATUSES = ("running", "complete", "failed", "interrupted")
@@ -415,3 +417,56 @@ def verified_for_report(study_dir: str | Path, *, partial: bool = False) -> Iter
             )
         yield (f"PARTIAL REPORT: the study is {check.status}, not complete; runs missing: "
                f"{missing}. Only the complete runs are analysed.")
+
+
+def results_directory(path: str | Path) -> Path:
+    """``path`` as a results directory to read (``reports/<study>``).
+
+    Raises
+    ------
+    sfuq.errors.SfuqError
+        If it is not a directory.
+    """
+    directory = Path(path)
+    if not directory.is_dir():
+        raise SfuqError(f"{directory}: no such results directory")
+    return directory
+
+
+@contextmanager
+def verified_studies(study_dirs, *, partial: bool = False,
+                     verify: bool = True) -> Iterator[list[str | None]]:
+    """Hold results directories for reading: the set-up of ``sfuq report`` and ``sfuq compare``.
+
+    Every directory must exist (:func:`results_directory`); with ``verify`` each is then held
+    by :func:`verified_for_report`, in the order given, until the block ends: under its shared
+    lock, every recorded file intact, the study complete unless ``partial``.
+
+    Parameters
+    ----------
+    study_dirs : sequence of path-like
+        The results directories.
+    partial : bool
+        Accept studies that did not complete.
+    verify : bool
+        False: only check that the directories exist (for results read through another loader,
+        which are not locked or checked against a manifest).
+
+    Yields
+    ------
+    list of (str or None)
+        Per directory, the line its report must start with when it is partial; None for a
+        complete study, and for every directory without ``verify``.
+
+    Raises
+    ------
+    sfuq.errors.SfuqError
+        As :func:`results_directory` and :func:`verified_for_report`, for the first directory
+        that fails.
+    """
+    dirs = [results_directory(d) for d in study_dirs]
+    if not verify:
+        yield [None] * len(dirs)
+        return
+    with ExitStack() as stack:
+        yield [stack.enter_context(verified_for_report(d, partial=partial)) for d in dirs]

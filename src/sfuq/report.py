@@ -511,20 +511,17 @@ def build_report(
         if a run is writing to it, if a file does not match the manifest (the first one is
         named) or if the study is incomplete and ``partial`` is False.
     """
-    study_dir = Path(study_dir)
-    if not study_dir.is_dir():
-        raise SfuqError(f"{study_dir}: no such results directory")
+    from .integrity import results_directory, verified_studies
+
+    study_dir = results_directory(study_dir)
     parallel = make_parallel(n_jobs)
     parallel.warm()  # the workers start while the results are checked
     opts = dict(load_run=load_run, rng=rng, n_boot=n_boot, num_resamples=num_resamples,
                 conf_level=conf_level, convergence_target=convergence_target, dpi=dpi,
                 figures=figures, parallel=parallel)
-    if load_run is not None:
-        return _build_report(study_dir, out, None, verified=False, **opts)
-    from .integrity import verified_for_report
-
-    with verified_for_report(study_dir, partial=partial) as banner:
-        return _build_report(study_dir, out, banner, verified=True, **opts)
+    verify = load_run is None
+    with verified_studies([study_dir], partial=partial, verify=verify) as (banner,):
+        return _build_report(study_dir, out, banner, verified=verify, **opts)
 
 
 def _build_report(study_dir: Path, out, banner: str | None, *, verified: bool, load_run, rng,

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-import sys
+from ._stored import add_analysis_options, analysis_options, wrote
 
 
 def register(subparsers) -> None:
@@ -29,21 +29,8 @@ def register(subparsers) -> None:
                    help="output directory (default: reports/compare/<A>-vs-<B>)")
     p.add_argument("--labels", default=None, metavar="A,B,...",
                    help="names of the studies in the report (default: their study names)")
-    p.add_argument("--seed", type=int, default=None,
-                   help="seed of the bootstraps (default 0)")
-    p.add_argument("--n-boot", type=int, default=1000,
-                   help="bootstrap resamples of the quantile differences (default 1000)")
-    p.add_argument("--num-resamples", type=int, default=100,
-                   help="bootstrap resamples of the Sobol' half-widths (default 100)")
-    p.add_argument("--conf-level", type=float, default=0.95,
-                   help="coverage of every interval (default 0.95)")
-    p.add_argument("--no-figures", action="store_true", help="tables and text only")
-    p.add_argument("--n-jobs", type=int, default=None, metavar="K",
-                   help="worker processes (default: all cores; the numbers do not depend on "
-                   "it)")
-    p.add_argument("--partial", action="store_true",
-                   help="accept studies that did not complete (their complete runs are "
-                   "compared)")
+    add_analysis_options(p, from_study=False, partial="accept studies that did not complete "
+                         "(their complete runs are compared)")
     p.set_defaults(func=main)
 
 
@@ -55,15 +42,6 @@ def main(args) -> int:
     if len(args.study_dirs) < 2:
         raise SfuqError("give at least two results directories to compare")
     labels = [x.strip() for x in args.labels.split(",")] if args.labels else None
-    paths = compare_studies(args.study_dirs, args.out, labels=labels, rng=args.seed,
-                            n_boot=args.n_boot, num_resamples=args.num_resamples,
-                            conf_level=args.conf_level, figures=not args.no_figures,
-                            n_jobs=args.n_jobs, partial=args.partial)
-    print(f"wrote {paths['markdown']} and {paths['html']}")
-    for item in paths["left_out"]:
-        print(f"sfuq compare: left out: {item}", file=sys.stderr)
-    if paths["failures"]:
-        for f in paths["failures"]:
-            print(f"sfuq compare: not compared: {f}", file=sys.stderr)
-        return 1
-    return 0
+    paths = compare_studies(args.study_dirs, args.out, labels=labels,
+                            **analysis_options(args))
+    return wrote("compare", paths, "not compared")

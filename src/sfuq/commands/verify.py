@@ -40,12 +40,10 @@ def main(args) -> int:
     """Verify ``args.study_dir``; returns the exit status."""
     from ..errors import SfuqError
     from ..fingerprint import fingerprint_difference
-    from ..integrity import check_study
+    from ..integrity import check_study, results_directory
     from ..lock import shared
 
-    directory = Path(args.study_dir)
-    if not directory.is_dir():
-        raise SfuqError(f"{directory}: no such results directory")
+    directory = results_directory(args.study_dir)
     with shared(directory, purpose="verify it"):
         check = check_study(directory)
     m = check.manifest

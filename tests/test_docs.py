@@ -328,7 +328,15 @@ def test_results_page_documents_every_column_and_file(smoke_results):
 
 
 def _shell_blocks(text: str):
-    return re.findall(r"^```(?:sh|bash|console)\n(.*?)^```", text, flags=re.MULTILINE | re.DOTALL)
+    """The command lines of the shell blocks: every line of a ``sh`` or ``bash`` block, the
+    ``$ `` lines of a ``console`` block (the others are output); continued lines joined."""
+    for kind, block in re.findall(r"^```(sh|bash|console)\n(.*?)^```", text,
+                                  flags=re.MULTILINE | re.DOTALL):
+        block = re.sub(r"\\\n\s*", " ", block)
+        lines = block.splitlines()
+        if kind == "console":
+            lines = [line[2:] for line in lines if line.startswith("$ ")]
+        yield "\n".join(lines)
 
 
 def _sfuq_lines():

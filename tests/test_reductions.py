@@ -62,6 +62,40 @@ def test_log_histogram_merge_is_exact_and_order_free():
     assert np.array_equal(back.count, whole.count) and back.alpha == whole.alpha
 
 
+@pytest.mark.parametrize("batch", [1, 700, 1 << 22])
+def test_batched_histogram_sums_equal_merging_one_by_one(batch):
+    """HistogramSum and PairSum fold parts a batch at a time: the same histogram as merging
+    the parts one by one, whatever the batch size and the order of the parts."""
+    from sfuq.analyses.planets import sum_pairs
+    from sfuq.sketch import HistogramSum, PairSum
+
+    rng = np.random.default_rng(4)
+    x = np.exp(rng.normal(0.0, 2.0, size=6000))
+    x[::97] = np.inf
+    g = rng.integers(0, 11, size=x.size)
+    parts = [LogHistogram.from_values(x[i::9], g[i::9], 11, 1e-3) for i in range(9)]
+    one_by_one = parts[0]
+    for h in parts[1:]:
+        one_by_one = one_by_one.merge(h)
+    for order in (range(9), [8, 3, 0, 5, 1, 7, 2, 6, 4]):
+        acc = HistogramSum(batch)
+        for i in order:
+            acc.add(parts[i])
+        h = acc.result()
+        for f in ("group", "bucket", "count", "n_inf"):
+            assert np.array_equal(getattr(h, f), getattr(one_by_one, f)), f
+    v = rng.integers(0, 10**15, size=3000)  # engine-like values, too large to encode
+    gv = rng.integers(0, 5, size=v.size)
+    v[::3] = v[0]
+    ps = PairSum(batch, fold=sum_pairs)
+    for i in range(6):
+        ps.add(gv[i::6], v[i::6], np.ones(v[i::6].size, dtype=np.int64))
+    for a, b in zip(ps.result(), sum_pairs(gv, v, np.ones(v.size, dtype=np.int64)),
+                    strict=True):
+        assert np.array_equal(a, b)
+    assert HistogramSum(batch).result() is None
+
+
 def test_packed_reductions_round_trip_smaller_and_repeatable():
     """pack stores large int64 arrays narrowed and compressed; unpack gives back the same
     arrays, dtype included; equal reductions give equal bytes; files of the earlier,

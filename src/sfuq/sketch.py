@@ -212,6 +212,69 @@ class LogHistogram:
         return self._gather(np.asarray(ranks, dtype=np.int64))
 
 
+class PairSum:
+    """Sums of counts over (group, value) pairs, added a part at a time and folded a batch at a
+    time: merging each part into the running total would re-sort the whole total once per
+    part (quadratic in the number of chunks), this sorts it once per batch of ``batch`` pairs.
+    Exact: the result does not depend on the batch size or the order of the parts.
+
+    ``fold(g, v, c) -> (g, v, c)`` sums equal pairs (default the one-key encoding of bucket
+    indices; a lexicographic sort for values too large to encode, as engine counts)."""
+
+    def __init__(self, batch: int = 1 << 22, fold=None):
+        self.batch = int(batch)
+        self._fold = fold or _unique_pairs
+        self._parts: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+        self._pending = 0
+
+    def add(self, g, v, c) -> None:
+        """Add the triples (group, value, count) of one part."""
+        self._parts.append((np.asarray(g, dtype=np.int64), np.asarray(v, dtype=np.int64),
+                            np.asarray(c, dtype=np.int64)))
+        self._pending += self._parts[-1][0].size
+        if self._pending >= self.batch and len(self._parts) > 1:
+            self._parts = [self.result()]
+            self._pending = self._parts[0][0].size
+
+    def result(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(group, value, count) of every occupied pair, sorted by group then value."""
+        if len(self._parts) == 1:
+            return self._parts[0]
+        if not self._parts:
+            z = np.zeros(0, dtype=np.int64)
+            return z, z.copy(), z.copy()
+        return self._fold(*(np.concatenate(x) for x in zip(*self._parts, strict=True)))
+
+
+class HistogramSum:
+    """:class:`LogHistogram` parts merged a batch at a time (see :class:`PairSum`); the same
+    histogram as merging them one by one."""
+
+    def __init__(self, batch: int = 1 << 22):
+        self._pairs = PairSum(batch)
+        self._first: LogHistogram | None = None
+        self._n_inf: np.ndarray | None = None
+
+    def add(self, h: LogHistogram) -> None:
+        if self._first is None:
+            self._first, self._n_inf = h, h.n_inf.copy()
+        elif h.alpha != self._first.alpha or h.n_groups != self._first.n_groups:
+            raise SfuqError(
+                f"cannot merge histograms of alpha {self._first.alpha:g} / "
+                f"{self._first.n_groups} groups with alpha {h.alpha:g} / {h.n_groups} groups")
+        else:
+            self._n_inf += h.n_inf
+        self._pairs.add(h.group, h.bucket, h.count)
+
+    def result(self) -> LogHistogram | None:
+        """The merged histogram (None if nothing was added)."""
+        if self._first is None:
+            return None
+        g, b, c = self._pairs.result()
+        return LogHistogram(self._first.alpha, self._first.n_groups, g, b, c,
+                            self._n_inf.copy())
+
+
 def _unique_pairs(g: np.ndarray, b: np.ndarray, c: np.ndarray):
     """Sum the counts ``c`` over equal (g, b) pairs; pairs sorted by g then b.
 

@@ -32,7 +32,7 @@ import numpy as np
 import pandas as pd
 
 from ..errors import SfuqError
-from ..sketch import LogHistogram
+from ..sketch import HistogramSum, LogHistogram
 from .base import Analysis, ReportContext, grid_index
 
 ALPHA = 1.0e-4
@@ -123,7 +123,7 @@ class CrossingFold:
     def __init__(self, prefix: str = ""):
         self.prefix = prefix
         self.n: np.ndarray | None = None
-        self.hist: dict[str, LogHistogram | None] = {}
+        self.hist: dict[str, HistogramSum | None] = {}
         self.values: dict[str, list] = {"ceiling": [], "floor": [], "groups": [],
                                         "replicate": []}
         self.exact = True
@@ -137,13 +137,13 @@ class CrossingFold:
             h = (LogHistogram.from_arrays(part, f"{p}{name}") if f"{p}{name}.alpha" in part
                  else None)
             if self.parts == 0:
-                self.hist[name] = h
+                self.hist[name] = None if h is None else HistogramSum()
             elif (h is None) != (self.hist[name] is None):
                 self.hist[name] = None  # some chunks lack floors: the side is unknown
                 if name == "floor_hist":
                     self.values["floor"] = []
-            elif h is not None:
-                self.hist[name] = self.hist[name].merge(h)
+            if h is not None and self.hist[name] is not None:
+                self.hist[name].add(h)
         if f"{p}ceiling" in part:
             for k in ("ceiling", "floor", "groups", "replicate"):
                 if f"{p}{k}" in part:
@@ -159,7 +159,7 @@ class CrossingFold:
         (or None); None if no part was added."""
         if self.n is None:
             return None
-        h = self.hist
+        h = {k: (None if v is None else v.result()) for k, v in self.hist.items()}
         out: dict[str, Any] = {
             "n": self.n, "ceiling_hist": h["ceiling_hist"], "floor_hist": h["floor_hist"],
             "replicate_hists": ((h["rep.ceiling_hist"], h["rep.floor_hist"])

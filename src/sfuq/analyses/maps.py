@@ -25,7 +25,7 @@ import numpy as np
 import pandas as pd
 
 from ..errors import SfuqError
-from ..sketch import LogHistogram, _unique_pairs, int_histogram_quantile
+from ..sketch import HistogramSum, LogHistogram, PairSum, _unique_pairs, int_histogram_quantile
 from .base import Analysis, ReportContext, grid_index
 
 ALPHA = 5.0e-3
@@ -131,7 +131,9 @@ class Map(Analysis):
             if state is None:
                 state = {k: np.asarray(p[k]) for k in ("planet_mass", "surface_pressure", "n",
                                                        "spacefaring", "feasible")}
-                state["hist"], state["engines"] = hist, eng
+                state["hist"], state["engines"] = HistogramSum(), PairSum()
+                state["hist"].add(hist)
+                state["engines"].add(*eng)
                 for k in ("rep.n", "rep.spacefaring"):
                     if k in p:
                         state[k] = np.asarray(p[k])
@@ -144,12 +146,11 @@ class Map(Analysis):
                     raise SfuqError("map reductions of different grids cannot merge")
             for k in ("n", "spacefaring", "feasible"):
                 state[k] = state[k] + p[k]
-            state["hist"] = state["hist"].merge(hist)
-            e = state["engines"]
-            state["engines"] = _unique_pairs(np.r_[e[0], eng[0]], np.r_[e[1], eng[1]],
-                                             np.r_[e[2], eng[2]])
+            state["hist"].add(hist)
+            state["engines"].add(*eng)
         if state is None:
             raise SfuqError("map run: no chunk to merge")
+        state["hist"], state["engines"] = state["hist"].result(), state["engines"].result()
         if all(checked):  # the check and the contours need every chunk's crossings
             state["consistency"] = counts
             state["examples"] = {f: np.concatenate(v) for f, v in examples.items()}

@@ -31,7 +31,7 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from ..errors import SfuqError
-from ..sketch import LogHistogram
+from ..sketch import HistogramSum, LogHistogram, PairSum
 from .base import Analysis, ReportContext, binding_codes
 
 ALPHA_LAUNCH_MASS = 5.0e-3
@@ -141,10 +141,13 @@ class Planets(Analysis):
             if state is None:
                 state = {key: np.asarray(p[key]) for key in ("n", "spacefaring", "feasible",
                                                              "geophysics", "binding")}
-                state.update({h: LogHistogram.from_arrays(p, h) for h in hists})
+                state.update({h: HistogramSum() for h in hists})
+                for h in hists:
+                    state[h].add(LogHistogram.from_arrays(p, h))
                 state.update({f"{h}.{e}": np.asarray(p[f"{h}.{e}"]) for h in hists
                               for e in ("min", "max")})
-                state["engines"] = eng
+                state["engines"] = PairSum(fold=sum_pairs)
+                state["engines"].add(*eng)
                 state["n_planets"] = int(p["n_planets"])
                 state.update({key: np.asarray(p[key]) for key in _REP_KEYS if key in p})
                 continue
@@ -156,14 +159,14 @@ class Planets(Analysis):
             for key in ("n", "spacefaring", "feasible", "geophysics", "binding"):
                 state[key] = state[key] + p[key]
             for h in hists:
-                state[h] = state[h].merge(LogHistogram.from_arrays(p, h))
+                state[h].add(LogHistogram.from_arrays(p, h))
                 state[f"{h}.min"] = np.minimum(state[f"{h}.min"], p[f"{h}.min"])
                 state[f"{h}.max"] = np.maximum(state[f"{h}.max"], p[f"{h}.max"])
-            e = state["engines"]
-            state["engines"] = sum_pairs(np.r_[e[0], eng[0]], np.r_[e[1], eng[1]],
-                                         np.r_[e[2], eng[2]])
+            state["engines"].add(*eng)
         if state is None:
             raise SfuqError("planets run: no chunk to merge")
+        state["engines"] = state["engines"].result()
+        state.update({h: state[h].result() for h in hists})
         samples = np.concatenate(sob["sample"])
         order = np.argsort(samples, kind="stable")
         state["sobol"] = {"sample": samples[order],

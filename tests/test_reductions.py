@@ -364,6 +364,25 @@ def test_the_report_does_not_depend_on_its_workers(smoke, tmp_path):
             (tmp_path / "two" / "tables" / name).read_bytes(), name
 
 
+def test_sections_start_after_the_sections_they_read():
+    """The report starts its sections costliest first, but never one before a section it
+    reads (a thread waiting for a section that has not started could wait for ever)."""
+    from types import SimpleNamespace
+
+    from sfuq.analyses import ANALYSES
+    from sfuq.report import execution_order
+
+    order = [a.name for a in execution_order(ANALYSES)]
+    assert sorted(order) == sorted(a.name for a in ANALYSES)
+    for a in ANALYSES:
+        for dep in a.after:
+            assert order.index(dep) < order.index(a.name), (a.name, dep)
+    late = SimpleNamespace(name="late", after=("frontier",))
+    first = SimpleNamespace(name="sobol", after=("late",))
+    with pytest.raises(RuntimeError, match="would start before"):
+        execution_order([first, late])
+
+
 def test_reductions_only_report_has_every_table_and_figure(tmp_path):
     text = open(SMOKE).read()
     for section in ("[ceiling]", "[sobol]", "[map]", "[sensitivity_map]", "[shapley]"):

@@ -416,6 +416,35 @@ def _merged_state(study_dir: Path, manifest: dict, analysis, loader, injected: b
     return analysis.merge(parts, info), "points"
 
 
+EXECUTION_ORDER = ("sobol", "regional", "sensitivity_map", "map", "spread", "boundaries",
+                   "planets", "shapley", "frontier")
+"""The order the report starts its sections in: the ones that keep the workers busiest first
+(the Sobol' bootstraps, SALib's delta, the sensitivity-map cells), each after the sections it
+reads (its ``after``). Analyses not listed start last, in report order."""
+
+
+def execution_order(analyses) -> list:
+    """``analyses`` in :data:`EXECUTION_ORDER`.
+
+    Raises
+    ------
+    RuntimeError
+        If an analysis would start before one it reads (a section waiting for one that has not
+        started could wait for ever).
+    """
+    rank = {n: i for i, n in enumerate(EXECUTION_ORDER)}
+    order = sorted(analyses, key=lambda a: (rank.get(a.name, len(rank)),
+                                            list(analyses).index(a)))
+    started: set[str] = set()
+    names = {a.name for a in order}
+    for a in order:
+        late = [d for d in a.after if d in names and d not in started]
+        if late:
+            raise RuntimeError(f"analysis {a.name!r} would start before {late}, which it reads")
+        started.add(a.name)
+    return order
+
+
 _LISTED = ("diagnostics", "rules")
 """Summary entries that several analyses append to (concatenated in report order)."""
 
@@ -568,7 +597,7 @@ def _build_report(study_dir: Path, out, banner: str | None, *, verified: bool, l
     def status_of(analysis) -> str:
         return ((recorded or {}).get(analysis.run) or {}).get("status", "complete")
 
-    def one(analysis, deps: list) -> _SectionResult:
+    def one(analysis) -> _SectionResult:
         """Merge one analysis's reductions and write its section, into its own body, notes
         and summary entries (assembled in report order afterwards)."""
         res = _SectionResult(Report(out, dpi=dpi, figures=figures, workers=parallel,
@@ -577,11 +606,18 @@ def _build_report(study_dir: Path, out, banner: str | None, *, verified: bool, l
         if status != "complete":  # a partial report (the caller accepted an incomplete study)
             res.notes.append(f"run `{analysis.run}` is {status}: not analysed")
             return res
-        # the summary entries of the analyses this one reads, once they are written
         seed = {"conf_level": summary["conf_level"]}
-        for dep in deps:
-            seed.update({k: v for k, v in dep.result().summary.items()
-                         if k not in _LISTED})
+
+        def sections(other: str) -> dict:
+            # the entries of a section this one reads (Analysis.after), once it is written
+            if other not in analysis.after:
+                raise RuntimeError(f"analysis {analysis.name!r} reads the section of "
+                                   f"{other!r}, which is not among its `after`")
+            fut = futures.get(other)
+            if fut is None:
+                return {}
+            return {k: v for k, v in fut.result().summary.items() if k not in _LISTED}
+
         try:
             state, res.source = _merged_state(study_dir, manifest, analysis, load_run,
                                               injected, verified)
@@ -600,6 +636,7 @@ def _build_report(study_dir: Path, out, banner: str | None, *, verified: bool, l
             from_reductions_only=bool(recorded) and not (recorded.get(analysis.run) or {}
                                                          ).get("tables"),
             extras={"has_sensitivity_map": "sensitivity_map" in runs_present},
+            sections=sections,
         )
         try:
             analysis.section(res.body, state, ctx)
@@ -612,18 +649,18 @@ def _build_report(study_dir: Path, out, banner: str | None, *, verified: bool, l
         return res
 
     # Two sections at a time when the figures and tasks go to worker processes: while one
-    # waits for its tasks, the other merges and computes, so the workers stay busy. A section
-    # that reads another's summary entries (Analysis.after) waits for it; sections start in
-    # report order, so the one waited for has always started. The report is assembled in
-    # report order, so it does not depend on which section finished first.
+    # waits for its tasks, the other merges and computes, so the workers stay busy. They start
+    # in EXECUTION_ORDER (the costliest first, every section after those it reads); a section
+    # that reads another's summary entries (Analysis.after) waits for it where it reads them,
+    # and the one waited for has always started. The report is assembled in report order, so
+    # it does not depend on which section finished first.
     from concurrent.futures import ThreadPoolExecutor
 
     futures: dict[str, Any] = {}
     with ThreadPoolExecutor(2 if parallel.n > 1 else 1,
                             thread_name_prefix="sfuq-section") as pool:
-        for analysis in present:
-            deps = [futures[d] for d in analysis.after if d in futures]
-            futures[analysis.name] = pool.submit(one, analysis, deps)
+        for analysis in execution_order(present):
+            futures[analysis.name] = pool.submit(one, analysis)
         results = [futures[a.name].result() for a in present]
     for analysis, res in zip(present, results, strict=True):
         notes += res.notes

@@ -241,6 +241,10 @@ class ReportContext:
         task order.
     from_reductions_only : bool
         The run kept no points (the section is built from its reductions alone).
+    sections : callable, optional
+        ``sections(name) -> dict``: the summary entries written by the section of another
+        analysis (one of this analysis's ``after``), once that section is done; ``{}`` if the
+        study has no such section. See :meth:`of`.
     """
 
     manifest: dict
@@ -254,6 +258,14 @@ class ReportContext:
     parallel: Callable[[Callable, list], list]
     from_reductions_only: bool = False
     extras: dict = field(default_factory=dict)
+    sections: Callable[[str], dict] | None = None
+
+    def of(self, name: str) -> dict:
+        """The summary entries of the section of analysis ``name`` (waiting for it while it is
+        being written; it must be among this analysis's ``after``); ``{}`` if there is none."""
+        if self.sections is None:  # one section after the other, into one summary
+            return self.summary
+        return self.sections(name)
 
 
 def concat_in_order(parts: Iterator[dict[str, Any]], key: str) -> np.ndarray:

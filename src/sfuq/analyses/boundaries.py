@@ -391,7 +391,7 @@ class Boundaries(Analysis):
         cl = ctx.opts["conf_level"]
         cls = f"{100 * cl:g}%"
         b = crossing_table(state, state["pressures"], levels, conf_level=cl)
-        m = ctx.summary.get("map") or {}
+        m = ctx.of("map").get("map") or {}
         grid = m.get("grid_boundaries")
         b = grid_crosscheck(b, grid, levels)
         has_floor = state["floor_hist"] is not None

@@ -391,7 +391,7 @@ class Planets(Analysis):
             f"{fmt(float(np.nanmax(se)) if se.size else math.nan)} ({interval}).")
 
         sob = self._sobol_section(rep, state, ctx, t)
-        map_table = (ctx.summary.get("map") or {}).get("table")
+        map_table = (ctx.of("map").get("map") or {}).get("table")
         rep.figure("planets_map", plot_planets_map, (t, map_table, tuple(pq)),
                    "The catalog planets on the probability-of-spacefaring map"
                    + (" of the study's `map` run" if map_table is not None else

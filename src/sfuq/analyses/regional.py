@@ -347,7 +347,7 @@ class Regional(Analysis):
         )
         rep.table("regional_rsa_salib", rsa, "SALib rsa (target Y): Cramer-von Mises statistic "
                   "per ceiling quantile bin and parameter.")
-        mi = _moment_table(names, deltas, pawn, ctx.summary.get("sobol"), ref)
+        mi = _moment_table(names, deltas, pawn, ctx.of("sobol").get("sobol"), ref)
         rep.para(
             f"Moment-independent indices of the ceiling at {fmt(ref)} bar beside its Sobol' "
             "indices: Borgonovo's delta (SALib's given-data estimator, `delta_raw`, with its "

@@ -584,7 +584,7 @@ def _section(rep, state: ShapleyState, ctx: ReportContext) -> None:
              "and the convergence below do.")
 
     # next to the Sobol' indices
-    sobol = ctx.summary.get("sobol")
+    sobol = ctx.of("sobol").get("sobol")
     if correlated:
         rep.para("Sobol' indices are not shown: they assume independent inputs, and these "
                  "priors are correlated.")

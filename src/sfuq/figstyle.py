@@ -35,3 +35,51 @@ def margins(fig: Figure, *, left: float = 0.8, right: float = 0.25, bottom: floa
     fig.subplots_adjust(left=left / w, right=1.0 - right / w, bottom=bottom / h,
                         top=1.0 - top / h, wspace=wspace, hspace=hspace)
     return fig
+
+
+def bar_panels(n: int, ncols: int, width: float, height: float):
+    """A figure of ``n`` bar-chart panels with slanted parameter names under each.
+
+    Parameters
+    ----------
+    n : int
+        Panels (one per output); the unused places of the last row are hidden.
+    ncols : int
+        Panels per row (at most ``n``).
+    width, height : float
+        Size of one panel's place [inch].
+
+    Returns
+    -------
+    (Figure, numpy.ndarray of Axes)
+        The axes in reading order.
+    """
+    import math
+
+    import numpy as np
+
+    ncols = max(1, min(ncols, n))
+    nrows = math.ceil(n / ncols)
+    fig = Figure(figsize=(width * ncols, height * nrows))
+    # rows 1.65 inch apart: the slanted names and the next panel's title
+    gap, bottom, top = 1.65, 1.25, 0.65
+    axes_height = (height * nrows - bottom - top - (nrows - 1) * gap) / nrows
+    margins(fig, left=0.7, right=0.15, bottom=bottom, top=top, wspace=0.3,
+            hspace=gap / axes_height)
+    axes = np.atleast_1d(fig.subplots(nrows, ncols, squeeze=False)).ravel()
+    for ax in axes[n:]:
+        ax.set_visible(False)
+    return fig, axes
+
+
+def two_panels(width: float = 11.0, height: float = 4.2):
+    """A figure of two side-by-side panels with a title above (convergence figures).
+
+    Returns
+    -------
+    (Figure, Axes, Axes)
+    """
+    fig = Figure(figsize=(width, height))
+    margins(fig, left=0.75, right=0.15, bottom=0.6, top=0.7, wspace=0.22)
+    ax1, ax2 = fig.subplots(1, 2)
+    return fig, ax1, ax2

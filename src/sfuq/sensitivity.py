@@ -29,7 +29,7 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from .errors import SfuqError
-from .figstyle import margins
+from .figstyle import bar_panels, two_panels
 
 __all__ = [
     "OutputSpec",
@@ -847,18 +847,8 @@ def plot_sobol_bars(indices: pd.DataFrame, *, ncols: int = 2,
     """
     titles = titles or {}
     outputs = list(dict.fromkeys(indices["output"]))
-    ncols = max(1, min(ncols, len(outputs)))
-    nrows = math.ceil(len(outputs) / ncols)
     names = list(dict.fromkeys(indices["parameter"]))
-    width = max(4.5, 0.55 * len(names) + 1.5)
-    fig = Figure(figsize=(width * ncols, 3.4 * nrows))
-    # fixed margins (room for the slanted parameter names), no layout engine (figstyle); rows
-    # 1.65 inch apart (names and the next panel's title)
-    gap, bottom, top = 1.65, 1.25, 0.65
-    axes_height = (3.4 * nrows - bottom - top - (nrows - 1) * gap) / nrows
-    margins(fig, left=0.7, right=0.15, bottom=bottom, top=top, wspace=0.3,
-            hspace=gap / axes_height)
-    axes = np.atleast_1d(fig.subplots(nrows, ncols, squeeze=False)).ravel()
+    fig, axes = bar_panels(len(outputs), ncols, max(4.5, 0.55 * len(names) + 1.5), 3.4)
     x = np.arange(len(names))
     for ax, out in zip(axes, outputs, strict=False):
         t = indices[indices["output"] == out].set_index("parameter").reindex(names)
@@ -880,8 +870,6 @@ def plot_sobol_bars(indices: pd.DataFrame, *, ncols: int = 2,
             ax.text(0.5, 0.5, "indices undefined\n(constant output)", transform=ax.transAxes,
                     ha="center", va="center", color="0.4")
         ax.set_title(titles.get(out, out), fontsize="medium")
-    for ax in axes[len(outputs):]:
-        ax.set_visible(False)
     axes[0].legend(fontsize="small", loc="upper left")
     fig.suptitle("Sobol' indices with confidence half-widths")
     return fig
@@ -935,9 +923,7 @@ def plot_convergence(conv: SobolConvergence, *, title: str | None = None) -> Fig
     t = conv.table
     names = list(dict.fromkeys(t["parameter"]))
     colours = dict(zip(names, sns.color_palette("tab10", len(names)), strict=False))
-    fig = Figure(figsize=(11, 4.2))
-    margins(fig, left=0.75, right=0.15, bottom=0.6, top=0.7, wspace=0.22)
-    ax1, ax2 = fig.subplots(1, 2)
+    fig, ax1, ax2 = two_panels()
     for name in names:
         g = t[t["parameter"] == name]
         c = colours[name]

@@ -31,6 +31,7 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from ..errors import SfuqError
+from ..figstyle import margins
 from ..sketch import HistogramSum, LogHistogram, PairSum
 from .base import Analysis, ReportContext, binding_codes
 
@@ -646,7 +647,8 @@ def plot_planets_map(planets: pd.DataFrame, map_table: pd.DataFrame | None = Non
 
     from .. import maps
 
-    fig = Figure(figsize=(10, 6.5), layout="constrained")
+    fig = Figure(figsize=(10, 6.5))
+    margins(fig, left=0.8, right=0.35, bottom=0.6, top=0.4)  # the colour bar takes its share
     ax = fig.subplots()
     cmap, norm = colormaps["viridis"], Normalize(0.0, 1.0)
     p05, p50, p95 = (float(v) for v in pressure_quantiles)
@@ -755,12 +757,18 @@ def _label_levels(x: np.ndarray, labels: list[str], x_span: float,
     return out
 
 
+def _name_margin(names) -> float:
+    """Left margin [inch] that holds the longest planet name as a tick label (10 pt)."""
+    return 0.25 + 0.078 * max((len(str(n)) for n in names), default=4)
+
+
 def plot_planets_forest(planets: pd.DataFrame, conf_level: float = 0.95) -> Figure:
     """Forest plot: P(spacefaring) per planet with its interval (``p_spacefaring_low`` to
     ``_high``) [-], catalog order top to bottom; P(feasible vehicle) as hollow markers; minimum
     masses as triangles, planets flagged probably volatile-rich in orange."""
     k = len(planets)
-    fig = Figure(figsize=(8, 0.9 + 0.32 * k), layout="constrained")
+    fig = Figure(figsize=(8, 0.9 + 0.32 * k))
+    margins(fig, left=_name_margin(planets["pl_name"]), right=0.55, bottom=0.55, top=0.3)
     ax = fig.subplots()
     y = np.arange(k)[::-1]
     for i in range(k):
@@ -799,7 +807,8 @@ def plot_planets_sobol(sobol: pd.DataFrame) -> Figure:
     names = list(dict.fromkeys(sobol["pl_name"]))
     groups = [g for g in ("planet", "pressure", "technology") if (sobol["factor"] == g).any()]
     k = len(names)
-    fig = Figure(figsize=(8, 1.0 + 0.36 * k), layout="constrained")
+    fig = Figure(figsize=(8, 1.0 + 0.36 * k))
+    margins(fig, left=_name_margin(names), right=1.25, bottom=0.55, top=0.3)
     ax = fig.subplots()
     y = np.arange(k)[::-1]
     h = 0.8 / max(1, len(groups))

@@ -40,6 +40,7 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from ..errors import SfuqError
+from ..figstyle import bar_panels, two_panels
 from .base import Analysis, ReportContext
 
 _METHOD = {"spearman": "Spearman", "kendall": "Kendall"}
@@ -678,16 +679,6 @@ def summary_lines(summary: dict) -> list[str]:
 # Figures
 
 
-def _panels(n: int, ncols: int, width: float, height: float):
-    ncols = max(1, min(ncols, n))
-    nrows = math.ceil(n / ncols)
-    fig = Figure(figsize=(width * ncols, height * nrows), layout="constrained")
-    axes = np.atleast_1d(fig.subplots(nrows, ncols, squeeze=False)).ravel()
-    for ax in axes[n:]:
-        ax.set_visible(False)
-    return fig, axes
-
-
 def _ticks(ax, names):
     ax.set_xticks(np.arange(len(names)), [n.replace("_", " ") for n in names], rotation=35,
                   ha="right", fontsize="small")
@@ -714,7 +705,7 @@ def plot_shapley_bars(effects: pd.DataFrame, *, ncols: int = 2,
     titles = titles or {}
     outputs = list(dict.fromkeys(effects["output"]))
     names = list(dict.fromkeys(effects["parameter"]))
-    fig, axes = _panels(len(outputs), ncols, max(4.5, 0.55 * len(names) + 1.5), 3.4)
+    fig, axes = bar_panels(len(outputs), ncols, max(4.5, 0.55 * len(names) + 1.5), 3.4)
     x = np.arange(len(names))
     for ax, out in zip(axes, outputs, strict=False):
         t = effects[effects["output"] == out].set_index("parameter").reindex(names)
@@ -755,7 +746,7 @@ def plot_shapley_sobol(side: pd.DataFrame, *, ncols: int = 2,
     titles = titles or {}
     outputs = list(dict.fromkeys(side["output"]))
     names = list(dict.fromkeys(side["parameter"]))
-    fig, axes = _panels(len(outputs), ncols, max(5.0, 0.75 * len(names) + 1.5), 3.6)
+    fig, axes = bar_panels(len(outputs), ncols, max(5.0, 0.75 * len(names) + 1.5), 3.6)
     x = np.arange(len(names))
     for ax, out in zip(axes, outputs, strict=False):
         t = side[side["output"] == out].set_index("parameter").reindex(names)
@@ -831,8 +822,7 @@ def plot_shapley_convergence(conv: pd.DataFrame, *, title: str | None = None) ->
 
     names = list(dict.fromkeys(conv["parameter"]))
     colours = dict(zip(names, sns.color_palette("tab10", len(names)), strict=False))
-    fig = Figure(figsize=(11, 4.2), layout="constrained")
-    ax1, ax2 = fig.subplots(1, 2)
+    fig, ax1, ax2 = two_panels()
     for name in names:
         g = conv[conv["parameter"] == name]
         c = colours[name]

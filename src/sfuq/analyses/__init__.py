@@ -5,6 +5,12 @@ the engine calls ``reduce`` on every chunk it evaluates (:mod:`sfuq.runner`) and
 merges the stored reductions and calls ``section`` (:mod:`sfuq.report`). To add an analysis,
 write a module with an ``Analysis`` subclass and its ``summary_lines``, and append it here (a
 new analysis takes the next bootstrap generator, so the others keep theirs).
+
+The report writes two sections at a time (in threads, while worker processes do their heavy
+tasks and draw their figures), in :data:`sfuq.report.EXECUTION_ORDER`, and assembles them in
+the order of :data:`ANALYSES`. A section writes only its own summary entries; one that reads
+another's (as the regional sensitivity reads the Sobol' indices) names it in ``after`` and reads
+it with ``ctx.of(name)``, which waits for that section.
 """
 
 from __future__ import annotations

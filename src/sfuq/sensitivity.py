@@ -247,6 +247,9 @@ def salib_sobol_analyze(problem: dict, Y, *, calc_second_order: bool, num_resamp
     batch = BATCH_ELEMENTS // max(N, 1)
     batch = R if batch >= R else max(16, batch - batch % 16)
     lo_hi = [np.inf, -np.inf]
+    # one contiguous column per parameter: the resampling gathers read N values, not N rows
+    ab_cols = np.ascontiguousarray(AB.T)
+    ba_cols = np.ascontiguousarray(BA.T) if calc_second_order else None
     for start in range(0, R, batch):
         rb = r[:, start:start + batch]
         Ar, Br = A[rb], B[rb]
@@ -261,15 +264,15 @@ def salib_sobol_analyze(problem: dict, Y, *, calc_second_order: bool, num_resamp
 
         s1_b = []
         for j in range(D):
-            ABj = AB[rb, j]
+            ABj = ab_cols[j][rb]
             s1_b.append(ratio(np.mean(Br * (ABj - Ar), axis=0)))
             s1_all[start:start + rb.shape[1], j] = s1_b[-1]
             st_all[start:start + rb.shape[1], j] = ratio(0.5 * np.mean((Ar - ABj) ** 2, axis=0))
         if calc_second_order:
             for j in range(D):
-                BAj = BA[rb, j]
+                BAj = ba_cols[j][rb]
                 for k in range(j + 1, D):
-                    ABk = AB[rb, k]
+                    ABk = ab_cols[k][rb]
                     vjk = ratio(np.mean(BAj * ABk - Ar * Br, axis=0))
                     s2_all[start:start + rb.shape[1], j, k] = vjk - s1_b[j] - s1_b[k]
     constant_resamples = (lo_hi[1] - lo_hi[0]) <= eps  # SALib's estimators then return 0

@@ -7,6 +7,8 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import SfuqError
+
 __all__ = ["fmt", "pm", "sig", "slug", "prose", "ceiling_search", "ceiling_clip", "out_of_range"]
 
 
@@ -87,3 +89,71 @@ def out_of_range(index, conf) -> np.ndarray:
     c = np.nan_to_num(np.asarray(conf, dtype=float), nan=0.0)
     with np.errstate(invalid="ignore"):
         return (i < -c) | (i > 1.0 + c)
+
+
+# --------------------------------------------------------------------------------------------
+# Output values of a design, per chunk (the Sobol' and Shapley runs)
+
+
+def reduce_outputs(columns: dict, specs, *, skip_missing: bool) -> dict[str, np.ndarray]:
+    """The scalar outputs a design's analysis reads, for the design rows of one chunk.
+
+    ``columns``: the chunk's tables (``points``, ``ceilings``) as column dicts; ``specs``: the
+    run's output specifications (:func:`sfuq.sensitivity.sobol_outputs`). Returns ``sample``,
+    ``values`` (rows x outputs, each in its own unit), ``names`` and the outputs skipped with
+    why (``skipped_names``, ``skipped_why``).
+    """
+    import pandas as pd
+
+    from ..sensitivity import sobol_outputs
+
+    def frame(table):
+        c = columns.get(table)
+        return None if c is None else pd.DataFrame(c)
+
+    outs = sobol_outputs(frame("points"), frame("ceilings"), outputs=specs,
+                         skip_missing=skip_missing)
+    skipped = outs.attrs.get("skipped", {})
+    return {
+        "sample": outs.index.to_numpy(dtype=np.int64),
+        "values": outs.to_numpy(dtype=float).reshape(len(outs), outs.shape[1]),
+        "names": np.array(list(outs.columns), dtype=str),
+        "skipped_names": np.array(list(skipped), dtype=str),
+        "skipped_why": np.array(list(skipped.values()), dtype=str),
+    }
+
+
+class OutputFold:
+    """Merges :func:`reduce_outputs` parts: one table of the outputs by design row."""
+
+    def __init__(self, run: str):
+        self.run = run
+        self.samples: list[np.ndarray] = []
+        self.values: list[np.ndarray] = []
+        self.names: list[str] | None = None
+        self.skipped: dict[str, str] = {}
+
+    def add(self, part: dict) -> None:
+        n = [str(x) for x in part["names"]]
+        if self.names is None:
+            self.names = n
+            self.skipped = dict(zip((str(x) for x in part["skipped_names"]),
+                                    (str(x) for x in part["skipped_why"]), strict=True))
+        elif n != self.names:
+            raise SfuqError(f"{self.run} run: chunks hold different outputs "
+                            f"({self.names} vs {n})")
+        self.samples.append(np.asarray(part["sample"], dtype=np.int64))
+        self.values.append(np.asarray(part["values"], dtype=float).reshape(-1, len(n)))
+
+    def frame(self):
+        """The outputs (columns) by ``sample`` (sorted), ``attrs["skipped"]`` the outputs
+        left out with why."""
+        import pandas as pd
+
+        if self.names is None:
+            raise SfuqError(f"{self.run} run: no chunk to merge")
+        out = pd.DataFrame(np.concatenate(self.values),
+                           index=pd.Index(np.concatenate(self.samples), name="sample"),
+                           columns=self.names).sort_index()
+        out.attrs["skipped"] = self.skipped
+        return out

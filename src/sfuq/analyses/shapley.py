@@ -42,6 +42,7 @@ from matplotlib.figure import Figure
 from ..errors import SfuqError
 from ..figstyle import bar_panels, two_panels
 from .base import Analysis, ReportContext
+from .common import OutputFold
 
 _METHOD = {"spearman": "Spearman", "kendall": "Kendall"}
 
@@ -248,19 +249,12 @@ class Shapley(Analysis):
     columns = None  # the outputs and the sampled parameters (named in the run's record)
 
     def reduce(self, columns, info):
-        from ..sensitivity import sobol_outputs
+        from .common import reduce_outputs
 
         design = info.get("design")
         if not isinstance(design, dict):
             raise SfuqError("shapley run: the run's record holds no design")
-
-        def frame(table):
-            c = columns.get(table)
-            return None if c is None else pd.DataFrame(c)
-
-        outs = sobol_outputs(frame("points"), frame("ceilings"), outputs=output_specs(info),
-                             skip_missing=True)
-        skipped = outs.attrs.get("skipped", {})
+        out = reduce_outputs(columns, output_specs(info), skip_missing=True)
         names = list(design["names"])
         src = columns.get("ceilings") or columns.get("points")
         if src is None:
@@ -273,39 +267,20 @@ class Shapley(Analysis):
             raise SfuqError(f"shapley run: parameter column(s) {missing} missing")
         x = np.column_stack([np.asarray(src[n], dtype=float)[first_rows] for n in names]
                             ).reshape(first_rows.size, len(names))
-        return {
-            "sample": outs.index.to_numpy(dtype=np.int64),
-            "values": outs.to_numpy(dtype=float).reshape(len(outs), outs.shape[1]),
-            "names": np.array(list(outs.columns), dtype=str),
-            "skipped_names": np.array(list(skipped), dtype=str),
-            "skipped_why": np.array(list(skipped.values()), dtype=str),
-            "draw_sample": s[first_rows],
-            "draws": x,
-        }
+        return {**out, "draw_sample": s[first_rows], "draws": x}
 
     def merge(self, parts, info):
         design = info.get("design")
         if not isinstance(design, dict):
             raise SfuqError("shapley run: the run's record holds no design")
         params = list(design["names"])
-        samples, values, dsamples, draws, names, skipped = [], [], [], [], None, {}
+        fold, dsamples, draws = OutputFold("shapley"), [], []
         for p in parts:
-            n = [str(x) for x in p["names"]]
-            if names is None:
-                names = n
-                skipped = dict(zip((str(x) for x in p["skipped_names"]),
-                                   (str(x) for x in p["skipped_why"]), strict=True))
-            elif n != names:
-                raise SfuqError(f"shapley run: chunks hold different outputs ({names} vs {n})")
-            samples.append(np.asarray(p["sample"], dtype=np.int64))
-            values.append(np.asarray(p["values"], dtype=float).reshape(-1, len(n)))
+            fold.add(p)
             dsamples.append(np.asarray(p["draw_sample"], dtype=np.int64))
             draws.append(np.asarray(p["draws"], dtype=float).reshape(-1, len(params)))
-        if names is None:
-            raise SfuqError("shapley run: no chunk to merge")
-        outs = pd.DataFrame(np.concatenate(values), index=pd.Index(np.concatenate(samples),
-                                                                    name="sample"),
-                            columns=names).sort_index()
+        outs = fold.frame()
+        names, skipped = fold.names, fold.skipped
         rows, n_var = int(design["rows"]), int(design["n_var"])
         if names and not np.array_equal(outs.index.to_numpy(), np.arange(rows)):
             raise SfuqError(f"shapley run: the chunks hold {len(outs)} distinct rows of a "

@@ -52,44 +52,20 @@ class Sobol(Analysis):
         return {k: tuple(sorted(v)) for k, v in cols.items()}
 
     def reduce(self, columns, info):
-        from ..sensitivity import sobol_outputs
-
-        def frame(table):
-            c = columns.get(table)
-            return None if c is None else pd.DataFrame(c)
+        from .common import reduce_outputs
 
         # outputs the study listed must all be there; the default outputs of older results
         # are kept where their evaluation point was stored
-        outs = sobol_outputs(frame("points"), frame("ceilings"), outputs=specs_of(info),
-                             skip_missing=info.get("outputs") is None)
-        skipped = outs.attrs.get("skipped", {})
-        return {
-            "sample": outs.index.to_numpy(dtype=np.int64),
-            "values": outs.to_numpy(dtype=float).reshape(len(outs), outs.shape[1]),
-            "names": np.array(list(outs.columns), dtype=str),
-            "skipped_names": np.array(list(skipped), dtype=str),
-            "skipped_why": np.array(list(skipped.values()), dtype=str),
-        }
+        return reduce_outputs(columns, specs_of(info),
+                              skip_missing=info.get("outputs") is None)
 
     def merge(self, parts, info):
-        samples, values, names, skipped = [], [], None, {}
+        from .common import OutputFold
+
+        fold = OutputFold("sobol")
         for p in parts:
-            n = [str(x) for x in p["names"]]
-            if names is None:
-                names = n
-                skipped = dict(zip((str(x) for x in p["skipped_names"]),
-                                   (str(x) for x in p["skipped_why"]), strict=True))
-            elif n != names:
-                raise SfuqError(f"sobol run: chunks hold different outputs ({names} vs {n})")
-            samples.append(np.asarray(p["sample"]))
-            values.append(np.asarray(p["values"], dtype=float).reshape(-1, len(n)))
-        if names is None:
-            raise SfuqError("sobol run: no chunk to merge")
-        s = np.concatenate(samples)
-        out = pd.DataFrame(np.concatenate(values), index=pd.Index(s, name="sample"),
-                           columns=names).sort_index()
-        out.attrs["skipped"] = skipped
-        return out
+            fold.add(p)
+        return fold.frame()
 
     def section(self, rep, outs: pd.DataFrame, ctx: ReportContext) -> None:
         from .. import sensitivity as sens

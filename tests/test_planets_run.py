@@ -584,3 +584,46 @@ def test_shipped_planets_study(tmp_path):
     assert t.loc["Earth", "p_spacefaring"] == 1.0
     assert "Kepler-186 f" in pd.read_csv(tmp_path / "out" / "tables" /
                                           "planets_skipped.csv")["name"].tolist()
+
+
+def test_draws_without_a_vehicle_are_missing_and_report_the_same_from_points(tmp_path):
+    """At most three stages: no vehicle lifts off from 20 Earth masses. The stored rows of
+    `High` have no stage or engine count (NA, as Solution.to_frame gives them), the engine
+    count the Sobol' designs analyse is +inf there (then the cap), and a report from the
+    points equals the one from the reductions."""
+    path = _study(tmp_path / "study", """\
+        [planets]
+        catalog = "cat.csv"
+        samples = 64
+        sobol = {samples = 16, output = "engines", log10 = false, cap = 1.0e4}
+        [execution]
+        chunk_size = 100
+        """, catalog=PAPER_CATALOG)
+    out = tmp_path / "out"
+    run_study(load_study(path, {"max_stages": 3}), out, n_jobs=1, quiet=True)
+    t = load_run(out, "planets", "planets")
+    high = (t["pl_name"] == "High").to_numpy()
+    assert high.any() and (t.loc[high, "binding"] == "staging").all()
+    assert t.loc[~high, "stages"].notna().all()
+    for name in ("stages", "engines", "delta_v", "drag_loss", "mission_reliability"):
+        np.testing.assert_array_equal(t[name].isna(), high, err_msg=name)
+    assert t["stages"].dtype == "Int64" and t["engines"].dtype == "Int64"
+    ra = build_report(out, tmp_path / "a", figures=False, n_jobs=1)
+    legacy = tmp_path / "legacy"
+    shutil.copytree(out, legacy)
+    m = json.loads((legacy / "manifest.json").read_text())
+    for rec in m["runs"].values():
+        rec.pop("reductions")
+        for c in rec["chunks"].values():
+            c["files"].pop("reductions")
+    (legacy / "manifest.json").write_text(json.dumps(m))
+    rb = build_report(legacy, tmp_path / "b", figures=False, n_jobs=1)
+    assert not ra["failures"] and not rb["failures"]
+    for name in ("planets.csv", "planets_sobol.csv"):
+        pd.testing.assert_frame_equal(pd.read_csv(tmp_path / "a" / "tables" / name),
+                                      pd.read_csv(tmp_path / "b" / "tables" / name), obj=name)
+    tab = pd.read_csv(tmp_path / "a" / "tables" / "planets.csv").set_index("pl_name")
+    assert tab.loc["High", "share_staging"] == 1.0 and tab.loc["Low", "share_staging"] == 0.0
+    sob = pd.read_csv(tmp_path / "a" / "tables" / "planets_sobol.csv")
+    high_sob = sob[(sob["pl_name"] == "High") & (sob["output"] == "engines")]
+    assert len(high_sob) and high_sob["status"].str.startswith("constant").all()  # all capped

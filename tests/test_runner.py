@@ -462,3 +462,171 @@ def test_resume_refuses_a_changed_ceiling_search(reference, tmp_path):
     mpath.write_text(json.dumps(m))
     with pytest.raises(SfuqError, match="ceiling search range differs"):
         run_study(load_study(path), out, resume=True, quiet=True)
+
+
+# --- where no vehicle exists ----------------------------------------------------------------------
+
+NO_VEHICLE_STUDY = """\
+name = "nv"
+priors = "priors/default.toml"
+seed = 3
+
+[map]
+sampler = "mc"
+samples = 6
+planet_mass = [1.0, 4.0, 10.0, 20.0]
+surface_pressure = [0.1, 1.0]
+
+[execution]
+chunk_size = 40
+"""
+NO_VEHICLE = {"max_stages": 3}
+"""With at most three stages no vehicle lifts off from 10 or 20 Earth masses, and one does from
+1 and 4: the map holds points with and without a vehicle."""
+
+
+@pytest.fixture(scope="module")
+def no_vehicle(tmp_path_factory):
+    """The study above, run once: (study, results directory)."""
+    base = tmp_path_factory.mktemp("nv")
+    study = load_study(make_folder(base, NO_VEHICLE_STUDY), NO_VEHICLE)
+    run_study(study, base / "out", quiet=True)
+    return study, base / "out"
+
+
+def solved_again(study, pts: pd.DataFrame):
+    """The stored rows solved again: the Solution whose outputs the table holds."""
+    from sfuq.model import Params, solve
+
+    params = Params(**study.priors.fixed,
+                    **{p: pts[p].to_numpy(dtype=float) for p in study.priors.sampled})
+    return solve(pts["planet_mass"].to_numpy(dtype=float),
+                 pts["surface_pressure"].to_numpy(dtype=float), params, staging=study.staging)
+
+
+def test_stored_points_are_missing_where_no_vehicle_exists(no_vehicle):
+    import pyarrow.parquet as pq
+
+    from sfuq.model import NO_VEHICLE_MASKED
+
+    study, out = no_vehicle
+    pts = load_run(out, "map", "points")
+    sol = solved_again(study, pts)
+    none = np.ma.getmaskarray(sol.stages)
+    assert 0 < none.sum() < none.size
+    np.testing.assert_array_equal(pts["binding"] == "staging", none)
+    frame = sol.to_frame()
+    for name in NO_VEHICLE_MASKED:  # as Solution.to_frame gives them: NaN, or NA for counts
+        np.testing.assert_array_equal(pts[name].isna(), none, err_msg=name)
+        pd.testing.assert_series_equal(pts[name], frame[name], check_dtype=False,
+                                       check_exact=True)
+    assert pts["stages"].dtype == "Int32" and pts["engines"].dtype == "Int32"
+    assert np.isposinf(pts.loc[none, "launch_mass"]).all()  # the mass diverges: inf, as solved
+    # the chunk files themselves hold nulls: pandas alone averages only the vehicles that exist
+    files = sorted((out / "runs" / "map").glob("chunk-*.points.parquet"))
+    start, with_none = 0, 0
+    for f in files:
+        table = pq.read_table(f)
+        rows = slice(start, start + table.num_rows)
+        start += table.num_rows
+        chunk = pd.read_parquet(f)
+        vehicle = ~none[rows]
+        with_none += int((~vehicle).any())
+        for name in NO_VEHICLE_MASKED:
+            assert table.column(name).null_count == int((~vehicle).sum()), (f.name, name)
+            want = np.ma.getdata(getattr(sol, name))[rows][vehicle].astype(float).mean()
+            assert chunk[name].mean() == pytest.approx(want, rel=1e-12), (f.name, name)
+        feasible = chunk["feasible"].to_numpy()
+        assert chunk.loc[feasible, "launch_mass"].mean() == pytest.approx(
+            sol.launch_mass[rows][feasible].mean(), rel=1e-12)
+    assert start == len(pts) and with_none >= 2
+
+
+def as_written_before(out: Path, study) -> None:
+    """Rewrite the stored vehicle tables of ``out`` as sfuq wrote them before it stored missing
+    values: the kernel's placeholders where no vehicle exists (0 stages, -1 engines, ...), no
+    schema metadata; the manifest's sizes and hashes follow."""
+    import hashlib
+    import io
+
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from sfuq.model import NO_VEHICLE_MASKED
+
+    mpath = out / runner.MANIFEST_NAME
+    m = json.loads(mpath.read_text())
+    for run, rec in m["runs"].items():
+        for c in rec["chunks"].values():
+            for t, f in c["files"].items():
+                if t not in ("points", "planets"):
+                    continue
+                path = out / "runs" / run / f["file"]
+                table = pq.read_table(path)
+                sol = solved_again(study, table.to_pandas())
+                for name in NO_VEHICLE_MASKED:
+                    i = table.column_names.index(name)
+                    kernel = np.ma.getdata(getattr(sol, name))
+                    table = table.set_column(i, name, pa.array(
+                        kernel.astype(table.schema.field(i).type.to_pandas_dtype())))
+                table = table.replace_schema_metadata(None)
+                assert table.column("stages").null_count == 0
+                buf = io.BytesIO()
+                pq.write_table(table, buf, compression="zstd")
+                data = buf.getvalue()
+                path.write_bytes(data)
+                f.update(sha256=hashlib.sha256(data).hexdigest(), bytes=len(data))
+    mpath.write_text(json.dumps(m))
+
+
+def test_results_of_older_versions_read_and_report_the_same(no_vehicle, tmp_path):
+    import pyarrow.parquet as pq
+
+    from sfuq.report import build_report
+
+    study, out = no_vehicle
+    old = tmp_path / "old"
+    shutil.copytree(out, old)
+    as_written_before(old, study)
+    f = sorted((old / "runs" / "map").glob("chunk-*.points.parquet"))[-1]
+    assert (pq.read_table(f).column("stages").to_numpy() == 0).any()  # placeholders, no nulls
+    verify_study(old)
+    pd.testing.assert_frame_equal(load_run(old, "map", "points"), load_run(out, "map", "points"),
+                                  check_exact=True)
+    for cols in (["sample", "delta_v"], ["engines", "drag_fraction"]):  # without `stages`
+        pd.testing.assert_frame_equal(load_run(old, "map", "points", columns=cols),
+                                      load_run(out, "map", "points", columns=cols),
+                                      check_exact=True)
+    # a report from the old points (no reductions stored), and through a loader that hands
+    # the old placeholders to the analyses, equals the report of the new results
+    m = json.loads((old / runner.MANIFEST_NAME).read_text())
+    for rec in m["runs"].values():
+        rec.pop("reductions")
+        for c in rec["chunks"].values():
+            c["files"].pop("reductions")
+    (old / runner.MANIFEST_NAME).write_text(json.dumps(m))
+
+    def placeholders(study_dir, run, table):
+        files = sorted((Path(study_dir) / "runs" / run).glob(f"chunk-*.{table}.parquet"))
+        return pd.concat([pq.read_table(p).to_pandas() for p in files], ignore_index=True)
+
+    reports = {"new": build_report(out, tmp_path / "new", figures=False, n_jobs=1),
+               "old": build_report(old, tmp_path / "old_report", figures=False, n_jobs=1),
+               "loader": build_report(old, tmp_path / "loader", load_run=placeholders,
+                                      figures=False, n_jobs=1)}
+    assert not any(r["failures"] for r in reports.values())
+    tables = sorted(p.name for p in (tmp_path / "new" / "tables").glob("*.csv")
+                    if p.name != "settings.csv")
+    assert "map_cells.csv" in tables
+    for name in tables:
+        want = pd.read_csv(tmp_path / "new" / "tables" / name)
+        for d in ("old_report", "loader"):
+            pd.testing.assert_frame_equal(pd.read_csv(tmp_path / d / "tables" / name), want,
+                                          obj=f"{d}/{name}")
+
+
+def test_missing_values_are_bit_identical_across_workers(no_vehicle, tmp_path):
+    study, out = no_vehicle
+    m2 = run_study(study, tmp_path / "out", n_jobs=2, quiet=True)
+    assert m2["backend"]["name"] == "loky"
+    assert chunk_hashes(m2) == chunk_hashes(load_manifest(out))

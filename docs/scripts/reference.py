@@ -306,7 +306,15 @@ def output_columns() -> str:
                      [("`sample`", "-", "row of the run's sample matrix (0-based)"),
                       ("(each sampled parameter)", "its unit", "the sample's value")]
                      + [(f"`{k}`", u, m) for k, (u, m) in SAMPLE_COLUMNS.items()])
-    return ("#### `points` (chunk-NNNNN.points.parquet)\n\n" + points
+    from sfuq.model import NO_VEHICLE_MASKED
+
+    missing = ("Where no vehicle exists (`binding` = staging: no stage count up to max_stages "
+               "can be built) the outputs " + ", ".join(f"`{k}`" for k in NO_VEHICLE_MASKED)
+               + " are null (`sfuq.results.load_run` and pandas give NaN, and NA for the "
+               "counts, as `Solution.to_frame` does); the masses and the engine demand are inf "
+               "there. Results written by earlier sfuq versions hold the kernel's "
+               "placeholders there (0 stages, -1 engines, ...); sfuq reads them as missing.")
+    return ("#### `points` (chunk-NNNNN.points.parquet)\n\n" + points + "\n\n" + missing
             + "\n\n#### `ceilings` (chunk-NNNNN.ceilings.parquet)\n\n" + ceilings
             + "\n\n#### `planets` (chunk-NNNNN.planets.parquet, the [planets] run)\n\n"
             + planets + "\n\n#### `samples.parquet`\n\n" + samples)

@@ -93,7 +93,8 @@ def map_table(points: pd.DataFrame, *, column: str = "spacefaring") -> pd.DataFr
         for src, dst, scale in (("launch_mass", "median_launch_mass_t", 1.0 / TONNE),
                                 ("engines", "median_engines", 1.0)):
             if src in df.columns:
-                med = feas.groupby(keys, sort=True)[src].median() * scale
+                # (float: a nullable count's median would be a nullable float)
+                med = feas.groupby(keys, sort=True)[src].median().astype(float) * scale
                 out = out.merge(med.rename(dst).reset_index(), on=keys, how="left")
     return out[[_MASS, _PRESSURE] + [c for c in out.columns if c not in (_MASS, _PRESSURE)]]
 

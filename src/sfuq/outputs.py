@@ -24,8 +24,11 @@ the engine stores in the manifest, which is what the reductions and the report r
 Non-finite rule of a Sobol' output: ``error`` (an output with NaN or inf is not analysed, and
 the report says why) or ``clip``: +inf (no vehicle exists, or a ceiling above the search bound)
 is replaced by ``clip`` [unit of the quantity] before the transform. A ceiling is clipped by
-default, at ``[analyses] ceiling_clip`` or else the upper bound of the ceiling search. An engine
-count of -1 (no vehicle) is read as +inf, like the engine demand.
+default, at ``[analyses] ceiling_clip`` or else the upper bound of the ceiling search. A missing
+engine count (no vehicle; -1 in results of sfuq versions that stored placeholders) is read as
++inf, like the engine demand (:func:`as_float`); the other outputs that have no value where no
+vehicle exists (:data:`sfuq.model.NO_VEHICLE_MASKED`) are NaN there, which the ``error`` rule
+refuses and a clip does not replace.
 """
 
 from __future__ import annotations
@@ -39,7 +42,7 @@ from .conventions import KeySpec
 
 __all__ = ["QUANTITIES", "Quantity", "TRANSFORMS", "NONFINITE_RULES", "OUTPUT_KEYS",
            "OUTPUT_KEY_SPECS", "SENSITIVITY_OUTPUT_KEYS", "SENSITIVITY_OUTPUT_KEY_SPECS",
-           "output_name", "output_label", "parse_output",
+           "as_float", "output_name", "output_label", "parse_output",
            "parse_sensitivity_output", "sobol_outputs_of", "sobol_rule", "spec_config",
            "spec_from_config", "transformed_clip"]
 
@@ -187,6 +190,25 @@ def output_label(quantity: str, planet_mass: float | None, surface_pressure: flo
     if surface_pressure is not None:
         where.append(f"{_num(surface_pressure)} bar")
     return f"{what}{' at ' + ', '.join(where) if where else ''} [{unit}]"
+
+
+def as_float(quantity: str, values):
+    """A stored column of ``quantity`` as the float values an analysis reads [its unit].
+
+    Missing values (pandas' NA or NaN, where no vehicle exists) are NaN, except the engine
+    count: a missing count, or the -1 that sfuq versions before stored there, is +inf, an
+    infinite count like the engine demand's.
+
+    Returns
+    -------
+    numpy.ndarray of float
+    """
+    import numpy as np
+
+    y = np.asarray(values, dtype=float)
+    if quantity == "engines":
+        y = np.where(y >= 0, y, np.inf)
+    return y
 
 
 def transformed_clip(value: float, transform: str) -> float:

@@ -41,7 +41,8 @@ The evaluated table ``planets`` (:func:`evaluate_rows`) holds, per row: ``sample
 ``pl_index``, ``pl_name``, ``design``, ``planet_mass`` [Earth masses], ``planet_radius`` (the
 radius used [Earth radii]: the measured one, or mu^beta), ``radius_measured``,
 ``surface_pressure`` [bar], the sampled parameters, the point outputs of
-:data:`sfuq.runner.POINT_OUTPUTS` and ``geophysics`` (the geophysical screen, Ra >= 1e6 and
+:data:`sfuq.runner.POINT_OUTPUTS` (missing where no vehicle exists, see
+:func:`sfuq.runner.point_columns`) and ``geophysics`` (the geophysical screen, Ra >= 1e6 and
 Rm >= 50, :func:`sfuq.geophysics.geophysics_plausible`; spacefaring = feasible and geophysics).
 """
 
@@ -400,7 +401,7 @@ def evaluate_rows(values: np.ndarray, names: tuple[str, ...], fixed: dict[str, f
     """
     from .geophysics import geophysics_plausible
     from .model import Params, solve
-    from .runner import POINT_OUTPUTS
+    from .runner import point_columns
 
     x = np.asarray(values, dtype=float)
     n, d = x.shape[0], len(names)
@@ -422,16 +423,9 @@ def evaluate_rows(values: np.ndarray, names: tuple[str, ...], fixed: dict[str, f
     }
     for j, p in enumerate(names):
         cols[p] = x[:, j].copy()
-    for name in POINT_OUTPUTS:
-        if name == "binding":
-            cols[name] = np.asarray(sol.binding_code).astype(np.int8)
-        elif name in ("stages", "engines"):  # int64 as solved: a true mass drawn far out in
-            # the m sin i tail (sin i -> 0) can need more engines than an int32 holds
-            cols[name] = np.asarray(getattr(sol, name)).astype(np.int64)
-        elif name in ("feasible", "spacefaring"):
-            cols[name] = np.asarray(getattr(sol, name)).astype(bool)
-        else:
-            cols[name] = np.ascontiguousarray(getattr(sol, name), dtype=np.float64)
+    # counts int64 as solved: a true mass drawn far out in the m sin i tail (sin i -> 0) can
+    # need more engines than an int32 holds
+    cols.update(point_columns(sol, np.ascontiguousarray, np.int64))
     cols["geophysics"] = np.asarray(geophysics_plausible(mass, beta), dtype=bool)
     return cols
 

@@ -402,11 +402,9 @@ def _merged_state(study_dir: Path, manifest: dict, analysis, loader, injected: b
             f"run {analysis.run!r}: the stored {analysis.name} reductions are {why} and the run "
             "kept no points to recompute them; run the study again with this sfuq version")
     if injected:  # whole tables through the caller's loader: one part
-        cols = {}
-        for t in need:
-            df = loader(study_dir, analysis.run, t)
-            cols[t] = {c: (df[c].array if isinstance(df[c].dtype, pd.CategoricalDtype)
-                           else df[c].to_numpy()) for c in df.columns}
+        from .results import numpy_columns
+
+        cols = {t: numpy_columns(loader(study_dir, analysis.run, t)) for t in need}
         return analysis.merge(iter([analysis.reduce(cols, info)]), info), "points"
     from .results import iter_chunk_tables
 

@@ -20,10 +20,13 @@ from typing import Any
 
 import pandas as pd
 import pyarrow as pa
+import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
 from .errors import InputFileError, SfuqError
-from .runner import MANIFEST_NAME
+from .runner import MANIFEST_NAME, NO_VEHICLE_METADATA
+
+_NO_VEHICLE_KEY = next(iter(NO_VEHICLE_METADATA))
 
 __all__ = [
     "iter_chunk_tables",
@@ -33,6 +36,7 @@ __all__ = [
     "load_points",
     "load_run",
     "load_samples",
+    "numpy_columns",
     "verify_study",
 ]
 
@@ -116,14 +120,94 @@ def _read_verified(path: Path, record: dict[str, Any], key: str,
 
 def _read_columns(parquet: pq.ParquetFile, path: Path, key: str,
                   columns: list[str] | None) -> pa.Table:
-    """Only the columns asked for (all when None): decoding is most of the cost of a load."""
+    """Only the columns asked for (all when None): decoding is most of the cost of a load.
+    Where no vehicle exists the outputs of :data:`sfuq.model.NO_VEHICLE_MASKED` come back
+    null, also from a table an older sfuq wrote with the kernel's placeholders there."""
     if columns is not None:
         unknown = [c for c in columns if c not in parquet.schema_arrow.names]
         if unknown:
             raise InputFileError(path, key, f"no column(s) {unknown}; the chunk has: "
                                  f"{', '.join(parquet.schema_arrow.names)}")
-        return parquet.read(columns=columns).select(columns)
-    return parquet.read()
+        table = parquet.read(columns=columns).select(columns)
+    else:
+        table = parquet.read()
+    return _no_vehicle_nulls(parquet, table).replace_schema_metadata(None)
+
+
+def _no_vehicle_nulls(parquet: pq.ParquetFile, table: pa.Table) -> pa.Table:
+    """A chunk table with nulls where no vehicle exists (see :data:`NO_VEHICLE_METADATA`).
+
+    Tables written before sfuq stored nulls there hold the kernel's placeholders instead
+    (0 stages, -1 engines, 0 for the mission reliability, drag loss and drag fraction, the
+    delta-v without drag); their rows of 0 stages are the rows without a vehicle (the stage
+    count is 0 exactly there), and those outputs become null.
+    """
+    from .model import NO_VEHICLE_MASKED
+
+    masked = [c for c in table.column_names if c in NO_VEHICLE_MASKED]
+    meta = parquet.schema_arrow.metadata or {}
+    if not masked or meta.get(_NO_VEHICLE_KEY) == NO_VEHICLE_METADATA[_NO_VEHICLE_KEY]:
+        return table
+    if "stages" in table.column_names:
+        stages = table.column("stages")
+    elif "stages" in parquet.schema_arrow.names:
+        stages = parquet.read(columns=["stages"]).column("stages")
+    else:  # not a table of vehicles
+        return table
+    none = pc.equal(stages, 0)
+    if not pc.any(none).as_py():
+        return table
+    for name in masked:
+        i = table.column_names.index(name)
+        col = table.column(name)
+        table = table.set_column(i, table.schema.field(i),
+                                 pc.if_else(none, pa.scalar(None, type=col.type), col))
+    return table
+
+
+def _to_pandas(table: pa.Table) -> pd.DataFrame:
+    """A chunk table as a DataFrame, as :meth:`sfuq.model.Solution.to_frame` gives the
+    outputs: the counts of :data:`sfuq.model.NO_VEHICLE_MASKED` (``stages``, ``engines``) as
+    pandas' nullable integers, NA where no vehicle exists (not floats, nor an integer dtype
+    that depends on whether a chunk had such a row); the float outputs NaN there."""
+    from .model import NO_VEHICLE_MASKED
+
+    counts = [f.name for f in table.schema
+              if f.name in NO_VEHICLE_MASKED and pa.types.is_integer(f.type)]
+    if not counts:
+        return table.to_pandas()
+    df = table.drop_columns(counts).to_pandas()
+    for name in sorted(counts, key=table.column_names.index):
+        col = table.column(name)
+        dtype = pd.api.types.pandas_dtype(f"Int{col.type.bit_width}")
+        df.insert(table.column_names.index(name), name, dtype.__from_arrow__(col))
+    return df
+
+
+def numpy_columns(df: pd.DataFrame) -> dict[str, Any]:
+    """A table as the reductions of :mod:`sfuq.analyses` take it: column name to a numpy
+    array, or to a pandas array for the categorical ``binding`` columns and the nullable
+    counts (see :func:`sfuq.runner.point_columns`).
+
+    A table read by other means (an injected loader) may hold the placeholders of an older
+    sfuq where no vehicle exists (0 stages, -1 engines, ...); they are made missing here, as
+    when sfuq reads its own files.
+    """
+    from .model import NO_VEHICLE_MASKED
+
+    if "stages" in df.columns:
+        none = (df["stages"] == 0).fillna(False).to_numpy(dtype=bool)
+        if none.any():
+            df = df.copy()
+            for name in NO_VEHICLE_MASKED:
+                if name in df.columns:
+                    col = df[name]
+                    if pd.api.types.is_integer_dtype(col.dtype):
+                        col = col.astype(f"Int{8 * col.dtype.itemsize}")
+                    df[name] = col.mask(none)
+    return {name: (df[name].array
+                   if isinstance(df[name].dtype, pd.api.extensions.ExtensionDtype)
+                   else df[name].to_numpy()) for name in df.columns}
 
 
 def load_run(
@@ -159,7 +243,12 @@ def load_run(
     -------
     pandas.DataFrame
         Rows ordered by sample (for the ``sobol`` run this is SALib's Saltelli row order),
-        then by grid point; ``binding`` columns are categorical.
+        then by grid point; ``binding`` columns are categorical. Where no vehicle exists the
+        outputs of :data:`sfuq.model.NO_VEHICLE_MASKED` are missing, as in
+        :meth:`sfuq.model.Solution.to_frame`: ``stages`` and ``engines`` are pandas' nullable
+        integers (NA there), the others NaN; so ``mean()`` and ``count()`` skip them. Results
+        of older sfuq versions, which stored placeholders there (0 stages, -1 engines, ...),
+        read the same way.
 
     Raises
     ------
@@ -197,7 +286,7 @@ def load_run(
             parts.append(_read_columns(pq.ParquetFile(path), path, ckey, columns))
     if not parts:
         return pd.DataFrame(columns=columns or [])
-    return pa.concat_tables(parts).to_pandas()
+    return _to_pandas(pa.concat_tables(parts))
 
 
 def _chunk_records(study_dir: Path, run: str, allow_incomplete: bool = False):
@@ -260,8 +349,9 @@ def iter_chunk_tables(study_dir: str | Path, run: str, tables, columns=None, *,
     Yields
     ------
     dict
-        Table name -> {column name: numpy array} for one chunk (binding columns as pandas
-        Categoricals).
+        Table name -> {column name: array} for one chunk (see :func:`numpy_columns`: numpy
+        arrays, the binding columns as pandas Categoricals and the counts ``stages`` and
+        ``engines`` as nullable integer arrays, NA where no vehicle exists).
     """
     study_dir = Path(study_dir)
     rec, chunks = _chunk_records(study_dir, run)
@@ -282,9 +372,7 @@ def iter_chunk_tables(study_dir: str | Path, run: str, tables, columns=None, *,
                 cols = [x for x in cols if x in schema]
             tab = (_read_verified(path, frec, key, cols) if verify
                    else _read_columns(pq.ParquetFile(path), path, key, cols))
-            df = tab.to_pandas()
-            out[t] = {name: (df[name].array if isinstance(df[name].dtype, pd.CategoricalDtype)
-                             else df[name].to_numpy()) for name in df.columns}
+            out[t] = numpy_columns(_to_pandas(tab))
         yield out
 
 

@@ -26,7 +26,9 @@ has replaced theirs. The manifest records the model's fingerprint
 Tables (units: planet mass [Earth masses], pressure [bar], masses [kg], speeds [m s^-1]):
 
 ``points``
-    sample, planet_mass, surface_pressure, the sampled parameters, then :data:`POINT_OUTPUTS`;
+    sample, planet_mass, surface_pressure, the sampled parameters, then :data:`POINT_OUTPUTS`
+    (where no vehicle exists, the outputs of :data:`sfuq.model.NO_VEHICLE_MASKED` are null, as
+    in :meth:`sfuq.model.Solution.to_frame`: see :func:`point_columns`);
 ``ceilings``
     sample, surface_pressure, the sampled parameters, floor [Earth masses; the smallest mass
     that passes the geophysical screen, :func:`sfuq.envelope.floor`], ceiling [Earth masses; inf
@@ -68,6 +70,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
@@ -81,11 +84,13 @@ from .study import BACKENDS, RUN_NAMES, Study, sha256_file
 __all__ = [
     "CEILING_OUTPUTS",
     "MANIFEST_NAME",
+    "NO_VEHICLE_METADATA",
     "POINT_OUTPUTS",
     "ChunkTask",
     "chunk_file",
     "ceiling_search",
     "evaluate_chunk",
+    "point_columns",
     "run_study",
 ]
 
@@ -201,8 +206,73 @@ def ceiling_search() -> dict[str, Any]:
             "tol": float(CEILING_TOL), "unit": "Earth masses"}
 
 
-def _parquet_bytes(columns: dict[str, Any]) -> bytes:
-    table = pa.table(columns)
+NO_VEHICLE_METADATA = {b"sfuq.no_vehicle": b"null"}
+"""Parquet schema metadata of a chunk table whose outputs of
+:data:`sfuq.model.NO_VEHICLE_MASKED` are null where no vehicle exists. Tables written before
+carry the kernel's placeholders there (0 stages, -1 engines, ...), which
+:mod:`sfuq.results` turns into nulls when it reads them."""
+
+
+def point_columns(sol, flat: Callable[[Any], np.ndarray],
+                  int_dtype: type = np.int32) -> dict[str, Any]:
+    """The :data:`POINT_OUTPUTS` columns of a :class:`sfuq.model.Solution`, as stored.
+
+    Parameters
+    ----------
+    sol : sfuq.model.Solution
+    flat : callable
+        Lays an output of ``sol`` out as the table's 1-D column (e.g. a broadcast and ravel).
+    int_dtype : numpy dtype
+        Of the counts ``stages`` and ``engines``.
+
+    Returns
+    -------
+    dict
+        Column name to array, in the units of :data:`UNITS`. Where no vehicle exists the
+        outputs of :data:`sfuq.model.NO_VEHICLE_MASKED` are missing, as in
+        :meth:`sfuq.model.Solution.to_frame`: NaN in the float columns, pandas' NA in the
+        counts (a nullable :class:`pandas.arrays.IntegerArray`); both are stored as Parquet
+        nulls. The reductions of :mod:`sfuq.analyses` receive exactly these columns, and
+        :func:`sfuq.results.iter_chunk_tables` gives them back in the same form.
+    """
+    from .model import NO_VEHICLE_MASKED
+
+    cols: dict[str, Any] = {}
+    for name in POINT_OUTPUTS:
+        if name == "binding":
+            cols[name] = flat(sol.binding_code).astype(np.int8)
+        elif name in ("feasible", "spacefaring"):
+            cols[name] = flat(getattr(sol, name)).astype(bool)
+        else:
+            value = getattr(sol, name)
+            data = flat(np.ma.getdata(value))
+            count = np.issubdtype(data.dtype, np.integer)
+            data = data.astype(int_dtype if count else np.float64)
+            if name in NO_VEHICLE_MASKED:
+                missing = flat(np.ma.getmaskarray(value))
+                data = (pd.arrays.IntegerArray(data, missing.copy()) if count
+                        else np.where(missing, np.nan, data))
+            cols[name] = data
+    return cols
+
+
+def _arrow_column(name: str, values: Any) -> Any:
+    """A column as pyarrow stores it: the missing values of :data:`sfuq.model.NO_VEHICLE_MASKED`
+    (NaN, or pandas' NA) as nulls; any other column as it is."""
+    from .model import NO_VEHICLE_MASKED
+
+    if name not in NO_VEHICLE_MASKED:
+        return values
+    if isinstance(values, pd.api.extensions.ExtensionArray):
+        return pa.array(values)
+    return pa.array(np.asarray(values), from_pandas=True)  # NaN -> null
+
+
+def _parquet_bytes(columns: dict[str, Any], metadata: dict[bytes, bytes] | None = None
+                   ) -> bytes:
+    table = pa.table({k: _arrow_column(k, v) for k, v in columns.items()})
+    if metadata:
+        table = table.replace_schema_metadata(metadata)
     # dictionary pages pay off only for the low-cardinality columns (binding, flags, counts);
     # for float columns they cost 3x the encoding time and make the file larger
     dictionary = [f.name for f in table.schema if not pa.types.is_floating(f.type)]
@@ -262,15 +332,7 @@ def evaluate_chunk(task: ChunkTask) -> dict[str, Any]:
         }
         for j, p in enumerate(task.names):
             cols[p] = np.repeat(x[:, j], m)
-        for name in POINT_OUTPUTS:
-            if name == "binding":
-                cols[name] = flat(sol.binding_code).astype(np.int8)
-            elif name in ("stages", "engines"):
-                cols[name] = flat(getattr(sol, name)).astype(np.int32)
-            elif name in ("feasible", "spacefaring"):
-                cols[name] = flat(getattr(sol, name)).astype(bool)
-            else:
-                cols[name] = flat(getattr(sol, name)).astype(np.float64)
+        cols.update(point_columns(sol, flat, np.int32))
         raw["points"] = cols
 
     if task.pressures is not None and len(task.pressures):
@@ -298,7 +360,8 @@ def evaluate_chunk(task: ChunkTask) -> dict[str, Any]:
             out = dict(cols, **{binding: _binding_array(cols[binding])})
             if table == "planets":
                 out = _with_planet_names(out, task.info)
-            tables[table] = (_parquet_bytes(out), len(cols["sample"]))
+            meta = NO_VEHICLE_METADATA if table in ("points", "planets") else None
+            tables[table] = (_parquet_bytes(out, meta), len(cols["sample"]))
     if task.reducers:
         from .analyses import ANALYSES
         from .analyses.base import pack, prefixed

@@ -30,6 +30,7 @@ from matplotlib.figure import Figure
 
 from .errors import SfuqError
 from .figstyle import margins
+from .outputs import as_float
 
 __all__ = [
     "OutputSpec",
@@ -677,9 +678,9 @@ def _select(df: pd.DataFrame, spec: OutputSpec, table_name: str) -> pd.Series:
     if sel["sample"].duplicated().any():
         dup = sel.loc[sel["sample"].duplicated(), "sample"].head(5).tolist()
         raise SfuqError(f"{spec.name}: samples {dup} appear more than once at {where}")
-    s = sel.set_index("sample")[spec.column].astype(float).sort_index()
-    if spec.column == "engines":  # -1: no vehicle exists, an infinite count like the demand
-        s = s.where(s >= 0, np.inf)
+    s = sel.set_index("sample")[spec.column].sort_index()
+    # no vehicle: NaN, and an infinite engine count like the demand
+    s = pd.Series(as_float(spec.column, s), index=s.index)
     if spec.log10:
         with np.errstate(divide="ignore", invalid="ignore"):
             s = np.log10(s)

@@ -70,7 +70,7 @@ class Map(Analysis):
         feas = np.asarray(columns["feasible"], dtype=bool)
         hist = LogHistogram.from_values(np.asarray(columns["launch_mass"], dtype=float)[feas],
                                         c[feas], n_cells, ALPHA, what="feasible launch mass")
-        eng = np.asarray(columns["engines"], dtype=np.int64)[feas]
+        eng = np.asarray(columns["engines"][feas], dtype=np.int64)  # (NA where no vehicle)
         if eng.size and eng.min() < 0:
             raise SfuqError("map run: a feasible vehicle with a negative engine count")
         g, v, k = _unique_pairs(c[feas], eng, np.ones(eng.size, dtype=np.int64))

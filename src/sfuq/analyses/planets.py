@@ -31,6 +31,7 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from ..errors import SfuqError
+from ..outputs import as_float
 from ..sketch import HistogramSum, LogHistogram, PairSum
 from .base import Analysis, ReportContext, binding_codes
 
@@ -85,7 +86,7 @@ class Planets(Analysis):
         vehicle = b != BINDING_NAMES.index("staging")
         gv = g[vehicle]
         lm = np.asarray(c["launch_mass"], dtype=float)[main][vehicle]
-        eng = np.asarray(c["engines"], dtype=np.int64)[main][vehicle]
+        eng = np.asarray(c["engines"][main][vehicle], dtype=np.int64)  # (NA where no vehicle)
         if eng.size and eng.min() < 0:
             raise SfuqError("planets run: a vehicle with a negative engine count")
         eg, ev, ec = sum_pairs(gv, eng, np.ones(eng.size, dtype=np.int64))
@@ -291,7 +292,8 @@ class Planets(Analysis):
                                                              np.arange(start, stop)):
                 raise SfuqError(f"planets run: the Sobol' design of {p['name']} is incomplete "
                                 f"({hi - lo} of {stop - start} rows)")
-            raw = state["sobol"]["value"][lo:hi]
+            # no vehicle: an infinite engine count like the demand (then the cap)
+            raw = as_float(column, state["sobol"]["value"][lo:hi])
             y = np.where(raw > cap, cap, raw)
             if log10:
                 with np.errstate(divide="ignore", invalid="ignore"):

@@ -13,6 +13,7 @@ import numpy as np
 import pandas as pd
 
 from ..errors import SfuqError
+from ..outputs import as_float
 from .base import Analysis, ReportContext
 from .common import out_of_range
 from .maps import cells, grids
@@ -107,8 +108,7 @@ class SensitivityMap(Analysis):
         p = np.asarray(state["surface_pressure"], dtype=float)
         om, op = np.argsort(m), np.argsort(p)
         raw = state["values"].reshape(-1, m.size, p.size)[:, om][:, :, op]
-        if column == "engines":  # -1: no vehicle exists, an infinite count like the demand
-            raw = np.where(raw < 0, np.inf, raw)
+        raw = as_float(column, raw)  # no vehicle: an infinite engine count like the demand
         m, p = m[om], p[op]
         n_inf = int(np.isposinf(raw).sum())
         if cap is None:

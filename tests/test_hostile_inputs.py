@@ -255,3 +255,76 @@ def test_hostile_solve_values_exit_2(capsys, argv, fragment):
     assert status == 2, err
     assert "Traceback" not in err
     assert fragment in err.strip().splitlines()[-1], err
+
+
+# --- bad arguments of the Python API ---------------------------------------------------------
+
+def _api_cases():
+    """(call, fragments): each call gets a bad argument; the message must name it and say what
+    is allowed."""
+    import numpy as np
+
+    from sfuq.copula import GaussianCopula, iman_conover
+    from sfuq.measurements import Measurement
+    from sfuq.paper import check_match
+    from sfuq.priors import load_priors
+    from sfuq.results import load_run
+    from sfuq.sampling import sample
+    from sfuq.shapley import shapley_design
+
+    default = load_priors(ROOT / "priors" / "default.toml")
+    paper = load_priors(ROOT / "priors" / "paper.toml")  # every parameter fixed
+    correlated = load_priors(ROOT / "priors" / "correlated.toml")
+    cop = GaussianCopula(np.eye(3))
+    return [
+        (lambda: GaussianCopula(np.ones((2, 3))), ("corr", "square", "(2, 3)")),
+        (lambda: GaussianCopula([[1.0, np.nan], [np.nan, 1.0]]), ("corr", "finite", "2 NaN")),
+        (lambda: GaussianCopula([[1.0, 0.2], [0.3, 1.0]]), ("corr", "symmetric", "0.2", "0.3")),
+        (lambda: GaussianCopula([[2.0, 0.0], [0.0, 1.0]]), ("corr", "unit diagonal", "[0, 0]")),
+        (lambda: GaussianCopula(np.ones((2, 2))), ("corr", "positive definite", "> 1e-08")),
+        (lambda: GaussianCopula("abc"), ("corr", "square matrix of numbers")),
+        (lambda: GaussianCopula(np.eye(2), ppfs=[abs]), ("ppfs", "1 marginal", "2 variables")),
+        (lambda: GaussianCopula(np.eye(2), names=("a",)), ("names", "1 names", "2 variables")),
+        (lambda: cop.conditional([0, 1], [1]), ("free", "given", "overlap", "disjoint")),
+        (lambda: cop.conditional([0, 5], [1]), ("free", "0 .. 2", "[0, 5]")),
+        (lambda: iman_conover(np.ones(4), np.eye(2)), ("x", "(n, d)", "(4,)")),
+        (lambda: iman_conover(np.ones((5, 4)), np.eye(3)), ("corr", "4 columns", "(4, 4)")),
+        (lambda: Measurement(0.0), ("value", "> 0", "0.0")),
+        (lambda: Measurement(1.0, -0.1), ("err_plus", ">= 0", "-0.1")),
+        (lambda: Measurement(1.0, 0.1, float("nan")), ("err_minus", "finite", "nan")),
+        (lambda: Measurement("1"), ("value", "finite and > 0", "'1'")),
+        (lambda: default.ppf(np.ones((3, 2))), ("unit", "(n, 8)", "(3, 2)")),
+        (lambda: load_run(ROOT, "map", "point"), ("table", "points, ceilings, planets",
+                                                  "'point'")),
+        (lambda: check_match(1.0, 1.0, "near"), ("rule", "decimals, sigfigs", "'near'")),
+        (lambda: check_match(1.0, 1.0, "range", 1), ("'range'", "needs low and high")),
+        (lambda: sample(default, 0), ("n", "positive integer (>= 1)", "0")),
+        (lambda: sample(default, 8, "halton"), ("method", "'halton'", "mc, lhs, sobol")),
+        (lambda: sample(paper, 8, "saltelli"), ("d", "at least one sampled parameter")),
+        (lambda: sample(correlated, 8, "saltelli"), ("'saltelli'", "correlated.toml",
+                                                     "Shapley")),
+        (lambda: shapley_design(cop, 0), ("n_perm", ">= 1", "0")),
+        (lambda: shapley_design(cop, "all"), ("n_perm", "'exact'", "'all'")),
+        (lambda: shapley_design(cop, 4, n_inner=1), ("n_inner", ">= 2", "1")),
+        (lambda: shapley_design(cop, "exact", orderings=[[0, 1, 2]]),
+         ("orderings", "random orderings", "'exact'")),
+        (lambda: shapley_design(cop, 2, orderings=[[0, 1, 1], [2, 1, 0]]),
+         ("orderings", "(2, 3)", "0 .. 2")),
+        (lambda: shapley_design(GaussianCopula(np.eye(13)), "exact"),
+         ("exact variant", "d = 13", "at most d = 12")),
+        (lambda: shapley_design(paper, 4), ("dist", "at least one sampled parameter",
+                                            "paper.toml")),
+    ]
+
+
+def test_bad_api_arguments_raise_a_domain_error_naming_them():
+    """A bad argument of the API is the user's to fix: an SfuqError (a DomainError, still a
+    ValueError for callers that catch that) on one line naming the argument and what it may
+    be, never a plain ValueError that the command line would report as a bug."""
+    from sfuq.errors import DomainError
+
+    for call, fragments in _api_cases():
+        with pytest.raises(DomainError) as err:
+            call()
+        assert isinstance(err.value, ValueError), fragments
+        assert_one_line(str(err.value), *fragments)

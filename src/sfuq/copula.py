@@ -31,6 +31,8 @@ from collections.abc import Callable, Sequence
 import numpy as np
 from scipy import linalg, special
 
+from .errors import DomainError
+
 __all__ = [
     "GaussianCopula",
     "MIN_EIGENVALUE",
@@ -81,19 +83,35 @@ def pearson_to_kendall(r):
     return 2.0 / np.pi * np.arcsin(np.asarray(r, dtype=float))
 
 
-def _check_correlation(corr) -> np.ndarray:
-    r = np.array(corr, dtype=float)
+def _check_correlation(corr, what: str = "corr") -> np.ndarray:
+    """``corr`` as a float matrix, checked to be a correlation matrix.
+
+    Raises
+    ------
+    sfuq.errors.DomainError
+        (a ValueError) naming the argument and what is wrong with it.
+    """
+    try:
+        r = np.array(corr, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise DomainError(f"{what}: expected a square matrix of numbers, got {corr!r}") from exc
     if r.ndim != 2 or r.shape[0] != r.shape[1]:
-        raise ValueError(f"a correlation matrix must be square, got shape {r.shape}")
+        raise DomainError(f"{what}: a correlation matrix must be square (d, d), got shape "
+                          f"{r.shape}")
     if not np.all(np.isfinite(r)):
-        raise ValueError("a correlation matrix must be finite")
+        raise DomainError(f"{what}: a correlation matrix must be finite, got "
+                          f"{int(np.count_nonzero(~np.isfinite(r)))} NaN or infinite entries")
     if not np.allclose(r, r.T, rtol=0.0, atol=1e-12):
-        raise ValueError("a correlation matrix must be symmetric")
+        i, j = np.unravel_index(np.argmax(np.abs(r - r.T)), r.shape)
+        raise DomainError(f"{what}: a correlation matrix must be symmetric, but entry [{i}, {j}] "
+                          f"= {r[i, j]:g} and [{j}, {i}] = {r[j, i]:g}")
     if not np.allclose(np.diag(r), 1.0, rtol=0.0, atol=1e-12):
-        raise ValueError("a correlation matrix must have a unit diagonal")
+        i = int(np.argmax(np.abs(np.diag(r) - 1.0)))
+        raise DomainError(f"{what}: a correlation matrix must have a unit diagonal, but entry "
+                          f"[{i}, {i}] = {r[i, i]:g}")
     if r.size and np.linalg.eigvalsh(r)[0] <= MIN_EIGENVALUE:
-        raise ValueError(
-            f"a correlation matrix must be positive definite (smallest eigenvalue "
+        raise DomainError(
+            f"{what}: a correlation matrix must be positive definite (smallest eigenvalue "
             f"{np.linalg.eigvalsh(r)[0]:.3g}, must be > {MIN_EIGENVALUE:g})"
         )
     r = (r + r.T) / 2.0
@@ -115,6 +133,12 @@ class GaussianCopula:
     names : sequence of str, optional
         Variable names (default ``x0, x1, ...``).
 
+    Raises
+    ------
+    sfuq.errors.DomainError
+        (a ValueError) if ``corr`` is not such a matrix, or ``ppfs`` or ``names`` do not give
+        one entry per variable.
+
     Notes
     -----
     Scores are drawn as z = e L^T with e standard normal and L the lower Cholesky factor of R,
@@ -127,11 +151,13 @@ class GaussianCopula:
         self.corr.setflags(write=False)
         d = self.corr.shape[0]
         if ppfs is not None and len(ppfs) != d:
-            raise ValueError(f"{len(ppfs)} marginal ppfs for {d} variables")
+            raise DomainError(f"ppfs: {len(ppfs)} marginal ppfs for {d} variables (a "
+                              f"{d} x {d} corr): give one per variable")
         self.ppfs = None if ppfs is None else tuple(ppfs)
         self.names = tuple(names) if names is not None else tuple(f"x{j}" for j in range(d))
         if len(self.names) != d:
-            raise ValueError(f"{len(self.names)} names for {d} variables")
+            raise DomainError(f"names: {len(self.names)} names for {d} variables (a "
+                              f"{d} x {d} corr): give one per variable")
         self._chol = np.linalg.cholesky(self.corr) if d else np.empty((0, 0))
         self._conditionals: dict[tuple[tuple[int, ...], tuple[int, ...]], tuple] = {}
 
@@ -201,8 +227,14 @@ class GaussianCopula:
         if key in self._conditionals:
             return self._conditionals[key]
         f, g = np.array(key[0], dtype=int), np.array(key[1], dtype=int)
+        d = self.dimension
+        for what, idx, got in (("free", f, key[0]), ("given", g, key[1])):
+            if idx.size and (idx.min() < 0 or idx.max() >= d or np.unique(idx).size != idx.size):
+                raise DomainError(f"{what}: column indices must be distinct and in 0 .. {d - 1}, "
+                                  f"got {list(got)}")
         if np.intersect1d(f, g).size:
-            raise ValueError(f"free {key[0]} and given {key[1]} overlap")
+            raise DomainError(f"free {key[0]} and given {key[1]} overlap: the two sets of "
+                              "columns must be disjoint")
         r = self.corr
         if g.size:
             a = linalg.solve(r[np.ix_(g, g)], r[np.ix_(g, f)], assume_a="pos").T
@@ -248,6 +280,11 @@ def iman_conover(x: np.ndarray, corr, rng=None) -> np.ndarray:
     numpy.ndarray, shape (n, d)
         ``x`` with each column permuted.
 
+    Raises
+    ------
+    sfuq.errors.DomainError
+        (a ValueError) if ``x`` is not 2-D, or ``corr`` is not a (d, d) correlation matrix.
+
     Notes
     -----
     When T is singular (n <= d, or n = 2) the correction by Q is skipped and S* = S P^T, which
@@ -255,9 +292,12 @@ def iman_conover(x: np.ndarray, corr, rng=None) -> np.ndarray:
     """
     x = np.asarray(x, dtype=float)
     c = _check_correlation(corr)
+    if x.ndim != 2:
+        raise DomainError(f"x: expected a sample of shape (n, d), got shape {x.shape}")
     n, d = x.shape
     if c.shape != (d, d):
-        raise ValueError(f"a {c.shape} correlation for a sample of {d} columns")
+        raise DomainError(f"corr: a {c.shape} correlation for a sample of {d} columns (x of "
+                          f"shape {x.shape}): it must be ({d}, {d})")
     rng = np.random.default_rng(rng)
     if n < 2 or d < 2:
         return x.copy()

@@ -57,6 +57,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 from scipy.special import ndtr, ndtri
 
+from .errors import DomainError
+
 if TYPE_CHECKING:  # pragma: no cover
     from .catalog import Planet
 
@@ -94,6 +96,12 @@ class Measurement:
     err_plus, err_minus : float
         Upper and lower one-sigma errors, both >= 0 (err_minus is a magnitude, unlike the
         archive's negative ``err2``) [unit of the quantity]; 0 means no error on that side.
+
+    Raises
+    ------
+    sfuq.errors.DomainError
+        (a ValueError) for a value that is not finite and > 0, or an error that is not finite
+        and >= 0.
     """
 
     value: float
@@ -101,12 +109,16 @@ class Measurement:
     err_minus: float = 0.0
 
     def __post_init__(self):
-        if not (math.isfinite(self.value) and self.value > 0.0):
-            raise ValueError(f"a measured value must be finite and > 0, got {self.value!r}")
-        for name in ("err_plus", "err_minus"):
-            e = getattr(self, name)
-            if not (math.isfinite(e) and e >= 0.0):
-                raise ValueError(f"{name} must be finite and >= 0, got {e!r}")
+        for name, rule in (("value", "finite and > 0"), ("err_plus", "finite and >= 0"),
+                           ("err_minus", "finite and >= 0 (a magnitude)")):
+            x = getattr(self, name)
+            try:
+                ok = math.isfinite(x) and (x > 0.0 if name == "value" else x >= 0.0)
+            except TypeError:
+                ok = False
+            if not ok:
+                raise DomainError(f"Measurement {name} must be {rule} [unit of the quantity], "
+                                  f"got {x!r}")
 
     @property
     def exact(self) -> bool:
@@ -285,11 +297,17 @@ def sample_planet(planet: Planet, unit) -> tuple[np.ndarray, np.ndarray]:
     radius : ndarray, shape (n,)
         Planet radius [Earth radii], NaN for a planet without a measured radius (the model's
         R = R_E mu^beta applies: pass it on as ``planet_radius`` to :func:`sfuq.model.solve`).
+
+    Raises
+    ------
+    sfuq.errors.DomainError
+        (a ValueError) if ``unit`` is not of shape (n, 3).
     """
     unit = np.asarray(unit, dtype=float)
     if unit.ndim != 2 or unit.shape[1] != len(MEASUREMENT_COLUMNS):
-        raise ValueError(f"expected unit-cube points of shape (n, {len(MEASUREMENT_COLUMNS)}) "
-                         f"(columns {', '.join(MEASUREMENT_COLUMNS)}), got {unit.shape}")
+        raise DomainError(f"unit: expected unit-cube points of shape (n, "
+                          f"{len(MEASUREMENT_COLUMNS)}) (columns "
+                          f"{', '.join(MEASUREMENT_COLUMNS)}), got {unit.shape}")
     mass = planet.mass.ppf(unit[:, 0])
     if planet.minimum_mass:
         mass = true_mass(mass, unit[:, 2])

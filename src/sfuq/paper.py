@@ -38,6 +38,7 @@ from scipy.optimize import brentq
 from .constants import EARTH_MASS, EARTH_RADIUS, G0, TONNE, G
 from .engines import engine_demand
 from .envelope import ceiling
+from .errors import DomainError
 from .geophysics import magnetic_reynolds_number, rayleigh_exponent, rayleigh_number
 from .missions import (
     F1_PUBLISHED_POWER,
@@ -120,6 +121,11 @@ def _same(a: float, b: float) -> bool:
     return math.isclose(a, b, rel_tol=1e-9, abs_tol=1e-12)
 
 
+MATCH_RULES = {"decimals": ("digits",), "sigfigs": ("digits",), "abs": ("tolerance",),
+               "upper": ("digits",), "range": ("digits", "low", "high"), "equal": ()}
+"""Rules of :func:`check_match`, each with the arguments it needs."""
+
+
 def check_match(sfuq: float, paper: float, rule: str, digits: int | None = None,
                 tolerance: float | None = None, low: float | None = None,
                 high: float | None = None) -> bool:
@@ -142,7 +148,19 @@ def check_match(sfuq: float, paper: float, rule: str, digits: int | None = None,
         [unit of the quantity].
     low, high : float, optional
         Printed range.
+
+    Raises
+    ------
+    sfuq.errors.DomainError
+        (a ValueError) for a rule not in :data:`MATCH_RULES`, or without the arguments it
+        needs.
     """
+    if rule not in MATCH_RULES:
+        raise DomainError(f"rule must be one of {', '.join(MATCH_RULES)}, got {rule!r}")
+    given = {"digits": digits, "tolerance": tolerance, "low": low, "high": high}
+    missing = [k for k in MATCH_RULES[rule] if given[k] is None]
+    if missing:
+        raise DomainError(f"rule {rule!r} needs {' and '.join(missing)}")
     sfuq, paper = float(sfuq), float(paper)
     if not math.isfinite(sfuq):
         return False
@@ -158,9 +176,7 @@ def check_match(sfuq: float, paper: float, rule: str, digits: int | None = None,
     if rule == "range":
         rounded = round(sfuq, digits)
         return (low <= rounded or _same(rounded, low)) and (rounded <= high or _same(rounded, high))
-    if rule == "equal":
-        return _same(sfuq, paper)
-    raise ValueError(f"unknown rule {rule!r}")
+    return _same(sfuq, paper)  # "equal"
 
 
 def _row(table: str, key: str, quantity: str, printed: str, paper: float, sfuq: float,

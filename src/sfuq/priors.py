@@ -85,7 +85,7 @@ from .copula import (
     pearson_to_spearman,
     spearman_to_pearson,
 )
-from .errors import InputFileError, read_toml
+from .errors import DomainError, InputFileError, read_toml
 from .params import PARAMETERS, Params, ParamSpec
 
 __all__ = [
@@ -430,11 +430,17 @@ class PriorSet:
         -------
         numpy.ndarray, shape (n, dimension)
             Parameter values [units of the parameters].
+
+        Raises
+        ------
+        sfuq.errors.DomainError
+            (a ValueError) if ``unit`` is not of shape (n, dimension).
         """
         unit = np.asarray(unit, dtype=float)
         if unit.ndim != 2 or unit.shape[1] != self.dimension:
-            raise ValueError(
-                f"expected an array of shape (n, {self.dimension}), got {unit.shape}"
+            raise DomainError(
+                f"unit: expected an array of shape (n, {self.dimension}) (columns "
+                f"{', '.join(self.sampled) or 'none'}), got {unit.shape}"
             )
         out = np.empty_like(unit)
         for j, name in enumerate(self.sampled):

@@ -23,7 +23,7 @@ import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
-from .errors import InputFileError, SfuqError
+from .errors import DomainError, InputFileError, SfuqError
 from .runner import MANIFEST_NAME, NO_VEHICLE_METADATA
 
 _NO_VEHICLE_KEY = next(iter(NO_VEHICLE_METADATA))
@@ -255,10 +255,12 @@ def load_run(
     sfuq.errors.InputFileError
         Naming the chunk file when a chunk is missing, truncated or altered, or when the
         manifest's chunk list is incomplete.
+    sfuq.errors.DomainError
+        (a ValueError) for a ``table`` that is not one of :data:`TABLES`.
     """
     study_dir = Path(study_dir)
     if table not in TABLES:
-        raise ValueError(f"table must be one of {TABLES}, got {table!r}")
+        raise DomainError(f"table must be one of {', '.join(TABLES)}, got {table!r}")
     manifest = load_manifest(study_dir)
     rec = _run_record(study_dir, manifest, run, allow_incomplete)
     if table not in rec.get("tables", []):

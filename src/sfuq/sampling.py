@@ -49,7 +49,7 @@ import numpy as np
 from scipy.stats import qmc
 
 from .copula import iman_conover
-from .errors import SfuqError
+from .errors import DomainError, SfuqError
 from .priors import PriorSet
 
 __all__ = [
@@ -107,8 +107,9 @@ def spawn(rng=None, n: int = 1) -> list[np.random.Generator]:
 
 
 def _check_size(n: int, what: str = "n") -> int:
+    """A sample size as an int; :class:`~sfuq.errors.DomainError` unless an integer >= 1."""
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
-        raise ValueError(f"{what} must be a positive integer, got {n!r}")
+        raise DomainError(f"{what} must be a positive integer (>= 1), got {n!r}")
     return int(n)
 
 
@@ -317,7 +318,8 @@ def unit_saltelli(
 
     n = _check_size(n)
     if d < 1:
-        raise ValueError("a Saltelli design needs at least one sampled parameter")
+        raise DomainError(f"d: a Saltelli design needs at least one sampled parameter (d >= 1), "
+                          f"got d = {d!r}")
     rng = np.random.default_rng(rng)
     names = list(names) if names is not None else [f"x{j}" for j in range(d)]
     problem = SaltelliDesign(tuple(names), n, bool(second_order),
@@ -428,12 +430,18 @@ def sample(priors: PriorSet, n: int, method: str = "mc", rng=None, **options) ->
     -------
     numpy.ndarray, shape (rows, priors.dimension)
         Parameter values [units of the parameters].
+
+    Raises
+    ------
+    sfuq.errors.DomainError
+        (a ValueError) for an unknown ``method``, an ``n`` that is not an integer >= 1, or a
+        Saltelli design of correlated priors or of no sampled parameter.
     """
     try:
         fn = SAMPLERS[method]
-    except KeyError:
-        raise ValueError(
-            f"unknown sampler {method!r}; valid samplers are: {', '.join(SAMPLERS)}"
+    except (KeyError, TypeError):
+        raise DomainError(
+            f"method: unknown sampler {method!r}; valid samplers are: {', '.join(SAMPLERS)}"
         ) from None
     if priors.dimension == 0 and method != "saltelli":
         return np.empty((_check_size(n), 0))
@@ -441,10 +449,10 @@ def sample(priors: PriorSet, n: int, method: str = "mc", rng=None, **options) ->
     if replicates > 1:
         return sample_replicated(priors, n, method, rng, replicates)
     if method == "saltelli" and priors.correlated:
-        raise ValueError(
-            "a Saltelli design assumes independent inputs, but the priors have correlations "
-            "([correlation]); use Shapley effects (sfuq.shapley) for sensitivity under "
-            "dependence"
+        raise DomainError(
+            "method 'saltelli': a Saltelli design assumes independent inputs, but the priors "
+            f"{f'of {priors.path} ' if priors.path else ''}have correlations ([correlation]); "
+            "use Shapley effects (sfuq.shapley) for sensitivity under dependence"
         )
     return fn(priors, n, rng=rng, **options)
 

@@ -56,7 +56,7 @@ import numpy as np
 import pandas as pd
 
 from .copula import GaussianCopula
-from .errors import SfuqError
+from .errors import DomainError, SfuqError
 from .priors import PriorSet
 
 __all__ = [
@@ -80,14 +80,14 @@ COST = "E[Var(Y | X_-J)]"
 
 def _check_int(value: Any, what: str, minimum: int) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
-        raise ValueError(f"{what} must be an integer >= {minimum}, got {value!r}")
+        raise DomainError(f"{what} must be an integer >= {minimum}, got {value!r}")
     return int(value)
 
 
 def _variant(n_perm: Any) -> str:
     if isinstance(n_perm, str):
         if n_perm != "exact":
-            raise ValueError(f"n_perm must be 'exact' or a positive integer, got {n_perm!r}")
+            raise DomainError(f"n_perm must be 'exact' or an integer >= 1, got {n_perm!r}")
         return "exact"
     _check_int(n_perm, "n_perm", 1)
     return "random"
@@ -134,14 +134,15 @@ def random_orderings(d: int, n_perm: int, rng=None) -> np.ndarray:
 
 
 def _given_orderings(orderings, d: int, n_perm: Any) -> np.ndarray:
+    """``orderings`` checked against a random variant of ``n_perm`` orderings of d parameters
+    (the caller has checked that the variant is random)."""
     perms = np.asarray(orderings)
-    if _variant(n_perm) != "random":
-        raise ValueError("orderings are given only with a number of random orderings")
     if (perms.ndim != 2 or perms.shape != (int(n_perm), d)
             or not np.issubdtype(perms.dtype, np.integer)
             or not np.array_equal(np.sort(perms, axis=1), np.tile(np.arange(d), (len(perms), 1)))):
-        raise ValueError(f"orderings must be an integer array of shape ({n_perm}, {d}) whose "
-                         f"rows are orderings of 0 .. {d - 1}")
+        raise DomainError(f"orderings must be an integer array of shape ({n_perm}, {d}) whose "
+                          f"rows are orderings of 0 .. {d - 1}, got "
+                          f"{'shape ' + str(perms.shape) if perms.ndim == 2 else perms!r}")
     return perms.astype(np.int64)
 
 
@@ -152,7 +153,8 @@ def _popcount(mask: int) -> int:
 def _as_copula(dist: PriorSet | GaussianCopula) -> GaussianCopula:
     if isinstance(dist, PriorSet):
         if dist.dimension == 0:
-            raise ValueError("Shapley effects need at least one sampled parameter")
+            raise DomainError(f"dist: Shapley effects need at least one sampled parameter; the "
+                              f"priors{f' of {dist.path}' if dist.path else ''} sample none")
         return dist.copula()
     if isinstance(dist, GaussianCopula):
         return dist
@@ -216,15 +218,17 @@ def shapley_design(
     cop = _as_copula(dist)
     d = cop.dimension
     if d < 1:
-        raise ValueError("Shapley effects need at least one parameter")
+        raise DomainError("dist: Shapley effects need at least one parameter; the copula has "
+                          "none")
     variant = _variant(n_perm)
     if orderings is not None and variant != "random":
-        raise ValueError("orderings are given only with a number of random orderings")
+        raise DomainError("orderings are given only with a number of random orderings "
+                          f"(n_perm an integer >= 1), not with n_perm = {n_perm!r}")
     n_outer = _check_int(n_outer, "n_outer", 1)
     n_inner = _check_int(n_inner, "n_inner", 2)
     n_var = _check_int(n_var, "n_var", 2)
     if variant == "exact" and d > EXACT_MAX_DIMENSION:
-        raise ValueError(
+        raise DomainError(
             f"the exact variant costs all 2^d - 2 = {2**d - 2} subsets of d = {d} parameters "
             f"(at most d = {EXACT_MAX_DIMENSION}); give a number of random orderings instead"
         )

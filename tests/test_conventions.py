@@ -67,6 +67,46 @@ def test_study_n_jobs_follows_the_shared_worker_rule(tmp_path, n_jobs):
     assert conventions.resolve_jobs(-1) == conventions.cpu_count() >= 1
 
 
+@pytest.mark.parametrize("bad", [0, -2, 2.5, True])
+def test_every_worker_count_follows_the_shared_rule(tmp_path, capsys, bad):
+    """The engine, the report, the comparison and the solver take a worker count under one
+    rule and one message (sfuq.conventions.check_jobs); the command line refuses a bad
+    --n-jobs of each command before anything starts."""
+    from sfuq.cli import main as cli
+    from sfuq.compare import compare_studies
+    from sfuq.errors import DomainError
+    from sfuq.report import build_report
+    from sfuq.runner import run_study
+
+    study = load_study(_study(tmp_path, ""))
+    out = tmp_path / "out"
+    rule = f"must be {conventions.JOBS_RULE}, got {bad!r}"
+    calls = {"run_study": lambda: run_study(study, out, n_jobs=bad, quiet=True),
+             "build_report": lambda: build_report(tmp_path, n_jobs=bad, figures=False),
+             "compare_studies": lambda: compare_studies([tmp_path, ROOT], tmp_path / "c",
+                                                        n_jobs=bad, figures=False),
+             "solve": lambda: solve(1.0, 1.0, workers=bad)}
+    for name, call in calls.items():
+        with pytest.raises(DomainError) as err:
+            call()
+        what = "workers" if name == "solve" else "n_jobs"
+        assert str(err.value) == f"{what} {rule}", name
+    assert not out.exists()  # refused before the results directory was made
+    if isinstance(bad, bool):
+        return  # not a command-line value
+    for command in (["run", _study(tmp_path, ""), "--out", out], ["report", tmp_path],
+                    ["compare", tmp_path, ROOT]):
+        with pytest.raises(SystemExit) as exit_:
+            cli([str(c) for c in command] + ["--n-jobs", str(bad)])
+        assert exit_.value.code == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert "Traceback" not in "\n".join(err)
+        shown = repr(bad) if isinstance(bad, int) else repr(str(bad))
+        assert err[-1].endswith(f"error: argument --n-jobs: must be {conventions.JOBS_RULE}, "
+                                f"got {shown}"), err
+    assert not out.exists()
+
+
 def test_binding_names_keep_one_order_from_model_to_spread():
     """The spread's share columns and categories follow the codes' order (BINDING_NAMES),
     the same order as Solution.binding and the frames."""

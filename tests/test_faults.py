@@ -131,9 +131,9 @@ def reference(tmp_path_factory):
 
 @pytest.mark.parametrize(("options", "fragment"), [
     (["--bogus"], "unrecognized arguments: --bogus"),
-    (["--n-jobs", "0"], "--n-jobs must be a positive integer or -1, got 0"),
-    (["--n-jobs", "-3"], "--n-jobs must be a positive integer or -1, got -3"),
-    (["--n-jobs", "two"], "argument --n-jobs: invalid int value: 'two'"),
+    (["--n-jobs", "0"], "argument --n-jobs: must be a positive integer or -1 (all cores), got 0"),
+    (["--n-jobs", "-3"], "--n-jobs: must be a positive integer or -1 (all cores), got -3"),
+    (["--n-jobs", "two"], "--n-jobs: must be a positive integer or -1 (all cores), got 'two'"),
     (["--samples", "-1"], "--samples must be a positive integer, got -1"),
     (["--samples", "0"], "--samples must be a positive integer, got 0"),
     (["--samples", "abc"], "argument --samples: invalid int value: 'abc'"),

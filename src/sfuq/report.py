@@ -315,12 +315,9 @@ class Workers:
     """
 
     def __init__(self, n_jobs: int | None):
-        import os
+        from .conventions import resolve_jobs
 
-        if n_jobs is not None and (isinstance(n_jobs, bool) or n_jobs == 0 or n_jobs < -1):
-            raise SfuqError(f"n_jobs must be a positive integer or -1 (all cores), "
-                            f"got {n_jobs!r}")
-        self.n = (os.cpu_count() or 1) if n_jobs in (None, -1) else int(n_jobs)
+        self.n = resolve_jobs(-1 if n_jobs is None else n_jobs, "n_jobs")
         self._executor = None
 
     def _pool(self):
@@ -518,8 +515,9 @@ def build_report(
     figures : bool
         Render the figures (default); False writes the tables and text only.
     n_jobs : int, optional
-        Worker processes for the independent analyses and the figures (default all cores; the
-        numbers do not depend on it).
+        Worker processes for the independent analyses and the figures: k >= 1, or -1 for all
+        cores (:data:`sfuq.conventions.JOBS_RULE`; default all cores; the numbers do not
+        depend on it).
     partial : bool
         Accept a study whose status is ``running``, ``failed`` or ``interrupted``: its complete
         runs are analysed, and the report's first line says that it is partial and which runs

@@ -75,6 +75,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from . import __version__
+from .conventions import check_jobs, resolve_jobs
 from .errors import SfuqError
 from .fingerprint import fingerprint_difference, model_fingerprint
 from .lock import exclusive
@@ -628,11 +629,9 @@ def _file_ok(path: Path, record: dict[str, Any]) -> bool:
 def _resolve_backend(study: Study, n_jobs: int | None, scheduler: str | None,
                      backend: str | None) -> dict[str, Any]:
     ex = study.execution
-    n_jobs = ex.n_jobs if n_jobs is None else n_jobs
+    n_jobs = check_jobs(ex.n_jobs if n_jobs is None else n_jobs, "n_jobs")
     scheduler = ex.scheduler if scheduler is None else scheduler
     backend = ex.backend if backend is None else backend
-    if isinstance(n_jobs, bool) or not isinstance(n_jobs, int) or n_jobs == 0 or n_jobs < -1:
-        raise SfuqError(f"--n-jobs must be a positive integer or -1, got {n_jobs!r}")
     if backend not in BACKENDS:
         raise SfuqError(f"backend must be one of {BACKENDS}, got {backend!r}")
     if scheduler:
@@ -663,7 +662,7 @@ def _execute(tasks: list[ChunkTask], backend: dict[str, Any]) -> Iterator[dict[s
         client = Client(backend["scheduler"])
         cluster = None
     else:  # backend = "dask" without an address: a local cluster for this run
-        workers = backend["n_jobs"] if backend["n_jobs"] > 0 else (os.cpu_count() or 1)
+        workers = resolve_jobs(backend["n_jobs"])
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                host="127.0.0.1", dashboard_address=None)
         client = Client(cluster)
@@ -831,7 +830,8 @@ def run_study(
     out : path-like, optional
         Results directory; ``reports/<study.name>`` by default.
     n_jobs : int, optional
-        Parallel workers (overrides ``[execution] n_jobs``).
+        Parallel workers (overrides ``[execution] n_jobs``): k >= 1, or -1 for one per core
+        (:data:`sfuq.conventions.JOBS_RULE`).
     scheduler : str, optional
         Dask scheduler address; implies the dask backend.
     backend : {"loky", "dask"}, optional
@@ -859,7 +859,8 @@ def run_study(
     sfuq.lock.DirectoryLockedError
         At once, if another process writes to (or reads) ``out``.
     sfuq.errors.SfuqError
-        On a refused resume or overwrite, or a bad option.
+        On a refused resume or overwrite, or a bad option (a bad ``n_jobs`` is a
+        :class:`sfuq.errors.DomainError`, from :func:`sfuq.conventions.check_jobs`).
     """
     t_start = time.perf_counter()
     out = Path(out) if out is not None else Path("reports") / study.name

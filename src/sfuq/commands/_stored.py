@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import sys
 
+from . import jobs_option
+
 DEFAULTS = {"n_boot": 1000, "num_resamples": 100, "conf_level": 0.95}
 """The analysis options' defaults, as the help shows them (those of :mod:`sfuq.report`)."""
 
@@ -37,7 +39,7 @@ def add_analysis_options(p, *, from_study: bool, partial: str) -> None:
                    help=f"coverage of every interval ({default('conf_level')})")
     p.add_argument("--no-figures", action="store_true",
                    help="tables and text only (much faster)")
-    p.add_argument("--n-jobs", type=int, default=None, metavar="K",
+    p.add_argument("--n-jobs", type=jobs_option, default=None, metavar="K",
                    help="worker processes for the analyses and figures (default: all cores; "
                    "the numbers do not depend on it)")
     p.add_argument("--partial", action="store_true", help=partial)

@@ -6,6 +6,7 @@ import sys
 import time
 
 from ..errors import SfuqError
+from . import jobs_option
 
 
 def register(subparsers) -> None:
@@ -26,7 +27,7 @@ def register(subparsers) -> None:
         ),
     )
     p.add_argument("study", help="study file (studies/*.toml)")
-    p.add_argument("--n-jobs", type=int, default=None, metavar="K",
+    p.add_argument("--n-jobs", type=jobs_option, default=None, metavar="K",
                    help="parallel workers (joblib loky; -1 = all cores); default from the study")
     p.add_argument("--scheduler", default=None, metavar="ADDR",
                    help="run on a Dask cluster at this scheduler address (tcp://host:port)")

@@ -99,23 +99,6 @@ def finished_chunks_verify(out: Path) -> int:
     return n
 
 
-def sfuq(argv, capsys) -> tuple[int, str, str]:
-    """Run ``sfuq.cli.main`` in-process; argparse errors (SystemExit) count as statuses."""
-    try:
-        status = cli.main([str(a) for a in argv])
-    except SystemExit as exc:
-        status = exc.code
-    cap = capsys.readouterr()
-    return status, cap.out, cap.err
-
-
-def one_line_error(err: str) -> str:
-    lines = [ln for ln in err.strip().splitlines() if ln.strip()]
-    assert "Traceback" not in err, err
-    assert len(lines) == 1, err
-    return lines[0]
-
-
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory):
     """The small study, run once, sequentially, without faults."""
@@ -140,10 +123,10 @@ def reference(tmp_path_factory):
     (["--samples", "1e3"], "argument --samples: invalid int value: '1e3'"),
     (["--samples"], "argument --samples: expected one argument"),
 ])
-def test_bad_options_exit_2_with_a_clear_message(tmp_path, capsys, options, fragment):
+def test_bad_options_exit_2_with_a_clear_message(tmp_path, sfuq_cli, options, fragment):
     path = study_folder(tmp_path)
     out = tmp_path / "out"
-    status, _, err = sfuq(["run", path, "--out", out, *options], capsys)
+    status, _, err = sfuq_cli(["run", path, "--out", out, *options])
     assert status == 2
     assert "Traceback" not in err
     assert fragment in err.strip().splitlines()[-1], err  # argparse adds a usage line above
@@ -152,7 +135,7 @@ def test_bad_options_exit_2_with_a_clear_message(tmp_path, capsys, options, frag
 
 @pytest.mark.parametrize("exc", [ValueError("an internal value"), KeyError("row"),
                                  ZeroDivisionError("float division by zero")])
-def test_an_internal_error_is_reported_as_a_bug_not_as_a_user_error(capsys, monkeypatch, exc):
+def test_an_internal_error_is_reported_as_a_bug_not_as_a_user_error(sfuq_cli, monkeypatch, exc):
     """Only an SfuqError (or an OSError) is the user's to fix; any other exception, a plain
     ValueError included, is a bug: exit status 1, a short message that says so, and the
     traceback with --debug."""
@@ -162,7 +145,7 @@ def test_an_internal_error_is_reported_as_a_bug_not_as_a_user_error(capsys, monk
         raise exc
 
     monkeypatch.setattr(solve_command, "describe", broken)
-    status, out, err = sfuq(["solve", "--mass", "2"], capsys)
+    status, out, err = sfuq_cli(["solve", "--mass", "2"])
     assert status == cli.EXIT_BUG == 1
     assert "Traceback" not in err and out == ""
     assert "bug in sfuq" in err and type(exc).__name__ in err and len(err.splitlines()) <= 3
@@ -170,10 +153,10 @@ def test_an_internal_error_is_reported_as_a_bug_not_as_a_user_error(capsys, monk
         cli.main(["--debug", "solve", "--mass", "2"])
 
 
-def test_a_domain_error_is_a_one_line_user_error_and_debug_shows_it(capsys):
-    status, _, err = sfuq(["solve", "--mass", "-1"], capsys)
+def test_a_domain_error_is_a_one_line_user_error_and_debug_shows_it(sfuq_cli):
+    status, _, err = sfuq_cli(["solve", "--mass", "-1"])
     assert status == cli.EXIT_USER_ERROR == 2
-    line = one_line_error(err)
+    line = sfuq_cli.one_line(err)
     assert "planet_mass must lie in (0, inf)" in line and "bug" not in line
     from sfuq.errors import DomainError
 
@@ -181,18 +164,18 @@ def test_a_domain_error_is_a_one_line_user_error_and_debug_shows_it(capsys):
         cli.main(["--debug", "solve", "--mass", "-1"])
 
 
-def test_missing_study_argument(capsys):
-    status, _, err = sfuq(["run"], capsys)
+def test_missing_study_argument(sfuq_cli):
+    status, _, err = sfuq_cli(["run"])
     assert status == 2 and "the following arguments are required: study" in err
 
 
-def test_unknown_command(capsys):
-    status, _, err = sfuq(["fly"], capsys)
+def test_unknown_command(sfuq_cli):
+    status, _, err = sfuq_cli(["fly"])
     assert status == 2 and "invalid choice: 'fly'" in err and "Traceback" not in err
 
 
 @pytest.mark.parametrize("where", ["under_a_file", "proc"])
-def test_unwritable_output_directory(tmp_path, capsys, where):
+def test_unwritable_output_directory(tmp_path, sfuq_cli, where):
     # tests may run as root, where a read-only directory does not stop writes: use a path that
     # cannot be a directory for anyone (below a regular file, or inside /proc)
     path = study_folder(tmp_path)
@@ -202,9 +185,9 @@ def test_unwritable_output_directory(tmp_path, capsys, where):
         out = blocker / "sub"
     else:
         out = Path("/proc/sfuq-no-such-dir/out")
-    status, _, err = sfuq(["run", path, "--out", out, "--quiet"], capsys)
+    status, _, err = sfuq_cli(["run", path, "--out", out, "--quiet"])
     assert status == 2
-    line = one_line_error(err)
+    line = sfuq_cli.one_line(err)
     assert str(out) in line and "results directory" in line, line
     if where == "under_a_file":
         assert blocker.read_text() == "not a directory\n"
@@ -242,17 +225,17 @@ class DiskFills:
 
 
 @pytest.mark.parametrize("everything", [False, True], ids=["chunks_fail", "all_writes_fail"])
-def test_full_disk_keeps_finished_chunks_and_resume_completes(reference, tmp_path, capsys,
+def test_full_disk_keeps_finished_chunks_and_resume_completes(reference, tmp_path, sfuq_cli,
                                                               monkeypatch, everything):
     ref_path, ref_out = reference
     path = study_folder(tmp_path)
     out = tmp_path / "out"
     full = DiskFills(after=6, everything=everything)  # 3 chunks: a table and reductions each
     monkeypatch.setattr(runner.os, "fsync", full)
-    status, _, err = sfuq(["run", path, "--out", out, "--quiet"], capsys)
+    status, _, err = sfuq_cli(["run", path, "--out", out, "--quiet"])
     monkeypatch.undo()
     assert status == 2
-    line = one_line_error(err)
+    line = sfuq_cli.one_line(err)
     assert "No space left on device" in line and "--resume" in line, line
     assert no_temp_files(out) == []  # the failed write left no partial file
     m = load_manifest(out)  # still valid JSON: it is only ever replaced atomically
@@ -260,7 +243,7 @@ def test_full_disk_keeps_finished_chunks_and_resume_completes(reference, tmp_pat
     # the third chunk's file is complete, but when every write fails its manifest entry is not:
     # it is not counted as finished and --resume computes it again
     assert finished_chunks_verify(out) == (2 if everything else 3)
-    status, _, err = sfuq(["run", path, "--out", out, "--quiet", "--resume"], capsys)
+    status, _, err = sfuq_cli(["run", path, "--out", out, "--quiet", "--resume"])
     assert status == 0, err
     assert load_manifest(out)["status"] == "complete"
     verify_study(out)
@@ -300,7 +283,7 @@ def _recorded_chunks(out: Path) -> int:
 
 
 @pytest.mark.slow
-def test_sigkill_then_resume_is_bit_identical(tmp_path, capsys):
+def test_sigkill_then_resume_is_bit_identical(tmp_path, sfuq_cli):
     path = study_folder(tmp_path, LONG)
     out = tmp_path / "killed"
     exe = [sys.executable, "-c", "import sys; from sfuq.cli import main; sys.exit(main())"]
@@ -330,13 +313,13 @@ def test_sigkill_then_resume_is_bit_identical(tmp_path, capsys):
     # changed inputs are refused, with the file named, before anything is touched
     (path.parent / "priors" / "default.toml").write_text(
         (path.parent / "priors" / "default.toml").read_text() + "# edit\n")
-    status, _, err = sfuq(["run", path, "--out", out, "--quiet", "--resume"], capsys)
+    status, _, err = sfuq_cli(["run", path, "--out", out, "--quiet", "--resume"])
     assert status == 2
-    line = one_line_error(err)
+    line = sfuq_cli.one_line(err)
     assert "default.toml" in line and "priors file changed" in line and "refusing" in line
     shutil.copy(ROOT / "priors" / "default.toml", path.parent / "priors" / "default.toml")
 
-    status, _, err = sfuq(["run", path, "--out", out, "--quiet", "--resume"], capsys)
+    status, _, err = sfuq_cli(["run", path, "--out", out, "--quiet", "--resume"])
     assert status == 0, err
     m = load_manifest(out)
     assert m["status"] == "complete" and m["sessions"][-1]["reused"] >= 2
@@ -356,26 +339,25 @@ def test_sigkill_then_resume_is_bit_identical(tmp_path, capsys):
     assert ref_m["runs"]["ceiling"]["table_rows"] == m["runs"]["ceiling"]["table_rows"]
 
 
-def test_resume_refuses_a_changed_study_from_the_command_line(reference, tmp_path, capsys):
+def test_resume_refuses_a_changed_study_from_the_command_line(reference, tmp_path, sfuq_cli):
     _, ref_out = reference
     path = study_folder(tmp_path)
     out = tmp_path / "out"
     shutil.copytree(ref_out, out)
     path.write_text(path.read_text().replace("seed = 11", "seed = 12"))
-    status, _, err = sfuq(["run", path, "--out", out, "--quiet", "--resume"], capsys)
+    status, _, err = sfuq_cli(["run", path, "--out", out, "--quiet", "--resume"])
     assert status == 2
-    line = one_line_error(err)
+    line = sfuq_cli.one_line(err)
     assert str(path) in line and "study file changed" in line
     assert_same_results(out, ref_out)  # nothing stored was touched
-    status, _, err = sfuq(["run", path, "--out", tmp_path / "empty", "--quiet", "--resume"],
-                          capsys)
-    assert status == 2 and "nothing to resume" in one_line_error(err)
+    status, _, err = sfuq_cli(["run", path, "--out", tmp_path / "empty", "--quiet", "--resume"])
+    assert status == 2 and "nothing to resume" in sfuq_cli.one_line(err)
 
 
 # --- a failing worker -----------------------------------------------------------------------
 
 
-def test_worker_exception_keeps_finished_chunks(reference, tmp_path, capsys, monkeypatch):
+def test_worker_exception_keeps_finished_chunks(reference, tmp_path, capsys, sfuq_cli, monkeypatch):
     _, ref_out = reference
     path = study_folder(tmp_path)
     out = tmp_path / "out"
@@ -396,11 +378,11 @@ def test_worker_exception_keeps_finished_chunks(reference, tmp_path, capsys, mon
     m = load_manifest(out)
     assert m["status"] == "failed" and "simulated worker failure" in m["error"]
     assert finished_chunks_verify(out) == 5
-    assert sfuq(["run", path, "--out", out, "--quiet", "--resume"], capsys)[0] == 0
+    assert sfuq_cli(["run", path, "--out", out, "--quiet", "--resume"])[0] == 0
     assert_same_results(out, ref_out)
 
 
-def test_ctrl_c_marks_the_run_interrupted_and_resume_completes(reference, tmp_path, capsys,
+def test_ctrl_c_marks_the_run_interrupted_and_resume_completes(reference, tmp_path, sfuq_cli,
                                                                 monkeypatch):
     _, ref_out = reference
     path = study_folder(tmp_path)
@@ -415,13 +397,13 @@ def test_ctrl_c_marks_the_run_interrupted_and_resume_completes(reference, tmp_pa
         return real(task)
 
     monkeypatch.setattr(runner, "evaluate_chunk", interrupted)
-    status, _, err = sfuq(["run", path, "--out", out, "--quiet"], capsys)
+    status, _, err = sfuq_cli(["run", path, "--out", out, "--quiet"])
     monkeypatch.undo()
     assert status == 130
-    assert one_line_error(err) == "sfuq run: interrupted"
+    assert sfuq_cli.one_line(err) == "sfuq run: interrupted"
     m = load_manifest(out)
     assert m["status"] == "interrupted" and finished_chunks_verify(out) == 3
-    assert sfuq(["run", path, "--out", out, "--quiet", "--resume"], capsys)[0] == 0
+    assert sfuq_cli(["run", path, "--out", out, "--quiet", "--resume"])[0] == 0
     assert_same_results(out, ref_out)
 
 
@@ -486,7 +468,7 @@ def _flip_byte(path: Path) -> None:
 
 @pytest.mark.parametrize("damage", ["flip_chunk", "truncate_chunk", "flip_samples",
                                     "swap_chunks", "flip_reductions", "bad_manifest"])
-def test_damaged_results_are_refused_not_analysed(reference, tmp_path, capsys, damage):
+def test_damaged_results_are_refused_not_analysed(reference, tmp_path, sfuq_cli, damage):
     _, ref_out = reference
     out = tmp_path / "out"
     shutil.copytree(ref_out, out)
@@ -521,8 +503,8 @@ def test_damaged_results_are_refused_not_analysed(reference, tmp_path, capsys, d
     assert str(target) in str(info.value) and fragment in str(info.value)
     # the report verifies every file it would read before it builds anything: a damaged
     # study is refused with exit status 2, naming the first bad file, and nothing is written
-    status, _, err = sfuq(["report", out, "--no-figures"], capsys)
+    status, _, err = sfuq_cli(["report", out, "--no-figures"])
     assert status == 2
-    line = one_line_error(err)
+    line = sfuq_cli.one_line(err)
     assert str(target) in line and fragment in line, line
     assert not (out / "report.md").exists() and not (out / "tables").exists()

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import pytest
 
-from sfuq import cli, lock, runner
+from sfuq import lock, runner
 from sfuq.errors import InputFileError, SfuqError
 from sfuq.fingerprint import MODEL_MODULES, fingerprint_difference, model_fingerprint
 from sfuq.integrity import check_study
@@ -101,22 +101,6 @@ def assert_same_results(out: Path, ref: Path) -> None:
             == {r: x["samples_file"]["sha256"] for r, x in b["runs"].items()})
 
 
-def sfuq(argv, capsys) -> tuple[int, str, str]:
-    try:
-        status = cli.main([str(a) for a in argv])
-    except SystemExit as exc:
-        status = exc.code
-    cap = capsys.readouterr()
-    return status, cap.out, cap.err
-
-
-def one_line_error(err: str) -> str:
-    lines = [ln for ln in err.strip().splitlines() if ln.strip()]
-    assert "Traceback" not in err, err
-    assert len(lines) == 1, err
-    return lines[0]
-
-
 def run_args(path: Path, out: Path, *extra) -> list[str]:
     return ["run", str(path), "--out", str(out), "--samples", str(SAMPLES), "--quiet", *extra]
 
@@ -190,7 +174,7 @@ def test_readers_of_a_directory_without_a_lock_file_that_cannot_make_one():
 
 
 @pytest.mark.parametrize("second", ["same_study", "other_seed", "other_study"])
-def test_a_second_run_is_refused_while_the_first_writes(references, tmp_path, capsys, second):
+def test_a_second_run_is_refused_while_the_first_writes(references, tmp_path, sfuq_cli, second):
     path = smoke_folder(tmp_path / "a")
     other = {"same_study": path, "other_seed": smoke_folder(tmp_path / "b", seed=777),
              "other_study": smoke_folder(tmp_path / "c", seed=5, name="other")}[second]
@@ -201,9 +185,9 @@ def test_a_second_run_is_refused_while_the_first_writes(references, tmp_path, ca
         wait_for(proc, out, 1)
         before = snapshot(out)
         for extra in ([], ["--resume"], ["--overwrite"]):
-            status, _, err = sfuq(run_args(other, out, *extra), capsys)
+            status, _, err = sfuq_cli(run_args(other, out, *extra))
             assert status == 2, (extra, err)
-            line = one_line_error(err)
+            line = sfuq_cli.one_line(err)
             assert line.startswith(f"sfuq run: error: {out}: another sfuq run is writing here "
                                    f"(pid {proc.pid} on {platform.node()}, since "), line
             assert "study 'smoke'" in line and "refusing to start a second writer" in line
@@ -211,9 +195,9 @@ def test_a_second_run_is_refused_while_the_first_writes(references, tmp_path, ca
         # readers are refused too while it writes, and say so
         for command in (["report", out, "--no-figures"], ["report", out, "--partial"],
                         ["verify", out]):
-            status, _, err = sfuq(command, capsys)
+            status, _, err = sfuq_cli(command)
             assert status == 2
-            line = one_line_error(err)
+            line = sfuq_cli.one_line(err)
             assert f"a run is writing here (pid {proc.pid}" in line, line
         gate.touch()
         stdout, stderr = proc.communicate(timeout=120)
@@ -228,7 +212,7 @@ def test_a_second_run_is_refused_while_the_first_writes(references, tmp_path, ca
     assert_same_results(out, references[20261214])
 
 
-def test_two_runs_started_together_one_wins(references, tmp_path):
+def test_two_runs_started_together_one_wins(references, tmp_path, sfuq_cli):
     """One study name, two seeds, one directory, started at once: whichever takes the lock
     first wins; the other is refused by the lock, or, if it comes after the winner has
     finished, because the directory holds a study."""
@@ -243,7 +227,7 @@ def test_two_runs_started_together_one_wins(references, tmp_path):
     (loser,) = set(results) - set(winners)
     rc, err = results[loser]
     assert rc == 2
-    line = one_line_error(err)
+    line = sfuq_cli.one_line(err)
     # refused by the lock while the winner wrote, or by the winner's finished study
     assert ("another sfuq run is writing here" in line
             or "already holds study 'smoke' (seed" in line), line
@@ -253,7 +237,7 @@ def test_two_runs_started_together_one_wins(references, tmp_path):
     assert_same_results(out, references[winners[0]])
 
 
-def test_sigkill_of_the_writer_leaves_no_stale_lock(references, tmp_path, capsys):
+def test_sigkill_of_the_writer_leaves_no_stale_lock(references, tmp_path, sfuq_cli):
     path = smoke_folder(tmp_path)
     out = tmp_path / "out"
     proc = start_gated(path, out, tmp_path / "never", after=3)
@@ -271,14 +255,14 @@ def test_sigkill_of_the_writer_leaves_no_stale_lock(references, tmp_path, capsys
     assert {r: len(x["chunks"]) for r, x in m["runs"].items()} == {"ceiling": 2, "sobol": 1}
 
     # nobody writes it any more: a report is refused as incomplete, unless partial
-    status, _, err = sfuq(["report", out, "--no-figures"], capsys)
+    status, _, err = sfuq_cli(["report", out, "--no-figures"])
     assert status == 2
-    line = one_line_error(err)
+    line = sfuq_cli.one_line(err)
     assert "the study is running, but no sfuq run is writing it" in line
     assert "sobol (1 of 8 chunks), map (not started), sensitivity_map (not started)" in line
     assert "--resume" in line and "--partial" in line
     assert not (out / "report.md").exists()
-    status, _, err = sfuq(["report", out, "--no-figures", "--partial"], capsys)
+    status, _, err = sfuq_cli(["report", out, "--no-figures", "--partial"])
     assert status == 0, err
     md = (out / "report.md").read_text()
     assert md.splitlines()[0] == (
@@ -289,12 +273,12 @@ def test_sigkill_of_the_writer_leaves_no_stale_lock(references, tmp_path, capsys
     assert "## Spread of the ceiling" in md and "## Sobol' sensitivity indices" not in md
     html = (out / "report.html").read_text()
     assert html.index("PARTIAL REPORT") < html.index("<h1>")
-    status, out_text, err = sfuq(["verify", out], capsys)
-    assert status == 2 and "the study is running" in one_line_error(err)
-    assert sfuq(["verify", out, "--partial"], capsys)[0] == 0
+    status, out_text, err = sfuq_cli(["verify", out])
+    assert status == 2 and "the study is running" in sfuq_cli.one_line(err)
+    assert sfuq_cli(["verify", out, "--partial"])[0] == 0
 
     # --resume needs no clean-up and gives the uninterrupted results
-    status, _, err = sfuq(run_args(path, out, "--resume"), capsys)
+    status, _, err = sfuq_cli(run_args(path, out, "--resume"))
     assert status == 0, err
     m = load_manifest(out)
     assert m["status"] == "complete" and m["sessions"][-1]["reused"] == 3
@@ -306,21 +290,21 @@ def test_sigkill_of_the_writer_leaves_no_stale_lock(references, tmp_path, capsys
 # --- no silent overwrite ----------------------------------------------------------------------
 
 
-def test_a_fresh_run_does_not_replace_a_study_unless_asked(references, tmp_path, capsys,
+def test_a_fresh_run_does_not_replace_a_study_unless_asked(references, tmp_path, sfuq_cli,
                                                          monkeypatch):
     out = tmp_path / "out"
     shutil.copytree(references[777], out)
     before = snapshot(out)
     created = load_manifest(out)["created"]
     path = smoke_folder(tmp_path / "new")
-    status, _, err = sfuq(run_args(path, out), capsys)
+    status, _, err = sfuq_cli(run_args(path, out))
     assert status == 2
-    line = one_line_error(err)
+    line = sfuq_cli.one_line(err)
     assert (f"{out}: already holds study 'smoke' (seed 777, status complete, created {created})"
             in line and "--resume" in line and "--overwrite" in line), line
     assert snapshot(out) == before
-    status, _, err = sfuq(run_args(path, out, "--resume", "--overwrite"), capsys)
-    assert status == 2 and "exclude each other" in one_line_error(err)
+    status, _, err = sfuq_cli(run_args(path, out, "--resume", "--overwrite"))
+    assert status == 2 and "exclude each other" in sfuq_cli.one_line(err)
     assert snapshot(out) == before
 
     # --overwrite: the old results go only once the new manifest has replaced the old one
@@ -335,7 +319,7 @@ def test_a_fresh_run_does_not_replace_a_study_unless_asked(references, tmp_path,
     monkeypatch.setattr(runner, "_remove_old_results", removal)
     small = smoke_folder(tmp_path / "small", name="smoke")
     small.write_text(small.read_text().split("[sobol]")[0] + "[execution]\nchunk_size = 240\n")
-    status, _, err = sfuq(run_args(small, out, "--overwrite"), capsys)
+    status, _, err = sfuq_cli(run_args(small, out, "--overwrite"))
     assert status == 0, err
     assert seen["manifest"]["seed"] == 20261214 and seen["manifest"]["runs"] == {}
     assert {k: v for k, v in seen["old_files"].items() if k != "manifest.json"} == {
@@ -394,7 +378,7 @@ def test_the_fingerprint_covers_the_model_code_and_the_version(tmp_path):
     assert fingerprint_difference(here) is None
 
 
-def test_resume_refuses_results_of_another_model(references, tmp_path, capsys):
+def test_resume_refuses_results_of_another_model(references, tmp_path, sfuq_cli):
     ref = references[20261214]
     assert load_manifest(ref)["fingerprint"] == model_fingerprint()
     path = smoke_folder(tmp_path)
@@ -409,18 +393,18 @@ def test_resume_refuses_results_of_another_model(references, tmp_path, capsys):
     m["fingerprint"] = _fingerprint_of(pkg)
     mpath.write_text(json.dumps(m))
     before = snapshot(out)
-    status, _, err = sfuq(run_args(path, out, "--resume"), capsys)
+    status, _, err = sfuq_cli(run_args(path, out, "--resume"))
     assert status == 2
-    line = one_line_error(err)
+    line = sfuq_cli.one_line(err)
     assert "refusing to resume" in line and "changed: _kernel.py" in line, line
     assert f"sfuq run {path} --overwrite" in line
     assert snapshot(out) == before
     del m["fingerprint"]  # a manifest from before fingerprints: unknown model, refused too
     mpath.write_text(json.dumps(m))
-    status, _, err = sfuq(run_args(path, out, "--resume"), capsys)
-    assert status == 2 and "recorded no model fingerprint" in one_line_error(err)
+    status, _, err = sfuq_cli(run_args(path, out, "--resume"))
+    assert status == 2 and "recorded no model fingerprint" in sfuq_cli.one_line(err)
     # starting again as the message says works
-    status, _, err = sfuq(run_args(path, out, "--overwrite"), capsys)
+    status, _, err = sfuq_cli(run_args(path, out, "--overwrite"))
     assert status == 0, err
     assert_same_results(out, ref)
 
@@ -450,7 +434,7 @@ def _add_extra_file(out: Path) -> Path:
 
 
 @pytest.mark.parametrize("damage", ["sample_table", "extra_file", "missing_chunk"])
-def test_report_refuses_a_tampered_study(references, tmp_path, capsys, damage):
+def test_report_refuses_a_tampered_study(references, tmp_path, sfuq_cli, damage):
     out = tmp_path / "out"
     shutil.copytree(references[20261214], out)
     extra = _add_extra_file(out)
@@ -470,20 +454,20 @@ def test_report_refuses_a_tampered_study(references, tmp_path, capsys, damage):
     with pytest.raises(InputFileError) as info:
         verify_study(out)
     assert str(target) in str(info.value) and fragment in str(info.value)
-    status, _, err = sfuq(["report", out, "--no-figures"], capsys)
+    status, _, err = sfuq_cli(["report", out, "--no-figures"])
     assert status == 2
-    line = one_line_error(err)
+    line = sfuq_cli.one_line(err)
     assert str(target) in line and fragment in line, line
     assert not (out / "report.md").exists()
     # a partial report does not accept damaged files either
-    assert sfuq(["report", out, "--no-figures", "--partial"], capsys)[0] == 2
+    assert sfuq_cli(["report", out, "--no-figures", "--partial"])[0] == 2
 
 
-def test_verify_good_and_bad_directories(references, tmp_path, capsys):
+def test_verify_good_and_bad_directories(references, tmp_path, sfuq_cli):
     out = tmp_path / "out"
     shutil.copytree(references[20261214], out)
     extra = _add_extra_file(out)
-    status, text, err = sfuq(["verify", out], capsys)
+    status, text, err = sfuq_cli(["verify", out])
     assert status == 0, err
     lines = text.splitlines()
     m = load_manifest(out)
@@ -510,7 +494,7 @@ def test_verify_good_and_bad_directories(references, tmp_path, capsys):
     _flip_byte(extra)
     stray = out / "runs" / "map" / "chunk-00009.points.parquet"
     stray.write_bytes(b"not recorded")
-    status, text, err = sfuq(["verify", out], capsys)
+    status, text, err = sfuq_cli(["verify", out])
     assert status == 2
     bad = [ln for ln in text.splitlines() if ln.startswith("BAD ")]
     assert len(bad) == 2
@@ -519,15 +503,15 @@ def test_verify_good_and_bad_directories(references, tmp_path, capsys):
     assert f"{extra}: runs.map.chunks[1].reductions: chunk was altered" in bad[1]
     assert "not recorded in the manifest (never read): runs/map/chunk-00009.points.parquet" \
         in text
-    line = one_line_error(err)
+    line = sfuq_cli.one_line(err)
     assert line.startswith(f"sfuq verify: error: {out}: 2 problem(s), the first: ")
     assert "chunk-00001.ceilings.parquet" in line
 
-    status, _, err = sfuq(["verify", tmp_path / "nowhere"], capsys)
-    assert status == 2 and "no such results directory" in one_line_error(err)
+    status, _, err = sfuq_cli(["verify", tmp_path / "nowhere"])
+    assert status == 2 and "no such results directory" in sfuq_cli.one_line(err)
     (tmp_path / "empty").mkdir()
-    status, _, err = sfuq(["verify", tmp_path / "empty"], capsys)
-    assert status == 2 and "no manifest: not a results directory" in one_line_error(err)
+    status, _, err = sfuq_cli(["verify", tmp_path / "empty"])
+    assert status == 2 and "no manifest: not a results directory" in sfuq_cli.one_line(err)
 
 
 def test_verified_loading_still_reads_the_recorded_tables(references, tmp_path):

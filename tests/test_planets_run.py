@@ -5,7 +5,6 @@ another merge order, the grouped Sobol' design against a closed form, and the re
 
 from __future__ import annotations
 
-import json
 import math
 import shutil
 import textwrap
@@ -503,19 +502,11 @@ def test_reduction_against_the_stored_points_and_in_another_order(default_run):
     assert isinstance(a, Planets)
 
 
-def test_report_from_points_equals_report_from_reductions(default_run, tmp_path):
+def test_report_from_points_equals_report_from_reductions(default_run, tmp_path,
+                                                         without_reductions):
     _, out = default_run
     ra = build_report(out, tmp_path / "a", figures=False, n_jobs=1)
-    legacy = tmp_path / "legacy"
-    shutil.copytree(out, legacy)
-    m = json.loads((legacy / "manifest.json").read_text())
-    for rec in m["runs"].values():
-        rec.pop("reductions")
-        for c in rec["chunks"].values():
-            c["files"].pop("reductions")
-    (legacy / "manifest.json").write_text(json.dumps(m))
-    for f in legacy.glob("runs/*/chunk-*.npz"):
-        f.unlink()
+    legacy = without_reductions(out, tmp_path / "legacy")
     rb = build_report(legacy, tmp_path / "b", figures=False, n_jobs=2)
     assert not ra["failures"] and not rb["failures"]
     for name in ("planets.csv", "planets_sobol.csv", "planets_skipped.csv"):
@@ -586,7 +577,8 @@ def test_shipped_planets_study(tmp_path):
                                           "planets_skipped.csv")["name"].tolist()
 
 
-def test_draws_without_a_vehicle_are_missing_and_report_the_same_from_points(tmp_path):
+def test_draws_without_a_vehicle_are_missing_and_report_the_same_from_points(
+        tmp_path, without_reductions):
     """At most three stages: no vehicle lifts off from 20 Earth masses. The stored rows of
     `High` have no stage or engine count (NA, as Solution.to_frame gives them), the engine
     count the Sobol' designs analyse is +inf there (then the cap), and a report from the
@@ -609,14 +601,7 @@ def test_draws_without_a_vehicle_are_missing_and_report_the_same_from_points(tmp
         np.testing.assert_array_equal(t[name].isna(), high, err_msg=name)
     assert t["stages"].dtype == "Int64" and t["engines"].dtype == "Int64"
     ra = build_report(out, tmp_path / "a", figures=False, n_jobs=1)
-    legacy = tmp_path / "legacy"
-    shutil.copytree(out, legacy)
-    m = json.loads((legacy / "manifest.json").read_text())
-    for rec in m["runs"].values():
-        rec.pop("reductions")
-        for c in rec["chunks"].values():
-            c["files"].pop("reductions")
-    (legacy / "manifest.json").write_text(json.dumps(m))
+    legacy = without_reductions(out, tmp_path / "legacy")
     rb = build_report(legacy, tmp_path / "b", figures=False, n_jobs=1)
     assert not ra["failures"] and not rb["failures"]
     for name in ("planets.csv", "planets_sobol.csv"):

@@ -316,21 +316,11 @@ def test_sobol_and_sensitivity_map_reductions_against_the_points(smoke):
     assert np.array_equal(st["values"].reshape(y.shape), y, equal_nan=True)
 
 
-def test_report_from_points_equals_report_from_reductions(smoke, tmp_path):
+def test_report_from_points_equals_report_from_reductions(smoke, tmp_path, without_reductions):
     """Results stored without reduction files (older runs) are reduced from the points."""
     a = build_report(smoke, tmp_path / "a", figures=False, n_jobs=1)
-    m = json.loads((smoke / "manifest.json").read_text())
-    legacy = tmp_path / "legacy"
-    import shutil
-
-    shutil.copytree(smoke, legacy)
-    for rec in m["runs"].values():
-        rec.pop("reductions")
-        for c in rec["chunks"].values():
-            c["files"].pop("reductions")
-    (legacy / "manifest.json").write_text(json.dumps(m))
-    for f in legacy.glob("runs/*/chunk-*.npz"):
-        f.unlink()
+    legacy = without_reductions(smoke, tmp_path / "legacy")
+    assert not list(legacy.glob("runs/*/chunk-*.npz"))
     b = build_report(legacy, tmp_path / "b", figures=False, n_jobs=2)
     assert not a["failures"] and not b["failures"]
     for f in sorted((tmp_path / "a" / "tables").glob("*.csv")):

@@ -579,14 +579,14 @@ def as_written_before(out: Path, study) -> None:
     mpath.write_text(json.dumps(m))
 
 
-def test_results_of_older_versions_read_and_report_the_same(no_vehicle, tmp_path):
+def test_results_of_older_versions_read_and_report_the_same(no_vehicle, tmp_path,
+                                                           without_reductions):
     import pyarrow.parquet as pq
 
     from sfuq.report import build_report
 
     study, out = no_vehicle
-    old = tmp_path / "old"
-    shutil.copytree(out, old)
+    old = without_reductions(out, tmp_path / "old")
     as_written_before(old, study)
     f = sorted((old / "runs" / "map").glob("chunk-*.points.parquet"))[-1]
     assert (pq.read_table(f).column("stages").to_numpy() == 0).any()  # placeholders, no nulls
@@ -599,12 +599,6 @@ def test_results_of_older_versions_read_and_report_the_same(no_vehicle, tmp_path
                                       check_exact=True)
     # a report from the old points (no reductions stored), and through a loader that hands
     # the old placeholders to the analyses, equals the report of the new results
-    m = json.loads((old / runner.MANIFEST_NAME).read_text())
-    for rec in m["runs"].values():
-        rec.pop("reductions")
-        for c in rec["chunks"].values():
-            c["files"].pop("reductions")
-    (old / runner.MANIFEST_NAME).write_text(json.dumps(m))
 
     def placeholders(study_dir, run, table):
         files = sorted((Path(study_dir) / "runs" / run).glob(f"chunk-*.{table}.parquet"))

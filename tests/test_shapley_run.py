@@ -192,19 +192,10 @@ def test_report_effects_are_the_estimator_on_the_stored_points(run, tmp_path):
         res["markdown"].read_text())
 
 
-def test_report_from_points_equals_report_from_reductions(run, tmp_path):
+def test_report_from_points_equals_report_from_reductions(run, tmp_path, without_reductions):
     _, out = run
     a = build_report(out, tmp_path / "a", figures=False, n_jobs=1, n_boot=40)
-    legacy = tmp_path / "legacy"
-    shutil.copytree(out, legacy)
-    m = json.loads((legacy / "manifest.json").read_text())
-    rec = m["runs"]["shapley"]
-    rec.pop("reductions")
-    for c in rec["chunks"].values():
-        c["files"].pop("reductions")
-    (legacy / "manifest.json").write_text(json.dumps(m))
-    for f in legacy.glob("runs/*/chunk-*.npz"):
-        f.unlink()
+    legacy = without_reductions(out, tmp_path / "legacy")
     b = build_report(legacy, tmp_path / "b", figures=False, n_jobs=2, n_boot=40)
     assert not a["failures"] and not b["failures"]
     for f in sorted((tmp_path / "a" / "tables").glob("shapley_*.csv")):

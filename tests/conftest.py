@@ -8,6 +8,10 @@ from pathlib import Path
 
 import pytest
 
+# not a module of doctests: --doctest-modules would import it a second time as "conftest",
+# which docs/conftest.py already is
+collect_ignore = ["conftest.py"]
+
 
 class Cli:
     """``sfuq.cli.main`` run in this process: ``sfuq_cli(argv) -> (status, stdout, stderr)``,

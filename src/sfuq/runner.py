@@ -26,7 +26,9 @@ has replaced theirs. The manifest records the model's fingerprint
 Tables (units: planet mass [Earth masses], pressure [bar], masses [kg], speeds [m s^-1]):
 
 ``points``
-    sample, planet_mass, surface_pressure, the sampled parameters, then :data:`POINT_OUTPUTS`;
+    sample, planet_mass, surface_pressure, the sampled parameters, then :data:`POINT_OUTPUTS`
+    (where no vehicle exists, the outputs of :data:`sfuq.model.NO_VEHICLE_MASKED` are null, as
+    in :meth:`sfuq.model.Solution.to_frame`: see :func:`point_columns`);
 ``ceilings``
     sample, surface_pressure, the sampled parameters, floor [Earth masses; the smallest mass
     that passes the geophysical screen, :func:`sfuq.envelope.floor`], ceiling [Earth masses; inf
@@ -68,10 +70,12 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
 from . import __version__
+from .conventions import check_jobs, resolve_jobs
 from .errors import SfuqError
 from .fingerprint import fingerprint_difference, model_fingerprint
 from .lock import exclusive
@@ -81,11 +85,13 @@ from .study import BACKENDS, RUN_NAMES, Study, sha256_file
 __all__ = [
     "CEILING_OUTPUTS",
     "MANIFEST_NAME",
+    "NO_VEHICLE_METADATA",
     "POINT_OUTPUTS",
     "ChunkTask",
     "chunk_file",
     "ceiling_search",
     "evaluate_chunk",
+    "point_columns",
     "run_study",
 ]
 
@@ -201,8 +207,73 @@ def ceiling_search() -> dict[str, Any]:
             "tol": float(CEILING_TOL), "unit": "Earth masses"}
 
 
-def _parquet_bytes(columns: dict[str, Any]) -> bytes:
-    table = pa.table(columns)
+NO_VEHICLE_METADATA = {b"sfuq.no_vehicle": b"null"}
+"""Parquet schema metadata of a chunk table whose outputs of
+:data:`sfuq.model.NO_VEHICLE_MASKED` are null where no vehicle exists. Tables written before
+carry the kernel's placeholders there (0 stages, -1 engines, ...), which
+:mod:`sfuq.results` turns into nulls when it reads them."""
+
+
+def point_columns(sol, flat: Callable[[Any], np.ndarray],
+                  int_dtype: type = np.int32) -> dict[str, Any]:
+    """The :data:`POINT_OUTPUTS` columns of a :class:`sfuq.model.Solution`, as stored.
+
+    Parameters
+    ----------
+    sol : sfuq.model.Solution
+    flat : callable
+        Lays an output of ``sol`` out as the table's 1-D column (e.g. a broadcast and ravel).
+    int_dtype : numpy dtype
+        Of the counts ``stages`` and ``engines``.
+
+    Returns
+    -------
+    dict
+        Column name to array, in the units of :data:`UNITS`. Where no vehicle exists the
+        outputs of :data:`sfuq.model.NO_VEHICLE_MASKED` are missing, as in
+        :meth:`sfuq.model.Solution.to_frame`: NaN in the float columns, pandas' NA in the
+        counts (a nullable :class:`pandas.arrays.IntegerArray`); both are stored as Parquet
+        nulls. The reductions of :mod:`sfuq.analyses` receive exactly these columns, and
+        :func:`sfuq.results.iter_chunk_tables` gives them back in the same form.
+    """
+    from .model import NO_VEHICLE_MASKED
+
+    cols: dict[str, Any] = {}
+    for name in POINT_OUTPUTS:
+        if name == "binding":
+            cols[name] = flat(sol.binding_code).astype(np.int8)
+        elif name in ("feasible", "spacefaring"):
+            cols[name] = flat(getattr(sol, name)).astype(bool)
+        else:
+            value = getattr(sol, name)
+            data = flat(np.ma.getdata(value))
+            count = np.issubdtype(data.dtype, np.integer)
+            data = data.astype(int_dtype if count else np.float64)
+            if name in NO_VEHICLE_MASKED:
+                missing = flat(np.ma.getmaskarray(value))
+                data = (pd.arrays.IntegerArray(data, missing.copy()) if count
+                        else np.where(missing, np.nan, data))
+            cols[name] = data
+    return cols
+
+
+def _arrow_column(name: str, values: Any) -> Any:
+    """A column as pyarrow stores it: the missing values of :data:`sfuq.model.NO_VEHICLE_MASKED`
+    (NaN, or pandas' NA) as nulls; any other column as it is."""
+    from .model import NO_VEHICLE_MASKED
+
+    if name not in NO_VEHICLE_MASKED:
+        return values
+    if isinstance(values, pd.api.extensions.ExtensionArray):
+        return pa.array(values)
+    return pa.array(np.asarray(values), from_pandas=True)  # NaN -> null
+
+
+def _parquet_bytes(columns: dict[str, Any], metadata: dict[bytes, bytes] | None = None
+                   ) -> bytes:
+    table = pa.table({k: _arrow_column(k, v) for k, v in columns.items()})
+    if metadata:
+        table = table.replace_schema_metadata(metadata)
     # dictionary pages pay off only for the low-cardinality columns (binding, flags, counts);
     # for float columns they cost 3x the encoding time and make the file larger
     dictionary = [f.name for f in table.schema if not pa.types.is_floating(f.type)]
@@ -262,15 +333,7 @@ def evaluate_chunk(task: ChunkTask) -> dict[str, Any]:
         }
         for j, p in enumerate(task.names):
             cols[p] = np.repeat(x[:, j], m)
-        for name in POINT_OUTPUTS:
-            if name == "binding":
-                cols[name] = flat(sol.binding_code).astype(np.int8)
-            elif name in ("stages", "engines"):
-                cols[name] = flat(getattr(sol, name)).astype(np.int32)
-            elif name in ("feasible", "spacefaring"):
-                cols[name] = flat(getattr(sol, name)).astype(bool)
-            else:
-                cols[name] = flat(getattr(sol, name)).astype(np.float64)
+        cols.update(point_columns(sol, flat, np.int32))
         raw["points"] = cols
 
     if task.pressures is not None and len(task.pressures):
@@ -298,7 +361,8 @@ def evaluate_chunk(task: ChunkTask) -> dict[str, Any]:
             out = dict(cols, **{binding: _binding_array(cols[binding])})
             if table == "planets":
                 out = _with_planet_names(out, task.info)
-            tables[table] = (_parquet_bytes(out), len(cols["sample"]))
+            meta = NO_VEHICLE_METADATA if table in ("points", "planets") else None
+            tables[table] = (_parquet_bytes(out, meta), len(cols["sample"]))
     if task.reducers:
         from .analyses import ANALYSES
         from .analyses.base import pack, prefixed
@@ -565,11 +629,9 @@ def _file_ok(path: Path, record: dict[str, Any]) -> bool:
 def _resolve_backend(study: Study, n_jobs: int | None, scheduler: str | None,
                      backend: str | None) -> dict[str, Any]:
     ex = study.execution
-    n_jobs = ex.n_jobs if n_jobs is None else n_jobs
+    n_jobs = check_jobs(ex.n_jobs if n_jobs is None else n_jobs, "n_jobs")
     scheduler = ex.scheduler if scheduler is None else scheduler
     backend = ex.backend if backend is None else backend
-    if isinstance(n_jobs, bool) or not isinstance(n_jobs, int) or n_jobs == 0 or n_jobs < -1:
-        raise SfuqError(f"--n-jobs must be a positive integer or -1, got {n_jobs!r}")
     if backend not in BACKENDS:
         raise SfuqError(f"backend must be one of {BACKENDS}, got {backend!r}")
     if scheduler:
@@ -600,7 +662,7 @@ def _execute(tasks: list[ChunkTask], backend: dict[str, Any]) -> Iterator[dict[s
         client = Client(backend["scheduler"])
         cluster = None
     else:  # backend = "dask" without an address: a local cluster for this run
-        workers = backend["n_jobs"] if backend["n_jobs"] > 0 else (os.cpu_count() or 1)
+        workers = resolve_jobs(backend["n_jobs"])
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                host="127.0.0.1", dashboard_address=None)
         client = Client(cluster)
@@ -768,7 +830,8 @@ def run_study(
     out : path-like, optional
         Results directory; ``reports/<study.name>`` by default.
     n_jobs : int, optional
-        Parallel workers (overrides ``[execution] n_jobs``).
+        Parallel workers (overrides ``[execution] n_jobs``): k >= 1, or -1 for one per core
+        (:data:`sfuq.conventions.JOBS_RULE`).
     scheduler : str, optional
         Dask scheduler address; implies the dask backend.
     backend : {"loky", "dask"}, optional
@@ -796,7 +859,8 @@ def run_study(
     sfuq.lock.DirectoryLockedError
         At once, if another process writes to (or reads) ``out``.
     sfuq.errors.SfuqError
-        On a refused resume or overwrite, or a bad option.
+        On a refused resume or overwrite, or a bad option (a bad ``n_jobs`` is a
+        :class:`sfuq.errors.DomainError`, from :func:`sfuq.conventions.check_jobs`).
     """
     t_start = time.perf_counter()
     out = Path(out) if out is not None else Path("reports") / study.name

@@ -66,3 +66,72 @@ def _without_reductions(out: Path, dest: Path) -> Path:
 def without_reductions():
     """``without_reductions(out, dest) -> dest``: copy results, leaving the reductions out."""
     return _without_reductions
+
+
+def _texts_outside(fig) -> list[str]:
+    """The sides of a drawn figure that its drawn artists (labels, tick labels, titles,
+    legends, colour bars) reach past by more than a pixel: what a fixed layout would clip."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    tight = fig.get_tightbbox(canvas.get_renderer())  # inches, drawn artists only
+    w, h = fig.get_size_inches()
+    px = 1.0 / fig.dpi
+    out = [f"{side} by {v:.2f} in" for side, v in (("left", -tight.x0), ("bottom", -tight.y0),
+                                                    ("right", tight.x1 - w),
+                                                    ("top", tight.y1 - h)) if v > px]
+    if out:  # name the artists that reach past the edges
+        r = canvas.get_renderer()
+        for a in fig.get_children():
+            for c in [a, *getattr(a, "get_children", list)()]:
+                try:
+                    bb = c.get_tightbbox(r)
+                except (AttributeError, TypeError):
+                    continue
+                if bb is not None and (bb.x0 < -1 or bb.y0 < -1 or bb.x1 > w * fig.dpi + 1
+                                       or bb.y1 > h * fig.dpi + 1):
+                    label = getattr(c, "get_text", getattr(c, "get_label", lambda: ""))()
+                    out.append(f"{type(c).__name__} {label!r}")
+    return out
+
+
+@pytest.fixture
+def texts_inside():
+    """``texts_inside(fig)`` asserts that no text of the figure is cut by its edges."""
+
+    def check(fig):
+        outside = _texts_outside(fig)
+        assert not outside, f"the figure cuts what is drawn past its edges: {outside}"
+        return fig
+
+    return check
+
+
+@pytest.fixture
+def report_figures_inside(monkeypatch, texts_inside):
+    """``report_figures_inside(study_dir, out, **build_report_options) -> names``: build the
+    report with every figure drawn in this process and checked by ``texts_inside``; asserts
+    that none is cut and returns the names of the figures drawn."""
+    import sfuq.report as report
+
+    def build(study_dir, out, **options):
+        drawn, cut = [], []
+
+        def draw(job):
+            path, fn, args, kwargs, dpi = job
+            drawn.append(Path(path).name)
+            try:
+                texts_inside(fn(*args, **kwargs))
+            except AssertionError as exc:
+                cut.append(f"{Path(path).name}: {exc}")
+            return path
+
+        monkeypatch.setattr(report, "_draw", draw)
+        monkeypatch.setattr(report.Report, "html", lambda self, title: "")
+        report.build_report(study_dir, out, n_jobs=1, **options)
+        monkeypatch.undo()
+        assert not cut, cut
+        return drawn
+
+    return build

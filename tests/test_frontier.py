@@ -338,14 +338,14 @@ def test_requirements_table_on_a_known_case(done):
     assert len(tr[tr["frontier"] == "nominal"]) == 3 * 5 * 2  # levels x x values x pressures
 
 
-def test_frontier_figure_marks_the_nominal_point_and_the_prior_box(done):
+def test_frontier_figure_marks_the_nominal_point_and_the_prior_box(done, texts_inside):
     from matplotlib.patches import Rectangle
 
     study, out = done
     t = _table(out, "frontier")
     info = json.loads((out / "manifest.json").read_text())["runs"]["frontier"]
     spec = info["frontiers"][0]
-    fig = fa.plot_frontier(t[t["frontier"] == "nominal"], spec, 100.0)
+    fig = texts_inside(fa.plot_frontier(t[t["frontier"] == "nominal"], spec, 100.0))
     axes = [ax for ax in fig.axes if ax.get_title()]
     assert [ax.get_title() for ax in axes] == ["nominal: 0.1 bar", "nominal: 1 bar"]
     for ax in axes:

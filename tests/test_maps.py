@@ -127,8 +127,8 @@ def test_to_grid_layout(table):
     np.testing.assert_allclose(z[1], np.round(logistic(MASSES, 1.0) * 2000) / 2000)
 
 
-def test_probability_map_contours(table):
-    fig = plot_probability_map(table)
+def test_probability_map_contours(table, texts_inside):
+    fig = texts_inside(plot_probability_map(table))
     assert isinstance(fig, Figure)
     ax = fig.axes[0]
     assert ax.get_xscale() == "log" and ax.get_yscale() == "log"
@@ -145,8 +145,9 @@ def test_probability_map_contours(table):
     assert np.all(np.abs(np.log(verts[:, 0] / m50(verts[:, 1]))) < np.log(step))
 
 
-def test_median_map(table):
-    fig = plot_median_map(table, "median_launch_mass_t", label="median launch mass [t]")
+def test_median_map(table, texts_inside):
+    fig = texts_inside(plot_median_map(table, "median_launch_mass_t",
+                                       label="median launch mass [t]"))
     assert fig.axes[1].get_ylabel() == "median launch mass [t]"
     assert "feasible" in fig.axes[0].get_title()
 
@@ -164,7 +165,7 @@ def _switching_design(n: int = 512):
     return problem, y, masses, pressures, w, drag
 
 
-def test_sensitivity_map_dominant_parameter_switches():
+def test_sensitivity_map_dominant_parameter_switches(texts_inside):
     problem, y, masses, pressures, w, drag = _switching_design()
     smap = sensitivity_map(problem, y, masses, pressures, n_base=y.shape[0] // 5, num_resamples=50,
                            rng=0)
@@ -183,8 +184,8 @@ def test_sensitivity_map_dominant_parameter_switches():
         assert dom.loc[(masses[0], p), "dominant"] == "structural_fraction"
         assert dom.loc[(masses[-1], p), "dominant"] == "isp_lower"
     assert (dom["dominant_index"] >= dom["runner_up_index"]).all()
-    assert isinstance(plot_sensitivity_maps(smap), Figure)
-    fig = plot_dominant_map(dominant_parameter(smap))
+    assert isinstance(texts_inside(plot_sensitivity_maps(smap)), Figure)
+    fig = texts_inside(plot_dominant_map(dominant_parameter(smap)))
     labels = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
     assert labels == ["isp lower", "structural fraction"]
 

@@ -545,6 +545,12 @@ def test_report_section_tables_figures_and_summary(default_run):
     assert "on the probability-of-spacefaring map of the study's `map` run" in md
 
 
+def test_no_planets_figure_is_cut_by_its_edges(default_run, tmp_path, report_figures_inside):
+    _, out = default_run
+    drawn = report_figures_inside(out, tmp_path / "rep", n_boot=20)
+    assert {"planets_map.png", "planets_forest.png", "planets_sobol.png"} <= set(drawn)
+
+
 def test_reductions_only_run_gives_the_same_tables(default_run, tmp_path):
     study, out = default_run
     text = study.path.read_text().replace('samples = 256\n', 'samples = 256\nkeep_points = false\n')

@@ -354,6 +354,16 @@ def test_the_report_does_not_depend_on_its_workers(smoke, tmp_path):
             (tmp_path / "two" / "tables" / name).read_bytes(), name
 
 
+def test_no_report_figure_is_cut_by_its_edges(smoke, tmp_path, report_figures_inside):
+    """The report's figures are laid out with fixed margins (no layout engine): every label,
+    tick label, title, legend and colour bar of every figure of the smoke study's report lies
+    inside it."""
+    drawn = report_figures_inside(smoke, tmp_path / "r", n_boot=20)
+    assert {"sobol_indices.png", "map_probability.png", "ceiling_distribution.png",
+            "moment_independent.png", "shapley_effects.png", "sensitivity_map_ST.png",
+            "regional_ecdf_10.png"} <= set(drawn), drawn
+
+
 def test_sections_start_after_the_sections_they_read():
     """The report starts its sections costliest first, but never one before a section it
     reads (a thread waiting for a section that has not started could wait for ever)."""

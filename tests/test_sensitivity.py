@@ -146,7 +146,7 @@ def test_bad_design_length_and_constant_output():
         sobol_indices(dict(PROBLEM, num_vars=2), np.ones(50), n_base=10, second_order=False)
 
 
-def test_convergence_on_nested_prefixes():
+def test_convergence_on_nested_prefixes(texts_inside):
     x = salib_sobol.sample(PROBLEM, 512, calc_second_order=False, seed=7)
     y = Ishigami.evaluate(x)
     c = sobol_convergence(PROBLEM, y, n_base=512, second_order=False, min_base=16, rng=5,
@@ -166,7 +166,7 @@ def test_convergence_on_nested_prefixes():
     assert not c.met  # 512 base samples do not reach 0.05 on Ishigami
     loose = sobol_convergence(PROBLEM, y, n_base=512, second_order=False, target=1.0, rng=5)
     assert loose.met and loose.summary()["n_base"] == 512
-    assert isinstance(plot_convergence(c), Figure)
+    assert isinstance(texts_inside(plot_convergence(c)), Figure)
 
 
 def test_convergence_non_power_of_two_ends_at_full_n():
@@ -217,7 +217,7 @@ def test_sobol_outputs_missing_and_duplicates():
         sobol_outputs(dup, ceilings)
 
 
-def test_sobol_study_keeps_going_past_a_bad_output():
+def test_sobol_study_keeps_going_past_a_bad_output(texts_inside):
     prob = {"names": ["a", "b"], "num_vars": 2}
     x = salib_sobol.sample(dict(prob, bounds=[[0, 1]] * 2), 64, calc_second_order=False, seed=1)
     good = x[:, 0] + 0.1 * x[:, 1]
@@ -244,7 +244,7 @@ def test_sobol_study_keeps_going_past_a_bad_output():
     np.testing.assert_allclose(row["S1"], half.indices.set_index("parameter")["S1"])
     ind = pd.concat([res[k][0].indices for k in ("good", "censored")])
     assert r.indices.set_index("parameter").loc["a", "ST"] > 0.9
-    fig = plot_sobol_bars(ind)
+    fig = texts_inside(plot_sobol_bars(ind))
     assert isinstance(fig, Figure) and fig.axes[0].get_ylabel() == "Sobol' index [-]"
     with pytest.raises(SfuqError, match="samples must be 0..N-1"):
         sobol_study(prob, outs.iloc[1:], n_base=64, second_order=False)

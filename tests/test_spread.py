@@ -149,10 +149,10 @@ def test_ceiling_spread_rejects_nan():
         ceiling_spread(df.drop(columns="ceiling"))
 
 
-def test_figures_have_units():
+def test_figures_have_units(texts_inside):
     df, _, _ = _ceilings()
     for fig in (plot_ceiling_distribution(df), plot_ceiling_ecdf(df)):
-        assert isinstance(fig, Figure)
+        assert isinstance(texts_inside(fig), Figure)
         ax = fig.axes[0]
         assert "[Earth masses]" in ax.get_xlabel()
         assert "[" in ax.get_ylabel()

@@ -64,7 +64,7 @@ def bar_panels(n: int, ncols: int, width: float, height: float):
     # rows 1.65 inch apart: the slanted names and the next panel's title
     gap, bottom, top = 1.65, 1.25, 0.65
     axes_height = (height * nrows - bottom - top - (nrows - 1) * gap) / nrows
-    margins(fig, left=0.7, right=0.15, bottom=bottom, top=top, wspace=0.3,
+    margins(fig, left=0.85, right=0.15, bottom=bottom, top=top, wspace=0.3,
             hspace=gap / axes_height)
     axes = np.atleast_1d(fig.subplots(nrows, ncols, squeeze=False)).ravel()
     for ax in axes[n:]:

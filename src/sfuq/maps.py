@@ -537,9 +537,9 @@ def plot_sensitivity_maps(smap: pd.DataFrame, *, index: str = "ST", ncols: int =
     ncols = max(1, min(ncols, len(names)))
     nrows = -(-len(names) // ncols)
     # a fixed layout (the panels are alike): constrained layout would double the drawing time
-    fig = Figure(figsize=(3.3 * ncols + 1, 2.8 * nrows + 0.6))
-    fig.subplots_adjust(left=0.07, right=0.9, bottom=0.1, top=1 - 0.55 / (2.8 * nrows + 0.6),
-                        wspace=0.12, hspace=0.3)
+    width = 3.3 * ncols + 1.0
+    fig = Figure(figsize=(width, 2.8 * nrows + 0.6))
+    margins(fig, left=0.8, right=1.1, bottom=0.6, top=0.55, wspace=0.12, hspace=0.3)
     axes = np.atleast_1d(fig.subplots(nrows, ncols, squeeze=False, sharex=True, sharey=True))
     mesh = None
     for ax, name in zip(axes.ravel(), names, strict=False):
@@ -556,7 +556,7 @@ def plot_sensitivity_maps(smap: pd.DataFrame, *, index: str = "ST", ncols: int =
     for ax in axes[:-1, :].ravel():
         ax.set_xlabel("")
     if mesh is not None:
-        cax = fig.add_axes((0.92, 0.15, 0.015, 0.7))
+        cax = fig.add_axes((1.0 - 0.95 / width, 0.15, 0.15 / width, 0.7))
         fig.colorbar(mesh, cax=cax, label=f"Sobol' index {index} [-]")
     fig.suptitle(f"{index} of {output_label} per grid cell")
     return fig

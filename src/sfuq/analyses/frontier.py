@@ -368,7 +368,7 @@ def plot_frontier(table: pd.DataFrame, spec: dict[str, Any], bound: float) -> Fi
     xv, yv = np.asarray(spec["x"]["values"]), np.asarray(spec["y"]["values"])
     pressures = sorted(table["surface_pressure"].unique())
     fig = Figure(figsize=(6.2 * len(pressures) + 0.8, 5.0))
-    margins(fig, left=0.85, right=0.35, bottom=0.6, top=0.4, wspace=0.3)
+    margins(fig, left=1.0, right=0.35, bottom=0.6, top=0.4, wspace=0.35)
     axes = np.atleast_1d(fig.subplots(1, len(pressures), squeeze=False)[0])
     levels = sorted(float(v) for v in spec["levels"])
     for ax, p in zip(axes, pressures, strict=True):

@@ -124,12 +124,19 @@ def reduce_outputs(columns: dict, specs, *, skip_missing: bool) -> dict[str, np.
 
 
 class OutputFold:
-    """Merges :func:`reduce_outputs` parts: one table of the outputs by design row."""
+    """Merges :func:`reduce_outputs` parts: one table of the outputs by design row.
 
-    def __init__(self, run: str):
+    With ``rows`` (the design's number of rows, from the run's record) every part is written
+    into one table of that size as it comes, so the merge holds the outputs once; without it,
+    the parts are concatenated and sorted."""
+
+    def __init__(self, run: str, rows: int | None = None):
         self.run = run
+        self.rows = rows
         self.samples: list[np.ndarray] = []
         self.values: list[np.ndarray] = []
+        self.table: np.ndarray | None = None
+        self.seen: np.ndarray | None = None
         self.names: list[str] | None = None
         self.skipped: dict[str, str] = {}
 
@@ -139,11 +146,26 @@ class OutputFold:
             self.names = n
             self.skipped = dict(zip((str(x) for x in part["skipped_names"]),
                                     (str(x) for x in part["skipped_why"]), strict=True))
+            if self.rows is not None:
+                self.table = np.full((int(self.rows), len(n)), np.nan)
+                self.seen = np.zeros(int(self.rows), dtype=bool)
         elif n != self.names:
             raise SfuqError(f"{self.run} run: chunks hold different outputs "
                             f"({self.names} vs {n})")
-        self.samples.append(np.asarray(part["sample"], dtype=np.int64))
-        self.values.append(np.asarray(part["values"], dtype=float).reshape(-1, len(n)))
+        s = np.asarray(part["sample"], dtype=np.int64)
+        v = np.asarray(part["values"], dtype=float).reshape(-1, len(n))
+        if self.table is None:
+            self.samples.append(s)
+            self.values.append(v)
+            return
+        if s.size and (s.min() < 0 or s.max() >= self.rows):
+            raise SfuqError(f"{self.run} run: a chunk holds design rows outside 0 .. "
+                            f"{self.rows - 1}")
+        if self.seen[s].any() or np.unique(s).size != s.size:
+            raise SfuqError(f"{self.run} run: design row(s) held by more than one chunk "
+                            f"(e.g. {s[self.seen[s]][:3].tolist()})")
+        self.table[s] = v
+        self.seen[s] = True
 
     def frame(self):
         """The outputs (columns) by ``sample`` (sorted), ``attrs["skipped"]`` the outputs
@@ -152,8 +174,16 @@ class OutputFold:
 
         if self.names is None:
             raise SfuqError(f"{self.run} run: no chunk to merge")
-        out = pd.DataFrame(np.concatenate(self.values),
-                           index=pd.Index(np.concatenate(self.samples), name="sample"),
-                           columns=self.names).sort_index()
+        if self.table is not None:
+            samples = np.flatnonzero(self.seen)
+            values = self.table if samples.size == self.rows else self.table[samples]
+        else:
+            values, samples = np.concatenate(self.values), np.concatenate(self.samples)
+            if samples.size > 1 and not np.all(samples[1:] > samples[:-1]):
+                order = np.argsort(samples, kind="stable")
+                values, samples = values[order], samples[order]
+        self.values = self.samples = []
+        out = pd.DataFrame(values, index=pd.Index(samples, name="sample"),
+                           columns=self.names, copy=False)
         out.attrs["skipped"] = self.skipped
         return out

@@ -274,7 +274,7 @@ class Shapley(Analysis):
         if not isinstance(design, dict):
             raise SfuqError("shapley run: the run's record holds no design")
         params = list(design["names"])
-        fold, dsamples, draws = OutputFold("shapley"), [], []
+        fold, dsamples, draws = OutputFold("shapley", int(design["rows"])), [], []
         for p in parts:
             fold.add(p)
             dsamples.append(np.asarray(p["draw_sample"], dtype=np.int64))

@@ -62,7 +62,9 @@ class Sobol(Analysis):
     def merge(self, parts, info):
         from .common import OutputFold
 
-        fold = OutputFold("sobol")
+        design = info.get("design")
+        rows = design.get("rows") if isinstance(design, dict) else None
+        fold = OutputFold("sobol", rows if isinstance(rows, int) else None)
         for p in parts:
             fold.add(p)
         return fold.frame()

@@ -371,19 +371,21 @@ def test_scalar_call_equals_array_and_broadcast_grid(sets, masses, pressures, st
 # --- the optimizer against the brute-force scalar reference -------------------------------------
 
 
-# Two vehicles where the drag iteration does not converge and the kernel's fallback keeps a
-# heavier vehicle than the reference's scan (found by this property; a known bug of the
-# kernel's fallback on drag-dominated vehicles, a 0.01 Earth-mass planet under 1000 bar): they
-# are strict expected failures, so the test says so the day the fallback is fixed, and the
-# generated examples leave that corner (pressure > 300 bar on planets below 0.05 Earth masses)
-# until then.
-_FALLBACK_BUG = dict(
+# Two drag-dominated vehicles (a 0.01 Earth-mass planet under 1000 bar) where the drag iteration
+# does not converge and the fallback sizes every stage count at its own self-consistent drag.
+# Their self-consistent vehicles sit at the buildability edge of their upper stages (1 - eps E
+# of 7e-16 for the single-stage one of the first case, 3e-7 for the second): log m0 changes by
+# 1 / (c (1 - eps E)) per m/s of drag there, so a bisection stopped at 1e-13 of the drag had left
+# the first case's one-stage vehicle 47 times too light (5.9e14 kg; 2.8e16 kg at its own drag, in
+# 60-digit arithmetic), and the reference chose it (1 stage, 1.07e15 kg expected mass, where 5
+# stages and 1.10e15 kg are right). Both paths now bisect the drag to adjacent floats.
+_EDGE_FALLBACK = dict(
     kw={"structural_fraction": 0.04796140527156008, "isp_upper": 151.0, "isp_lower": 246.0,
         "drag_coefficient": 1.091920686217968, "stage_reliability": 0.546875,
         "thrust_to_weight": 5.0, "pump_pressure_rise": 10.0,
         "mass_radius_exponent": 0.15212880697233833, "payload_mass": 1.0, "max_stages": 5.0},
     mass=0.01, pressure=1000.0, staging="reliability")
-_FALLBACK_BUG_2 = dict(
+_EDGE_FALLBACK_2 = dict(
     kw={"structural_fraction": 0.5, "isp_upper": 150.0, "isp_lower": 151.0,
         "drag_coefficient": 1.0, "stage_reliability": 1.0, "thrust_to_weight": 2.0,
         "pump_pressure_rise": 10.0, "mass_radius_exponent": 0.25, "payload_mass": 1.0,
@@ -393,16 +395,12 @@ _FALLBACK_BUG_2 = dict(
 
 @settings(PROPS, max_examples=150)
 @given(kw=SENSIBLE, mass=logfloat(0.01, 100.0), pressure=PRESSURE, staging=STAGING)
-@example(**_FALLBACK_BUG).xfail(raises=AssertionError, reason="kernel fallback, drag-dominated")
-@example(**_FALLBACK_BUG_2).xfail(raises=AssertionError,
-                                  reason="kernel fallback, drag-dominated")
+@example(**_EDGE_FALLBACK)
+@example(**_EDGE_FALLBACK_2)
 def test_stage_count_is_the_global_minimum_of_the_reference_scan(kw, mass, pressure, staging):
     """sfuq.reference.solve_one sizes every n = 1..max_stages at each drag pass (the brute-force
     scan, drag coupling included); the kernel's certified search must pick the same n* and the
     same launch mass (rtol 1e-9)."""
-    is_example = (kw, mass, pressure) in ((_FALLBACK_BUG["kw"], 0.01, 1000.0),
-                                          (_FALLBACK_BUG_2["kw"], 0.01, 1000.0))
-    assume(is_example or not (pressure > 300.0 and mass < 0.05))
     p = Params(**kw)
     sol = solve(mass, pressure, p, staging=staging)
     ref = solve_one(mass, pressure, p, staging=staging)
@@ -413,19 +411,26 @@ def test_stage_count_is_the_global_minimum_of_the_reference_scan(kw, mass, press
         assert math.isinf(scalar(sol, "launch_mass"))
         return
     np.testing.assert_allclose(scalar(sol, "drag_loss"), ref["drag_loss"], rtol=1e-9, atol=1e-9)
-    # rtol 1e-9, widened only next to the buildability edge eps E -> 1 of the bottom stage,
-    # where d log m0 / d dv = 1 / (c (1 - eps E)) turns a last-bit difference of dv into a
-    # large one of m0 (seen: 1 - eps E = 3e-14, m0 = 5e14 kg, 4.6% apart; both are correct to
-    # float64)
+    # rtol 1e-9, widened only next to the buildability edge eps E -> 1 of a stage, where
+    # d log m0 / d dv >= 1 / (n c (1 - eps E)) turns a last-bit difference of dv into a large one
+    # of m0 (seen: 1 - eps E = 3e-14, m0 = 5e14 kg, 4.6% apart; both are correct to float64);
+    # the nearest stage to the edge sets it: the bottom one, or the upper ones when
+    # Isp_u < Isp_l
     n, dv = ref["stages"], ref["delta_v"]
-    c = (kw["isp_upper"] if n <= 2 else kw["isp_lower"]) * 9.80665
-    margin = -math.expm1(math.log(kw["structural_fraction"]) + dv / n / c)
-    rtol = 1e-9 + 1e-13 * dv / (c * margin)
+    edge = 0.0  # largest 1 / (c (1 - eps E)) over the stages [s/m]
+    for isp in ((kw["isp_upper"],) if n <= 2 else (kw["isp_upper"], kw["isp_lower"])):
+        c = isp * 9.80665
+        u = dv / n / c
+        # 1 - eps E as the paths compute it; eps E carries a rounding error of about
+        # (1 + u) 2^-53, so no margin is resolved below that
+        margin = max(1.0 - kw["structural_fraction"] * math.exp(u), (1.0 + u) * 2.0**-53)
+        edge = max(edge, 1.0 / (c * margin))
+    rtol = 1e-9 + 1e-13 * dv * edge
     assert bool(scalar(sol, "drag_converged")) == ref["drag_converged"]
     if not ref["drag_converged"]:
-        # settled by the fallback: both paths bisect the self-consistent drag to 1e-13 of it and
-        # may stop a few last bits apart; m0 amplifies that by d log m0 / d log dv
-        rtol += 1e-12 * dv / (c * margin)
+        # settled by the fallback: both paths bisect the self-consistent drag to adjacent floats
+        # of it and may stop a few last bits apart; m0 amplifies that by d log m0 / d log dv
+        rtol += 1e-12 * dv * edge
     np.testing.assert_allclose(scalar(sol, "launch_mass"), ref["launch_mass"], rtol=rtol)
 
 

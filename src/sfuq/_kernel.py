@@ -698,9 +698,13 @@ def _own_fixed_point(n, v_base, q_drag, eps, cu, cl, log_pay):
 
     F(d) = drag_n(v_base + d) - d is >= 0 at d = 0 and negative near the largest buildable
     budget (m0 diverges there and the drag per unit mass vanishes); the bracket is widened from
-    [0, drag_n(v_base)] by doubling until F < 0 at its top, then bisected to 1e-13 of d. The
-    bracket is kept in d, not in the budget v_base + d, so that a drag below the resolution of
-    the budget is still found (a 1e72 kg vehicle has a drag of 1e-19 m/s on a 40 km/s budget).
+    [0, drag_n(v_base)] by doubling until F < 0 at its top, then bisected until its ends are
+    adjacent floats. The bracket is kept in d, not in the budget v_base + d, so that a drag below
+    the resolution of the budget is still found (a 1e72 kg vehicle has a drag of 1e-19 m/s on a
+    40 km/s budget). Nothing coarser will do next to the buildability edge, where the drag-
+    dominated vehicles of small planets under hundreds of bar settle: log m0 changes by
+    1 / (c (1 - eps E)) per m/s of budget there, and a stop at 1e-13 of d had left a vehicle
+    with 1 - eps E = 7e-16 at its own drag 47 times too light (and chosen over a lighter one).
     Returns the drag loss [m/s], or -1 when the n-stage vehicle cannot be built without drag.
     """
     log1m = math.log1p(-eps)
@@ -723,8 +727,6 @@ def _own_fixed_point(n, v_base, q_drag, eps, cu, cl, log_pay):
         lo = hi
         hi = 2.0 * hi
     for _ in range(200):
-        if hi - lo <= 1e-13 * hi:
-            break
         mid = 0.5 * (lo + hi)
         if mid <= lo or mid >= hi:
             break

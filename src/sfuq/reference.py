@@ -180,7 +180,9 @@ def solve_one(planet_mass, surface_pressure, p, staging="reliability", planet_ra
         # several km/s): size every stage count at its own self-consistent drag, found by
         # bisection on F(d) = drag_n(v_base + d) - d (>= 0 at d = 0, negative where the vehicle
         # grows without bound), and keep the lowest objective, ties to the smaller n; the
-        # bracket is kept in d, so that a drag below the resolution of the budget is still found
+        # bracket is kept in d, so that a drag below the resolution of the budget is still found,
+        # and bisected to adjacent floats: next to the buildability edge eps E -> 1, where these
+        # vehicles often settle, log m0 changes by 1 / (c (1 - eps E)) per m/s of budget
         v_base = v_esc + dv_grav
         candidates = []
         for n in range(1, nmax + 1):
@@ -195,7 +197,7 @@ def solve_one(planet_mass, surface_pressure, p, staging="reliability", planet_ra
                 lo, hi = hi, 2.0 * hi
             for _ in range(200 if hi > 0.0 else 0):
                 mid = 0.5 * (lo + hi)
-                if hi - lo <= 1e-13 * hi or mid <= lo or mid >= hi:
+                if mid <= lo or mid >= hi:
                     break
                 s_mid = _launch_mass(v_base + mid, n, eps, isp_u, isp_l, payload)
                 if s_mid is not None and drag_of(*s_mid) - mid >= 0.0:

@@ -47,6 +47,50 @@ def test_ceiling_is_the_first_crossing_of_a_fine_scan(staging, pressure, seed):
         assert first >= cj - CEILING_TOL, j
 
 
+# Draws of the default priors (samples 1932, 3238 and 7708 of the benchmarks' 8192-sample map,
+# seed 20261214) whose optimal stage count is larger at the lower search bound than near the
+# ceiling: drag dominates small planets at 10 bar (18 stages at 0.1 Earth masses for the first,
+# 12 at 9.5, 13 at the ceiling). The vehicle with the lower bound's stage count held fixed,
+# lighter than the optimized one once n* has fallen, stayed feasible past the first infeasible
+# mass (10.65 Earth masses were reported for the first, whose vehicle is infeasible from 10.443).
+FALLING_STAGES = {
+    1932: {"structural_fraction": 0.10096326284110546, "isp_upper": 420.1087818481028,
+           "isp_lower": 356.28194047138095, "drag_coefficient": 0.45265457900241013,
+           "stage_reliability": 0.976955601531081, "thrust_to_weight": 1.9658159874379635,
+           "pump_pressure_rise": 146.09750983305275,
+           "mass_radius_exponent": 0.2628683053515852},
+    3238: {"structural_fraction": 0.1268317323178053, "isp_upper": 427.4131593480706,
+           "isp_lower": 356.7116095125675, "drag_coefficient": 0.4648475003428757,
+           "stage_reliability": 0.9841153197456152, "thrust_to_weight": 1.7847870089113713,
+           "pump_pressure_rise": 170.52998510189354,
+           "mass_radius_exponent": 0.2733321034908295},
+    7708: {"structural_fraction": 0.12057457253336908, "isp_upper": 421.94426152389497,
+           "isp_lower": 357.8877154737711, "drag_coefficient": 0.463380038831383,
+           "stage_reliability": 0.986572400140576, "thrust_to_weight": 1.805873452872038,
+           "pump_pressure_rise": 89.54680633731186,
+           "mass_radius_exponent": 0.2658637429215014},
+}
+
+
+@pytest.mark.parametrize("sample, pressure", [
+    (1932, 10.0), (3238, 8.886238162743403), (3238, 10.0), (7708, 7.896522868499725),
+    (7708, 8.886238162743403), (7708, 10.0),
+])
+def test_ceiling_is_the_first_crossing_where_the_stage_count_fell_on_the_way(sample, pressure):
+    p = Params(**FALLING_STAGES[sample])
+    c = ceiling(pressure, p)
+    cm = float(c.mass)
+    assert np.isfinite(cm)
+    # the case in point: more stages at the lower bound than at the ceiling
+    n_lo, n_c = solve(np.array([MASS_SEARCH_RANGE[0], cm]), pressure, p).stages
+    assert n_lo > n_c
+    grid = np.arange(MASS_SEARCH_RANGE[0], cm - CEILING_TOL, CEILING_TOL / 2)
+    scan = solve(grid, pressure, p)
+    assert scan.feasible.all(), grid[~scan.feasible][:3]
+    assert not solve(cm, pressure, p).feasible
+    assert bool(solve(cm - CEILING_TOL, pressure, p).feasible)
+
+
 def test_nominal_ceilings_are_bracketed_to_the_tolerance():
     c = ceiling(np.array([0.1, 1.0, 10.0]))
     # docs/model.md: 11.58, 11.58 and 11.56 Earth masses

@@ -1031,17 +1031,74 @@ def _margin(v, mu, reliability, fixed_n, w):
         if me < m:
             m = me
     return m, r[11], r[14]
+
+
+@nb.njit(inline="always", **_JIT)
+def _fixed_crossing(v, reliability, mu, n, m_hi, tol, w):
+    """Crossing of the n-stage vehicle V_n above planet mass mu [Earth masses], where V_n is
+    feasible: returns (a, b) with V_n feasible at a, infeasible at b and b - a <= tol, or
+    (m_hi, m_hi) when V_n is feasible up to m_hi. Geometric steps from mu bracket the crossing;
+    regula falsi (Illinois) with bisection when a side is -inf locates it.
+    """
+    a = mu
+    b = mu
+    fa = _margin(v, a, reliability, n, w)[0]
+    fb = fa
+    while fb >= 0.0:
+        if b >= m_hi:
+            return m_hi, m_hi
+        a, fa = b, fb
+        b = min(b * 1.5, m_hi)
+        fb = _margin(v, b, reliability, n, w)[0]
+    side = 0
+    while b - a > tol:
+        if fb == -math.inf or fa == math.inf:
+            c = 0.5 * (a + b)
+        else:
+            c = b - fb * (b - a) / (fb - fa)
+            lo_c = a + 0.1 * tol
+            hi_c = b - 0.1 * tol
+            if c < lo_c:
+                c = lo_c
+            elif c > hi_c:
+                c = hi_c
+        fc = _margin(v, c, reliability, n, w)[0]
+        if fc >= 0.0:
+            a, fa = c, fc
+            if side == 1:
+                fb *= 0.5
+            side = 1
+        else:
+            b, fb = c, fc
+            if side == -1:
+                fa *= 0.5
+            side = -1
+    return a, b
+
+
 @nb.njit(**_JIT)
 def _ceiling_one(v, reliability, m_lo, m_hi, tol, w):
     """Ceiling [Earth masses] and binding code for one parameter set and pressure.
 
-    From the lower bound upward: at a feasible mass M with optimal stage count n, the vehicle
-    with n stages held fixed (V_n) stays feasible up to its own crossing c_n, found by
-    bracketing and regula falsi to ``tol``. Between M and c_n the optimized vehicle is at least
-    as light as V_n (it has n* >= n stages and a lower m0 R_s^-n*), so it is feasible too. At
-    c_n the optimized vehicle is solved again: if infeasible, c_n is the ceiling; if not, n*
-    has stepped up and the search continues from there. Returns (inf, 0) when feasible up to
-    ``m_hi``, (m_lo, code) when already infeasible at ``m_lo``.
+    From the lower bound upward, one tooth of the sawtooth at a time: at a feasible mass M the
+    vehicle with n stages held fixed (V_n) stays feasible up to its own crossing c_n
+    (:func:`_fixed_crossing`). Wherever the optimized vehicle has n* >= n stages it is at least
+    as light as V_n (m0 R_s^-n* <= m0_n R_s^-n with R_s <= 1), so it is feasible there too. At
+    c_n the optimized vehicle is solved again:
+
+    - n* < n there: the stage count fell below the tracked one somewhere above M, where V_n,
+      with more stages than the optimum, can be lighter than the optimized vehicle and is no
+      certificate (drag-dominated small planets at high pressure: n* can start near 20 at
+      0.1 Earth masses and fall to 12 before it rises again). The tooth is tracked again from M
+      with the smaller count; if that vehicle is already infeasible at M, the mass where n*
+      first falls below n is bisected to ``tol`` and the search goes on from there;
+    - infeasible: c_n is the ceiling;
+    - feasible with n* > n: n* has stepped up and the search continues from c_n.
+
+    Returns (inf, 0) when feasible up to ``m_hi``, (m_lo, code) when already infeasible at
+    ``m_lo``. Assumes that V_n's margin falls with mass and that, where the tooth's two ends
+    have n* >= n, so does every mass in between (checked against brute-force grids in the
+    tests).
     """
     mu = m_lo
     w[WS, 4] = -1.0  # no fixed-n drag to start from yet
@@ -1049,45 +1106,35 @@ def _ceiling_one(v, reliability, m_lo, m_hi, tol, w):
     if f0 < 0.0:
         return m_lo, code
     for _ in range(10000):
-        # bracket the crossing of V_n: geometric steps from mu
-        a = mu
-        b = mu
-        fa = _margin(v, a, reliability, n, w)[0]
-        fb = fa
-        while fb >= 0.0:
-            if b >= m_hi:
-                return math.inf, NONE
-            a, fa = b, fb
-            b = min(b * 1.5, m_hi)
-            fb = _margin(v, b, reliability, n, w)[0]
-        # regula falsi (Illinois) with bisection when a side is -inf
-        side = 0
-        while b - a > tol:
-            if fb == -math.inf or fa == math.inf:
-                c = 0.5 * (a + b)
-            else:
-                c = b - fb * (b - a) / (fb - fa)
-                lo_c = a + 0.1 * tol
-                hi_c = b - 0.1 * tol
-                if c < lo_c:
-                    c = lo_c
-                elif c > hi_c:
-                    c = hi_c
-            fc = _margin(v, c, reliability, n, w)[0]
-            if fc >= 0.0:
-                a, fa = c, fc
-                if side == 1:
-                    fb *= 0.5
-                side = 1
-            else:
-                b, fb = c, fc
-                if side == -1:
-                    fa *= 0.5
-                side = -1
-        # the optimized vehicle just past the crossing
+        a, b = _fixed_crossing(v, reliability, mu, n, m_hi, tol, w)
+        # the optimized vehicle at the crossing (or at the upper bound)
         fo, n_opt, code = _margin(v, b, reliability, 0, w)
+        if 0 < n_opt < n:
+            w[WS, 4] = -1.0  # the fixed-n drag seed of another stage count
+            if _margin(v, mu, reliability, n_opt, w)[0] >= 0.0:
+                n = n_opt  # the same tooth with the smaller count
+                continue
+            # the smaller count is infeasible at mu already: find where n* first falls below n
+            # (V_n is feasible on [mu, a], and the optimized vehicle with it while n* >= n)
+            lo = mu
+            hi = b
+            while hi - lo > tol:
+                mid = 0.5 * (lo + hi)
+                if _margin(v, mid, reliability, 0, w)[1] < n:
+                    hi = mid
+                else:
+                    lo = mid
+            fo, n_opt, code = _margin(v, hi, reliability, 0, w)
+            if fo < 0.0:
+                return hi, code
+            mu = hi
+            n = n_opt
+            w[WS, 4] = -1.0
+            continue
         if fo < 0.0:
             return b, code
+        if a == m_hi:
+            return math.inf, NONE
         if n_opt == n:
             # same stage count yet feasible: the two drag iterations straddle the edge
             b = b + tol

@@ -7,12 +7,16 @@ the lower mass bound upward. Nominal values: 11.58 Earth masses at 1 bar (the pa
 
 Search (in :func:`sfuq._kernel._ceiling_one`): at a feasible mass with optimal stage count n, the
 vehicle with n stages held fixed stays feasible up to its own crossing, which is bracketed and
-located by regula falsi to ``tol``; the optimized vehicle is at least as light in between, so it
-is feasible there too. At the crossing the optimized vehicle is solved again: infeasible means
-that is the ceiling, feasible means n* has stepped up and the search goes on from there. This
-needs a few dozen vehicle evaluations instead of thousands on a fine grid; it assumes that n*
-does not decrease with planet mass and that the fixed-n vehicle's margin falls with mass, both
-checked against a brute-force grid in the tests.
+located by regula falsi to ``tol``; wherever the optimized vehicle has at least n stages it is
+at least as light, so it is feasible there too. At the crossing the optimized vehicle is solved
+again: infeasible means that is the ceiling, feasible with more stages means n* has stepped up
+and the search goes on from there. Fewer stages there mean that n* fell below n on the way (it
+does on small planets at high pressure, where drag dominates: 18 stages at 0.1 Earth masses and
+10 bar, 12 at 9.5, 13 at 10.4 for one draw of the default priors), where the n-stage vehicle
+can be lighter than the optimized one and proves nothing: the tooth is searched again with the
+smaller count. This needs a few dozen vehicle evaluations instead of thousands on a fine grid; it
+assumes that the fixed-n vehicle's margin falls with mass and that n* does not dip below n
+between two masses where it is at least n, both checked against brute-force grids in the tests.
 """
 
 from __future__ import annotations

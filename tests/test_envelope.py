@@ -91,6 +91,29 @@ def test_ceiling_is_the_first_crossing_where_the_stage_count_fell_on_the_way(sam
     assert bool(solve(cm - CEILING_TOL, pressure, p).feasible)
 
 
+# Sample 7064 of the same map: at 0.1 bar the 5-stage optimum needs more than 100 engines from
+# 8.07363 Earth masses, and n* steps up to 6 stages (feasible again) at 8.07397, inside one
+# bracket width of the search, which had continued to the next tooth (8.250).
+NARROW_TOOTH = {"structural_fraction": 0.06495130263268947, "isp_upper": 422.00513212010264,
+                "isp_lower": 301.4880447462201, "drag_coefficient": 0.3275286542717367,
+                "stage_reliability": 0.9143394529819489, "thrust_to_weight": 1.982290229201317,
+                "pump_pressure_rise": 161.04751736856997,
+                "mass_radius_exponent": 0.2767212166450918}
+
+
+def test_ceiling_finds_a_tooth_narrower_than_the_tolerance():
+    p = Params(**NARROW_TOOTH)
+    inside, above = 8.0738, 8.0742
+    at = solve(np.array([inside, above]), 0.1, p)
+    assert list(at.feasible) == [False, True] and list(at.stages) == [5, 6]
+    cm = float(ceiling(0.1, p).mass)
+    assert cm <= inside
+    assert not solve(cm, 0.1, p).feasible
+    assert bool(solve(cm - CEILING_TOL, 0.1, p).feasible)
+    grid = np.arange(MASS_SEARCH_RANGE[0], cm - CEILING_TOL, CEILING_TOL / 2)
+    assert solve(grid, 0.1, p).feasible.all()
+
+
 def test_nominal_ceilings_are_bracketed_to_the_tolerance():
     c = ceiling(np.array([0.1, 1.0, 10.0]))
     # docs/model.md: 11.58, 11.58 and 11.56 Earth masses

@@ -1034,22 +1034,25 @@ def _margin(v, mu, reliability, fixed_n, w):
 
 
 @nb.njit(inline="always", **_JIT)
-def _fixed_crossing(v, reliability, mu, n, m_hi, tol, w):
-    """Crossing of the n-stage vehicle V_n above planet mass mu [Earth masses], where V_n is
-    feasible: returns (a, b) with V_n feasible at a, infeasible at b and b - a <= tol, or
-    (m_hi, m_hi) when V_n is feasible up to m_hi. Geometric steps from mu bracket the crossing;
-    regula falsi (Illinois) with bisection when a side is -inf locates it.
-    """
-    a = mu
-    b = mu
-    fa = _margin(v, a, reliability, n, w)[0]
-    fb = fa
-    while fb >= 0.0:
-        if b >= m_hi:
-            return m_hi, m_hi
-        a, fa = b, fb
-        b = min(b * 1.5, m_hi)
+def _geometric_bracket(v, reliability, mu, n, m_hi, w):
+    """Steps of factor 1.5 from planet mass mu [Earth masses], where the n-stage vehicle V_n is
+    feasible: returns (g, f_g, b, f_b), the last step where V_n is feasible and the next one,
+    with V_n's margins [log units]; b = g = m_hi when V_n is feasible up to m_hi."""
+    g = mu
+    fg = _margin(v, g, reliability, n, w)[0]
+    while g < m_hi:
+        b = min(g * 1.5, m_hi)
         fb = _margin(v, b, reliability, n, w)[0]
+        if fb < 0.0:
+            return g, fg, b, fb
+        g, fg = b, fb
+    return g, fg, g, fg
+
+
+@nb.njit(inline="always", **_JIT)
+def _regula_falsi(v, reliability, a, fa, b, fb, n, tol, w):
+    """The crossing of V_n between a (feasible, margin fa) and b (infeasible, fb) to ``tol``:
+    regula falsi (Illinois), bisection when a side is -inf. Returns (a, b), b - a <= tol."""
     side = 0
     while b - a > tol:
         if fb == -math.inf or fa == math.inf:
@@ -1076,29 +1079,74 @@ def _fixed_crossing(v, reliability, mu, n, m_hi, tol, w):
     return a, b
 
 
+@nb.njit(inline="always", **_JIT)
+def _fewer_stages(v, reliability, mu, n, n_seen, at, tol, w):
+    """n* = n_seen < n was found at mass ``at`` above mu, where V_n is feasible from mu to
+    about ``at``: V_n is no certificate where n* < n. Returns (found, mass, code, mu, n): the
+    tooth is tracked again from mu with n_seen when that vehicle is feasible at mu; otherwise
+    the mass where n* first falls below n is bisected to ``tol``, and is the ceiling (found)
+    if the optimized vehicle is infeasible there, or the new start of the search."""
+    w[WS, 4] = -1.0  # the fixed-n drag seed of another stage count
+    if _margin(v, mu, reliability, n_seen, w)[0] >= 0.0:
+        return False, 0.0, NONE, mu, n_seen
+    lo = mu
+    hi = at
+    while hi - lo > tol:
+        mid = 0.5 * (lo + hi)
+        if _margin(v, mid, reliability, 0, w)[1] < n:
+            hi = mid
+        else:
+            lo = mid
+    fo, n_opt, code = _margin(v, hi, reliability, 0, w)
+    w[WS, 4] = -1.0
+    return fo < 0.0, hi, code, hi, n_opt
+
+
+@nb.njit(inline="always", **_JIT)
+def _first_infeasible(v, reliability, lo, hi, tol, w):
+    """Bisection to ``tol`` of the optimized vehicle's feasibility between planet masses lo
+    (feasible) and hi (infeasible) [Earth masses], for the rare mass where it is infeasible
+    although the tracked fixed-count vehicle is not: returns (the infeasible end, binding
+    code)."""
+    fo, n_opt, code = _margin(v, hi, reliability, 0, w)
+    while hi - lo > tol:
+        mid = 0.5 * (lo + hi)
+        fm, nm, cm = _margin(v, mid, reliability, 0, w)
+        if fm < 0.0:
+            hi, code = mid, cm
+        else:
+            lo = mid
+    return hi, code
+
+
 @nb.njit(**_JIT)
 def _ceiling_one(v, reliability, m_lo, m_hi, tol, w):
     """Ceiling [Earth masses] and binding code for one parameter set and pressure.
 
-    From the lower bound upward, one tooth of the sawtooth at a time: at a feasible mass M the
-    vehicle with n stages held fixed (V_n) stays feasible up to its own crossing c_n
-    (:func:`_fixed_crossing`). Wherever the optimized vehicle has n* >= n stages it is at least
-    as light as V_n (m0 R_s^-n* <= m0_n R_s^-n with R_s <= 1), so it is feasible there too. At
-    c_n the optimized vehicle is solved again:
+    From the lower bound upward, one tooth of the sawtooth at a time. At a feasible mass M the
+    vehicle with n stages held fixed (V_n) stays feasible up to its own crossing c_n. Wherever
+    the optimized vehicle has n* >= n stages it is at least as light as V_n (m0 R_s^-n* <=
+    m0_n R_s^-n with R_s <= 1), so it is feasible there too; where n* < n, V_n, with more
+    stages than the optimum, can be lighter and proves nothing (drag-dominated small planets
+    at high pressure: n* can start near 20 at 0.1 Earth masses and fall to 12 before it rises
+    again). V_n is followed by steps of factor 1.5 to the last feasible step g, and its
+    crossing is then located by regula falsi to a bracket [a, b] of width ``tol``; the
+    optimized vehicle is solved at g (when above M), at a and, if it still has n stages there,
+    at b:
 
-    - n* < n there: the stage count fell below the tracked one somewhere above M, where V_n,
-      with more stages than the optimum, can be lighter than the optimized vehicle and is no
-      certificate (drag-dominated small planets at high pressure: n* can start near 20 at
-      0.1 Earth masses and fall to 12 before it rises again). The tooth is tracked again from M
-      with the smaller count; if that vehicle is already infeasible at M, the mass where n*
-      first falls below n is bisected to ``tol`` and the search goes on from there;
-    - infeasible: c_n is the ceiling;
-    - feasible with n* > n: n* has stepped up and the search continues from c_n.
+    - n* < n at any of them: the tooth is searched again with the smaller count
+      (:func:`_fewer_stages`);
+    - infeasible at g or a, where V_n is not (the two drag iterations straddle the edge): the
+      crossing below is bisected (:func:`_first_infeasible`);
+    - n* > n at g or a: n* stepped up before V_n's crossing, and the next tooth starts there;
+    - n stages at a, infeasible at b: b is the ceiling;
+    - n stages at a, more and feasible at b: n* stepped up inside the bracket, possibly after
+      V_n crossed: the bracket is bisected for a mass where the n-stage optimum is infeasible
+      (a tooth narrower than ``tol``), else the next tooth starts at b.
 
     Returns (inf, 0) when feasible up to ``m_hi``, (m_lo, code) when already infeasible at
-    ``m_lo``. Assumes that V_n's margin falls with mass and that, where the tooth's two ends
-    have n* >= n, so does every mass in between (checked against brute-force grids in the
-    tests).
+    ``m_lo``. Assumes that V_n's margin falls with mass and that n* does not dip below n
+    between two masses where it is at least n (checked against brute-force grids in the tests).
     """
     mu = m_lo
     w[WS, 4] = -1.0  # no fixed-n drag to start from yet
@@ -1106,36 +1154,58 @@ def _ceiling_one(v, reliability, m_lo, m_hi, tol, w):
     if f0 < 0.0:
         return m_lo, code
     for _ in range(10000):
-        a, b = _fixed_crossing(v, reliability, mu, n, m_hi, tol, w)
-        # the optimized vehicle at the crossing (or at the upper bound)
+        g, fg, b, fb = _geometric_bracket(v, reliability, mu, n, m_hi, w)
+        if g > mu:
+            fo, n_opt, code = _margin(v, g, reliability, 0, w)
+            if 0 < n_opt < n:
+                found, mass, code, mu, n = _fewer_stages(v, reliability, mu, n, n_opt, g, tol, w)
+                if found:
+                    return mass, code
+                continue
+            if fo < 0.0:
+                return _first_infeasible(v, reliability, mu, g, tol, w)
+            if n_opt > n:
+                mu, n = g, n_opt
+                continue
+        if fb >= 0.0:  # V_n, and the optimized vehicle with it, feasible up to m_hi
+            return math.inf, NONE
+        a, b = _regula_falsi(v, reliability, g, fg, b, fb, n, tol, w)
+        if a > g:
+            fo, n_opt, code = _margin(v, a, reliability, 0, w)
+            if 0 < n_opt < n:
+                found, mass, code, mu, n = _fewer_stages(v, reliability, mu, n, n_opt, a, tol, w)
+                if found:
+                    return mass, code
+                continue
+            if fo < 0.0:
+                return _first_infeasible(v, reliability, g, a, tol, w)
+            if n_opt > n:
+                mu, n = a, n_opt
+                continue
+        # n stages at a (or a is g, seen above, or mu): the optimized vehicle is V_n there
         fo, n_opt, code = _margin(v, b, reliability, 0, w)
         if 0 < n_opt < n:
-            w[WS, 4] = -1.0  # the fixed-n drag seed of another stage count
-            if _margin(v, mu, reliability, n_opt, w)[0] >= 0.0:
-                n = n_opt  # the same tooth with the smaller count
-                continue
-            # the smaller count is infeasible at mu already: find where n* first falls below n
-            # (V_n is feasible on [mu, a], and the optimized vehicle with it while n* >= n)
-            lo = mu
-            hi = b
-            while hi - lo > tol:
-                mid = 0.5 * (lo + hi)
-                if _margin(v, mid, reliability, 0, w)[1] < n:
-                    hi = mid
-                else:
-                    lo = mid
-            fo, n_opt, code = _margin(v, hi, reliability, 0, w)
-            if fo < 0.0:
-                return hi, code
-            mu = hi
-            n = n_opt
-            w[WS, 4] = -1.0
+            found, mass, code, mu, n = _fewer_stages(v, reliability, mu, n, n_opt, b, tol, w)
+            if found:
+                return mass, code
             continue
         if fo < 0.0:
             return b, code
-        if a == m_hi:
-            return math.inf, NONE
-        if n_opt == n:
+        if n_opt > n:
+            # n* stepped up inside the bracket: a tooth narrower than tol may lie between V_n's
+            # crossing and the step
+            lo = a
+            hi = b
+            while hi - lo > 1e-3 * tol:
+                mid = 0.5 * (lo + hi)
+                fm, nm, cm = _margin(v, mid, reliability, 0, w)
+                if nm > n:
+                    hi = mid
+                elif fm < 0.0:
+                    return mid, cm
+                else:
+                    lo = mid
+        else:
             # same stage count yet feasible: the two drag iterations straddle the edge
             b = b + tol
             fo, n_opt, code = _margin(v, b, reliability, 0, w)

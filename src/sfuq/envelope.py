@@ -5,18 +5,25 @@ docs/model.md "Constraints, feasibility, ceiling": the engine count is a sawtoot
 the lower mass bound upward. Nominal values: 11.58 Earth masses at 1 bar (the paper's "about
 11.5" is the last feasible point of a 0.1 grid), 25.80 with idealized staging.
 
-Search (in :func:`sfuq._kernel._ceiling_one`): at a feasible mass with optimal stage count n, the
-vehicle with n stages held fixed stays feasible up to its own crossing, which is bracketed and
-located by regula falsi to ``tol``; wherever the optimized vehicle has at least n stages it is
-at least as light, so it is feasible there too. At the crossing the optimized vehicle is solved
-again: infeasible means that is the ceiling, feasible with more stages means n* has stepped up
-and the search goes on from there. Fewer stages there mean that n* fell below n on the way (it
-does on small planets at high pressure, where drag dominates: 18 stages at 0.1 Earth masses and
-10 bar, 12 at 9.5, 13 at 10.4 for one draw of the default priors), where the n-stage vehicle
-can be lighter than the optimized one and proves nothing: the tooth is searched again with the
-smaller count. This needs a few dozen vehicle evaluations instead of thousands on a fine grid; it
-assumes that the fixed-n vehicle's margin falls with mass and that n* does not dip below n
-between two masses where it is at least n, both checked against brute-force grids in the tests.
+Search (in :func:`sfuq._kernel._ceiling_one`), one tooth of the sawtooth at a time: at a feasible
+mass with optimal stage count n, the vehicle with n stages held fixed stays feasible up to its own
+crossing, which is bracketed by steps of factor 1.5 and located by regula falsi to ``tol``;
+wherever the optimized vehicle has at least n stages it is at least as light, so it is feasible
+there too. The optimized vehicle is solved at the last step before the crossing and at both ends
+of the final bracket. More stages there: n* has stepped up and the next tooth starts there (and
+if it stepped up inside the final bracket, the bracket is searched for a tooth narrower than
+``tol``). Fewer stages: n* fell below n on the way (it does on small planets at high pressure,
+where drag dominates: 18 stages at 0.1 Earth masses and 10 bar, 12 at 9.5, 13 at 10.4 for one
+draw of the default priors), where the n-stage vehicle can be lighter than the optimized one and
+proves nothing, so the tooth is searched again with the smaller count. Infeasible at the far end
+with n stages: that is the ceiling. This needs a few dozen vehicle evaluations instead of
+thousands on a fine grid. It assumes that the fixed-n vehicle's margin falls with mass and that
+n* does not dip below n between two masses where it is at least n, both checked against
+brute-force grids in the tests. Where the drag coupling has several self-consistent vehicles
+(stage counts of 2 and 6 for the same planet) and the iteration from the seed lands on one or
+the other from one planet mass to the next, far outside the default priors (structural
+fractions near 0.4, stage reliabilities near 0.5, drag coefficients near 2, tens of bar),
+feasibility flickers between them and no search short of a fine scan finds the first flicker.
 """
 
 from __future__ import annotations

@@ -125,7 +125,7 @@ def bench_report_big_map(cfg: dict, jobs: int) -> tuple[list[Figure], dict]:
     s = 256 if cfg["quick"] else 8192
     with tempfile.TemporaryDirectory(prefix="sfuq-bench-") as d:
         tmp = Path(d)
-        # the map as the issue measured it: points only (crossings = false), so that the run
+        # the map as first measured: points only (crossings = false), so that the run
         # and the report do the same work as when the target was set
         path = write_study(tmp, "bigmap", {"map": {
             "sampler": "sobol", "samples": s, "crossings": False,

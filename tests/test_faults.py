@@ -443,7 +443,7 @@ def test_dask_worker_killed_mid_run(tmp_path):
             manifest = run_study(load_study(path), out, scheduler=cluster.scheduler_address,
                                  quiet=True)
             outcome = "complete"
-        except Exception as exc:  # allowed by the issue: a clear error and the chunks kept
+        except Exception as exc:  # allowed: a clear error, and the chunks kept
             outcome = f"{type(exc).__name__}: {exc}"
         th.join(timeout=10)
     assert killed, "the killer thread never fired"

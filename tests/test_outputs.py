@@ -66,7 +66,7 @@ def test_shipped_studies_list_the_six_outputs(name):
 
 
 def test_unused_point_is_refused(tmp_path):
-    # the case: a point the default outputs do not read
+    # a point the default outputs do not read
     msg = refused(tmp_path, "[sobol]\nsamples = 4\npoints = [[6.0, 1.0]]\n", "sobol.points",
                   "[6, 1]", "used by no output", "[[sobol.outputs]]")
     assert "default outputs" in msg

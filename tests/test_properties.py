@@ -3,7 +3,7 @@
 Every property runs a modest, derandomized number of examples so that CI is deterministic and
 fast; ``pytest tests/test_properties.py -s --hypothesis-show-statistics`` prints the counts.
 
-Domains: the "whole documented domain" strategy covers the edges the issue names
+Domains: the "whole documented domain" strategy covers these edges
 (structural_fraction near 0 and near 1, thrust_to_weight just above 1, specific impulses from
 0.1 s to 1e5 s, planet masses 0.01-100 Earth masses, pressures 0-1000 bar, payloads 1 kg-100 t,
 stage_reliability in (0, 1], max_stages 1..200). Comparisons with the scalar reference path use a

@@ -42,7 +42,7 @@ def _ishigami_exact(a: float = 7.0, b: float = 0.1) -> dict[str, np.ndarray]:
 
 def test_exact_ishigami_values_are_the_published_ones():
     ex = _ishigami_exact()
-    # the values quoted in SALib's documentation and in the issue, to the printed digits
+    # the values quoted in SALib's documentation, to the printed digits
     np.testing.assert_allclose(ex["S1"], [0.3139, 0.4424, 0.0], atol=5e-5)
     np.testing.assert_allclose(ex["ST"], [0.5576, 0.4424, 0.2437], atol=5e-5)
 

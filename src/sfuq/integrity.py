@@ -243,7 +243,7 @@ def _file_name(record: Any) -> str | None:
 
 
 def _check_run(directory: Path, mpath: Path, name: str, rec: Any,
-               check: StudyCheck, recorded: set[Path]) -> None:
+               check: StudyCheck, recorded: set[Path], pool) -> None:
     prefix = f"runs.{name}"
     if not isinstance(rec, dict):
         check.problems.append(InputFileError(mpath, prefix, "not a run record"))
@@ -266,8 +266,8 @@ def _check_run(directory: Path, mpath: Path, name: str, rec: Any,
         check.problems.append(InputFileError(mpath, f"{prefix}.samples_file",
                                              "no sample table recorded"))
     else:
-        fc = check_file(run_dir / sname, srec, f"{prefix}.samples_file", mpath, "sample table")
-        rc.files.append(fc)
+        rc.files.append(pool.submit(check_file, run_dir / sname, srec, f"{prefix}.samples_file",
+                                    mpath, "sample table"))
         recorded.add(run_dir / sname)
 
     seen = set()
@@ -291,11 +291,12 @@ def _check_run(directory: Path, mpath: Path, name: str, rec: Any,
                 check.problems.append(InputFileError(mpath, f"{ckey}.{table}",
                                                      "no file name recorded"))
                 continue
-            fc = check_file(run_dir / fname, frec, f"{ckey}.{table}", mpath)
-            rc.files.append(fc)
+            rc.files.append(pool.submit(check_file, run_dir / fname, frec, f"{ckey}.{table}",
+                                        mpath))
             recorded.add(run_dir / fname)
             if isinstance(frec.get("rows"), int) and fname.endswith(".parquet"):
                 rc.rows[table] = rc.rows.get(table, 0) + frec["rows"]  # tables, not reductions
+    rc.files = [f.result() for f in rc.files]  # in the order the files were listed
     rc.missing = [i for i in range(n) if i not in seen]
     if rc.status == "complete":
         if rc.missing:
@@ -352,8 +353,12 @@ def check_study(study_dir: str | Path) -> StudyCheck:
         check.problems.append(InputFileError(mpath, "runs", "no run records"))
         runs = {}
     recorded: set[Path] = set()
-    for name, rec in runs.items():
-        _check_run(directory, mpath, name, rec, check, recorded)
+    from concurrent.futures import ThreadPoolExecutor
+
+    # the files are hashed two at a time (hashlib and the reads release the GIL)
+    with ThreadPoolExecutor(2, thread_name_prefix="sfuq-check") as pool:
+        for name, rec in runs.items():
+            _check_run(directory, mpath, name, rec, check, recorded, pool)
     configured = ((manifest.get("config") or {}).get("runs") or {})
     check.not_started = [r for r in configured if r not in runs]
     root = directory / "runs"

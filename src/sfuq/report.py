@@ -389,7 +389,8 @@ def _merged_state(study_dir: Path, manifest: dict, analysis, loader, injected: b
         from .results import iter_reductions
 
         parts = (unprefixed(analysis.name, arrays)
-                 for arrays in iter_reductions(study_dir, analysis.run, verify=not verified))
+                 for arrays in iter_reductions(study_dir, analysis.run, verify=not verified,
+                                               analysis=analysis.name))
         return analysis.merge(parts, info), "reductions"
     have = (rec or {}).get("tables") if rec is not None else list(analysis.tables)
     need = [t for t in analysis.tables if have is None or t in have]

@@ -306,9 +306,10 @@ def _chunk_records(study_dir: Path, run: str, allow_incomplete: bool = False):
     return rec, [chunks[k] for k in sorted(chunks, key=int)]
 
 
-def iter_reductions(study_dir: str | Path, run: str, *, verify: bool = True):
+def iter_reductions(study_dir: str | Path, run: str, *, verify: bool = True,
+                    analysis: str | None = None):
     """The reductions of every chunk of a run, in chunk order, each checked against the
-    manifest.
+    manifest; with ``analysis``, only that analysis's arrays (the others are not decoded).
 
     Yields
     ------
@@ -334,7 +335,7 @@ def iter_reductions(study_dir: str | Path, run: str, *, verify: bool = True):
             raise InputFileError(study_dir / MANIFEST_NAME, key, "no reduction file recorded")
         path = run_dir / frec["file"]
         data = _verified_bytes(path, frec, key) if verify else path.read_bytes()
-        yield unpack(data)
+        yield unpack(data, prefix=None if analysis is None else f"{analysis}/")
 
 
 def iter_chunk_tables(study_dir: str | Path, run: str, tables, columns=None, *,

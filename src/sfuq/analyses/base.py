@@ -102,7 +102,7 @@ _NARROW_MIN = 256  # smaller arrays are stored as they are
 
 
 def pack(arrays: dict[str, Any]) -> bytes:
-    """``.npz`` bytes of a flat dict of arrays, compressed (zlib level 1), no pickles.
+    """``.npz`` bytes of a flat dict of arrays, integers compressed (zlib level 1), no pickles.
 
     Large int64 arrays (histogram bins, counts, group indices) are stored in the narrowest
     signed integer type that holds their values and :func:`unpack` restores them: with the
@@ -130,21 +130,30 @@ def pack(arrays: dict[str, Any]) -> bytes:
             items[NARROWED] = np.array(narrowed)
         for k in sorted(items):
             info = zipfile.ZipInfo(k + ".npy", date_time=(1980, 1, 1, 0, 0, 0))
-            info.compress_type = zipfile.ZIP_DEFLATED
-            # the level's attribute is public from Python 3.13
-            setattr(info, "compress_level" if hasattr(info, "compress_level")
-                    else "_compresslevel", 1)
+            # integers and flags compress well (sorted bins, small counts); floating-point
+            # values hardly do, and are stored as they are (no time spent packing them)
+            if items[k].dtype.kind in "biuU" and items[k].nbytes >= 1024:
+                info.compress_type = zipfile.ZIP_DEFLATED
+                # the level's attribute is public from Python 3.13
+                setattr(info, "compress_level" if hasattr(info, "compress_level")
+                        else "_compresslevel", 1)
+            else:
+                info.compress_type = zipfile.ZIP_STORED
             with zf.open(info, "w", force_zip64=True) as fh:
                 np.lib.format.write_array(fh, items[k], allow_pickle=False)
     return buf.getvalue()
 
 
-def unpack(data: bytes) -> dict[str, np.ndarray]:
-    """Inverse of :func:`pack` (also reads the uncompressed files of earlier versions)."""
+def unpack(data: bytes, prefix: str | None = None) -> dict[str, np.ndarray]:
+    """Inverse of :func:`pack` (also reads the uncompressed files of earlier versions); with
+    ``prefix``, only the arrays whose keys start with it."""
     with np.load(io.BytesIO(data), allow_pickle=False) as z:
-        out = {k: z[k] for k in z.files}
-    for k in out.pop(NARROWED, np.array([], dtype=str)).tolist():
-        out[k] = out[k].astype(np.int64)
+        keys = [k for k in z.files if k != NARROWED and (prefix is None or k.startswith(prefix))]
+        out = {k: z[k] for k in keys}
+        narrowed = z[NARROWED].tolist() if NARROWED in z.files else []
+    for k in narrowed:
+        if k in out:
+            out[k] = out[k].astype(np.int64)
     return out
 
 

@@ -38,7 +38,10 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """The command line's parser; with ``only``, just that command's (so that ``sfuq report``
+    does not import the model's compiled kernel, which only ``solve`` needs to build its
+    options)."""
     parser = _Parser(
         prog="sfuq",
         description=(
@@ -51,14 +54,24 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
-    for name in COMMANDS:
+    for name in COMMANDS if only is None else (only,):
         importlib.import_module(f"sfuq.commands.{name}").register(sub)
     return parser
 
 
+def _command_of(argv: list[str]) -> str | None:
+    """The command named by ``argv`` when it is the first argument after the global flags."""
+    for a in argv:
+        if a in ("--debug",):
+            continue
+        return a if a in COMMANDS else None
+    return None
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``sfuq`` script; returns the exit status."""
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser(_command_of(argv))
     args = parser.parse_args(argv)
     try:
         status = args.func(args)

@@ -727,81 +727,85 @@ def compare_studies(study_dirs, out=None, *, labels: list[str] | None = None, rn
         raise SfuqError(f"--conf-level must lie in (0, 1), got {conf_level!r}")
     gen = np.random.default_rng(0 if rng is None else rng)
     parallel = make_parallel(n_jobs)
-    with verified_studies(dirs, partial=partial) as banners:
-        studies = []
-        for d in dirs:
-            manifest, problem = _read_manifest(d)
-            if problem:
-                raise SfuqError(problem)
-            studies.append(_Study(d, manifest))
-        _labels(studies, labels)
-        if out is None:
-            out = Path("reports") / "compare" / "-vs-".join(s.label for s in studies)
-        out = Path(out)
-        if out.resolve() in {d.resolve() for d in dirs}:
-            raise SfuqError(f"{out}: the comparison would overwrite a study's report; give "
-                            "another --out")
-        for s in studies:
-            _read_states(s)
-        out.mkdir(parents=True, exist_ok=True)
-        rep = Report(out, dpi=dpi, figures=figures)
-        body = Report(out, dpi=dpi, figures=figures)
-        left_out: list[str] = []
-        failures: list[str] = []
-        summary: dict[str, Any] = {}
-        children = gen.spawn(3)
-        _ceiling_sections(body, studies, opts, children[0], left_out, summary)
-        _sobol_sections(body, studies, opts, children[1], parallel, left_out, summary)
-        _map_sections(body, studies, left_out, summary)
-        for run, what in (("sensitivity_map", "the sensitivity maps"),
-                          ("frontier", "the technology frontiers"),
-                          ("planets", "the known-planets runs")):
-            having = [s.label for s in studies if run in (s.manifest.get("runs") or {})]
-            if having:
-                left_out.append(f"{what} (not compared; see each study's report): "
-                                + ", ".join(having))
-        for s in studies:
-            for name, err in s.errors.items():
-                failures.append(f"{s.label}: {name} not read: {err}")
-        if not any(k in summary for k in ("quantiles", "rankings", "boundaries")):
-            failures.append("the studies share no run that can be compared (ceiling, sobol "
-                            "or map)")
+    parallel.warm()  # before the locks are taken: the workers must not hold them
+    try:
+        with verified_studies(dirs, partial=partial) as banners:
+            studies = []
+            for d in dirs:
+                manifest, problem = _read_manifest(d)
+                if problem:
+                    raise SfuqError(problem)
+                studies.append(_Study(d, manifest))
+            _labels(studies, labels)
+            if out is None:
+                out = Path("reports") / "compare" / "-vs-".join(s.label for s in studies)
+            out = Path(out)
+            if out.resolve() in {d.resolve() for d in dirs}:
+                raise SfuqError(f"{out}: the comparison would overwrite a study's report; give "
+                                "another --out")
+            for s in studies:
+                _read_states(s)
+            out.mkdir(parents=True, exist_ok=True)
+            rep = Report(out, dpi=dpi, figures=figures)
+            body = Report(out, dpi=dpi, figures=figures)
+            left_out: list[str] = []
+            failures: list[str] = []
+            summary: dict[str, Any] = {}
+            children = gen.spawn(3)
+            _ceiling_sections(body, studies, opts, children[0], left_out, summary)
+            _sobol_sections(body, studies, opts, children[1], parallel, left_out, summary)
+            _map_sections(body, studies, left_out, summary)
+            for run, what in (("sensitivity_map", "the sensitivity maps"),
+                              ("frontier", "the technology frontiers"),
+                              ("planets", "the known-planets runs")):
+                having = [s.label for s in studies if run in (s.manifest.get("runs") or {})]
+                if having:
+                    left_out.append(f"{what} (not compared; see each study's report): "
+                                    + ", ".join(having))
+            for s in studies:
+                for name, err in s.errors.items():
+                    failures.append(f"{s.label}: {name} not read: {err}")
+            if not any(k in summary for k in ("quantiles", "rankings", "boundaries")):
+                failures.append("the studies share no run that can be compared (ceiling, sobol "
+                                "or map)")
 
-        title = "sfuq comparison: " + " vs ".join(s.label for s in studies)
-        for b in banners:
-            if b:
-                rep.para(b)
-        rep.heading(title, 1)
-        generated = datetime.now(UTC).isoformat(timespec="seconds")
-        rep.para(f"Built {generated} by sfuq {__version__} from the stored results of "
-                 + ", ".join(f"{s.label} (`{s.dir}`)" for s in studies)
-                 + f" (no model run); baseline: {studies[0].label}.")
-        rep.heading("Summary")
-        rep.bullets(_summary_lines(studies, summary, opts) or
-                    ["Nothing could be compared; see what was left out."])
-        if left_out or failures:
-            rep.heading("Left out", 3)
-            rep.bullets([*left_out, *failures])
-        rep.heading("What differs")
-        pri = [priors_of(s.manifest)[0] for s in studies]
-        diff = prior_differences(pri, [s.label for s in studies])
-        rep.para("The priors that differ between the studies (distributions as written, in the "
-                 "parameter's unit; `nominal` = not sampled), which explain the differences "
-                 "below, and the settings of each study."
-                 + (" The studies have the same priors." if diff.empty else ""))
-        if not diff.empty:
-            rep.table("prior_differences", diff, "Prior differences.")
-        rep.table("settings", _settings_rows(studies), "Settings of each study.")
-        rep.blocks += body.blocks
-        rep.jobs += body.jobs
-        rep.tables.update(body.tables)
-        rep.figures.update(body.figures)
-        rep.render(parallel)
-    md_path, html_path = out / "report.md", out / "report.html"
-    md_path.write_text(rep.markdown())
-    html_path.write_text(rep.html(title))
-    return {"markdown": md_path, "html": html_path, "tables": out / "tables",
-            "figures": out / "figures", "left_out": left_out, "failures": failures}
+            title = "sfuq comparison: " + " vs ".join(s.label for s in studies)
+            for b in banners:
+                if b:
+                    rep.para(b)
+            rep.heading(title, 1)
+            generated = datetime.now(UTC).isoformat(timespec="seconds")
+            rep.para(f"Built {generated} by sfuq {__version__} from the stored results of "
+                     + ", ".join(f"{s.label} (`{s.dir}`)" for s in studies)
+                     + f" (no model run); baseline: {studies[0].label}.")
+            rep.heading("Summary")
+            rep.bullets(_summary_lines(studies, summary, opts) or
+                        ["Nothing could be compared; see what was left out."])
+            if left_out or failures:
+                rep.heading("Left out", 3)
+                rep.bullets([*left_out, *failures])
+            rep.heading("What differs")
+            pri = [priors_of(s.manifest)[0] for s in studies]
+            diff = prior_differences(pri, [s.label for s in studies])
+            rep.para("The priors that differ between the studies (distributions as written, in the "
+                     "parameter's unit; `nominal` = not sampled), which explain the differences "
+                     "below, and the settings of each study."
+                     + (" The studies have the same priors." if diff.empty else ""))
+            if not diff.empty:
+                rep.table("prior_differences", diff, "Prior differences.")
+            rep.table("settings", _settings_rows(studies), "Settings of each study.")
+            rep.blocks += body.blocks
+            rep.jobs += body.jobs
+            rep.tables.update(body.tables)
+            rep.figures.update(body.figures)
+            rep.render(parallel)
+        md_path, html_path = out / "report.md", out / "report.html"
+        md_path.write_text(rep.markdown())
+        html_path.write_text(rep.html(title))
+        return {"markdown": md_path, "html": html_path, "tables": out / "tables",
+                "figures": out / "figures", "left_out": left_out, "failures": failures}
+    finally:
+        parallel.close()
 
 
 def _summary_lines(studies, summary, opts) -> list[str]:

@@ -307,11 +307,16 @@ def _manifest_digest(manifest: dict[str, Any]) -> str:
 
 
 class Workers:
-    """The report's worker processes (loky): ``map`` for independent analyses, ``submit`` for
+    """The report's worker processes: ``map`` for independent analyses, ``submit`` for
     figures, which are drawn while the next sections compute.
 
     ``n_jobs`` None or -1: all cores; 1: everything in this process. Results never depend on
     it: every task carries its own random generator.
+
+    On Linux the workers are forked from this process once it has imported the analysis and
+    plotting modules (:meth:`warm`), before it holds any thread or lock, so that they start
+    with those modules loaded (importing them again would cost each worker about a second of
+    CPU); elsewhere they are joblib's reusable loky workers.
     """
 
     def __init__(self, n_jobs: int | None):
@@ -319,26 +324,47 @@ class Workers:
 
         self.n = resolve_jobs(-1 if n_jobs is None else n_jobs, "n_jobs")
         self._executor = None
+        self._owned = False
 
     def _pool(self):
         if self._executor is None:
-            # joblib's own reusable loky executor (the one joblib.Parallel and the engine's
-            # loky backend share), not a bare loky one, which joblib could not reuse
-            from joblib.executor import get_memmapping_executor
+            import sys
 
-            # max_nbytes=None: arrays travel pickled, no memory-mapped temporary files (which
-            # loky's resource tracker would report as leaked when the process exits)
-            self._executor = get_memmapping_executor(self.n, max_nbytes=None)
+            if sys.platform.startswith("linux"):
+                import multiprocessing
+                from concurrent.futures import ProcessPoolExecutor
+
+                _warm_worker()  # the children inherit these modules
+                # with "fork" every worker starts at the first task, before the pool's own
+                # thread does
+                self._executor = ProcessPoolExecutor(
+                    self.n, mp_context=multiprocessing.get_context("fork"))
+                self._owned = True
+            else:
+                # joblib's own reusable loky executor (the one joblib.Parallel and the
+                # engine's loky backend share), not a bare loky one, which joblib could not
+                # reuse; max_nbytes=None: arrays travel pickled, no memory-mapped temporary
+                # files (which loky's resource tracker would report as leaked at exit)
+                from joblib.executor import get_memmapping_executor
+
+                self._executor = get_memmapping_executor(self.n, max_nbytes=None)
         return self._executor
 
     def warm(self) -> None:
-        """Start the worker processes now and have each import the analysis and plotting
-        modules, so that this start-up overlaps the caller's own work (the integrity check,
-        the first merges) instead of delaying the first analysis."""
+        """Start the worker processes now (forked with the analysis and plotting modules
+        loaded, or importing them), so that this start-up overlaps the caller's own work (the
+        integrity check, the first merges) instead of delaying the first analysis. Call it
+        before starting threads or taking locks."""
         if self.n > 1:
             pool = self._pool()
             for _ in range(self.n):
                 pool.submit(_warm_worker)
+
+    def close(self) -> None:
+        """Stop the worker processes this object started (joblib's reusable ones stay)."""
+        if self._executor is not None and self._owned:
+            self._executor.shutdown(wait=True)
+        self._executor = None
 
     def __call__(self, fn: Callable, tasks: list) -> list:
         """``[fn(t) for t in tasks]``, on the workers when there are several tasks."""
@@ -357,6 +383,8 @@ def _warm_worker() -> None:
     """Import what the report's tasks need (the task of :meth:`Workers.warm`)."""
     import matplotlib.figure  # noqa: F401
     import scipy.stats  # noqa: F401
+    import seaborn  # noqa: F401
+    from SALib.analyze import delta, pawn, rsa  # noqa: F401
 
     from . import analyses, sensitivity  # noqa: F401
 
@@ -546,8 +574,11 @@ def build_report(
                 conf_level=conf_level, convergence_target=convergence_target, dpi=dpi,
                 figures=figures, parallel=parallel)
     verify = load_run is None
-    with verified_studies([study_dir], partial=partial, verify=verify) as (banner,):
-        return _build_report(study_dir, out, banner, verified=verify, **opts)
+    try:
+        with verified_studies([study_dir], partial=partial, verify=verify) as (banner,):
+            return _build_report(study_dir, out, banner, verified=verify, **opts)
+    finally:
+        parallel.close()
 
 
 def _build_report(study_dir: Path, out, banner: str | None, *, verified: bool, load_run, rng,

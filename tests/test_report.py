@@ -420,3 +420,41 @@ def test_the_help_of_report_and_compare_shows_the_defaults_the_analyses_use():
                    if a.dest in ("seed", "n_boot", "num_resamples", "conf_level"))
     assert "default 1000" in helps["compare"]["n_boot"]
     assert "[analyses] n_boot, else 1000" in helps["report"]["n_boot"]
+
+
+def test_the_report_stops_the_workers_it_started(tmp_path):
+    """Run from a single-threaded process (as the command line is), the report forks its
+    worker processes (on Linux) and they are gone when it returns, so that they hold neither
+    memory nor the results directory's lock. In a fresh interpreter, since this one may hold
+    other tests' threads (then the report uses joblib's loky workers instead)."""
+    import subprocess
+    import sys
+
+    from sfuq.runner import run_study
+    from sfuq.study import load_study
+
+    run_study(load_study("studies/smoke.toml").with_samples(8), tmp_path / "a", quiet=True)
+    code = f"""
+import sys, threading, psutil
+from concurrent.futures import ProcessPoolExecutor
+import sfuq.report as report
+made = []
+class Spy(report.Workers):
+    def _pool(self):
+        ex = super()._pool()
+        made.append(type(ex))
+        return ex
+report.make_parallel = Spy
+assert threading.active_count() == 1
+res = report.build_report({str(tmp_path / "a")!r}, n_jobs=2, n_boot=20)
+assert not res["failures"], res["failures"]
+if sys.platform.startswith("linux"):
+    assert made and all(t is ProcessPoolExecutor for t in made), made
+left = [p for p in psutil.Process().children(recursive=True)
+        if p.is_running() and p.status() != psutil.STATUS_ZOMBIE]
+assert not left or not sys.platform.startswith("linux"), left
+print("ok")
+"""
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 0 and r.stdout.strip().endswith("ok"), r.stderr[-2000:]

@@ -313,10 +313,10 @@ class Workers:
     ``n_jobs`` None or -1: all cores; 1: everything in this process. Results never depend on
     it: every task carries its own random generator.
 
-    On Linux the workers are forked from this process once it has imported the analysis and
-    plotting modules (:meth:`warm`), before it holds any thread or lock, so that they start
-    with those modules loaded (importing them again would cost each worker about a second of
-    CPU); elsewhere they are joblib's reusable loky workers.
+    On Linux, from a process with no other thread, the workers are forked once this process
+    has imported the analysis and plotting modules (:meth:`warm`), before it takes any lock,
+    so that they start with those modules loaded (importing them again would cost each worker
+    about a second of CPU); otherwise they are joblib's reusable loky workers.
     """
 
     def __init__(self, n_jobs: int | None):
@@ -329,8 +329,12 @@ class Workers:
     def _pool(self):
         if self._executor is None:
             import sys
+            import threading
 
-            if sys.platform.startswith("linux"):
+            # fork only a process that has no other thread (the command line does not; a
+            # notebook's kernel, or a program with a Dask client, does): a thread holding a
+            # lock at the fork would leave it held for ever in the child
+            if sys.platform.startswith("linux") and threading.active_count() == 1:
                 import multiprocessing
                 from concurrent.futures import ProcessPoolExecutor
 

@@ -114,6 +114,62 @@ def test_ceiling_finds_a_tooth_narrower_than_the_tolerance():
     assert solve(grid, 0.1, p).feasible.all()
 
 
+# Draws far outside the default priors (uniform over a wide box, 100 bar) where the stage count
+# falls below the tracked one and the vehicle with the smaller count is already infeasible
+# where the tooth began: the search bisects the mass where n* first falls (the kernel's
+# _fewer_stages) instead of tracking the smaller count from there.
+FEWER_STAGES_BISECTED = [
+    {"structural_fraction": 0.11680154793116494, "isp_upper": 456.82801570329053,
+     "isp_lower": 362.98725238698796, "drag_coefficient": 1.8023149184560525,
+     "stage_reliability": 0.6318813270695414, "thrust_to_weight": 2.488227936877018,
+     "pump_pressure_rise": 220.26030112267648, "mass_radius_exponent": 0.37323352410369587},
+    {"structural_fraction": 0.21946801188134032, "isp_upper": 315.6201440613833,
+     "isp_lower": 247.0641838800435, "drag_coefficient": 0.48991089994613435,
+     "stage_reliability": 0.9801298491611825, "thrust_to_weight": 4.404538584124764,
+     "pump_pressure_rise": 158.41401903832244, "mass_radius_exponent": 0.36517493066564366},
+    {"structural_fraction": 0.25263314347075333, "isp_upper": 844.0728024295934,
+     "isp_lower": 318.81449658274994, "drag_coefficient": 1.5929883297020238,
+     "stage_reliability": 0.9664595645583638, "thrust_to_weight": 3.088747509839515,
+     "pump_pressure_rise": 385.47936232312185, "mass_radius_exponent": 0.1890903749263924},
+]
+
+
+@pytest.mark.parametrize("kw", FEWER_STAGES_BISECTED)
+def test_ceiling_bisects_where_the_stage_count_falls(kw):
+    """The branch is taken (followed in the search's Python function, whose compiled helpers
+    are the kernel's) and the ceiling is still the first infeasible mass of a fine scan."""
+    import math
+
+    from sfuq import _kernel as K
+
+    p = Params(**kw)
+    v = np.array([1.0, 100.0] + [float(getattr(p, n)) for n in K.PARAM_INPUTS] + [math.nan])
+    w = K.make_work(int(v[K.MAX_STAGES_INPUT]))
+    bisected = []
+    helper = K._fewer_stages
+
+    def spy(v, reliability, mu, n, n_seen, at, tol, w):
+        if K._margin(v, mu, reliability, n_seen, w.copy())[0] < 0.0:
+            bisected.append(mu)
+        return helper(v, reliability, mu, n, n_seen, at, tol, w)
+
+    search = K._ceiling_one.py_func
+    saved = search.__globals__["_fewer_stages"]
+    search.__globals__["_fewer_stages"] = spy
+    try:
+        lo, hi = MASS_SEARCH_RANGE
+        py_mass, _ = search(v, True, lo, hi, CEILING_TOL, w)
+    finally:
+        search.__globals__["_fewer_stages"] = saved
+    assert bisected
+    cm = float(ceiling(100.0, p).mass)
+    assert cm == pytest.approx(py_mass, abs=1e-12)
+    assert not solve(cm, 100.0, p).feasible
+    grid = np.arange(MASS_SEARCH_RANGE[0], cm - CEILING_TOL, CEILING_TOL / 5)
+    scan = solve(grid, 100.0, p)
+    assert scan.feasible.all(), grid[~scan.feasible][:3]
+
+
 def test_nominal_ceilings_are_bracketed_to_the_tolerance():
     c = ceiling(np.array([0.1, 1.0, 10.0]))
     # docs/model.md: 11.58, 11.58 and 11.56 Earth masses

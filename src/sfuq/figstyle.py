@@ -83,3 +83,41 @@ def two_panels(width: float = 11.0, height: float = 4.2):
     margins(fig, left=0.75, right=0.15, bottom=0.6, top=0.7, wspace=0.22)
     ax1, ax2 = fig.subplots(1, 2)
     return fig, ax1, ax2
+
+
+def per_output_panels(table, ncols: int, *, per_name: float = 0.55, min_width: float = 4.5,
+                      height: float = 3.4):
+    """Bar-chart panels of a long table of indices, one per output.
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        Columns ``output`` and ``parameter`` (and the indices to draw), one row per pair.
+    ncols : int
+        Panels per row.
+    per_name, min_width, height : float
+        A panel is ``max(min_width, per_name * parameters + 1.5)`` inches wide and ``height``
+        inches tall.
+
+    Returns
+    -------
+    (Figure, list of (Axes, str, DataFrame), numpy.ndarray)
+        The figure; per output its axes, its name and its rows indexed by parameter in
+        first-seen order (the axes' x order, names slanted under each panel); the bar
+        positions. Call ``axes[0].legend`` and ``fig.suptitle`` on the result.
+    """
+    import numpy as np
+
+    outputs = list(dict.fromkeys(table["output"]))
+    names = list(dict.fromkeys(table["parameter"]))
+    fig, axes = bar_panels(len(outputs), ncols, max(min_width, per_name * len(names) + 1.5),
+                           height)
+    x = np.arange(len(names))
+    labels = [n.replace("_", " ") for n in names]
+    panels = []
+    for ax, out in zip(axes, outputs, strict=False):
+        ax.set_xticks(x, labels, rotation=35, ha="right", fontsize="small")
+        ax.axhline(0, color="0.3", lw=0.8)
+        panels.append((ax, out, table[table["output"] == out].set_index("parameter")
+                       .reindex(names)))
+    return fig, panels, x

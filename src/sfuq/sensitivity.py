@@ -29,7 +29,7 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from .errors import SfuqError
-from .figstyle import bar_panels, two_panels
+from .figstyle import per_output_panels, two_panels
 from .outputs import as_float
 
 __all__ = [
@@ -850,19 +850,12 @@ def plot_sobol_bars(indices: pd.DataFrame, *, ncols: int = 2,
         A constant output (NaN indices) gets an empty panel marked "indices undefined".
     """
     titles = titles or {}
-    outputs = list(dict.fromkeys(indices["output"]))
-    names = list(dict.fromkeys(indices["parameter"]))
-    fig, axes = bar_panels(len(outputs), ncols, max(4.5, 0.55 * len(names) + 1.5), 3.4)
-    x = np.arange(len(names))
-    for ax, out in zip(axes, outputs, strict=False):
-        t = indices[indices["output"] == out].set_index("parameter").reindex(names)
+    fig, panels, x = per_output_panels(indices, ncols)
+    for ax, out, t in panels:
         ax.bar(x - 0.2, t["S1"], 0.4, yerr=t["S1_conf"], capsize=2, color="#4c72b0",
                label="first order $S_1$")
         ax.bar(x + 0.2, t["ST"], 0.4, yerr=t["ST_conf"], capsize=2, color="#dd8452",
                label="total order $S_T$")
-        ax.axhline(0, color="0.3", lw=0.8)
-        ax.set_xticks(x, [n.replace("_", " ") for n in names], rotation=35, ha="right",
-                      fontsize="small")
         ax.set_ylabel("Sobol' index [-]")
         lo = (t["S1"] - t["S1_conf"]).to_numpy(dtype=float)
         hi = (t["ST"] + t["ST_conf"]).to_numpy(dtype=float)
@@ -874,7 +867,7 @@ def plot_sobol_bars(indices: pd.DataFrame, *, ncols: int = 2,
             ax.text(0.5, 0.5, "indices undefined\n(constant output)", transform=ax.transAxes,
                     ha="center", va="center", color="0.4")
         ax.set_title(titles.get(out, out), fontsize="medium")
-    axes[0].legend(fontsize="small", loc="upper left")
+    panels[0][0].legend(fontsize="small", loc="upper left")
     fig.suptitle("Sobol' indices with confidence half-widths")
     return fig
 

@@ -34,6 +34,7 @@ import pandas as pd
 from ..errors import SfuqError
 from ..sketch import HistogramSum, LogHistogram
 from .base import Analysis, ReportContext, grid_index
+from .common import exact_run, run_pressures
 
 ALPHA = 1.0e-4
 """Relative accuracy of the sketched boundaries (0.001 Earth masses at 10 Earth masses, the
@@ -310,21 +311,6 @@ def consistency_table(counts: np.ndarray, n: np.ndarray, masses: np.ndarray,
 # The analysis
 
 
-def _pressures(columns, info) -> np.ndarray:
-    grid = info.get("pressures")
-    if grid is None:
-        return np.unique(np.asarray(columns["surface_pressure"], dtype=float))
-    return np.asarray(grid, dtype=float)
-
-
-def exact_run(info, n_rows: int) -> bool:
-    """Whether a run is small enough for its reductions to keep every crossing mass."""
-    from .spread import EXACT_LIMIT
-
-    samples = info.get("samples")
-    return (samples if samples is not None else n_rows) <= EXACT_LIMIT
-
-
 def grid_crosscheck(b: pd.DataFrame, grid: pd.DataFrame | None, levels) -> pd.DataFrame:
     """Add ``mass_at_<p>_grid`` (the map grid's interpolation, :func:`sfuq.maps.
     envelope_boundaries`) and ``mass_at_<p>_grid_diff`` (grid - exact) [Earth masses] to a
@@ -360,7 +346,7 @@ class Boundaries(Analysis):
 
     def reduce(self, columns, info):
         columns = columns["ceilings"]
-        pressures = _pressures(columns, info)
+        pressures = run_pressures(columns, info)
         g = grid_index(columns["surface_pressure"], pressures, "ceilings table surface_pressure")
         floor = columns.get("floor")
         c = np.asarray(columns["ceiling"], dtype=float)

@@ -187,3 +187,21 @@ class OutputFold:
                            columns=self.names, copy=False)
         out.attrs["skipped"] = self.skipped
         return out
+
+
+def run_pressures(columns: dict, info: dict) -> np.ndarray:
+    """The surface pressures [bar] of a run: its record's ``pressures`` grid, else the distinct
+    pressures of the chunk's ``surface_pressure`` column."""
+    grid = info.get("pressures")
+    if grid is None:
+        return np.unique(np.asarray(columns["surface_pressure"], dtype=float))
+    return np.asarray(grid, dtype=float)
+
+
+def exact_run(info: dict, n_rows: int) -> bool:
+    """Whether a run is small enough (at most :data:`sfuq.analyses.spread.EXACT_LIMIT`
+    samples; ``n_rows`` when its record does not say) for its reductions to keep every value."""
+    from .spread import EXACT_LIMIT
+
+    samples = info.get("samples")
+    return (samples if samples is not None else n_rows) <= EXACT_LIMIT

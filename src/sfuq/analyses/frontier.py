@@ -38,6 +38,7 @@ from matplotlib.figure import Figure
 from ..errors import SfuqError
 from ..figstyle import margins
 from .base import Analysis, ReportContext, binding_codes, grid_index
+from .common import run_pressures
 
 __all__ = ["Frontier", "frontier_tables", "requirement", "plot_frontier", "summary_lines"]
 
@@ -57,8 +58,7 @@ class Frontier(Analysis):
         from ..spread import _check_values
 
         c = columns["ceilings"]
-        pressures = np.asarray(info.get("pressures") if info.get("pressures") is not None
-                               else np.unique(c["surface_pressure"]), dtype=float)
+        pressures = run_pressures(c, info)
         return {
             "pressures": pressures,
             "sample": np.asarray(c["sample"], dtype=np.int64),

@@ -93,12 +93,8 @@ class Map(Analysis):
             **hist.to_arrays("launch_mass"),
         }
         if ceilings is not None and "floor" in ceilings:
-            from .boundaries import (
-                consistency_reduction,
-                crossing_reduction,
-                exact_run,
-                replicates_of,
-            )
+            from .boundaries import consistency_reduction, crossing_reduction, replicates_of
+            from .common import exact_run
 
             j = grid_index(ceilings["surface_pressure"], pressures,
                            "ceilings table surface_pressure")

@@ -196,15 +196,15 @@ class Regional(Analysis):
 
     def reduce(self, columns, info):
         from ..params import PARAMETERS
-        from .spread import _exact, _pressures
+        from .common import exact_run, run_pressures
 
         c = columns["ceilings"]
         names = [n for n in PARAMETERS if n in c]
-        pressures = _pressures(c, info)
+        pressures = run_pressures(c, info)
         s, x, ceil = _by_sample(c, names, pressures)
         out: dict[str, Any] = {"names": np.array(names, dtype=str), "pressures": pressures,
                                "n": np.array(s.size, dtype=np.int64)}
-        if _exact(info, s.size):
+        if exact_run(info, s.size):
             out.update(sample=s, x=x, ceiling=ceil)
             return out
         keep = s < SUBSAMPLE

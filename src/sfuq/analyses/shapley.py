@@ -40,7 +40,7 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from ..errors import SfuqError
-from ..figstyle import bar_panels, two_panels
+from ..figstyle import per_output_panels, two_panels
 from .base import Analysis, ReportContext
 from .common import OutputFold
 
@@ -654,9 +654,11 @@ def summary_lines(summary: dict) -> list[str]:
 # Figures
 
 
-def _ticks(ax, names):
-    ax.set_xticks(np.arange(len(names)), [n.replace("_", " ") for n in names], rotation=35,
-                  ha="right", fontsize="small")
+def _sh_err(t: pd.DataFrame) -> np.ndarray:
+    """Error bars (below, above) of the Shapley effects from their interval [-]."""
+    sh = t["Sh"].to_numpy(dtype=float)
+    return np.clip(np.vstack([sh - t["Sh_low"].to_numpy(dtype=float),
+                              t["Sh_high"].to_numpy(dtype=float) - sh]), 0, None)
 
 
 def plot_shapley_bars(effects: pd.DataFrame, *, ncols: int = 2,
@@ -678,18 +680,10 @@ def plot_shapley_bars(effects: pd.DataFrame, *, ncols: int = 2,
     matplotlib.figure.Figure
     """
     titles = titles or {}
-    outputs = list(dict.fromkeys(effects["output"]))
-    names = list(dict.fromkeys(effects["parameter"]))
-    fig, axes = bar_panels(len(outputs), ncols, max(4.5, 0.55 * len(names) + 1.5), 3.4)
-    x = np.arange(len(names))
-    for ax, out in zip(axes, outputs, strict=False):
-        t = effects[effects["output"] == out].set_index("parameter").reindex(names)
+    fig, panels, x = per_output_panels(effects, ncols)
+    for ax, out, t in panels:
         sh = t["Sh"].to_numpy(dtype=float)
-        err = np.vstack([sh - t["Sh_low"].to_numpy(dtype=float),
-                         t["Sh_high"].to_numpy(dtype=float) - sh])
-        ax.bar(x, sh, 0.6, yerr=np.clip(err, 0, None), capsize=2, color="#55a868")
-        ax.axhline(0, color="0.3", lw=0.8)
-        _ticks(ax, names)
+        ax.bar(x, sh, 0.6, yerr=_sh_err(t), capsize=2, color="#55a868")
         ax.set_ylabel("Shapley effect Sh [-]")
         if not np.isfinite(sh).any():
             ax.text(0.5, 0.5, "effects undefined\n(constant output)", transform=ax.transAxes,
@@ -719,25 +713,17 @@ def plot_shapley_sobol(side: pd.DataFrame, *, ncols: int = 2,
     matplotlib.figure.Figure
     """
     titles = titles or {}
-    outputs = list(dict.fromkeys(side["output"]))
-    names = list(dict.fromkeys(side["parameter"]))
-    fig, axes = bar_panels(len(outputs), ncols, max(5.0, 0.75 * len(names) + 1.5), 3.6)
-    x = np.arange(len(names))
-    for ax, out in zip(axes, outputs, strict=False):
-        t = side[side["output"] == out].set_index("parameter").reindex(names)
-        sh = t["Sh"].to_numpy(dtype=float)
-        sh_err = np.clip(np.vstack([sh - t["Sh_low"].to_numpy(dtype=float),
-                                    t["Sh_high"].to_numpy(dtype=float) - sh]), 0, None)
+    fig, panels, x = per_output_panels(side, ncols, per_name=0.75, min_width=5.0, height=3.6)
+    for ax, out, t in panels:
         ax.bar(x - 0.27, t["S1"], 0.27, yerr=t["S1_conf"], capsize=2, color="#4c72b0",
                label="first order $S_1$")
-        ax.bar(x, sh, 0.27, yerr=sh_err, capsize=2, color="#55a868", label="Shapley $Sh$")
+        ax.bar(x, t["Sh"].to_numpy(dtype=float), 0.27, yerr=_sh_err(t), capsize=2,
+               color="#55a868", label="Shapley $Sh$")
         ax.bar(x + 0.27, t["ST"], 0.27, yerr=t["ST_conf"], capsize=2, color="#dd8452",
                label="total order $S_T$")
-        ax.axhline(0, color="0.3", lw=0.8)
-        _ticks(ax, names)
         ax.set_ylabel("index [-]")
         ax.set_title(titles.get(out, out), fontsize="medium")
-    axes[0].legend(fontsize="small", loc="upper left")
+    panels[0][0].legend(fontsize="small", loc="upper left")
     fig.suptitle("First-order, Shapley and total indices (independent priors)")
     return fig
 

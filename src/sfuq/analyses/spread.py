@@ -22,6 +22,7 @@ import pandas as pd
 from ..errors import SfuqError
 from ..sketch import LogHistogram
 from .base import Analysis, ReportContext, binding_codes, grid_index
+from .common import exact_run, run_pressures
 
 EXACT_LIMIT = 1 << 20
 """Largest number of samples of a ceiling run whose ceilings the reductions keep exactly."""
@@ -29,18 +30,6 @@ EXACT_LIMIT = 1 << 20
 ALPHA = 1.0e-4
 """Relative accuracy of the sketched ceiling quantiles (0.001 Earth masses at 10 Earth masses,
 the width of the ceiling search's final bracket)."""
-
-
-def _pressures(columns, info) -> np.ndarray:
-    grid = info.get("pressures")
-    if grid is None:
-        return np.unique(np.asarray(columns["surface_pressure"], dtype=float))
-    return np.asarray(grid, dtype=float)
-
-
-def _exact(info, n_rows: int) -> bool:
-    samples = info.get("samples")
-    return (samples if samples is not None else n_rows) <= EXACT_LIMIT
 
 
 def chan_merge(a: dict[str, np.ndarray], b: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
@@ -81,7 +70,7 @@ class Spread(Analysis):
         thresholds = np.array(sorted(REFERENCE_MASSES), dtype=float)
         # a ceiling at the lower end of the search: infeasible already there (censored below)
         lower = float(((info.get("ceiling_search") or {}).get("mass_range") or [0.0])[0])
-        pressures = _pressures(columns, info)
+        pressures = run_pressures(columns, info)
         k = pressures.size
         c = _check_values(np.asarray(columns["ceiling"], dtype=float), "ceiling")
         g = grid_index(columns["surface_pressure"], pressures, "ceilings table surface_pressure")
@@ -116,7 +105,7 @@ class Spread(Analysis):
                 **LogHistogram.from_values(c, rg, reps * k, ALPHA, what="ceiling"
                                            ).to_arrays("rep.hist"),
             })
-        if _exact(info, c.size):
+        if exact_run(info, c.size):
             out["values"] = c
             out["groups"] = g.astype(np.int32)
             out["binding_codes"] = b.astype(np.int8)

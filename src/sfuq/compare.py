@@ -255,7 +255,9 @@ def _read_states(study: _Study) -> None:
         if a.name not in COMPARED or (runs.get(a.run) or {}).get("status") != "complete":
             continue
         try:
-            study.states[a.name], _ = _merged_state(study.dir, study.manifest, a, None, False)
+            # checked against the manifest already, under the lock (verified_studies)
+            study.states[a.name], _ = _merged_state(study.dir, study.manifest, a, None, False,
+                                                    verified=True)
         except (SfuqError, OSError, KeyError) as exc:
             study.errors[a.name] = str(exc)
 
@@ -369,7 +371,13 @@ def _ceiling_sections(rep, studies, opts, rng, left_out, summary) -> None:
         rep.para("The studies share no surface pressure of their `ceiling` runs.")
         return
     cl = opts["conf_level"]
-    tables = {s.label: Spread().spread_table(s.states["spread"], opts, rng.spawn(1)[0])
+    # the quantile intervals of these tables are read only when a study has QMC replicates
+    # (combined by MOVER); otherwise the differences take their own bootstrap below, and the
+    # tables' percentile bootstrap would be thrown away (n_boot 0)
+    any_replicates = any(s.states["spread"].get("rep") is not None for s in have)
+    n_boot = opts["n_boot"] if any_replicates else 0
+    tables = {s.label: Spread().spread_table(s.states["spread"], dict(opts, n_boot=n_boot),
+                                             rng.spawn(1)[0])
               for s in have}
     rows, prob_rows = [], []
     methods, prob_methods = set(), set()
@@ -794,10 +802,7 @@ def compare_studies(study_dirs, out=None, *, labels: list[str] | None = None, rn
             if not diff.empty:
                 rep.table("prior_differences", diff, "Prior differences.")
             rep.table("settings", _settings_rows(studies), "Settings of each study.")
-            rep.blocks += body.blocks
-            rep.jobs += body.jobs
-            rep.tables.update(body.tables)
-            rep.figures.update(body.figures)
+            rep.extend(body)
             rep.render(parallel)
         md_path, html_path = out / "report.md", out / "report.html"
         md_path.write_text(rep.markdown())

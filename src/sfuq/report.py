@@ -123,6 +123,13 @@ class Report:
         self.figures[name] = path
         self.blocks.append(("figure", name, path, caption))
 
+    def extend(self, other: Report) -> None:
+        """Append ``other``'s blocks, figures being drawn and files after this report's."""
+        self.blocks += other.blocks
+        self.jobs += other.jobs
+        self.tables.update(other.tables)
+        self.figures.update(other.figures)
+
     def render(self, parallel: Callable[[Callable, list], list] | None = None) -> None:
         """Draw every figure not yet drawn and wait for those being drawn."""
         jobs, self.jobs = self.jobs, []
@@ -702,10 +709,7 @@ def _build_report(study_dir: Path, out, banner: str | None, *, verified: bool, l
                 summary.setdefault(k, []).extend(v)
             else:
                 summary[k] = v
-        body.blocks += res.body.blocks
-        body.jobs += res.body.jobs
-        body.tables.update(res.body.tables)
-        body.figures.update(res.body.figures)
+        body.extend(res.body)
         computed += res.computed
         if res.source is not None:
             sources[analysis.run] = res.source
@@ -753,10 +757,7 @@ def _build_report(study_dir: Path, out, banner: str | None, *, verified: bool, l
     from .scenario import priors_blocks
 
     priors_blocks(rep, manifest)
-    rep.blocks += body.blocks
-    rep.jobs += body.jobs
-    rep.tables.update(body.tables)
-    rep.figures.update(body.figures)
+    rep.extend(body)
     rep.heading("Manifest")
     if manifest:
         rep.para("The run's manifest (per-chunk records summarized; the full file is "

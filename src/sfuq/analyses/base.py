@@ -114,7 +114,7 @@ def pack(arrays: dict[str, Any]) -> bytes:
 
     buf = io.BytesIO()
     narrowed = []
-    with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED, compresslevel=1) as zf:
+    with zipfile.ZipFile(buf, "w") as zf:  # each entry sets its own compression
         items = {k: np.asarray(arrays[k]) for k in arrays}
         for k in sorted(items):
             a = items[k]

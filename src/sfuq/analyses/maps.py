@@ -256,7 +256,7 @@ class Map(Analysis):
                 "study stores none, so that map is not drawn."
             )
         self._summary(ctx, state, t, grid_b, exact_b, n_masses)
-        self._consistency(rep, state, ctx)
+        self._consistency(rep, state, ctx, t)
 
     def _figures(self, rep, t, exact_b) -> None:
         from .. import maps
@@ -309,7 +309,7 @@ class Map(Analysis):
             f"Map: at least {ctx.summary['map']['n_min']} samples per cell; largest binomial "
             f"standard error {fmt(ctx.summary['map']['max_se'])}.")
 
-    def _consistency(self, rep, state, ctx: ReportContext) -> None:
+    def _consistency(self, rep, state, ctx: ReportContext, t: pd.DataFrame) -> None:
         """The check that every solved vehicle is spacefaring exactly for floor <= M < ceiling;
         raises SfuqError (after writing its table) on an unexplained disagreement."""
         from .boundaries import consistency_table
@@ -323,7 +323,6 @@ class Map(Analysis):
             return
         counts = state["consistency"]
         n = state["n"]
-        t = self.map_table(state)  # the cells' standard errors as the map reports them
         k = state["surface_pressure"].size
         se_of = {(float(a), float(b)): float(v) for a, b, v in
                  zip(t["planet_mass"], t["surface_pressure"], t["probability_se"], strict=True)}

@@ -20,7 +20,7 @@ import numpy as np
 import pandas as pd
 
 from ..errors import SfuqError
-from ..sketch import LogHistogram
+from ..sketch import HistogramSum, LogHistogram
 from .base import Analysis, ReportContext, binding_codes, grid_index
 from .common import exact_run, run_pressures
 
@@ -110,7 +110,7 @@ class Spread(Analysis):
             out["groups"] = g.astype(np.int32)
             out["binding_codes"] = b.astype(np.int8)
             if reps > 1:
-                out["replicate"] = replicate_of(columns["sample"], info).astype(np.int32)
+                out["replicate"] = rep.astype(np.int32)
         return out
 
     def merge(self, parts, info):
@@ -132,28 +132,38 @@ class Spread(Analysis):
                        "moments": {"count": p["rep.moments.count"],
                                    "mean": p["rep.moments.mean"], "m2": p["rep.moments.m2"]},
                        "hist": LogHistogram.from_arrays(p, "rep.hist")}
+            if rep is not None:
+                rep_hist, rep["hist"] = rep["hist"], None
             if state is None:
                 state = {"pressures": np.asarray(p["pressures"], dtype=float), "n": p["n"],
-                         "binding": p["binding"], "moments": mom, "hist": hist,
+                         "binding": p["binding"], "moments": mom, "hist": HistogramSum(),
                          "thresholds": np.asarray(p["thresholds"]), "below": p["below"],
                          "rep": rep, "lower_bound": float(p["lower_bound"]),
                          "censored_below": p["censored_below"]}
+                state["hist"].add(hist)
+                if rep is not None:
+                    rep["hist"] = HistogramSum()
+                    rep["hist"].add(rep_hist)
                 continue
             state["below"] = state["below"] + p["below"]
             state["censored_below"] = state["censored_below"] + p["censored_below"]
             if rep is not None:
                 r0 = state["rep"]
+                r0["hist"].add(rep_hist)
                 state["rep"] = {"n": r0["n"] + rep["n"], "below": r0["below"] + rep["below"],
                                 "moments": chan_merge(r0["moments"], rep["moments"]),
-                                "hist": r0["hist"].merge(rep["hist"])}
+                                "hist": r0["hist"]}
             if not np.array_equal(state["pressures"], p["pressures"]):
                 raise SfuqError("ceiling reductions of different pressure grids cannot merge")
             state["n"] = state["n"] + p["n"]
             state["binding"] = state["binding"] + p["binding"]
             state["moments"] = chan_merge(state["moments"], mom)
-            state["hist"] = state["hist"].merge(hist)
+            state["hist"].add(hist)
         if state is None:
             raise SfuqError("ceiling run: no chunk to merge")
+        state["hist"] = state["hist"].result()
+        if state["rep"] is not None:
+            state["rep"]["hist"] = state["rep"]["hist"].result()
         if values and sum(v.size for v in values) == int(state["n"].sum()):
             state["values"] = np.concatenate(values)
             state["groups"] = np.concatenate(groups)

@@ -38,6 +38,7 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from . import __version__
+from .analyses.common import nearest_1_bar
 from .errors import SfuqError
 
 __all__ = ["compare_studies", "quantile_difference", "proportion_difference",
@@ -822,7 +823,7 @@ def _summary_lines(studies, summary, opts) -> list[str]:
     q = summary.get("quantiles")
     if q is not None and len(q):
         p = q["surface_pressure"].to_numpy(dtype=float)
-        p0 = p[np.argmin(np.abs(np.log(np.maximum(p, 1e-12))))]
+        p0 = p[nearest_1_bar(p)]
         for other, g in q[q["surface_pressure"] == p0].groupby("study", sort=False):
             med = g[g["quantile"] == 0.5].iloc[0]
             lines.append(
@@ -833,7 +834,7 @@ def _summary_lines(studies, summary, opts) -> list[str]:
     pr = summary.get("probabilities")
     if pr is not None and len(pr):
         p = pr["surface_pressure"].to_numpy(dtype=float)
-        p0 = p[np.argmin(np.abs(np.log(np.maximum(p, 1e-12))))]
+        p0 = p[nearest_1_bar(p)]
         for other, g in pr[pr["surface_pressure"] == p0].groupby("study", sort=False):
             parts = [f"P(ceiling < {r['threshold']:g}) {fmt(r[base])} -> {fmt(r['value'])} "
                      f"({cl} interval of the change {fmt(r['low'])} to {fmt(r['high'])})"
@@ -862,7 +863,7 @@ def _summary_lines(studies, summary, opts) -> list[str]:
     b = summary.get("boundaries")
     if b is not None and len(b):
         p = b["surface_pressure"].to_numpy(dtype=float)
-        p0 = p[np.argmin(np.abs(np.log(np.maximum(p, 1e-12))))]
+        p0 = p[nearest_1_bar(p)]
         row = b[(b["surface_pressure"] == p0) & (b["level"] == 0.5)]
         if len(row):
             r = row.iloc[0]

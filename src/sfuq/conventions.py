@@ -111,3 +111,10 @@ class KeySpec:
     allowed: str
     meaning: str
     unit: str = ""
+
+
+ANALYSIS_DEFAULTS = {"n_boot": 1000, "num_resamples": 100, "conf_level": 0.95,
+                     "convergence_target": 0.05}
+"""Defaults of the report's analysis options where neither the call nor the study's
+``[analyses]`` table sets them: bootstrap resamples of the ceiling quantiles, SALib's Sobol'
+resamples, confidence level [-], target confidence half-width of the Sobol' indices [-]."""

@@ -222,11 +222,14 @@ def clip_rule(value: float) -> str:
     return f"clip:{short if float(short) == value else repr(float(value))}"
 
 
+def default_nonfinite(quantity: str) -> str:
+    """The non-finite rule an output gets when its table names none: ``clip`` (at the
+    ceiling search's bound) for the ceiling, which is censored there, ``error`` otherwise."""
+    return "clip" if quantity == "ceiling" else "error"
+
+
 def _quantity(r, key: str, allowed: tuple[str, ...]) -> Quantity:
-    q = r.string(key, choices=None)
-    if q not in allowed:
-        r.fail(key, f"{q!r} is not one of: {', '.join(allowed)}")
-    return QUANTITIES[q]
+    return QUANTITIES[r.string(key, choices=allowed)]
 
 
 def parse_output(r) -> dict[str, Any]:
@@ -271,7 +274,7 @@ def parse_output(r) -> dict[str, Any]:
     if transform == "log10" and q.kind == "boolean":
         r.fail("transform", f"log10 of {q.name}, which is 0 or 1, is not finite: use "
                "transform = \"none\"")
-    default_rule = "clip" if q.name == "ceiling" else "error"
+    default_rule = default_nonfinite(q.name)
     rule = r.string("nonfinite", default_rule, choices=NONFINITE_RULES)
     clip = None
     if r.has("clip"):
@@ -320,7 +323,7 @@ def sobol_rule(spec, ceiling_clip: float) -> str:
     """The rule :func:`sfuq.sensitivity.check_finite` applies to a Sobol' output: ``error``,
     or ``clip:<value>`` in the units of the transformed output (a ceiling without its own clip
     value is clipped at ``ceiling_clip`` [Earth masses])."""
-    rule = spec.nonfinite or ("clip" if spec.column == "ceiling" else "error")
+    rule = spec.nonfinite or default_nonfinite(spec.column)
     if rule == "error":
         return "error"
     value = spec.clip if spec.clip is not None else ceiling_clip
@@ -330,7 +333,7 @@ def sobol_rule(spec, ceiling_clip: float) -> str:
 def spec_config(spec) -> dict[str, Any]:
     """The JSON record of a :class:`sfuq.sensitivity.OutputSpec` (as :func:`parse_output`)."""
     q = QUANTITIES.get(spec.column)
-    rule = spec.nonfinite or ("clip" if spec.column == "ceiling" else "error")
+    rule = spec.nonfinite or default_nonfinite(spec.column)
     return {"name": spec.name, "quantity": spec.column, "table": spec.table,
             "planet_mass": spec.planet_mass, "surface_pressure": spec.surface_pressure,
             "transform": "log10" if spec.log10 else "none", "nonfinite": rule,

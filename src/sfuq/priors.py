@@ -109,7 +109,6 @@ _U_HIGH = 1.0 - 2.0**-53
 
 _META_KEYS = ("dist", "unit", "source", "note")
 _TOP_LEVEL_KEYS = ("description", "correlation", "extends")
-_TEXT_KEYS = ("dist", "unit", "source", "note")
 _CORRELATION_KEYS = ("method", "pairs", "source", "note")
 
 
@@ -942,7 +941,7 @@ def parse_overrides(items) -> dict[str, Any]:
         if param not in PARAMETERS:
             raise SfuqError(f"--set {name}: unknown parameter {param!r}; valid names: "
                             + ", ".join(PARAMETERS))
-        if key in _TEXT_KEYS:
+        if key in _META_KEYS:
             out[name] = value
             continue
         try:

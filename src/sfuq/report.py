@@ -43,12 +43,10 @@ import pandas as pd
 
 from . import __version__
 from .analyses.common import fmt
+from .conventions import ANALYSIS_DEFAULTS as _DEFAULTS
 from .errors import SfuqError
 
 __all__ = ["build_report", "Report"]
-
-_DEFAULTS = {"n_boot": 1000, "num_resamples": 100, "conf_level": 0.95,
-             "convergence_target": 0.05}
 
 
 # --------------------------------------------------------------------------------------------

@@ -725,8 +725,9 @@ def _priors_provenance(study: Study, hashes: dict[str, Any]) -> dict[str, Any]:
 def _hashes(study: Study) -> dict[str, Any]:
     """SHA-256 of the study file, the prior file and every file of the prior chain."""
     chain = study.priors.chain or (study.priors_path,)
-    return {"study": sha256_file(study.path), "priors": sha256_file(study.priors_path),
-            "priors_chain": [{"path": str(p), "sha256": sha256_file(p)} for p in chain]}
+    digests = {p: sha256_file(p) for p in dict.fromkeys((study.priors_path, *chain))}
+    return {"study": sha256_file(study.path), "priors": digests[study.priors_path],
+            "priors_chain": [{"path": str(p), "sha256": digests[p]} for p in chain]}
 
 
 def _load_for_resume(out: Path, study: Study, hashes: dict[str, str]) -> dict[str, Any]:

@@ -34,7 +34,7 @@ import pandas as pd
 from ..errors import SfuqError
 from ..sketch import HistogramSum, LogHistogram
 from .base import Analysis, ReportContext, grid_index
-from .common import exact_run, run_pressures
+from .common import exact_run, nearest_1_bar, run_pressures
 
 ALPHA = 1.0e-4
 """Relative accuracy of the sketched boundaries (0.001 Earth masses at 10 Earth masses, the
@@ -425,7 +425,7 @@ class Boundaries(Analysis):
         if sep is not None:
             rep.para(sep["text"])
         p_all = b["surface_pressure"].to_numpy(dtype=float)
-        i = int(np.argmin(np.abs(np.log(np.maximum(p_all, 1e-12))))) if len(b) else 0
+        i = nearest_1_bar(p_all) if len(b) else 0
         ctx.summary["boundaries"] = {"table": b, "row": b.iloc[i].to_dict() if len(b) else None,
                                      "conf_level": cl, "levels": levels,
                                      "interval": b.attrs.get("interval", ""),

@@ -205,3 +205,12 @@ def exact_run(info: dict, n_rows: int) -> bool:
 
     samples = info.get("samples")
     return (samples if samples is not None else n_rows) <= EXACT_LIMIT
+
+
+def nearest_1_bar(pressures) -> int:
+    """Index of the surface pressure nearest 1 bar in log pressure (0 when none is positive):
+    the pressure a report's summary quotes."""
+    p = np.asarray(pressures, dtype=float)
+    if not (p > 0).any():
+        return 0
+    return int(np.argmin(np.abs(np.log(np.maximum(p, 1e-12)))))

@@ -38,7 +38,7 @@ from matplotlib.figure import Figure
 from ..errors import SfuqError
 from ..figstyle import margins
 from .base import Analysis, ReportContext, binding_codes, grid_index
-from .common import run_pressures
+from .common import nearest_1_bar, run_pressures
 
 __all__ = ["Frontier", "frontier_tables", "requirement", "plot_frontier", "summary_lines"]
 
@@ -424,7 +424,7 @@ def summary_lines(summary: dict) -> list[str]:
         if not len(r):
             continue
         p = r["surface_pressure"].to_numpy()
-        pr = p[int(np.argmin(np.abs(np.log(np.maximum(p, 1e-12)))))] if (p > 0).any() else p[0]
+        pr = p[nearest_1_bar(p)]
         levels = sorted(set(r["level"]))
         level = 15.0 if 15.0 in levels else levels[-1]
         r = r[(r["surface_pressure"] == pr) & (r["level"] == level)]

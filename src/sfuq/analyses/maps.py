@@ -27,6 +27,7 @@ import pandas as pd
 from ..errors import SfuqError
 from ..sketch import HistogramSum, LogHistogram, PairSum, _unique_pairs, int_histogram_quantile
 from .base import Analysis, ReportContext, grid_index
+from .common import nearest_1_bar
 
 ALPHA = 5.0e-3
 """Relative accuracy of the per-cell median launch mass (0.5%)."""
@@ -405,7 +406,7 @@ def summary_lines(summary: dict) -> list[str]:
     b = m["grid_boundaries"] if exact is None else exact
     if summary.get("boundaries") is None and len(b) and "mass_at_0.5" in b:
         p = b["surface_pressure"].to_numpy()
-        i = int(np.argmin(np.abs(np.log(np.maximum(p, 1e-12)))))
+        i = nearest_1_bar(p)
         row = b.iloc[i]
         pr = fmt(row["surface_pressure"])
         if exact is None:

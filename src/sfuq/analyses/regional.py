@@ -372,10 +372,10 @@ class Regional(Analysis):
 
 def _reference(pressures: np.ndarray) -> float:
     """The pressure nearest 1 bar [bar]."""
+    from .common import nearest_1_bar
+
     p = np.asarray(pressures, dtype=float)
-    if not (p > 0).any():
-        return float(p[0])
-    return float(p[int(np.argmin(np.abs(np.log(np.where(p > 0, p, 1e-300)))))])
+    return float(p[nearest_1_bar(p)])
 
 
 # --------------------------------------------------------------------------------------------

@@ -22,7 +22,7 @@ import pandas as pd
 from ..errors import SfuqError
 from ..sketch import HistogramSum, LogHistogram
 from .base import Analysis, ReportContext, binding_codes, grid_index
-from .common import exact_run, run_pressures
+from .common import exact_run, nearest_1_bar, run_pressures
 
 EXACT_LIMIT = 1 << 20
 """Largest number of samples of a ceiling run whose ceilings the reductions keep exactly."""
@@ -275,7 +275,7 @@ class Spread(Analysis):
                    "Empirical distribution of the ceiling; a line ending below 1 has censored "
                    "samples.")
         p = s["surface_pressure"].to_numpy()
-        i = int(np.argmin(np.abs(np.log(np.maximum(p, 1e-12)))) if (p > 0).any() else 0)
+        i = nearest_1_bar(p)
         ctx.summary["spread"] = s.iloc[i].to_dict()
         ctx.summary["spread_all"] = s
         ctx.summary["ceiling_search"] = (lo, hi)

@@ -9,10 +9,8 @@ from __future__ import annotations
 
 import sys
 
+from ..conventions import ANALYSIS_DEFAULTS as DEFAULTS  # the report's defaults
 from . import jobs_option
-
-DEFAULTS = {"n_boot": 1000, "num_resamples": 100, "conf_level": 0.95}
-"""The analysis options' defaults, as the help shows them (those of :mod:`sfuq.report`)."""
 
 
 def add_analysis_options(p, *, from_study: bool, partial: str) -> None:

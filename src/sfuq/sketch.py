@@ -279,16 +279,23 @@ def _unique_pairs(g: np.ndarray, b: np.ndarray, c: np.ndarray):
     """Sum the counts ``c`` over equal (g, b) pairs; pairs sorted by g then b.
 
     The pairs are encoded as one integer key g * span + (b - b_min); a dense ``bincount`` is used
-    when the key range is small (the usual case within a chunk), a sort otherwise. Counts are
-    integers, so the result does not depend on the order of the input.
+    when the key range is small (the usual case within a chunk), a sort otherwise, and a
+    lexicographic sort of the pairs when the key would not fit an int64 (values of any size,
+    e.g. 10^18 engines). Counts are integers, so the result does not depend on the order of
+    the input.
     """
     if g.size == 0:
         z = np.zeros(0, dtype=np.int64)
         return z, z.copy(), z.copy()
     b_min = int(b.min())
     span = int(b.max()) - b_min + 1
-    key = g * span + (b - b_min)
     n_keys = (int(g.max()) + 1) * span
+    if n_keys >= 2**62:  # values too far apart to encode in one int64 key: sort the pairs
+        order = np.lexsort((b, g))
+        g, b, c = g[order], b[order], np.asarray(c)[order]
+        first = np.flatnonzero(np.r_[True, (g[1:] != g[:-1]) | (b[1:] != b[:-1])])
+        return g[first], b[first], np.add.reduceat(c, first).astype(np.int64)
+    key = g * span + (b - b_min)
     if n_keys <= max(4 * g.size, 1 << 20):
         total = np.bincount(key, weights=c, minlength=n_keys)
         keys = np.flatnonzero(total)

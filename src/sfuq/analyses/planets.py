@@ -33,7 +33,7 @@ from matplotlib.figure import Figure
 from ..errors import SfuqError
 from ..figstyle import margins
 from ..outputs import as_float
-from ..sketch import HistogramSum, LogHistogram, PairSum
+from ..sketch import HistogramSum, LogHistogram, PairSum, _unique_pairs
 from .base import Analysis, ReportContext, binding_codes
 
 ALPHA_LAUNCH_MASS = 5.0e-3
@@ -148,7 +148,7 @@ class Planets(Analysis):
                     state[h].add(LogHistogram.from_arrays(p, h))
                 state.update({f"{h}.{e}": np.asarray(p[f"{h}.{e}"]) for h in hists
                               for e in ("min", "max")})
-                state["engines"] = PairSum(fold=sum_pairs)
+                state["engines"] = PairSum()
                 state["engines"].add(*eng)
                 state["n_planets"] = int(p["n_planets"])
                 state.update({key: np.asarray(p[key]) for key in _REP_KEYS if key in p})
@@ -481,15 +481,9 @@ def _replicate_of(sample: np.ndarray, planet: np.ndarray, info: dict[str, Any]) 
 
 def sum_pairs(g, v, c) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Sum the counts ``c`` over equal (group, integer value) pairs, sorted by group then value
-    (exact, independent of the input order; values of any size, e.g. 10^18 engines)."""
-    g, v, c = (np.asarray(a, dtype=np.int64) for a in (g, v, c))
-    if g.size == 0:
-        z = np.zeros(0, dtype=np.int64)
-        return z, z.copy(), z.copy()
-    order = np.lexsort((v, g))
-    g, v, c = g[order], v[order], c[order]
-    first = np.flatnonzero(np.r_[True, (g[1:] != g[:-1]) | (v[1:] != v[:-1])])
-    return g[first], v[first], np.add.reduceat(c, first)
+    (exact, independent of the input order; values of any size, e.g. 10^18 engines):
+    :func:`sfuq.sketch._unique_pairs`."""
+    return _unique_pairs(*(np.asarray(a, dtype=np.int64) for a in (g, v, c)))
 
 
 def pair_quantiles(g, v, c, n_groups: int, probs) -> np.ndarray:

@@ -321,9 +321,8 @@ def exact_boundaries_from_histograms(
     levels = _check_levels(levels)
     pressures = np.asarray(pressures, dtype=float)
 
-    def side(hist, k: int, probs):
-        nk = int(hist.n[k])
-        est = hist.quantile(probs)[k]
+    def side(hist, n, est, k: int, probs):
+        nk = int(n[k])
         lows, highs = [], []
         for q in probs:
             lo, hi = order_statistic_interval(nk, float(q), conf_level)
@@ -332,7 +331,7 @@ def exact_boundaries_from_histograms(
             v = hist.rank_value(ranks)[k]
             lows.append(float(v[0]))
             highs.append(float(v[1]) if hi <= nk else math.inf)
-        return est, np.array(lows), np.array(highs)
+        return est[k], np.array(lows), np.array(highs)
 
     def extreme(hist, k: int, rank: int) -> float:
         ranks = np.zeros((hist.n_groups, 1), dtype=np.int64)
@@ -344,27 +343,32 @@ def exact_boundaries_from_histograms(
     if replicate_hists is not None:
         n_rep = replicate_hists[0].n_groups // max(n_p, 1)
 
-    def by_replicate(hist, k: int, probs):
-        q = hist.quantile(probs).reshape(n_rep, n_p, len(probs))
-        return q[:, k, :]
+    def by_replicate(hist, probs):  # (replicate, pressure, level)
+        return hist.quantile(probs).reshape(n_rep, n_p, len(probs))
 
+    # every group's quantiles and counts at once, then read per pressure
+    up_probs = [1.0 - v for v in levels]
+    n_c, q_c = ceiling_hist.n, ceiling_hist.quantile(up_probs)
+    if floor_hist is not None:
+        n_f, q_f = floor_hist.n, floor_hist.quantile(list(levels))
+    if n_rep > 1:
+        rq_c = by_replicate(replicate_hists[0], up_probs)
+        rq_f = (by_replicate(replicate_hists[1], list(levels))
+                if replicate_hists[1] is not None else None)
     rows = []
     for k, p in enumerate(pressures):
-        nk = int(ceiling_hist.n[k])
+        nk = int(n_c[k])
         if nk == 0:
             continue
-        up_probs = [1.0 - v for v in levels]
-        upper = side(ceiling_hist, k, up_probs)
+        upper = side(ceiling_hist, n_c, q_c, k, up_probs)
         if n_rep > 1:
-            upper = (upper[0], *replicate_limits(
-                upper[0], by_replicate(replicate_hists[0], k, up_probs), conf_level))
+            upper = (upper[0], *replicate_limits(upper[0], rq_c[:, k, :], conf_level))
         lower, fmax = None, math.nan
-        if floor_hist is not None and int(floor_hist.n[k]):
-            lower = side(floor_hist, k, list(levels))
-            if n_rep > 1 and replicate_hists[1] is not None:
-                lower = (lower[0], *replicate_limits(
-                    lower[0], by_replicate(replicate_hists[1], k, list(levels)), conf_level))
-            fmax = extreme(floor_hist, k, int(floor_hist.n[k]) - 1)
+        if floor_hist is not None and int(n_f[k]):
+            lower = side(floor_hist, n_f, q_f, k, list(levels))
+            if n_rep > 1 and rq_f is not None:
+                lower = (lower[0], *replicate_limits(lower[0], rq_f[:, k, :], conf_level))
+            fmax = extreme(floor_hist, k, int(n_f[k]) - 1)
         rows.append(_row(float(p), nk, int(ceiling_hist.n_inf[k]), levels, upper, lower, fmax,
                          extreme(ceiling_hist, k, 0)))
     return _attrs(pd.DataFrame(rows), levels, conf_level,

@@ -118,10 +118,7 @@ class Ceiling:
         if self.surface_pressure is not None:
             cols["surface_pressure"] = np.broadcast_to(self.surface_pressure, shape).ravel()
         if self.params is not None:
-            for name in self.params.names():
-                value = getattr(self.params, name)
-                if all_parameters or isinstance(value, np.ndarray):
-                    cols[name] = np.broadcast_to(value, shape).ravel()
+            cols.update(self.params.columns(shape, all_parameters))
         cols["ceiling"] = np.ravel(self.mass)
         cols["censored_above"] = np.ravel(self.censored)
         cols["censored_below"] = np.ravel(self.censored_below)

@@ -172,10 +172,7 @@ class Solution:
         if self.planet_radius is not None:
             cols["planet_radius"] = np.ravel(self.planet_radius)
         if self.params is not None:
-            for name in self.params.names():
-                value = getattr(self.params, name)
-                if all_parameters or isinstance(value, np.ndarray):
-                    cols[name] = np.broadcast_to(value, shape).ravel()
+            cols.update(self.params.columns(shape, all_parameters))
         for f in fields(self):
             if f.name in ("staging", "params", "planet_mass", "surface_pressure",
                           "planet_radius"):

@@ -298,6 +298,17 @@ class Params:
         """Field names in table order."""
         return tuple(f.name for f in dataclasses.fields(cls))
 
+    def columns(self, shape, all_parameters: bool = False) -> dict[str, np.ndarray]:
+        """Table columns of the parameters, each broadcast to ``shape`` and flattened [the
+        parameter's unit]: the parameters given as arrays, or every one with
+        ``all_parameters``."""
+        out = {}
+        for name in self.names():
+            value = getattr(self, name)
+            if all_parameters or isinstance(value, np.ndarray):
+                out[name] = np.broadcast_to(value, shape).ravel()
+        return out
+
     def replace(self, **changes: Any) -> Params:
         """A copy with some fields changed (validated)."""
         return dataclasses.replace(self, **changes)

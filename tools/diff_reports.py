@@ -6,16 +6,38 @@ Usage::
 
 ``BEFORE`` and ``AFTER`` are the ``reports/`` folders written by ``make report`` in two
 checkouts. Every ``*.csv`` under either is compared byte for byte with the file of the same
-relative path under the other; a file present on one side only is a difference too. For each
-differing table the first differing cells are printed (row, column, both values). Exit status 0
-when every table is identical, 1 otherwise.
+relative path under the other; a file present on one side only is a difference too. Cells that
+are both ISO 8601 time stamps (when a run started or ended, in ``settings.csv``) count as equal:
+they differ between any two runs. For each differing table the first differing cells are
+printed (row, column, both values). Exit status 0 when every table is identical, 1 otherwise.
 """
 
 from __future__ import annotations
 
 import csv
+import re
 import sys
 from pathlib import Path
+
+_STAMP = re.compile(r"^\d{4}-\d\d-\d\dT\d\d:\d\d:\d\d(\.\d+)?([+-]\d\d:\d\d|Z)?$")
+
+
+def _cells_equal(u: str, v: str) -> bool:
+    return u == v or bool(_STAMP.match(u) and _STAMP.match(v))
+
+
+def _rows(path: Path) -> list[list[str]]:
+    with path.open(newline="") as fh:
+        return list(csv.reader(fh))
+
+
+def _same(a: Path, b: Path) -> bool:
+    if a.read_bytes() == b.read_bytes():
+        return True
+    ra, rb = _rows(a), _rows(b)
+    return len(ra) == len(rb) and all(
+        len(x) == len(y) and all(_cells_equal(u, v) for u, v in zip(x, y, strict=True))
+        for x, y in zip(ra, rb, strict=True))
 
 
 def _tables(root: Path) -> dict[str, Path]:
@@ -23,15 +45,14 @@ def _tables(root: Path) -> dict[str, Path]:
 
 
 def _first_cells(a: Path, b: Path, limit: int = 5) -> list[str]:
-    with a.open(newline="") as fa, b.open(newline="") as fb:
-        ra, rb = list(csv.reader(fa)), list(csv.reader(fb))
+    ra, rb = _rows(a), _rows(b)
     out = []
     if len(ra) != len(rb):
         out.append(f"    {len(ra)} rows against {len(rb)}")
     header = ra[0] if ra else []
     for i, (x, y) in enumerate(zip(ra, rb, strict=False)):
         for j, (u, v) in enumerate(zip(x, y, strict=False)):
-            if u != v:
+            if not _cells_equal(u, v):
                 col = header[j] if j < len(header) else str(j)
                 out.append(f"    row {i}, column {col}: {u!r} against {v!r}")
                 if len(out) >= limit:
@@ -54,12 +75,11 @@ def main(argv: list[str]) -> int:
             side = "after" if name not in ta else "before"
             print(f"{name}: only {side}")
             differing += 1
-        elif ta[name].read_bytes() != tb[name].read_bytes():
+        elif not _same(ta[name], tb[name]):
             print(f"{name}: differs")
             print("\n".join(_first_cells(ta[name], tb[name])))
             differing += 1
-    same = len(set(ta) & set(tb)) - sum(
-        1 for n in set(ta) & set(tb) if ta[n].read_bytes() != tb[n].read_bytes())
+    same = sum(1 for n in set(ta) & set(tb) if _same(ta[n], tb[n]))
     print(f"{same} tables identical, {differing} differing or missing")
     return 1 if differing else 0
 

@@ -37,9 +37,10 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from . import __version__
+from . import __version__, storage
 from .analyses.common import nearest_1_bar
 from .errors import SfuqError
+from .storage import REPORT_HTML, REPORT_MD, StoredFileError
 
 __all__ = ["compare_studies", "quantile_difference", "proportion_difference",
            "mover_difference", "plot_ecdf_overlay"]
@@ -259,6 +260,8 @@ def _read_states(study: _Study) -> None:
             # checked against the manifest already, under the lock (verified_studies)
             study.states[a.name], _ = _merged_state(study.dir, study.manifest, a, None, False,
                                                     verified=True)
+        except StoredFileError:  # a stored file that cannot be loaded: refuse the study
+            raise
         except (SfuqError, OSError, KeyError) as exc:
             study.errors[a.name] = str(exc)
 
@@ -721,7 +724,7 @@ def compare_studies(study_dirs, out=None, *, labels: list[str] | None = None, rn
         cannot be read (damaged, being written, incomplete without ``partial``).
     """
     from .integrity import verified_studies
-    from .report import _DEFAULTS, Report, _read_manifest, make_parallel
+    from .report import _DEFAULTS, Report, make_parallel
     from .scenario import prior_differences, priors_of
 
     dirs = [Path(d) for d in study_dirs]
@@ -741,13 +744,11 @@ def compare_studies(study_dirs, out=None, *, labels: list[str] | None = None, rn
         with verified_studies(dirs, partial=partial) as banners:
             studies = []
             for d in dirs:
-                manifest, problem = _read_manifest(d)
-                if problem:
-                    raise SfuqError(problem)
-                studies.append(_Study(d, manifest))
+                studies.append(_Study(d, storage.read_manifest(d)))
             _labels(studies, labels)
-            if out is None:
-                out = Path("reports") / "compare" / "-vs-".join(s.label for s in studies)
+            if out is None:  # one folder named after the studies, whatever their labels
+                out = Path("reports") / "compare" / "-vs-".join(
+                    storage.sanitized_name(s.label) for s in studies)
             out = Path(out)
             if out.resolve() in {d.resolve() for d in dirs}:
                 raise SfuqError(f"{out}: the comparison would overwrite a study's report; give "
@@ -755,6 +756,8 @@ def compare_studies(study_dirs, out=None, *, labels: list[str] | None = None, rn
             for s in studies:
                 _read_states(s)
             out.mkdir(parents=True, exist_ok=True)
+            for target in (REPORT_MD, REPORT_HTML, storage.TABLES_DIR, storage.FIGURES_DIR):
+                storage.refuse_link(out / target)  # before writing any
             rep = Report(out, dpi=dpi, figures=figures)
             body = Report(out, dpi=dpi, figures=figures)
             left_out: list[str] = []
@@ -805,9 +808,8 @@ def compare_studies(study_dirs, out=None, *, labels: list[str] | None = None, rn
             rep.table("settings", _settings_rows(studies), "Settings of each study.")
             rep.extend(body)
             rep.render(parallel)
-        md_path, html_path = out / "report.md", out / "report.html"
-        md_path.write_text(rep.markdown())
-        html_path.write_text(rep.html(title))
+        md_path = storage.write_file(out / REPORT_MD, rep.markdown(), fsync=False)
+        html_path = storage.write_file(out / REPORT_HTML, rep.html(title), fsync=False)
         return {"markdown": md_path, "html": html_path, "tables": out / "tables",
                 "figures": out / "figures", "left_out": left_out, "failures": failures}
     finally:

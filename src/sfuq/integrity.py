@@ -16,20 +16,19 @@ the set-up that ``sfuq report`` and ``sfuq compare`` share.
 
 from __future__ import annotations
 
-import json
 from collections.abc import Iterator
 from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from . import storage
 from .errors import InputFileError, SfuqError
+from .storage import MANIFEST_NAME, RUNS_DIR
 
 __all__ = ["FileCheck", "RunCheck", "StudyCheck", "check_file", "check_study",
            "results_directory", "verified_for_report", "verified_studies"]
 
-MANIFEST_NAME = "manifest.json"  # (as sfuq.runner.MANIFEST_NAME, without importing the engine)
-STATUSES = ("running", "complete", "failed", "interrupted")
 
 
 @dataclass
@@ -158,20 +157,8 @@ class StudyCheck:
 
 
 def _load_manifest(directory: Path) -> dict[str, Any]:
-    path = directory / MANIFEST_NAME
-    try:
-        manifest = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise InputFileError(path, None, "no manifest: not a results directory of sfuq run"
-                             ) from None
-    except json.JSONDecodeError as exc:
-        raise InputFileError(path, None, f"manifest is not valid JSON: {exc}") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputFileError(path, None, f"manifest cannot be read: {exc}") from None
-    if not isinstance(manifest, dict) or manifest.get("kind") != "sfuq-study-results":
-        raise InputFileError(path, "kind", "not a manifest of sfuq run (kind is not "
-                             "'sfuq-study-results')")
-    return manifest
+    """The manifest, validated against the schema (:func:`sfuq.storage.read_manifest`)."""
+    return storage.read_manifest(directory)
 
 
 def _sha256(path: Path) -> str:
@@ -210,6 +197,11 @@ def check_file(path: Path, record: Any, key: str, manifest_path: Path,
     if not path.is_file():
         fc.problem = InputFileError(path, key, f"{what} file is missing")
         return fc
+    try:
+        storage.inside(path.parent, path.name, key=key)
+    except InputFileError as exc:  # a symbolic link out of the directory: never read
+        fc.problem = exc
+        return fc
     fc.bytes = path.stat().st_size
     if fc.bytes != record["bytes"]:
         fc.problem = InputFileError(path, key, f"{what} is truncated or altered: {fc.bytes} "
@@ -234,70 +226,51 @@ def check_file(path: Path, record: Any, key: str, manifest_path: Path,
     return fc
 
 
-def _file_name(record: Any) -> str | None:
-    """The record's file name, if it is a plain name inside the run's directory."""
-    name = record.get("file") if isinstance(record, dict) else None
-    if not isinstance(name, str) or not name or Path(name).name != name or name in (".", ".."):
+def _confined(directory: Path, run: str, name: str, key: str, mpath: Path,
+              check: StudyCheck) -> Path | None:
+    """``runs/<run>/<name>`` if it stays inside the directory; else a problem (None)."""
+    try:
+        return storage.inside(directory, RUNS_DIR, run, name, key=key, record=mpath)
+    except InputFileError as exc:
+        check.problems.append(exc)
         return None
-    return name
 
 
-def _check_run(directory: Path, mpath: Path, name: str, rec: Any,
+def _check_run(directory: Path, mpath: Path, name: str, rec: dict[str, Any],
                check: StudyCheck, recorded: set[Path], pool) -> None:
+    """The files of one run (its record is validated by :func:`sfuq.storage.read_manifest`:
+    names, counts and chunk keys are sound)."""
     prefix = f"runs.{name}"
-    if not isinstance(rec, dict):
-        check.problems.append(InputFileError(mpath, prefix, "not a run record"))
-        return
-    run_dir = directory / "runs" / name
-    n = rec.get("n_chunks")
-    chunks = rec.get("chunks")
-    tables = rec.get("tables")
-    if (not isinstance(n, int) or n < 0 or not isinstance(chunks, dict)
-            or not isinstance(tables, list)):
-        check.problems.append(InputFileError(mpath, prefix, "run record without n_chunks, "
-                                             "tables and chunks"))
-        return
-    rc = RunCheck(name, str(rec.get("status")), n)
+    n = rec["n_chunks"]
+    chunks = rec["chunks"]
+    rc = RunCheck(name, str(rec["status"]), n)
     check.runs[name] = rc
 
     srec = rec.get("samples_file")
-    sname = _file_name(srec)
-    if sname is None:
+    if srec is None:
         check.problems.append(InputFileError(mpath, f"{prefix}.samples_file",
                                              "no sample table recorded"))
     else:
-        rc.files.append(pool.submit(check_file, run_dir / sname, srec, f"{prefix}.samples_file",
-                                    mpath, "sample table"))
-        recorded.add(run_dir / sname)
+        key = f"{prefix}.samples_file"
+        path = _confined(directory, name, srec["file"], key, mpath, check)
+        if path is not None:
+            rc.files.append(pool.submit(check_file, path, srec, key, mpath, "sample table"))
+            recorded.add(path)
 
-    seen = set()
-    for key in sorted(chunks, key=lambda k: (not k.isdigit(), int(k) if k.isdigit() else k)):
+    for key in sorted(chunks, key=int):
         ckey = f"{prefix}.chunks[{key}]"
-        crec = chunks[key]
-        files = crec.get("files") if isinstance(crec, dict) else None
-        if not key.isdigit() or int(key) >= n or not isinstance(files, dict):
-            check.problems.append(InputFileError(
-                mpath, ckey, f"not a chunk of this run (it has chunks 0 to {n - 1})"
-                if isinstance(files, dict) else "chunk record without files"))
-            continue
-        seen.add(int(key))
-        absent = [t for t in tables if t not in files]
-        if absent:
-            check.problems.append(InputFileError(mpath, ckey, f"no file recorded for table(s) "
-                                                 f"{', '.join(map(str, absent))}"))
+        files = chunks[key]["files"]
         for table, frec in files.items():
-            fname = _file_name(frec)
-            if fname is None:
-                check.problems.append(InputFileError(mpath, f"{ckey}.{table}",
-                                                     "no file name recorded"))
+            path = _confined(directory, name, frec["file"], f"{ckey}.{table}", mpath, check)
+            if path is None:
                 continue
-            rc.files.append(pool.submit(check_file, run_dir / fname, frec, f"{ckey}.{table}",
-                                        mpath))
-            recorded.add(run_dir / fname)
-            if isinstance(frec.get("rows"), int) and fname.endswith(".parquet"):
+            rc.files.append(pool.submit(check_file, path, frec, f"{ckey}.{table}", mpath))
+            recorded.add(path)
+            if isinstance(frec.get("rows"), int) and frec["file"].endswith(".parquet"):
                 rc.rows[table] = rc.rows.get(table, 0) + frec["rows"]  # tables, not reductions
     rc.files = [f.result() for f in rc.files]  # in the order the files were listed
-    rc.missing = [i for i in range(n) if i not in seen]
+    if len(chunks) != n:
+        rc.missing = [i for i in range(n) if str(i) not in chunks]  # n <= storage.MAX_CHUNKS
     if rc.status == "complete":
         if rc.missing:
             check.problems.append(InputFileError(
@@ -344,14 +317,7 @@ def check_study(study_dir: str | Path) -> StudyCheck:
     mpath = directory / MANIFEST_NAME
     manifest = _load_manifest(directory)
     check = StudyCheck(directory, manifest)
-    if check.status not in STATUSES:
-        check.problems.append(InputFileError(mpath, "status", f"unknown status "
-                                             f"{manifest.get('status')!r}; one of "
-                                             f"{', '.join(STATUSES)} expected"))
-    runs = manifest.get("runs")
-    if not isinstance(runs, dict):
-        check.problems.append(InputFileError(mpath, "runs", "no run records"))
-        runs = {}
+    runs = manifest["runs"]
     recorded: set[Path] = set()
     from concurrent.futures import ThreadPoolExecutor
 
@@ -361,8 +327,8 @@ def check_study(study_dir: str | Path) -> StudyCheck:
             _check_run(directory, mpath, name, rec, check, recorded, pool)
     configured = ((manifest.get("config") or {}).get("runs") or {})
     check.not_started = [r for r in configured if r not in runs]
-    root = directory / "runs"
-    if root.is_dir():
+    root = directory / RUNS_DIR
+    if root.is_dir() and not root.is_symlink():
         check.unrecorded = sorted(p for p in root.rglob("*")
                                   if p.is_file() and p not in recorded)
     check.unrecorded += sorted(p for p in directory.glob(".runs-replaced-*"))

@@ -36,12 +36,12 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
-from .errors import SfuqError
+from .errors import InputFileError, SfuqError
+from .storage import LOCK_NAME
 
 __all__ = ["LOCK_NAME", "DirectoryLockedError", "exclusive", "holder", "shared"]
 
-LOCK_NAME = ".sfuq.lock"
-"""Name of the lock file inside a results directory."""
+_NOFOLLOW = getattr(os, "O_NOFOLLOW", 0)
 
 _UNSUPPORTED = (errno.ENOLCK, errno.EOPNOTSUPP, errno.ENOSYS, errno.EINVAL)
 
@@ -123,7 +123,7 @@ def holder(directory: str | Path) -> dict[str, Any] | None:
     if fcntl is None:  # pragma: no cover - not POSIX
         return None
     try:
-        fd = os.open(path, os.O_RDONLY)
+        fd = os.open(path, os.O_RDONLY | _NOFOLLOW)
     except OSError:
         return None
     try:
@@ -172,10 +172,15 @@ def exclusive(directory: str | Path, *, study: str = "",
     if fcntl is None:  # pragma: no cover - not POSIX
         raise SfuqError(f"{directory}: directory locks need a POSIX system (fcntl.flock)")
     try:
-        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        # never through a symbolic link (a dangling one included): nothing is created or
+        # truncated outside the directory
+        fd = os.open(path, os.O_RDWR | os.O_CREAT | _NOFOLLOW, 0o644)
     except OSError as exc:
+        if exc.errno == errno.ELOOP or path.is_symlink():
+            raise _linked(path) from None
         raise SfuqError(f"{path}: cannot create the lock file ({exc.strerror or exc})") from None
     try:
+        _regular(fd, path)
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
@@ -204,9 +209,23 @@ def exclusive(directory: str | Path, *, study: str = "",
         os.close(fd)  # releases the lock
 
 
+def _linked(path: Path) -> InputFileError:
+    return InputFileError(path, None, "the lock file is a symbolic link: refusing to follow "
+                          "it (sfuq never makes one; remove it)")
+
+
+def _regular(fd: int, path: Path) -> None:
+    import stat
+
+    if not stat.S_ISREG(os.fstat(fd).st_mode):
+        os.close(fd)
+        raise InputFileError(path, None, "the lock file is not a regular file: refusing to use "
+                             "it (remove it)")
+
+
 def _refusal(directory: Path, fd: int, fcntl) -> DirectoryLockedError:
     """Why the exclusive lock is taken: a writer (named) or readers only."""
-    probe = os.open(directory / LOCK_NAME, os.O_RDONLY)
+    probe = os.open(directory / LOCK_NAME, os.O_RDONLY | _NOFOLLOW)
     try:
         try:
             fcntl.flock(probe, fcntl.LOCK_SH | fcntl.LOCK_NB)
@@ -242,29 +261,40 @@ def shared(directory: str | Path, *, purpose: str = "read it") -> Iterator[None]
     Raises
     ------
     DirectoryLockedError
-        At once, if a writer (named in the message) holds the lock.
+        At once, if a writer (named in the message) holds the lock; at the end, if a writer
+        started in a directory that had no lock file (see the notes).
+    sfuq.errors.InputFileError
+        If the lock file is a symbolic link or not a regular file.
 
     Notes
     -----
-    A directory whose lock file is missing and cannot be created, or cannot be opened (read-only
-    media, another user's results), is read without a lock: no ``sfuq run`` can be writing
-    there through that lock file. Neither can one where the file system has no locks, since
-    :func:`exclusive` refuses to run there.
+    A reader creates nothing. The lock file is opened read-only, never through a symbolic link
+    (one is refused). A directory without a lock file (copied without it, or on read-only
+    media) is read without a lock: every writer creates the lock file before it writes
+    anything, and sfuq never deletes it, so if there is still none when the block ends no run
+    has written there meanwhile; if one has appeared, the reader is refused then (what it read
+    may mix two states). A lock file that cannot be opened (another user's results) is read
+    without a lock, and so is a file system without locks, where :func:`exclusive` refuses to
+    run.
     """
     directory = Path(directory)
     path = directory / LOCK_NAME
     fcntl = _flock()
     fd = None
+    absent = False
     if fcntl is not None:
         try:
-            fd = os.open(path, os.O_RDONLY)
+            fd = os.open(path, os.O_RDONLY | _NOFOLLOW)
         except FileNotFoundError:
-            try:
-                fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
-            except OSError:
-                fd = None
-        except OSError:
+            if path.is_symlink():  # dangling
+                raise _linked(path) from None
+            absent = True
+        except OSError as exc:
+            if exc.errno == errno.ELOOP or path.is_symlink():
+                raise _linked(path) from None
             fd = None
+        if fd is not None:
+            _regular(fd, path)
     try:
         if fd is not None:
             try:
@@ -281,6 +311,11 @@ def shared(directory: str | Path, *, purpose: str = "read it") -> Iterator[None]
                     raise
                 # no locks on this file system: no sfuq run can be writing here either
         yield
+        if absent and (path.exists() or path.is_symlink()):
+            raise DirectoryLockedError(
+                directory, None,
+                f"{directory}: a run started writing here while it was read (there was no lock "
+                f"file, now there is); refusing what was read: {purpose} again once it ends")
     finally:
         if fd is not None:
             os.close(fd)

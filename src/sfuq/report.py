@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import base64
 import html
+import io
 import json
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -41,10 +42,11 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from . import __version__
+from . import __version__, storage
 from .analyses.common import fmt
 from .conventions import ANALYSIS_DEFAULTS as _DEFAULTS
 from .errors import SfuqError
+from .storage import FIGURES_DIR, REPORT_HTML, REPORT_MD, TABLES_DIR, StoredFileError
 
 __all__ = ["build_report", "Report"]
 
@@ -76,8 +78,8 @@ class Report:
         self.jobs: list[tuple] = []
         self.tables: dict[str, Path] = {}
         self.figures: dict[str, Path] = {}
-        for sub, pattern in (("tables", "*.csv"), ("figures", "*.png")):
-            (out / sub).mkdir(parents=True, exist_ok=True)
+        for sub, pattern in ((TABLES_DIR, "*.csv"), (FIGURES_DIR, "*.png")):
+            storage.make_directory(out / sub)  # not through a symbolic link
             # a rebuilt report must not carry tables or figures of an earlier build
             for stale in (out / sub).glob(pattern) if clear else ():
                 stale.unlink()
@@ -99,8 +101,8 @@ class Report:
               shown: pd.DataFrame | bool | None = None) -> None:
         """Save ``df`` to ``tables/<name>.csv``; show ``shown`` (default ``df``; False: only
         a link to the CSV)."""
-        path = self.out / "tables" / f"{name}.csv"
-        df.to_csv(path, index=False)
+        path = self.out / TABLES_DIR / f"{name}.csv"
+        storage.write_file(path, df.to_csv(index=False), fsync=False)
         self.tables[name] = path
         if shown is False:
             self.blocks.append(("tablelink", name, len(df), caption))
@@ -115,7 +117,7 @@ class Report:
         while the report goes on; :meth:`render` waits for every figure."""
         if not self.with_figures:
             return
-        path = self.out / "figures" / f"{name}.png"
+        path = self.out / FIGURES_DIR / f"{name}.png"
         job = (str(path), fn, tuple(args), dict(kwargs), self.dpi)
         self.jobs.append(self.workers.submit(_draw, job) if self.workers is not None else job)
         self.figures[name] = path
@@ -216,10 +218,13 @@ def _inline_html(text: str) -> str:
 
 
 def _draw(job: tuple) -> str:
-    """Draw and save one figure (runs in a worker process)."""
+    """Draw and save one figure (runs in a worker process), as a new file
+    (:func:`sfuq.storage.write_file`)."""
     path, fn, args, kwargs, dpi = job
     fig = fn(*args, **kwargs)
-    fig.savefig(path, dpi=dpi)
+    buf = io.BytesIO()
+    fig.savefig(buf, dpi=dpi, format="png")
+    storage.write_file(path, buf.getvalue(), fsync=False)
     return path
 
 
@@ -247,13 +252,15 @@ def _default_loader() -> Callable[[Path, str, str], pd.DataFrame]:
 
 
 def _read_manifest(study_dir: Path) -> tuple[dict[str, Any], str | None]:
-    path = study_dir / "manifest.json"
+    """The validated manifest (:func:`sfuq.storage.read_manifest`) and None, or ``{}`` and why
+    there is none (results read through an injected loader need none)."""
+    path = storage.manifest_path(study_dir)
     if not path.is_file():
-        return {}, f"no manifest.json in {study_dir}"
+        return {}, f"no {storage.MANIFEST_NAME} in {study_dir}"
     try:
-        return json.loads(path.read_text()), None
-    except (OSError, json.JSONDecodeError) as exc:
-        return {}, f"{path}: unreadable manifest ({exc})"
+        return storage.read_manifest(study_dir), None
+    except (OSError, SfuqError) as exc:
+        return {}, f"unreadable manifest ({exc})"
 
 
 def _option(name: str, given, analyses: dict[str, Any]):
@@ -600,6 +607,8 @@ def _build_report(study_dir: Path, out, banner: str | None, *, verified: bool, l
 
     out = study_dir if out is None else Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    for target in (REPORT_MD, REPORT_HTML, TABLES_DIR, FIGURES_DIR):  # before writing any
+        storage.refuse_link(out / target)
     injected = load_run is not None
     manifest, manifest_note = _read_manifest(study_dir)
     analyses = dict(manifest.get("analyses") or {})
@@ -658,6 +667,8 @@ def _build_report(study_dir: Path, out, banner: str | None, *, verified: bool, l
         try:
             state, res.source = _merged_state(study_dir, manifest, analysis, load_run,
                                               injected, verified)
+        except StoredFileError:  # a stored file that cannot be loaded: refuse the study
+            raise
         except (SfuqError, OSError, KeyError) as exc:
             if recorded is None:  # no manifest: the run may simply not exist
                 res.notes.append(f"run `{analysis.run}` not read: {exc}")
@@ -678,6 +689,8 @@ def _build_report(study_dir: Path, out, banner: str | None, *, verified: bool, l
         try:
             analysis.section(res.body, state, ctx)
             res.computed = True
+        except StoredFileError:
+            raise
         except SfuqError as exc:
             res.notes.append(f"{analysis.name} not computed: {exc}")
             res.failures.append(f"{analysis.name}: {exc}")
@@ -765,9 +778,8 @@ def _build_report(study_dir: Path, out, banner: str | None, *, verified: bool, l
         rep.para("No manifest was found.")
 
     rep.render(parallel)
-    md_path = out / "report.md"
-    html_path = out / "report.html"
-    md_path.write_text(rep.markdown())
-    html_path.write_text(rep.html(f"sfuq report: {name}"))
-    return {"markdown": md_path, "html": html_path, "tables": out / "tables",
-            "figures": out / "figures", "failures": failures}
+    md_path = storage.write_file(out / REPORT_MD, rep.markdown(), fsync=False)
+    html_path = storage.write_file(out / REPORT_HTML, rep.html(f"sfuq report: {name}"),
+                                   fsync=False)
+    return {"markdown": md_path, "html": html_path, "tables": out / TABLES_DIR,
+            "figures": out / FIGURES_DIR, "failures": failures}

@@ -13,8 +13,6 @@ Units are those of the tables (see :data:`sfuq.runner.UNITS`, also in the manife
 from __future__ import annotations
 
 import hashlib
-import io
-import json
 from pathlib import Path
 from typing import Any
 
@@ -23,8 +21,10 @@ import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
+from . import storage
 from .errors import DomainError, InputFileError, SfuqError
-from .runner import MANIFEST_NAME, NO_VEHICLE_METADATA
+from .runner import NO_VEHICLE_METADATA
+from .storage import MANIFEST_NAME, REDUCTIONS, RUNS_DIR
 
 _NO_VEHICLE_KEY = next(iter(NO_VEHICLE_METADATA))
 
@@ -41,8 +41,6 @@ __all__ = [
 ]
 
 TABLES = ("points", "ceilings", "planets")
-REDUCTIONS = "reductions"
-"""Key of a chunk's reduction file (``chunk-NNNNN.reductions.npz``) in its manifest record."""
 
 
 def load_manifest(study_dir: str | Path) -> dict[str, Any]:
@@ -56,16 +54,16 @@ def load_manifest(study_dir: str | Path) -> dict[str, Any]:
     Raises
     ------
     sfuq.errors.InputFileError
-        If the manifest is missing or not valid JSON.
+        If the manifest is missing, not valid JSON, or does not match the schema
+        (:func:`sfuq.storage.read_manifest`).
     """
-    path = Path(study_dir) / MANIFEST_NAME
-    try:
-        return json.loads(path.read_text())
-    except FileNotFoundError:
-        raise InputFileError(path, None, "no manifest: not a results directory of sfuq run"
-                             ) from None
-    except json.JSONDecodeError as exc:
-        raise InputFileError(path, None, f"manifest is not valid JSON: {exc}") from None
+    return storage.read_manifest(study_dir)
+
+
+def _stored_path(study_dir: Path, run: str, record: dict[str, Any], key: str) -> Path:
+    """The file of a manifest record, confined to the run's directory."""
+    return storage.inside(study_dir, RUNS_DIR, run, record["file"], key=key,
+                          record=study_dir / MANIFEST_NAME)
 
 
 def _run_record(study_dir: Path, manifest: dict[str, Any], run: str,
@@ -90,7 +88,7 @@ def _verified_bytes(path: Path, record: dict[str, Any], key: str,
     if not path.is_file():
         raise InputFileError(path, key, f"{'chunk file' if what == 'chunk' else what} is "
                              "missing")
-    data = path.read_bytes()
+    data = storage.read_bytes(path, key)
     if len(data) != record.get("bytes"):
         raise InputFileError(
             path, key,
@@ -110,7 +108,7 @@ def _verified_bytes(path: Path, record: dict[str, Any], key: str,
 def _read_verified(path: Path, record: dict[str, Any], key: str,
                    columns: list[str] | None = None) -> pa.Table:
     data = _verified_bytes(path, record, key, what="chunk")
-    parquet = pq.ParquetFile(io.BytesIO(data))
+    parquet = storage.parquet_file(data, path, key)
     rows = parquet.metadata.num_rows
     if rows != record.get("rows"):
         raise InputFileError(path, key, f"{rows} rows, the manifest records "
@@ -128,13 +126,14 @@ def _read_columns(parquet: pq.ParquetFile, path: Path, key: str,
         if unknown:
             raise InputFileError(path, key, f"no column(s) {unknown}; the chunk has: "
                                  f"{', '.join(parquet.schema_arrow.names)}")
-        table = parquet.read(columns=columns).select(columns)
+        table = storage.read_parquet(parquet, path, key, columns).select(columns)
     else:
-        table = parquet.read()
-    return _no_vehicle_nulls(parquet, table).replace_schema_metadata(None)
+        table = storage.read_parquet(parquet, path, key)
+    return _no_vehicle_nulls(parquet, table, path, key).replace_schema_metadata(None)
 
 
-def _no_vehicle_nulls(parquet: pq.ParquetFile, table: pa.Table) -> pa.Table:
+def _no_vehicle_nulls(parquet: pq.ParquetFile, table: pa.Table, path: Path,
+                      key: str) -> pa.Table:
     """A chunk table with nulls where no vehicle exists (see :data:`NO_VEHICLE_METADATA`).
 
     Tables written before sfuq stored nulls there hold the kernel's placeholders instead
@@ -151,7 +150,7 @@ def _no_vehicle_nulls(parquet: pq.ParquetFile, table: pa.Table) -> pa.Table:
     if "stages" in table.column_names:
         stages = table.column("stages")
     elif "stages" in parquet.schema_arrow.names:
-        stages = parquet.read(columns=["stages"]).column("stages")
+        stages = storage.read_parquet(parquet, path, key, ["stages"]).column("stages")
     else:  # not a table of vehicles
         return table
     none = pc.equal(stages, 0)
@@ -263,47 +262,52 @@ def load_run(
         raise DomainError(f"table must be one of {', '.join(TABLES)}, got {table!r}")
     manifest = load_manifest(study_dir)
     rec = _run_record(study_dir, manifest, run, allow_incomplete)
-    if table not in rec.get("tables", []):
+    if table not in rec["tables"]:
         raise InputFileError(study_dir / MANIFEST_NAME, f"runs.{run}.tables",
                              f"run {run!r} has no {table!r} table; it has: "
-                             f"{', '.join(rec.get('tables', [])) or '(none)'}")
-    chunks = rec.get("chunks", {})
-    n = rec.get("n_chunks", 0)
+                             f"{', '.join(rec['tables']) or '(none)'}")
+    chunks = rec["chunks"]
     if not allow_incomplete:
-        missing = [i for i in range(n) if str(i) not in chunks]
-        if missing or len(chunks) != n:
-            raise InputFileError(
-                study_dir / MANIFEST_NAME, f"runs.{run}.chunks",
-                f"{len(chunks)} chunk(s) recorded, {n} expected (missing {missing[:5]})",
-            )
-    run_dir = study_dir / "runs" / run
+        _all_chunks(study_dir, run, rec)
     parts = []
     for key in sorted(chunks, key=int):
         frec = chunks[key]["files"][table]
-        path = run_dir / frec["file"]
         ckey = f"runs.{run}.chunks[{key}].{table}"
+        path = _stored_path(study_dir, run, frec, ckey)
         if verify:
             parts.append(_read_verified(path, frec, ckey, columns))
         else:
-            parts.append(_read_columns(pq.ParquetFile(path), path, ckey, columns))
+            parts.append(_read_columns(storage.parquet_file(path, path, ckey), path, ckey,
+                                       columns))
     if not parts:
         return pd.DataFrame(columns=columns or [])
     return _to_pandas(pa.concat_tables(parts))
 
 
+def _all_chunks(study_dir: Path, run: str, rec: dict[str, Any]) -> None:
+    """Refuse a run that does not record all its chunks (the manifest's chunk keys are
+    validated chunk numbers below ``n_chunks``, so counting them is enough)."""
+    chunks, n = rec["chunks"], rec["n_chunks"]
+    if len(chunks) != n:
+        missing = []
+        for i in range(n):  # the first few only: n may be large
+            if str(i) not in chunks:
+                missing.append(i)
+                if len(missing) == 5:
+                    break
+        raise InputFileError(
+            study_dir / MANIFEST_NAME, f"runs.{run}.chunks",
+            f"{len(chunks)} chunk(s) recorded, {n} expected (missing {missing})",
+        )
+
+
 def _chunk_records(study_dir: Path, run: str, allow_incomplete: bool = False):
     manifest = load_manifest(study_dir)
     rec = _run_record(study_dir, manifest, run, allow_incomplete)
-    chunks = rec.get("chunks", {})
-    n = rec.get("n_chunks", 0)
+    chunks = rec["chunks"]
     if not allow_incomplete:
-        missing = [i for i in range(n) if str(i) not in chunks]
-        if missing or len(chunks) != n:
-            raise InputFileError(
-                study_dir / MANIFEST_NAME, f"runs.{run}.chunks",
-                f"{len(chunks)} chunk(s) recorded, {n} expected (missing {missing[:5]})",
-            )
-    return rec, [chunks[k] for k in sorted(chunks, key=int)]
+        _all_chunks(study_dir, run, rec)
+    return rec, [(k, chunks[k]) for k in sorted(chunks, key=int)]
 
 
 def iter_reductions(study_dir: str | Path, run: str, *, verify: bool = True,
@@ -323,19 +327,17 @@ def iter_reductions(study_dir: str | Path, run: str, *, verify: bool = True,
         Naming the file when a reduction file is missing, truncated or altered, or the run
         stores none.
     """
-    from .analyses.base import unpack
-
     study_dir = Path(study_dir)
     _, chunks = _chunk_records(study_dir, run)
-    run_dir = study_dir / "runs" / run
-    for c in chunks:
+    for index, c in chunks:
         frec = c["files"].get(REDUCTIONS)
-        key = f"runs.{run}.chunks[{c['index']}].{REDUCTIONS}"
+        key = f"runs.{run}.chunks[{index}].{REDUCTIONS}"
         if frec is None:
             raise InputFileError(study_dir / MANIFEST_NAME, key, "no reduction file recorded")
-        path = run_dir / frec["file"]
-        data = _verified_bytes(path, frec, key) if verify else path.read_bytes()
-        yield unpack(data, prefix=None if analysis is None else f"{analysis}/")
+        path = _stored_path(study_dir, run, frec, key)
+        data = _verified_bytes(path, frec, key) if verify else storage.read_bytes(path, key)
+        yield storage.load_npz(data, path, key,
+                               prefix=None if analysis is None else f"{analysis}/")
 
 
 def iter_chunk_tables(study_dir: str | Path, run: str, tables, columns=None, *,
@@ -358,24 +360,29 @@ def iter_chunk_tables(study_dir: str | Path, run: str, tables, columns=None, *,
     """
     study_dir = Path(study_dir)
     rec, chunks = _chunk_records(study_dir, run)
-    have = [t for t in tables if t in rec.get("tables", [])]
-    run_dir = study_dir / "runs" / run
-    for c in chunks:
+    have = [t for t in tables if t in rec["tables"]]
+    for index, c in chunks:
         out = {}
         for t in have:
             frec = c["files"].get(t)
-            key = f"runs.{run}.chunks[{c['index']}].{t}"
+            key = f"runs.{run}.chunks[{index}].{t}"
             if frec is None:
                 raise InputFileError(study_dir / MANIFEST_NAME, key,
                                      f"no {t} table stored (the run kept only its reductions)")
-            path = run_dir / frec["file"]
+            path = _stored_path(study_dir, run, frec, key)
             cols = None if columns is None or columns.get(t) is None else list(columns[t])
+            if verify:
+                parquet = storage.parquet_file(_verified_bytes(path, frec, key, "chunk"), path,
+                                               key)
+                if parquet.metadata.num_rows != frec.get("rows"):
+                    raise InputFileError(path, key, f"{parquet.metadata.num_rows} rows, the "
+                                         f"manifest records {frec.get('rows')}")
+            else:
+                parquet = storage.parquet_file(path, path, key)
             if cols is not None:
-                schema = pq.read_schema(path).names
+                schema = parquet.schema_arrow.names
                 cols = [x for x in cols if x in schema]
-            tab = (_read_verified(path, frec, key, cols) if verify
-                   else _read_columns(pq.ParquetFile(path), path, key, cols))
-            out[t] = numpy_columns(_to_pandas(tab))
+            out[t] = numpy_columns(_to_pandas(_read_columns(parquet, path, key, cols)))
         yield out
 
 
@@ -394,11 +401,14 @@ def load_samples(study_dir: str | Path, run: str, *, verify: bool = True) -> pd.
     study_dir = Path(study_dir)
     manifest = load_manifest(study_dir)
     rec = _run_record(study_dir, manifest, run, allow_incomplete=True)
+    key = f"runs.{run}.samples_file"
+    if "samples_file" not in rec:
+        raise InputFileError(study_dir / MANIFEST_NAME, key, "no sample table recorded")
     srec = rec["samples_file"]
-    path = study_dir / "runs" / run / srec["file"]
+    path = _stored_path(study_dir, run, srec, key)
     if verify:
-        return _read_verified(path, srec, f"runs.{run}.samples_file").to_pandas()
-    return pq.read_table(path).to_pandas()
+        return _read_verified(path, srec, key).to_pandas()
+    return _read_columns(storage.parquet_file(path, path, key), path, key, None).to_pandas()
 
 
 def verify_study(study_dir: str | Path, *,

@@ -56,7 +56,6 @@ no shared file system.
 from __future__ import annotations
 
 import io
-import json
 import os
 import platform
 import shutil
@@ -80,6 +79,17 @@ from .errors import SfuqError
 from .fingerprint import fingerprint_difference, model_fingerprint
 from .lock import exclusive
 from .sampling import SaltelliDesign, sample
+from .storage import (
+    MANIFEST_NAME,
+    REDUCTIONS,
+    RUNS_DIR,
+    SAMPLES_NAME,
+    chunk_file,
+    make_directory,
+    read_manifest,
+    write_file,
+    write_manifest,
+)
 from .study import BACKENDS, RUN_NAMES, Study, sha256_file
 
 __all__ = [
@@ -95,10 +105,7 @@ __all__ = [
     "run_study",
 ]
 
-MANIFEST_NAME = "manifest.json"
 MANIFEST_FORMAT = 1
-REDUCTIONS = "reductions"
-"""Name of a chunk's reduction file in its manifest record (see :mod:`sfuq.analyses`)."""
 
 POINT_OUTPUTS = (
     "launch_mass", "stages", "engines", "engine_demand", "mission_reliability", "expected_mass",
@@ -129,13 +136,6 @@ UNITS = {
 
 def _now() -> str:
     return datetime.now(UTC).isoformat(timespec="seconds")
-
-
-def chunk_file(index: int, table: str) -> str:
-    """File name of a chunk's table, e.g. ``chunk-00003.points.parquet``, or of its
-    reductions, ``chunk-00003.reductions.npz``."""
-    ext = "npz" if table == REDUCTIONS else "parquet"
-    return f"chunk-{index:05d}.{table}.{ext}"
 
 
 # ---------------------------------------------------------------------------------------------
@@ -556,16 +556,8 @@ def _samples_bytes(plan: _RunPlan, names: tuple[str, ...]) -> bytes:
 
 
 def _atomic_write(path: Path, data: bytes) -> None:
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        with open(tmp, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:  # e.g. a full disk: leave no partial file behind
-        tmp.unlink(missing_ok=True)
-        raise
+    """A new file, renamed into place (:func:`sfuq.storage.write_file`)."""
+    write_file(path, data)
 
 
 def _sha256(data: bytes) -> str:
@@ -579,9 +571,7 @@ def _save_manifest(out: Path, manifest: dict[str, Any], final: bool = False) -> 
     about 10x faster than the indented one, whose cost grows with the number of chunks); the
     last save of a run, complete or not, is indented for people to read."""
     manifest["updated"] = _now()
-    text = json.dumps(manifest, indent=1) if final else json.dumps(manifest,
-                                                                    separators=(",", ":"))
-    _atomic_write(out / MANIFEST_NAME, (text + "\n").encode())
+    write_manifest(out, manifest, final=final)
 
 
 def _git_commit() -> str | None:
@@ -617,7 +607,9 @@ def _machine() -> dict[str, Any]:
 
 
 def _file_ok(path: Path, record: dict[str, Any]) -> bool:
-    if not path.is_file() or path.stat().st_size != record.get("bytes"):
+    """Whether a stored file (a regular file, not a symbolic link) matches its record."""
+    if (path.is_symlink() or not path.is_file()
+            or path.stat().st_size != record.get("bytes")):
         return False
     return sha256_file(path) == record.get("sha256")
 
@@ -735,8 +727,8 @@ def _load_for_resume(out: Path, study: Study, hashes: dict[str, str]) -> dict[st
     if not path.is_file():
         raise SfuqError(f"{path}: nothing to resume (no manifest); run without --resume")
     try:
-        manifest = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as exc:
+        manifest = read_manifest(out)
+    except SfuqError as exc:
         raise SfuqError(f"{path}: unreadable manifest ({exc}); refusing to resume: start "
                         "again with --overwrite") from None
     for key, label in (("study", "study"), ("priors", "priors"), ("catalog", "catalog")):
@@ -784,13 +776,13 @@ def _load_for_resume(out: Path, study: Study, hashes: dict[str, str]) -> dict[st
 def _refuse_existing(out: Path) -> None:
     """Refuse a fresh run into a directory that holds a study (readable manifest or not)."""
     path = out / MANIFEST_NAME
-    if not path.exists():
+    if not (path.exists() or path.is_symlink()):
         return
     try:
-        m = json.loads(path.read_text())
+        m = read_manifest(out)
         what = (f"study {(m.get('study') or {}).get('name')!r} (seed {m.get('seed')}, status "
                 f"{m.get('status')}, created {m.get('created')})")
-    except (OSError, ValueError, AttributeError) as exc:
+    except (OSError, SfuqError) as exc:
         what = f"a manifest that cannot be read ({exc})"
     raise SfuqError(
         f"{out}: already holds {what}; refusing to overwrite it: continue it with --resume, "
@@ -803,8 +795,10 @@ def _remove_old_results(out: Path) -> None:
     moved aside first, so that ``runs/`` never holds half of them."""
     for d in out.glob(".runs-replaced-*"):  # left by a removal that was cut short
         shutil.rmtree(d, ignore_errors=True)
-    old = out / "runs"
-    if old.exists():
+    old = out / RUNS_DIR
+    if old.is_symlink():  # not followed: only the link goes
+        old.unlink()
+    elif old.exists():
         aside = out / f".runs-replaced-{os.getpid()}"
         os.replace(old, aside)
         shutil.rmtree(aside, ignore_errors=True)
@@ -912,12 +906,11 @@ def _run_locked(study: Study, out: Path, hashes: dict[str, str], be: dict[str, A
             t0 = time.perf_counter()
             plan = _plan(study, name, np.random.default_rng(seeds[i]))
             t_sample = time.perf_counter() - t0
-            run_dir = out / "runs" / name
-            run_dir.mkdir(parents=True, exist_ok=True)
+            run_dir = make_directory(out / RUNS_DIR / name, root=out)
             pnames = names if plan.names is None else plan.names
             pfixed = fixed if plan.fixed is None else plan.fixed
             sbytes = _samples_bytes(plan, pnames)
-            srec = {"file": "samples.parquet", "sha256": _sha256(sbytes), "bytes": len(sbytes),
+            srec = {"file": SAMPLES_NAME, "sha256": _sha256(sbytes), "bytes": len(sbytes),
                     "rows": plan.info["rows"]}
             rec = manifest["runs"].get(name)
             if rec is not None and rec.get("samples_file", {}).get("sha256") != srec["sha256"]:
@@ -939,8 +932,8 @@ def _run_locked(study: Study, out: Path, hashes: dict[str, str], be: dict[str, A
                        "reductions": {a.name: a.version for a in _reducers(name)},
                        "samples_file": srec, "status": "running", "chunks": {}}
                 manifest["runs"][name] = rec
-            if not _file_ok(run_dir / "samples.parquet", srec):
-                _atomic_write(run_dir / "samples.parquet", sbytes)
+            if not _file_ok(run_dir / SAMPLES_NAME, srec):
+                _atomic_write(run_dir / SAMPLES_NAME, sbytes)
             rec["status"] = "running"
 
             todo = []

@@ -73,8 +73,8 @@ def priors_of(manifest: dict[str, Any]):
         note += "."
     try:
         return load_priors(path), note
-    except Exception as exc:  # noqa: BLE001 - degrade to the raw file
-        return None, f"{note} Could not parse it ({exc}); raw contents below."
+    except Exception as exc:  # noqa: BLE001 - a file of another version, or not a prior file
+        return None, f"{note} Could not parse it as a prior file ({exc})."
 
 
 def _chain_table(rec: dict[str, Any]) -> pd.DataFrame:
@@ -114,9 +114,8 @@ def priors_blocks(rep, manifest: dict[str, Any]) -> None:
         rep.table("priors", table, "Priors of the sampled and fixed parameters (quantiles in "
                   "the parameter's unit).")
         return
-    path = rec.get("path")
-    if path and Path(path).is_file():
-        rep.code(Path(path).read_text(), "toml")
+    # a file the manifest names but that is not a prior file is never copied into the
+    # report: the manifest may come from anyone
     fixed = rec.get("fixed")
     if fixed:
         rep.table("fixed_parameters", pd.DataFrame(sorted(fixed.items()),

@@ -197,11 +197,6 @@ def check_file(path: Path, record: Any, key: str, manifest_path: Path,
     if not path.is_file():
         fc.problem = InputFileError(path, key, f"{what} file is missing")
         return fc
-    try:
-        storage.inside(path.parent, path.name, key=key)
-    except InputFileError as exc:  # a symbolic link out of the directory: never read
-        fc.problem = exc
-        return fc
     fc.bytes = path.stat().st_size
     if fc.bytes != record["bytes"]:
         fc.problem = InputFileError(path, key, f"{what} is truncated or altered: {fc.bytes} "

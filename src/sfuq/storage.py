@@ -595,9 +595,6 @@ def _run(s: _Schema, rec, key: str) -> None:
                 s.name(name, f"{key}.{k}")
                 s.int(v, f"{key}.{k}.{name}")
     chunks = s.dict(rec["chunks"], f"{key}.chunks")
-    if len(chunks) > n:
-        s.fail(f"{key}.chunks", f"{len(chunks)} chunk records, more than the run's "
-               f"n_chunks {n}")
     for c, crec in chunks.items():
         ckey = f"{key}.chunks[{c}]"
         if not (isinstance(c, str) and c.isdigit() and c.isascii() and str(int(c)) == c
@@ -623,6 +620,9 @@ def _run(s: _Schema, rec, key: str) -> None:
         absent = [t for t in tables if t not in files]
         if absent:
             s.fail(ckey, f"no file recorded for table(s) {', '.join(absent)}")
+    if len(chunks) > n:  # (cannot happen once every key is a chunk number below n)
+        s.fail(f"{key}.chunks", f"{len(chunks)} chunk records, more than the run's "
+               f"n_chunks {n}")
 
 
 def validate_manifest(manifest: Any, path: str | Path) -> None:

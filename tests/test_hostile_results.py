@@ -257,7 +257,7 @@ def test_a_study_name_that_is_not_a_plain_name_is_refused(study, tmp_path, sfuq_
     before = outside(tmp_path, out)
     line = refused(sfuq_cli, ["compare", out, other, *REPORT], out / "manifest.json",
                    "study.name", "not a plain name")
-    assert repr(name) in line
+    assert json.dumps(name) in line
     assert outside(tmp_path, out) == before
     assert not Path("/tmp/sfuq-hostile-abs").exists()
     refused(sfuq_cli, ["verify", out], "study.name")

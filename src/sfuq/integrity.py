@@ -256,13 +256,13 @@ def _check_run(directory: Path, mpath: Path, name: str, rec: dict[str, Any],
         ckey = f"{prefix}.chunks[{key}]"
         files = chunks[key]["files"]
         for table, frec in files.items():
+            if isinstance(frec.get("rows"), int) and frec["file"].endswith(".parquet"):
+                rc.rows[table] = rc.rows.get(table, 0) + frec["rows"]  # tables, not reductions
             path = _confined(directory, name, frec["file"], f"{ckey}.{table}", mpath, check)
             if path is None:
                 continue
             rc.files.append(pool.submit(check_file, path, frec, f"{ckey}.{table}", mpath))
             recorded.add(path)
-            if isinstance(frec.get("rows"), int) and frec["file"].endswith(".parquet"):
-                rc.rows[table] = rc.rows.get(table, 0) + frec["rows"]  # tables, not reductions
     rc.files = [f.result() for f in rc.files]  # in the order the files were listed
     if len(chunks) != n:
         rc.missing = [i for i in range(n) if str(i) not in chunks]  # n <= storage.MAX_CHUNKS

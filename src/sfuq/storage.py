@@ -75,6 +75,8 @@ STATUSES = ("running", "complete", "failed", "interrupted")
 NAME_PATTERN = r"[A-Za-z0-9][A-Za-z0-9._-]{0,127}"
 """Names of studies, runs, tables and stored files: one path component (no ``/``, no leading
 dot, so neither ``.`` nor ``..``), at most 128 characters."""
+NAME_RULE = "letters, digits, '.', '_' and '-', starting with a letter or digit, at most 128"
+""":data:`NAME_PATTERN` in words, for messages."""
 _NAME_RE = re.compile(NAME_PATTERN)
 _SHA256_RE = re.compile(r"[0-9a-f]{64}")
 
@@ -166,7 +168,7 @@ def inside(directory: str | Path, *parts: str, key: str | None = None,
     for part in parts:
         if not safe_name(part):
             raise InputFileError(record or directory, key,
-                                 f"{part!r} is not a plain name ({NAME_PATTERN}): refusing a "
+                                 f"{part!r} is not a plain name ({NAME_RULE}): refusing a "
                                  "path outside the results directory")
     path = directory.joinpath(*parts)
     try:
@@ -434,8 +436,19 @@ def read_manifest(directory: str | Path) -> dict[str, Any]:
     except (ValueError, RecursionError) as exc:  # e.g. an integer of 5000 digits, deep nesting
         raise InputFileError(path, None, f"manifest is not valid JSON: {_one_line(exc)}"
                              ) from None
-    validate_manifest(manifest, path)
+    import hashlib
+
+    digest = hashlib.sha256(data).digest()
+    if digest not in _VALIDATED:  # a report reads the manifest once per analysis
+        validate_manifest(manifest, path)
+        if len(_VALIDATED) >= 64:
+            _VALIDATED.clear()
+        _VALIDATED.add(digest)
     return manifest
+
+
+_VALIDATED: set[bytes] = set()
+"""SHA-256 of manifests (their bytes) that passed :func:`validate_manifest` in this process."""
 
 
 def write_manifest(directory: str | Path, manifest: dict[str, Any], *,
@@ -476,7 +489,7 @@ class _Schema:
 
     def name(self, v, key) -> str:
         if not safe_name(v):
-            self.fail(key, f"{v!r} is not a plain name ({NAME_PATTERN})")
+            self.fail(key, f"{_short(v)} is not a plain name ({NAME_RULE})")
         return v
 
     def int(self, v, key, low: int = 0, high: int = MAX_ROWS) -> int:

@@ -4,7 +4,9 @@ Eqs. rayleigh-ucore; docs/model.md "Geophysics", generalized to the mass-radius 
 Labels: convection "robust" for Ra >= 1e6, "weak" for 1e3 <= Ra < 1e6, "none" below; dynamo
 "robust" for Rm >= 100, "weak" for 50 <= Rm < 100, "none" below.
 
-Default parameter values are the nominal ones of :data:`sfuq.params.PARAMETERS`.
+Default parameter values are the nominal ones of :data:`sfuq.params.PARAMETERS`. A power law
+evaluated beyond what a double can hold (Ra above about 1.8e308, for masses above about
+1e175 Earth masses) is ``inf``, quietly: a number too large to represent, not an error.
 """
 
 from __future__ import annotations
@@ -51,26 +53,31 @@ def rayleigh_exponent(mass_radius_exponent=NOMINAL.mass_radius_exponent):
 def rayleigh_number(planet_mass, mass_radius_exponent=NOMINAL.mass_radius_exponent):
     """Mantle Rayleigh number Ra [-] for planet mass [Earth masses] and beta [-] (Eq. rascale)."""
     mu = np.asarray(planet_mass, dtype=float)
-    return RA_EARTH * mu ** rayleigh_exponent(mass_radius_exponent)
+    with np.errstate(over="ignore"):  # inf beyond a double's range (module docstring)
+        return RA_EARTH * mu ** rayleigh_exponent(mass_radius_exponent)
 
 
 def core_velocity(planet_mass, mass_radius_exponent=NOMINAL.mass_radius_exponent):
     """Core convective velocity U = U_E mu^((0.5 + 2 beta) / 3) [m s^-1] (Eq. ucore)."""
     mu = np.asarray(planet_mass, dtype=float)
     beta = np.asarray(mass_radius_exponent, dtype=float)
-    return U_CORE_EARTH * mu ** ((0.5 + 2.0 * beta) / 3.0)
+    with np.errstate(over="ignore"):
+        return U_CORE_EARTH * mu ** ((0.5 + 2.0 * beta) / 3.0)
 
 
 def core_radius(planet_mass, mass_radius_exponent=NOMINAL.mass_radius_exponent):
     """Core radius R_core = (R_E - 2900 km) mu^beta [m] (Eq. rm)."""
     mu = np.asarray(planet_mass, dtype=float)
-    return (EARTH_RADIUS - MANTLE_DEPTH_EARTH) * mu ** np.asarray(mass_radius_exponent, dtype=float)
+    with np.errstate(over="ignore"):
+        return ((EARTH_RADIUS - MANTLE_DEPTH_EARTH)
+                * mu ** np.asarray(mass_radius_exponent, dtype=float))
 
 
 def magnetic_reynolds_number(planet_mass, mass_radius_exponent=NOMINAL.mass_radius_exponent):
     """Core magnetic Reynolds number Rm = U R_core / eta_mag [-] (Eq. rm)."""
-    return (core_velocity(planet_mass, mass_radius_exponent)
-            * core_radius(planet_mass, mass_radius_exponent) / MAGNETIC_DIFFUSIVITY)
+    with np.errstate(over="ignore"):
+        return (core_velocity(planet_mass, mass_radius_exponent)
+                * core_radius(planet_mass, mass_radius_exponent) / MAGNETIC_DIFFUSIVITY)
 
 
 def _label(x, onset, robust):

@@ -117,10 +117,10 @@ def reference(tmp_path_factory):
     (["--n-jobs", "0"], "argument --n-jobs: must be a positive integer or -1 (all cores), got 0"),
     (["--n-jobs", "-3"], "--n-jobs: must be a positive integer or -1 (all cores), got -3"),
     (["--n-jobs", "two"], "--n-jobs: must be a positive integer or -1 (all cores), got 'two'"),
-    (["--samples", "-1"], "--samples must be a positive integer, got -1"),
-    (["--samples", "0"], "--samples must be a positive integer, got 0"),
-    (["--samples", "abc"], "argument --samples: invalid int value: 'abc'"),
-    (["--samples", "1e3"], "argument --samples: invalid int value: '1e3'"),
+    (["--samples", "-1"], "argument --samples: must be an integer >= 1, got -1"),
+    (["--samples", "0"], "argument --samples: must be an integer >= 1, got 0"),
+    (["--samples", "abc"], "argument --samples: must be an integer >= 1, got 'abc'"),
+    (["--samples", "1e3"], "argument --samples: must be an integer >= 1, got '1e3'"),
     (["--samples"], "argument --samples: expected one argument"),
 ])
 def test_bad_options_exit_2_with_a_clear_message(tmp_path, sfuq_cli, options, fragment):
@@ -128,8 +128,7 @@ def test_bad_options_exit_2_with_a_clear_message(tmp_path, sfuq_cli, options, fr
     out = tmp_path / "out"
     status, _, err = sfuq_cli(["run", path, "--out", out, *options])
     assert status == 2
-    assert "Traceback" not in err
-    assert fragment in err.strip().splitlines()[-1], err  # argparse adds a usage line above
+    assert fragment in sfuq_cli.one_line(err), err
     assert not (out / "manifest.json").exists()  # nothing was started
 
 

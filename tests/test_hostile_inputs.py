@@ -125,7 +125,7 @@ def test_prior_file_that_does_not_exist_or_is_a_directory(tmp_path, capsys):
     assert_one_line(err, str(tmp_path / "nope.toml"), "not found")
     status, err = run_cli(["priors", "check", tmp_path], capsys)
     assert status == 2
-    assert_one_line(err, str(tmp_path), "Is a directory")
+    assert_one_line(err, str(tmp_path), "is a directory, not a prior file")
 
 
 @pytest.mark.parametrize("command", ["priors", "run"])

@@ -138,6 +138,10 @@ def test_text_output_and_errors(capsys):
                            (["--samples", "0"], "--samples"),
                            (["--samples", "64", "--replicates", "7"], "--replicates"),
                            (["--set", "isp_lower.low=400"], "reversed bounds")):
-        assert cli_main(["solve", "--priors", str(PRIORS), *argv]) == 2
+        try:
+            status = cli_main(["solve", "--priors", str(PRIORS), *argv])
+        except SystemExit as exc:  # argparse refuses a bad option before the command runs
+            status = exc.code
+        assert status == 2
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and fragment in err, err

@@ -108,7 +108,7 @@ def test_analyses_are_read_strictly(folder):
     ("conf_levle = 0.9", "analyses.conf_levle", "conf_level (a number in (0, 1))"),
     ("conf_level = 1.5", "analyses.conf_level", "must be a number in (0, 1), got 1.5"),
     ("conf_level = \"high\"", "analyses.conf_level", "expected a finite number"),
-    ("n_boot = 1", "analyses.n_boot", "must be >= 2"),
+    ("n_boot = 1", "analyses.n_boot", "must be an integer >= 2, got 1"),
     ("num_resamples = 2.5", "analyses.num_resamples", "expected an integer"),
     ("convergence_target = 0", "analyses.convergence_target", "a number in (0, 1]"),
     ("ceiling_clip = -3", "analyses.ceiling_clip", "a number > 0"),

@@ -55,6 +55,7 @@ from pathlib import Path
 import pandas as pd
 
 from .errors import InputFileError
+from .inputfiles import MAX_CATALOG_BYTES, read_input
 from .measurements import (
     LOW_DENSITY_PROBABILITY,
     ROCKY_RADIUS_MAX,
@@ -62,8 +63,12 @@ from .measurements import (
     low_density_probability,
 )
 
-__all__ = ["PROVENANCES", "FLAGS", "VOLATILE_FLAGS", "Planet", "SkippedPlanet", "Catalog",
-           "read_catalog"]
+__all__ = ["MAX_CATALOG_ROWS", "PROVENANCES", "FLAGS", "VOLATILE_FLAGS", "Planet",
+           "SkippedPlanet", "Catalog", "read_catalog"]
+
+MAX_CATALOG_ROWS = 100_000
+"""Most planet rows a catalog may hold, checked before any row is read into a planet (the
+archive lists about six thousand confirmed planets)."""
 
 PROVENANCES = {
     "Mass": "measured mass",
@@ -274,12 +279,7 @@ class _Row:
 
 
 def _decode(path: Path) -> tuple[str, str]:
-    try:
-        data = path.read_bytes()
-    except FileNotFoundError:
-        raise InputFileError(path, None, "catalog not found") from None
-    except IsADirectoryError:
-        raise InputFileError(path, None, "is a directory, not a catalog file") from None
+    data = read_input(path, "catalog", MAX_CATALOG_BYTES)
     try:
         text = data.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
@@ -339,6 +339,10 @@ def read_catalog(path) -> Catalog:
                                  "Composite Parameters columns are expected)")
     if len(lines) == 1:
         raise InputFileError(path, None, "no planet rows after the header")
+    if len(lines) - 1 > MAX_CATALOG_ROWS:
+        raise InputFileError(path, None, f"{len(lines) - 1} planet rows, more than the "
+                             f"{MAX_CATALOG_ROWS} a catalog may hold (every planet gets its own "
+                             "sample): split it into several catalogs")
 
     planets, skipped, seen = [], [], {}
     for line_no, line in lines[1:]:

@@ -31,11 +31,11 @@ EXIT_BUG = 1
 
 
 class _Parser(argparse.ArgumentParser):
-    """argparse that exits with status 2 and a one-line message on bad arguments."""
+    """argparse that exits with status 2 and a one-line message on bad arguments: the option,
+    what it may be and what was given (``--help`` shows the usage)."""
 
     def error(self, message):  # noqa: D401 - argparse API
-        self.print_usage(sys.stderr)
-        self.exit(2, f"{self.prog}: error: {message}\n")
+        self.exit(2, f"{self.prog}: error: {_one_line(message)}\n")
 
 
 def build_parser(only: str | None = None) -> argparse.ArgumentParser:

@@ -11,13 +11,16 @@ them without loading the kernel.
 
 from __future__ import annotations
 
+import math
+import numbers
 import os
 from dataclasses import dataclass
 
 from .errors import DomainError
 
 __all__ = ["STAGING_RULES", "BINDING_NAMES", "BACKENDS", "JOBS_RULE", "KeySpec", "jobs_problem",
-           "check_jobs", "resolve_jobs", "cpu_count"]
+           "check_jobs", "resolve_jobs", "cpu_count", "Rule", "RULES", "option_type",
+           "MAX_SAMPLE_BYTES", "human_bytes"]
 
 STAGING_RULES: tuple[str, ...] = ("reliability", "idealized")
 """Stage-count rules. ``reliability``: n* minimizes m0 R_s^-n and both constraints apply (the
@@ -37,10 +40,24 @@ JOBS_RULE = "a positive integer or -1 (all cores)"
 k >= 1 workers, or -1 for one per core this process may run on (joblib's convention)."""
 
 
+MAX_SAMPLE_BYTES = 2 << 30
+"""Largest sample matrix a run may draw [bytes]: the engine holds a run's whole sample matrix
+(rows x sampled parameters, float64) in memory, about three times over while it is drawn and
+stored, so a larger study (or ``sfuq solve --priors --samples``) is refused before anything
+runs."""
+
+
+def human_bytes(nbytes: float) -> str:
+    """A size in bytes as ``2 GiB``, ``7.45 TiB``."""
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB", "EiB"):
+        if nbytes < 1024 or unit == "EiB":
+            return f"{nbytes:.3g} {unit}"
+        nbytes /= 1024
+    return f"{nbytes:.3g}"
+
+
 def jobs_problem(n) -> str | None:
     """Why ``n`` is not a valid worker count (see :data:`JOBS_RULE`), or None if it is."""
-    import numbers
-
     if isinstance(n, bool) or not isinstance(n, numbers.Integral) or n == 0 or n < -1:
         return f"must be {JOBS_RULE}, got {n!r}"
     return None
@@ -118,3 +135,96 @@ ANALYSIS_DEFAULTS = {"n_boot": 1000, "num_resamples": 100, "conf_level": 0.95,
 """Defaults of the report's analysis options where neither the call nor the study's
 ``[analyses]`` table sets them: bootstrap resamples of the ceiling quantiles, SALib's Sobol'
 resamples, confidence level [-], target confidence half-width of the Sobol' indices [-]."""
+
+
+@dataclass(frozen=True)
+class Rule:
+    """What one option may be, for the study-file key and the command-line option alike.
+
+    A value that a study file's key and a command-line option both set (``seed`` and
+    ``--seed``, ``[analyses] n_boot`` and ``--n-boot``, ...) is checked by the one rule of
+    :data:`RULES`, so that the file and the command line accept the same values and refuse the
+    others with the same words.
+
+    Attributes
+    ----------
+    kind : str
+        ``integer`` (a whole number; a boolean is not one) or ``number`` (finite).
+    low, high : float
+        Bounds of the allowed range, in the option's unit.
+    low_open, high_open : bool
+        Whether the bound itself is excluded.
+    """
+
+    kind: str
+    low: float = -math.inf
+    high: float = math.inf
+    low_open: bool = False
+    high_open: bool = False
+
+    @property
+    def allowed(self) -> str:
+        """The allowed values in words: ``an integer >= 2``, ``a number in (0, 1)``."""
+        what = "an integer" if self.kind == "integer" else "a number"
+        if math.isinf(self.high):
+            return f"{what} {'>' if self.low_open else '>='} {_fmt(self.low)}"
+        if math.isinf(self.low):
+            return f"{what} {'<' if self.high_open else '<='} {_fmt(self.high)}"
+        return (f"{what} in {'(' if self.low_open else '['}{_fmt(self.low)}, "
+                f"{_fmt(self.high)}{')' if self.high_open else ']'}")
+
+    def problem(self, value) -> str | None:
+        """Why ``value`` breaks the rule (``must be an integer >= 2, got 0``), or None."""
+        if self.kind == "integer":
+            ok = not isinstance(value, bool) and isinstance(value, numbers.Integral)
+        else:
+            ok = (not isinstance(value, bool) and isinstance(value, numbers.Real)
+                  and math.isfinite(value))
+        if ok:
+            ok = ((value > self.low) if self.low_open else (value >= self.low)) and (
+                (value < self.high) if self.high_open else (value <= self.high))
+        return None if ok else f"must be {self.allowed}, got {value!r}"
+
+
+def _fmt(v: float) -> str:
+    return f"{v:g}" if isinstance(v, float) else str(v)
+
+
+RULES: dict[str, Rule] = {
+    "seed": Rule("integer", 0),
+    "samples": Rule("integer", 1),
+    "replicates": Rule("integer", 1),
+    "n_boot": Rule("integer", 2),
+    "num_resamples": Rule("integer", 2),
+    "conf_level": Rule("number", 0.0, 1.0, low_open=True, high_open=True),
+    "convergence_target": Rule("number", 0.0, 1.0, low_open=True),
+    "ceiling_clip": Rule("number", 0.0, low_open=True),
+}
+"""The rule of every value that a study file and a command line both set, by its study-file
+key (the option is the key with ``-`` for ``_``: ``n_boot`` is ``--n-boot``): ``seed`` (the
+study's seed, ``--seed`` of ``solve``, ``report`` and ``compare``) [-]; ``samples`` and
+``replicates`` (a run's, ``--samples`` and ``--replicates``) [-]; the ``[analyses]`` keys
+``n_boot``, ``num_resamples`` [-], ``conf_level`` and ``convergence_target`` [-] and
+``ceiling_clip`` [Earth masses]."""
+
+
+def option_type(key: str):
+    """The argparse ``type`` of the command-line option of ``RULES[key]``: it parses the text
+    and checks it by the rule, so that argparse refuses a bad value (exit 2, one line naming
+    the option and the allowed range) before the command reads anything."""
+    import argparse
+
+    rule = RULES[key]
+
+    def parse(text: str):
+        try:
+            value = int(text) if rule.kind == "integer" else float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be {rule.allowed}, got {text!r}") from None
+        problem = rule.problem(value)
+        if problem is not None:
+            raise argparse.ArgumentTypeError(problem)
+        return value
+
+    parse.__name__ = rule.kind  # argparse names the type in its messages
+    return parse

@@ -32,27 +32,3 @@ class InputFileError(SfuqError, ValueError):
         where = f"{self.path}: {key}: " if key else f"{self.path}: "
         super().__init__(where + problem)
 
-
-def read_toml(path, what: str) -> dict:
-    """Parse a TOML file, turning every way it can fail into an :class:`InputFileError`.
-
-    Parameters
-    ----------
-    path : str or Path
-    what : str
-        What the file is ("prior file", "study file"), for the message.
-    """
-    import tomllib
-    from pathlib import Path
-
-    path = Path(path)
-    try:
-        with path.open("rb") as fh:
-            return tomllib.load(fh)
-    except FileNotFoundError:
-        raise InputFileError(path, None, f"{what} not found") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise InputFileError(path, None, f"not valid TOML: {exc}") from None
-    except UnicodeDecodeError as exc:
-        raise InputFileError(path, None, f"not a UTF-8 text file ({exc.reason} at byte "
-                                         f"{exc.start})") from None

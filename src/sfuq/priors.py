@@ -85,7 +85,8 @@ from .copula import (
     pearson_to_spearman,
     spearman_to_pearson,
 )
-from .errors import DomainError, InputFileError, read_toml
+from .errors import DomainError, InputFileError
+from .inputfiles import read_toml, resolve_input
 from .params import PARAMETERS, Params, ParamSpec
 
 __all__ = [
@@ -109,6 +110,10 @@ _U_HIGH = 1.0 - 2.0**-53
 
 _META_KEYS = ("dist", "unit", "source", "note")
 _TOP_LEVEL_KEYS = ("description", "correlation", "extends")
+
+MAX_EXTENDS = 64
+"""Most prior files one ``extends`` chain may hold (the file itself included); a longer chain
+is refused, naming the file where the walk stopped."""
 _CORRELATION_KEYS = ("method", "pairs", "source", "note")
 
 
@@ -872,50 +877,67 @@ def resolve_prior_file(path: str | Path) -> tuple[dict[str, Any], tuple[Path, ..
     Raises
     ------
     sfuq.errors.InputFileError
-        A file missing or not TOML, ``extends`` not a file name, a cycle (the chain is named),
-        or a table that changes keys of a parameter the extended file does not have.
+        A file missing, unreadable or not TOML (see :func:`sfuq.inputfiles.resolve_input`),
+        ``extends`` not a file name, a cycle (the chain is named), a chain longer than
+        :data:`MAX_EXTENDS` files, or a table that changes keys of a parameter the extended
+        file does not have.
     """
-    return _resolve(Path(path), ())
+    return _resolve(Path(path))
 
 
-def _resolve(path: Path, seen: tuple[Path, ...]):
-    here = path.resolve()
-    if here in seen:
-        cycle = " -> ".join(p.name for p in (*seen, here))
-        raise InputFileError(seen[-1], "extends", f"the files extend each other in a cycle: "
-                             f"{cycle}")
-    data = read_toml(path, "prior file")
-    ext = data.get("extends")
-    if ext is None:
-        origins = {k: str(path) for k in data if k not in ("description", "extends")}
-        return dict(data), (here,), origins
-    if not isinstance(ext, str) or not ext.strip():
-        raise InputFileError(path, "extends", f"expected the name of a prior file (relative to "
-                             f"this one), got {ext!r}")
-    parent_path = path.parent / ext
-    if not parent_path.is_file():
-        raise InputFileError(path, "extends", f"prior file not found: {ext} (looked for "
-                             f"{parent_path.resolve()})")
-    parent, chain, origins = _resolve(parent_path, (*seen, here))
-    merged = {k: (dict(v) if isinstance(v, Mapping) else v) for k, v in parent.items()}
-    for key, value in data.items():
-        if key == "extends":
-            continue
-        if key in ("description", "correlation") or not isinstance(value, Mapping) or (
-                "dist" in value):
-            merged[key] = value  # a whole table (or a malformed one, refused by the parser)
-        elif key not in parent:
-            raise InputFileError(path, key, f"changes keys of {key}, which the extended file "
-                                 f"{ext} does not have: give a whole table with dist = ...")
-        else:
-            merged[key] = {**parent[key], **value}
-        if key != "description":
-            origins[key] = str(path)
-    if "description" not in data:
-        base = parent.get("description", "")
-        merged["description"] = (f"{path.stem}: extends {ext}"
-                                 + (f" ({base})" if isinstance(base, str) and base else ""))
-    return merged, (here, *chain), origins
+def _resolve(path: Path):
+    """Walk the ``extends`` chain from ``path`` to the file that extends none (iteratively, at
+    most :data:`MAX_EXTENDS` files), then merge from that file back to ``path``."""
+    here = resolve_input(path, "prior file")
+    files: list[tuple[Path, Path, dict]] = []  # (path as named, resolved, data), child first
+    while True:
+        if here in (f[1] for f in files):
+            cycle = " -> ".join(f[1].name for f in (*files, (path, here)))
+            raise InputFileError(files[-1][0], "extends", "the files extend each other in a "
+                                 f"cycle: {cycle}")
+        if len(files) == MAX_EXTENDS:
+            raise InputFileError(files[-1][0], "extends", f"the chain of prior files extending "
+                                 f"each other is longer than {MAX_EXTENDS} files, the most "
+                                 f"sfuq follows (it starts at {files[0][0]})")
+        data = read_toml(path, "prior file")
+        files.append((path, here, data))
+        ext = data.get("extends")
+        if ext is None:
+            break
+        if not isinstance(ext, str) or not ext.strip():
+            raise InputFileError(path, "extends", f"expected the name of a prior file (relative "
+                                 f"to this one), got {ext!r}")
+        parent_path = path.parent / ext
+        here = resolve_input(parent_path, "prior file", named_by=(path, "extends", ext))
+        path = parent_path
+
+    root_path, root_here, root = files[-1]
+    merged = dict(root)
+    origins = {k: str(root_path) for k in root if k not in ("description", "extends")}
+    chain: tuple[Path, ...] = (root_here,)
+    for path, here, data in reversed(files[:-1]):
+        parent, ext = merged, data["extends"]
+        merged = {k: (dict(v) if isinstance(v, Mapping) else v) for k, v in parent.items()}
+        for key, value in data.items():
+            if key == "extends":
+                continue
+            if key in ("description", "correlation") or not isinstance(value, Mapping) or (
+                    "dist" in value):
+                merged[key] = value  # a whole table (or a malformed one, refused by the parser)
+            elif key not in parent:
+                raise InputFileError(path, key, f"changes keys of {key}, which the extended "
+                                     f"file {ext} does not have: give a whole table with "
+                                     "dist = ...")
+            else:
+                merged[key] = {**parent[key], **value}
+            if key != "description":
+                origins[key] = str(path)
+        if "description" not in data:
+            base = parent.get("description", "")
+            merged["description"] = (f"{path.stem}: extends {ext}"
+                                     + (f" ({base})" if isinstance(base, str) and base else ""))
+        chain = (here, *chain)
+    return merged, chain, origins
 
 
 def parse_overrides(items) -> dict[str, Any]:

@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from .conventions import MAX_SAMPLE_BYTES, human_bytes
 from .errors import SfuqError
 
 __all__ = ["QUANTILES", "planet_probability", "probability_interval", "format_probability"]
@@ -129,6 +130,11 @@ def planet_probability(priors, planet_mass: float, surface_pressure: float, *,
         raise SfuqError(f"--pressure must be >= 0 [bar], got {surface_pressure:g}")
     if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
         raise SfuqError(f"--samples must be a positive integer, got {samples!r}")
+    columns = max(1, priors.dimension)
+    if samples * columns * 8 > MAX_SAMPLE_BYTES:  # before the sample exists
+        raise SfuqError(f"--samples {samples} gives a sample matrix of {samples} x {columns} "
+                        f"values, which needs {human_bytes(samples * columns * 8)}; the limit "
+                        f"is {human_bytes(MAX_SAMPLE_BYTES)}: lower --samples")
     if sampler not in SAMPLERS or sampler == "saltelli":
         raise SfuqError(f"--sampler must be one of mc, lhs, sobol, got {sampler!r}")
     if not 0.0 < conf_level < 1.0:

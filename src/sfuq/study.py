@@ -117,12 +117,21 @@ import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable, NamedTuple
 
 import numpy as np
 
-from .conventions import BACKENDS, STAGING_RULES, KeySpec, jobs_problem
-from .errors import InputFileError, read_toml
+from .conventions import (
+    BACKENDS,
+    MAX_SAMPLE_BYTES,
+    RULES,
+    STAGING_RULES,
+    KeySpec,
+    human_bytes,
+    jobs_problem,
+)
+from .errors import InputFileError
+from .inputfiles import read_toml, resolve_input
 from .outputs import (
     OUTPUT_KEY_SPECS,
     QUANTITIES,
@@ -397,18 +406,12 @@ def _keys(section: str) -> tuple[str, ...]:
     return tuple(SECTION_KEYS[section])
 
 
-MAX_SAMPLE_BYTES = 2 << 30
-"""Largest sample matrix a run may draw [bytes]: the engine holds a run's whole sample matrix
-(rows x sampled parameters, float64) in memory, about three times over while it is drawn and
-stored, so a larger study is refused before anything runs."""
+MAX_GRID_CELLS = 1_000_000
+"""Most cells a (planet mass x pressure) grid of a ``[map]`` or ``[sensitivity_map]`` may have
+(a 1000 x 1000 map): every sample is solved in every cell within one chunk, so a chunk holds at
+least one sample's outputs on the whole grid. Checked before the grid is built."""
 
-
-def _human(nbytes: float) -> str:
-    for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB", "EiB"):
-        if nbytes < 1024 or unit == "EiB":
-            return f"{nbytes:.3g} {unit}"
-        nbytes /= 1024
-    return f"{nbytes:.3g}"
+_human = human_bytes
 
 
 def design_rows(run, dimension: int) -> int:
@@ -434,6 +437,18 @@ def check_size(study: Study) -> None:
     """
     d = max(1, study.priors.dimension)
     for name, run in study.runs.items():
+        if isinstance(run, FrontierRun):  # its rows are its grids': name the keys that set them
+            big = max(run.frontiers, key=lambda f: f.rows)
+            factors = _frontier_factors(
+                big.key, len(big.x.values), f"{big.key}.x.{_axis_count_key(big.x)}",
+                len(big.y.values), f"{big.key}.y.{_axis_count_key(big.y)}",
+                big.samples_per_point, big.others)
+            others = run.samples - big.rows
+            if others:  # the other frontiers' rows
+                factors = [(run.samples, "frontier")]
+            _check_rows(study.path, factors, d,
+                        lower="the frontiers' grids" if others else None)
+            continue
         rows = design_rows(run, study.priors.dimension)
         need = rows * (d + getattr(run, "extra_columns", 0)) * 8
         if need > MAX_SAMPLE_BYTES:
@@ -448,6 +463,11 @@ def check_size(study: Study) -> None:
                 f"{_human(need)} (about {_human(3 * need)} while it is drawn and stored); "
                 f"the limit is {_human(MAX_SAMPLE_BYTES)}: {lower} or split the study into "
                 "several")
+
+
+def _axis_count_key(axis: FrontierAxis) -> str:
+    """The key that sets how many values a frontier axis has: ``values`` or ``num``."""
+    return "values" if axis.spacing == "list" else "num"
 
 
 def sha256_file(path: str | Path) -> str:
@@ -704,6 +724,8 @@ class Frontier:
         Sampler of those draws (``mc``, ``lhs`` or ``sobol``).
     levels : tuple of float
         Contour levels [Earth masses], increasing.
+    key : str
+        Its table as written in the study file (``frontier`` or ``frontier[i]``), for messages.
     """
 
     name: str
@@ -714,6 +736,7 @@ class Frontier:
     samples_per_point: int = 1
     sampler: str = "sobol"
     levels: tuple[float, ...] = FRONTIER_LEVELS
+    key: str = field(default="frontier", compare=False)
 
     @property
     def points(self) -> int:
@@ -1046,6 +1069,17 @@ class _Reader:
             self.fail(k, f"must be >= {minimum}, got {v}")
         return v
 
+    def ruled(self, k: str, default: Any = ..., rule: str | None = None):
+        """The value of ``k`` checked by ``RULES[rule or k]`` (:data:`sfuq.conventions.RULES`),
+        the rule the command-line option of the same name is checked by."""
+        spec = RULES[rule or k]
+        v = (self.integer(k, default) if spec.kind == "integer"
+             else self.number(k, self.get(k, default)))
+        problem = spec.problem(v)
+        if problem is not None:
+            self.fail(k, problem)
+        return v
+
     def boolean(self, k: str, default: Any = ...) -> bool:
         v = self.get(k, default)
         if not isinstance(v, bool):
@@ -1086,6 +1120,32 @@ def _check_values(r: _Reader, k: str, values, positive: bool) -> None:
             r.fail(k, f"negative {what} {x:g}: pressures must be >= 0 [bar]")
 
 
+def _grid_size(r: _Reader, k: str) -> tuple[int, str]:
+    """How many values the grid ``k`` will have, and the key as written that says so
+    (``map.planet_mass`` for a list, ``map.planet_mass.num`` for a grid table), read without
+    building the grid (0 when the value is malformed: :func:`_grid` says why)."""
+    v = r.table.get(k)
+    if isinstance(v, list):
+        return len(v), r.key(k)
+    num = v.get("num") if isinstance(v, Mapping) else None
+    if isinstance(num, int) and not isinstance(num, bool):
+        return num, f"{r.key(k)}.num"
+    return 0, r.key(k)
+
+
+def _check_cells(r: _Reader, masses: str, pressures: str) -> None:
+    """Refuse a (planet mass x pressure) grid of more than :data:`MAX_GRID_CELLS` cells before
+    it is built, naming the key of its larger axis as written in the file."""
+    (nm, km), (np_, kp) = _grid_size(r, masses), _grid_size(r, pressures)
+    cells = max(nm, 1) * max(np_, 1)
+    if cells > MAX_GRID_CELLS:
+        n, key = (nm, km) if nm >= np_ else (np_, kp)
+        raise InputFileError(r.path, key, f"{n} values give a grid of {nm} planet masses x "
+                             f"{np_} pressures = {cells} cells, more than the {MAX_GRID_CELLS} "
+                             "a grid may have (every sample is solved in every cell of a "
+                             "chunk): use fewer values")
+
+
 def _grid(r: _Reader, k: str, positive: bool) -> tuple[float, ...]:
     """A grid given as a list or as {start, stop, num, spacing}."""
     v = r.get(k)
@@ -1114,7 +1174,7 @@ def _grid(r: _Reader, k: str, positive: bool) -> tuple[float, ...]:
 
 
 def _samples(r: _Reader) -> int:
-    return r.integer("samples", minimum=1)
+    return r.ruled("samples")
 
 
 def _parse_ceiling(path: Path, table: Any) -> CeilingRun:
@@ -1124,7 +1184,7 @@ def _parse_ceiling(path: Path, table: Any) -> CeilingRun:
         samples=_samples(r),
         pressures=r.numbers("pressures"),
         keep_points=r.boolean("keep_points", True),
-        replicates=r.integer("replicates", 0, minimum=1) if r.has("replicates") else 0,
+        replicates=r.ruled("replicates") if r.has("replicates") else 0,
     )
     _check_replicates(r, run)
     return run
@@ -1215,13 +1275,14 @@ def _parse_sobol(path: Path, table: Any, priors: PriorSet) -> SobolRun:
 
 def _parse_map(path: Path, table: Any) -> MapRun:
     r = _Reader(path, table, "map", _keys("map"))
+    _check_cells(r, "planet_mass", "surface_pressure")
     run = MapRun(
         sampler=r.string("sampler", "sobol", choices=_GRID_SAMPLERS),
         samples=_samples(r),
         planet_mass=_grid(r, "planet_mass", positive=True),
         surface_pressure=_grid(r, "surface_pressure", positive=False),
         keep_points=r.boolean("keep_points", True),
-        replicates=r.integer("replicates", 0, minimum=1) if r.has("replicates") else 0,
+        replicates=r.ruled("replicates") if r.has("replicates") else 0,
         crossings=r.boolean("crossings", True),
     )
     _check_replicates(r, run)
@@ -1231,6 +1292,7 @@ def _parse_map(path: Path, table: Any) -> MapRun:
 def _parse_sensitivity_map(path: Path, table: Any, priors: PriorSet) -> SensitivityMapRun:
     r = _Reader(path, table, "sensitivity_map", _keys("sensitivity_map"))
     samples = _samples(r)
+    _check_cells(r, "planet_mass", "surface_pressure")
     masses = _grid(r, "planet_mass", positive=True)
     pressures = _grid(r, "surface_pressure", positive=False)
     if isinstance(r.get("output", None), Mapping):  # [sensitivity_map.output] table
@@ -1267,9 +1329,7 @@ def _parse_planets(path: Path, table: Any, priors: PriorSet) -> PlanetsRun:
 
     r = _Reader(path, table, "planets", _keys("planets"))
     rel = r.string("catalog")
-    cpath = (path.parent / rel).resolve()
-    if not cpath.is_file():
-        r.fail("catalog", f"catalog file not found: {rel} (looked for {cpath})")
+    cpath = resolve_input(path.parent / rel, "catalog", named_by=(path, "planets.catalog", rel))
     catalog = read_catalog(cpath)
     if not catalog.planets:
         r.fail("catalog", f"no planet of {rel} has a usable mass ({len(catalog.skipped)} "
@@ -1278,7 +1338,7 @@ def _parse_planets(path: Path, table: Any, priors: PriorSet) -> PlanetsRun:
                f"no planet in {rel}")
     samples = _samples(r)
     sampler = r.string("sampler", "mc", choices=_GRID_SAMPLERS)
-    replicates = r.integer("replicates", 0, minimum=1) if r.has("replicates") else 0
+    replicates = r.ruled("replicates") if r.has("replicates") else 0
 
     def fail_pressure(suffix: str, problem: str):
         r.fail("surface_pressure" + suffix, problem)
@@ -1313,7 +1373,18 @@ def _parse_planets(path: Path, table: Any, priors: PriorSet) -> PlanetsRun:
     return run
 
 
-def _axis(path: Path, key: str, v: Any) -> FrontierAxis:
+class _AxisPlan(NamedTuple):
+    """A frontier axis read but not yet built: its parameter, how many values it will have,
+    the key as written that says so (``frontier.x.num`` or ``frontier.x.values``), and the
+    function that builds it (after the grid's size is checked)."""
+
+    parameter: str
+    count: int
+    key: str
+    build: Callable[[], FrontierAxis]
+
+
+def _axis(path: Path, key: str, v: Any) -> _AxisPlan:
     """One frontier axis: {parameter, start, stop, num, spacing} or {parameter, values}."""
     from .params import PARAMETERS
 
@@ -1333,29 +1404,63 @@ def _axis(path: Path, key: str, v: Any) -> FrontierAxis:
         raw = a.get("values")
         if not isinstance(raw, list) or not raw:
             a.fail("values", f"expected a non-empty list of numbers, got {raw!r}")
-        values = [a.number("values", x) for x in raw]
-        if any(b <= c for c, b in zip(values, values[1:], strict=False)):
-            a.fail("values", f"must increase strictly, got {values}")
-        spacing = "list"
+        given = [a.number("values", x) for x in raw]
+        if any(b <= c for c, b in zip(given, given[1:], strict=False)):
+            a.fail("values", f"must increase strictly, got {given}")
+        spacing, count = "list", len(given)
     else:
         start = a.number("start", a.get("start"))
         stop = a.number("stop", a.get("stop"))
-        num = a.integer("num", minimum=2)
+        count = a.integer("num", minimum=2)
         spacing = a.string("spacing", "linear", choices=("linear", "log"))
         if not stop > start:
             a.fail("stop", f"must exceed start = {start:g}, got {stop:g}")
         if spacing == "log" and not start > 0:
             a.fail("start", f"log spacing needs start > 0, got {start:g}")
-        values = (np.geomspace(start, stop, num) if spacing == "log"
-                  else np.linspace(start, stop, num)).tolist()
-    bad = [x for x in values if not spec.contains(np.array(x))]
-    if bad:
-        where = "values" if spacing == "list" else ("start" if bad[0] == values[0] else "stop")
-        a.fail(where, f"{bad[0]:g} is outside the domain of {name}, {spec.domain}"
-               f"{' (integers)' if spec.integer else ''} [{spec.unit}]")
-    if len(values) < 2:
-        a.fail("values", "a frontier axis needs at least two values")
-    return FrontierAxis(name, tuple(float(x) for x in values), spacing)
+
+    def build() -> FrontierAxis:
+        values = given if spacing == "list" else (
+            np.geomspace(start, stop, count) if spacing == "log"
+            else np.linspace(start, stop, count)).tolist()
+        bad = [x for x in values if not spec.contains(np.array(x))]
+        if bad:
+            where = "values" if spacing == "list" else (
+                "start" if bad[0] == values[0] else "stop")
+            a.fail(where, f"{bad[0]:g} is outside the domain of {name}, {spec.domain}"
+                   f"{' (integers)' if spec.integer else ''} [{spec.unit}]")
+        if len(values) < 2:
+            a.fail("values", "a frontier axis needs at least two values")
+        return FrontierAxis(name, tuple(float(x) for x in values), spacing)
+
+    return _AxisPlan(name, count, a.key("values" if spacing == "list" else "num"), build)
+
+
+def _frontier_factors(prefix: str, nx: int, x_key: str, ny: int, y_key: str,
+                      spp: int, others: str) -> list[tuple[int, str]]:
+    """The factors of a frontier's rows (values on x, on y, samples per point), each with the
+    key as written in the file that sets it."""
+    factors = [(nx, x_key), (ny, y_key)]
+    if others == "priors":
+        factors.append((spp, f"{prefix}.samples_per_point"))
+    return factors
+
+
+def _check_rows(path: Path, factors: list[tuple[int, str]], columns: int,
+                lower: str | None = None) -> None:
+    """Refuse a sample matrix of ``prod(factors)`` rows x ``columns`` values above
+    :data:`MAX_SAMPLE_BYTES`, naming the key as written of its largest factor (``factors``:
+    (count, key) pairs)."""
+    rows = math.prod(n for n, _ in factors)
+    need = rows * columns * 8
+    if need <= MAX_SAMPLE_BYTES:
+        return
+    key = max(factors, key=lambda f: f[0])[1]
+    shown = " x ".join(f"{m} ({k})" for m, k in factors)
+    raise InputFileError(
+        path, key, f"a sample matrix of {shown} = {rows} rows x {columns} values, "
+        f"which needs {_human(need)} (about {_human(3 * need)} while it is drawn and stored); "
+        f"the limit is {_human(MAX_SAMPLE_BYTES)}: lower {lower or key} or split the study "
+        "into several")
 
 
 def _parse_frontier(path: Path, table: Any, priors: PriorSet) -> FrontierRun:
@@ -1367,11 +1472,11 @@ def _parse_frontier(path: Path, table: Any, priors: PriorSet) -> FrontierRun:
     for i, t in enumerate(tables):
         prefix = "frontier" if not isinstance(table, list) else f"frontier[{i}]"
         r = _Reader(path, t, prefix, _keys("frontier"))
-        x = _axis(path, r.key("x"), r.get("x"))
-        y = _axis(path, r.key("y"), r.get("y"))
-        if x.parameter == y.parameter:
-            r.fail("y", f"x and y are both {x.parameter!r}: give two different parameters")
-        name = r.string("name", f"{x.parameter}-{y.parameter}")
+        xp = _axis(path, r.key("x"), r.get("x"))
+        yp = _axis(path, r.key("y"), r.get("y"))
+        if xp.parameter == yp.parameter:
+            r.fail("y", f"x and y are both {xp.parameter!r}: give two different parameters")
+        name = r.string("name", f"{xp.parameter}-{yp.parameter}")
         if not _NAME_RE.match(name):
             r.fail("name", f"{name!r} is not usable in a file name (letters, digits, _ . -)")
         if any(f.name == name for f in frontiers):
@@ -1381,17 +1486,23 @@ def _parse_frontier(path: Path, table: Any, priors: PriorSet) -> FrontierRun:
         if others == "priors":
             spp = r.integer("samples_per_point", 64, minimum=1)
             sampler = r.string("sampler", "sobol", choices=_GRID_SAMPLERS)
-            _refuse_grid_correlations(r, priors, (x.parameter, y.parameter))
+            _refuse_grid_correlations(r, priors, (xp.parameter, yp.parameter))
         else:
             for k in ("samples_per_point", "sampler"):
                 if r.has(k):
                     r.fail(k, 'only with others = "priors" (the nominal frontier has one '
                            "point per grid point)")
             spp, sampler = 1, "sobol"
+        # the grid's size before anything of that size exists
+        _check_rows(path, _frontier_factors(prefix, xp.count, xp.key, yp.count,
+                                                        yp.key, spp, others),
+                    max(1, priors.dimension))
+        x, y = xp.build(), yp.build()
         levels = r.numbers("levels", list(FRONTIER_LEVELS), positive=True)
         if any(b <= a for a, b in zip(levels, levels[1:], strict=False)):
             r.fail("levels", f"must increase strictly, got {list(levels)} [Earth masses]")
-        frontiers.append(Frontier(name, x, y, pressures, others, spp, sampler, levels))
+        frontiers.append(Frontier(name, x, y, pressures, others, spp, sampler, levels,
+                                  key=prefix))
     return FrontierRun(tuple(frontiers))
 
 
@@ -1407,20 +1518,23 @@ def _refuse_grid_correlations(r: _Reader, priors: PriorSet, grid: tuple[str, str
                "the frontier draws, which would need draws conditional on every grid point; "
                'use others = "nominal" or priors without those pairs')
 ANALYSIS_OPTIONS: tuple[tuple[str, str, str], ...] = (
-    ("n_boot", "an integer >= 2", "bootstrap resamples of the ceiling quantiles (default 1000)"),
-    ("num_resamples", "an integer >= 2",
+    ("n_boot", RULES["n_boot"].allowed,
+     "bootstrap resamples of the ceiling quantiles (default 1000)"),
+    ("num_resamples", RULES["num_resamples"].allowed,
      "bootstrap resamples of the Sobol' confidence half-widths (default 100)"),
-    ("conf_level", "a number in (0, 1)", "confidence level of every interval (default 0.95)"),
-    ("convergence_target", "a number in (0, 1]",
+    ("conf_level", RULES["conf_level"].allowed,
+     "confidence level of every interval (default 0.95)"),
+    ("convergence_target", RULES["convergence_target"].allowed,
      "Sobol' half-width the convergence check asks for (default 0.05)"),
-    ("ceiling_clip", "a number > 0",
+    ("ceiling_clip", RULES["ceiling_clip"].allowed,
      "value of a censored ceiling in the Sobol' analysis [Earth masses] (default: the upper "
      "bound of the ceiling search)"),
     ("sobol_nonfinite", "a table of output name = \"error\" or \"clip:<number>\"",
      "non-finite rule per Sobol' output, overriding the output's own"),
 )
 """The keys ``[analyses]`` accepts besides those of the regional sensitivity
-(:data:`sfuq.analyses.regional.OPTIONS`): (key, allowed values, meaning)."""
+(:data:`sfuq.analyses.regional.OPTIONS`): (key, allowed values, meaning). The numeric ones are
+checked by :data:`sfuq.conventions.RULES`, as their command-line options are."""
 
 
 def analysis_options() -> tuple[tuple[str, str, str], ...]:
@@ -1444,17 +1558,9 @@ def _parse_analyses(path: Path, table: Any, sobol: SobolRun | None) -> dict[str,
     check_options(path, table)  # the regional sensitivity's keys, kept as given
     general = {k for k, _, _ in ANALYSIS_OPTIONS}
     out: dict[str, Any] = {k: v for k, v in table.items() if k not in general}
-    for k in ("n_boot", "num_resamples"):
+    for k in ("n_boot", "num_resamples", "conf_level", "convergence_target", "ceiling_clip"):
         if r.has(k):
-            out[k] = r.integer(k, minimum=2)
-    for k, lo, hi, closed in (("conf_level", 0.0, 1.0, False),
-                              ("convergence_target", 0.0, 1.0, True),
-                              ("ceiling_clip", 0.0, math.inf, False)):
-        if r.has(k):
-            v = r.number(k, r.get(k))
-            if not (lo < v and (v <= hi if closed else v < hi)):
-                r.fail(k, f"must be {allowed[k]}, got {v:g}")
-            out[k] = v
+            out[k] = r.ruled(k)
     if r.has("sobol_nonfinite"):
         raw = r.get("sobol_nonfinite")
         if not isinstance(raw, Mapping):
@@ -1547,12 +1653,11 @@ def parse_study(data: Mapping[str, Any], path: str | Path,
     name = r.string("name", path.stem)
     if not _NAME_RE.match(name):
         r.fail("name", f"{name!r} is not usable as a directory name (letters, digits, _ . -)")
-    seed = r.integer("seed", minimum=0)
+    seed = r.ruled("seed")
     staging = r.string("staging", "reliability", choices=STAGING_RULES)
     priors_rel = r.string("priors")
-    priors_path = (path.parent / priors_rel).resolve()
-    if not priors_path.is_file():
-        r.fail("priors", f"prior file not found: {priors_rel} (looked for {priors_path})")
+    priors_path = resolve_input(path.parent / priors_rel, "prior file",
+                                named_by=(path, "priors", priors_rel))
     priors = load_priors(priors_path, prior_overrides)
     if not any(k in data for k in RUN_NAMES):
         raise InputFileError(

@@ -10,6 +10,7 @@ from __future__ import annotations
 import sys
 
 from ..conventions import ANALYSIS_DEFAULTS as DEFAULTS  # the report's defaults
+from ..conventions import option_type
 from . import jobs_option
 
 
@@ -19,21 +20,22 @@ def add_analysis_options(p, *, from_study: bool, partial: str) -> None:
 
     The numeric options default to None, which leaves the choice to the analysis: with
     ``from_study`` (one study's report) the study's seed and its ``[analyses]`` table, else
-    (a comparison of several) seed 0 and :data:`DEFAULTS`.
+    (a comparison of several) seed 0 and :data:`DEFAULTS`. Each is checked, before anything is
+    read, by the rule of :data:`sfuq.conventions.RULES` that checks the study file's key.
     """
     def default(key: str) -> str:
         return (f"default: the study's [analyses] {key}, else {DEFAULTS[key]}" if from_study
                 else f"default {DEFAULTS[key]}")
 
-    p.add_argument("--seed", type=int, default=None,
+    p.add_argument("--seed", type=option_type("seed"), default=None,
                    help="seed of the bootstraps (default: "
                    + ("the study's seed)" if from_study else "0)"))
-    p.add_argument("--n-boot", type=int, default=None,
+    p.add_argument("--n-boot", type=option_type("n_boot"), default=None,
                    help=f"bootstrap resamples of the ceiling quantiles ({default('n_boot')})")
-    p.add_argument("--num-resamples", type=int, default=None,
+    p.add_argument("--num-resamples", type=option_type("num_resamples"), default=None,
                    help="bootstrap resamples of the Sobol' confidence half-widths "
                    f"({default('num_resamples')})")
-    p.add_argument("--conf-level", type=float, default=None,
+    p.add_argument("--conf-level", type=option_type("conf_level"), default=None,
                    help=f"coverage of every interval ({default('conf_level')})")
     p.add_argument("--no-figures", action="store_true",
                    help="tables and text only (much faster)")

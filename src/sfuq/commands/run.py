@@ -5,6 +5,7 @@ from __future__ import annotations
 import sys
 import time
 
+from ..conventions import option_type
 from ..errors import SfuqError
 from . import jobs_option
 
@@ -39,7 +40,7 @@ def register(subparsers) -> None:
                    "removed once the new manifest is written)")
     p.add_argument("--out", default=None, metavar="DIR",
                    help="results directory (default: reports/<study name>)")
-    p.add_argument("--samples", type=int, default=None, metavar="N",
+    p.add_argument("--samples", type=option_type("samples"), default=None, metavar="N",
                    help="override every run's sample size (base N for sobol; n_var and the "
                    "number of random orderings for shapley) for a quick look")
     p.add_argument("--set", dest="overrides", action="append", default=[],
@@ -60,8 +61,6 @@ def main(args) -> int:
 
     study = load_study(args.study, parse_overrides(args.overrides))
     if args.samples is not None:
-        if args.samples < 1:
-            raise SfuqError(f"--samples must be a positive integer, got {args.samples}")
         study = study.with_samples(args.samples)
 
     def log(msg: str) -> None:

@@ -18,6 +18,7 @@ import math
 import numpy as np
 
 from ..constants import TONNE
+from ..conventions import option_type
 from ..errors import SfuqError
 from ..geophysics import (
     convection_label,
@@ -66,18 +67,18 @@ def register(subparsers):
         "priors/default.toml; --set then changes the priors (isp_lower.low=340 or "
         "drag_coefficient=0.3)")
     q.add_argument("--priors", default=None, metavar="FILE", help="prior file (priors/*.toml)")
-    q.add_argument("--samples", type=int, default=4096, metavar="N",
+    q.add_argument("--samples", type=option_type("samples"), default=4096, metavar="N",
                    help="prior samples (default: %(default)s)")
-    q.add_argument("--seed", type=int, default=0,
+    q.add_argument("--seed", type=option_type("seed"), default=0,
                    help="seed; the sample is that of a [map] run of a study with this seed "
                         "(default: %(default)s)")
     q.add_argument("--sampler", choices=("mc", "lhs", "sobol"), default="sobol",
                    help="how the priors are sampled (default: %(default)s)")
-    q.add_argument("--replicates", type=int, default=None, metavar="R",
+    q.add_argument("--replicates", type=option_type("replicates"), default=None, metavar="R",
                    help="independent replicates of the sample, whose spread gives the "
                         "interval (default as for a [map] run: 8 for sobol and lhs when N is a "
                         "multiple of 8 and at least 64, else 1)")
-    q.add_argument("--conf-level", type=float, default=0.95,
+    q.add_argument("--conf-level", type=option_type("conf_level"), default=0.95,
                    help="coverage of the intervals (default: %(default)s)")
     p.set_defaults(func=run)
     return p
@@ -199,6 +200,22 @@ def describe(planet_mass: float, surface_pressure: float, params: Params,
     )
 
 
+def _finite(d):
+    """:func:`describe`'s output for JSON: a value beyond the range of a double (inf, e.g. the
+    gravity of a planet of 1e308 Earth masses) is null, as a value that does not exist is."""
+    if isinstance(d, dict):
+        return {k: _finite(v) for k, v in d.items()}
+    if isinstance(d, list):
+        return [_finite(v) for v in d]
+    return None if isinstance(d, float) and not math.isfinite(d) else d
+
+
+def _shown(v, spec: str) -> str:
+    """A value of :func:`describe` formatted by ``spec``; None (a value beyond the range of a
+    double, or none) in words."""
+    return "beyond the range of a double" if v is None else format(v, spec)
+
+
 def format_text(d: dict, all_stages: bool = False) -> str:
     """The human-readable report of :func:`describe`'s output.
 
@@ -211,8 +228,14 @@ def format_text(d: dict, all_stages: bool = False) -> str:
         the top and bottom :data:`STAGES_SHOWN`.
     """
     yes = {True: "yes", False: "no"}
-    lines = [f"Planet {d['planet_mass']:g} M_E (g = {d['surface_gravity']:.2f} m/s^2), surface "
-             f"pressure {d['surface_pressure']:g} bar, staging {d['staging']}"]
+    g = d["surface_gravity"]
+    lines = [f"Planet {d['planet_mass']:g} M_E (g = {g:.2f} m/s^2), surface pressure "
+             f"{d['surface_pressure']:g} bar, staging {d['staging']}"]
+    if not g < 1e6:  # an extreme mass: g in few digits, and inf said in words
+        lines[0] = lines[0].replace(f"g = {g:.2f}", f"g = {g:.4g}")
+    if not math.isfinite(g):
+        lines.append("The surface gravity of this mass is beyond the range of a double "
+                     "(inf): no vehicle can lift off.")
     if d["changed"]:
         lines.append("Changed parameters: " + ", ".join(
             f"{k} = {v:g} [{PARAMETERS[k].unit}]" for k, v in d["changed"].items()))
@@ -260,10 +283,11 @@ def format_text(d: dict, all_stages: bool = False) -> str:
               f"(drag fixed point: {b['drag_iterations']} passes)", ""]
     if d["stages"]:
         e = d["engines"]
-        lines += [f"Engines: {e['count']} first-stage F-1-class engines (demand {e['demand']:.2f})",
+        lines += [f"Engines: {e['count']} first-stage F-1-class engines (demand "
+                  f"{_shown(e['demand'], '.2f')})",
                   f"Mission reliability R_mission = R_s^{d['n_stages']} = "
-                  f"{d['mission_reliability']:.4f}; expected mass per success "
-                  f"{d['expected_mass_t']:,.1f} t"]
+                  f"{_shown(d['mission_reliability'], '.4f')}; expected mass per success "
+                  f"{_shown(d['expected_mass_t'], ',.1f')} t"]
     g = d["geophysics"]
     lines += [f"Geophysics: Ra = {g['rayleigh']:.3g} (convection {g['convection']}), "
               f"Rm = {g['magnetic_reynolds']:.3g} (dynamo {g['dynamo']})", "", "Constraints:"]
@@ -286,7 +310,7 @@ def run(args) -> int:
     params = Params(**parse_overrides(args.overrides))
     d = describe(args.mass, args.pressure, params, staging=args.staging)
     if args.json:
-        print(json.dumps(d, indent=2, allow_nan=False))
+        print(json.dumps(_finite(d), indent=2, allow_nan=False))
     else:
         print(format_text(d, all_stages=args.all_stages))
     return 0

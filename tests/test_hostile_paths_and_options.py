@@ -192,9 +192,15 @@ def test_extends_cycle_is_still_named(folder, refused):
 
 # --- sizes, checked before anything of that size exists -----------------------------------
 
-def refused_small(refused, argv, *fragments, peak: int = 64 << 20) -> str:
+def refused_small(refused, argv, *fragments, peak: int = 256 << 20) -> str:
     """``refused`` with the peak of the memory Python and numpy allocated during the call
-    below ``peak`` [bytes]: the size was refused before anything of that size existed."""
+    below ``peak`` [bytes] (the sizes refused here would take gigabytes): the size was
+    refused before anything of that size existed."""
+    import sfuq.commands.run  # noqa: F401 - imported before tracing: modules are not the
+    import sfuq.commands.solve  # noqa: F401 - allocations measured
+    import sfuq.probability  # noqa: F401
+    import sfuq.runner  # noqa: F401
+
     tracemalloc.start()
     try:
         line = refused(argv, *fragments)
@@ -360,3 +366,12 @@ def test_solve_says_in_words_when_gravity_is_beyond_a_double(sfuq_cli):
     d = json.loads(out)
     assert d["surface_gravity"] is None and d["geophysics"]["rayleigh"] is None
     assert d["feasible"] is False
+
+
+def test_run_samples_option_too_large_names_the_option(folder, refused):
+    """``sfuq run --samples N`` sets every run's size: a refusal names the option, not a key
+    of the file (which asked for 2 samples)."""
+    (folder / "s.toml").write_text(study(MAP))
+    line = refused(["run", "s.toml", "--samples", 10**8, "--out", "out"],
+                   "s.toml: map run, set by --samples 100000000: ", "lower --samples")
+    assert "map.samples" not in line

@@ -427,13 +427,21 @@ def design_rows(run, dimension: int) -> int:
     return int(run.samples) * step
 
 
-def check_size(study: Study) -> None:
+def check_size(study: Study, option: str | None = None) -> None:
     """Refuse a study whose sample matrix could not be held (see :data:`MAX_SAMPLE_BYTES`).
+
+    Parameters
+    ----------
+    study : Study
+    option : str, optional
+        The command-line option that set the sizes (``--samples 100000000``): the message then
+        names it rather than the file's key.
 
     Raises
     ------
     sfuq.errors.InputFileError
-        Naming the file, the run's ``samples`` key, the size and the memory it would need.
+        Naming the file, the run's ``samples`` key (or ``option``), the size and the memory it
+        would need.
     """
     d = max(1, study.priors.dimension)
     for name, run in study.runs.items():
@@ -456,8 +464,12 @@ def check_size(study: Study) -> None:
             what = getattr(run, key)
             lower = (f"lower {name}.permutations, n_outer, n_inner or n_var"
                      if isinstance(run, ShapleyRun) else f"lower {name}.samples")
+            if option is not None:
+                key, lower = f"{name} run, set by {option}", f"lower {option.split()[0]}"
+            else:
+                key = f"{name}.{key}"
             raise InputFileError(
-                study.path, f"{name}.{key}",
+                study.path, key,
                 f"{what} gives a sample matrix of {rows} x "
                 f"{d + getattr(run, 'extra_columns', 0)} values, which needs "
                 f"{_human(need)} (about {_human(3 * need)} while it is drawn and stored); "
@@ -1002,7 +1014,7 @@ class Study:
                        else dataclasses.replace(r, samples=n))
                    for k, r in self.runs.items() if k != "frontier"}
         out = dataclasses.replace(self, **changes)
-        check_size(out)
+        check_size(out, option=f"--samples {n}")
         return out
 
     def with_execution(self, **changes: Any) -> Study:

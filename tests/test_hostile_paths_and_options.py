@@ -375,3 +375,9 @@ def test_run_samples_option_too_large_names_the_option(folder, refused):
     line = refused(["run", "s.toml", "--samples", 10**8, "--out", "out"],
                    "s.toml: map run, set by --samples 100000000: ", "lower --samples")
     assert "map.samples" not in line
+
+
+def test_toml_nested_too_deeply_names_the_file(folder, refused):
+    (folder / "deep.toml").write_text("x = " + "[" * 100_000 + "]" * 100_000 + "\n")
+    refused(["priors", "check", "deep.toml"], "deep.toml: not valid TOML: nested too deeply")
+    refused(["run", "deep.toml", "--out", "out"], "deep.toml: not valid TOML")

@@ -184,10 +184,10 @@ def bench_report_memory(cfg: dict, jobs: int) -> tuple[list[Figure], dict]:
 
 
 def bench_sketch(cfg: dict) -> tuple[list[Figure], dict]:
-    """sfuq.sketch.LogHistogram against Apache DataSketches' KLL and the ddsketch package on
+    """sfuq.stats.sketch.LogHistogram against Apache DataSketches' KLL and the ddsketch package on
     10^6 log-normal values: update time, relative error of the 5/50/95% quantiles, and
     whether building the same sketch twice (from the same 16 parts) gives the same answer."""
-    from sfuq.sketch import LogHistogram
+    from sfuq.stats.sketch import LogHistogram
 
     n = 10**5 if cfg["quick"] else 10**6
     rng = np.random.default_rng(0)

@@ -171,7 +171,7 @@ def test_boundary_intervals_cover_the_true_boundary(n):
 
 
 def test_sketched_boundaries_within_alpha_of_the_exact_ones():
-    from sfuq.sketch import LogHistogram
+    from sfuq.stats.sketch import LogHistogram
 
     t = _known(n=20000, censor_every=97)
     g = (t["surface_pressure"] == 1.0).to_numpy().astype(int)

@@ -20,7 +20,7 @@ from sfuq.errors import SfuqError
 from sfuq.report import build_report
 from sfuq.results import iter_reductions, load_run
 from sfuq.runner import run_study
-from sfuq.sketch import LogHistogram, int_histogram_quantile
+from sfuq.stats.sketch import LogHistogram, int_histogram_quantile
 from sfuq.study import load_study
 
 SMOKE = "studies/smoke.toml"
@@ -67,7 +67,7 @@ def test_batched_histogram_sums_equal_merging_one_by_one(batch):
     """HistogramSum and PairSum fold parts a batch at a time: the same histogram as merging
     the parts one by one, whatever the batch size and the order of the parts."""
     from sfuq.analyses.planets import sum_pairs
-    from sfuq.sketch import HistogramSum, PairSum
+    from sfuq.stats.sketch import HistogramSum, PairSum
 
     rng = np.random.default_rng(4)
     x = np.exp(rng.normal(0.0, 2.0, size=6000))

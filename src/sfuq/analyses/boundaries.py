@@ -4,7 +4,7 @@ The mass where the probability of being spacefaring falls through a level p goin
 the (1 - p) quantile of the ceiling, and the mass where it rises through p is the p quantile of
 the geophysical floor (:mod:`sfuq.boundaries`). Per chunk and surface pressure the reduction
 keeps the number of samples and log-bucket histograms of the ceilings and of the floors, of
-relative accuracy :data:`ALPHA` (:class:`sfuq.sketch.LogHistogram`), and per (replicate,
+relative accuracy :data:`ALPHA` (:class:`sfuq.stats.sketch.LogHistogram`), and per (replicate,
 pressure) for a run of independent replicates; while the run has at most
 :data:`sfuq.analyses.spread.EXACT_LIMIT` samples it also keeps the values themselves, and the
 boundaries are then exactly :func:`sfuq.boundaries.exact_boundaries` of the stored table. Each
@@ -32,7 +32,7 @@ import numpy as np
 import pandas as pd
 
 from ..errors import SfuqError
-from ..sketch import HistogramSum, LogHistogram
+from ..stats.sketch import HistogramSum, LogHistogram
 from .base import Analysis, ReportContext, grid_index
 from .common import exact_run, nearest_1_bar, run_pressures
 

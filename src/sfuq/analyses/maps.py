@@ -3,7 +3,7 @@
 Per chunk and grid cell the reduction keeps exact counts (samples, spacefaring samples, feasible
 samples), the exact count of each engine number among the feasible samples, and a log-bucket
 histogram of the feasible launch masses of relative accuracy :data:`ALPHA`
-(:class:`sfuq.sketch.LogHistogram`). The merged map table is that of
+(:class:`sfuq.stats.sketch.LogHistogram`). The merged map table is that of
 :func:`sfuq.maps.map_table` on the stored points: probabilities and engine medians exact, the
 median launch mass within a relative :data:`ALPHA` of the exact median. Its memory is set by the
 grid and the spread of launch masses in a cell, not by the number of samples.
@@ -25,7 +25,13 @@ import numpy as np
 import pandas as pd
 
 from ..errors import SfuqError
-from ..sketch import HistogramSum, LogHistogram, PairSum, _unique_pairs, int_histogram_quantile
+from ..stats.sketch import (
+    HistogramSum,
+    LogHistogram,
+    PairSum,
+    int_histogram_quantile,
+    unique_pairs,
+)
 from .base import Analysis, ReportContext, grid_index
 from .common import nearest_1_bar
 
@@ -74,7 +80,7 @@ class Map(Analysis):
         eng = np.asarray(columns["engines"][feas], dtype=np.int64)  # (NA where no vehicle)
         if eng.size and eng.min() < 0:
             raise SfuqError("map run: a feasible vehicle with a negative engine count")
-        g, v, k = _unique_pairs(c[feas], eng, np.ones(eng.size, dtype=np.int64))
+        g, v, k = unique_pairs(c[feas], eng, np.ones(eng.size, dtype=np.int64))
         reps = int(info.get("replicates") or 1)
         extra = {}
         if reps > 1:  # independent replicates: their spread gives the error bars

@@ -2,7 +2,7 @@
 
 Per chunk and planet the reduction keeps, over the rows of the probability sample: exact counts
 (draws, spacefaring, feasible vehicle, geophysical screen passed, and each binding constraint),
-a log-bucket histogram (:class:`sfuq.sketch.LogHistogram`) of the launch mass of relative
+a log-bucket histogram (:class:`sfuq.stats.sketch.LogHistogram`) of the launch mass of relative
 accuracy :data:`ALPHA_LAUNCH_MASS` and the exact count of each engine number, both over the
 draws in which a vehicle exists (binding constraint other than ``staging``, so a vehicle over the
 engine or launch-mass limit counts), and histograms of the mass and the radius used of relative
@@ -33,7 +33,7 @@ from matplotlib.figure import Figure
 from ..errors import SfuqError
 from ..figstyle import margins
 from ..outputs import as_float
-from ..sketch import HistogramSum, LogHistogram, PairSum, _unique_pairs
+from ..stats.sketch import HistogramSum, LogHistogram, PairSum, unique_pairs
 from .base import Analysis, ReportContext, binding_codes
 
 ALPHA_LAUNCH_MASS = 5.0e-3
@@ -482,8 +482,8 @@ def _replicate_of(sample: np.ndarray, planet: np.ndarray, info: dict[str, Any]) 
 def sum_pairs(g, v, c) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Sum the counts ``c`` over equal (group, integer value) pairs, sorted by group then value
     (exact, independent of the input order; values of any size, e.g. 10^18 engines):
-    :func:`sfuq.sketch._unique_pairs`."""
-    return _unique_pairs(*(np.asarray(a, dtype=np.int64) for a in (g, v, c)))
+    :func:`sfuq.stats.sketch.unique_pairs`."""
+    return unique_pairs(*(np.asarray(a, dtype=np.int64) for a in (g, v, c)))
 
 
 def pair_quantiles(g, v, c, n_groups: int, probs) -> np.ndarray:

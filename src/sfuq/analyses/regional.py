@@ -58,7 +58,7 @@ from matplotlib.figure import Figure
 
 from ..errors import InputFileError, SfuqError
 from ..figstyle import margins
-from ..sketch import _unique_pairs
+from ..stats.sketch import unique_pairs
 from .base import Analysis, ReportContext, grid_index
 
 __all__ = ["OPTIONS", "Regional", "check_options", "ks_from_histograms", "summary_lines"]
@@ -223,7 +223,7 @@ class Regional(Analysis):
         groups = np.concatenate([np.tile(np.arange(d), s.size),
                                  (d + ((p * t + q) * d)[:, None] + np.arange(d)).ravel()])
         bucket = np.concatenate([b.ravel(), b[i].ravel()])
-        g, bb, cnt = _unique_pairs(groups.astype(np.int64), bucket,
+        g, bb, cnt = unique_pairs(groups.astype(np.int64), bucket,
                                    np.ones(bucket.size, dtype=np.int64))
         out.update({"hist.group": g, "hist.bin": bb, "hist.count": cnt, "targets": targets,
                     "bins": np.array(bins), "lo": np.array([reg["grid"][n][0] for n in names]),
@@ -267,7 +267,7 @@ class Regional(Analysis):
             if not hist:
                 raise SfuqError("ceiling run: the regional reductions hold neither every sample "
                                 "nor histograms")
-            g, b, c = _unique_pairs(*(np.concatenate(a) for a in zip(*hist, strict=True)))
+            g, b, c = unique_pairs(*(np.concatenate(a) for a in zip(*hist, strict=True)))
             t = state["targets"].size
             bins = int(state["bins"])
             dense = np.zeros((d * (1 + k * t), bins + 2), dtype=np.int64)

@@ -3,7 +3,7 @@
 Per chunk and surface pressure the reduction keeps: the number of ceilings, the censored count,
 the moments of the uncensored ceilings (count, mean, M2, merged with Chan et al.'s pairwise
 update), the count of each binding constraint, and a log-bucket histogram of the ceilings of
-relative accuracy :data:`ALPHA` (:class:`sfuq.sketch.LogHistogram`). While the run has at most
+relative accuracy :data:`ALPHA` (:class:`sfuq.stats.sketch.LogHistogram`). While the run has at most
 :data:`EXACT_LIMIT` samples it also keeps the ceilings themselves, and the report is then exactly
 :func:`sfuq.spread.ceiling_spread` of the stored table (percentile bootstrap up to
 :data:`sfuq.spread.BOOTSTRAP_LIMIT` samples per pressure, order-statistic intervals above).
@@ -20,7 +20,7 @@ import numpy as np
 import pandas as pd
 
 from ..errors import SfuqError
-from ..sketch import HistogramSum, LogHistogram
+from ..stats.sketch import HistogramSum, LogHistogram
 from .base import Analysis, ReportContext, binding_codes, grid_index
 from .common import exact_run, nearest_1_bar, run_pressures
 

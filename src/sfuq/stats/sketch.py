@@ -27,6 +27,14 @@ value error of several per cent, and they compact with a random coin, so two bui
 report could differ; the ``ddsketch`` package implements the same log buckets as here but adds
 values one at a time in Python, far too slow for 10^8 values. This module vectorizes the
 bucketing with numpy over all groups of a chunk at once (benchmarks/README.md compares them).
+
+:class:`PairSum` and :class:`HistogramSum` fold many parts into one (the merge of a report's
+chunks), :func:`unique_pairs` sums integer counts over equal (group, value) pairs, and
+:func:`int_histogram_quantile` reads exact quantiles of integer data (e.g. engine counts) given
+as counts per value.
+
+Depends on numpy and :mod:`sfuq.errors` only; it knows nothing of studies or runs. Values are in
+whatever unit the caller stores (Earth masses, kg, engines): a histogram keeps them as given.
 """
 
 from __future__ import annotations
@@ -36,9 +44,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import SfuqError
+from ..errors import SfuqError
 
-__all__ = ["LogHistogram", "int_histogram_quantile"]
+__all__ = ["HistogramSum", "LogHistogram", "PairSum", "int_histogram_quantile", "unique_pairs"]
 
 
 @dataclass
@@ -113,7 +121,7 @@ class LogHistogram:
         out = cls.empty(n_groups, alpha)
         out.n_inf = n_inf
         if b.size:
-            out.group, out.bucket, out.count = _unique_pairs(gb, b, np.ones(b.size, np.int64))
+            out.group, out.bucket, out.count = unique_pairs(gb, b, np.ones(b.size, np.int64))
         return out
 
     # merging -------------------------------------------------------------------------------
@@ -125,7 +133,7 @@ class LogHistogram:
                 f"cannot merge histograms of alpha {self.alpha:g} / {self.n_groups} groups with "
                 f"alpha {other.alpha:g} / {other.n_groups} groups"
             )
-        g, b, c = _unique_pairs(np.r_[self.group, other.group], np.r_[self.bucket, other.bucket],
+        g, b, c = unique_pairs(np.r_[self.group, other.group], np.r_[self.bucket, other.bucket],
                                 np.r_[self.count, other.count])
         return LogHistogram(self.alpha, self.n_groups, g, b, c, self.n_inf + other.n_inf)
 
@@ -223,7 +231,7 @@ class PairSum:
 
     def __init__(self, batch: int = 1 << 22, fold=None):
         self.batch = int(batch)
-        self._fold = fold or _unique_pairs
+        self._fold = fold or unique_pairs
         self._parts: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
         self._pending = 0
 
@@ -275,7 +283,7 @@ class HistogramSum:
                             self._n_inf.copy())
 
 
-def _unique_pairs(g: np.ndarray, b: np.ndarray, c: np.ndarray):
+def unique_pairs(g: np.ndarray, b: np.ndarray, c: np.ndarray):
     """Sum the counts ``c`` over equal (g, b) pairs; pairs sorted by g then b.
 
     The pairs are encoded as one integer key g * span + (b - b_min); a dense ``bincount`` is used

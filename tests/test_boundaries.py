@@ -15,7 +15,7 @@ import pandas as pd
 import pytest
 from scipy.stats import binom, norm
 
-from sfuq import boundaries as bd
+from sfuq.analyses import boundaries as bd
 from sfuq.analyses import for_run
 from sfuq.analyses.base import unprefixed
 from sfuq.analyses.boundaries import Boundaries
@@ -35,7 +35,13 @@ from sfuq.model import Params, solve
 from sfuq.report import build_report
 from sfuq.results import iter_reductions, load_run
 from sfuq.runner import run_study
-from sfuq.spread import order_statistic_interval
+from sfuq.stats.intervals import (
+    censored_quantile,
+    crossing_quantiles,
+    order_statistic_interval,
+    replicate_interval,
+    replicate_limits,
+)
 from sfuq.study import load_study
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -154,8 +160,8 @@ def test_boundary_intervals_cover_the_true_boundary(n):
     for _ in range(reps):
         c = np.exp(rng.normal(mu, sigma, n))
         f = rng.normal(fm, fs, n)
-        _, clo, chi = bd.crossing_quantiles(c, [1 - v for v in LEVELS], conf)
-        _, flo, fhi = bd.crossing_quantiles(f, LEVELS, conf)
+        _, clo, chi = crossing_quantiles(c, [1 - v for v in LEVELS], conf)
+        _, flo, fhi = crossing_quantiles(f, LEVELS, conf)
         for i, lv in enumerate(LEVELS):
             true_c = math.exp(mu + sigma * norm.ppf(1 - lv))
             true_f = fm + fs * norm.ppf(lv)
@@ -367,7 +373,6 @@ def _replicated(n_rep=8, m=400, seed=3):
 
 
 def test_replicate_limits_are_the_replicates_spread():
-    from sfuq.spread import censored_quantile, replicate_interval
 
     t = _replicated()
     b = bd.exact_boundaries(t, LEVELS, conf_level=0.9).set_index("surface_pressure")
@@ -400,7 +405,7 @@ def test_replicate_intervals_cover_the_true_boundary():
     for _ in range(reps):
         x = np.exp(rng.normal(mu, sigma, (R, m)))
         est = np.quantile(x.ravel(), qs)
-        lo, hi = bd.replicate_limits(est, np.quantile(x, qs, axis=1).T, conf)
+        lo, hi = replicate_limits(est, np.quantile(x, qs, axis=1).T, conf)
         hits += (lo <= truth) & (truth <= hi)
     se = math.sqrt(conf * (1 - conf) / reps)
     assert np.all(np.abs(hits / reps - conf) <= 4 * se), hits / reps

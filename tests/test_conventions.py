@@ -16,10 +16,10 @@ import pandas as pd
 import pytest
 
 from sfuq import conventions, missions, planet
+from sfuq.analyses.spread import ceiling_spread
 from sfuq.errors import InputFileError
 from sfuq.model import Params, solve
 from sfuq.reference import solve_one
-from sfuq.spread import ceiling_spread
 from sfuq.study import load_study
 
 ROOT = Path(__file__).resolve().parents[1]

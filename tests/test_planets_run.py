@@ -396,7 +396,7 @@ def test_a_qmc_sampler_takes_its_error_bars_from_replicates(tmp_path):
     """sampler = "sobol": 8 independent scramblings per planet by default; the standard error
     of P(spacefaring) is the spread of the 8 replicate proportions / sqrt(8), the interval a
     Student-t one, and the iid binomial error and Wilson interval stay in their own columns."""
-    from sfuq.spread import binomial_proportion, replicate_interval
+    from sfuq.stats.intervals import binomial_proportion, replicate_interval
 
     body = DEFAULT_BODY.replace('sampler = "mc"', 'sampler = "sobol"').replace(
         "samples = 256", "samples = 128")

@@ -71,7 +71,7 @@ def test_probability_equals_a_one_cell_map_run(tmp_path, capsys, seed, sampler, 
     assert d["replicates"] == reps
     if reps > 1 and 0 < sf.mean() < 1:
         assert d["spacefaring"]["method"] == "Student-t interval from 8 independent replicates"
-        from sfuq.spread import replicate_interval
+        from sfuq.stats.intervals import replicate_interval
 
         per = sf.reshape(reps, -1).mean(axis=1)  # rows [r m, (r + 1) m) are replicate r
         se, lo, hi = replicate_interval(per, 0.95)

@@ -12,14 +12,14 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from sfuq import maps, spread
-from sfuq.analyses import ANALYSES, for_run
+from sfuq.analyses import ANALYSES, for_run, maps, spread
 from sfuq.analyses.base import pack, unpack, unprefixed
 from sfuq.cli import main as cli_main
 from sfuq.errors import SfuqError
 from sfuq.report import build_report
 from sfuq.results import iter_reductions, load_run
 from sfuq.runner import run_study
+from sfuq.stats import intervals
 from sfuq.stats.sketch import LogHistogram, int_histogram_quantile
 from sfuq.study import load_study
 
@@ -39,7 +39,7 @@ def test_log_histogram_quantiles_within_relative_alpha(n, alpha):
     h = LogHistogram.from_values(x.ravel(), g, 3, alpha)
     probs = [0.0, 0.05, 0.25, 0.5, 0.75, 0.95, 1.0]
     est = h.quantile(probs)
-    exact = np.array([spread.censored_quantile(row, probs) for row in x])
+    exact = np.array([intervals.censored_quantile(row, probs) for row in x])
     assert np.array_equal(np.isinf(est), np.isinf(exact))
     fin = np.isfinite(exact)
     assert np.all(np.abs(est[fin] - exact[fin]) <= alpha * exact[fin] * (1 + 1e-12))
@@ -157,7 +157,7 @@ def test_order_statistic_interval_covers_at_its_level():
     rng = np.random.default_rng(3)
     n, reps, conf = 401, 2000, 0.9
     for p in (0.05, 0.5):
-        lo, hi = spread.order_statistic_interval(n, p, conf)
+        lo, hi = intervals.order_statistic_interval(n, p, conf)
         x = np.sort(rng.random((reps, n)), axis=1)
         upper = x[:, hi - 1] if hi <= n else np.full(reps, np.inf)
         covered = np.mean((x[:, lo - 1] <= p) & (p <= upper))
@@ -172,7 +172,7 @@ def test_large_samples_use_order_statistic_intervals():
     s = spread.ceiling_spread(t, n_boot=10, rng=0)
     assert "order-statistic" in s.attrs["interval"]
     x = np.sort(t["ceiling"].to_numpy())
-    lo, hi = spread.order_statistic_interval(n, 0.5, 0.95)
+    lo, hi = intervals.order_statistic_interval(n, 0.5, 0.95)
     assert s["q50_low"].iloc[0] == x[lo - 1] and s["q50_high"].iloc[0] == x[hi - 1]
     small = spread.ceiling_spread(t.iloc[:1000], n_boot=10, rng=0)
     assert "bootstrap" in small.attrs["interval"]
@@ -451,7 +451,7 @@ def test_replicate_intervals_cover_a_known_mean():
         smooth = [np.mean(np.exp(u[:, 0]) * u[:, 1]) for u in parts]  # exact (e - 1) / 2
         prob = [np.mean(u[:, 0] + u[:, 1] < 0.7) for u in parts]      # exact 0.245
         for k, (est, exact) in enumerate(((smooth, (math.e - 1) / 2), (prob, 0.245))):
-            _, lo, hi = spread.replicate_interval(est, conf)
+            _, lo, hi = intervals.replicate_interval(est, conf)
             hits[k] += lo <= exact <= hi
     coverage = hits / reps
     assert np.all(coverage >= conf - 4 * math.sqrt(conf * (1 - conf) / reps)), coverage

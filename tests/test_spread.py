@@ -7,16 +7,14 @@ import pandas as pd
 import pytest
 from matplotlib.figure import Figure
 
-from sfuq.errors import SfuqError
-from sfuq.spread import (
-    binomial_proportion,
-    bootstrap_quantiles,
+from sfuq.analyses.spread import (
     ceiling_quantiles,
     ceiling_spread,
-    censored_quantile,
     plot_ceiling_distribution,
     plot_ceiling_ecdf,
 )
+from sfuq.errors import SfuqError
+from sfuq.stats.intervals import binomial_proportion, bootstrap_quantiles, censored_quantile
 
 PROBS = [0.0, 0.05, 0.25, 0.5, 0.75, 0.95, 1.0]
 

@@ -90,12 +90,10 @@ def quantile_difference(a, b, probs=PROBS, *, n_boot: int = 1000, conf_level: fl
         One row per level: ``q``, ``a``, ``b``, ``difference``, ``low``, ``high`` [unit of the
         samples] and ``method``. A difference of two censored quantiles is NaN (undefined).
     """
-    from .spread import (
-        BOOTSTRAP_LIMIT,
-        _check_values,
-        _order_statistic_limits,
-        _sorted_quantile,
-    )
+    from .analyses.spread import BOOTSTRAP_LIMIT
+    from .stats.intervals import check_values as _check_values
+    from .stats.intervals import order_statistic_limits as _order_statistic_limits
+    from .stats.intervals import sorted_quantile as _sorted_quantile
 
     probs = [float(p) for p in probs]
     if not 0.0 < conf_level < 1.0:
@@ -195,7 +193,7 @@ def proportion_difference(k_a, n_a, k_b, n_b, *, conf_level: float = 0.95) -> di
     dict
         ``a``, ``b``, ``difference``, ``se`` (sqrt(se_a^2 + se_b^2)), ``low``, ``high`` [-].
     """
-    from .spread import binomial_proportion
+    from .stats.intervals import binomial_proportion
 
     pa = binomial_proportion(k_a, n_a, conf_level=conf_level)
     pb = binomial_proportion(k_b, n_b, conf_level=conf_level)
@@ -305,14 +303,14 @@ def _shared_pressures(arrays: list[np.ndarray]) -> list[float]:
 
 
 def _spread_sketch(state, k: int):
-    from .spread import ceiling_spread_from_histogram
+    from .analyses.spread import ceiling_spread_from_histogram
 
     def sketch(probs, level):
         t = ceiling_spread_from_histogram(state["hist"], state["pressures"], state["moments"],
                                           state["binding"], state["below"], probs=probs,
                                           thresholds=(), conf_level=level)
         row = t.iloc[k]
-        from .spread import _qname
+        from .analyses.spread import quantile_column as _qname
 
         names = [_qname(p) for p in probs]
         return (np.array([row[n] for n in names]), np.array([row[f"{n}_low"] for n in names]),
@@ -323,7 +321,7 @@ def _spread_sketch(state, k: int):
 
 def _mover_quantiles(ta, tb) -> pd.DataFrame:
     """Quantile differences from two studies' spread rows, each with its own interval."""
-    from .spread import _qname
+    from .analyses.spread import quantile_column as _qname
 
     rows = []
     for q in PROBS:
@@ -345,8 +343,7 @@ def _ceiling_values(state, k: int):
 
 
 def _ceiling_sections(rep, studies, opts, rng, left_out, summary) -> None:
-    from .analyses.spread import Spread
-    from .spread import histogram_frame
+    from .analyses.spread import Spread, histogram_frame
 
     have = [s for s in studies if "spread" in s.states]
     rep.heading("Ceiling")
@@ -649,7 +646,7 @@ def plot_ecdf_overlay(data: dict[str, pd.DataFrame], pressures) -> Figure:
     matplotlib.figure.Figure
         Censored samples count in the denominator, so a line ends at 1 - censored share.
     """
-    from .spread import REFERENCE_MASSES
+    from .analyses.spread import REFERENCE_MASSES
 
     pressures = list(pressures)
     fig = Figure(figsize=(4.6 * len(pressures), 4.2), layout="constrained")

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from .errors import SfuqError
+from .stats.intervals import binomial_proportion, replicate_interval
 
 __all__ = ["QUANTILES", "planet_probability", "probability_interval", "format_probability"]
 
@@ -52,11 +53,9 @@ def probability_interval(hits, n, conf_level: float = 0.95, *, iid: bool = True
     dict
         ``p`` (pooled), ``se``, ``low``, ``high`` [-] and ``method``: with R >= 2 replicates
         whose probabilities differ, the replicate standard error and Student-t interval
-        (:func:`sfuq.spread.replicate_interval`, clipped to [0, 1]); otherwise the binomial
+        (:func:`sfuq.stats.intervals.replicate_interval`, clipped to [0, 1]); otherwise the binomial
         standard error and the Wilson score interval (informative at 0 and 1).
     """
-    from .spread import binomial_proportion, replicate_interval
-
     k = np.atleast_1d(np.asarray(hits, dtype=float))
     m = np.atleast_1d(np.asarray(n, dtype=float))
     p = float(k.sum() / m.sum())

@@ -37,6 +37,7 @@ from matplotlib.figure import Figure
 
 from ..errors import SfuqError
 from ..figstyle import margins
+from ..stats.intervals import censored_quantile, check_values
 from .base import Analysis, ReportContext, binding_codes, grid_index
 from .common import nearest_1_bar, run_pressures
 
@@ -55,7 +56,6 @@ class Frontier(Analysis):
     columns = {"ceilings": ("sample", "surface_pressure", "ceiling", "ceiling_binding")}
 
     def reduce(self, columns, info):
-        from ..spread import _check_values
 
         c = columns["ceilings"]
         pressures = run_pressures(c, info)
@@ -64,7 +64,7 @@ class Frontier(Analysis):
             "sample": np.asarray(c["sample"], dtype=np.int64),
             "pressure": grid_index(c["surface_pressure"], pressures,
                                    "frontier ceilings surface_pressure").astype(np.int32),
-            "ceiling": _check_values(c["ceiling"], "frontier ceiling"),
+            "ceiling": check_values(c["ceiling"], "frontier ceiling"),
             "binding": binding_codes(c["ceiling_binding"]),
         }
 
@@ -181,7 +181,6 @@ def frontier_tables(state: dict[str, Any], info: dict[str, Any]
     """
     from ..model import BINDING_NAMES
     from ..params import PARAMETERS
-    from ..spread import censored_quantile
     from .common import ceiling_search
 
     hi = ceiling_search({"runs": {"frontier": info}})[0][1]  # the bound the run recorded

@@ -33,6 +33,7 @@ from matplotlib.figure import Figure
 from ..errors import SfuqError
 from ..figstyle import margins
 from ..outputs import as_float
+from ..stats.intervals import binomial_proportion, replicate_interval
 from ..stats.sketch import HistogramSum, LogHistogram, PairSum, unique_pairs
 from .base import Analysis, ReportContext, binding_codes
 
@@ -197,7 +198,6 @@ class Planets(Analysis):
         """
         from ..constants import TONNE
         from ..model import BINDING_NAMES
-        from ..spread import binomial_proportion
 
         planets = _planets(info)
         k = len(planets)
@@ -213,8 +213,6 @@ class Planets(Analysis):
             t[col], t[f"{col}_se"] = bp["p"], bp["se"]
             t[f"{col}_low"], t[f"{col}_high"] = bp["low"], bp["high"]
             if reps > 1:  # the error bars of randomized QMC, from the replicates
-                from ..spread import replicate_interval
-
                 rn = state["rep.n"].reshape(reps, k)
                 with np.errstate(invalid="ignore", divide="ignore"):
                     pr = state[f"rep.{key}"].reshape(reps, k) / rn

@@ -58,6 +58,7 @@ from matplotlib.figure import Figure
 
 from ..errors import InputFileError, SfuqError
 from ..figstyle import margins
+from ..stats.intervals import binomial_proportion, check_values
 from ..stats.sketch import unique_pairs
 from .base import Analysis, ReportContext, grid_index
 
@@ -161,11 +162,10 @@ def _edges(lo: float, hi: float, bins: int) -> np.ndarray:
 def _by_sample(c: dict[str, np.ndarray], names: list[str], pressures: np.ndarray):
     """(sample ids, values (n, d), ceilings (n, k)) of a ceilings table whose rows are one per
     (sample, pressure)."""
-    from ..spread import _check_values
 
     s = np.asarray(c["sample"], dtype=np.int64)
     g = grid_index(c["surface_pressure"], pressures, "ceilings table surface_pressure")
-    ceil = _check_values(np.asarray(c["ceiling"], dtype=float), "ceiling")
+    ceil = check_values(np.asarray(c["ceiling"], dtype=float), "ceiling")
     k = pressures.size
     order = np.lexsort((g, s))
     s, g = s[order], g[order]
@@ -453,7 +453,6 @@ def filtering(state: dict[str, Any], targets, conf_level: float = 0.95):
     from scipy import stats
 
     from ..params import PARAMETERS
-    from ..spread import binomial_proportion
 
     names, pressures = state["names"], state["pressures"]
     exact = state["exact"]

@@ -5,10 +5,27 @@ the moments of the uncensored ceilings (count, mean, M2, merged with Chan et al.
 update), the count of each binding constraint, and a log-bucket histogram of the ceilings of
 relative accuracy :data:`ALPHA` (:class:`sfuq.stats.sketch.LogHistogram`). While the run has at most
 :data:`EXACT_LIMIT` samples it also keeps the ceilings themselves, and the report is then exactly
-:func:`sfuq.spread.ceiling_spread` of the stored table (percentile bootstrap up to
-:data:`sfuq.spread.BOOTSTRAP_LIMIT` samples per pressure, order-statistic intervals above).
+:func:`ceiling_spread` of the stored table (percentile bootstrap up to
+:data:`BOOTSTRAP_LIMIT` samples per pressure, order-statistic intervals above).
 Above :data:`EXACT_LIMIT` the quantiles come from the histogram (within a relative
 :data:`ALPHA`) with order-statistic intervals, in bounded memory whatever the number of samples.
+
+The in-memory functions on a "ceilings" table (:func:`ceiling_spread`, :func:`ceiling_quantiles`)
+and the figures (:func:`plot_ceiling_distribution`, :func:`plot_ceiling_ecdf`) live here too; the
+estimators they call are in :mod:`sfuq.stats.intervals`. How censored ceilings (``+inf``,
+feasible up to the search bound) enter each statistic:
+
+* quantiles keep them, sorted above every finite value; a quantile that touches one is ``inf``
+  ("above the search bound"), the quantiles below it are exact, and so are their limits;
+* mean and standard deviation are over the uncensored samples only (``mean_uncensored``,
+  ``std_uncensored``), reported next to the censored share; with a non-zero censored share they
+  understate the true mean;
+* P(ceiling < threshold) counts a censored sample as "not below", exact as long as the
+  threshold lies below the search bound.
+
+Every pressure gets its own child generator (SPEC 7), so the interval at one pressure does not
+depend on which other pressures are present. Planet masses are in Earth masses and pressures in
+bar, as in the stored tables.
 """
 
 from __future__ import annotations
@@ -18,11 +35,25 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
+from matplotlib.figure import Figure
 
+from ..conventions import BINDING_NAMES
 from ..errors import SfuqError
+from ..figstyle import margins
+from ..stats.intervals import (
+    DEFAULT_PROBS,
+    binomial_proportion,
+    bootstrap_quantiles,
+    censored_quantile,
+    check_values,
+    order_statistic_interval,
+    order_statistic_limits,
+    replicate_interval,
+    sorted_quantile,
+)
 from ..stats.sketch import HistogramSum, LogHistogram
 from .base import Analysis, ReportContext, binding_codes, grid_index
-from .common import exact_run, nearest_1_bar, run_pressures
+from .common import ceiling_search, exact_run, fmt, nearest_1_bar, pm, run_pressures, sig
 
 EXACT_LIMIT = 1 << 20
 """Largest number of samples of a ceiling run whose ceilings the reductions keep exactly."""
@@ -30,6 +61,35 @@ EXACT_LIMIT = 1 << 20
 ALPHA = 1.0e-4
 """Relative accuracy of the sketched ceiling quantiles (0.001 Earth masses at 10 Earth masses,
 the width of the ceiling search's final bracket)."""
+
+
+REFERENCE_MASSES: dict[float, str] = {
+    10.0: "Hippke (2018): 10 M$_\\oplus$",
+    11.5: "Som (paper): 11.5 M$_\\oplus$",
+}
+"""Published ceilings [Earth masses] marked on figures and used as exceedance thresholds."""
+
+
+BINDING_CATEGORIES: tuple[str, ...] = BINDING_NAMES
+"""Values of ``ceiling_binding``, in code order (:data:`sfuq.conventions.BINDING_NAMES`); "none"
+goes with a censored (infinite) ceiling."""
+
+
+BOOTSTRAP_LIMIT = 1 << 16
+"""Largest number of samples per pressure whose quantile intervals are percentile-bootstrap
+intervals (n_boot resamples of n values each); above it the distribution-free order-statistic
+interval of :func:`order_statistic_interval` is used, whose cost does not grow with n."""
+
+
+def quantile_column(p: float) -> str:
+    """The column of the p-quantile in the spread tables: ``q05`` for 0.05, ``q2.5`` for
+    0.025."""
+    return f"q{round(100 * p):02d}" if abs(100 * p - round(100 * p)) < 1e-9 else f"q{100 * p:g}"
+
+
+def threshold_column(t: float) -> str:
+    """The column of P(ceiling < t) in the spread tables, t [Earth masses]: ``p_below_10``."""
+    return f"p_below_{t:g}"
 
 
 def chan_merge(a: dict[str, np.ndarray], b: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
@@ -64,15 +124,13 @@ class Spread(Analysis):
 
     def reduce(self, columns, info):
         columns = columns["ceilings"]
-        from ..model import BINDING_NAMES
-        from ..spread import REFERENCE_MASSES, _check_values
 
         thresholds = np.array(sorted(REFERENCE_MASSES), dtype=float)
         # a ceiling at the lower end of the search: infeasible already there (censored below)
         lower = float(((info.get("ceiling_search") or {}).get("mass_range") or [0.0])[0])
         pressures = run_pressures(columns, info)
         k = pressures.size
-        c = _check_values(np.asarray(columns["ceiling"], dtype=float), "ceiling")
+        c = check_values(np.asarray(columns["ceiling"], dtype=float), "ceiling")
         g = grid_index(columns["surface_pressure"], pressures, "ceilings table surface_pressure")
         b = binding_codes(columns["ceiling_binding"]).astype(np.int64)
         nb = len(BINDING_NAMES)
@@ -176,7 +234,6 @@ class Spread(Analysis):
 
     def table_of(self, state) -> pd.DataFrame | None:
         """The ceilings table (surface_pressure, ceiling, ceiling_binding) when kept exactly."""
-        from ..model import BINDING_NAMES
 
         if "values" not in state:
             return None
@@ -191,14 +248,13 @@ class Spread(Analysis):
         return t
 
     def spread_table(self, state, opts, rng, parallel=None) -> pd.DataFrame:
-        from .. import spread
 
         t = self.table_of(state)
         if t is not None:
-            return spread.ceiling_spread(t, n_boot=opts["n_boot"], conf_level=opts["conf_level"],
+            return ceiling_spread(t, n_boot=opts["n_boot"], conf_level=opts["conf_level"],
                                          rng=rng, parallel=parallel,
                                          lower_bound=state.get("lower_bound"))
-        s = spread.ceiling_spread_from_histogram(
+        s = ceiling_spread_from_histogram(
             state["hist"], state["pressures"], state["moments"], state["binding"],
             state["below"], thresholds=tuple(float(t) for t in state["thresholds"]),
             conf_level=opts["conf_level"])
@@ -209,8 +265,6 @@ class Spread(Analysis):
         return s
 
     def section(self, rep, state, ctx: ReportContext) -> None:
-        from .. import spread
-        from .common import ceiling_search, fmt, pm
 
         opts = ctx.opts
         rep.heading("Spread of the ceiling (run `ceiling`)")
@@ -267,11 +321,11 @@ class Spread(Analysis):
                   "in the CSV: all quantiles with intervals, Wilson limits).", shown=shown)
         data = self.table_of(state)
         if data is None:
-            data = spread.histogram_frame(state["hist"], state["pressures"])
-        rep.figure("ceiling_distribution", spread.plot_ceiling_distribution, (data,),
+            data = histogram_frame(state["hist"], state["pressures"])
+        rep.figure("ceiling_distribution", plot_ceiling_distribution, (data,),
                    "Histogram and kernel density of the ceiling per pressure (uncensored "
                    "samples), with Hippke's 10 and the paper's 11.5 Earth masses marked.")
-        rep.figure("ceiling_ecdf", spread.plot_ceiling_ecdf, (data,),
+        rep.figure("ceiling_ecdf", plot_ceiling_ecdf, (data,),
                    "Empirical distribution of the ceiling; a line ending below 1 has censored "
                    "samples.")
         p = s["surface_pressure"].to_numpy()
@@ -299,7 +353,6 @@ def replicate_of(sample, info) -> np.ndarray:
 
 def _replicate_errors(s: pd.DataFrame, state: dict, conf_level: float) -> None:
     """Replace the iid error bars of a sketched spread table by those of the replicates."""
-    from ..spread import _qname, _tname, replicate_interval
 
     rep = state["rep"]
     k = state["pressures"].size
@@ -313,7 +366,7 @@ def _replicate_errors(s: pd.DataFrame, state: dict, conf_level: float) -> None:
         s.loc[i, "mean_uncensored_se"] = replicate_interval(means[:, i], conf_level)[0]
         for j, level in enumerate(probs):
             se, a, b = replicate_interval(q[:, i, j], conf_level)
-            name = _qname(level)
+            name = quantile_column(level)
             est = s.loc[i, name]
             shift = est - q[:, i, j].mean() if np.isfinite(est) else 0.0
             s.loc[i, f"{name}_se"] = se
@@ -321,7 +374,7 @@ def _replicate_errors(s: pd.DataFrame, state: dict, conf_level: float) -> None:
                 (a + shift, b + shift) if np.isfinite(se) else (np.nan, np.inf))
         for j, t in enumerate(s.attrs["thresholds"]):
             se, a, b = replicate_interval(below[:, i, j] / n[:, i], conf_level)
-            name = _tname(t)
+            name = threshold_column(t)
             s.loc[i, f"{name}_se"] = se
             s.loc[i, f"{name}_low"], s.loc[i, f"{name}_high"] = max(0.0, a), min(1.0, b)
     s.attrs["replicates"] = r_count
@@ -332,7 +385,6 @@ def _replicate_errors(s: pd.DataFrame, state: dict, conf_level: float) -> None:
 
 def spread_sentence(row: dict, first: bool) -> str:
     """One sentence (or clause) of the summary on the ceiling at one pressure."""
-    from .common import fmt, sig
 
     p, n = fmt(row["surface_pressure"]), int(row["n"])
     lo, hi, med = row.get("q05"), row.get("q95"), row.get("q50")
@@ -359,7 +411,6 @@ def degenerate(row: dict) -> bool:
 
 def summary_lines(summary: dict) -> list[str]:
     """Summary sentences on the ceiling's spread."""
-    from .common import fmt, pm
 
     lines: list[str] = []
     s = summary.get("spread")
@@ -396,3 +447,460 @@ def summary_lines(summary: dict) -> list[str]:
             "deterministic ceiling)."
         )
     return lines
+
+
+def _groups(ceilings: pd.DataFrame, pressure_col: str, ceiling_col: str):
+    for col in (pressure_col, ceiling_col):
+        if col not in ceilings.columns:
+            raise SfuqError(
+                f"ceilings table: column {col!r} missing (has {list(ceilings.columns)})"
+            )
+    pressures = np.sort(ceilings[pressure_col].unique())
+    for p in pressures:
+        yield float(p), ceilings[ceilings[pressure_col] == p]
+
+
+def ceiling_quantiles(
+    ceilings: pd.DataFrame,
+    probs=DEFAULT_PROBS,
+    *,
+    n_boot: int = 1000,
+    conf_level: float = 0.95,
+    rng=None,
+    pressure_col: str = "surface_pressure",
+    ceiling_col: str = "ceiling",
+) -> pd.DataFrame:
+    """Ceiling quantiles per surface pressure with bootstrap confidence intervals (long form).
+
+    Parameters
+    ----------
+    ceilings : pandas.DataFrame
+        The "ceilings" table: ``surface_pressure`` [bar] and ``ceiling`` [Earth masses]
+        (``inf`` = censored).
+    probs : sequence of float
+        Quantile levels.
+    n_boot, conf_level, rng
+        As in :func:`bootstrap_quantiles`; one child generator per pressure.
+    pressure_col, ceiling_col : str
+        Column names.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns ``surface_pressure`` [bar], ``prob`` [-], ``quantile``, ``ci_low``, ``ci_high``
+        [Earth masses] and ``censored`` (the quantile lies above the search bound).
+    """
+    groups = list(_groups(ceilings, pressure_col, ceiling_col))
+    children = np.random.default_rng(rng).spawn(len(groups))
+    rows = []
+    for (p, g), child in zip(groups, children, strict=True):
+        est, lo, hi = bootstrap_quantiles(
+            g[ceiling_col].to_numpy(), probs, n_boot=n_boot, conf_level=conf_level, rng=child
+        )
+        for q, e, a, b in zip(probs, est, lo, hi, strict=True):
+            rows.append(
+                {
+                    pressure_col: p, "prob": float(q), "quantile": e,
+                    "ci_low": a, "ci_high": b, "censored": bool(np.isinf(e)),
+                }
+            )
+    return pd.DataFrame(rows)
+
+
+def ceiling_spread(
+    ceilings: pd.DataFrame,
+    *,
+    probs=DEFAULT_PROBS,
+    thresholds=tuple(REFERENCE_MASSES),
+    n_boot: int = 1000,
+    conf_level: float = 0.95,
+    rng=None,
+    pressure_col: str = "surface_pressure",
+    ceiling_col: str = "ceiling",
+    binding_col: str = "ceiling_binding",
+    parallel=None,
+    replicate_col: str = "replicate",
+    lower_bound: float | None = None,
+) -> pd.DataFrame:
+    """Summary of the ceiling's distribution, one row per surface pressure.
+
+    Parameters
+    ----------
+    ceilings : pandas.DataFrame
+        The "ceilings" table: ``surface_pressure`` [bar], ``ceiling`` [Earth masses] (``inf`` =
+        feasible up to the search bound) and, optionally, ``ceiling_binding`` (the constraint
+        that ends feasibility: "engines", "launch_mass", "staging"; "none" if censored).
+    probs : sequence of float
+        Quantile levels (default 5, 25, 50, 75, 95 %).
+    thresholds : sequence of float
+        Masses [Earth masses] for P(ceiling < threshold); default Hippke's 10 and the paper's 11.5.
+    n_boot : int
+        Bootstrap resamples for the quantile intervals.
+    conf_level : float
+        Coverage of the bootstrap and Wilson intervals.
+    rng : None, int, SeedSequence or Generator
+        Bootstrap randomness (SPEC 7); one child generator per pressure, in pressure order.
+    pressure_col, ceiling_col, binding_col : str
+        Column names.
+    parallel : callable, optional
+        ``parallel(fn, tasks) -> list`` in task order (e.g. on worker processes); the
+        pressures are independent tasks with their own generators, so the result does not
+        depend on it.
+    replicate_col : str
+        Column naming each sample's independent replicate (randomized QMC). With two or more
+        replicates the standard errors and intervals of the quantiles, the exceedance
+        probabilities and the mean come from the spread across replicates
+        (:func:`replicate_interval`) instead of the iid formulas (bootstrap, binomial,
+        Wilson), which do not hold for the points of a QMC sample.
+    lower_bound : float, optional
+        The lower end of the ceiling search [Earth masses]: a ceiling equal to it means the
+        vehicle was already infeasible there (censored below: the true ceiling is at most the
+        bound). Such samples are counted in ``n_censored_below`` and ``censored_below_share``;
+        they sort first, so a quantile equal to the bound reads "at most the bound".
+
+    Returns
+    -------
+    pandas.DataFrame
+        Per pressure: ``surface_pressure`` [bar]; ``n``; ``n_censored`` and ``censored_share``
+        [-]; ``mean_uncensored``, ``std_uncensored`` (ddof = 1) and ``mean_uncensored_se``
+        [Earth masses] over the uncensored samples; for each level, ``qNN`` with ``qNN_low`` and
+        ``qNN_high`` [Earth masses] (``inf`` = above the search bound); for each threshold t,
+        ``p_below_t``, ``p_below_t_se`` (binomial), ``p_below_t_low``, ``p_below_t_high``
+        (Wilson) [-]; and ``share_<binding>`` [-] for each binding constraint. The settings are in
+        ``DataFrame.attrs``.
+
+    Notes
+    -----
+    How censored values enter each statistic is set out in the module docstring.
+    """
+    groups = list(_groups(ceilings, pressure_col, ceiling_col))
+    children = np.random.default_rng(rng).spawn(len(groups))
+    categories = list(BINDING_CATEGORIES)
+    if binding_col in ceilings.columns:
+        extra = sorted(set(ceilings[binding_col].astype(str)) - set(categories))
+        categories += extra
+    values = [check_values(g[ceiling_col].to_numpy(), f"ceiling at {p:g} bar")
+              for p, g in groups]
+    n_rep = (int(ceilings[replicate_col].nunique()) if replicate_col in ceilings.columns
+             else 1)
+    tasks = [(x, probs, n_boot if n_rep == 1 else 0, conf_level, child)
+             for x, child in zip(values, children, strict=True)]
+    intervals = (parallel or _serial)(_quantile_task, tasks)
+    rows = []
+    for (p, g), x, (est, lo, hi) in zip(groups, values, intervals, strict=True):
+        n = x.size
+        reps = ([x[(g[replicate_col] == r).to_numpy()] for r in sorted(g[replicate_col].unique())]
+                if n_rep > 1 else [])
+        cens = np.isposinf(x)
+        fin = x[~cens]
+        row: dict[str, float] = {pressure_col: p, "n": n, "n_censored": int(cens.sum())}
+        if lower_bound is not None:
+            below = int(np.count_nonzero(x <= lower_bound))
+            row["n_censored_below"] = below
+            row["censored_below_share"] = below / n
+        row["censored_share"] = cens.mean()
+        row["mean_uncensored"] = fin.mean() if fin.size else math.nan
+        row["std_uncensored"] = fin.std(ddof=1) if fin.size > 1 else math.nan
+        row["mean_uncensored_se"] = (
+            row["std_uncensored"] / math.sqrt(fin.size) if fin.size > 1 else math.nan
+        )
+        if reps:
+            fins = [r[np.isfinite(r)] for r in reps]
+            se, _, _ = replicate_interval([f.mean() if f.size else math.nan for f in fins],
+                                          conf_level)
+            row["mean_uncensored_se"] = se
+            q_r = np.array([censored_quantile(r, probs) for r in reps])
+            for i, q in enumerate(probs):
+                se, a, b = replicate_interval(q_r[:, i], conf_level)
+                shift = est[i] - q_r[:, i].mean() if np.isfinite(est[i]) else 0.0
+                lo[i], hi[i] = ((a + shift, b + shift) if np.isfinite(se)
+                                else (math.nan, math.inf))
+                row[f"{quantile_column(q)}_se"] = se
+        for q, e, a, b in zip(probs, est, lo, hi, strict=True):
+            name = quantile_column(q)
+            row[name], row[f"{name}_low"], row[f"{name}_high"] = e, a, b
+        for t in thresholds:
+            bp = binomial_proportion(np.count_nonzero(x < t), n, conf_level=conf_level)
+            name = threshold_column(t)
+            row[name] = float(bp["p"])
+            if reps:
+                se, a, b = replicate_interval([np.mean(r < t) for r in reps], conf_level)
+                bp = {"p": bp["p"], "se": se, "low": max(0.0, a), "high": min(1.0, b)}
+            row[f"{name}_se"] = float(bp["se"])
+            row[f"{name}_low"] = float(bp["low"])
+            row[f"{name}_high"] = float(bp["high"])
+        if binding_col in g.columns:
+            b = g[binding_col].astype(str)
+            for c in categories:
+                row[f"share_{c}"] = float((b == c).mean())
+        rows.append(row)
+    out = pd.DataFrame(rows)
+    n_max = int(out["n"].max()) if len(out) else 0
+    out.attrs.update(
+        probs=list(map(float, probs)), thresholds=list(map(float, thresholds)),
+        n_boot=int(n_boot), conf_level=float(conf_level),
+        replicates=n_rep,
+        interval=(f"randomized QMC: Student-t intervals from the spread of the estimates "
+                  f"across {n_rep} independent replicates (centred on the pooled estimate)"
+                  if n_rep > 1 else
+                  f"percentile bootstrap, {int(n_boot)} resamples" if n_max <= BOOTSTRAP_LIMIT
+                  else "distribution-free order-statistic (binomial) interval, used above "
+                  f"{BOOTSTRAP_LIMIT} samples per pressure"),
+        censoring="quantiles keep +inf (reported as inf = above the search bound); "
+        "mean/std over uncensored samples",
+    )
+    return out
+
+
+def _serial(fn, tasks):
+    return [fn(t) for t in tasks]
+
+
+def _quantile_task(task):
+    """Quantiles of one pressure's ceilings with their interval (picklable for workers)."""
+    x, probs, n_boot, conf_level, rng = task
+    if n_boot == 0:  # the intervals come from elsewhere (replicates): the estimate only
+        est = censored_quantile(x, probs)
+        return est, np.full(est.shape, np.nan), np.full(est.shape, np.nan)
+    if x.size <= BOOTSTRAP_LIMIT:
+        return bootstrap_quantiles(x, probs, n_boot=n_boot, conf_level=conf_level, rng=rng)
+    xs = np.sort(x)
+    return (sorted_quantile(xs, probs), *order_statistic_limits(xs, probs, conf_level))
+
+
+def ceiling_spread_from_histogram(
+    hist,
+    pressures,
+    moments: dict[str, np.ndarray],
+    binding: np.ndarray,
+    below: np.ndarray | None = None,
+    *,
+    probs=DEFAULT_PROBS,
+    thresholds=tuple(REFERENCE_MASSES),
+    conf_level: float = 0.95,
+    pressure_col: str = "surface_pressure",
+) -> pd.DataFrame:
+    """:func:`ceiling_spread` from merged reductions instead of the ceilings themselves.
+
+    Parameters
+    ----------
+    hist : sfuq.stats.sketch.LogHistogram
+        Ceilings per pressure (one group per pressure, ``+inf`` = censored) [Earth masses].
+    pressures : array_like
+        Surface pressure of each group [bar].
+    moments : dict
+        ``count``, ``mean``, ``m2`` of the uncensored ceilings per pressure [Earth masses].
+    binding : numpy.ndarray, shape (k, len(BINDING_NAMES))
+        Count of each binding constraint per pressure.
+    below : numpy.ndarray, shape (k, len(thresholds)), optional
+        Exact counts of ceilings below each threshold; default: from the histogram (within a
+        bucket of the threshold).
+    probs, thresholds, conf_level
+        As in :func:`ceiling_spread`.
+
+    Returns
+    -------
+    pandas.DataFrame
+        The columns of :func:`ceiling_spread`. Quantiles and their limits are within the
+        histogram's relative accuracy of the exact ones; the limits are the order-statistic
+        interval of :func:`order_statistic_interval`.
+    """
+
+    pressures = np.asarray(pressures, dtype=float)
+    n = hist.n
+    q = hist.quantile(probs)
+    rows = []
+    for k, p in enumerate(pressures):
+        nk = int(n[k])
+        row: dict[str, float] = {pressure_col: float(p), "n": nk,
+                                 "n_censored": int(hist.n_inf[k])}
+        row["censored_share"] = hist.n_inf[k] / nk if nk else math.nan
+        c = int(moments["count"][k])
+        row["mean_uncensored"] = float(moments["mean"][k]) if c else math.nan
+        row["std_uncensored"] = (math.sqrt(moments["m2"][k] / (c - 1)) if c > 1 else math.nan)
+        row["mean_uncensored_se"] = (row["std_uncensored"] / math.sqrt(c) if c > 1
+                                     else math.nan)
+        for i, level in enumerate(probs):
+            name = quantile_column(level)
+            row[name] = float(q[k, i])
+            if 0.0 < level < 1.0 and nk:
+                lo, hi = order_statistic_interval(nk, float(level), conf_level)
+                ranks = np.array([[lo - 1, min(hi, nk) - 1]])
+                vals = hist.rank_value(np.repeat(ranks, hist.n_groups, axis=0))[k]
+                row[f"{name}_low"] = float(vals[0])
+                row[f"{name}_high"] = float(vals[1]) if hi <= nk else math.inf
+            else:
+                row[f"{name}_low"] = row[f"{name}_high"] = float(q[k, i])
+        for j, t in enumerate(thresholds):
+            if below is not None:
+                kb = int(below[k, j])
+            else:
+                lo_edge, hi_edge = hist.bucket_edges()
+                sel = (hist.group == k) & (hi_edge < t)
+                kb = int(hist.count[sel].sum())
+            bp = binomial_proportion(kb, nk, conf_level=conf_level)
+            name = threshold_column(t)
+            row[name] = float(bp["p"])
+            row[f"{name}_se"] = float(bp["se"])
+            row[f"{name}_low"] = float(bp["low"])
+            row[f"{name}_high"] = float(bp["high"])
+        counts = np.asarray(binding[k], dtype=float)
+        for c_name in BINDING_CATEGORIES:
+            idx = list(BINDING_NAMES).index(c_name)
+            row[f"share_{c_name}"] = counts[idx] / nk if nk else math.nan
+        rows.append(row)
+    out = pd.DataFrame(rows)
+    out.attrs.update(
+        probs=list(map(float, probs)), thresholds=list(map(float, thresholds)),
+        conf_level=float(conf_level),
+        interval="distribution-free order-statistic (binomial) interval on the sketched "
+        "order statistics",
+        censoring="quantiles keep +inf (reported as inf = above the search bound); "
+        "mean/std over uncensored samples",
+    )
+    return out
+
+
+def histogram_frame(hist, pressures, pressure_col: str = "surface_pressure",
+                    ceiling_col: str = "ceiling") -> pd.DataFrame:
+    """The ceilings of a histogram as weighted rows (one per occupied bucket at its
+    representative value, plus the censored count at ``inf``), for the figures."""
+    pressures = np.asarray(pressures, dtype=float)
+    reps = hist.representatives()
+    df = pd.DataFrame({pressure_col: pressures[hist.group], ceiling_col: reps,
+                       "weight": hist.count.astype(float)})
+    inf = pd.DataFrame({pressure_col: pressures, ceiling_col: np.inf,
+                        "weight": hist.n_inf.astype(float)})
+    return pd.concat([df, inf[inf["weight"] > 0]], ignore_index=True)
+
+
+def _pressure_colours(pressures):
+    import seaborn as sns
+
+    return dict(zip(pressures, sns.color_palette("viridis", len(pressures)), strict=True))
+
+
+def _mark_references(ax, marks) -> None:
+    styles = ["--", ":", "-."]
+    for i, (m, label) in enumerate(sorted(marks.items())):
+        ax.axvline(m, color="0.25", ls=styles[i % len(styles)], lw=1.2, label=label)
+
+
+def plot_ceiling_distribution(
+    ceilings: pd.DataFrame,
+    *,
+    marks: dict[float, str] | None = None,
+    pressure_col: str = "surface_pressure",
+    ceiling_col: str = "ceiling",
+) -> Figure:
+    """Histogram with kernel density estimate of the ceiling, one colour per surface pressure.
+
+    Parameters
+    ----------
+    ceilings : pandas.DataFrame
+        ``surface_pressure`` [bar] and ``ceiling`` [Earth masses].
+    marks : dict, optional
+        Reference masses [Earth masses] to mark, with labels; default :data:`REFERENCE_MASSES`.
+    pressure_col, ceiling_col : str
+        Column names.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Density of the uncensored ceilings (each pressure normalized to its own uncensored
+        samples); the legend gives each pressure's censored share. A pressure whose ceiling is
+        the same in every sample (a degenerate distribution, e.g. fixed priors) is drawn as a
+        vertical line at that value.
+    """
+    import seaborn as sns
+
+    marks = REFERENCE_MASSES if marks is None else marks
+    fig = Figure(figsize=(7.5, 4.5))
+    margins(fig, left=0.8, right=0.2, bottom=0.6, top=0.4)
+    ax = fig.subplots()
+    groups = list(_groups(ceilings, pressure_col, ceiling_col))
+    colours = _pressure_colours([p for p, _ in groups])
+    n_point_masses = 0
+    for k, (p, g) in enumerate(groups):
+        x = g[ceiling_col].to_numpy(dtype=float)
+        w = g["weight"].to_numpy(dtype=float) if "weight" in g else np.ones(x.size)
+        finite = np.isfinite(x)
+        fin, wfin = x[finite], w[finite]
+        total = w.sum()
+        label = (f"{p:g} bar (n = {total:.0f}, "
+                 f"{(w[np.isposinf(x)].sum() / total if total else 0):.0%} censored)")
+        if fin.size == 0:
+            ax.plot([], [], color=colours[p], label=label + ", all censored")
+            continue
+        if np.ptp(fin) == 0:  # a point mass: no density to draw
+            ax.axvline(fin[0], color=colours[p], lw=2.5, ls=("-", "--", "-.", ":")[k % 4],
+                       label=f"{label}: all at {fin[0]:.4g}")
+            n_point_masses += 1
+            continue
+        kde = fin.size > 2 and np.ptp(fin) > 0
+        sns.histplot(
+            x=fin, weights=None if "weight" not in g else wfin, stat="density", kde=kde,
+            element="step", fill=False, color=colours[p], label=label, ax=ax,
+            line_kws={"lw": 2}, bins="auto" if "weight" not in g else 60,
+        )
+    _mark_references(ax, marks)
+    ax.set_xlabel("ceiling: smallest infeasible planet mass [Earth masses]")
+    if n_point_masses == len(groups):
+        ax.set_ylabel("degenerate distribution (all samples equal)")
+        ax.set_yticks([])
+    else:
+        ax.set_ylabel("probability density [1 / Earth mass]")
+    ax.set_title("Spread of the spacefaring ceiling (uncensored samples)")
+    ax.legend(fontsize="small", title="surface pressure")
+    return fig
+
+
+def plot_ceiling_ecdf(
+    ceilings: pd.DataFrame,
+    *,
+    marks: dict[float, str] | None = None,
+    pressure_col: str = "surface_pressure",
+    ceiling_col: str = "ceiling",
+) -> Figure:
+    """Empirical distribution function of the ceiling, one line per surface pressure.
+
+    Censored samples count in the denominator but never step the curve, so each line ends at
+    1 - censored share: the gap to 1 is the probability that the ceiling lies above the search
+    bound.
+
+    Parameters
+    ----------
+    ceilings : pandas.DataFrame
+        ``surface_pressure`` [bar] and ``ceiling`` [Earth masses].
+    marks : dict, optional
+        Reference masses [Earth masses] to mark; default :data:`REFERENCE_MASSES`.
+    pressure_col, ceiling_col : str
+        Column names.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    marks = REFERENCE_MASSES if marks is None else marks
+    fig = Figure(figsize=(7.5, 4.5))
+    margins(fig, left=0.8, right=0.2, bottom=0.6, top=0.4)
+    ax = fig.subplots()
+    groups = list(_groups(ceilings, pressure_col, ceiling_col))
+    colours = _pressure_colours([p for p, _ in groups])
+    for p, g in groups:
+        order = np.argsort(g[ceiling_col].to_numpy(dtype=float), kind="stable")
+        x = g[ceiling_col].to_numpy(dtype=float)[order]
+        w = (g["weight"].to_numpy(dtype=float)[order] if "weight" in g else np.ones(x.size))
+        finite = np.isfinite(x)
+        fin = x[finite]
+        y = np.cumsum(w[finite]) / w.sum()
+        ax.step(np.r_[fin[:1], fin], np.r_[0.0, y], where="post", color=colours[p], lw=2,
+                label=f"{p:g} bar")
+    _mark_references(ax, marks)
+    ax.axhline(0.5, color="0.7", lw=0.8)
+    ax.set_ylim(0, 1.02)
+    ax.set_xlabel("planet mass M [Earth masses]")
+    ax.set_ylabel("P(ceiling ≤ M) [-]")
+    ax.set_title("Cumulative distribution of the ceiling")
+    ax.legend(fontsize="small", title="surface pressure")
+    return fig

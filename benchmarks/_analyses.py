@@ -91,7 +91,7 @@ def _flagship_tables_against_exact(out: Path) -> dict[str, Any]:
     method before reductions): exact equality except the sketched medians."""
     import pandas as pd
 
-    from sfuq import maps, spread
+    from sfuq.analyses import maps, spread
     from sfuq.results import load_run
 
     t = out / "tables"

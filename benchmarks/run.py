@@ -339,7 +339,7 @@ def _map_study(tmp: Path, samples: int, masses: int, pressures: int, n_jobs: int
 
 def _run_map(study, out: Path, n_jobs: int) -> dict[str, float]:
     """The probability map end to end: engine run, load the points, per-cell probabilities."""
-    from sfuq.maps import map_table
+    from sfuq.analyses.maps import map_table
     from sfuq.results import load_points
     from sfuq.runner import run_study
 

@@ -13,6 +13,7 @@ import pandas as pd
 import pytest
 from scipy.stats import norm
 
+from sfuq.analyses.maps import envelope_boundaries, map_table
 from sfuq.cli import main as cli_main
 from sfuq.compare import (
     compare_studies,
@@ -22,7 +23,6 @@ from sfuq.compare import (
 )
 from sfuq.envelope import ceiling
 from sfuq.errors import SfuqError
-from sfuq.maps import envelope_boundaries, map_table
 from sfuq.model import Params
 from sfuq.results import load_run
 

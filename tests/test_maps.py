@@ -10,19 +10,21 @@ from matplotlib.contour import ContourSet
 from matplotlib.figure import Figure
 from SALib.sample import sobol as salib_sobol
 
-from sfuq.errors import SfuqError
-from sfuq.maps import (
-    dominant_parameter,
+from sfuq.analyses.maps import (
     envelope_boundaries,
-    map_outputs,
     map_table,
-    plot_dominant_map,
     plot_median_map,
     plot_probability_map,
-    plot_sensitivity_maps,
-    sensitivity_map,
     to_grid,
 )
+from sfuq.analyses.sensitivity_map import (
+    dominant_parameter,
+    map_outputs,
+    plot_dominant_map,
+    plot_sensitivity_maps,
+    sensitivity_map,
+)
+from sfuq.errors import SfuqError
 
 MASSES = np.geomspace(0.1, 30.0, 60)
 PRESSURES = np.array([0.1, 1.0, 10.0])

@@ -12,7 +12,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from sfuq.analyses import ANALYSES, for_run, maps, spread
+from sfuq.analyses import ANALYSES, for_run, maps, sensitivity_map, spread
 from sfuq.analyses.base import pack, unpack, unprefixed
 from sfuq.cli import main as cli_main
 from sfuq.errors import SfuqError
@@ -311,7 +311,7 @@ def test_sobol_and_sensitivity_map_reductions_against_the_points(smoke):
     s = for_run("sensitivity_map")[0]
     info = json.loads((smoke / "manifest.json").read_text())["runs"]["sensitivity_map"]
     st = s.merge(iter(_parts(smoke, s)[::-1]), info)
-    y, m, p = maps.map_outputs(load_run(smoke, "sensitivity_map", "points"),
+    y, m, p = sensitivity_map.map_outputs(load_run(smoke, "sensitivity_map", "points"),
                                column="engine_demand", log10=False)
     assert np.array_equal(st["values"].reshape(y.shape), y, equal_nan=True)
 

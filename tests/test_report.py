@@ -242,7 +242,7 @@ def test_report_summary_and_sections(built):
 
 def test_report_tables_match_direct_analysis(built):
     from sfuq.analyses.boundaries import exact_boundaries
-    from sfuq.maps import envelope_boundaries, map_table
+    from sfuq.analyses.maps import envelope_boundaries, map_table
 
     study, _ = built
     tables = _synthetic_tables()

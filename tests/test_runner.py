@@ -395,7 +395,7 @@ chunk_size = 30
 
 
 def test_sensitivity_map_run_stores_a_saltelli_design_on_the_grid(tmp_path):
-    from sfuq.maps import map_outputs
+    from sfuq.analyses.sensitivity_map import map_outputs
 
     path = make_folder(tmp_path, SMAP_STUDY)
     study = load_study(path)

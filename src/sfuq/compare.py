@@ -574,8 +574,7 @@ def _sobol_sections(rep, studies, opts, rng, parallel, left_out, summary) -> Non
 
 
 def _map_sections(rep, studies, left_out, summary) -> None:
-    from .analyses.maps import Map
-    from .maps import envelope_boundaries
+    from .analyses.maps import Map, envelope_boundaries
 
     have = [s for s in studies if "map" in s.states]
     rep.heading("Envelope boundaries")

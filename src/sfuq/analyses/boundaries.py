@@ -390,7 +390,7 @@ def consistency_table(counts: np.ndarray, n: np.ndarray, masses: np.ndarray,
 
 
 def grid_crosscheck(b: pd.DataFrame, grid: pd.DataFrame | None, levels) -> pd.DataFrame:
-    """Add ``mass_at_<p>_grid`` (the map grid's interpolation, :func:`sfuq.maps.
+    """Add ``mass_at_<p>_grid`` (the map grid's interpolation, :func:`sfuq.analyses.maps.
     envelope_boundaries`) and ``mass_at_<p>_grid_diff`` (grid - exact) [Earth masses] to a
     boundary table; NaN at a pressure the grid does not have (matched to a relative 1e-9)."""
     b = b.copy()

@@ -4,7 +4,7 @@ Per chunk and grid cell the reduction keeps exact counts (samples, spacefaring s
 samples), the exact count of each engine number among the feasible samples, and a log-bucket
 histogram of the feasible launch masses of relative accuracy :data:`ALPHA`
 (:class:`sfuq.stats.sketch.LogHistogram`). The merged map table is that of
-:func:`sfuq.maps.map_table` on the stored points: probabilities and engine medians exact, the
+:func:`map_table` on the stored points: probabilities and engine medians exact, the
 median launch mass within a relative :data:`ALPHA` of the exact median. Its memory is set by the
 grid and the spread of launch masses in a cell, not by the number of samples.
 
@@ -15,16 +15,28 @@ drawn as exact quantiles, and counts per cell the (sample, cell) pairs whose sto
 ``spacefaring`` flag disagrees with floor <= M < ceiling, by kind
 (:func:`sfuq.analyses.boundaries.consistency_reduction`). The section fails (the report exits
 non-zero) when a disagreement has no explanation.
+
+The in-memory functions on a stored points table are here too: :func:`map_table` (per cell the
+probability of being spacefaring with its binomial standard error, the probability of a feasible
+vehicle, and the median launch mass [t] and engine count over the feasible samples),
+:func:`envelope_boundaries` (per pressure, the mass where the probability falls through given
+levels, interpolated in log mass) and the figures. Planet masses are in Earth masses,
+pressures in bar and launch masses in tonnes in the tables (kg in the stored points table).
 """
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
 import pandas as pd
+from matplotlib.colors import LogNorm
+from matplotlib.figure import Figure
 
+from ..constants import TONNE
 from ..errors import SfuqError
+from ..figstyle import margins
 from ..stats.sketch import (
     HistogramSum,
     LogHistogram,
@@ -33,10 +45,28 @@ from ..stats.sketch import (
     unique_pairs,
 )
 from .base import Analysis, ReportContext, grid_index
-from .common import nearest_1_bar
+from .boundaries import (
+    EXAMPLE_FIELDS,
+    CrossingFold,
+    consistency_reduction,
+    consistency_table,
+    crossing_reduction,
+    crossing_table,
+    replicates_of,
+)
+from .common import exact_run, fmt, nearest_1_bar, sig
+from .spread import replicate_of
 
 ALPHA = 5.0e-3
 """Relative accuracy of the per-cell median launch mass (0.5%)."""
+
+
+DEFAULT_LEVELS: tuple[float, ...] = (0.95, 0.5, 0.05)
+"""Probability levels of the envelope boundaries and contours."""
+
+
+_MASS = "planet_mass"
+_PRESSURE = "surface_pressure"
 
 
 def grids(columns, info) -> tuple[np.ndarray, np.ndarray]:
@@ -84,7 +114,6 @@ class Map(Analysis):
         reps = int(info.get("replicates") or 1)
         extra = {}
         if reps > 1:  # independent replicates: their spread gives the error bars
-            from .spread import replicate_of
 
             rc = replicate_of(columns["sample"], info) * n_cells + c
             extra = {"rep.n": np.bincount(rc, minlength=reps * n_cells).astype(np.int64),
@@ -100,8 +129,6 @@ class Map(Analysis):
             **hist.to_arrays("launch_mass"),
         }
         if ceilings is not None and "floor" in ceilings:
-            from .boundaries import consistency_reduction, crossing_reduction, replicates_of
-            from .common import exact_run
 
             j = grid_index(ceilings["surface_pressure"], pressures,
                            "ceilings table surface_pressure")
@@ -116,7 +143,6 @@ class Map(Analysis):
         return out
 
     def merge(self, parts, info):
-        from .boundaries import EXAMPLE_FIELDS, CrossingFold
 
         state: dict[str, Any] | None = None
         crossings = CrossingFold("crossings.")
@@ -161,8 +187,7 @@ class Map(Analysis):
         return state
 
     def map_table(self, state) -> pd.DataFrame:
-        """The table of :func:`sfuq.maps.map_table` from the merged state."""
-        from ..constants import TONNE
+        """The table of :func:`map_table` from the merged state."""
 
         m, p = state["planet_mass"], state["surface_pressure"]
         n_cells = m.size * p.size
@@ -199,14 +224,12 @@ class Map(Analysis):
         return t
 
     def section(self, rep, state, ctx: ReportContext) -> None:
-        from .. import maps
-        from .boundaries import crossing_table
 
         rep.heading("Probability-of-spacefaring maps (run `map`)")
         t = self.map_table(state)
         n_masses = t["planet_mass"].nunique()
         # no boundary in mass can be interpolated on one planet mass
-        grid_b = maps.envelope_boundaries(t if n_masses >= 2 else t.iloc[:0])
+        grid_b = envelope_boundaries(t if n_masses >= 2 else t.iloc[:0])
         crossings = state.get("crossings")
         exact_b = (crossing_table(crossings, state["surface_pressure"],
                                   conf_level=ctx.opts["conf_level"])
@@ -258,7 +281,7 @@ class Map(Analysis):
             self._figures(rep, t, exact_b)
         if not ctx.extras.get("has_sensitivity_map"):
             rep.para(
-                "Per-cell Sobol' indices of log10 engine demand (`sfuq.maps.sensitivity_map`) "
+                "Per-cell Sobol' indices of log10 engine demand (`sfuq.analyses.sensitivity_map.sensitivity_map`) "
                 "need a Saltelli design evaluated on a grid (a `[sensitivity_map]` run); this "
                 "study stores none, so that map is not drawn."
             )
@@ -266,26 +289,24 @@ class Map(Analysis):
         self._consistency(rep, state, ctx, t)
 
     def _figures(self, rep, t, exact_b) -> None:
-        from .. import maps
 
-        rep.figure("map_probability", maps.plot_probability_map, (t,),
+        rep.figure("map_probability", plot_probability_map, (t,),
                    "Probability of being spacefaring, with its 0.05, 0.5 and 0.95 "
                    + ("boundaries from the samples' crossing masses." if exact_b is not None
                       else "contours interpolated on the grid."), boundaries=exact_b)
-        rep.figure("map_feasible", maps.plot_probability_map, (t,),
+        rep.figure("map_feasible", plot_probability_map, (t,),
                    "Probability that the optimized vehicle satisfies the engine and launch-mass "
                    "limits.", value="feasible_probability",
                    title="Probability that the vehicle is feasible")
-        rep.figure("map_launch_mass", maps.plot_median_map, (t, "median_launch_mass_t"),
+        rep.figure("map_launch_mass", plot_median_map, (t, "median_launch_mass_t"),
                    "Median launch mass over the feasible samples of each cell.",
                    label="median launch mass [t]")
-        rep.figure("map_engines", maps.plot_median_map, (t, "median_engines"),
+        rep.figure("map_engines", plot_median_map, (t, "median_engines"),
                    "Median engine count over the feasible samples of each cell.",
                    label="median first-stage engines [-]")
 
     def _summary(self, ctx, state, t, grid_b, exact_b, n_masses: int) -> None:
         from ..probability import probability_interval
-        from .common import fmt
 
         se = t["probability_se"].to_numpy()
         masses = np.sort(t["planet_mass"].unique())
@@ -319,8 +340,6 @@ class Map(Analysis):
     def _consistency(self, rep, state, ctx: ReportContext, t: pd.DataFrame) -> None:
         """The check that every solved vehicle is spacefaring exactly for floor <= M < ceiling;
         raises SfuqError (after writing its table) on an unexplained disagreement."""
-        from .boundaries import consistency_table
-        from .common import fmt
 
         rep.heading("Consistency of the envelope", 3)
         if "consistency" not in state:
@@ -391,9 +410,6 @@ def _tol(info) -> float:
 def summary_lines(summary: dict) -> list[str]:
     """The summary sentences of the map: its boundaries (when the ceiling run gives none) and
     the check of the envelope."""
-    import math
-
-    from .common import fmt, sig
 
     m = summary.get("map")
     if m is None:
@@ -438,3 +454,280 @@ def summary_lines(summary: dict) -> list[str]:
             f"Envelope check on the map run: {c['disagree']} of {c['total']} (sample, cell) "
             f"pairs disagree with floor <= M < ceiling ({detail}).")
     return lines
+
+
+# --------------------------------------------------------------------------------------------
+# In-memory map of a stored points table, and its figures
+
+
+def require_columns(df: pd.DataFrame, cols, what: str) -> None:
+    """Raise :class:`~sfuq.errors.SfuqError` naming the columns of ``cols`` that ``df`` lacks
+    (``what`` names the table)."""
+    missing = [c for c in cols if c not in df.columns]
+    if missing:
+        raise SfuqError(f"{what}: column(s) {missing} missing (has {list(df.columns)})")
+
+
+def map_table(points: pd.DataFrame, *, column: str = "spacefaring") -> pd.DataFrame:
+    """Per-cell statistics of the map run.
+
+    Parameters
+    ----------
+    points : pandas.DataFrame
+        The "map" run's points table: ``planet_mass`` [Earth masses], ``surface_pressure``
+        [bar], ``spacefaring`` (bool) and, if present, ``feasible`` (bool), ``launch_mass`` [kg]
+        and ``engines`` [-].
+    column : str
+        Boolean column whose probability is mapped.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per (planet_mass, surface_pressure), sorted by pressure then mass: ``n``,
+        ``probability`` = k / n [-], ``probability_se`` = sqrt(p (1 - p) / n) [-], and when the
+        columns exist ``feasible_probability`` [-], ``n_feasible``, ``median_launch_mass_t``
+        [t] and ``median_engines`` [-]. The medians are over the feasible samples of the cell
+        only (NaN if none is feasible), so they describe the vehicles that can be built.
+    """
+    require_columns(points, [_MASS, _PRESSURE, column], "map points table")
+    df = points.copy()
+    df["_hit"] = df[column].astype(bool)
+    keys = [_PRESSURE, _MASS]
+    g = df.groupby(keys, sort=True)
+    out = g["_hit"].agg(n="size", k="sum").reset_index()
+    p = out["k"] / out["n"]
+    out["probability"] = p
+    out["probability_se"] = np.sqrt(p * (1.0 - p) / out["n"])
+    out = out.drop(columns="k")
+    if "feasible" in df.columns:
+        df["_feasible"] = df["feasible"].astype(bool)
+        feas = df[df["_feasible"]]
+        f = df.groupby(keys, sort=True)["_feasible"].agg(["mean", "sum"]).reset_index()
+        out["feasible_probability"] = f["mean"].to_numpy()
+        out["n_feasible"] = f["sum"].astype(int).to_numpy()
+        for src, dst, scale in (("launch_mass", "median_launch_mass_t", 1.0 / TONNE),
+                                ("engines", "median_engines", 1.0)):
+            if src in df.columns:
+                # (float: a nullable count's median would be a nullable float)
+                med = feas.groupby(keys, sort=True)[src].median().astype(float) * scale
+                out = out.merge(med.rename(dst).reset_index(), on=keys, how="left")
+    return out[[_MASS, _PRESSURE] + [c for c in out.columns if c not in (_MASS, _PRESSURE)]]
+
+
+def to_grid(table: pd.DataFrame, value: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A per-cell column as a 2-D array.
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        Per-cell table with ``planet_mass`` and ``surface_pressure``.
+    value : str
+        Column to lay out.
+
+    Returns
+    -------
+    planet_mass : numpy.ndarray, shape (m,)
+        Sorted grid masses [Earth masses].
+    surface_pressure : numpy.ndarray, shape (p,)
+        Sorted grid pressures [bar].
+    values : numpy.ndarray, shape (p, m)
+        ``values[i, j]`` at pressure i and mass j; NaN for a missing cell.
+    """
+    require_columns(table, [_MASS, _PRESSURE, value], "map table")
+    wide = table.pivot_table(index=_PRESSURE, columns=_MASS, values=value, aggfunc="first",
+                             dropna=False).sort_index().sort_index(axis=1)
+    return (wide.columns.to_numpy(dtype=float), wide.index.to_numpy(dtype=float),
+            wide.to_numpy(dtype=float))
+
+
+def _first_fall(logm: np.ndarray, p: np.ndarray, level: float) -> float:
+    """log mass of the first downward crossing of ``level``; +inf if never below after reaching
+    it, NaN if never reached."""
+    above = p >= level
+    if not above.any():
+        return np.nan
+    for i in range(p.size - 1):
+        if above[i] and not above[i + 1]:
+            t = (p[i] - level) / (p[i] - p[i + 1])
+            return logm[i] + t * (logm[i + 1] - logm[i])
+    return np.inf
+
+
+def envelope_boundaries(
+    table: pd.DataFrame, levels=DEFAULT_LEVELS, *, value: str = "probability"
+) -> pd.DataFrame:
+    """Planet mass where the probability of being spacefaring falls through each level.
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        From :func:`map_table`.
+    levels : sequence of float
+        Probability levels in (0, 1).
+    value : str
+        Probability column.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per pressure: ``surface_pressure`` [bar] and ``mass_at_<level>`` [Earth masses]
+        for each level.
+
+    Notes
+    -----
+    Masses are scanned upward; the boundary is the first interval where the probability goes
+    from >= level to < level, interpolated linearly in probability against log mass. ``inf``:
+    the probability is still >= level at the largest grid mass (boundary above the grid).
+    NaN: the probability never reaches the level at this pressure. A probability that climbs
+    at low mass (geophysics) and then falls is handled, since only downward crossings count.
+    Missing cells (NaN probability) are skipped.
+    """
+    require_columns(table, [_MASS, _PRESSURE, value], "map table")
+    rows = []
+    for pressure, g in table.groupby(_PRESSURE, sort=True):
+        g = g.sort_values(_MASS)
+        g = g[np.isfinite(g[value].to_numpy(dtype=float))]
+        logm = np.log(g[_MASS].to_numpy(dtype=float))
+        p = g[value].to_numpy(dtype=float)
+        row = {_PRESSURE: float(pressure)}
+        for level in levels:
+            row[f"mass_at_{level:g}"] = float(np.exp(_first_fall(logm, p, float(level))))
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def cell_edges(x: np.ndarray, log: bool) -> np.ndarray:
+    """Cell edges around sorted centres (geometric midpoints on a log axis)."""
+    x = np.asarray(x, dtype=float)
+    if x.size == 1:
+        return np.array([x[0] / 1.5, x[0] * 1.5]) if log else np.array([x[0] - 0.5, x[0] + 0.5])
+    t = np.log(x) if log else x
+    mid = 0.5 * (t[1:] + t[:-1])
+    e = np.r_[t[0] - (mid[0] - t[0]), mid, t[-1] + (t[-1] - mid[-1])]
+    return np.exp(e) if log else e
+
+
+def log_spaced(x: np.ndarray) -> bool:
+    """Whether a grid axis is drawn on a log scale (every value positive)."""
+    return bool(np.all(x > 0))
+
+
+def grid_axes_labels(ax, mlog: bool, plog: bool) -> None:
+    """Label a map's axes (planet mass [Earth masses], surface pressure [bar]) and set their
+    scales (log where ``mlog``/``plog``)."""
+    if mlog:
+        ax.set_xscale("log")
+    if plog:
+        ax.set_yscale("log")
+    ax.set_xlabel("planet mass [Earth masses]")
+    ax.set_ylabel("surface pressure [bar]")
+
+
+def plot_probability_map(
+    table: pd.DataFrame,
+    *,
+    value: str = "probability",
+    levels=DEFAULT_LEVELS,
+    title: str = "Probability of being spacefaring",
+    boundaries: pd.DataFrame | None = None,
+) -> Figure:
+    """Map of a probability on log mass and log pressure axes with labelled contours.
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        From :func:`map_table`.
+    value : str
+        Probability column.
+    levels : sequence of float
+        Contour levels [-].
+    title : str
+        Figure title.
+    boundaries : pandas.DataFrame, optional
+        Boundaries per pressure from :func:`sfuq.analyses.boundaries.exact_boundaries`
+        (``surface_pressure`` [bar], ``mass_at_<p>`` and ``lower_mass_at_<p>`` [Earth masses]):
+        the contours are then these lines, drawn through the boundary at each pressure, instead
+        of contours interpolated between grid cells.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    m, p, z = to_grid(table, value)
+    mlog, plog = log_spaced(m), log_spaced(p)
+    fig = Figure(figsize=(7.5, 5))
+    margins(fig, left=0.8, right=0.3, bottom=0.6, top=0.4)  # the colour bar takes its share
+    ax = fig.subplots()
+    mesh = ax.pcolormesh(cell_edges(m, mlog), cell_edges(p, plog), z, cmap="viridis", vmin=0, vmax=1,
+                         shading="flat")
+    names = {"probability": "P(spacefaring)", "feasible_probability": "P(feasible vehicle)"}
+    fig.colorbar(mesh, ax=ax, label=f"{names.get(value, value.replace('_', ' '))} [-]")
+    lv = sorted(float(v) for v in levels)
+    styles = [("--", "-", ":")[k % 3] for k in range(len(lv))]
+    # dark lines on the bright (high-probability) end of viridis, white elsewhere
+    colours = ["k" if v > 0.7 else "w" for v in lv]
+    if boundaries is not None and len(boundaries):
+        b = boundaries.sort_values(_PRESSURE)
+        bp = b[_PRESSURE].to_numpy(dtype=float)
+        xlim = cell_edges(m, mlog)[[0, -1]]
+        for v, ls, col in zip(lv, styles, colours, strict=True):
+            for side in ("mass_at", "lower_mass_at"):
+                name = f"{side}_{v:g}"
+                if name not in b:
+                    continue
+                x = b[name].to_numpy(dtype=float)
+                ok = np.isfinite(x)
+                if not ok.any():
+                    continue
+                ax.plot(x[ok], bp[ok], color=col, ls=ls, lw=1.6, marker="." if ok.sum() < 3
+                        else None, label=f"P = {v:g}" if side == "mass_at" else None)
+        ax.set_xlim(*xlim)
+        leg = ax.legend(fontsize="small", loc="lower left", facecolor="0.55", framealpha=0.8,
+                        labelcolor="w", title="boundary (sample quantiles)",
+                        title_fontsize="small")
+        leg.get_title().set_color("w")
+    elif m.size > 1 and p.size > 1 and np.isfinite(z).any():
+        cs = ax.contour(m, p, z, levels=lv, colors=colours, linewidths=1.6, linestyles=styles)
+        ax.clabel(cs, fmt=lambda v: f"{v:g}", fontsize="small")
+    grid_axes_labels(ax, mlog, plog)
+    ax.set_title(title)
+    return fig
+
+
+def plot_median_map(
+    table: pd.DataFrame, value: str, *, label: str, log_colour: bool = True, title: str = ""
+) -> Figure:
+    """Map of a per-cell median (over feasible samples), e.g. launch mass or engine count.
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        From :func:`map_table`.
+    value : str
+        Column, e.g. ``median_launch_mass_t`` or ``median_engines``.
+    label : str
+        Colour-bar label with unit, e.g. "median launch mass [t]".
+    log_colour : bool
+        Logarithmic colour scale.
+    title : str
+        Figure title.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Cells with no feasible sample are left blank (grey).
+    """
+    m, p, z = to_grid(table, value)
+    mlog, plog = log_spaced(m), log_spaced(p)
+    fig = Figure(figsize=(7.5, 5))
+    margins(fig, left=0.8, right=0.3, bottom=0.6, top=0.4)  # the colour bar takes its share
+    ax = fig.subplots()
+    ax.set_facecolor("0.85")
+    finite = z[np.isfinite(z) & (z > 0)]
+    norm = LogNorm(finite.min(), finite.max()) if log_colour and finite.size else None
+    mesh = ax.pcolormesh(cell_edges(m, mlog), cell_edges(p, plog), np.ma.masked_invalid(z),
+                         cmap="magma", norm=norm, shading="flat")
+    fig.colorbar(mesh, ax=ax, label=label)
+    grid_axes_labels(ax, mlog, plog)
+    ax.set_title(title or f"{label} (feasible samples; grey: none feasible)")
+    return fig

@@ -36,6 +36,7 @@ from ..outputs import as_float
 from ..stats.intervals import binomial_proportion, replicate_interval
 from ..stats.sketch import HistogramSum, LogHistogram, PairSum, unique_pairs
 from .base import Analysis, ReportContext, binding_codes
+from .maps import cell_edges, to_grid
 
 ALPHA_LAUNCH_MASS = 5.0e-3
 """Relative accuracy of the launch-mass quantiles (0.5%, as the map's medians)."""
@@ -639,7 +640,6 @@ def plot_planets_map(planets: pd.DataFrame, map_table: pd.DataFrame | None = Non
     from matplotlib import colormaps
     from matplotlib.colors import Normalize
 
-    from .. import maps
 
     fig = Figure(figsize=(10, 6.5))
     margins(fig, left=0.8, right=0.35, bottom=0.6, top=0.4)  # the colour bar takes its share
@@ -650,8 +650,8 @@ def plot_planets_map(planets: pd.DataFrame, map_table: pd.DataFrame | None = Non
     lo = planets["planet_mass_q05"].to_numpy(dtype=float)
     hi = planets["planet_mass_q95"].to_numpy(dtype=float)
     if map_table is not None and len(map_table):
-        gm, gp, z = maps.to_grid(map_table, "probability")
-        mesh = ax.pcolormesh(maps._edges(gm, True), maps._edges(gp, True), z, cmap=cmap,
+        gm, gp, z = to_grid(map_table, "probability")
+        mesh = ax.pcolormesh(cell_edges(gm, True), cell_edges(gp, True), z, cmap=cmap,
                              norm=norm, shading="flat", alpha=0.85)
         if gm.size > 1 and gp.size > 1 and np.isfinite(z).any():
             cs = ax.contour(gm, gp, z, levels=[0.05, 0.5, 0.95],

@@ -5,23 +5,43 @@ Sobol' indices of one output. The reduction of a chunk is that output for the ch
 rows in every cell (one float64 per row and cell, the raw value before the cap and the log), so
 the report never reads the points table. The cells are independent SALib analyses spread over
 the report's workers.
+
+The in-memory functions are here too: :func:`map_outputs` lays a stored points table out as
+(design row) x (mass) x (pressure), :func:`sensitivity_map` computes the indices per cell
+(:func:`sfuq.stats.sobol.sobol_indices` on each), :func:`dominant_parameter` names the
+parameter that dominates each cell, and the figures draw them. Planet masses are in Earth masses
+and pressures in bar.
 """
 
 from __future__ import annotations
 
 import numpy as np
 import pandas as pd
+from matplotlib.colors import BoundaryNorm, ListedColormap
+from matplotlib.figure import Figure
 
 from ..errors import SfuqError
-from ..outputs import as_float
+from ..figstyle import margins
+from ..outputs import QUANTITIES, as_float
+from ..sampling import group_names
+from ..sensitivity import sobol_indices
 from .base import Analysis, ReportContext
-from .common import out_of_range
-from .maps import cells, grids
+from .common import fmt, out_of_range, sig
+from .maps import (
+    cell_edges,
+    cells,
+    grid_axes_labels,
+    grids,
+    log_spaced,
+    require_columns,
+    to_grid,
+)
+
+_MASS = "planet_mass"
+_PRESSURE = "surface_pressure"
 
 
 def _labels():
-    from ..outputs import QUANTITIES
-
     return {k: (q.description, q.unit) for k, q in QUANTITIES.items() if q.table == "points"}
 
 
@@ -92,8 +112,6 @@ class SensitivityMap(Analysis):
         return {"planet_mass": grid[0], "surface_pressure": grid[1], "values": y}
 
     def section(self, rep, state, ctx: ReportContext) -> None:
-        from .. import maps
-        from .common import fmt
 
         opts = ctx.opts
         rep.heading("Sensitivity map (run `sensitivity_map`)")
@@ -123,14 +141,14 @@ class SensitivityMap(Analysis):
                 y = np.log10(y)
         rows = y.shape[0]
         design.check(rows, "sensitivity_map run: stored outputs per cell")
-        smap = maps.sensitivity_map(
+        smap = sensitivity_map(
             problem, y, m, p, n_base=design.n_base, num_resamples=opts["num_resamples"],
             conf_level=opts["conf_level"], rng=ctx.rng, output_name=label.replace(" ", "_"),
             on_error="nan", parallel=ctx.parallel,
         )
         smap["out_of_range"] = (out_of_range(smap["S1"], smap["S1_conf"])
                                 | out_of_range(smap["ST"], smap["ST_conf"]))
-        dom = maps.dominant_parameter(smap)
+        dom = dominant_parameter(smap)
         # inf (no vehicle) and finite values above the cap
         share = ((raw > cap) if cap is not None else np.zeros(raw.shape, bool)).mean(axis=0)
         mm, pp = np.meshgrid(m, p, indexing="ij")
@@ -198,10 +216,10 @@ class SensitivityMap(Analysis):
         rep.table("sensitivity_dominant", dom, "Dominant parameter per cell (largest ST; the "
                   "runner-up index shows near ties; the CSV adds the share of clipped "
                   "samples).", shown=shown if m.size <= 14 else False)
-        rep.figure("sensitivity_map_ST", maps.plot_sensitivity_maps, (smap,),
+        rep.figure("sensitivity_map_ST", plot_sensitivity_maps, (smap,),
                    f"Total-order index S_T of {label} per grid cell, one panel per parameter.",
                    output_label=label)
-        rep.figure("sensitivity_dominant", maps.plot_dominant_map, (dom,),
+        rep.figure("sensitivity_dominant", plot_dominant_map, (dom,),
                    f"Parameter with the largest S_T of {label} in each cell (value printed).",
                    output_label=label)
         counts = dom["dominant"].value_counts()
@@ -217,7 +235,6 @@ class SensitivityMap(Analysis):
 
 def summary_lines(summary: dict) -> list[str]:
     """The summary sentence on which assumption decides where."""
-    from .common import fmt, sig
 
     sm = summary.get("sensitivity_map")
     if sm is None:
@@ -257,3 +274,288 @@ def summary_lines(summary: dict) -> list[str]:
             "describe the cap, not the output; set [sensitivity_map.output] cap above the "
             "largest finite value.")
     return lines
+
+
+def map_outputs(
+    points: pd.DataFrame, *, column: str = "engine_demand", log10: bool = True,
+    cap: float | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Lay out a Saltelli run on a grid as (design row) x (mass) x (pressure) outputs.
+
+    Parameters
+    ----------
+    points : pandas.DataFrame
+        Points table of a Saltelli design evaluated on a grid: ``sample`` (design row),
+        ``planet_mass`` [Earth masses], ``surface_pressure`` [bar] and ``column``.
+    column : str
+        Output column (default the continuous engine demand [-]).
+    log10 : bool
+        Take log10 of the column.
+    cap : float, optional
+        Clip the column at ``min(value, cap)`` before the log [unit of the column]: the
+        explicit rule for ``+inf`` (e.g. the engine demand where no vehicle exists). NaN stays
+        NaN.
+
+    Returns
+    -------
+    Y : numpy.ndarray, shape (rows, m, p)
+    planet_mass : numpy.ndarray, shape (m,) [Earth masses]
+    surface_pressure : numpy.ndarray, shape (p,) [bar]
+
+    Raises
+    ------
+    SfuqError
+        If some (sample, cell) is missing or repeated.
+    """
+    require_columns(points, ["sample", _MASS, _PRESSURE, column], "points table")
+    masses = np.sort(points[_MASS].unique())
+    pressures = np.sort(points[_PRESSURE].unique())
+    samples = np.sort(points["sample"].unique())
+    if len(points) != samples.size * masses.size * pressures.size or points.duplicated(
+        ["sample", _MASS, _PRESSURE]
+    ).any():
+        raise SfuqError(
+            f"points table: {len(points)} rows do not form a full grid of {samples.size} "
+            f"samples x {masses.size} masses x {pressures.size} pressures"
+        )
+    df = points.sort_values(["sample", _MASS, _PRESSURE])
+    y = df[column].to_numpy(dtype=float).reshape(samples.size, masses.size, pressures.size)
+    if cap is not None:
+        y = np.where(y > cap, float(cap), y)
+    if log10:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            y = np.log10(y)
+    return y, masses.astype(float), pressures.astype(float)
+
+
+def sensitivity_map(
+    problem: dict,
+    Y,
+    planet_mass,
+    surface_pressure,
+    *,
+    n_base: int,
+    second_order: bool = False,
+    num_resamples: int = 100,
+    conf_level: float = 0.95,
+    rng=None,
+    output_name: str = "log10_engine_demand",
+    nonfinite: str = "error",
+    on_error: str = "raise",
+    parallel=None,
+) -> pd.DataFrame:
+    """Sobol' indices of an output in every cell of a (planet mass x pressure) grid.
+
+    Parameters
+    ----------
+    problem : dict
+        SALib-style problem (names, num_vars, optional groups).
+    Y : array_like, shape (rows, m, p)
+        Outputs of one Saltelli design evaluated in every cell (rows in design order), e.g.
+        log10 engine demand [log10 F-1 equivalents] from :func:`map_outputs`.
+    planet_mass : array_like, shape (m,)
+        Grid masses [Earth masses].
+    surface_pressure : array_like, shape (p,)
+        Grid pressures [bar].
+    n_base : int
+        The design's base size N (its record; the rows of ``Y`` must be N x step).
+    second_order : bool
+        Whether the design has second-order rows (their S2 is not mapped).
+    num_resamples, conf_level, nonfinite
+        As in :func:`sfuq.stats.sobol.sobol_indices`; the non-finite rule applies per cell.
+    rng : None, int, SeedSequence or Generator
+        One child generator per cell (SPEC 7).
+    output_name : str
+        Name used in messages (suffixed with the cell).
+    on_error : {"raise", "nan"}
+        What a cell that cannot be analysed (e.g. non-finite outputs under ``nonfinite``) does:
+        raise, or get NaN indices with the reason in ``status``.
+    parallel : callable, optional
+        ``parallel(fn, tasks) -> list`` in task order (e.g. on worker processes); cells are
+        independent tasks with their own generators, so the result does not depend on it.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per cell and parameter: ``planet_mass``, ``surface_pressure``, ``parameter``,
+        ``S1``, ``S1_conf``, ``ST``, ``ST_conf`` and ``status`` ("analysed", "constant" or the
+        reason the cell was not analysed). A constant cell has NaN indices (undefined).
+    """
+
+    y = np.asarray(Y, dtype=float)
+    m = np.asarray(planet_mass, dtype=float).ravel()
+    p = np.asarray(surface_pressure, dtype=float).ravel()
+    if y.ndim == 2:
+        y = y.reshape(y.shape[0], m.size, p.size)
+    if y.shape[1:] != (m.size, p.size):
+        raise SfuqError(
+            f"{output_name}: outputs of shape {y.shape} do not match the grid "
+            f"({m.size} masses x {p.size} pressures)"
+        )
+    if on_error not in ("raise", "nan"):
+        raise SfuqError(f"on_error must be 'raise' or 'nan', got {on_error!r}")
+
+    factors = group_names(list(problem["names"]), problem.get("groups") or None)
+    children = np.random.default_rng(rng).spawn(m.size * p.size)
+    tasks = [dict(problem=problem, Y=y[:, i, j], n_base=n_base, second_order=second_order,
+                  num_resamples=num_resamples, conf_level=conf_level,
+                  rng=children[i * p.size + j], nonfinite=nonfinite,
+                  output_name=f"{output_name} at {mass:g} Earth masses, {pressure:g} bar")
+             for i, mass in enumerate(m) for j, pressure in enumerate(p)]
+    done = parallel(_cell_task, tasks) if parallel is not None else [_cell_task(t)
+                                                                      for t in tasks]
+    parts = []
+    for (i, mass), (j, pressure) in ((a, b) for a in enumerate(m) for b in enumerate(p)):
+        r = done[i * p.size + j]
+        if isinstance(r, SfuqError):
+            if on_error == "raise":
+                raise r
+            t = pd.DataFrame({"parameter": factors, "S1": np.nan, "S1_conf": np.nan,
+                              "ST": np.nan, "ST_conf": np.nan, "status": str(r)})
+        else:
+            t = r.indices[["parameter", "S1", "S1_conf", "ST", "ST_conf"]].copy()
+            t["status"] = "constant" if r.constant else "analysed"
+        t.insert(0, _PRESSURE, pressure)
+        t.insert(0, _MASS, mass)
+        parts.append(t)
+    return pd.concat(parts, ignore_index=True)
+
+
+def _cell_task(kw):
+    """Sobol' indices of one cell (picklable for worker processes)."""
+
+    try:
+        return sobol_indices(**kw)
+    except SfuqError as exc:
+        return exc
+
+
+def dominant_parameter(smap: pd.DataFrame, *, index: str = "ST") -> pd.DataFrame:
+    """The parameter with the largest index in each cell.
+
+    Parameters
+    ----------
+    smap : pandas.DataFrame
+        From :func:`sensitivity_map`.
+    index : {"ST", "S1"}
+        Which index decides.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per cell: ``planet_mass``, ``surface_pressure``, ``dominant`` (parameter name,
+        "none" for a constant cell), ``dominant_index`` [-] and ``runner_up_index`` [-] (so a
+        near tie is visible).
+    """
+    require_columns(smap, [_MASS, _PRESSURE, "parameter", index], "sensitivity map")
+    rows = []
+    for (mass, pressure), g in smap.groupby([_MASS, _PRESSURE], sort=True):
+        v = g[index].to_numpy(dtype=float)
+        if not np.isfinite(v).any():
+            rows.append({_MASS: mass, _PRESSURE: pressure, "dominant": "none",
+                         "dominant_index": np.nan, "runner_up_index": np.nan})
+            continue
+        order = np.argsort(np.where(np.isfinite(v), -v, np.inf), kind="stable")
+        rows.append({
+            _MASS: mass, _PRESSURE: pressure,
+            "dominant": g["parameter"].iloc[order[0]],
+            "dominant_index": v[order[0]],
+            "runner_up_index": v[order[1]] if v.size > 1 else np.nan,
+        })
+    return pd.DataFrame(rows)
+
+
+def plot_sensitivity_maps(smap: pd.DataFrame, *, index: str = "ST", ncols: int = 4,
+                          output_label: str = "log10 engine demand") -> Figure:
+    """One small map per parameter of its Sobol' index over the grid.
+
+    Parameters
+    ----------
+    smap : pandas.DataFrame
+        From :func:`sensitivity_map`.
+    index : {"ST", "S1"}
+        Index to show.
+    ncols : int
+        Panels per row.
+    output_label : str
+        Name of the analysed output for the title.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    names = list(dict.fromkeys(smap["parameter"]))
+    ncols = max(1, min(ncols, len(names)))
+    nrows = -(-len(names) // ncols)
+    # a fixed layout (the panels are alike): constrained layout would double the drawing time
+    width = 3.3 * ncols + 1.0
+    fig = Figure(figsize=(width, 2.8 * nrows + 0.6))
+    margins(fig, left=0.8, right=1.1, bottom=0.6, top=0.55, wspace=0.12, hspace=0.3)
+    axes = np.atleast_1d(fig.subplots(nrows, ncols, squeeze=False, sharex=True, sharey=True))
+    mesh = None
+    for ax, name in zip(axes.ravel(), names, strict=False):
+        m, p, z = to_grid(smap[smap["parameter"] == name], index)
+        mlog, plog = log_spaced(m), log_spaced(p)
+        mesh = ax.pcolormesh(cell_edges(m, mlog), cell_edges(p, plog), z, cmap="viridis", vmin=0,
+                             vmax=1, shading="flat")
+        grid_axes_labels(ax, mlog, plog)
+        ax.set_title(name.replace("_", " "), fontsize="medium")
+    for ax in axes.ravel()[len(names):]:
+        ax.set_visible(False)
+    for ax in axes[:, 1:].ravel():
+        ax.set_ylabel("")
+    for ax in axes[:-1, :].ravel():
+        ax.set_xlabel("")
+    if mesh is not None:
+        cax = fig.add_axes((1.0 - 0.95 / width, 0.15, 0.15 / width, 0.7))
+        fig.colorbar(mesh, cax=cax, label=f"Sobol' index {index} [-]")
+    fig.suptitle(f"{index} of {output_label} per grid cell")
+    return fig
+
+
+def plot_dominant_map(dom: pd.DataFrame, *, index: str = "ST",
+                      output_label: str = "log10 engine demand") -> Figure:
+    """Categorical map of the dominant parameter in each cell.
+
+    Parameters
+    ----------
+    dom : pandas.DataFrame
+        From :func:`dominant_parameter`.
+    index : str
+        Name of the index that decided (for the title).
+    output_label : str
+        Name of the analysed output.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Each cell is annotated with the dominant index value.
+    """
+    import seaborn as sns
+
+    names = sorted(dom["dominant"].unique())
+    code = {n: k for k, n in enumerate(names)}
+    t = dom.assign(_code=dom["dominant"].map(code).astype(float))
+    m, p, z = to_grid(t, "_code")
+    _, _, val = to_grid(t, "dominant_index")
+    mlog, plog = log_spaced(m), log_spaced(p)
+    colours = sns.color_palette("tab10", len(names))
+    cmap = ListedColormap(colours)
+    norm = BoundaryNorm(np.arange(len(names) + 1) - 0.5, len(names))
+    fig = Figure(figsize=(8, 5))
+    margins(fig, left=0.8, right=2.3, bottom=0.6, top=0.4)  # the legend beside the axes
+    ax = fig.subplots()
+    ax.pcolormesh(cell_edges(m, mlog), cell_edges(p, plog), z, cmap=cmap, norm=norm, shading="flat")
+    if m.size * p.size <= 400:
+        for j, pj in enumerate(p):
+            for i, mi in enumerate(m):
+                if np.isfinite(val[j, i]):
+                    ax.text(mi, pj, f"{val[j, i]:.2f}", ha="center", va="center",
+                            fontsize="x-small", color="w")
+    handles = [ax.fill_between([], [], color=c, label=n.replace("_", " "))
+               for n, c in zip(names, colours, strict=True)]
+    ax.legend(handles=handles, title="dominant parameter", loc="upper left",
+              bbox_to_anchor=(1.01, 1.0), fontsize="small")
+    grid_axes_labels(ax, mlog, plog)
+    ax.set_title(f"Parameter with the largest {index} for {output_label} (value in cell)")
+    return fig

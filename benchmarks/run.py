@@ -288,7 +288,7 @@ def _run_sobol(study, out: Path, n_jobs: int, second_order: bool) -> dict[str, f
     """The Sobol' study of the ceiling end to end; returns seconds per stage."""
     from sfuq.results import load_ceilings
     from sfuq.runner import run_study
-    from sfuq.sensitivity import sobol_indices
+    from sfuq.stats.sobol import sobol_indices
 
     st: dict[str, float] = {}
     t0 = time.perf_counter()
@@ -435,7 +435,7 @@ def bench_map(cfg: dict) -> tuple[list[Figure], dict]:
 def bench_salib(cfg: dict) -> tuple[list[Figure], dict]:
     """SALib's Sobol' analysis alone (8 parameters, S1 + ST, 100 bootstrap resamples)."""
     from sfuq.sampling import unit_saltelli
-    from sfuq.sensitivity import sobol_indices
+    from sfuq.stats.sobol import sobol_indices
 
     problem = {"names": [f"x{i}" for i in range(8)], "num_vars": 8}
     figs, detail = [], {}

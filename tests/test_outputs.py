@@ -16,11 +16,10 @@ import pytest
 from sfuq.analyses.common import out_of_range
 from sfuq.cli import main as cli_main
 from sfuq.errors import InputFileError
-from sfuq.outputs import QUANTITIES, sobol_rule, spec_from_config
+from sfuq.outputs import QUANTITIES, SOBOL_OUTPUTS, sobol_rule, spec_from_config
 from sfuq.report import build_report
 from sfuq.results import load_run
 from sfuq.runner import run_study
-from sfuq.sensitivity import SOBOL_OUTPUTS
 from sfuq.study import load_study
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -27,7 +27,7 @@ from sfuq.report import build_report
 from sfuq.results import iter_reductions, load_manifest, load_run, load_samples
 from sfuq.runner import evaluate_chunk, run_study
 from sfuq.sampling import SaltelliDesign
-from sfuq.sensitivity import sobol_indices
+from sfuq.stats.sobol import sobol_indices
 from sfuq.study import RUN_NAMES, load_study
 
 ROOT = Path(__file__).resolve().parents[1]

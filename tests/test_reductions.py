@@ -215,7 +215,7 @@ def test_bounded_bootstrap_gives_salib_numbers(d, second, groups, monkeypatch):
     from SALib.analyze import sobol as salib
     from SALib.sample import sobol as salib_sample
 
-    import sfuq.sensitivity as sens
+    import sfuq.stats.sobol as sens
 
     problem = {"names": [f"x{i}" for i in range(d)], "num_vars": d, "bounds": [[0, 1]] * d}
     if groups:
@@ -300,7 +300,7 @@ def test_map_reduction_against_the_points(smoke):
 
 
 def test_sobol_and_sensitivity_map_reductions_against_the_points(smoke):
-    from sfuq.sensitivity import sobol_outputs
+    from sfuq.analyses.common import sobol_outputs
 
     a = for_run("sobol")[0]
     info = {}

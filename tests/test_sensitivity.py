@@ -12,19 +12,13 @@ from matplotlib.figure import Figure
 from SALib.sample import sobol as salib_sobol
 from SALib.test_functions import Ishigami
 
+from sfuq.analyses.common import sobol_outputs
+from sfuq.analyses.sobol import plot_convergence, plot_s2_heatmap, plot_sobol_bars, sobol_study
 from sfuq.errors import SfuqError
+from sfuq.outputs import SOBOL_OUTPUTS
 from sfuq.sampling import SaltelliDesign, saltelli_step
-from sfuq.sensitivity import (
-    SOBOL_OUTPUTS,
-    check_finite,
-    plot_convergence,
-    plot_s2_heatmap,
-    plot_sobol_bars,
-    sobol_convergence,
-    sobol_indices,
-    sobol_outputs,
-    sobol_study,
-)
+from sfuq.stats.nonfinite import check_finite
+from sfuq.stats.sobol import sobol_convergence, sobol_indices
 
 PROBLEM = {"names": ["x1", "x2", "x3"], "num_vars": 3, "bounds": [[-math.pi, math.pi]] * 3}
 

@@ -154,7 +154,7 @@ def ishigami_closed_form():
 @pytest.mark.parametrize(("n_perm", "n_outer"), VARIANTS, ids=IDS)
 def test_ishigami_between_first_and_total_order(n_perm, n_outer):
     from sfuq.sampling import unit_saltelli
-    from sfuq.sensitivity import sobol_indices
+    from sfuq.stats.sobol import sobol_indices
 
     s1_true, st_true, sh_true = ishigami_closed_form()
     uniform = stats.uniform(-np.pi, 2 * np.pi).ppf

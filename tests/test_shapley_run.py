@@ -17,13 +17,13 @@ from scipy import stats
 
 from sfuq.analyses import for_run
 from sfuq.analyses.base import unprefixed
+from sfuq.analyses.common import sobol_outputs
 from sfuq.analyses.shapley import design_layout, output_specs
 from sfuq.cli import main as cli_main
 from sfuq.errors import InputFileError, SfuqError
 from sfuq.report import build_report
 from sfuq.results import iter_reductions, load_run, load_samples
 from sfuq.runner import run_study
-from sfuq.sensitivity import sobol_outputs
 from sfuq.shapley import shapley_effects, shapley_rows
 from sfuq.study import load_study
 
@@ -359,7 +359,7 @@ def test_shipped_correlated_study():
              "points": [list(p) for p in default.sobol.points]}
     names = {o.name for o in output_specs(info)}
     assert {o.name for o in output_specs(sobol)} == names
-    from sfuq.sensitivity import SOBOL_OUTPUTS
+    from sfuq.outputs import SOBOL_OUTPUTS
 
     assert {o.name for o in SOBOL_OUTPUTS} <= names
     assert s.shapley.permutations != "exact" and s.shapley.rows(8) <= 2 * 10**5

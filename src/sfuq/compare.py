@@ -472,7 +472,7 @@ def _ceiling_sections(rep, studies, opts, rng, left_out, summary) -> None:
 
 def _indices_task(task):
     """Sobol' indices of one output of one study (picklable for the report's workers)."""
-    from .sensitivity import sobol_indices
+    from .stats.sobol import sobol_indices
 
     try:
         return sobol_indices(**task)

@@ -18,7 +18,7 @@ its grid. Both are written in the study file as tables::
 
 :data:`QUANTITIES` lists what may be analysed, with its description, unit and the sensitivity
 map's default cap. :func:`parse_output` reads one table (errors name the file and key) and
-:func:`spec_from_config` rebuilds a :class:`sfuq.sensitivity.OutputSpec` from the JSON record
+:func:`spec_from_config` rebuilds a :class:`OutputSpec` from the JSON record
 the engine stores in the manifest, which is what the reductions and the report read.
 
 Non-finite rule of a Sobol' output: ``error`` (an output with NaN or inf is not analysed, and
@@ -39,8 +39,9 @@ from dataclasses import dataclass
 from typing import Any
 
 from .conventions import KeySpec
+from .stats.nonfinite import clip_rule
 
-__all__ = ["QUANTITIES", "Quantity", "TRANSFORMS", "NONFINITE_RULES", "OUTPUT_KEYS",
+__all__ = ["OutputSpec", "SOBOL_OUTPUTS", "QUANTITIES", "Quantity", "TRANSFORMS", "NONFINITE_RULES", "OUTPUT_KEYS",
            "OUTPUT_KEY_SPECS", "SENSITIVITY_OUTPUT_KEYS", "SENSITIVITY_OUTPUT_KEY_SPECS",
            "as_float", "output_name", "output_label", "parse_output",
            "parse_sensitivity_output", "sobol_outputs_of", "sobol_rule", "spec_config",
@@ -107,6 +108,65 @@ QUANTITIES: dict[str, Quantity] = {q.name: q for q in (
     Quantity("spacefaring", "points", "spacefaring (1 = yes)", "-", "boolean"),
 )}
 """Quantities an output may read, keyed by name (the stored column)."""
+
+@dataclass(frozen=True)
+class OutputSpec:
+    """One scalar output of the Sobol' study, read at one evaluation point.
+
+    Attributes
+    ----------
+    name : str
+        Column name of the output.
+    table : {"points", "ceilings"}
+        Stored table it comes from.
+    column : str
+        Column of that table.
+    surface_pressure : float
+        Evaluation pressure [bar].
+    planet_mass : float or None
+        Evaluation planet mass [Earth masses]; None for the ceilings table.
+    log10 : bool
+        Whether the output is log10 of the column.
+    label : str
+        Human-readable description with unit.
+    nonfinite : str
+        Rule for +inf and NaN: ``error``, ``clip`` (+inf becomes ``clip``), or "" for the
+        default (``clip`` at the ceiling search bound for a ceiling, ``error`` otherwise); see
+        :func:`sobol_rule`.
+    clip : float or None
+        Value replacing +inf under rule ``clip`` [unit of the column, before the log10].
+    """
+
+    name: str
+    table: str
+    column: str
+    surface_pressure: float
+    planet_mass: float | None = None
+    log10: bool = False
+    label: str = ""
+    nonfinite: str = ""
+    clip: float | None = None
+
+
+SOBOL_OUTPUTS: tuple[OutputSpec, ...] = (
+    OutputSpec("ceiling_1bar", "ceilings", "ceiling", 1.0, None, False,
+               "ceiling at 1 bar [Earth masses]"),
+    OutputSpec("log10_launch_mass_1ME_1bar", "points", "launch_mass", 1.0, 1.0, True,
+               "log10 launch mass at 1 Earth mass, 1 bar [log10 kg]"),
+    OutputSpec("log10_launch_mass_4ME_1bar", "points", "launch_mass", 1.0, 4.0, True,
+               "log10 launch mass at 4 Earth masses, 1 bar [log10 kg]"),
+    OutputSpec("log10_launch_mass_10ME_1bar", "points", "launch_mass", 1.0, 10.0, True,
+               "log10 launch mass at 10 Earth masses, 1 bar [log10 kg]"),
+    OutputSpec("engine_demand_10ME_1bar", "points", "engine_demand", 1.0, 10.0, False,
+               "engine demand at 10 Earth masses, 1 bar [F-1 equivalents]"),
+    OutputSpec("drag_fraction_0.5ME_10bar", "points", "drag_fraction", 10.0, 0.5, False,
+               "drag share of delta-v at 0.5 Earth masses, 10 bar [-]"),
+)
+"""The Sobol' outputs of the shipped studies (the ceiling at 1 bar, launch mass at 1, 4 and 10
+Earth masses, engine demand at 10 Earth masses and the drag share at 0.5 Earth masses and 10
+bar); also the outputs of results stored before a study listed its own (``[[sobol.outputs]]``,
+see :func:`sobol_outputs_of`)."""
+
 
 TRANSFORMS = ("none", "log10")
 """What is analysed: the value itself, or its base-10 logarithm."""
@@ -216,12 +276,6 @@ def transformed_clip(value: float, transform: str) -> float:
     return math.log10(value) if transform == "log10" else float(value)
 
 
-def clip_rule(value: float) -> str:
-    """``clip:<value>`` as :func:`sfuq.sensitivity.check_finite` reads it, exactly."""
-    short = f"{value:g}"
-    return f"clip:{short if float(short) == value else repr(float(value))}"
-
-
 def default_nonfinite(quantity: str) -> str:
     """The non-finite rule an output gets when its table names none: ``clip`` (at the
     ceiling search's bound) for the ceiling, which is censored there, ``error`` otherwise."""
@@ -320,7 +374,7 @@ def parse_sensitivity_output(r) -> tuple[str, bool, float | None]:
 
 
 def sobol_rule(spec, ceiling_clip: float) -> str:
-    """The rule :func:`sfuq.sensitivity.check_finite` applies to a Sobol' output: ``error``,
+    """The rule :func:`sfuq.stats.nonfinite.check_finite` applies to a Sobol' output: ``error``,
     or ``clip:<value>`` in the units of the transformed output (a ceiling without its own clip
     value is clipped at ``ceiling_clip`` [Earth masses])."""
     rule = spec.nonfinite or default_nonfinite(spec.column)
@@ -331,7 +385,7 @@ def sobol_rule(spec, ceiling_clip: float) -> str:
 
 
 def spec_config(spec) -> dict[str, Any]:
-    """The JSON record of a :class:`sfuq.sensitivity.OutputSpec` (as :func:`parse_output`)."""
+    """The JSON record of a :class:`OutputSpec` (as :func:`parse_output`)."""
     q = QUANTITIES.get(spec.column)
     rule = spec.nonfinite or default_nonfinite(spec.column)
     return {"name": spec.name, "quantity": spec.column, "table": spec.table,
@@ -343,9 +397,7 @@ def spec_config(spec) -> dict[str, Any]:
 
 
 def spec_from_config(rec: dict[str, Any]):
-    """A :class:`sfuq.sensitivity.OutputSpec` from its JSON record."""
-    from .sensitivity import OutputSpec
-
+    """A :class:`OutputSpec` from its JSON record."""
     mass = rec.get("planet_mass")
     clip = rec.get("clip")
     return OutputSpec(
@@ -376,7 +428,7 @@ def sobol_outputs_of(r, raw, points: list[tuple[float, float]] | None,
         The reader of ``[sobol]``.
     raw : list of tables or None
         ``sobol.outputs``; None: the default outputs
-        (:data:`sfuq.sensitivity.SOBOL_OUTPUTS`) whose evaluation point the run has.
+        (:data:`SOBOL_OUTPUTS`) whose evaluation point the run has.
     points : list of (float, float) or None
         ``sobol.points`` (planet mass [Earth masses], pressure [bar]); None: not given, then
         the points the outputs read.
@@ -397,7 +449,6 @@ def sobol_outputs_of(r, raw, points: list[tuple[float, float]] | None,
         an output whose point is not evaluated, or a point or ceiling pressure no output uses
         (it would be evaluated and stored, then never analysed).
     """
-    from .sensitivity import SOBOL_OUTPUTS
     from .study import _Reader
 
     if raw is None:

@@ -6,8 +6,10 @@ import math
 from typing import Any
 
 import numpy as np
+import pandas as pd
 
 from ..errors import SfuqError
+from ..outputs import SOBOL_OUTPUTS, OutputSpec, as_float
 
 __all__ = ["fmt", "pm", "sig", "slug", "prose", "ceiling_search", "ceiling_clip", "out_of_range"]
 
@@ -95,18 +97,106 @@ def out_of_range(index, conf) -> np.ndarray:
 # Output values of a design, per chunk (the Sobol' and Shapley runs)
 
 
+def _select(df: pd.DataFrame, spec: OutputSpec, table_name: str) -> pd.Series:
+    need = ["sample", spec.column, "surface_pressure"]
+    if spec.planet_mass is not None:
+        need.append("planet_mass")
+    missing = [c for c in need if c not in df.columns]
+    if missing:
+        raise SfuqError(f"{table_name} table: column(s) {missing} missing for {spec.name}")
+    mask = np.isclose(df["surface_pressure"].to_numpy(dtype=float), spec.surface_pressure,
+                      rtol=1e-9, atol=0.0)
+    where = f"surface_pressure = {spec.surface_pressure:g} bar"
+    if spec.planet_mass is not None:
+        mask &= np.isclose(df["planet_mass"].to_numpy(dtype=float), spec.planet_mass,
+                           rtol=1e-9, atol=0.0)
+        where += f", planet_mass = {spec.planet_mass:g} Earth masses"
+    sel = df.loc[mask, ["sample", spec.column]]
+    if sel.empty:
+        have = sorted(df["surface_pressure"].unique().tolist())
+        extra = ""
+        if spec.planet_mass is not None:
+            extra = f", planet masses {sorted(df['planet_mass'].unique().tolist())}"
+        raise SfuqError(
+            f"{spec.name}: no rows of the {table_name} table at {where} "
+            f"(pressures {have}{extra})"
+        )
+    if sel["sample"].duplicated().any():
+        dup = sel.loc[sel["sample"].duplicated(), "sample"].head(5).tolist()
+        raise SfuqError(f"{spec.name}: samples {dup} appear more than once at {where}")
+    s = sel.set_index("sample")[spec.column].sort_index()
+    # no vehicle: NaN, and an infinite engine count like the demand
+    s = pd.Series(as_float(spec.column, s), index=s.index)
+    if spec.log10:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            s = np.log10(s)
+    return s.rename(spec.name)
+
+
+def sobol_outputs(
+    points=None, ceilings=None, *, outputs=SOBOL_OUTPUTS, skip_missing: bool = False
+) -> pd.DataFrame:
+    """The Sobol' study's outputs, one row per design sample.
+
+    Parameters
+    ----------
+    points : pandas.DataFrame, optional
+        The "sobol" run's points table (``sample``, ``planet_mass`` [Earth masses],
+        ``surface_pressure`` [bar], ``launch_mass`` [kg], ``engine_demand`` [-],
+        ``drag_fraction`` [-], ...).
+    ceilings : pandas.DataFrame, optional
+        The "sobol" run's ceilings table (``sample``, ``surface_pressure``, ``ceiling``).
+    outputs : sequence of OutputSpec
+        What to extract; default :data:`SOBOL_OUTPUTS`.
+    skip_missing : bool
+        Leave out an output whose table or evaluation point is missing instead of raising; the
+        reasons are in ``DataFrame.attrs["skipped"]`` (output name -> message).
+
+    Returns
+    -------
+    pandas.DataFrame
+        Index ``sample`` (sorted), one column per output [unit in :attr:`OutputSpec.label`].
+        Non-finite values are kept (log10 of a zero or infinite launch mass is -inf or inf);
+        :func:`sobol_indices` decides what to do with them.
+
+    Raises
+    ------
+    SfuqError
+        A needed table or evaluation point is missing, a sample repeats, or the outputs do not
+        share the same samples.
+    """
+    tables = {"points": points, "ceilings": ceilings}
+    cols = []
+    skipped: dict[str, str] = {}
+    for spec in outputs:
+        try:
+            df = tables.get(spec.table)
+            if df is None:
+                raise SfuqError(f"{spec.name}: the {spec.table} table is needed")
+            cols.append(_select(df, spec, spec.table))
+        except SfuqError as exc:
+            if not skip_missing:
+                raise
+            skipped[spec.name] = str(exc)
+    if not cols:
+        out = pd.DataFrame(index=pd.Index([], name="sample"))
+    else:
+        if not all(c.index.equals(cols[0].index) for c in cols):
+            raise SfuqError("Sobol outputs: the tables do not cover the same samples")
+        out = pd.concat(cols, axis=1).sort_index()
+    out.index.name = "sample"
+    out.attrs["skipped"] = skipped
+    return out
+
+
 def reduce_outputs(columns: dict, specs, *, skip_missing: bool) -> dict[str, np.ndarray]:
     """The scalar outputs a design's analysis reads, for the design rows of one chunk.
 
     ``columns``: the chunk's tables (``points``, ``ceilings``) as column dicts; ``specs``: the
-    run's output specifications (:func:`sfuq.sensitivity.sobol_outputs`). Returns ``sample``,
+    run's output specifications (:class:`sfuq.outputs.OutputSpec`; see :func:`sobol_outputs`). Returns ``sample``,
     ``values`` (rows x outputs, each in its own unit), ``names`` and the outputs skipped with
     why (``skipped_names``, ``skipped_why``).
     """
-    import pandas as pd
-
-    from ..sensitivity import sobol_outputs
-
     def frame(table):
         c = columns.get(table)
         return None if c is None else pd.DataFrame(c)
@@ -170,8 +260,6 @@ class OutputFold:
     def frame(self):
         """The outputs (columns) by ``sample`` (sorted), ``attrs["skipped"]`` the outputs
         left out with why."""
-        import pandas as pd
-
         if self.names is None:
             raise SfuqError(f"{self.run} run: no chunk to merge")
         if self.table is not None:

@@ -16,7 +16,7 @@ The section writes ``tables/planets.csv`` (columns ``pl_name`` and ``p_spacefari
 :meth:`Planets.planets_table`), the skipped catalog rows, the per-planet Sobol' indices of the
 groups ``planet`` (its measured mass, radius and orientation), ``pressure`` (the unknown surface
 pressure, when it is drawn) and ``technology`` (the sampled model parameters), estimated with
-SALib (:func:`sfuq.sensitivity.sobol_indices`) on the report's workers, and three figures: the
+SALib (:func:`sfuq.stats.sobol.sobol_indices`) on the report's workers, and three figures: the
 planets on the probability-of-spacefaring map (drawn on the study's ``[map]`` run when it has
 one), a forest plot of P(spacefaring) with its interval, and the Sobol' shares.
 """
@@ -35,6 +35,7 @@ from ..figstyle import margins
 from ..outputs import as_float
 from ..stats.intervals import binomial_proportion, replicate_interval
 from ..stats.sketch import HistogramSum, LogHistogram, PairSum, unique_pairs
+from ..stats.sobol import sobol_indices
 from .base import Analysis, ReportContext, binding_codes
 from .maps import cell_edges, to_grid
 
@@ -589,8 +590,6 @@ def sobol_task(task: dict) -> list[dict] | str:
     """One planet's Sobol' indices of one output (runs on the report's workers): a row per
     group (``factor``, ``S1``, ``S1_conf``, ``ST``, ``ST_conf``, ``n_base``, ``status``), or
     the reason it could not be analysed."""
-    from ..sensitivity import sobol_indices
-
     try:
         r = sobol_indices(task["problem"], task["y"], n_base=task["n_base"],
                           second_order=False, num_resamples=task["num_resamples"],

@@ -24,7 +24,7 @@ from ..errors import SfuqError
 from ..figstyle import margins
 from ..outputs import QUANTITIES, as_float
 from ..sampling import group_names
-from ..sensitivity import sobol_indices
+from ..stats.sobol import sobol_indices
 from .base import Analysis, ReportContext
 from .common import fmt, out_of_range, sig
 from .maps import (

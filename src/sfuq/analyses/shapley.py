@@ -9,7 +9,7 @@ from the Gaussian copula's conditional given the others. Every row is solved at 
 The outputs (:func:`output_specs`) are the ceiling at each pressure
 (``ceiling_<p>bar`` [Earth masses]), log10 of the launch mass at each point
 (``log10_launch_mass_<m>ME_<p>bar`` [log10 kg]) and those outputs of the Sobol' study
-(:data:`sfuq.sensitivity.SOBOL_OUTPUTS`) whose evaluation point the run holds, under the same
+(:data:`sfuq.outputs.SOBOL_OUTPUTS`) whose evaluation point the run holds, under the same
 names, so that a Shapley effect and the Sobol' indices of one output can be set side by side.
 
 The design is stored in the run's record in the manifest (``design``) without its orderings,
@@ -41,6 +41,7 @@ from matplotlib.figure import Figure
 
 from ..errors import SfuqError
 from ..figstyle import per_output_panels, two_panels
+from ..outputs import SOBOL_OUTPUTS, OutputSpec
 from .base import Analysis, ReportContext
 from .common import OutputFold
 
@@ -180,10 +181,8 @@ def output_specs(info: dict[str, Any]):
 
     Returns
     -------
-    tuple of sfuq.sensitivity.OutputSpec
+    tuple of sfuq.outputs.OutputSpec
     """
-    from ..sensitivity import SOBOL_OUTPUTS, OutputSpec
-
     pressures = [float(p) for p in info.get("ceiling_pressures") or []]
     points = [(float(m), float(p)) for m, p in info.get("points") or []]
     known = {s.name: s for s in SOBOL_OUTPUTS}

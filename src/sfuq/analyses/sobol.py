@@ -1,12 +1,17 @@
 """Sobol' indices of the study's outputs (run ``sobol``): reduction, merge, section.
 
 A Saltelli design needs every design row's output, so the reduction of a chunk is the outputs
-themselves: for each output of :data:`sfuq.sensitivity.SOBOL_OUTPUTS` (one column of the points
+themselves: for each output of :data:`sfuq.outputs.SOBOL_OUTPUTS` (one column of the points
 or ceilings table read at one evaluation point), one float64 per design row of the chunk - a few
 values per row instead of the whole points table. The merge places the chunks' rows in design
-order. The section runs SALib's estimators (:func:`sfuq.sensitivity.salib_sobol_analyze`, the
+order. The section runs SALib's estimators (:func:`sfuq.stats.sobol.salib_sobol_analyze`, the
 bootstrap in bounded memory), the indices and their convergence for every output being
 independent tasks spread over the report's workers.
+
+The in-memory function on a table of outputs (:func:`sobol_study`: indices and convergence of
+every output, one child generator each) and the figures are here too; the outputs are read
+from the stored tables by :func:`sfuq.analyses.common.sobol_outputs`, and the estimators are in
+:mod:`sfuq.stats.sobol`. Indices are dimensionless.
 """
 
 from __future__ import annotations
@@ -15,18 +20,30 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
+from matplotlib.figure import Figure
 
 from ..errors import SfuqError
+from ..figstyle import per_output_panels, two_panels
+from ..outputs import QUANTITIES, SOBOL_OUTPUTS, sobol_rule, spec_from_config
+from ..sampling import SaltelliDesign
+from ..stats.sobol import SobolConvergence, SobolResult, sobol_convergence, sobol_indices
 from .base import Analysis, ReportContext
+from .common import (
+    OutputFold,
+    ceiling_clip,
+    fmt,
+    out_of_range,
+    pm,
+    prose,
+    reduce_outputs,
+    slug,
+)
 
 
 def specs_of(info: dict[str, Any]) -> tuple:
     """The outputs of a sobol run: those its manifest record lists (``outputs``), else (results
-    stored before studies listed their outputs) :data:`sfuq.sensitivity.SOBOL_OUTPUTS`, of
+    stored before studies listed their outputs) :data:`sfuq.outputs.SOBOL_OUTPUTS`, of
     which the reduction keeps those whose evaluation point was stored."""
-    from ..outputs import spec_from_config
-    from ..sensitivity import SOBOL_OUTPUTS
-
     recs = info.get("outputs")
     if recs is None:
         return SOBOL_OUTPUTS
@@ -43,8 +60,6 @@ class Sobol(Analysis):
 
     @property
     def columns(self):  # what any output may read, per table (not the parameters)
-        from ..outputs import QUANTITIES
-
         cols: dict[str, set] = {"points": {"sample", "planet_mass", "surface_pressure"},
                                 "ceilings": {"sample", "surface_pressure"}}
         for q in QUANTITIES.values():
@@ -52,7 +67,6 @@ class Sobol(Analysis):
         return {k: tuple(sorted(v)) for k, v in cols.items()}
 
     def reduce(self, columns, info):
-        from .common import reduce_outputs
 
         # outputs the study listed must all be there; the default outputs of older results
         # are kept where their evaluation point was stored
@@ -60,7 +74,6 @@ class Sobol(Analysis):
                               skip_missing=info.get("outputs") is None)
 
     def merge(self, parts, info):
-        from .common import OutputFold
 
         design = info.get("design")
         rows = design.get("rows") if isinstance(design, dict) else None
@@ -70,9 +83,6 @@ class Sobol(Analysis):
         return fold.frame()
 
     def section(self, rep, outs: pd.DataFrame, ctx: ReportContext) -> None:
-        from .. import sensitivity as sens
-        from ..outputs import sobol_rule
-        from .common import ceiling_clip, out_of_range, slug
 
         design, source = design_of(ctx.manifest)
         problem, second = analysis_problem(design), design.second_order
@@ -106,7 +116,7 @@ class Sobol(Analysis):
             ctx.failures.append("Sobol' analysis: no output could be built from the stored "
                                 "tables")
             return
-        results = sens.sobol_study(
+        results = sobol_study(
             problem, outs, n_base=design.n_base, second_order=second, nonfinite=rules,
             num_resamples=opts["num_resamples"], conf_level=opts["conf_level"],
             target=opts["convergence_target"], rng=ctx.rng, parallel=ctx.parallel,
@@ -140,14 +150,14 @@ class Sobol(Analysis):
         ind.insert(1, "description", ind["output"].map(labels).fillna(""))
         rep.table("sobol_indices", ind, "First-order (S1) and total-order (ST) Sobol' indices "
                   "with confidence half-widths, per output.")
-        rep.figure("sobol_indices", sens.plot_sobol_bars, (ind.drop(columns="description"),),
+        rep.figure("sobol_indices", plot_sobol_bars, (ind.drop(columns="description"),),
                    "S1 and ST per output with confidence half-widths.", titles=labels)
         if s2s:
             rep.table("sobol_second_order", pd.concat([r.second_order for r in s2s],
                                                       ignore_index=True),
                       "Second-order indices S2 with confidence half-widths.")
             for r in s2s:
-                rep.figure(f"sobol_s2_{slug(r.output)}", sens.plot_s2_heatmap, (r,),
+                rep.figure(f"sobol_s2_{slug(r.output)}", plot_s2_heatmap, (r,),
                            f"Second-order indices of {labels.get(r.output, r.output)}.")
         conv_rows = [c.summary() for _, c in convs]
         flag = (out_of_range(ind["S1"], ind["S1_conf"]) | out_of_range(ind["ST"], ind["ST_conf"]))
@@ -171,8 +181,6 @@ def design_of(manifest: dict[str, Any], run: str = "sobol"):
     -------
     (sfuq.sampling.SaltelliDesign, str)
     """
-    from ..sampling import SaltelliDesign
-
     rec = (manifest.get("runs") or {}).get(run) or {}
     if rec.get("design"):
         return SaltelliDesign.from_record(rec["design"]), "design record in the manifest"
@@ -206,7 +214,6 @@ def analysis_problem(design) -> dict[str, Any]:
 
 def summary_lines(summary: dict) -> list[str]:
     """Summary sentences on the Sobol' indices and their convergence."""
-    from .common import fmt, pm, prose
 
     lines: list[str] = []
     ind = summary.get("sobol")
@@ -288,7 +295,6 @@ def summary_lines(summary: dict) -> list[str]:
 
 def rules_lines(summary: dict) -> list[str]:
     """The non-finite rules the Sobol' analysis applied, for the summary."""
-    from .common import fmt
 
     rules = []
     sr = summary.get("sobol_rules")
@@ -310,8 +316,6 @@ def rules_lines(summary: dict) -> list[str]:
 
 def convergence_blocks(rep, summary: dict) -> None:
     """The convergence tables and figures (in the report's diagnostics section)."""
-    from ..sensitivity import plot_convergence
-    from .common import prose, slug
 
     if "convergence" not in summary:
         return
@@ -328,3 +332,219 @@ def convergence_blocks(rep, summary: dict) -> None:
                    f"Convergence of the Sobol' indices of the {prose(title or c.output)} "
                    f"(`{c.output}`) as the base sample grows; right: the largest half-width "
                    "against the target.", title=title)
+
+
+# --------------------------------------------------------------------------------------------
+# In-memory indices of every output, and the figures
+
+
+def sobol_study(
+    problem: dict,
+    outputs: pd.DataFrame,
+    *,
+    n_base: int,
+    second_order: bool,
+    nonfinite: dict[str, str] | None = None,
+    num_resamples: int = 100,
+    conf_level: float = 0.95,
+    target: float = 0.05,
+    min_base: int = 8,
+    rng=None,
+    parallel=None,
+) -> dict[str, tuple[SobolResult, SobolConvergence] | SfuqError]:
+    """Sobol' indices and convergence for every output column.
+
+    Parameters
+    ----------
+    problem : dict
+        SALib-style problem (names, num_vars, optional groups).
+    outputs : pandas.DataFrame
+        From :func:`sobol_outputs`: index ``sample`` in design order, one column per output.
+    n_base, second_order
+        The design's record, as in :func:`sobol_indices`.
+    nonfinite : dict, optional
+        Rule per output name (see :func:`check_finite`); outputs not listed use "error".
+    num_resamples, conf_level, target, min_base
+        As in :func:`sobol_convergence`.
+    rng : None, int, SeedSequence or Generator
+        One child generator per output, in column order (SPEC 7).
+    parallel : callable, optional
+        ``parallel(fn, tasks) -> list`` mapping ``fn`` over the tasks in order (e.g. on
+        worker processes); default a plain loop. The indices and the convergence of each
+        output are independent tasks with their own generators, so the results do not depend
+        on it.
+
+    Returns
+    -------
+    dict
+        Output name -> (SobolResult, SobolConvergence), or the SfuqError that stopped it (e.g.
+        non-finite values under rule "error"), so that one bad output does not hide the others.
+    """
+    nonfinite = nonfinite or {}
+    samples = outputs.index.to_numpy()
+    if not np.array_equal(samples, np.arange(samples.size)):
+        raise SfuqError(
+            "Sobol outputs: samples must be 0..N-1 in design order "
+            f"(got {samples.size} samples from {samples.min()} to {samples.max()})"
+        )
+    children = np.random.default_rng(rng).spawn(len(outputs.columns))
+    tasks = []
+    for name, child in zip(outputs.columns, children, strict=True):
+        a, b = child.spawn(2)
+        common = dict(problem=problem, Y=outputs[name].to_numpy(), n_base=n_base,
+                      second_order=second_order,
+                      num_resamples=num_resamples, conf_level=conf_level, output_name=name,
+                      nonfinite=nonfinite.get(name, "error"), labels=samples)
+        tasks.append((dict(common, rng=a), dict(common, rng=b, target=target,
+                                                min_base=min_base)))
+    done = (parallel or _serial)(_sobol_task, tasks)
+    return dict(zip(outputs.columns, done, strict=True))
+
+
+def _serial(fn, tasks):
+    return [fn(t) for t in tasks]
+
+
+def _sobol_task(task):
+    """One output of :func:`sobol_study`: its indices, then its convergence, which reuses them
+    at the full N (picklable for worker processes). Returns (SobolResult, SobolConvergence) or
+    the SfuqError that stopped it."""
+    indices_kw, convergence_kw = task
+    try:
+        res = sobol_indices(**indices_kw)
+        return res, sobol_convergence(**convergence_kw, full=res)
+    except SfuqError as exc:
+        return exc
+
+
+def plot_sobol_bars(indices: pd.DataFrame, *, ncols: int = 2,
+                    titles: dict[str, str] | None = None) -> Figure:
+    """Bar chart of S1 and ST with confidence half-widths, one panel per output.
+
+    Parameters
+    ----------
+    indices : pandas.DataFrame
+        Concatenated :attr:`SobolResult.indices` tables (columns ``output``, ``parameter``,
+        ``S1``, ``S1_conf``, ``ST``, ``ST_conf``).
+    ncols : int
+        Panels per row.
+    titles : dict, optional
+        Panel title per output name (e.g. the output's description with unit); default the
+        output name.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        A constant output (NaN indices) gets an empty panel marked "indices undefined".
+    """
+    titles = titles or {}
+    fig, panels, x = per_output_panels(indices, ncols)
+    for ax, out, t in panels:
+        ax.bar(x - 0.2, t["S1"], 0.4, yerr=t["S1_conf"], capsize=2, color="#4c72b0",
+               label="first order $S_1$")
+        ax.bar(x + 0.2, t["ST"], 0.4, yerr=t["ST_conf"], capsize=2, color="#dd8452",
+               label="total order $S_T$")
+        ax.set_ylabel("Sobol' index [-]")
+        lo = (t["S1"] - t["S1_conf"]).to_numpy(dtype=float)
+        hi = (t["ST"] + t["ST_conf"]).to_numpy(dtype=float)
+        if np.isfinite(lo).any() and np.isfinite(hi).any():
+            ax.set_ylim(min(-0.05, float(np.nanmin(lo)) - 0.02),
+                        max(1.05, float(np.nanmax(hi)) + 0.02))
+        else:
+            ax.set_ylim(-0.05, 1.05)
+            ax.text(0.5, 0.5, "indices undefined\n(constant output)", transform=ax.transAxes,
+                    ha="center", va="center", color="0.4")
+        ax.set_title(titles.get(out, out), fontsize="medium")
+    panels[0][0].legend(fontsize="small", loc="upper left")
+    fig.suptitle("Sobol' indices with confidence half-widths")
+    return fig
+
+
+def plot_s2_heatmap(result: SobolResult) -> Figure:
+    """Heatmap of the second-order indices of one output.
+
+    Parameters
+    ----------
+    result : SobolResult
+        With second-order indices.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    import seaborn as sns
+
+    m = result.s2_matrix()
+    labels = [n.replace("_", " ") for n in m.index]
+    n = len(labels)
+    fig = Figure(figsize=(1.0 + 0.75 * n + 2, 0.75 * n + 1.5), layout="constrained")
+    ax = fig.subplots()
+    vmax = max(0.05, float(np.nanmax(np.abs(m.to_numpy()))) if np.isfinite(m.to_numpy()).any()
+               else 0.05)
+    sns.heatmap(m, ax=ax, annot=True, fmt=".2f", cmap="vlag", vmin=-vmax, vmax=vmax,
+                xticklabels=labels, yticklabels=labels, annot_kws={"fontsize": "small"},
+                cbar_kws={"label": "second-order index $S_{ij}$ [-]"})
+    ax.set_title(f"Second-order Sobol' indices: {result.output}")
+    return fig
+
+
+def plot_convergence(conv: SobolConvergence, *, title: str | None = None) -> Figure:
+    """S1 and ST with confidence bands against the number of base samples, one output.
+
+    Parameters
+    ----------
+    conv : SobolConvergence
+    title : str, optional
+        Description of the output for the title (default its name).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Left: indices with bands (the axis shows [-0.2, 1.2]; the noisy estimates of the
+        smallest N may leave it); right: the largest half-width against N with the target.
+    """
+    import seaborn as sns
+
+    t = conv.table
+    names = list(dict.fromkeys(t["parameter"]))
+    colours = dict(zip(names, sns.color_palette("tab10", len(names)), strict=False))
+    fig, ax1, ax2 = two_panels()
+    for name in names:
+        g = t[t["parameter"] == name]
+        c = colours[name]
+        ax1.plot(g["n_base"], g["ST"], "-o", ms=3, color=c, label=name.replace("_", " "))
+        ax1.fill_between(g["n_base"], g["ST"] - g["ST_conf"], g["ST"] + g["ST_conf"],
+                         color=c, alpha=0.15, lw=0)
+        ax1.plot(g["n_base"], g["S1"], "--", color=c, lw=1)
+    ax1.set_xscale("log", base=2)
+    ax1.set_xlabel("base samples N [-]")
+    ax1.set_ylabel("Sobol' index [-] (solid $S_T$, dashed $S_1$)")
+    ax1.set_ylim(-0.2, 1.2)
+    ax1.set_title("indices with confidence bands", fontsize="medium")
+    ax1.legend(fontsize="x-small", ncols=2)
+    worst = t.groupby("n_base")[["S1_conf", "ST_conf"]].max()
+    ax2.plot(worst.index, worst["S1_conf"], "-o", ms=3, label="largest $S_1$ half-width")
+    ax2.plot(worst.index, worst["ST_conf"], "-s", ms=3, label="largest $S_T$ half-width")
+    ax2.axhline(conv.target, color="k", ls="--", lw=1, label=f"target {conv.target:g}")
+    ax2.set_xscale("log", base=2)
+    finite = worst.to_numpy(dtype=float)
+    if (np.isfinite(finite) & (finite > 0)).any():
+        ax2.set_yscale("log")
+    else:
+        ax2.text(0.5, 0.5, "indices undefined\n(constant output)", transform=ax2.transAxes,
+                 ha="center", va="center", color="0.4")
+    ax2.set_xlabel("base samples N [-]")
+    ax2.set_ylabel(f"confidence half-width at {100 * _conf(t):.0f}% [-]")
+    verdict = "met" if conv.met else "not met"
+    ax2.set_title(f"largest half-width: target {verdict}", fontsize="medium")
+    ax2.legend(fontsize="small")
+    ns = t["n_base"].to_numpy(dtype=float)
+    lim = (ns.min(), ns.max()) if ns.min() < ns.max() else (ns.min() / 2, ns.max() * 2)
+    for ax in (ax1, ax2):  # explicit: an all-NaN (constant) output gives no data limits
+        ax.set_xlim(*lim)
+    fig.suptitle(f"Convergence of the Sobol' indices: {title or conv.output}")
+    return fig
+
+
+def _conf(t: pd.DataFrame) -> float:
+    return float(t.attrs.get("conf_level", 0.95))

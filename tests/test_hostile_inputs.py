@@ -270,7 +270,7 @@ def _api_cases():
     from sfuq.priors import load_priors
     from sfuq.results import load_run
     from sfuq.sampling import sample
-    from sfuq.shapley import shapley_design
+    from sfuq.stats.shapley import shapley_design
 
     default = load_priors(ROOT / "priors" / "default.toml")
     paper = load_priors(ROOT / "priors" / "paper.toml")  # every parameter fixed

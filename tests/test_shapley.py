@@ -15,7 +15,7 @@ from scipy import stats
 from sfuq.copula import GaussianCopula
 from sfuq.errors import SfuqError
 from sfuq.priors import load_priors
-from sfuq.shapley import (
+from sfuq.stats.shapley import (
     inner_variances,
     shapley,
     shapley_convergence,

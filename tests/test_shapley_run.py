@@ -24,7 +24,7 @@ from sfuq.errors import InputFileError, SfuqError
 from sfuq.report import build_report
 from sfuq.results import iter_reductions, load_run, load_samples
 from sfuq.runner import run_study
-from sfuq.shapley import shapley_effects, shapley_rows
+from sfuq.stats.shapley import shapley_effects, shapley_rows
 from sfuq.study import load_study
 
 ROOT = Path(__file__).resolve().parents[1]

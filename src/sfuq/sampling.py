@@ -452,7 +452,7 @@ def sample(priors: PriorSet, n: int, method: str = "mc", rng=None, **options) ->
         raise DomainError(
             "method 'saltelli': a Saltelli design assumes independent inputs, but the priors "
             f"{f'of {priors.path} ' if priors.path else ''}have correlations ([correlation]); "
-            "use Shapley effects (sfuq.shapley) for sensitivity under dependence"
+            "use Shapley effects (sfuq.stats.shapley) for sensitivity under dependence"
         )
     return fn(priors, n, rng=rng, **options)
 

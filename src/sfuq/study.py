@@ -868,7 +868,7 @@ class ShapleyRun:
 
     def rows(self, dimension: int) -> int:
         """Model evaluations of the design for ``dimension`` sampled parameters."""
-        from .shapley import shapley_rows
+        from .stats.shapley import shapley_rows
 
         return shapley_rows(dimension, self.permutations, self.n_outer, self.n_inner,
                             self.n_var)
@@ -1483,7 +1483,7 @@ def _finite_number(text: str) -> bool:
 
 
 def _parse_shapley(path: Path, table: Any, priors: PriorSet) -> ShapleyRun:
-    from .shapley import EXACT_MAX_DIMENSION
+    from .stats.shapley import EXACT_MAX_DIMENSION
 
     r = _Reader(path, table, "shapley", _keys("shapley"))
     perms = r.get("permutations")

@@ -1,6 +1,6 @@
 """Shapley effects of the study's outputs (run ``shapley``): design, reduction, merge, section.
 
-The run evaluates a Shapley design (:func:`sfuq.shapley.shapley_design`) of the study's priors,
+The run evaluates a Shapley design (:func:`sfuq.stats.shapley.shapley_design`) of the study's priors,
 correlated or not: first ``n_var`` independent draws of the joint prior, then the nested blocks
 of Song, Nelson and Staum's (2016) estimator, each block drawing a subset J of the parameters
 from the Gaussian copula's conditional given the others. Every row is solved at the run's
@@ -20,9 +20,9 @@ which can be many: the orderings come from a generator of their own, whose seed
 The reduction of a chunk is, like the Sobol' one, one float64 per design row and output with the
 row's index, plus the parameter values of the rows among the ``n_var`` independent draws (for
 the rank correlations the sample realizes); the merge places the rows in design order. The
-section estimates the effects and their bootstrap intervals (:func:`sfuq.shapley.
+section estimates the effects and their bootstrap intervals (:func:`sfuq.stats.shapley.
 shapley_effects`) and their convergence with the number of orderings
-(:func:`sfuq.shapley.shapley_convergence`) for every output, independent tasks on the report's
+(:func:`sfuq.stats.shapley.shapley_convergence`) for every output, independent tasks on the report's
 workers, and shows the correlation matrix used, the realized rank correlations, and, under
 independent priors, the first-order and total Sobol' indices of a ``sobol`` run of the same
 study next to the effects.
@@ -42,8 +42,14 @@ from matplotlib.figure import Figure
 from ..errors import SfuqError
 from ..figstyle import per_output_panels, two_panels
 from ..outputs import SOBOL_OUTPUTS, OutputSpec
+from ..stats.shapley import (
+    random_orderings,
+    shapley_convergence,
+    shapley_design,
+    shapley_effects,
+)
 from .base import Analysis, ReportContext
-from .common import OutputFold
+from .common import OutputFold, ceiling_clip, fmt, prose, reduce_outputs, slug
 
 _METHOD = {"spearman": "Spearman", "kendall": "Kendall"}
 
@@ -82,12 +88,10 @@ def draw_design(priors, run, rng: np.random.Generator) -> tuple[np.ndarray, dict
     values : numpy.ndarray, shape (rows, d)
         Design rows [units of the parameters], columns in ``priors.sampled`` order.
     record : dict
-        The layout of :func:`sfuq.shapley.shapley_design` (JSON-ready) without ``subsets`` and
+        The layout of :func:`sfuq.stats.shapley.shapley_design` (JSON-ready) without ``subsets`` and
         ``permutations``; for random orderings ``orderings`` holds their seed
         (``entropy``, ``spawn_key``) and ``sha256``. :func:`design_layout` rebuilds the layout.
     """
-    from ..shapley import random_orderings, shapley_design
-
     seq = rng.bit_generator.seed_seq
     if not isinstance(seq, np.random.SeedSequence):
         raise SfuqError("shapley run: the run's generator must come from a SeedSequence")
@@ -107,7 +111,7 @@ def draw_design(priors, run, rng: np.random.Generator) -> tuple[np.ndarray, dict
 
 
 def design_layout(record: dict[str, Any] | None) -> dict[str, Any]:
-    """The full layout of a stored Shapley design, for :func:`sfuq.shapley.shapley_effects`.
+    """The full layout of a stored Shapley design, for :func:`sfuq.stats.shapley.shapley_effects`.
 
     Parameters
     ----------
@@ -126,8 +130,6 @@ def design_layout(record: dict[str, Any] | None) -> dict[str, Any]:
         If the record is missing or incomplete, or the orderings drawn again from their seed do
         not match the recorded SHA-256 (another numpy may draw other orderings from one seed).
     """
-    from ..shapley import random_orderings
-
     if not isinstance(record, dict):
         raise SfuqError("shapley run: the manifest records no design (run the study again)")
     need = ("variant", "names", "dimension", "n_perm", "n_outer", "n_inner", "n_var",
@@ -248,7 +250,6 @@ class Shapley(Analysis):
     columns = None  # the outputs and the sampled parameters (named in the run's record)
 
     def reduce(self, columns, info):
-        from .common import reduce_outputs
 
         design = info.get("design")
         if not isinstance(design, dict):
@@ -388,8 +389,6 @@ def rank_correlation_table(draws: pd.DataFrame, correlation: dict[str, Any] | No
 
 def _task(task):
     """One independent piece of the section (picklable for the report's workers)."""
-    from ..shapley import shapley_convergence, shapley_effects
-
     kind, kw = task
     try:
         if kind == "effects":
@@ -400,7 +399,6 @@ def _task(task):
 
 
 def _rules(ctx: ReportContext, specs) -> dict[str, str]:
-    from .common import ceiling_clip
 
     clip = ceiling_clip(ctx.analyses, ctx.manifest)
     rules = {s.name: (f"clip:{clip:g}" if s.table == "ceilings" else "error") for s in specs}
@@ -409,7 +407,6 @@ def _rules(ctx: ReportContext, specs) -> dict[str, str]:
 
 
 def _section(rep, state: ShapleyState, ctx: ReportContext) -> None:
-    from .common import ceiling_clip, fmt, prose, slug
 
     info = ctx.info
     layout = design_layout(info.get("design"))
@@ -620,7 +617,6 @@ def _section(rep, state: ShapleyState, ctx: ReportContext) -> None:
 
 def summary_lines(summary: dict) -> list[str]:
     """Summary sentences on the Shapley effects."""
-    from .common import fmt, prose
 
     eff = summary.get("shapley")
     if eff is None or not len(eff):
@@ -667,7 +663,7 @@ def plot_shapley_bars(effects: pd.DataFrame, *, ncols: int = 2,
     Parameters
     ----------
     effects : pandas.DataFrame
-        Concatenated :attr:`sfuq.shapley.ShapleyResult.table` tables (``output``,
+        Concatenated :attr:`sfuq.stats.shapley.ShapleyResult.table` tables (``output``,
         ``parameter``, ``Sh``, ``Sh_low``, ``Sh_high``) [-].
     ncols : int
         Panels per row.
@@ -767,7 +763,7 @@ def plot_shapley_convergence(conv: pd.DataFrame, *, title: str | None = None) ->
     Parameters
     ----------
     conv : pandas.DataFrame
-        From :func:`sfuq.shapley.shapley_convergence` (``units``, ``unit``, ``parameter``,
+        From :func:`sfuq.stats.shapley.shapley_convergence` (``units``, ``unit``, ``parameter``,
         ``Sh``, ``Sh_low``, ``Sh_high``) [-].
     title : str, optional
         Description of the output (default its name).

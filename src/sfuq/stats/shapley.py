@@ -43,6 +43,10 @@ Estimates of small effects can come out slightly negative.
 The design (:func:`shapley_design`) and the analysis (:func:`shapley_effects`) are separate, so
 that the model can be evaluated on the rows in chunks anywhere; :func:`shapley` does both for a
 Python function.
+
+Depends on numpy, pandas, :mod:`sfuq.copula` and :mod:`sfuq.priors` (the conditional draws),
+:func:`sfuq.sampling.spawn` and :mod:`sfuq.stats.nonfinite`; nothing here reads a study or a
+stored table. The design's rows are in the units of the parameters, the effects dimensionless.
 """
 
 from __future__ import annotations
@@ -55,9 +59,11 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from .copula import GaussianCopula
-from .errors import DomainError, SfuqError
-from .priors import PriorSet
+from ..copula import GaussianCopula
+from ..errors import DomainError, SfuqError
+from ..priors import PriorSet
+from ..sampling import spawn
+from .nonfinite import check_finite
 
 __all__ = [
     "EXACT_MAX_DIMENSION",
@@ -288,43 +294,6 @@ def shapley_design(
 # Analysis
 
 
-def _parse_rule(rule: str) -> float | None:
-    if rule == "error":
-        return None
-    if isinstance(rule, str) and rule.startswith("clip:"):
-        try:
-            value = float(rule[5:])
-        except ValueError:
-            value = math.nan
-        if math.isfinite(value):
-            return value
-    raise SfuqError(f"nonfinite rule {rule!r}: expected 'error' or 'clip:<finite value>'")
-
-
-def _finite(Y, output_name: str, nonfinite: str) -> tuple[np.ndarray, dict]:
-    """The outputs as floats, with +inf replaced under ``clip:<value>``; other non-finite
-    values raise (a silent NaN would bias every effect)."""
-    clip = _parse_rule(nonfinite)
-    y = np.asarray(Y, dtype=float).ravel().copy()
-    bad = ~np.isfinite(y)
-    record = {"output": output_name, "rule": nonfinite, "n": int(y.size),
-              "n_nonfinite": int(bad.sum()), "n_replaced": 0}
-    if not bad.any():
-        return y, record
-    fatal = bad if clip is None else (np.isnan(y) | np.isneginf(y))
-    if fatal.any():
-        raise SfuqError(
-            f"{output_name}: {int(fatal.sum())} of {y.size} value(s) not usable for Shapley "
-            f"effects (NaN {int(np.isnan(y).sum())}, +inf {int(np.isposinf(y).sum())}, -inf "
-            f"{int(np.isneginf(y).sum())}; rule {nonfinite!r}); first bad rows "
-            f"{np.flatnonzero(fatal)[:10].tolist()}"
-        )
-    pinf = np.isposinf(y)
-    y[pinf] = clip
-    record["n_replaced"] = int(pinf.sum())
-    return y, record
-
-
 def _check_layout(layout: dict) -> None:
     need = ("variant", "names", "dimension", "n_outer", "n_inner", "n_var", "n_blocks", "rows",
             "subsets", "permutations")
@@ -538,7 +507,8 @@ def shapley_effects(
         Non-finite outputs, a length that does not fit the layout, bad options.
     """
     n_boot = _check_conf(conf_level, n_boot)
-    y, record = _finite(Y, output_name, nonfinite)
+    y, record = check_finite(Y, output_name=output_name, nonfinite=nonfinite,
+                             purpose="Shapley effects")
     y_var, v = inner_variances(y, layout)
     gen = np.random.default_rng(rng)
     names = list(layout["names"])
@@ -606,7 +576,8 @@ def shapley_convergence(
         ``Sh_high``, ``Sh_se``.
     """
     n_boot = _check_conf(conf_level, n_boot)
-    y, _ = _finite(Y, output_name, nonfinite)
+    y, _ = check_finite(Y, output_name=output_name, nonfinite=nonfinite,
+                        purpose="Shapley effects")
     y_var, v = inner_variances(y, layout)
     total = len(layout["permutations"]) if layout["variant"] == "random" else layout["n_outer"]
     if steps is None:
@@ -656,8 +627,6 @@ def shapley(
     rng : None, int, SeedSequence or Generator
         Randomness (SPEC 7): two children spawned from it drive the design and the bootstrap.
     """
-    from .sampling import spawn
-
     design_rng, boot_rng = spawn(rng, 2)
     x, layout = shapley_design(dist, n_perm, n_outer, n_inner, n_var=n_var, rng=design_rng)
     y = np.asarray(model(x), dtype=float).ravel()

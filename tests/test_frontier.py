@@ -17,7 +17,7 @@ from sfuq.analyses import frontier as fa
 from sfuq.analyses.base import unprefixed
 from sfuq.envelope import ceiling
 from sfuq.errors import InputFileError
-from sfuq.frontier import design, layout
+from sfuq.runs.frontier import design, layout
 from sfuq.params import PARAMETERS, Params
 from sfuq.report import build_report
 from sfuq.results import iter_reductions, load_run

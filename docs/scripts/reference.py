@@ -371,7 +371,7 @@ RUN_RECORD_KEYS = {
     "correlated": "whether the priors are correlated (a [correlation] table)",
     "correlation": "the priors' rank correlations as recorded (method, pairs)",
     "names": "[frontier]: the columns of the sample matrix (grid and drawn parameters)",
-    "frontiers": "[frontier]: each frontier's layout in the sample matrix (sfuq.frontier)",
+    "frontiers": "[frontier]: each frontier's layout in the sample matrix (sfuq.runs.frontier)",
     "regional": "[ceiling]: the regional sensitivity's settings (targets [Earth masses], bins, "
                 "each sampled parameter's grid)",
     "replicates": "[ceiling], [map]: independent replicates of the sample (rows [r m, (r + 1) m) "

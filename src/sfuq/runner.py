@@ -447,7 +447,7 @@ def _plan(study: Study, name: str, rng: np.random.Generator) -> _RunPlan:
         return _RunPlan(name, values, None, None, chunk_samples, info, columns=columns,
                         table_names=("planets",), row_inputs=ROW_COLUMNS)
     if name == "frontier":
-        from .frontier import design, layout
+        from .runs.frontier import design, layout
 
         values, names = design(run, priors, rng=rng)
         fixed = {}  # every parameter a row sets is a column; the others are nominal

@@ -22,6 +22,10 @@ parameters, and for a ``priors`` frontier the sampled and fixed parameters of th
 order of :data:`sfuq.params.PARAMETERS`; every other parameter is nominal. The draws of frontier
 ``f`` come from child ``f`` of the run's generator, so adding a frontier at the end of a study
 leaves the draws of the others unchanged.
+
+Depends on :mod:`sfuq.params`, :mod:`sfuq.priors`, :mod:`sfuq.sampling` and the run's record in
+:mod:`sfuq.study`. Values are in the units of :data:`sfuq.params.PARAMETERS` (SI, as the model
+takes them).
 """
 
 from __future__ import annotations
@@ -30,10 +34,10 @@ from typing import Any
 
 import numpy as np
 
-from .params import PARAMETERS
-from .priors import PriorSet
-from .sampling import sample
-from .study import Frontier, FrontierRun
+from ..params import PARAMETERS
+from ..priors import PriorSet
+from ..sampling import sample
+from ..study import Frontier, FrontierRun
 
 __all__ = ["design", "frontier_columns", "layout"]
 

@@ -17,11 +17,11 @@ from sfuq.analyses import frontier as fa
 from sfuq.analyses.base import unprefixed
 from sfuq.envelope import ceiling
 from sfuq.errors import InputFileError
-from sfuq.runs.frontier import design, layout
 from sfuq.params import PARAMETERS, Params
 from sfuq.report import build_report
 from sfuq.results import iter_reductions, load_run
 from sfuq.runner import run_study
+from sfuq.runs.frontier import design, layout
 from sfuq.sampling import sample
 from sfuq.study import RUN_NAMES, load_study
 

@@ -41,7 +41,8 @@ from typing import Any
 from .conventions import KeySpec
 from .stats.nonfinite import clip_rule
 
-__all__ = ["OutputSpec", "SOBOL_OUTPUTS", "QUANTITIES", "Quantity", "TRANSFORMS", "NONFINITE_RULES", "OUTPUT_KEYS",
+__all__ = ["OutputSpec", "SOBOL_OUTPUTS", "QUANTITIES", "Quantity", "TRANSFORMS",
+           "NONFINITE_RULES", "OUTPUT_KEYS",
            "OUTPUT_KEY_SPECS", "SENSITIVITY_OUTPUT_KEYS", "SENSITIVITY_OUTPUT_KEY_SPECS",
            "as_float", "output_name", "output_label", "parse_output",
            "parse_sensitivity_output", "sobol_outputs_of", "sobol_rule", "spec_config",

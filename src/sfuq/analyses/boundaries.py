@@ -46,8 +46,9 @@ the distribution-free order statistics [x_(l), x_(u)] of
 probability at least ``conf_level`` whatever the distribution (a binomial count of the values
 below it). The points of a randomized quasi-Monte Carlo sample are not independent draws; a
 run of R >= 2 independent replicates (:func:`sfuq.sampling.sample_replicated`) takes its
-intervals from the spread of the R replicate quantiles instead (:func:`sfuq.stats.intervals.replicate_interval`,
-Student-t, centred on the pooled quantile), as the ceiling spread does.
+intervals from the spread of the R replicate quantiles instead
+(:func:`sfuq.stats.intervals.replicate_interval`, Student-t, centred on the pooled quantile),
+as the ceiling spread does.
 
 The tables report the largest floor and the smallest ceiling beside the boundaries, so that a
 reader sees that the two sides are separated (the reading above is then exact); where they are

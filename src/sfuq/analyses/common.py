@@ -193,9 +193,9 @@ def reduce_outputs(columns: dict, specs, *, skip_missing: bool) -> dict[str, np.
     """The scalar outputs a design's analysis reads, for the design rows of one chunk.
 
     ``columns``: the chunk's tables (``points``, ``ceilings``) as column dicts; ``specs``: the
-    run's output specifications (:class:`sfuq.outputs.OutputSpec`; see :func:`sobol_outputs`). Returns ``sample``,
-    ``values`` (rows x outputs, each in its own unit), ``names`` and the outputs skipped with
-    why (``skipped_names``, ``skipped_why``).
+    run's output specifications (:class:`sfuq.outputs.OutputSpec`; see :func:`sobol_outputs`).
+    Returns ``sample``, ``values`` (rows x outputs, each in its own unit), ``names`` and the
+    outputs skipped with why (``skipped_names``, ``skipped_why``).
     """
     def frame(table):
         c = columns.get(table)

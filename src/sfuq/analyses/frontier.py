@@ -5,7 +5,7 @@ draws of the other parameters), so the reduction keeps every ceiling with its sa
 pressure and binding constraint, and the merge places them in sample order: every number of the
 section is exact.
 
-Per frontier (:mod:`sfuq.frontier` gives the layout of the rows) and pressure the section gives
+Per frontier (:mod:`sfuq.runs.frontier` gives the layout of the rows) and pressure the section gives
 
 * ``tables/frontier.csv``: one row per frontier, grid point and pressure: the frontier's name,
   the value of every parameter that some frontier sets (a parameter off a frontier's grid holds
@@ -170,7 +170,7 @@ def frontier_tables(state: dict[str, Any], info: dict[str, Any]
         From :meth:`Frontier.merge`: ``pressures`` [bar], ``ceiling`` [Earth masses] and
         ``binding`` codes, one row per row of the sample matrix.
     info : dict
-        The run's record (``frontiers``: the layout of :func:`sfuq.frontier.layout`,
+        The run's record (``frontiers``: the layout of :func:`sfuq.runs.frontier.layout`,
         ``names``: the columns of the sample matrix, ``ceiling_search``: the search range).
 
     Returns

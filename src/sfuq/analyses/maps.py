@@ -281,7 +281,8 @@ class Map(Analysis):
             self._figures(rep, t, exact_b)
         if not ctx.extras.get("has_sensitivity_map"):
             rep.para(
-                "Per-cell Sobol' indices of log10 engine demand (`sfuq.analyses.sensitivity_map.sensitivity_map`) "
+                "Per-cell Sobol' indices of log10 engine demand "
+                "(`sfuq.analyses.sensitivity_map.sensitivity_map`) "
                 "need a Saltelli design evaluated on a grid (a `[sensitivity_map]` run); this "
                 "study stores none, so that map is not drawn."
             )
@@ -658,8 +659,8 @@ def plot_probability_map(
     fig = Figure(figsize=(7.5, 5))
     margins(fig, left=0.8, right=0.3, bottom=0.6, top=0.4)  # the colour bar takes its share
     ax = fig.subplots()
-    mesh = ax.pcolormesh(cell_edges(m, mlog), cell_edges(p, plog), z, cmap="viridis", vmin=0, vmax=1,
-                         shading="flat")
+    mesh = ax.pcolormesh(cell_edges(m, mlog), cell_edges(p, plog), z, cmap="viridis", vmin=0,
+                         vmax=1, shading="flat")
     names = {"probability": "P(spacefaring)", "feasible_probability": "P(feasible vehicle)"}
     fig.colorbar(mesh, ax=ax, label=f"{names.get(value, value.replace('_', ' '))} [-]")
     lv = sorted(float(v) for v in levels)

@@ -1,9 +1,9 @@
 """Shapley effects of the study's outputs (run ``shapley``): design, reduction, merge, section.
 
-The run evaluates a Shapley design (:func:`sfuq.stats.shapley.shapley_design`) of the study's priors,
-correlated or not: first ``n_var`` independent draws of the joint prior, then the nested blocks
-of Song, Nelson and Staum's (2016) estimator, each block drawing a subset J of the parameters
-from the Gaussian copula's conditional given the others. Every row is solved at the run's
+The run evaluates a Shapley design (:func:`sfuq.stats.shapley.shapley_design`) of the study's
+priors, correlated or not: first ``n_var`` independent draws of the joint prior, then the
+nested blocks of Song, Nelson and Staum's (2016) estimator, each block drawing a subset J of the
+parameters from the Gaussian copula's conditional given the others. Every row is solved at the run's
 ``points`` and its ceiling found at the run's ``ceiling_pressures``.
 
 The outputs (:func:`output_specs`) are the ceiling at each pressure

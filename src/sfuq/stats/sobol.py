@@ -320,7 +320,8 @@ def sobol_indices(
     output_name : str
         Name of the output, used in the table and in error messages.
     nonfinite : {"error", "clip:<value>"}
-        Rule for NaN and infinities, see :func:`sfuq.stats.nonfinite.check_finite`; recorded in the result.
+        Rule for NaN and infinities, see :func:`sfuq.stats.nonfinite.check_finite`; recorded
+        in the result.
     labels : array_like, optional
         Sample labels for error messages (default: positions in ``Y``).
 

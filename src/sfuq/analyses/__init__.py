@@ -1,4 +1,6 @@
-"""The analyses of a study, one module each: reduction, merge, tables, figures, summary.
+"""The analyses of a study, one module each: the in-memory function on a stored table, the
+reduction and merge, the tables, figures and summary. The estimators they share, which know
+nothing of studies, are in :mod:`sfuq.stats`.
 
 :data:`ANALYSES` lists them in report order. Each is an :class:`sfuq.analyses.base.Analysis`;
 the engine calls ``reduce`` on every chunk it evaluates (:mod:`sfuq.runner`) and the report

@@ -91,7 +91,7 @@ from .common import exact_run, fmt, nearest_1_bar, run_pressures, sig
 from .spread import replicate_of
 
 DEFAULT_LEVELS: tuple[float, ...] = (0.95, 0.5, 0.05)
-"""Probability levels of the boundaries [-] (those of :data:`sfuq.analyses.maps.DEFAULT_LEVELS`)."""
+"""Probability levels of the boundaries and of the map's contours [-]."""
 
 ENVELOPE_KINDS: tuple[str, ...] = (
     "agree",

@@ -46,6 +46,7 @@ from ..stats.sketch import (
 )
 from .base import Analysis, ReportContext, grid_index
 from .boundaries import (
+    DEFAULT_LEVELS,
     EXAMPLE_FIELDS,
     CrossingFold,
     consistency_reduction,
@@ -59,10 +60,6 @@ from .spread import replicate_of
 
 ALPHA = 5.0e-3
 """Relative accuracy of the per-cell median launch mass (0.5%)."""
-
-
-DEFAULT_LEVELS: tuple[float, ...] = (0.95, 0.5, 0.05)
-"""Probability levels of the envelope boundaries and contours."""
 
 
 _MASS = "planet_mass"

@@ -26,12 +26,13 @@ __all__ = ["MODEL_MODULES", "fingerprint_difference", "model_fingerprint"]
 
 MODEL_MODULES = ("_kernel", "model", "envelope", "planet", "atmosphere", "staging", "engines",
                  "geophysics", "missions", "params", "constants", "sampling", "priors",
-                 "catalog", "measurements", "planetrun", "frontier")
-"""Modules of :mod:`sfuq` whose source enters the fingerprint."""
+                 "catalog", "measurements", "planetrun", "runs/frontier")
+"""Modules of :mod:`sfuq` whose source enters the fingerprint (paths inside the package,
+without ``.py``)."""
 
 
 def _source(name: str) -> bytes:
-    path = Path(__file__).with_name(f"{name}.py")
+    path = Path(__file__).parent / f"{name}.py"
     return path.read_bytes().replace(b"\r\n", b"\n")
 
 

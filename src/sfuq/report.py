@@ -395,7 +395,8 @@ def _warm_worker() -> None:
     import seaborn  # noqa: F401
     from SALib.analyze import delta, pawn, rsa  # noqa: F401
 
-    from . import analyses, sensitivity  # noqa: F401
+    from . import analyses  # noqa: F401
+    from .stats import sobol  # noqa: F401
 
 
 class _Done:

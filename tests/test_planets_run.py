@@ -27,7 +27,7 @@ from sfuq.report import build_report
 from sfuq.results import iter_reductions, load_manifest, load_run, load_samples
 from sfuq.runner import evaluate_chunk, run_study
 from sfuq.sampling import SaltelliDesign
-from sfuq.sensitivity import sobol_indices
+from sfuq.stats.sobol import sobol_indices
 from sfuq.study import RUN_NAMES, load_study
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -396,7 +396,7 @@ def test_a_qmc_sampler_takes_its_error_bars_from_replicates(tmp_path):
     """sampler = "sobol": 8 independent scramblings per planet by default; the standard error
     of P(spacefaring) is the spread of the 8 replicate proportions / sqrt(8), the interval a
     Student-t one, and the iid binomial error and Wilson interval stay in their own columns."""
-    from sfuq.spread import binomial_proportion, replicate_interval
+    from sfuq.stats.intervals import binomial_proportion, replicate_interval
 
     body = DEFAULT_BODY.replace('sampler = "mc"', 'sampler = "sobol"').replace(
         "samples = 256", "samples = 128")

@@ -2,7 +2,7 @@
 
 Per chunk and planet the reduction keeps, over the rows of the probability sample: exact counts
 (draws, spacefaring, feasible vehicle, geophysical screen passed, and each binding constraint),
-a log-bucket histogram (:class:`sfuq.sketch.LogHistogram`) of the launch mass of relative
+a log-bucket histogram (:class:`sfuq.stats.sketch.LogHistogram`) of the launch mass of relative
 accuracy :data:`ALPHA_LAUNCH_MASS` and the exact count of each engine number, both over the
 draws in which a vehicle exists (binding constraint other than ``staging``, so a vehicle over the
 engine or launch-mass limit counts), and histograms of the mass and the radius used of relative
@@ -16,7 +16,7 @@ The section writes ``tables/planets.csv`` (columns ``pl_name`` and ``p_spacefari
 :meth:`Planets.planets_table`), the skipped catalog rows, the per-planet Sobol' indices of the
 groups ``planet`` (its measured mass, radius and orientation), ``pressure`` (the unknown surface
 pressure, when it is drawn) and ``technology`` (the sampled model parameters), estimated with
-SALib (:func:`sfuq.sensitivity.sobol_indices`) on the report's workers, and three figures: the
+SALib (:func:`sfuq.stats.sobol.sobol_indices`) on the report's workers, and three figures: the
 planets on the probability-of-spacefaring map (drawn on the study's ``[map]`` run when it has
 one), a forest plot of P(spacefaring) with its interval, and the Sobol' shares.
 """
@@ -33,8 +33,11 @@ from matplotlib.figure import Figure
 from ..errors import SfuqError
 from ..figstyle import margins
 from ..outputs import as_float
-from ..sketch import HistogramSum, LogHistogram, PairSum, _unique_pairs
+from ..stats.intervals import binomial_proportion, replicate_interval
+from ..stats.sketch import HistogramSum, LogHistogram, PairSum, unique_pairs
+from ..stats.sobol import sobol_indices
 from .base import Analysis, ReportContext, binding_codes
+from .maps import cell_edges, to_grid
 
 ALPHA_LAUNCH_MASS = 5.0e-3
 """Relative accuracy of the launch-mass quantiles (0.5%, as the map's medians)."""
@@ -197,7 +200,6 @@ class Planets(Analysis):
         """
         from ..constants import TONNE
         from ..model import BINDING_NAMES
-        from ..spread import binomial_proportion
 
         planets = _planets(info)
         k = len(planets)
@@ -213,8 +215,6 @@ class Planets(Analysis):
             t[col], t[f"{col}_se"] = bp["p"], bp["se"]
             t[f"{col}_low"], t[f"{col}_high"] = bp["low"], bp["high"]
             if reps > 1:  # the error bars of randomized QMC, from the replicates
-                from ..spread import replicate_interval
-
                 rn = state["rep.n"].reshape(reps, k)
                 with np.errstate(invalid="ignore", divide="ignore"):
                     pr = state[f"rep.{key}"].reshape(reps, k) / rn
@@ -482,8 +482,8 @@ def _replicate_of(sample: np.ndarray, planet: np.ndarray, info: dict[str, Any]) 
 def sum_pairs(g, v, c) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Sum the counts ``c`` over equal (group, integer value) pairs, sorted by group then value
     (exact, independent of the input order; values of any size, e.g. 10^18 engines):
-    :func:`sfuq.sketch._unique_pairs`."""
-    return _unique_pairs(*(np.asarray(a, dtype=np.int64) for a in (g, v, c)))
+    :func:`sfuq.stats.sketch.unique_pairs`."""
+    return unique_pairs(*(np.asarray(a, dtype=np.int64) for a in (g, v, c)))
 
 
 def pair_quantiles(g, v, c, n_groups: int, probs) -> np.ndarray:
@@ -590,8 +590,6 @@ def sobol_task(task: dict) -> list[dict] | str:
     """One planet's Sobol' indices of one output (runs on the report's workers): a row per
     group (``factor``, ``S1``, ``S1_conf``, ``ST``, ``ST_conf``, ``n_base``, ``status``), or
     the reason it could not be analysed."""
-    from ..sensitivity import sobol_indices
-
     try:
         r = sobol_indices(task["problem"], task["y"], n_base=task["n_base"],
                           second_order=False, num_resamples=task["num_resamples"],
@@ -641,7 +639,6 @@ def plot_planets_map(planets: pd.DataFrame, map_table: pd.DataFrame | None = Non
     from matplotlib import colormaps
     from matplotlib.colors import Normalize
 
-    from .. import maps
 
     fig = Figure(figsize=(10, 6.5))
     margins(fig, left=0.8, right=0.35, bottom=0.6, top=0.4)  # the colour bar takes its share
@@ -652,8 +649,8 @@ def plot_planets_map(planets: pd.DataFrame, map_table: pd.DataFrame | None = Non
     lo = planets["planet_mass_q05"].to_numpy(dtype=float)
     hi = planets["planet_mass_q95"].to_numpy(dtype=float)
     if map_table is not None and len(map_table):
-        gm, gp, z = maps.to_grid(map_table, "probability")
-        mesh = ax.pcolormesh(maps._edges(gm, True), maps._edges(gp, True), z, cmap=cmap,
+        gm, gp, z = to_grid(map_table, "probability")
+        mesh = ax.pcolormesh(cell_edges(gm, True), cell_edges(gp, True), z, cmap=cmap,
                              norm=norm, shading="flat", alpha=0.85)
         if gm.size > 1 and gp.size > 1 and np.isfinite(z).any():
             cs = ax.contour(gm, gp, z, levels=[0.05, 0.5, 0.95],

@@ -58,7 +58,8 @@ from matplotlib.figure import Figure
 
 from ..errors import InputFileError, SfuqError
 from ..figstyle import margins
-from ..sketch import _unique_pairs
+from ..stats.intervals import binomial_proportion, check_values
+from ..stats.sketch import unique_pairs
 from .base import Analysis, ReportContext, grid_index
 
 __all__ = ["OPTIONS", "Regional", "check_options", "ks_from_histograms", "summary_lines"]
@@ -161,11 +162,10 @@ def _edges(lo: float, hi: float, bins: int) -> np.ndarray:
 def _by_sample(c: dict[str, np.ndarray], names: list[str], pressures: np.ndarray):
     """(sample ids, values (n, d), ceilings (n, k)) of a ceilings table whose rows are one per
     (sample, pressure)."""
-    from ..spread import _check_values
 
     s = np.asarray(c["sample"], dtype=np.int64)
     g = grid_index(c["surface_pressure"], pressures, "ceilings table surface_pressure")
-    ceil = _check_values(np.asarray(c["ceiling"], dtype=float), "ceiling")
+    ceil = check_values(np.asarray(c["ceiling"], dtype=float), "ceiling")
     k = pressures.size
     order = np.lexsort((g, s))
     s, g = s[order], g[order]
@@ -223,7 +223,7 @@ class Regional(Analysis):
         groups = np.concatenate([np.tile(np.arange(d), s.size),
                                  (d + ((p * t + q) * d)[:, None] + np.arange(d)).ravel()])
         bucket = np.concatenate([b.ravel(), b[i].ravel()])
-        g, bb, cnt = _unique_pairs(groups.astype(np.int64), bucket,
+        g, bb, cnt = unique_pairs(groups.astype(np.int64), bucket,
                                    np.ones(bucket.size, dtype=np.int64))
         out.update({"hist.group": g, "hist.bin": bb, "hist.count": cnt, "targets": targets,
                     "bins": np.array(bins), "lo": np.array([reg["grid"][n][0] for n in names]),
@@ -267,7 +267,7 @@ class Regional(Analysis):
             if not hist:
                 raise SfuqError("ceiling run: the regional reductions hold neither every sample "
                                 "nor histograms")
-            g, b, c = _unique_pairs(*(np.concatenate(a) for a in zip(*hist, strict=True)))
+            g, b, c = unique_pairs(*(np.concatenate(a) for a in zip(*hist, strict=True)))
             t = state["targets"].size
             bins = int(state["bins"])
             dense = np.zeros((d * (1 + k * t), bins + 2), dtype=np.int64)
@@ -453,7 +453,6 @@ def filtering(state: dict[str, Any], targets, conf_level: float = 0.95):
     from scipy import stats
 
     from ..params import PARAMETERS
-    from ..spread import binomial_proportion
 
     names, pressures = state["names"], state["pressures"]
     exact = state["exact"]

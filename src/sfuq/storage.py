@@ -597,7 +597,11 @@ def _run(s: _Schema, rec, key: str) -> None:
                    f"{rec['chunk_samples']} per chunk make {expected}")
     for k in _RUN_GRIDS:
         if k in rec:
-            s.numbers(rec[k], f"{key}.{k}")
+            v = rec[k]
+            if k == "surface_pressure" and isinstance(v, dict | int | float) and not isinstance(
+                    v, bool):  # a planets run: one pressure, or a distribution of them
+                continue
+            s.numbers(v, f"{key}.{k}")
     if "ceiling_search" in rec:
         _search(s, rec["ceiling_search"], f"{key}.ceiling_search")
     if "samples_file" in rec:

@@ -5,7 +5,6 @@ disagreements, and the consistency count on the flagship study's map run."""
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
 from pathlib import Path
@@ -245,7 +244,7 @@ def flagship_map(tmp_path_factory):
     """The map run of studies/default.toml, full size (2048 samples, 40 x 15 cells, a ceiling
     search per sample and pressure), alone."""
     s = load_study(ROOT / "studies" / "default.toml")
-    s = dataclasses.replace(s, ceiling=None, sobol=None, sensitivity_map=None)
+    s = s.with_runs(ceiling=None, sobol=None, sensitivity_map=None)
     s = s.with_execution(n_jobs=1)
     out = tmp_path_factory.mktemp("flagship") / "out"
     run_study(s, out, quiet=True)

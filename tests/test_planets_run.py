@@ -22,10 +22,10 @@ from sfuq.analyses.planets import ALPHA_LAUNCH_MASS, ALPHA_PLANET, FIRST_COLUMNS
 from sfuq.constants import EARTH_MASS, EARTH_RADIUS, G
 from sfuq.errors import InputFileError, SfuqError
 from sfuq.measurements import true_mass_cdf
-from sfuq.planetrun import ROW_COLUMNS, plan, sobol_groups
 from sfuq.report import build_report
 from sfuq.results import iter_reductions, load_manifest, load_run, load_samples
 from sfuq.runner import evaluate_chunk, run_study
+from sfuq.runs.planets import ROW_COLUMNS, plan, sobol_groups
 from sfuq.sampling import SaltelliDesign
 from sfuq.sensitivity import sobol_indices
 from sfuq.study import RUN_NAMES, load_study

@@ -258,7 +258,7 @@ PLANET_COLUMNS = {
     "sample": ("-", "row of the run's sample matrix (0-based)"),
     "pl_index": ("-", "row of the catalog's usable planets (0-based)"),
     "pl_name": ("-", "the planet's name"),
-    "design": ("-", "which design the row belongs to (sfuq.planetrun.DESIGNS)"),
+    "design": ("-", "which design the row belongs to (sfuq.runs.planets.DESIGNS)"),
     "planet_mass": ("Earth masses", "the drawn planet mass"),
     "planet_radius": ("Earth radii", "the radius used: the measured one, or mu^beta"),
     "radius_measured": ("-", "whether planet_radius is a measured radius (boolean)"),

@@ -8,30 +8,55 @@ chunks by another would not be one study.
 The fingerprint is the SHA-256 of the sfuq version and of the source of every module that
 decides a stored number (:data:`MODEL_MODULES`: the compiled kernel, the solver and ceiling
 search, the physics, the parameters and constants, the samplers and the priors, the catalog
-reader, the measurement sampling and the sample matrix of known planets, the grids of the
-technology frontiers), each module's text with its line endings normalized to ``\\n``, so that
-the same release checked out on another system gives the same fingerprint. The digest of each
-module is recorded too, so that a refusal can name the modules that changed.
+reader, the measurement sampling, the grids of the technology frontiers, and the run kinds,
+whose modules draw every run's sample matrix), each module's text with its line endings
+normalized to ``\\n``, so that the same release checked out on another system gives the same
+fingerprint. The digest of each module is recorded too, so that a refusal can name the modules
+that changed.
 """
 
 from __future__ import annotations
 
 import hashlib
+import sys
 from pathlib import Path
 from typing import Any
 
 from . import __version__
+from .runs import run_kinds
 
-__all__ = ["MODEL_MODULES", "fingerprint_difference", "model_fingerprint"]
+__all__ = ["MODEL_MODULES", "fingerprint_difference", "model_fingerprint", "model_modules"]
 
-MODEL_MODULES = ("_kernel", "model", "envelope", "planet", "atmosphere", "staging", "engines",
-                 "geophysics", "missions", "params", "constants", "sampling", "priors",
-                 "catalog", "measurements", "planetrun", "frontier")
-"""Modules of :mod:`sfuq` whose source enters the fingerprint."""
+_FIXED_MODULES = ("_kernel", "model", "envelope", "planet", "atmosphere", "staging", "engines",
+                  "geophysics", "missions", "params", "constants", "sampling", "priors",
+                  "catalog", "measurements", "frontier", "runs/base", "runs/common")
+"""The modules that decide stored numbers besides the run kinds' own."""
+
+_PACKAGE = Path(__file__).resolve().parent
+
+
+def model_modules() -> tuple[str, ...]:
+    """The modules whose source enters the fingerprint, as paths below the package without
+    ``.py``: the model, the samplers and priors, the catalog reader and the measurements, the
+    frontier grids, the run kinds' shared code (``runs/base``, ``runs/common``) and the module
+    of every registered run kind that lives in the package (each draws its run's sample
+    matrix), from the registry."""
+    kinds = []
+    for kind in run_kinds():
+        file = getattr(sys.modules.get(type(kind).__module__), "__file__", None)
+        path = Path(file).resolve() if file else None
+        if path is not None and path.is_relative_to(_PACKAGE):
+            kinds.append(path.relative_to(_PACKAGE).with_suffix("").as_posix())
+    return tuple(dict.fromkeys((*_FIXED_MODULES, *kinds)))
+
+
+MODEL_MODULES = model_modules()
+"""Modules of :mod:`sfuq` whose source enters the fingerprint (:func:`model_modules` when
+:mod:`sfuq.fingerprint` was imported)."""
 
 
 def _source(name: str) -> bytes:
-    path = Path(__file__).with_name(f"{name}.py")
+    path = _PACKAGE / f"{name}.py"
     return path.read_bytes().replace(b"\r\n", b"\n")
 
 
@@ -47,7 +72,7 @@ def model_fingerprint() -> dict[str, Any]:
     total = hashlib.sha256()
     total.update(f"sfuq {__version__}\n".encode())
     modules = {}
-    for name in MODEL_MODULES:
+    for name in model_modules():
         text = _source(name)
         digest = hashlib.sha256(text).hexdigest()
         modules[f"{name}.py"] = digest

@@ -1,9 +1,9 @@
 """Technology frontiers: the sample matrix of a study's ``frontier`` run.
 
-A frontier (:class:`sfuq.study.Frontier`) asks what two parameters - say ``isp_lower`` [s] and
-``structural_fraction`` [-] - would have to be for the ceiling to reach a target planet mass: the
-ceiling is found on every point of an (x, y) grid at the frontier's pressures, and the report
-draws its contours (:mod:`sfuq.analyses.frontier`).
+A frontier (:class:`sfuq.runs.frontier.Frontier`) asks what two parameters - say
+``isp_lower`` [s] and ``structural_fraction`` [-] - would have to be for the ceiling to reach a
+target planet mass: the ceiling is found on every point of an (x, y) grid at the frontier's
+pressures, and the report draws its contours (:mod:`sfuq.analyses.frontier`).
 
 The parameters off the grid are held at
 
@@ -32,8 +32,8 @@ import numpy as np
 
 from .params import PARAMETERS
 from .priors import PriorSet
+from .runs.frontier import Frontier, FrontierRun
 from .sampling import sample
-from .study import Frontier, FrontierRun
 
 __all__ = ["design", "frontier_columns", "layout"]
 

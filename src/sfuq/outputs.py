@@ -39,6 +39,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from .conventions import KeySpec
+from .reader import TableReader
 
 __all__ = ["QUANTITIES", "Quantity", "TRANSFORMS", "NONFINITE_RULES", "OUTPUT_KEYS",
            "OUTPUT_KEY_SPECS", "SENSITIVITY_OUTPUT_KEYS", "SENSITIVITY_OUTPUT_KEY_SPECS",
@@ -237,7 +238,7 @@ def parse_output(r) -> dict[str, Any]:
 
     Parameters
     ----------
-    r : sfuq.study._Reader
+    r : sfuq.reader.TableReader
         A reader of the table (its prefix names the table in errors, e.g.
         ``sobol.outputs[2]``), made with :data:`OUTPUT_KEYS`.
 
@@ -372,7 +373,7 @@ def sobol_outputs_of(r, raw, points: list[tuple[float, float]] | None,
 
     Parameters
     ----------
-    r : sfuq.study._Reader
+    r : sfuq.reader.TableReader
         The reader of ``[sobol]``.
     raw : list of tables or None
         ``sobol.outputs``; None: the default outputs
@@ -398,7 +399,6 @@ def sobol_outputs_of(r, raw, points: list[tuple[float, float]] | None,
         (it would be evaluated and stored, then never analysed).
     """
     from .sensitivity import SOBOL_OUTPUTS
-    from .study import _Reader
 
     if raw is None:
         pressures = [1.0] if pressures is None else pressures
@@ -415,7 +415,7 @@ def sobol_outputs_of(r, raw, points: list[tuple[float, float]] | None,
         specs = []
         names: dict[str, int] = {}
         for i, table in enumerate(raw):
-            rec = parse_output(_Reader(r.path, table, r.key(f"outputs[{i}]"), OUTPUT_KEYS))
+            rec = parse_output(TableReader(r.path, table, r.key(f"outputs[{i}]"), OUTPUT_KEYS))
             if rec["name"] in names:
                 r.fail(f"outputs[{i}]", f"output {rec['name']!r} is also sobol.outputs"
                        f"[{names[rec['name']]}]: give each output once (or a distinct name)")

@@ -1,14 +1,14 @@
 """The probability that one planet is spacefaring under a set of priors, without a study.
 
 :func:`planet_probability` draws the priors as a ``[map]`` run of a study would (the same
-generator: child ``RUN_NAMES.index("map")`` of ``SeedSequence(seed)``, the same sampler and
-sample size), solves the vehicle at one planet mass and surface pressure for every sample, and
-summarizes: P(spacefaring) and P(feasible vehicle) with their intervals (from the spread of
-the sample's independent replicates, or Wilson's for independent draws), the share of each
-binding constraint, and the 5/50/95% points of the launch mass and of the engine count over the
-feasible samples. A one-cell ``[map]`` study with the same seed, sampler, sample size and
-replicates gives the same probability, interval and vehicles (the tests check it). This is
-``sfuq solve --priors``.
+generator, :meth:`sfuq.runs.base.RunKind.generator` of the map's run kind: child ``seed_index``
+of ``SeedSequence(seed)``; the same sampler and sample size), solves the vehicle at one planet
+mass and surface pressure for every sample, and summarizes: P(spacefaring) and P(feasible
+vehicle) with their intervals (from the spread of the sample's independent replicates, or
+Wilson's for independent draws), the share of each binding constraint, and the 5/50/95% points
+of the launch mass and of the engine count over the feasible samples. A one-cell ``[map]``
+study with the same seed, sampler, sample size and replicates gives the same probability,
+interval and vehicles (the tests check it). This is ``sfuq solve --priors``.
 """
 
 from __future__ import annotations
@@ -27,10 +27,9 @@ QUANTILES = (0.05, 0.5, 0.95)
 
 def map_generator(seed: int) -> np.random.Generator:
     """The generator a ``[map]`` run of a study with this seed draws its sample from."""
-    from .study import RUN_NAMES
+    from .runs import run_kind
 
-    return np.random.default_rng(
-        np.random.SeedSequence(seed).spawn(len(RUN_NAMES))[RUN_NAMES.index("map")])
+    return run_kind("map").generator(seed)
 
 
 def probability_interval(hits, n, conf_level: float = 0.95, *, iid: bool = True

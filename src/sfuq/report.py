@@ -22,9 +22,9 @@ ceiling search recorded in the manifest's ``ceiling_search``, else
 :data:`sfuq.envelope.MASS_SEARCH_RANGE`; used as the value of a censored ceiling in the Sobol'
 analysis) and ``sobol_nonfinite`` (a table of output name -> rule, see
 :func:`sfuq.sensitivity.check_finite`). The sensitivity map clips its output at the ``cap``
-recorded for the ``sensitivity_map`` run (see :class:`sfuq.study.SensitivityMapRun`). Random
-numbers: one SeedSequence from ``rng`` (default: the study's seed), with one child per analysis,
-so a report is reproducible.
+recorded for the ``sensitivity_map`` run (see
+:class:`sfuq.runs.sensitivity_map.SensitivityMapRun`). Random numbers: one SeedSequence from
+``rng`` (default: the study's seed), with one child per analysis, so a report is reproducible.
 """
 
 from __future__ import annotations

@@ -231,7 +231,7 @@ def load_run(
         ``points``: sample, planet_mass, surface_pressure, sampled parameters, outputs;
         ``ceilings``: sample, surface_pressure, sampled parameters, ceiling, ceiling_binding;
         ``planets`` (run ``planets``): one row per planet and draw, see
-        :mod:`sfuq.planetrun`.
+        :mod:`sfuq.runs.planets`.
     columns : list of str, optional
         Columns to keep.
     verify : bool

@@ -1,10 +1,10 @@
 """The Monte Carlo engine: evaluate a study's runs in chunks and store them as Parquet.
 
-For each run of a :class:`sfuq.study.Study` (``ceiling``, ``sobol``, ``map``,
-``sensitivity_map``, ``planets``, ``frontier``, ``shapley``) the engine
+For each run of a :class:`sfuq.study.Study` (one per run kind, :mod:`sfuq.runs`: ``ceiling``,
+``sobol``, ``map``, ``sensitivity_map``, ``planets``, ``frontier``, ``shapley``) the engine
 
 1. draws the whole sample matrix once, from the run's child of the study's
-   ``SeedSequence(seed)`` (children are spawned in :data:`sfuq.study.RUN_NAMES` order, so a
+   ``SeedSequence(seed)``: child ``seed_index`` of its run kind (:mod:`sfuq.runs`), so a
    run's sample does not depend on which other runs the study holds);
 2. cuts it into chunks of consecutive samples so that one chunk is at most ``chunk_size`` model
    evaluations (bounded memory; a ceiling search counts as :data:`CEILING_COST`), and
@@ -38,7 +38,7 @@ Tables (units: planet mass [Earth masses], pressure [bar], masses [kg], speeds [
 ``planets``
     one row per (planet, draw) of a known-planets run: sample, pl_index, pl_name, design, the
     planet's drawn mass, radius and pressure, the sampled parameters, :data:`POINT_OUTPUTS` and
-    geophysics (:mod:`sfuq.planetrun`).
+    geophysics (:mod:`sfuq.runs.planets`).
 
 The ``frontier`` run's sample matrix is its grids (:func:`sfuq.frontier.design`): its columns,
 and those of its tables, are the parameters its rows set (grid and drawn ones), and every other
@@ -79,8 +79,8 @@ from .conventions import check_jobs, resolve_jobs
 from .errors import SfuqError
 from .fingerprint import fingerprint_difference, model_fingerprint
 from .lock import exclusive
-from .sampling import SaltelliDesign, sample
-from .study import BACKENDS, RUN_NAMES, Study, sha256_file
+from .runs import RunPlan, run_kind
+from .study import BACKENDS, Study, sha256_file
 
 __all__ = [
     "CEILING_OUTPUTS",
@@ -178,7 +178,7 @@ class ChunkTask:
         The run's record, handed to each reduction.
     row_inputs : tuple of str
         Columns of ``values`` after the sampled parameters that give every row its own planet
-        (a planets run, :data:`sfuq.planetrun.ROW_COLUMNS`); empty for the other runs.
+        (a planets run, :data:`sfuq.runs.planets.ROW_COLUMNS`); empty for the other runs.
     """
 
     run: str
@@ -315,7 +315,7 @@ def evaluate_chunk(task: ChunkTask) -> dict[str, Any]:
 
     raw: dict[str, dict[str, np.ndarray]] = {}
     if task.row_inputs:  # a planets run: every row its own planet
-        from .planetrun import evaluate_rows
+        from .runs.planets import evaluate_rows
 
         raw["planets"] = evaluate_rows(x, task.names, task.fixed, task.staging, task.start)
     if task.points is not None and len(task.points):
@@ -379,7 +379,7 @@ def evaluate_chunk(task: ChunkTask) -> dict[str, Any]:
 
 def _with_planet_names(cols: dict[str, Any], info: dict | None) -> dict[str, Any]:
     """The planets table with ``pl_name`` (dictionary-encoded) after ``pl_index``."""
-    from .planetrun import planet_names
+    from .runs.planets import planet_names
 
     names = pa.DictionaryArray.from_arrays(pa.array(cols["pl_index"]),
                                            pa.array(planet_names(info), type=pa.string()))
@@ -395,133 +395,23 @@ def _with_planet_names(cols: dict[str, Any], info: dict | None) -> dict[str, Any
 # Planning
 
 
-@dataclass
-class _RunPlan:
-    name: str
-    values: np.ndarray
-    points: np.ndarray | None
-    pressures: np.ndarray | None
-    chunk_samples: int
-    info: dict[str, Any]
-    columns: list[str] | None = None
-    table_names: tuple[str, ...] | None = None
-    row_inputs: tuple[str, ...] = ()
-    names: tuple[str, ...] | None = None  # columns of values (None: the sampled parameters)
-    fixed: dict[str, float] | None = None  # parameters set for every row (None: the priors')
-
-    @property
-    def n_chunks(self) -> int:
-        return -(-self.values.shape[0] // self.chunk_samples)
-
-    def bounds(self, index: int) -> tuple[int, int]:
-        start = index * self.chunk_samples
-        return start, min(start + self.chunk_samples, self.values.shape[0])
-
-    def tables(self) -> list[str]:
-        if self.table_names is not None:
-            return list(self.table_names)
-        out = []
-        if self.points is not None and len(self.points):
-            out.append("points")
-        if self.pressures is not None and len(self.pressures):
-            out.append("ceilings")
-        return out
-
-
-def _plan(study: Study, name: str, rng: np.random.Generator) -> _RunPlan:
-    run = study.runs[name]
-    priors = study.priors
-    info: dict[str, Any] = {"sampler": run.sampler, "samples": run.samples}
-    names = fixed = None
-    if name in ("ceiling", "map"):  # independent replicates: their spread is the error bar
-        info["replicates"] = run.n_replicates
-        info["iid"] = run.sampler == "mc"
-    if name == "planets":  # one block of rows per catalog planet (sfuq.planetrun)
-        from .planetrun import ROW_COLUMNS, plan
-
-        values, columns, extra = plan(priors, run, rng)
-        info.update(extra)
-        chunk_samples = max(1, study.execution.chunk_size)
-        info.update(rows=int(values.shape[0]), chunk_samples=chunk_samples,
-                    points_per_sample=1, ceilings_per_sample=0)
-        return _RunPlan(name, values, None, None, chunk_samples, info, columns=columns,
-                        table_names=("planets",), row_inputs=ROW_COLUMNS)
-    if name == "frontier":
-        from .frontier import design, layout
-
-        values, names = design(run, priors, rng=rng)
-        fixed = {}  # every parameter a row sets is a column; the others are nominal
-        points, pressures = None, np.array(run.pressures, dtype=float)
-        info.update(pressures=[float(v) for v in pressures], names=list(names),
-                    frontiers=layout(run, priors))
-    elif name == "ceiling":
-        values = sample(priors, run.samples, run.sampler, rng=rng,
-                        replicates=run.n_replicates)
-        points, pressures = None, np.array(run.pressures, dtype=float)
-        info["pressures"] = [float(v) for v in pressures]
-    elif name == "sobol":
-        design = SaltelliDesign(tuple(priors.sampled), run.samples, run.second_order,
-                                dict(run.groups))
-        values = sample(priors, run.samples, "saltelli", rng=rng,
-                        second_order=run.second_order, groups=run.groups or None)
-        design.check(values.shape[0], "sobol run: sample matrix")
-        points = np.array(run.points, dtype=float).reshape(-1, 2)
-        pressures = np.array(run.ceiling_pressures, dtype=float)
-        info.update(
-            second_order=run.second_order,
-            groups={k: list(v) for k, v in run.groups.items()},
-            factors=design.factors,
-            design=design.record(),
-            problem=design.salib_problem(),  # exactly what SALib's sampler was given
-            outputs=run.config()["outputs"],
-        )
-    elif name == "map":
-        values = sample(priors, run.samples, run.sampler, rng=rng,
-                        replicates=run.n_replicates)
-        mm, pp = np.meshgrid(np.array(run.planet_mass), np.array(run.surface_pressure),
-                             indexing="ij")
-        points = np.column_stack([mm.ravel(), pp.ravel()])
-        # each sample's ceiling and floor at every map pressure: the map's contours and its
-        # check that the vehicle is feasible exactly below the first crossing
-        pressures = np.array(run.surface_pressure, dtype=float) if run.crossings else None
-        info.update(planet_mass=list(run.planet_mass), surface_pressure=list(run.surface_pressure))
-    elif name == "shapley":  # a Shapley design of the (possibly correlated) priors
-        from .analyses.shapley import draw_design
-
-        values, design = draw_design(priors, run, rng)
-        points = np.array(run.points, dtype=float).reshape(-1, 2)
-        pressures = np.array(run.ceiling_pressures, dtype=float)
-        info.update(
-            design=design, ceiling_pressures=[float(v) for v in pressures],
-            points=[[float(m), float(p)] for m, p in points], correlated=priors.correlated,
-            correlation=priors.correlation.config() if priors.correlated else None,
-        )
-    else:  # sensitivity_map: a first- and total-order Saltelli design on every grid cell
-        design = SaltelliDesign(tuple(priors.sampled), run.samples, False)
-        values = sample(priors, run.samples, "saltelli", rng=rng, second_order=False)
-        design.check(values.shape[0], "sensitivity_map run: sample matrix")
-        mm, pp = np.meshgrid(np.array(run.planet_mass), np.array(run.surface_pressure),
-                             indexing="ij")
-        points = np.column_stack([mm.ravel(), pp.ravel()])
-        pressures = None
-        info.update(
-            second_order=False, groups={}, factors=design.factors, design=design.record(),
-            problem=design.salib_problem(), planet_mass=list(run.planet_mass),
-            surface_pressure=list(run.surface_pressure), output=run.output, log10=run.log10,
-            cap=run.cap,
-        )
-    n_points = 0 if points is None else len(points)
-    n_ceilings = 0 if pressures is None else len(pressures)
+def _plan(study: Study, name: str, rng: np.random.Generator) -> RunPlan:
+    """The run's plan from its kind (:meth:`sfuq.runs.base.RunKind.plan`), with its chunks
+    sized (at most ``chunk_size`` model evaluations each, a ceiling search counting as
+    :data:`CEILING_COST`) and its record completed."""
+    kind = run_kind(name)
+    plan = kind.plan(study, study.runs[name], rng)
+    info = plan.info
+    n_points, n_ceilings = kind.evaluations_per_row(plan)
     if n_ceilings:
         info["ceiling_search"] = ceiling_search()
     cost = n_points + CEILING_COST * n_ceilings
-    chunk_samples = max(1, study.execution.chunk_size // max(1, cost))
-    info.update(rows=int(values.shape[0]), chunk_samples=chunk_samples,
+    plan.chunk_samples = max(1, study.execution.chunk_size // max(1, cost))
+    info.update(rows=int(plan.values.shape[0]), chunk_samples=plan.chunk_samples,
                 points_per_sample=n_points, ceilings_per_sample=n_ceilings)
     for analysis in _reducers(name):  # what a reduction needs to know beyond the run's config
         info.update(analysis.plan_info(study, name))
-    return _RunPlan(name, values, points, pressures, chunk_samples, info, names=names,
-                    fixed=fixed)
+    return plan
 
 
 def _reducers(run: str):
@@ -536,7 +426,7 @@ def _reducer_info(rec: dict[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in rec.items() if k not in ("chunks", "samples_file")}
 
 
-def _search_args(plan: _RunPlan) -> tuple[tuple[float, float] | None, float | None]:
+def _search_args(plan: RunPlan) -> tuple[tuple[float, float] | None, float | None]:
     """(mass_range, tol) of the run's ceiling searches, as recorded in its plan."""
     search = plan.info.get("ceiling_search")
     if not search:
@@ -544,7 +434,7 @@ def _search_args(plan: _RunPlan) -> tuple[tuple[float, float] | None, float | No
     return tuple(search["mass_range"]), float(search["tol"])
 
 
-def _samples_bytes(plan: _RunPlan, names: tuple[str, ...]) -> bytes:
+def _samples_bytes(plan: RunPlan, names: tuple[str, ...]) -> bytes:
     cols: dict[str, Any] = {"sample": np.arange(plan.values.shape[0], dtype=np.int64)}
     for j, p in enumerate(plan.columns or names):
         cols[p] = plan.values[:, j]
@@ -902,15 +792,12 @@ def _run_locked(study: Study, out: Path, hashes: dict[str, str], be: dict[str, A
         _remove_old_results(out)
     say = log or (lambda msg: None)
 
-    seeds = np.random.SeedSequence(study.seed).spawn(len(RUN_NAMES))
     names = study.priors.sampled
     fixed = study.priors.fixed
     try:
-        for i, name in enumerate(RUN_NAMES):
-            if name not in study.runs:
-                continue
+        for name in study.runs:  # in seed order; each run draws from its own generator
             t0 = time.perf_counter()
-            plan = _plan(study, name, np.random.default_rng(seeds[i]))
+            plan = _plan(study, name, run_kind(name).generator(study.seed))
             t_sample = time.perf_counter() - t0
             run_dir = out / "runs" / name
             run_dir.mkdir(parents=True, exist_ok=True)
@@ -933,7 +820,7 @@ def _run_locked(study: Study, out: Path, hashes: dict[str, str], be: dict[str, A
                     "refusing to resume: start again with --overwrite"
                 )
             if rec is None:
-                keep = getattr(study.runs[name], "keep_points", True)
+                keep = run_kind(name).keep_points(study.runs[name])
                 rec = {**plan.info, "tables": plan.tables() if keep else [],
                        "evaluated_tables": plan.tables(), "n_chunks": plan.n_chunks,
                        "reductions": {a.name: a.version for a in _reducers(name)},
@@ -965,10 +852,7 @@ def _run_locked(study: Study, out: Path, hashes: dict[str, str], be: dict[str, A
             reused = plan.n_chunks - len(todo)
             session["reused"] += reused
             _save_manifest(out, manifest)
-            label = {"sobol": "design rows", "sensitivity_map": "design rows",
-                     "shapley": "design rows", "frontier": "grid rows",
-                     "planets": "rows"}.get(name, "samples")
-            say(f"{name}: {plan.info['rows']} {label}, {plan.n_chunks} chunk(s)"
+            say(f"{name}: {plan.info['rows']} {run_kind(name).label}, {plan.n_chunks} chunk(s)"
                 + (f", {reused} reused" if reused else ""))
 
             t1 = time.perf_counter()
@@ -1020,11 +904,8 @@ def _run_locked(study: Study, out: Path, hashes: dict[str, str], be: dict[str, A
 
 def iter_chunk_tasks(study: Study) -> Iterable[ChunkTask]:
     """Every chunk task of a study, in order (for benchmarks and debugging)."""
-    seeds = np.random.SeedSequence(study.seed).spawn(len(RUN_NAMES))
-    for i, name in enumerate(RUN_NAMES):
-        if name not in study.runs:
-            continue
-        plan = _plan(study, name, np.random.default_rng(seeds[i]))
+    for name in study.runs:
+        plan = _plan(study, name, run_kind(name).generator(study.seed))
         for index in range(plan.n_chunks):
             start, stop = plan.bounds(index)
             yield ChunkTask(name, index, start, plan.values[start:stop],
@@ -1032,6 +913,6 @@ def iter_chunk_tasks(study: Study) -> Iterable[ChunkTask]:
                             study.priors.fixed if plan.fixed is None else plan.fixed,
                             study.staging, plan.points, plan.pressures,
                             *_search_args(plan),
-                            keep_points=getattr(study.runs[name], "keep_points", True),
+                            keep_points=run_kind(name).keep_points(study.runs[name]),
                             reducers=tuple(a.name for a in _reducers(name)),
                             info=_reducer_info(plan.info), row_inputs=plan.row_inputs)

@@ -9,9 +9,9 @@ median launch mass within a relative :data:`ALPHA` of the exact median. Its memo
 grid and the spread of launch masses in a cell, not by the number of samples.
 
 When the run also found every sample's ceiling and floor at each map pressure (its ``ceilings``
-table, see :class:`sfuq.study.MapRun` ``crossings``), the reduction keeps their summaries per
-pressure (:func:`sfuq.analyses.boundaries.crossing_reduction`), from which the map's contours are
-drawn as exact quantiles, and counts per cell the (sample, cell) pairs whose stored
+table, see :class:`sfuq.runs.map.MapRun` ``crossings``), the reduction keeps their summaries
+per pressure (:func:`sfuq.analyses.boundaries.crossing_reduction`), from which the map's
+contours are drawn as exact quantiles, and counts per cell the (sample, cell) pairs whose stored
 ``spacefaring`` flag disagrees with floor <= M < ceiling, by kind
 (:func:`sfuq.analyses.boundaries.consistency_reduction`). The section fails (the report exits
 non-zero) when a disagreement has no explanation.

@@ -70,7 +70,7 @@ def draw_design(priors, run, rng: np.random.Generator) -> tuple[np.ndarray, dict
     ----------
     priors : sfuq.priors.PriorSet
         The study's priors (their sampled parameters, coupled by their copula).
-    run : sfuq.study.ShapleyRun
+    run : sfuq.runs.shapley.ShapleyRun
         The run.
     rng : numpy.random.Generator
         The run's generator, made from a SeedSequence: child 0 of that sequence draws the

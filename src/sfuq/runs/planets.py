@@ -49,20 +49,38 @@ Rm >= 50, :func:`sfuq.geophysics.geophysics_plausible`; spacefaring = feasible a
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .measurements import MEASUREMENT_COLUMNS, sample_planet, uncertain_columns
+from ..catalog import read_catalog
+from ..conventions import KeySpec
+from ..measurements import MEASUREMENT_COLUMNS, sample_planet, uncertain_columns
+from ..reader import TableReader
+from .base import RunKind, RunPlan, register
+from .common import (
+    BAR,
+    GRID_SAMPLERS,
+    KEEP_POINTS,
+    REPLICATES,
+    SENSITIVITY_OUTPUTS,
+    check_replicates,
+    keep,
+    replicates,
+    sampled_info,
+    samples,
+)
 
 if TYPE_CHECKING:  # pragma: no cover
-    from .catalog import Catalog, Planet
-    from .priors import PriorSet
+    from ..catalog import Catalog, Planet
+    from ..priors import PriorSet
 
 __all__ = ["ROW_COLUMNS", "DESIGNS", "SOBOL_GROUPS", "DEFAULT_PRESSURE", "PRESSURE_DISTRIBUTIONS",
            "SurfacePressure", "PlanetSobol", "parse_surface_pressure", "sobol_groups",
-           "design_rows", "plan", "evaluate_rows"]
+           "design_rows", "plan", "evaluate_rows", "KEYS", "SOBOL_KEYS", "PlanetsKind",
+           "PlanetsRun"]
 
 ROW_COLUMNS = ("pl_index", "design", "planet_mass", "measured_radius", "surface_pressure")
 """Columns of the run's sample matrix after the sampled parameters."""
@@ -141,9 +159,7 @@ def parse_surface_pressure(value: Any, fail) -> SurfacePressure:
         ``fail(key_suffix, problem)`` raises the caller's one-line error (the suffix is ``""``
         or ``".<argument>"``).
     """
-    from collections.abc import Mapping
-
-    from .priors import DISTRIBUTIONS, _check_args, _freeze, _support
+    from ..priors import DISTRIBUTIONS, _check_args, _freeze, _support
 
     if isinstance(value, bool) or not isinstance(value, (int, float, Mapping)):
         fail("", f"expected a pressure [bar] or a table {{dist = ..., ...}}, got {value!r}")
@@ -246,7 +262,7 @@ def _unit_params(priors: PriorSet, unit: np.ndarray, sampler: str, rng) -> np.nd
     if not priors.correlated:
         return unit
     if sampler == "lhs":
-        from .copula import iman_conover
+        from ..copula import iman_conover
 
         return iman_conover(unit, priors.correlation_matrix, rng)
     return priors.copula().unit_to_unit(unit)
@@ -288,7 +304,7 @@ def plan(priors: PriorSet, run, rng: np.random.Generator) -> tuple[np.ndarray, l
     ----------
     priors : PriorSet
         The study's priors.
-    run : sfuq.study.PlanetsRun
+    run : PlanetsRun
         The run.
     rng : numpy.random.Generator
         The run's generator (its child of the study's SeedSequence).
@@ -307,7 +323,7 @@ def plan(priors: PriorSet, run, rng: np.random.Generator) -> tuple[np.ndarray, l
         ``catalog`` (path, sha256, skipped rows), ``surface_pressure``, ``sobol`` (the
         settings, or None), ``replicates`` and ``iid`` (plain Monte Carlo draws).
     """
-    from .sampling import UNIT_SAMPLERS, SaltelliDesign, spawn, unit_saltelli
+    from ..sampling import UNIT_SAMPLERS, SaltelliDesign, spawn, unit_saltelli
 
     d = priors.dimension
     planets = run.catalog.planets
@@ -399,9 +415,9 @@ def evaluate_rows(values: np.ndarray, names: tuple[str, ...], fixed: dict[str, f
     dict of str to numpy.ndarray
         The ``planets`` table's columns (see the module docstring), ``pl_name`` excepted.
     """
-    from .geophysics import geophysics_plausible
-    from .model import Params, solve
-    from .runner import point_columns
+    from ..geophysics import geophysics_plausible
+    from ..model import Params, solve
+    from ..runner import point_columns
 
     x = np.asarray(values, dtype=float)
     n, d = x.shape[0], len(names)
@@ -433,3 +449,171 @@ def evaluate_rows(values: np.ndarray, names: tuple[str, ...], fixed: dict[str, f
 def planet_names(info: dict[str, Any] | None) -> list[str]:
     """Planet names by ``pl_index``, from the run record."""
     return [str(p["name"]) for p in (info or {}).get("planets", [])]
+
+
+# ---------------------------------------------------------------------------------------------
+# The run kind
+
+SOBOL_KEYS = {
+    "samples": KeySpec("integer", "256", ">= 1", "base size N of each planet's design", "-"),
+    "output": KeySpec("string", '"engine_demand"', ", ".join(SENSITIVITY_OUTPUTS),
+                      "column analysed"),
+    "log10": KeySpec("boolean", "true", "true, false", "analyse log10 of the capped output"),
+    "cap": KeySpec("number", "1.0e6", "> 0",
+                   "the output is clipped at min(value, cap) first; inf becomes the cap",
+                   "unit of the output"),
+}
+"""The keys of ``[planets] sobol``."""
+
+KEYS = {
+    "catalog": KeySpec("string", "required", "an existing planet catalog (CSV)",
+                       "the catalog, relative to the study file's directory"),
+    "samples": KeySpec("integer", "required", ">= 1", "samples per planet", "-"),
+    "sampler": KeySpec("string", '"mc"', ", ".join(GRID_SAMPLERS),
+                       "how the priors and the measurements are sampled"),
+    "surface_pressure": KeySpec(
+        "number, or a table {dist = ..., arguments}", "loguniform on [0.1, 10]",
+        ">= 0; dist uniform, loguniform, truncnorm, lognormal, triangular or beta",
+        "the surface pressure of every planet, fixed or uncertain", BAR),
+    "sobol": KeySpec("table, true or false", "{samples = 256}", "see [planets.sobol]",
+                     "per-planet Sobol' indices (false: none)"),
+    "keep_points": KEEP_POINTS,
+    "replicates": KeySpec("integer", *REPLICATES,
+                          "independent replicates of each planet's sample", "-"),
+}
+"""The keys of ``[planets]``."""
+
+
+@dataclass(frozen=True)
+class PlanetsRun:
+    """Known planets: P(spacefaring) of every planet of a catalog (see the module docstring).
+
+    Attributes
+    ----------
+    catalog_file : str
+        The catalog as the study names it (relative to the study file).
+    catalog : sfuq.catalog.Catalog
+        The catalog, read when the study is loaded (its SHA-256 goes to the manifest).
+    samples : int
+        Rows of the probability sample per planet.
+    sampler : str
+        ``mc`` (default: independent draws, for which the binomial error and the Wilson
+        interval of P(spacefaring) hold), ``lhs`` or ``sobol``.
+    surface_pressure : SurfacePressure
+        A number or a distribution [bar]; default log-uniform on 0.1-10 bar.
+    sobol : PlanetSobol or None
+        The per-planet Sobol' decomposition (None: ``sobol = false``).
+    """
+
+    catalog_file: str
+    catalog: Any
+    samples: int
+    sampler: str = "mc"
+    surface_pressure: Any = None
+    sobol: Any = None
+    keep_points: bool = True
+    sampled: tuple[str, ...] = ()
+    replicates: int = 0
+
+    extra_columns = 5
+
+    @property
+    def n_replicates(self) -> int:
+        """Independent replicates of each planet's probability sample (0 in the file: the
+        sampler's default, :func:`sfuq.sampling.default_replicates`)."""
+        return replicates(self)
+
+    def rows(self, dimension: int) -> int:
+        """Rows of the sample matrix (``dimension`` is not needed: the sampled parameters are
+        recorded in :attr:`sampled`)."""
+        return design_rows(self.catalog, self.samples, self.sobol, self.sampled,
+                           self.surface_pressure.sampled)
+
+    def config(self) -> dict[str, Any]:
+        """JSON-ready description (stored in the manifest)."""
+        return keep({
+            "catalog": self.catalog_file,
+            "catalog_sha256": self.catalog.sha256,
+            "sampler": self.sampler,
+            "samples": self.samples,
+            "surface_pressure": self.surface_pressure.config(),
+            "sobol": self.sobol.config() if self.sobol is not None else False,
+        }, self)
+
+
+class PlanetsKind(RunKind):
+    """The ``[planets]`` run kind: one block of rows per catalog planet, every row its own
+    planet (:data:`ROW_COLUMNS`), stored in the ``planets`` table."""
+
+    name = "planets"
+    seed_index = 4
+    table_spec = KeySpec("table", "absent", "see [planets]",
+                         "P(spacefaring) of every planet of a catalog")
+    keys = {"planets": KEYS, "planets.sobol": SOBOL_KEYS}
+    tables = ("planets",)
+    label = "rows"
+    plural = "the known-planets runs"
+    config_class = PlanetsRun
+
+    def parse(self, path, table: Any, priors: PriorSet) -> PlanetsRun:
+        r = TableReader(path, table, "planets", tuple(KEYS))
+        rel = r.string("catalog")
+        cpath = (path.parent / rel).resolve()
+        if not cpath.is_file():
+            r.fail("catalog", f"catalog file not found: {rel} (looked for {cpath})")
+        catalog = read_catalog(cpath)
+        if not catalog.planets:
+            r.fail("catalog", f"no planet of {rel} has a usable mass ({len(catalog.skipped)} "
+                              f"row(s) skipped, e.g. {catalog.skipped[0].name}: "
+                              f"{catalog.skipped[0].reason})" if catalog.skipped else
+                   f"no planet in {rel}")
+        n = samples(r)
+        sampler = r.string("sampler", "mc", choices=GRID_SAMPLERS)
+        reps = r.integer("replicates", 0, minimum=1) if r.has("replicates") else 0
+
+        def fail_pressure(suffix: str, problem: str):
+            r.fail("surface_pressure" + suffix, problem)
+
+        pressure = parse_surface_pressure(r.get("surface_pressure", dict(DEFAULT_PRESSURE)),
+                                          fail_pressure)
+        raw = r.get("sobol", {})
+        sobol = None
+        if raw is True:
+            raw = {}
+        if raw is not False:
+            if not isinstance(raw, Mapping):
+                r.fail("sobol", f"expected a table {{samples = N, ...}} or false, got {raw!r}")
+            s = TableReader(path, raw, "planets.sobol", tuple(SOBOL_KEYS))
+            output = s.string("output", "engine_demand", choices=SENSITIVITY_OUTPUTS)
+            cap = s.number("cap", s.get("cap", 1.0e6))
+            if not cap > 0:
+                s.fail("cap", f"must be > 0 [unit of {output}], got {cap:g}")
+            sobol = PlanetSobol(samples=s.integer("samples", 256, minimum=1), output=output,
+                                log10=s.boolean("log10", True), cap=cap)
+            if priors.correlated:
+                pairs = ", ".join(f"{a} ~ {b}" for a, b, c in priors.correlation.pairs
+                                  if c != 0.0)
+                r.fail("sobol", f"the priors correlate {pairs}, but a Saltelli design and its "
+                                "Sobol' indices assume independent inputs: set planets.sobol = "
+                                "false (the probabilities do not need it), or use priors "
+                                "without [correlation]")
+        run = PlanetsRun(catalog_file=rel, catalog=catalog, samples=n, sampler=sampler,
+                         surface_pressure=pressure, sobol=sobol,
+                         keep_points=r.boolean("keep_points", True), sampled=priors.sampled,
+                         replicates=reps)
+        check_replicates(r, run)
+        return run
+
+    def plan(self, study, config: PlanetsRun, rng: np.random.Generator) -> RunPlan:
+        info = sampled_info(config)
+        values, columns, extra = plan(study.priors, config, rng)
+        info.update(extra)
+        return RunPlan(self.name, values, None, None, info, columns=columns,
+                       table_names=("planets",), row_inputs=ROW_COLUMNS)
+
+    def evaluations_per_row(self, plan: RunPlan) -> tuple[int, int]:
+        """One vehicle per row (its own planet), no ceiling search."""
+        return 1, 0
+
+
+register(PlanetsKind())

@@ -1,0 +1,172 @@
+"""The ``[shapley]`` run: Shapley effects of the ceiling and point outputs, valid under
+correlated priors.
+
+The sample matrix is a Shapley design (:func:`sfuq.analyses.shapley.draw_design`): ``n_var``
+independent draws of the joint prior, then nested blocks of conditional draws for the subsets
+of each ordering of the parameters. Every row is solved at the run's points (the ``points``
+table) and its ceiling found at its ceiling pressures (the ``ceilings`` table).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..conventions import KeySpec
+from ..errors import InputFileError
+from ..priors import PriorSet
+from ..reader import TableReader
+from ..shapley import EXACT_MAX_DIMENSION, shapley_rows
+from .base import RunKind, RunPlan, register
+from .common import BAR, KEEP_POINTS, MASSES, evaluations, keep, sampled_info
+
+__all__ = ["KEYS", "ShapleyKind", "ShapleyRun"]
+
+KEYS = {
+    "permutations": KeySpec('integer, or "exact"', "required",
+                            '>= 1, or "exact" (all d! orderings, d <= 12)',
+                            "random orderings of the sampled parameters", "-"),
+    "n_outer": KeySpec("integer", "1", ">= 1", "outer draws per subset of an ordering", "-"),
+    "n_inner": KeySpec("integer", "3", ">= 2", "inner (conditional) draws per outer draw",
+                       "-"),
+    "n_var": KeySpec("integer", "10000", ">= 2", "independent draws for Var(Y)", "-"),
+    "ceiling_pressures": KeySpec("list of numbers", "[1.0]", "each >= 0; may be empty",
+                                 "pressures at which the ceiling of every row is found",
+                                 BAR),
+    "points": KeySpec("list of [mass, pressure] pairs", "[]", "mass > 0, pressure >= 0",
+                      "(planet mass, surface pressure) vehicles solved on every row",
+                      f"[{MASSES}, {BAR}]"),
+    "keep_points": KEEP_POINTS,
+}
+"""The keys of ``[shapley]``."""
+
+
+@dataclass(frozen=True)
+class ShapleyRun:
+    """Shapley effects (Owen 2014) of the ceiling and point outputs, valid for dependent priors.
+
+    The design (:func:`sfuq.shapley.shapley_design`) is ``n_var`` independent draws of the
+    joint prior (for Var(Y)) followed by nested blocks: for each subset J of an ordering,
+    ``n_outer`` draws of the parameters outside J, each with ``n_inner`` draws of J from the
+    copula's conditional given them (estimator of Song, Nelson and Staum 2016).
+
+    Attributes
+    ----------
+    permutations : int or "exact"
+        Number of random orderings of the parameters, or ``"exact"``: all d! orderings through
+        the 2^d - 2 subsets (d <= :data:`sfuq.shapley.EXACT_MAX_DIMENSION`).
+    n_outer : int
+        Outer draws per subset (>= 1); Song et al. suggest 1 with random orderings.
+    n_inner : int
+        Inner draws per outer draw (>= 2); Song et al. suggest 3.
+    n_var : int
+        Independent draws of all parameters for Var(Y) (>= 2).
+    ceiling_pressures : tuple of float
+        Pressures at which the ceiling is found on every row [bar].
+    points : tuple of (float, float)
+        (planet mass [Earth masses], surface pressure [bar]) solved on every row.
+    """
+
+    permutations: int | str
+    n_outer: int = 1
+    n_inner: int = 3
+    n_var: int = 10_000
+    ceiling_pressures: tuple[float, ...] = (1.0,)
+    points: tuple[tuple[float, float], ...] = ()
+    keep_points: bool = True
+
+    sampler = "shapley"
+
+    @property
+    def samples(self) -> int:
+        """Independent draws of the joint prior (``n_var``)."""
+        return self.n_var
+
+    def rows(self, dimension: int) -> int:
+        """Model evaluations of the design for ``dimension`` sampled parameters."""
+        return shapley_rows(dimension, self.permutations, self.n_outer, self.n_inner,
+                            self.n_var)
+
+    def with_samples(self, n: int) -> ShapleyRun:
+        """A copy with ``n_var = n`` and, for random orderings, ``n`` orderings (the exact
+        variant keeps all of its orderings and ``n_outer``)."""
+        perms = self.permutations if self.permutations == "exact" else n
+        return dataclasses.replace(self, n_var=max(2, n), permutations=perms)
+
+    def config(self) -> dict[str, Any]:
+        """JSON-ready description (stored in the manifest)."""
+        return keep({
+            "sampler": self.sampler,
+            "permutations": self.permutations,
+            "n_outer": self.n_outer,
+            "n_inner": self.n_inner,
+            "n_var": self.n_var,
+            "ceiling_pressures": list(self.ceiling_pressures),
+            "points": [list(p) for p in self.points],
+        }, self)
+
+
+class ShapleyKind(RunKind):
+    """The ``[shapley]`` run kind."""
+
+    name = "shapley"
+    seed_index = 6
+    table_spec = KeySpec("table", "absent", "see [shapley]",
+                         "Shapley effects, valid under correlated priors")
+    keys = {"shapley": KEYS}
+    tables = ("points", "ceilings")
+    label = "design rows"
+    plural = "the Shapley runs"
+    size_keys = ("permutations", "n_outer", "n_inner", "n_var")
+    config_class = ShapleyRun
+
+    def parse(self, path: Path, table: Any, priors: PriorSet) -> ShapleyRun:
+        r = TableReader(path, table, "shapley", tuple(KEYS))
+        perms = r.get("permutations")
+        d = priors.dimension
+        if perms == "exact":
+            if d > EXACT_MAX_DIMENSION:
+                r.fail("permutations",
+                       f"'exact' costs all 2^d - 2 = {2**d - 2} subsets of the d = {d} sampled "
+                       f"parameters (allowed for d <= {EXACT_MAX_DIMENSION}); give a number of "
+                       "random orderings (an integer >= 1) instead")
+        elif isinstance(perms, bool) or not isinstance(perms, int) or perms < 1:
+            r.fail("permutations",
+                   f"expected a number of random orderings (an integer >= 1) or \"exact\", got "
+                   f"{perms!r}")
+        n_outer = r.integer("n_outer", 1, minimum=1)
+        n_inner = r.integer("n_inner", 3, minimum=2)
+        n_var = r.integer("n_var", 10_000, minimum=2)
+        cps, pts = evaluations(r)
+        if d == 0:
+            raise InputFileError(path, "shapley", "the priors sample no parameter: nothing to "
+                                 "analyze")
+        keep_points = r.boolean("keep_points", True)
+        return ShapleyRun(perms, n_outer, n_inner, n_var, cps, pts, keep_points=keep_points)
+
+    def plan(self, study, config: ShapleyRun, rng: np.random.Generator) -> RunPlan:
+        # the design is drawn by the analysis that reads it (kept out of the study reader)
+        from ..analyses.shapley import draw_design
+
+        priors = study.priors
+        info = sampled_info(config)
+        values, design = draw_design(priors, config, rng)
+        pts = np.array(config.points, dtype=float).reshape(-1, 2)
+        pressures = np.array(config.ceiling_pressures, dtype=float)
+        info.update(
+            design=design, ceiling_pressures=[float(v) for v in pressures],
+            points=[[float(m), float(p)] for m, p in pts], correlated=priors.correlated,
+            correlation=priors.correlation.config() if priors.correlated else None,
+        )
+        return RunPlan(self.name, values, pts, pressures, info)
+
+    def with_samples(self, config: ShapleyRun, n: int) -> ShapleyRun:
+        """See :meth:`ShapleyRun.with_samples`."""
+        return config.with_samples(n)
+
+
+register(ShapleyKind())

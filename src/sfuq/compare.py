@@ -40,6 +40,7 @@ from matplotlib.figure import Figure
 from . import __version__
 from .analyses.common import nearest_1_bar
 from .errors import SfuqError
+from .runs import run_kind, run_names
 
 __all__ = ["compare_studies", "quantile_difference", "proportion_difference",
            "mover_difference", "plot_ecdf_overlay"]
@@ -245,6 +246,29 @@ def _labels(studies: list[_Study], given: list[str] | None) -> None:
                                                        for i, n in enumerate(names)]
     for s, lab in zip(studies, labels, strict=True):
         s.label = lab
+
+
+def _compared_runs() -> list[str]:
+    """The runs whose analyses a comparison reads (those of :data:`COMPARED`), in seed order."""
+    from .analyses import ANALYSES
+
+    read = {a.run for a in ANALYSES if a.name in COMPARED}
+    return [r for r in run_names() if r in read]
+
+
+def _runs_left_out(studies: list[_Study], compared: list[str]) -> list[str]:
+    """One line per kind of run some study holds and the comparison does not read (every
+    registered kind, in seed order, then runs of kinds this sfuq does not know)."""
+    held = [r for s in studies for r in (s.manifest.get("runs") or {})]
+    known = run_names()
+    lines = []
+    for run in [*known, *sorted(set(held) - set(known))]:
+        having = [s.label for s in studies if run in (s.manifest.get("runs") or {})]
+        if run in compared or not having:
+            continue
+        what = run_kind(run).plural if run in known else f"the `{run}` runs"
+        lines.append(f"{what} (not compared; see each study's report): " + ", ".join(having))
+    return lines
 
 
 def _read_states(study: _Study) -> None:
@@ -764,19 +788,14 @@ def compare_studies(study_dirs, out=None, *, labels: list[str] | None = None, rn
             _ceiling_sections(body, studies, opts, children[0], left_out, summary)
             _sobol_sections(body, studies, opts, children[1], parallel, left_out, summary)
             _map_sections(body, studies, left_out, summary)
-            for run, what in (("sensitivity_map", "the sensitivity maps"),
-                              ("frontier", "the technology frontiers"),
-                              ("planets", "the known-planets runs")):
-                having = [s.label for s in studies if run in (s.manifest.get("runs") or {})]
-                if having:
-                    left_out.append(f"{what} (not compared; see each study's report): "
-                                    + ", ".join(having))
+            compared = _compared_runs()
+            left_out += _runs_left_out(studies, compared)
             for s in studies:
                 for name, err in s.errors.items():
                     failures.append(f"{s.label}: {name} not read: {err}")
             if not any(k in summary for k in ("quantiles", "rankings", "boundaries")):
-                failures.append("the studies share no run that can be compared (ceiling, sobol "
-                                "or map)")
+                failures.append("the studies share no run that can be compared ("
+                                + ", ".join(compared[:-1]) + f" or {compared[-1]})")
 
             title = "sfuq comparison: " + " vs ".join(s.label for s in studies)
             for b in banners:

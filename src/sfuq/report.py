@@ -630,6 +630,10 @@ def _build_report(study_dir: Path, out, banner: str | None, *, verified: bool, l
     computed = 0
     sources: dict[str, str] = {}
     runs_present = {a.run for a in present}
+    # a run no analysis reads (a run kind without one): listed in the notes, no section
+    unread = [r for r in (recorded or {}) if r not in runs_present]
+    notes += [f"run `{r}` has no analysis in this sfuq: its tables are stored (see "
+              "`sfuq verify`) but not analysed" for r in unread]
 
     def status_of(analysis) -> str:
         return ((recorded or {}).get(analysis.run) or {}).get("status", "complete")
@@ -672,7 +676,7 @@ def _build_report(study_dir: Path, out, banner: str | None, *, verified: bool, l
             summary=res.summary, notes=res.notes, failures=res.failures, parallel=parallel,
             from_reductions_only=bool(recorded) and not (recorded.get(analysis.run) or {}
                                                          ).get("tables"),
-            extras={"has_sensitivity_map": "sensitivity_map" in runs_present},
+            extras={"runs_present": frozenset(runs_present)},
             sections=sections,
         )
         try:
@@ -711,7 +715,7 @@ def _build_report(study_dir: Path, out, banner: str | None, *, verified: bool, l
         computed += res.computed
         if res.source is not None:
             sources[analysis.run] = res.source
-    if not computed and not sources:
+    if not computed and not sources and not unread:
         raise SfuqError(
             f"{study_dir}: no stored results could be read"
             + (f" ({'; '.join(notes)})" if notes else "")

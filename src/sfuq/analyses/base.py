@@ -250,6 +250,9 @@ class ReportContext:
         task order.
     from_reductions_only : bool
         The run kept no points (the section is built from its reductions alone).
+    extras : dict
+        What the report knows beyond the manifest: ``runs_present``, the runs whose
+        analyses the report writes (a frozenset of run names).
     sections : callable, optional
         ``sections(name) -> dict``: the summary entries written by the section of another
         analysis (one of this analysis's ``after``), once that section is done; ``{}`` if the

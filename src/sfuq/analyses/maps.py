@@ -250,7 +250,7 @@ class Map(Analysis):
             rep.para("One grid cell: no map is drawn (it would be a single square).")
         else:
             self._figures(rep, t, exact_b)
-        if not ctx.extras.get("has_sensitivity_map"):
+        if "sensitivity_map" not in ctx.extras.get("runs_present", ()):
             rep.para(
                 "Per-cell Sobol' indices of log10 engine demand (`sfuq.maps.sensitivity_map`) "
                 "need a Saltelli design evaluated on a grid (a `[sensitivity_map]` run); this "

@@ -59,8 +59,9 @@ def test_each_kind_declares_its_table_and_keys():
 class _Named(RunKind):
     table_spec = KeySpec("table", "absent", "see it", "a test kind")
 
-    def __init__(self, name, seed_index):
+    def __init__(self, name, seed_index, keys=None):
         self.name, self.seed_index = name, seed_index
+        self.keys = {name: {}} if keys is None else keys
 
     def parse(self, path, table, priors):
         return None
@@ -80,6 +81,16 @@ class _Named(RunKind):
 def test_register_refuses_a_taken_name_or_seed_index(name, index, message):
     with pytest.raises(SfuqError, match=message):
         register(_Named(name, index))
+    assert run_names() == tuple(BUILTIN)
+
+
+def test_register_refuses_a_kind_without_its_keys():
+    with pytest.raises(SfuqError, match=r"keys must hold the keys of its table, keys\['x'\]"):
+        register(_Named("x", 90, keys={}))
+    no_spec = _Named("x", 90)
+    no_spec.table_spec = None
+    with pytest.raises(SfuqError, match="table_spec must be a KeySpec"):
+        register(no_spec)
     assert run_names() == tuple(BUILTIN)
 
 

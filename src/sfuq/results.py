@@ -225,8 +225,8 @@ def load_run(
     ----------
     study_dir : path-like
         ``reports/<study>``.
-    run : {"ceiling", "sobol", "map", "sensitivity_map", "planets", "frontier"}
-        The run.
+    run : str
+        The run: a run the manifest records (its run kind's name, see :mod:`sfuq.runs`).
     table : {"points", "ceilings", "planets"}
         ``points``: sample, planet_mass, surface_pressure, sampled parameters, outputs;
         ``ceilings``: sample, surface_pressure, sampled parameters, ceiling, ceiling_binding;

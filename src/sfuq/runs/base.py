@@ -232,8 +232,9 @@ def register(kind: RunKind) -> RunKind:
     ------
     sfuq.errors.SfuqError
         If its name is not a lower-case identifier, is reserved (:data:`RESERVED_NAMES`) or
-        taken, or its seed index is negative or taken: a seed index names the random stream
-        of a run's sample, and two kinds sharing one would draw the same numbers.
+        taken, its ``table_spec`` or the keys of its table are missing, or its seed index is
+        negative or taken: a seed index names the random stream of a run's sample, and two
+        kinds sharing one would draw the same numbers.
     """
     if not isinstance(kind, RunKind):
         raise SfuqError(f"register: expected a RunKind instance, got {kind!r}")
@@ -246,6 +247,12 @@ def register(kind: RunKind) -> RunKind:
                         f"study file or an attribute of a Study: {', '.join(RESERVED_NAMES)})")
     if name in _REGISTRY:
         raise SfuqError(f"run kind {name!r} is already registered ({_REGISTRY[name]!r})")
+    if not isinstance(getattr(kind, "table_spec", None), KeySpec):
+        raise SfuqError(f"run kind {name!r}: table_spec must be a KeySpec (the table's entry "
+                        "in the file-format reference)")
+    if not isinstance(kind.keys.get(name), dict):
+        raise SfuqError(f"run kind {name!r}: keys must hold the keys of its table, "
+                        f"keys[{name!r}] = {{key: KeySpec, ...}}")
     if isinstance(index, bool) or not isinstance(index, int) or index < 0:
         raise SfuqError(f"run kind {name!r}: seed_index must be an integer >= 0, got {index!r}")
     other = next((k for k in _REGISTRY.values() if k.seed_index == index), None)

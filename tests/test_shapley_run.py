@@ -18,12 +18,13 @@ from scipy import stats
 from sfuq.analyses import for_run
 from sfuq.analyses.base import unprefixed
 from sfuq.analyses.common import sobol_outputs
-from sfuq.analyses.shapley import design_layout, output_specs
+from sfuq.analyses.shapley import output_specs
 from sfuq.cli import main as cli_main
 from sfuq.errors import InputFileError, SfuqError
 from sfuq.report import build_report
 from sfuq.results import iter_reductions, load_run, load_samples
 from sfuq.runner import run_study
+from sfuq.runs.shapley import design_layout
 from sfuq.stats.shapley import shapley_effects, shapley_rows
 from sfuq.study import load_study
 

@@ -1,8 +1,8 @@
 """The study report: every table and figure of the analyses, built from stored results only.
 
 :func:`build_report` reads ``reports/<study>/manifest.json`` and the stored runs (through
-:func:`sfuq.results.load_run`, or an injected loader), runs the analyses of :mod:`sfuq.spread`,
-:mod:`sfuq.sensitivity` and :mod:`sfuq.maps`, and writes
+:func:`sfuq.results.load_run`, or an injected loader), runs every analysis of
+:mod:`sfuq.analyses` that reads one of them, and writes
 
 * ``report.md`` (figures linked from ``figures/``) and a self-contained ``report.html`` (figures
   embedded as base64 PNG);
@@ -21,10 +21,10 @@ Analysis options come from the function arguments, else from the study's ``[anal
 ceiling search recorded in the manifest's ``ceiling_search``, else
 :data:`sfuq.envelope.MASS_SEARCH_RANGE`; used as the value of a censored ceiling in the Sobol'
 analysis) and ``sobol_nonfinite`` (a table of output name -> rule, see
-:func:`sfuq.sensitivity.check_finite`). The sensitivity map clips its output at the ``cap``
-recorded for the ``sensitivity_map`` run (see :class:`sfuq.study.SensitivityMapRun`). Random
-numbers: one SeedSequence from ``rng`` (default: the study's seed), with one child per analysis,
-so a report is reproducible.
+:func:`sfuq.stats.nonfinite.check_finite`). The sensitivity map clips its output at the ``cap``
+recorded for the ``sensitivity_map`` run (see
+:class:`sfuq.runs.sensitivity_map.SensitivityMapRun`). Random numbers: one SeedSequence from
+``rng`` (default: the study's seed), with one child per analysis, so a report is reproducible.
 """
 
 from __future__ import annotations
@@ -640,6 +640,10 @@ def _build_report(study_dir: Path, out, banner: str | None, *, verified: bool, l
     computed = 0
     sources: dict[str, str] = {}
     runs_present = {a.run for a in present}
+    # a run no analysis reads (a run kind without one): listed in the notes, no section
+    unread = [r for r in (recorded or {}) if r not in runs_present]
+    notes += [f"run `{r}` has no analysis in this sfuq: its tables are stored (see "
+              "`sfuq verify`) but not analysed" for r in unread]
 
     def status_of(analysis) -> str:
         return ((recorded or {}).get(analysis.run) or {}).get("status", "complete")
@@ -684,7 +688,7 @@ def _build_report(study_dir: Path, out, banner: str | None, *, verified: bool, l
             summary=res.summary, notes=res.notes, failures=res.failures, parallel=parallel,
             from_reductions_only=bool(recorded) and not (recorded.get(analysis.run) or {}
                                                          ).get("tables"),
-            extras={"has_sensitivity_map": "sensitivity_map" in runs_present},
+            extras={"runs_present": frozenset(runs_present)},
             sections=sections,
         )
         try:
@@ -725,7 +729,7 @@ def _build_report(study_dir: Path, out, banner: str | None, *, verified: bool, l
         computed += res.computed
         if res.source is not None:
             sources[analysis.run] = res.source
-    if not computed and not sources:
+    if not computed and not sources and not unread:
         raise SfuqError(
             f"{study_dir}: no stored results could be read"
             + (f" ({'; '.join(notes)})" if notes else "")

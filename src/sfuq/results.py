@@ -224,13 +224,13 @@ def load_run(
     ----------
     study_dir : path-like
         ``reports/<study>``.
-    run : {"ceiling", "sobol", "map", "sensitivity_map", "planets", "frontier"}
-        The run.
+    run : str
+        The run: a run the manifest records (its run kind's name, see :mod:`sfuq.runs`).
     table : {"points", "ceilings", "planets"}
         ``points``: sample, planet_mass, surface_pressure, sampled parameters, outputs;
         ``ceilings``: sample, surface_pressure, sampled parameters, ceiling, ceiling_binding;
         ``planets`` (run ``planets``): one row per planet and draw, see
-        :mod:`sfuq.planetrun`.
+        :mod:`sfuq.runs.planets`.
     columns : list of str, optional
         Columns to keep.
     verify : bool

@@ -15,7 +15,7 @@ names, so that a Shapley effect and the Sobol' indices of one output can be set 
 The design is stored in the run's record in the manifest (``design``) without its orderings,
 which can be many: the orderings come from a generator of their own, whose seed
 (``orderings.entropy``, ``orderings.spawn_key``) and SHA-256 the record keeps, and
-:func:`design_layout` draws them again and checks them against that hash.
+:func:`sfuq.runs.shapley.design_layout` draws them again and checks them against that hash.
 
 The reduction of a chunk is, like the Sobol' one, one float64 per design row and output with the
 row's index, plus the parameter values of the rows among the ``n_var`` independent draws (for
@@ -30,7 +30,6 @@ study next to the effects.
 
 from __future__ import annotations
 
-import hashlib
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -42,10 +41,9 @@ from matplotlib.figure import Figure
 from ..errors import SfuqError
 from ..figstyle import per_output_panels, two_panels
 from ..outputs import SOBOL_OUTPUTS, OutputSpec
+from ..runs.shapley import design_layout
 from ..stats.shapley import (
-    random_orderings,
     shapley_convergence,
-    shapley_design,
     shapley_effects,
 )
 from .base import Analysis, ReportContext
@@ -55,113 +53,6 @@ _METHOD = {"spearman": "Spearman", "kendall": "Kendall"}
 
 CONVERGENCE_BOOT = 200
 """Bootstrap replicates per step of the convergence table (at most the report's ``n_boot``)."""
-
-
-# --------------------------------------------------------------------------------------------
-# The design
-
-
-def _orderings_hash(perms: np.ndarray) -> str:
-    return hashlib.sha256(np.ascontiguousarray(perms, dtype="<i8").tobytes()).hexdigest()
-
-
-def _child(seq: np.random.SeedSequence, k: int) -> np.random.SeedSequence:
-    """Child ``k`` of ``seq`` (what ``seq.spawn`` gives first time, whatever was spawned)."""
-    return np.random.SeedSequence(seq.entropy, spawn_key=(*seq.spawn_key, k))
-
-
-def draw_design(priors, run, rng: np.random.Generator) -> tuple[np.ndarray, dict[str, Any]]:
-    """The sample matrix of a ``shapley`` run and the design record for the manifest.
-
-    Parameters
-    ----------
-    priors : sfuq.priors.PriorSet
-        The study's priors (their sampled parameters, coupled by their copula).
-    run : sfuq.study.ShapleyRun
-        The run.
-    rng : numpy.random.Generator
-        The run's generator, made from a SeedSequence: child 0 of that sequence draws the
-        random orderings, child 1 the rest of the design.
-
-    Returns
-    -------
-    values : numpy.ndarray, shape (rows, d)
-        Design rows [units of the parameters], columns in ``priors.sampled`` order.
-    record : dict
-        The layout of :func:`sfuq.stats.shapley.shapley_design` (JSON-ready) without ``subsets`` and
-        ``permutations``; for random orderings ``orderings`` holds their seed
-        (``entropy``, ``spawn_key``) and ``sha256``. :func:`design_layout` rebuilds the layout.
-    """
-    seq = rng.bit_generator.seed_seq
-    if not isinstance(seq, np.random.SeedSequence):
-        raise SfuqError("shapley run: the run's generator must come from a SeedSequence")
-    order_seq, design_seq = _child(seq, 0), _child(seq, 1)
-    d = priors.dimension
-    orderings = None
-    if run.permutations != "exact":
-        orderings = random_orderings(d, run.permutations, np.random.default_rng(order_seq))
-    values, layout = shapley_design(priors, run.permutations, run.n_outer, run.n_inner,
-                                    n_var=run.n_var, rng=np.random.default_rng(design_seq),
-                                    orderings=orderings)
-    record = {k: v for k, v in layout.items() if k not in ("subsets", "permutations")}
-    record["orderings"] = None if orderings is None else {
-        "entropy": int(order_seq.entropy), "spawn_key": [int(k) for k in order_seq.spawn_key],
-        "sha256": _orderings_hash(orderings)}
-    return values, record
-
-
-def design_layout(record: dict[str, Any] | None) -> dict[str, Any]:
-    """The full layout of a stored Shapley design, for :func:`sfuq.stats.shapley.shapley_effects`.
-
-    Parameters
-    ----------
-    record : dict
-        The ``design`` record of the run in the manifest (see :func:`draw_design`).
-
-    Returns
-    -------
-    dict
-        The record with ``subsets`` and (random orderings) ``permutations`` (int64 array,
-        shape (n_perm, d)) filled in.
-
-    Raises
-    ------
-    SfuqError
-        If the record is missing or incomplete, or the orderings drawn again from their seed do
-        not match the recorded SHA-256 (another numpy may draw other orderings from one seed).
-    """
-    if not isinstance(record, dict):
-        raise SfuqError("shapley run: the manifest records no design (run the study again)")
-    need = ("variant", "names", "dimension", "n_perm", "n_outer", "n_inner", "n_var",
-            "n_blocks", "rows", "correlation", "orderings")
-    missing = [k for k in need if k not in record]
-    if missing:
-        raise SfuqError(f"shapley run: the design record lacks {', '.join(missing)}")
-    layout = dict(record)
-    d = int(record["dimension"])
-    if record["variant"] == "exact":
-        layout["subsets"] = list(range(1, (1 << d) - 1))
-        layout["permutations"] = None
-    else:
-        rec = record["orderings"] or {}
-        try:
-            seq = np.random.SeedSequence(int(rec["entropy"]),
-                                         spawn_key=tuple(int(k) for k in rec["spawn_key"]))
-        except (KeyError, TypeError, ValueError) as exc:
-            raise SfuqError(f"shapley run: unreadable orderings record ({exc})") from None
-        perms = random_orderings(d, int(record["n_perm"]), np.random.default_rng(seq))
-        if _orderings_hash(perms) != rec.get("sha256"):
-            raise SfuqError(
-                "shapley run: the orderings drawn again from their recorded seed differ from "
-                "those of the run (SHA-256 mismatch; this numpy draws other permutations from "
-                "one seed): build the report with the numpy that ran the study, or run it again")
-        bits = np.left_shift(np.int64(1), perms[:, : d - 1])
-        layout["subsets"] = [int(v) for v in np.cumsum(bits, axis=1).ravel()]
-        layout["permutations"] = perms
-    if len(layout["subsets"]) != int(record["n_blocks"]):
-        raise SfuqError(f"shapley run: {len(layout['subsets'])} subsets for a design of "
-                        f"{record['n_blocks']} blocks")
-    return layout
 
 
 # --------------------------------------------------------------------------------------------

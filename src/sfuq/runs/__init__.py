@@ -1,12 +1,40 @@
-"""Run kinds: what one kind of run of a study evaluates, one module per kind.
+"""The run kinds of a study, one module each, registered by the module itself.
 
-A run kind's module holds the sample matrix its rows are drawn from (its design) and the layout
-of those rows, so that the engine can evaluate them in chunks and the analyses can find a row
-again: :mod:`sfuq.runs.frontier` for the ``frontier`` run (grids of two parameters, the others
-nominal or drawn from the priors). The other run kinds' designs are still in :mod:`sfuq.runner`,
-:mod:`sfuq.planetrun` and :mod:`sfuq.analyses.shapley`; they are to move here, each with its
-study-table schema and the columns it stores.
+A run kind (:class:`sfuq.runs.base.RunKind`) owns one table of a study file: the keys it
+accepts and their reference, the configuration it is read into, the sample matrix the engine
+evaluates (:class:`sfuq.runs.base.RunPlan`), the tables it stores and its fixed seed index.
+The study reader, the engine, the report and the comparison loop over
+:func:`sfuq.runs.base.run_kinds` (in seed-index order) and never name a kind.
 
-The modules of this package import the model's parameters, the priors, the samplers and the
-study's records; never the analyses or the report.
+The built-in kinds, imported here (each registers itself), with their seed indices:
+
+========================  ====  =========================================================
+``ceiling``               0     :mod:`sfuq.runs.ceiling`
+``sobol``                 1     :mod:`sfuq.runs.sobol`
+``map``                   2     :mod:`sfuq.runs.map`
+``sensitivity_map``       3     :mod:`sfuq.runs.sensitivity_map`
+``planets``               4     :mod:`sfuq.runs.planets`
+``frontier``              5     :mod:`sfuq.runs.frontier`
+``shapley``               6     :mod:`sfuq.runs.shapley`
+========================  ====  =========================================================
+
+A new kind is one more module that calls :func:`sfuq.runs.base.register`, listed here (or
+registered by the code that uses it, as the tests' toy kind is).
 """
+
+from __future__ import annotations
+
+# the built-in kinds: importing a module registers its kind
+from . import (  # noqa: F401
+    ceiling,
+    frontier,
+    map,
+    planets,
+    sensitivity_map,
+    shapley,
+    sobol,
+)
+from .base import RunKind, RunPlan, register, run_kind, run_kinds, run_names, unregister
+
+__all__ = ["RunKind", "RunPlan", "register", "run_kind", "run_kinds", "run_names",
+           "unregister"]

@@ -1,9 +1,14 @@
-"""Technology frontiers: the sample matrix of a study's ``frontier`` run.
+"""The ``[frontier]`` run: technology frontiers, the ceiling over a grid of two parameters.
 
-A frontier (:class:`sfuq.study.Frontier`) asks what two parameters - say ``isp_lower`` [s] and
-``structural_fraction`` [-] - would have to be for the ceiling to reach a target planet mass: the
-ceiling is found on every point of an (x, y) grid at the frontier's pressures, and the report
-draws its contours (:mod:`sfuq.analyses.frontier`).
+A study holds one ``[frontier]`` table or several ``[[frontier]]``; they are evaluated together
+as one run, whose sample matrix is every frontier's grid (times its samples of the other
+parameters, with ``others = "priors"``; see :func:`design`), each row's ceiling
+found at every pressure some frontier asks for (the ``ceilings`` table).
+
+A frontier (:class:`sfuq.runs.frontier.Frontier`) asks what two parameters - say
+``isp_lower`` [s] and ``structural_fraction`` [-] - would have to be for the ceiling to reach a
+target planet mass: the ceiling is found on every point of an (x, y) grid at the frontier's
+pressures, and the report draws its contours (:mod:`sfuq.analyses.frontier`).
 
 The parameters off the grid are held at
 
@@ -23,23 +28,388 @@ order of :data:`sfuq.params.PARAMETERS`; every other parameter is nominal. The d
 ``f`` come from child ``f`` of the run's generator, so adding a frontier at the end of a study
 leaves the draws of the others unchanged.
 
-Depends on :mod:`sfuq.params`, :mod:`sfuq.priors`, :mod:`sfuq.sampling` and the run's record in
-:mod:`sfuq.study`. Values are in the units of :data:`sfuq.params.PARAMETERS` (SI, as the model
-takes them).
+Depends on :mod:`sfuq.params`, :mod:`sfuq.priors`, :mod:`sfuq.sampling` and the study-file
+reader. Values are in the units of :data:`sfuq.params.PARAMETERS` (SI, as the model takes them).
 """
 
 from __future__ import annotations
 
-from typing import Any
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, NamedTuple
 
 import numpy as np
 
+from ..conventions import MAX_SAMPLE_BYTES, KeySpec, human_bytes
+from ..errors import InputFileError
 from ..params import PARAMETERS
 from ..priors import PriorSet
+from ..reader import TableReader
 from ..sampling import sample
-from ..study import Frontier, FrontierRun
+from .base import RunKind, RunPlan, register
+from .common import BAR, GRID_SAMPLERS, MASSES, NAME_RE
 
-__all__ = ["design", "frontier_columns", "layout"]
+__all__ = ["AXIS_KEYS", "FRONTIER_LEVELS", "FRONTIER_OTHERS", "Frontier", "FrontierAxis",
+           "FrontierKind", "FrontierRun", "KEYS", "design", "frontier_columns", "layout"]
+
+FRONTIER_OTHERS = ("nominal", "priors")
+"""What a frontier holds the parameters off its grid at: the paper's nominal values, or a
+sample of the study's priors at every grid point."""
+
+FRONTIER_LEVELS = (8.0, 10.0, 11.5, 15.0, 20.0)
+"""Default contour levels of a frontier [Earth masses]: 8 (about the mass of the large rocky
+planets found so far), Hippke's 10, the paper's 11.5 and two beyond."""
+
+KEYS = {
+    "name": KeySpec("string", '"<x parameter>-<y parameter>"',
+                    "letters, digits, _ . -; one per frontier", "the frontier's name"),
+    "x": KeySpec("table", "required", "see frontier axes", "the first grid parameter"),
+    "y": KeySpec("table", "required", "see frontier axes",
+                 "the second grid parameter (another one)"),
+    "pressures": KeySpec("list of numbers", "required", "non-empty, each >= 0",
+                         "surface pressures at which the ceiling is found", BAR),
+    "others": KeySpec("string", '"nominal"', ", ".join(FRONTIER_OTHERS),
+                      "the parameters off the grid: the paper's values, or a sample of "
+                      "the study's priors at every grid point"),
+    "samples_per_point": KeySpec("integer", "64", '>= 1; only with others = "priors"',
+                                 "samples of the other parameters per grid point", "-"),
+    "sampler": KeySpec("string", '"sobol"', ", ".join(GRID_SAMPLERS)
+                       + '; only with others = "priors"', "how they are sampled"),
+    "levels": KeySpec("list of numbers", str(list(FRONTIER_LEVELS)),
+                      "increasing, each > 0", "contour levels of the figure", MASSES),
+}
+"""The keys of a ``[frontier]`` table (or of each ``[[frontier]]``)."""
+
+AXIS_KEYS = {
+    "parameter": KeySpec("string", "required", "a model parameter",
+                         "the parameter varied along the axis"),
+    "start": KeySpec("number", "required without values", "in the parameter's domain",
+                     "first value", "unit of the parameter"),
+    "stop": KeySpec("number", "required without values", "> start, in the domain",
+                    "last value", "unit of the parameter"),
+    "num": KeySpec("integer", "required without values", ">= 2", "number of values", "-"),
+    "spacing": KeySpec("string", '"linear"', "linear, log", "even steps or even ratios"),
+    "values": KeySpec("list of numbers", "absent", "strictly increasing, >= 2, in the domain",
+                      "the values themselves, instead of start, stop, num",
+                      "unit of the parameter"),
+}
+"""The keys of a frontier axis (the tables ``x`` and ``y``)."""
+
+
+@dataclass(frozen=True)
+class FrontierAxis:
+    """One axis of a frontier grid.
+
+    Attributes
+    ----------
+    parameter : str
+        A :class:`sfuq.params.Params` field.
+    values : tuple of float
+        Grid values, increasing [unit of the parameter].
+    spacing : str
+        ``linear``, ``log`` (from start, stop, num) or ``list`` (given values); sets the axis
+        scale of the figure.
+    """
+
+    parameter: str
+    values: tuple[float, ...]
+    spacing: str = "linear"
+
+    def config(self) -> dict[str, Any]:
+        return {"parameter": self.parameter, "values": list(self.values),
+                "spacing": self.spacing}
+
+
+@dataclass(frozen=True)
+class Frontier:
+    """A technology frontier: the ceiling over a grid of two parameters.
+
+    Attributes
+    ----------
+    name : str
+        Name in the tables and figure files.
+    x, y : FrontierAxis
+        The two grid axes (different parameters).
+    pressures : tuple of float
+        Surface pressures [bar].
+    others : str
+        ``nominal`` (every parameter off the grid at the paper's value) or ``priors`` (per grid
+        point, ``samples_per_point`` draws of the study's priors for the parameters off the
+        grid; the same draws at every point).
+    samples_per_point : int
+        Draws of the other parameters per grid point (1 for ``nominal``).
+    sampler : str
+        Sampler of those draws (``mc``, ``lhs`` or ``sobol``).
+    levels : tuple of float
+        Contour levels [Earth masses], increasing.
+    key : str
+        Its table as written in the study file (``frontier`` or ``frontier[i]``), for messages.
+    """
+
+    name: str
+    x: FrontierAxis
+    y: FrontierAxis
+    pressures: tuple[float, ...]
+    others: str = "nominal"
+    samples_per_point: int = 1
+    sampler: str = "sobol"
+    levels: tuple[float, ...] = FRONTIER_LEVELS
+    key: str = field(default="frontier", compare=False)
+
+    @property
+    def points(self) -> int:
+        """Grid points (x values times y values)."""
+        return len(self.x.values) * len(self.y.values)
+
+    @property
+    def rows(self) -> int:
+        """Rows of the sample matrix: grid points times samples per point."""
+        return self.points * self.samples_per_point
+
+    def config(self) -> dict[str, Any]:
+        cfg = {"name": self.name, "x": self.x.config(), "y": self.y.config(),
+               "pressures": list(self.pressures), "others": self.others,
+               "levels": list(self.levels)}
+        if self.others == "priors":
+            cfg.update(samples_per_point=self.samples_per_point, sampler=self.sampler)
+        return cfg
+
+
+@dataclass(frozen=True)
+class FrontierRun:
+    """The study's frontiers, evaluated together as one run (ceilings only).
+
+    Attributes
+    ----------
+    frontiers : tuple of Frontier
+        In file order; names are unique.
+    """
+
+    frontiers: tuple[Frontier, ...]
+    keep_points: bool = True
+
+    sampler = "grid"
+
+    @property
+    def samples(self) -> int:
+        """Rows of the run's sample matrix (every frontier's grid times its samples)."""
+        return sum(f.rows for f in self.frontiers)
+
+    @property
+    def pressures(self) -> tuple[float, ...]:
+        """Every pressure some frontier asks for, increasing [bar] (each row is evaluated at
+        all of them)."""
+        return tuple(sorted({p for f in self.frontiers for p in f.pressures}))
+
+    def config(self) -> dict[str, Any]:
+        """JSON-ready description (stored in the manifest)."""
+        return {"sampler": self.sampler, "samples": self.samples,
+                "frontiers": [f.config() for f in self.frontiers]}
+
+    def check_size(self, path: Path, columns: int) -> None:
+        """Refuse a sample matrix too large to hold (:data:`sfuq.conventions.MAX_SAMPLE_BYTES`),
+        naming the keys of the file that set its rows: the largest frontier's axes and samples
+        per point, or ``frontier`` when only the frontiers together are too large."""
+        big = max(self.frontiers, key=lambda f: f.rows)
+        factors = _frontier_factors(
+            big.key, len(big.x.values), f"{big.key}.x.{_axis_count_key(big.x)}",
+            len(big.y.values), f"{big.key}.y.{_axis_count_key(big.y)}",
+            big.samples_per_point, big.others)
+        others = self.samples - big.rows
+        if others:  # the other frontiers' rows
+            factors = [(self.samples, "frontier")]
+        _check_rows(path, factors, columns, lower="the frontiers' grids" if others else None)
+
+
+class AxisPlan(NamedTuple):
+    """A frontier axis read but not yet built: its parameter, how many values it will have,
+    the key as written that says so (``frontier.x.num`` or ``frontier.x.values``), and the
+    function that builds it (after the grid's size is checked)."""
+
+    parameter: str
+    count: int
+    key: str
+    build: Callable[[], FrontierAxis]
+
+
+def _axis(path: Path, key: str, v: Any) -> AxisPlan:
+    """One frontier axis: {parameter, start, stop, num, spacing} or {parameter, values}."""
+    if not isinstance(v, Mapping):
+        raise InputFileError(path, key, "expected a table {parameter, start, stop, num, "
+                             f"spacing}} or {{parameter, values}}, got {v!r}")
+    a = TableReader(path, v, key, tuple(AXIS_KEYS))
+    name = a.string("parameter")
+    if name not in PARAMETERS:
+        a.fail("parameter", f"{name!r} is not a model parameter; valid: "
+               f"{', '.join(PARAMETERS)}")
+    spec = PARAMETERS[name]
+    if a.has("values"):
+        extra = [k for k in ("start", "stop", "num", "spacing") if a.has(k)]
+        if extra:
+            a.fail(extra[0], "give either values or start, stop, num (and spacing), not both")
+        raw = a.get("values")
+        if not isinstance(raw, list) or not raw:
+            a.fail("values", f"expected a non-empty list of numbers, got {raw!r}")
+        given = [a.number("values", x) for x in raw]
+        if any(b <= c for c, b in zip(given, given[1:], strict=False)):
+            a.fail("values", f"must increase strictly, got {given}")
+        spacing, count = "list", len(given)
+    else:
+        start = a.number("start", a.get("start"))
+        stop = a.number("stop", a.get("stop"))
+        count = a.integer("num", minimum=2)
+        spacing = a.string("spacing", "linear", choices=("linear", "log"))
+        if not stop > start:
+            a.fail("stop", f"must exceed start = {start:g}, got {stop:g}")
+        if spacing == "log" and not start > 0:
+            a.fail("start", f"log spacing needs start > 0, got {start:g}")
+
+    def build() -> FrontierAxis:
+        values = given if spacing == "list" else (
+            np.geomspace(start, stop, count) if spacing == "log"
+            else np.linspace(start, stop, count)).tolist()
+        bad = [x for x in values if not spec.contains(np.array(x))]
+        if bad:
+            where = "values" if spacing == "list" else (
+                "start" if bad[0] == values[0] else "stop")
+            a.fail(where, f"{bad[0]:g} is outside the domain of {name}, {spec.domain}"
+                   f"{' (integers)' if spec.integer else ''} [{spec.unit}]")
+        if len(values) < 2:
+            a.fail("values", "a frontier axis needs at least two values")
+        return FrontierAxis(name, tuple(float(x) for x in values), spacing)
+
+    return AxisPlan(name, count, a.key("values" if spacing == "list" else "num"), build)
+
+
+def _axis_count_key(axis: FrontierAxis) -> str:
+    """The key that sets how many values a frontier axis has: ``values`` or ``num``."""
+    return "values" if axis.spacing == "list" else "num"
+
+
+def _frontier_factors(prefix: str, nx: int, x_key: str, ny: int, y_key: str,
+                      spp: int, others: str) -> list[tuple[int, str]]:
+    """The factors of a frontier's rows (values on x, on y, samples per point), each with the
+    key as written in the file that sets it."""
+    factors = [(nx, x_key), (ny, y_key)]
+    if others == "priors":
+        factors.append((spp, f"{prefix}.samples_per_point"))
+    return factors
+
+
+def _check_rows(path: Path, factors: list[tuple[int, str]], columns: int,
+                lower: str | None = None) -> None:
+    """Refuse a sample matrix of ``prod(factors)`` rows x ``columns`` values above
+    :data:`sfuq.conventions.MAX_SAMPLE_BYTES`, naming the key as written of its largest factor
+    (``factors``: (count, key) pairs)."""
+    rows = math.prod(n for n, _ in factors)
+    need = rows * columns * 8
+    if need <= MAX_SAMPLE_BYTES:
+        return
+    key = max(factors, key=lambda f: f[0])[1]
+    shown = " x ".join(f"{m} ({k})" for m, k in factors)
+    raise InputFileError(
+        path, key, f"a sample matrix of {shown} = {rows} rows x {columns} values, "
+        f"which needs {human_bytes(need)} (about {human_bytes(3 * need)} while it is drawn and "
+        f"stored); the limit is {human_bytes(MAX_SAMPLE_BYTES)}: lower {lower or key} or split "
+        "the study into several")
+
+
+def _parse_frontier(path: Path, table: Any, priors: PriorSet) -> FrontierRun:
+    """``[frontier]`` (one frontier) or ``[[frontier]]`` (several)."""
+    tables = table if isinstance(table, list) else [table]
+    if not tables:
+        raise InputFileError(path, "frontier", "empty list: give at least one frontier")
+    frontiers: list[Frontier] = []
+    for i, t in enumerate(tables):
+        prefix = "frontier" if not isinstance(table, list) else f"frontier[{i}]"
+        r = TableReader(path, t, prefix, tuple(KEYS))
+        xp = _axis(path, r.key("x"), r.get("x"))
+        yp = _axis(path, r.key("y"), r.get("y"))
+        if xp.parameter == yp.parameter:
+            r.fail("y", f"x and y are both {xp.parameter!r}: give two different parameters")
+        name = r.string("name", f"{xp.parameter}-{yp.parameter}")
+        if not NAME_RE.match(name):
+            r.fail("name", f"{name!r} is not usable in a file name (letters, digits, _ . -)")
+        if any(f.name == name for f in frontiers):
+            r.fail("name", f"{name!r} names two frontiers: give each its own name")
+        pressures = r.numbers("pressures")
+        others = r.string("others", "nominal", choices=FRONTIER_OTHERS)
+        if others == "priors":
+            spp = r.integer("samples_per_point", 64, minimum=1)
+            sampler = r.string("sampler", "sobol", choices=GRID_SAMPLERS)
+            _refuse_grid_correlations(r, priors, (xp.parameter, yp.parameter))
+        else:
+            for k in ("samples_per_point", "sampler"):
+                if r.has(k):
+                    r.fail(k, 'only with others = "priors" (the nominal frontier has one '
+                           "point per grid point)")
+            spp, sampler = 1, "sobol"
+        # the grid's size before anything of that size exists
+        _check_rows(path, _frontier_factors(prefix, xp.count, xp.key, yp.count, yp.key,
+                                            spp, others), max(1, priors.dimension))
+        x, y = xp.build(), yp.build()
+        levels = r.numbers("levels", list(FRONTIER_LEVELS), positive=True)
+        if any(b <= a for a, b in zip(levels, levels[1:], strict=False)):
+            r.fail("levels", f"must increase strictly, got {list(levels)} [Earth masses]")
+        frontiers.append(Frontier(name, x, y, pressures, others, spp, sampler, levels,
+                                  key=prefix))
+    return FrontierRun(tuple(frontiers))
+
+
+def _refuse_grid_correlations(r: TableReader, priors: PriorSet, grid: tuple[str, str]) -> None:
+    """A frontier draws the parameters off its grid from their joint prior, which leaves out
+    their dependence on the grid's parameters: refuse priors that correlate the two."""
+    if priors.correlation is None:
+        return
+    pairs = [f"{a} ~ {b}" for a, b, rho in priors.correlation.pairs
+             if rho != 0.0 and ((a in grid) != (b in grid))]
+    if pairs:
+        r.fail("others", f"the priors correlate {', '.join(pairs)}: a grid parameter with one "
+               "the frontier draws, which would need draws conditional on every grid point; "
+               'use others = "nominal" or priors without those pairs')
+
+
+class FrontierKind(RunKind):
+    """The ``[frontier]`` run kind (ceilings only; its size is its grids', so
+    ``--samples`` leaves it as it is)."""
+
+    name = "frontier"
+    seed_index = 5
+    table_spec = KeySpec("table, or array of tables [[frontier]]", "absent",
+                         "see [frontier]", "technology frontiers: the ceiling over a grid of "
+                         "two parameters")
+    keys = {"frontier": KEYS, "frontier.axis": AXIS_KEYS}
+    tables = ("ceilings",)
+    label = "grid rows"
+    plural = "the technology frontiers"
+    config_class = FrontierRun
+
+    def parse(self, path: Path, table: Any, priors: PriorSet) -> FrontierRun:
+        return _parse_frontier(path, table, priors)
+
+    def plan(self, study, config: FrontierRun, rng: np.random.Generator) -> RunPlan:
+
+        info: dict[str, Any] = {"sampler": config.sampler, "samples": config.samples}
+        values, names = design(config, study.priors, rng=rng)
+        pressures = np.array(config.pressures, dtype=float)
+        info.update(pressures=[float(v) for v in pressures], names=list(names),
+                    frontiers=layout(config, study.priors))
+        # every parameter a row sets is a column; the others are nominal
+        return RunPlan(self.name, values, None, pressures, info, names=names, fixed={})
+
+    def with_samples(self, config: FrontierRun, n: int) -> FrontierRun:
+        """The run as it is: its size is its grids'."""
+        return config
+
+
+register(FrontierKind())
+
+
+# ---------------------------------------------------------------------------------------------
+# The design: every frontier's grid as one sample matrix
+
 
 
 def frontier_columns(run: FrontierRun, priors: PriorSet) -> tuple[str, ...]:

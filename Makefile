@@ -33,8 +33,12 @@ report: $(STAMP)
 reproduce: $(STAMP)
 	$(VENV)/bin/sfuq reproduce --out reports/paper
 
+# two test processes, each taking whole files (module fixtures computed once, the examples of a
+# docs page kept together): under 2 minutes on 2 cores. TEST_JOBS=0 runs the suite serially
+TEST_JOBS ?= 2
+
 test: $(STAMP)
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n $(TEST_JOBS) --dist loadfile
 
 $(STAMP_MIN): pyproject.toml tools/min_requirements.py
 	rm -rf $(VENV_MIN)

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import math
+import shutil
 import warnings
 
 import numpy as np
@@ -383,7 +384,7 @@ def test_sections_start_after_the_sections_they_read():
         execution_order([first, late])
 
 
-def test_reductions_only_report_has_every_table_and_figure(tmp_path):
+def test_reductions_only_report_has_every_table_and_figure(smoke, tmp_path):
     text = open(SMOKE).read()
     for section in ("[ceiling]", "[sobol]", "[map]", "[sensitivity_map]", "[shapley]"):
         text = text.replace(section, f"{section}\nkeep_points = false")
@@ -396,8 +397,8 @@ def test_reductions_only_report_has_every_table_and_figure(tmp_path):
     # a frontier run is small and always keeps its ceilings
     assert not [f for f in (tmp_path / "only").glob("runs/*/chunk-*.parquet")
                 if f.parent.name != "frontier"]
-    full = load_study(SMOKE).with_samples(32)
-    run_study(full, tmp_path / "full", quiet=True)
+    # the same study with its points kept: the module's run, copied since the report writes there
+    shutil.copytree(smoke, tmp_path / "full")
     ra = build_report(tmp_path / "only", figures=True, n_jobs=2, n_boot=50)
     build_report(tmp_path / "full", figures=True, n_jobs=2, n_boot=50)
     assert not ra["failures"]

@@ -7,6 +7,7 @@ import hashlib
 import io
 import json
 import re
+import shutil
 
 import numpy as np
 import pandas as pd
@@ -392,14 +393,26 @@ def test_report_sensitivity_map_section(tmp_path):
     assert "search range from the manifest" in md
 
 
-def test_a_report_with_workers_leaves_joblib_usable(tmp_path):
+@pytest.fixture(scope="module")
+def smoke8(tmp_path_factory):
+    """The smoke study at 8 samples, run once: the tests below report on copies of it (a report
+    writes into the results directory)."""
+    from sfuq.runner import run_study
+    from sfuq.study import load_study
+
+    out = tmp_path_factory.mktemp("smoke8") / "out"
+    run_study(load_study("studies/smoke.toml").with_samples(8), out, quiet=True)
+    return out
+
+
+def test_a_report_with_workers_leaves_joblib_usable(smoke8, tmp_path):
     """The report's worker processes are joblib's kind of loky executor, so that a study run
     with n_jobs > 1 in the same process afterwards reuses or replaces them instead of failing."""
     from sfuq.runner import run_study
     from sfuq.study import load_study
 
     study = load_study("studies/smoke.toml").with_samples(8)
-    run_study(study, tmp_path / "a", quiet=True)
+    shutil.copytree(smoke8, tmp_path / "a")
     assert not build_report(tmp_path / "a", figures=False, n_jobs=2)["failures"]
     m = run_study(study, tmp_path / "b", n_jobs=2, quiet=True)
     assert m["status"] == "complete" and m["backend"]["name"] == "loky"
@@ -422,7 +435,7 @@ def test_the_help_of_report_and_compare_shows_the_defaults_the_analyses_use():
     assert "[analyses] n_boot, else 1000" in helps["report"]["n_boot"]
 
 
-def test_the_report_stops_the_workers_it_started(tmp_path):
+def test_the_report_stops_the_workers_it_started(smoke8, tmp_path):
     """Run from a single-threaded process (as the command line is), the report forks its
     worker processes (on Linux) and they are gone when it returns, so that they hold neither
     memory nor the results directory's lock. In a fresh interpreter, since this one may hold
@@ -430,10 +443,7 @@ def test_the_report_stops_the_workers_it_started(tmp_path):
     import subprocess
     import sys
 
-    from sfuq.runner import run_study
-    from sfuq.study import load_study
-
-    run_study(load_study("studies/smoke.toml").with_samples(8), tmp_path / "a", quiet=True)
+    shutil.copytree(smoke8, tmp_path / "a")
     code = f"""
 import sys, threading, psutil
 from concurrent.futures import ProcessPoolExecutor

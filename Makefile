@@ -33,8 +33,8 @@ report: $(STAMP)
 reproduce: $(STAMP)
 	$(VENV)/bin/sfuq reproduce --out reports/paper
 
-# two test processes, each taking whole files (module fixtures computed once, the examples of a
-# docs page kept together): under 2 minutes on 2 cores. TEST_JOBS=0 runs the suite serially
+# two test processes (pytest-xdist), each taking whole files: a module's study runs are computed
+# once, the examples of a docs page (one namespace) stay together. TEST_JOBS=0: serially
 TEST_JOBS ?= 2
 
 test: $(STAMP)

@@ -33,8 +33,12 @@ report: $(STAMP)
 reproduce: $(STAMP)
 	$(VENV)/bin/sfuq reproduce --out reports/paper
 
+# two test processes (pytest-xdist), each taking whole files: a module's study runs are computed
+# once, the examples of a docs page (one namespace) stay together. TEST_JOBS=0: serially
+TEST_JOBS ?= 2
+
 test: $(STAMP)
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n $(TEST_JOBS) --dist loadfile
 
 $(STAMP_MIN): pyproject.toml tools/min_requirements.py
 	rm -rf $(VENV_MIN)

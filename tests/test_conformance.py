@@ -122,7 +122,7 @@ def differences(a: Any, b: Any, rtol: float = 0.0, path: Path_ = ()) -> list[tup
 
     Walks dicts, lists, tuples, numpy arrays and scalars, pandas objects (frames, series,
     indexes, extension arrays, and their ``attrs``), dataclasses and plain objects (their
-    ``vars``, e.g. the sketches of :mod:`sfuq.sketch`). Exact: types, keys, dtypes and shapes
+    ``vars``, e.g. the sketches of :mod:`sfuq.stats.sketch`). Exact: types, keys, dtypes and shapes
     must match, NaN equals NaN; with ``rtol`` > 0 floating-point values may differ by that
     relative amount (everything else stays exact).
     """
@@ -196,7 +196,7 @@ def assert_same(a: Any, b: Any, rtol: float = 0.0, what: str = "") -> None:
 
 def test_differences_finds_what_differs_and_nothing_else():
     """The comparison itself: NaN-aware, exact, through every container a state uses."""
-    from sfuq.sketch import LogHistogram
+    from sfuq.stats.sketch import LogHistogram
 
     h = LogHistogram.from_values([1.0, 2.0, np.inf], [0, 1, 1], 2, 1e-3)
     state = {"n": np.array([1, 2]), "x": [np.array([np.nan, 1.0]), (3, "a")],

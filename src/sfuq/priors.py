@@ -97,7 +97,10 @@ __all__ = [
     "Prior",
     "PriorSet",
     "apply_overrides",
+    "check_args",
+    "freeze",
     "load_priors",
+    "support",
     "parse_overrides",
     "parse_priors",
     "resolve_prior_file",
@@ -214,7 +217,7 @@ class Prior:
     @property
     def support(self) -> tuple[float, float, bool, bool]:
         """``(low, high, low_closed, high_closed)``: the interval the values can take."""
-        return _support(self.dist, self.args)
+        return support(self.dist, self.args)
 
     def ppf(self, u: np.ndarray) -> np.ndarray:
         """Inverse CDF.
@@ -506,7 +509,9 @@ class PriorSet:
 # Building and checking one prior
 
 
-def _support(dist: str, a: Mapping[str, float]) -> tuple[float, float, bool, bool]:
+def support(dist: str, a: Mapping[str, float]) -> tuple[float, float, bool, bool]:
+    """The support of distribution ``dist`` with arguments ``a``: (low, high, whether low is
+    attained, whether high is), in the parameter's unit."""
     inf = math.inf
     if dist == "fixed":
         return a["value"], a["value"], True, True
@@ -518,7 +523,9 @@ def _support(dist: str, a: Mapping[str, float]) -> tuple[float, float, bool, boo
     return lo, hi, math.isfinite(lo), math.isfinite(hi)
 
 
-def _freeze(dist: str, a: Mapping[str, float]):
+def freeze(dist: str, a: Mapping[str, float]):
+    """The frozen :mod:`scipy.stats` distribution of ``dist`` with arguments ``a`` (None for
+    ``fixed``); the arguments must have passed :func:`check_args`."""
     if dist == "uniform":
         return stats.uniform(loc=a["low"], scale=a["high"] - a["low"])
     if dist == "loguniform":
@@ -538,7 +545,7 @@ def _freeze(dist: str, a: Mapping[str, float]):
     return None  # fixed
 
 
-def _check_args(dist: str, a: Mapping[str, float]) -> str | None:
+def check_args(dist: str, a: Mapping[str, float]) -> str | None:
     """The problem with the arguments of a distribution, or None."""
     for k, v in a.items():
         infinite_ok = dist == "truncnorm" and k in ("low", "high")
@@ -577,7 +584,7 @@ def _endpoint_ok(x: float, closed: bool, bound: float, bound_open: bool, side: s
 
 def _check_domain(name: str, dist: str, a: Mapping[str, float]) -> str | None:
     spec = PARAMETERS[name]
-    lo, hi, lo_closed, hi_closed = _support(dist, a)
+    lo, hi, lo_closed, hi_closed = support(dist, a)
     if dist == "fixed":
         if not bool(spec.contains(lo)):
             kind = " (an integer)" if spec.integer else ""
@@ -671,10 +678,10 @@ def _parse_prior(path: Path | str, name: str, table: Any) -> Prior:
     note = table.get("note", "")
     if not isinstance(note, str):
         raise InputFileError(path, f"{name}.note", f"expected a string, got {note!r}")
-    problem = _check_args(dist, args) or _check_domain(name, dist, args)
+    problem = check_args(dist, args) or _check_domain(name, dist, args)
     if problem:
         raise InputFileError(path, name, problem)
-    return Prior(name, dist, args, table["unit"], table["source"], note, _freeze(dist, args))
+    return Prior(name, dist, args, table["unit"], table["source"], note, freeze(dist, args))
 
 
 # ---------------------------------------------------------------------------------------------

@@ -59,6 +59,7 @@ from ..catalog import read_catalog
 from ..conventions import KeySpec
 from ..inputfiles import resolve_input
 from ..measurements import MEASUREMENT_COLUMNS, sample_planet, uncertain_columns
+from ..priors import DISTRIBUTIONS, check_args, freeze, support
 from ..reader import TableReader
 from .base import RunKind, RunPlan, register
 from .common import (
@@ -160,8 +161,6 @@ def parse_surface_pressure(value: Any, fail) -> SurfacePressure:
         ``fail(key_suffix, problem)`` raises the caller's one-line error (the suffix is ``""``
         or ``".<argument>"``).
     """
-    from ..priors import DISTRIBUTIONS, _check_args, _freeze, _support
-
     if isinstance(value, bool) or not isinstance(value, (int, float, Mapping)):
         fail("", f"expected a pressure [bar] or a table {{dist = ..., ...}}, got {value!r}")
     if not isinstance(value, Mapping):
@@ -185,14 +184,14 @@ def parse_surface_pressure(value: Any, fail) -> SurfacePressure:
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             fail(f".{k}", f"expected a number [bar], got {v!r}")
         args[k] = float(v)
-    problem = _check_args(dist, args)
+    problem = check_args(dist, args)
     if problem:
         fail("", problem)
-    low, high, _, _ = _support(dist, args)
+    low, high, _, _ = support(dist, args)
     if low < 0.0:
         fail("", f"the support [{low:g}, {high:g}] of {dist} leaves [0, inf) [bar]: a surface "
                  "pressure is >= 0")
-    return SurfacePressure(dist, args, _freeze(dist, args))
+    return SurfacePressure(dist, args, freeze(dist, args))
 
 
 @dataclass(frozen=True)

@@ -138,7 +138,7 @@ def test_an_internal_error_is_reported_as_a_bug_not_as_a_user_error(sfuq_cli, mo
     """Only an SfuqError (or an OSError) is the user's to fix; any other exception, a plain
     ValueError included, is a bug: exit status 1, a short message that says so, and the
     traceback with --debug."""
-    from sfuq.commands import solve as solve_command
+    from sfuq.commands import solve_command
 
     def broken(*args, **kwargs):
         raise exc

@@ -196,8 +196,8 @@ def refused_small(refused, argv, *fragments, peak: int = 256 << 20) -> str:
     """``refused`` with the peak of the memory Python and numpy allocated during the call
     below ``peak`` [bytes] (the sizes refused here would take gigabytes): the size was
     refused before anything of that size existed."""
-    import sfuq.commands.run  # noqa: F401 - imported before tracing: modules are not the
-    import sfuq.commands.solve  # noqa: F401 - allocations measured
+    import sfuq.commands.run_command  # noqa: F401 - imported before tracing: modules are not the
+    import sfuq.commands.solve_command  # noqa: F401 - allocations measured
     import sfuq.probability  # noqa: F401
     import sfuq.runner  # noqa: F401
 

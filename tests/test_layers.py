@@ -302,7 +302,7 @@ def test_the_graph_reads_every_module_and_resolves_imports():
     ``from pkg import module`` is an import of the module."""
     mods = graph()
     assert {f"{PACKAGE}.model", f"{PACKAGE}.analyses", f"{PACKAGE}.analyses.base",
-            f"{PACKAGE}.commands.run"} <= set(mods)
+            f"{PACKAGE}.commands.run_command"} <= set(mods)
     assert f"{PACKAGE}._kernel" in mods[f"{PACKAGE}.model"].imports
     assert f"{PACKAGE}.analyses.spread" in mods[f"{PACKAGE}.analyses"].imports  # from . import
     assert f"{PACKAGE}.errors" in mods[f"{PACKAGE}.analyses.base"].imports  # from ..errors
@@ -356,9 +356,6 @@ def test_no_function_outside_the_kernel_is_too_long():
                             [f"{n}: {k} lines" for n, k in found])
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
-    "today: 8 twins: spread, maps, boundaries, frontier and shapley at the top of the package "
-    "and under analyses/; compare, priors and report at the top and under commands/"))
 def test_no_module_name_at_the_top_and_in_a_subpackage():
     found = twins()
     assert not found, _show("twin modules", found)

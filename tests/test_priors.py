@@ -64,9 +64,9 @@ def test_distribution_matches_scipy(tmp_path, name, dist, args, ref):
 def test_normal_family_matches_scipy_and_is_rejected_on_bounded_parameters():
     # every parameter is bounded below, so a plain normal is always rejected (see the hint
     # test below); the family itself is scipy's norm
-    from sfuq.priors import _freeze
+    from sfuq.priors import freeze
 
-    np.testing.assert_allclose(_freeze("normal", {"mean": 1.5, "std": 0.1}).ppf(Q),
+    np.testing.assert_allclose(freeze("normal", {"mean": 1.5, "std": 0.1}).ppf(Q),
                                stats.norm(1.5, 0.1).ppf(Q), rtol=1e-12)
     data = {"thrust_to_weight": {"dist": "normal", "mean": 1.5, "std": 0.1, "unit": "-",
                                  "source": "t"}}
@@ -471,7 +471,7 @@ def test_relaxation_hint_agrees_with_the_eigenvalues(tmp_path):
 
 def cli(argv):
     from sfuq.cli import _Parser
-    from sfuq.commands import priors as cmd
+    from sfuq.commands import priors_command as cmd
 
     parser = _Parser(prog="sfuq")
     cmd.register(parser.add_subparsers(dest="command", parser_class=_Parser))
@@ -491,7 +491,7 @@ def test_cli_show_prints_table_and_writes_png(tmp_path, capsys):
 def test_cli_show_draws_the_pair_plot_of_correlated_priors(tmp_path, capsys):
     from scipy import stats
 
-    from sfuq.commands.priors import PAIR_SAMPLES, correlation_sample
+    from sfuq.commands.priors_command import PAIR_SAMPLES, correlation_sample
 
     out = tmp_path / "c.png"
     assert cli(["priors", "show", str(ROOT / "priors" / "correlated.toml"), "--out", str(out)]) == 0
@@ -521,7 +521,7 @@ def test_cli_check(tmp_path, capsys):
 
 def test_cli_parser_is_argparse():
     # the subcommand registers with any argparse subparsers object
-    from sfuq.commands import priors as cmd
+    from sfuq.commands import priors_command as cmd
 
     parser = argparse.ArgumentParser()
     cmd.register(parser.add_subparsers())

@@ -306,7 +306,7 @@ def _cli_available() -> bool:
 
     try:
         for name in cli.COMMANDS:
-            importlib.import_module(f"sfuq.commands.{name}")
+            importlib.import_module(f"sfuq.commands.{name}_command")
     except ImportError:
         return False
     return True
@@ -315,7 +315,7 @@ def _cli_available() -> bool:
 def test_report_command(tmp_path, capsys):
     import argparse
 
-    from sfuq.commands import report as command
+    from sfuq.commands import report_command as command
 
     pytest.importorskip("sfuq.results")
     assert "report" in cli.COMMANDS

@@ -352,7 +352,7 @@ def test_load_errors_name_the_problem(reference, tmp_path):
 
 def cli(argv):
     from sfuq.cli import _Parser
-    from sfuq.commands import run as cmd
+    from sfuq.commands import run_command as cmd
 
     parser = _Parser(prog="sfuq")
     cmd.register(parser.add_subparsers(dest="command", parser_class=_Parser))

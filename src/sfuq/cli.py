@@ -1,6 +1,6 @@
 """The ``sfuq`` command line.
 
-Each subcommand lives in :mod:`sfuq.commands.<name>` and provides ``register(subparsers)``,
+Each subcommand lives in :mod:`sfuq.commands.<name>_command` and provides ``register(subparsers)``,
 which adds its parser and sets ``func`` to a callable taking the parsed arguments and returning
 an exit status.
 
@@ -55,7 +55,7 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
     for name in COMMANDS if only is None else (only,):
-        importlib.import_module(f"sfuq.commands.{name}").register(sub)
+        importlib.import_module(f"sfuq.commands.{name}_command").register(sub)
     return parser
 
 

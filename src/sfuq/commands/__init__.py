@@ -1,4 +1,6 @@
-"""Subcommands of the sfuq command line (one module each, see sfuq.cli)."""
+"""Subcommands of the sfuq command line: one module each, ``<command>_command.py`` (so that no
+module here shares its name with the module of the package it drives, e.g. :mod:`sfuq.report`),
+loaded by :mod:`sfuq.cli` only for the command that runs."""
 
 from __future__ import annotations
 

@@ -18,9 +18,8 @@ RULES: tuple[tuple[str, Callable[[str, str], bool]], ...] = (
     ("geophysics (numpy)", lambda f, fn: f.endswith("sfuq/geophysics.py")),
     ("solve/ceiling wrappers", lambda f, fn: f.endswith(("sfuq/model.py", "sfuq/envelope.py",
                                                           "sfuq/params.py"))),
-    ("sampling", lambda f, fn: "SALib/sample" in f or f.endswith(("sfuq/sampling.py",
-                                                                   "sfuq/priors.py"))
-     or "scipy/stats" in f),
+    ("sampling", lambda f, fn: "SALib/sample" in f or f.endswith("sfuq/sampling.py")
+     or "sfuq/priors/" in f or "scipy/stats" in f),
     ("SALib analysis", lambda f, fn: "SALib/analyze" in f or "SALib/util" in f),
     ("engine: columns", lambda f, fn: f.endswith("sfuq/runner.py") and fn in (
         "evaluate_chunk", "flat", "_binding_array")),

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from sfuq.copula import (
+from sfuq.priors.copula import (
     GaussianCopula,
     iman_conover,
     kendall_to_pearson,

@@ -264,10 +264,10 @@ def _api_cases():
     is allowed."""
     import numpy as np
 
-    from sfuq.copula import GaussianCopula, iman_conover
     from sfuq.measurements import Measurement
     from sfuq.paper import check_match
     from sfuq.priors import load_priors
+    from sfuq.priors.copula import GaussianCopula, iman_conover
     from sfuq.results import load_run
     from sfuq.sampling import sample
     from sfuq.stats.shapley import shapley_design

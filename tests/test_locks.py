@@ -362,7 +362,7 @@ def test_the_fingerprint_covers_the_model_code_and_the_version(tmp_path):
     kernel = pkg / "sfuq" / "_kernel.py"
     kernel.write_bytes(kernel.read_bytes().replace(b"\n", b"\r\n"))  # another checkout's EOLs
     assert _fingerprint_of(pkg) == here
-    for module in ("_kernel", "staging", "priors"):
+    for module in ("_kernel", "staging", "priors/families"):
         src = pkg / "sfuq" / f"{module}.py"
         src.write_text(src.read_text() + "# an edit\n")
         other = _fingerprint_of(pkg)

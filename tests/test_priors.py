@@ -404,7 +404,7 @@ def test_inconsistent_pairs_name_the_one_to_relax(tmp_path):
     # negative: impossible together; only dropping the first pair alone makes it possible
     pairs = ('[["isp_upper", "isp_lower", 0.9], ["isp_lower", "pump_pressure_rise", 0.5], '
              '["isp_upper", "pump_pressure_rise", -0.7]]')
-    from sfuq.copula import spearman_to_pearson as to_r
+    from sfuq.priors.copula import spearman_to_pearson as to_r
 
     def smallest(ab, bc, ac):
         r = np.eye(3)

@@ -186,8 +186,8 @@ def test_is_power_of_two():
 
 from scipy import stats  # noqa: E402
 
-from sfuq.copula import pearson_to_spearman  # noqa: E402
 from sfuq.priors import parse_priors  # noqa: E402
+from sfuq.priors.copula import pearson_to_spearman  # noqa: E402
 from sfuq.sampling import unit_mc  # noqa: E402
 
 

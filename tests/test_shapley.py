@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from sfuq.copula import GaussianCopula
 from sfuq.errors import SfuqError
 from sfuq.priors import load_priors
+from sfuq.priors.copula import GaussianCopula
 from sfuq.stats.shapley import (
     inner_variances,
     shapley,

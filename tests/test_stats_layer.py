@@ -11,7 +11,7 @@ import pytest
 
 SRC = Path(__file__).resolve().parent.parent / "src" / "sfuq"
 
-STATS_MAY_IMPORT = {"sfuq.errors", "sfuq.conventions", "sfuq.priors", "sfuq.copula",
+STATS_MAY_IMPORT = {"sfuq.errors", "sfuq.conventions", "sfuq.priors", "sfuq.priors.copula",
                     "sfuq.sampling"}
 """The sfuq modules an estimator may use (a distribution, a design's layout); no study, run,
 results directory or report."""

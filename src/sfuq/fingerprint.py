@@ -27,20 +27,22 @@ from .runs import run_kinds
 
 __all__ = ["MODEL_MODULES", "fingerprint_difference", "model_fingerprint", "model_modules"]
 
-_FIXED_MODULES = ("_kernel", "model", "envelope", "planet", "atmosphere", "staging", "engines",
-                  "geophysics", "missions", "params", "constants", "sampling", "priors",
-                  "catalog", "measurements", "runs/base", "runs/common")
-"""The modules that decide stored numbers besides the run kinds' own."""
-
 _PACKAGE = Path(__file__).resolve().parent
+
+_FIXED_MODULES = ("_kernel", "model", "envelope", "planet", "atmosphere", "staging", "engines",
+                  "geophysics", "missions", "params", "constants", "sampling",
+                  *sorted(f"priors/{p.stem}" for p in (_PACKAGE / "priors").glob("*.py")),
+                  "catalog", "measurements", "runs/base", "runs/common")
+"""The modules that decide stored numbers besides the run kinds' own (every module of the
+priors package: the families, the copula, the files)."""
 
 
 def model_modules() -> tuple[str, ...]:
     """The modules whose source enters the fingerprint, as paths below the package without
-    ``.py``: the model, the samplers and priors, the catalog reader and the measurements, the
-    frontier grids, the run kinds' shared code (``runs/base``, ``runs/common``) and the module
-    of every registered run kind that lives in the package (each draws its run's sample
-    matrix), from the registry."""
+    ``.py``: the model, the samplers and the priors package, the catalog reader and the
+    measurements, the frontier grids, the run kinds' shared code (``runs/base``,
+    ``runs/common``) and the module of every registered run kind that lives in the package
+    (each draws its run's sample matrix), from the registry."""
     kinds = []
     for kind in run_kinds():
         file = getattr(sys.modules.get(type(kind).__module__), "__file__", None)

@@ -24,8 +24,9 @@ sampled through their Gaussian copula, so that every marginal is still exactly i
   randomized quasi-Monte Carlo design of the (smooth) composite map, but the one-dimensional
   balance of a correlated coordinate is lost;
 * ``lhs`` keeps every marginal's strata: the Latin hypercube is drawn as for independent priors
-  and each column is then reordered by Iman and Conover's method (:func:`sfuq.copula.iman_conover`)
-  toward the copula's correlation, which moves values between rows but changes none.
+  and each column is then reordered by Iman and Conover's method
+  (:func:`sfuq.priors.copula.iman_conover`) toward the copula's correlation, which moves values
+  between rows but changes none.
 
 The extra draws (score permutations for ``lhs``) come after the independent ones from the same
 generator, so one seed fixes the sample. Independent priors take exactly the path above, and
@@ -48,9 +49,9 @@ from typing import Any
 import numpy as np
 from scipy.stats import qmc
 
-from .copula import iman_conover
 from .errors import DomainError, SfuqError
 from .priors import PriorSet
+from .priors.copula import iman_conover
 
 __all__ = [
     "QMC_SAMPLERS",

@@ -262,7 +262,7 @@ def _unit_params(priors: PriorSet, unit: np.ndarray, sampler: str, rng) -> np.nd
     if not priors.correlated:
         return unit
     if sampler == "lhs":
-        from ..copula import iman_conover
+        from ..priors.copula import iman_conover
 
         return iman_conover(unit, priors.correlation_matrix, rng)
     return priors.copula().unit_to_unit(unit)

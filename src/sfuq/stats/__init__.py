@@ -11,6 +11,6 @@ plain arrays and tables, each with its statistical reference in the docstring.
 * :mod:`sfuq.stats.shapley` - Shapley effects under dependent priors (design and estimator).
 
 These modules import numpy, scipy, pandas, SALib and, where an estimator needs a distribution
-or a design, :mod:`sfuq.priors`, :mod:`sfuq.copula` and :mod:`sfuq.sampling`; never a module
+or a design, :mod:`sfuq.priors`, :mod:`sfuq.priors.copula` and :mod:`sfuq.sampling`; never a module
 that reads a study, a run or a report. Units are those of the values passed in.
 """

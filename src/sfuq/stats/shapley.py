@@ -28,7 +28,7 @@ The estimator is Song, Nelson and Staum's (2016):
 * ``exact`` variant: every one of the d! orderings, computed through the 2^d - 2 non-empty proper
   subsets J, each costed once (``n_outer`` outer draws, Song et al. suggest ``n_inner = 3``).
 
-Conditional draws use the Gaussian copula's closed form (:meth:`sfuq.copula.GaussianCopula.
+Conditional draws use the Gaussian copula's closed form (:meth:`sfuq.priors.copula.GaussianCopula.
 conditional`): in normal-score space z_J | z_-J is Gaussian with mean R_J,-J R_-J,-J^-1 z_-J and
 the Schur complement as covariance; each score is then mapped to its parameter by the marginal's
 inverse CDF.
@@ -44,7 +44,7 @@ The design (:func:`shapley_design`) and the analysis (:func:`shapley_effects`) a
 that the model can be evaluated on the rows in chunks anywhere; :func:`shapley` does both for a
 Python function.
 
-Depends on numpy, pandas, :mod:`sfuq.copula` and :mod:`sfuq.priors` (the conditional draws),
+Depends on numpy, pandas, :mod:`sfuq.priors.copula` and :mod:`sfuq.priors` (the conditional draws),
 :func:`sfuq.sampling.spawn` and :mod:`sfuq.stats.nonfinite`; nothing here reads a study or a
 stored table. The design's rows are in the units of the parameters, the effects dimensionless.
 """
@@ -59,9 +59,9 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ..copula import GaussianCopula
 from ..errors import DomainError, SfuqError
 from ..priors import PriorSet
+from ..priors.copula import GaussianCopula
 from ..sampling import spawn
 from .nonfinite import check_finite
 

@@ -31,7 +31,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 from scipy import linalg, special
 
-from .errors import DomainError
+from ..errors import DomainError
 
 __all__ = [
     "GaussianCopula",
@@ -47,7 +47,8 @@ MIN_EIGENVALUE = 1e-8
 """Smallest eigenvalue a copula correlation matrix may have [-]; below it the matrix counts as
 not positive definite (its conditionals would be numerically singular)."""
 
-# Unit-interval coordinates are kept strictly inside (0, 1) before Phi^-1, as in sfuq.priors.
+# Unit-interval coordinates are kept strictly inside (0, 1) before Phi^-1, as the priors do
+# (sfuq.priors.families.U_LOW, U_HIGH).
 _U_LOW = 2.0**-53
 _U_HIGH = 1.0 - 2.0**-53
 

@@ -156,11 +156,16 @@ def prior_keys() -> str:
 
 
 def distributions() -> str:
+    """The registered families (one class each in sfuq.priors.families): name, arguments,
+    meaning, and the arguments not in the parameter's unit."""
     from sfuq.priors import DISTRIBUTIONS
 
-    return _table(("dist", "arguments", "meaning"),
-                  ((f"`{d.name}`", ", ".join(f"`{a}`" for a in d.args), d.description)
-                   for d in DISTRIBUTIONS.values()))
+    def units(d) -> str:
+        return ", ".join(f"`{a}` [{u}]" for a, u in d.units.items()) or "none"
+
+    return _table(("dist", "arguments", "meaning", "arguments not in the parameter's unit"),
+                  ((f"`{d.name}`", ", ".join(f"`{a}`" for a in d.args), d.description,
+                    units(d)) for d in DISTRIBUTIONS.values()))
 
 
 def correlation_keys() -> str:

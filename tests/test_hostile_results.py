@@ -27,6 +27,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from sfuq import storage
+from sfuq.errors import InputFileError
+from sfuq.results import load_run
 from sfuq.runner import run_study
 from sfuq.study import load_study
 
@@ -384,7 +387,6 @@ def test_counts_and_types_are_checked_before_use(study, sfuq_cli, key, value, fr
     (lambda m: m.update(runs=[1, 2]), "runs: expected a table"),
     (lambda m: m.pop("runs"), "runs: missing"),
     (lambda m: m.update(kind="zip"), "kind: not a manifest of sfuq run"),
-    (lambda m: m.update(format=99), "format: 99 is outside [1, 1]"),
     (lambda m: m.update(seed=-1), "seed: -1 is outside"),
     (lambda m: m.update(status=None), "status: unknown status null"),
     (lambda m: m.update(extra=json.loads("[" * 40 + "]" * 40)), "nested deeper than 32"),
@@ -394,6 +396,57 @@ def test_the_manifest_schema_names_the_key(study, sfuq_cli, change, fragment):
     edit_manifest(out, change)
     for argv in (["verify", out], ["report", out, *REPORT]):
         refused(sfuq_cli, argv, out / "manifest.json", fragment)
+
+
+# --- the format of the results ----------------------------------------------------------------
+
+
+@pytest.mark.parametrize(("change", "found"), [
+    (lambda m: m.update(format=1), "results of format 1,"),
+    (lambda m: m.update(format=99), "results of format 99,"),
+    (lambda m: m.update(format="2"), 'results of format "2",'),
+    (lambda m: m.update(format=True), "results of format true,"),
+    (lambda m: m.pop("format"), "results of no format recorded,"),
+])
+def test_results_of_another_format_are_refused_with_the_command_that_regenerates_them(
+        study, sfuq_cli, change, found):
+    out, _, path = study
+    edit_manifest(out, change)
+    recorded = json.loads((out / "manifest.json").read_text())["study"]["path"]
+    assert recorded == str(path.resolve())
+    for argv in (["verify", out], ["report", out, *REPORT]):
+        refused(sfuq_cli, argv, out / "manifest.json", found,
+                f"this sfuq reads format {storage.MANIFEST_FORMAT} only",
+                f"`sfuq run {recorded} --overwrite --out {out}`")
+    with pytest.raises(InputFileError, match="format"):
+        load_run(out, "ceiling", "ceilings")
+
+
+@pytest.mark.parametrize("study_path", ["/tmp/a b.toml", "x; rm -rf ~", 7, None, "-x.toml"])
+def test_a_study_path_that_is_not_plain_gives_a_generic_hint(study, sfuq_cli, study_path):
+    out, _, _ = study
+
+    def change(m):
+        m.update(format=1)
+        if study_path is None:
+            m["study"].pop("path")
+        else:
+            m["study"]["path"] = study_path
+    edit_manifest(out, change)
+    line = refused(sfuq_cli, ["verify", out], out / "manifest.json",
+                   f"`sfuq run <study file> --overwrite --out {out}`")
+    assert "rm -rf" not in line
+
+
+def test_results_of_another_format_are_regenerated_as_the_message_says(study, sfuq_cli):
+    out, _, path = study
+    edit_manifest(out, lambda m: m.update(format=1))
+    line = refused(sfuq_cli, ["verify", out], "format 1")
+    command = line.split("`")[1].split()
+    assert command[:2] == ["sfuq", "run"]
+    status, _, err = sfuq_cli(command[1:] + ["--quiet"])
+    assert status == 0, err
+    assert sfuq_cli(["verify", out])[0] == 0
 
 
 @pytest.mark.parametrize(("text", "fragment"), [
@@ -571,3 +624,4 @@ if given is not None:
                 assert "internal error" not in line, line
         assert outside(base, out) == before
         assert sorted(p.name for p in base.iterdir()) == ["study", "victim.txt"]
+

@@ -159,7 +159,7 @@ def write_study(root, tables=None) -> "pathlib.Path":  # noqa: F821
         runs["sobol"].update(second_order=False, groups={}, factors=NAMES,
                              problem={"num_vars": 3, "names": NAMES, "bounds": [[0, 1]] * 3})
     manifest = {
-        "format": 1, "kind": "sfuq-study-results", "status": "complete",
+        "format": 2, "kind": "sfuq-study-results", "status": "complete",
         "sfuq_version": "0.1.0", "git_commit": None,
         "study": {"name": "demo", "path": str(root / "demo.toml"), "sha256": "0" * 64},
         "priors": {"path": str(priors), "sha256": hashlib.sha256(priors.read_bytes()).hexdigest(),

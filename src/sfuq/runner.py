@@ -80,6 +80,7 @@ from .fingerprint import fingerprint_difference, model_fingerprint
 from .lock import exclusive
 from .runs import RunPlan, run_kind
 from .storage import (
+    MANIFEST_FORMAT,
     MANIFEST_NAME,
     REDUCTIONS,
     RUNS_DIR,
@@ -105,7 +106,6 @@ __all__ = [
     "run_study",
 ]
 
-MANIFEST_FORMAT = 1
 
 POINT_OUTPUTS = (
     "launch_mass", "stages", "engines", "engine_demand", "mission_reliability", "expected_mass",

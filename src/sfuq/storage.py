@@ -35,6 +35,7 @@ import json
 import math
 import os
 import re
+import shlex
 import zipfile
 from pathlib import Path
 from typing import Any
@@ -68,7 +69,12 @@ REPORT_MD, REPORT_HTML = "report.md", "report.html"
 TABLES_DIR, FIGURES_DIR = "tables", "figures"
 """The report's directories of CSV tables and PNG figures."""
 MANIFEST_KIND = "sfuq-study-results"
-MANIFEST_FORMAT = 1
+MANIFEST_FORMAT = 2
+"""Format of the results layout this sfuq writes and reads (the manifest's ``format``). A
+manifest of any other format, or without one, is refused with a one-line message saying how to
+regenerate the results (:func:`validate_manifest`): there is no reading of older layouts.
+Format 2: reductions stored for every chunk, nulls where no vehicle exists, the resolved priors
+and each run's design recorded in the manifest."""
 STATUSES = ("running", "complete", "failed", "interrupted")
 """Statuses of a study and of a run."""
 
@@ -642,6 +648,28 @@ def _run(s: _Schema, rec, key: str) -> None:
                f"n_chunks {n}")
 
 
+_PLAIN_PATH = re.compile(r"[A-Za-z0-9_+./][A-Za-z0-9_+./-]{0,1023}")
+"""A recorded study path that may be quoted in a suggested command as it is."""
+
+
+def _format(s: _Schema, m: dict) -> None:
+    """Refuse a manifest whose ``format`` is not :data:`MANIFEST_FORMAT` (or that has none),
+    with the command that regenerates the results: the recorded study file when its path is
+    plain (:data:`_PLAIN_PATH`), a placeholder otherwise."""
+    found = m.get("format")
+    if type(found) is int and found == MANIFEST_FORMAT:
+        return
+    study = m.get("study")
+    path = study.get("path") if isinstance(study, dict) else None
+    study_file = (path if isinstance(path, str) and _PLAIN_PATH.fullmatch(path)
+                  else "<study file>")
+    out = str(s.path.parent)
+    out = out if _PLAIN_PATH.fullmatch(out) else shlex.quote(out)
+    what = ("no format recorded" if "format" not in m else f"format {_short(found)}")
+    s.fail("format", f"results of {what}, this sfuq reads format {MANIFEST_FORMAT} only: "
+           f"regenerate them with `sfuq run {study_file} --overwrite --out {out}`")
+
+
 def validate_manifest(manifest: Any, path: str | Path) -> None:
     """Check a parsed manifest against the schema (see the module docstring).
 
@@ -660,8 +688,7 @@ def validate_manifest(manifest: Any, path: str | Path) -> None:
     if m.get("kind") != MANIFEST_KIND:
         s.fail("kind", f"not a manifest of sfuq run (kind is not {MANIFEST_KIND!r})")
     _depth_and_ints(s, m)
-    if "format" in m:
-        s.int(m["format"], "format", 1, MANIFEST_FORMAT)
+    _format(s, m)
     if m.get("status") not in STATUSES:
         s.fail("status", f"unknown status {_short(m.get('status'))}; one of "
                f"{', '.join(STATUSES)} expected")

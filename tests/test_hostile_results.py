@@ -625,3 +625,41 @@ if given is not None:
         assert outside(base, out) == before
         assert sorted(p.name for p in base.iterdir()) == ["study", "victim.txt"]
 
+
+# --- read-only commands read only the directories they were given ----------------------------
+
+
+def test_report_and_verify_open_nothing_outside_the_results_and_output(tmp_path, sfuq_cli,
+                                                                        opened):
+    """The prior files a manifest names (here a chain: the study's file extends another) lie
+    outside the results directory: the report describes the priors from the manifest alone and
+    neither it nor verify opens them, nor the study file, nor anything else under the study's
+    home but the results and the report's output folder."""
+    home = tmp_path / "home"
+    (home / "priors").mkdir(parents=True)
+    shutil.copy(ROOT / "priors" / "default.toml", home / "priors" / "default.toml")
+    child = home / "priors" / "child.toml"
+    child.write_text('extends = "default.toml"\n\n[isp_upper]\ndist = "uniform"\n'
+                     'low = 430.0\nhigh = 460.0\nunit = "s"\nsource = "a test"\n')
+    path = home / "study.toml"
+    path.write_text(textwrap.dedent(SMALL).replace("priors/default.toml", "priors/child.toml"))
+    out, report_out = home / "out", tmp_path / "elsewhere" / "report"
+    run_study(load_study(path), out, quiet=True)
+    child.write_text("this prior file changed since the run\n")  # and is not read
+    opened.clear()
+    assert sfuq_cli(["verify", out])[0] == 0
+    status, _, err = sfuq_cli(["report", out, "--out", report_out, *REPORT])
+    assert status == 0, err
+    assert opened, "the patched open saw nothing: the check would not see a read"
+    assert any(p == out.resolve() or out.resolve() in p.parents for p in opened)
+    assert not opened_under(opened, tmp_path, out, *[p for p in opened
+                                                     if report_out.resolve() in p.parents])
+    text = (report_out / "report.md").read_text()
+    assert "drawn from the resolved priors recorded in the manifest" in text
+    assert "the file itself is not read" in text
+    chain = (report_out / "tables" / "prior_chain.csv").read_text().splitlines()
+    assert chain[0] == "file,role,sha256"
+    m = json.loads((out / "manifest.json").read_text())
+    assert [row.split(",")[-1] for row in chain[1:]] == [
+        c["sha256"] for c in m["priors"]["chain"]]
+    assert "430" in (report_out / "tables" / "priors.csv").read_text()

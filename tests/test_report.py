@@ -17,6 +17,7 @@ import pytest
 
 from sfuq import cli
 from sfuq.errors import SfuqError
+from sfuq.priors import load_priors
 from sfuq.report import build_report
 
 NAMES = ["structural_fraction", "isp_upper", "thrust_to_weight"]
@@ -158,12 +159,14 @@ def write_study(root, tables=None) -> "pathlib.Path":  # noqa: F821
     if "sobol" in runs:
         runs["sobol"].update(second_order=False, groups={}, factors=NAMES,
                              problem={"num_vars": 3, "names": NAMES, "bounds": [[0, 1]] * 3})
+    sha = hashlib.sha256(priors.read_bytes()).hexdigest()
     manifest = {
         "format": 2, "kind": "sfuq-study-results", "status": "complete",
         "sfuq_version": "0.1.0", "git_commit": None,
         "study": {"name": "demo", "path": str(root / "demo.toml"), "sha256": "0" * 64},
-        "priors": {"path": str(priors), "sha256": hashlib.sha256(priors.read_bytes()).hexdigest(),
-                   "sampled": NAMES, "fixed": {}},
+        "priors": {"path": str(priors), "sha256": sha, "sampled": NAMES, "fixed": {},
+                   "chain": [{"path": str(priors), "sha256": sha}], "overrides": [],
+                   "resolved": load_priors(priors).resolved()},
         "seed": 7, "staging": "reliability",
         "config": {"name": "demo", "seed": 7, "staging": "reliability", "sampled": NAMES,
                    "runs": {"sobol": {"samples": 64, "second_order": False,
@@ -232,7 +235,7 @@ def test_report_summary_and_sections(built):
                     "## Sobol' sensitivity indices", "## Probability-of-spacefaring maps",
                     "## Convergence diagnostics", "## Manifest"):
         assert heading in md
-    assert "SHA-256 matches the manifest" in md
+    assert "drawn from the resolved priors recorded in the manifest" in md
     # the censored ceiling in the sobol run is clipped at the search bound, and said so
     nf = pd.read_csv(study / "tables" / "sobol_nonfinite.csv").set_index("output")
     assert nf.loc["ceiling_1bar", "rule"] == "clip:16"  # from the manifest's [analyses]

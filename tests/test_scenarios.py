@@ -196,7 +196,8 @@ def test_every_file_of_the_chain_is_hashed(pri, tmp_path, capsys):
     assert "Description: isp340: extends default.toml" in md
     links = pd.read_csv(out / "tables" / "prior_chain.csv")
     assert [Path(f).name for f in links["file"]] == ["isp340.toml", "default.toml"]
-    assert (links["now"] == "unchanged").all()
+    assert links.columns.tolist() == ["file", "role", "sha256"]
+    assert links["sha256"].tolist() == [c["sha256"] for c in chain]
     samples = load_samples(out, "ceiling")
     assert np.all(samples["isp_lower"].between(340.0, 360.0))
     # the extended file changes: the results no longer match it, a resume is refused
@@ -207,8 +208,11 @@ def test_every_file_of_the_chain_is_hashed(pri, tmp_path, capsys):
     err = capsys.readouterr().err
     assert "default.toml" in err and "extended by isp340.toml" in err and "changed" in err
     assert cli_main(["report", str(out), "--no-figures", "--n-jobs", "1"]) == 0
+    # the report reads nothing outside the results: it shows the hashes recorded at the run
     links = pd.read_csv(out / "tables" / "prior_chain.csv")
-    assert links["now"].tolist() == ["unchanged", "CHANGED since the run"]
+    assert links["sha256"].tolist() == [c["sha256"] for c in chain]
+    assert sha256_file(default) != chain[1]["sha256"]
+    assert "the file itself is not read" in (out / "report.md").read_text()
     # the report still shows the priors the samples were drawn from
     table = pd.read_csv(out / "tables" / "priors.csv").set_index("parameter")
     assert table.loc["isp_upper", "distribution"] == "uniform(low=420, high=465)"

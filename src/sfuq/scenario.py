@@ -3,9 +3,9 @@
 A study's manifest records its prior file, every file of its ``extends`` chain with its
 SHA-256, the ``--set`` overrides and the resolved priors themselves (see
 :func:`sfuq.runner.run_study` and :mod:`sfuq.priors`), so a report describes the priors the
-samples were drawn from even when a file has changed since or the scenario had no file of its
-own. Results written before the manifest held the resolved priors are described from the prior
-file, with a warning when it changed since the run.
+samples were drawn from using the manifest alone: the prior files it names lie outside the
+results directory and are never opened (a read-only command reads only the directories it was
+given), whether or not they still exist or have changed since.
 """
 
 from __future__ import annotations
@@ -18,75 +18,49 @@ import pandas as pd
 __all__ = ["priors_of", "priors_blocks", "prior_differences"]
 
 
-def _sha(path: str) -> str | None:
-    from .study import sha256_file
-
-    p = Path(path)
-    return sha256_file(p) if p.is_file() else None
-
-
 def priors_of(manifest: dict[str, Any]):
-    """The priors a stored study ran with, and where they were read from.
+    """The priors a stored study ran with: the resolved priors recorded in its manifest.
+
+    The prior files the manifest names are never opened: they lie outside the results
+    directory, and a report or a comparison reads nothing but what it was given. The note
+    gives the recorded file and its SHA-256 when the study ran.
 
     Returns
     -------
     priors : sfuq.priors.PriorSet or None
-        None when neither the manifest nor the recorded file gives them.
+        None when the manifest records no resolved priors, or ones that cannot be read.
     note : str
         Provenance, for the report (Markdown).
     """
-    from .priors import load_priors, parse_priors
+    from .priors import parse_priors
 
     rec = manifest.get("priors") or {}
     path = rec.get("path")
-    if rec.get("resolved"):
-        try:
-            priors = parse_priors(rec["resolved"], path or "<manifest>",
-                                  origins=rec.get("origins") or {},
-                                  chain=[c["path"] for c in rec.get("chain") or []],
-                                  overrides=rec.get("overrides") or [])
-        except Exception as exc:  # noqa: BLE001 - a manifest from another version
-            return None, f"The priors recorded in the manifest could not be read ({exc})."
-        note = ("Priors as the study ran with them (resolved and recorded in the manifest)"
-                + (f", from `{path}`" if path else ""))
-        want = rec.get("sha256")
-        if path and want:
-            got = _sha(path)
-            note += (" (its SHA-256 still matches)." if got == want else
-                     " (the file has changed or gone since the run; the table shows the "
-                     "priors the samples were drawn from).")
-        else:
-            note += "."
-        return priors, note
-    if not path:
-        return None, "The manifest records no prior file."
-    if not Path(path).is_file():
-        return None, f"The prior file `{path}` recorded in the manifest is not available."
-    note = f"Priors read from `{path}`"
-    want = rec.get("sha256")
-    if want:
-        got = _sha(path)
-        note += (" (SHA-256 matches the manifest)." if got == want else
-                 f" - WARNING: the file changed since the run (SHA-256 {got[:12]} vs recorded "
-                 f"{str(want)[:12]}); the table may not describe the stored samples.")
-    else:
-        note += "."
+    if not rec.get("resolved"):
+        return None, "The manifest records no resolved priors."
     try:
-        return load_priors(path), note
-    except Exception as exc:  # noqa: BLE001 - a file of another version, or not a prior file
-        return None, f"{note} Could not parse it as a prior file ({exc})."
+        priors = parse_priors(rec["resolved"], path or "<manifest>",
+                              origins=rec.get("origins") or {},
+                              chain=[c["path"] for c in rec.get("chain") or []],
+                              overrides=rec.get("overrides") or [])
+    except Exception as exc:  # noqa: BLE001 - the manifest may come from anyone
+        return None, f"The priors recorded in the manifest could not be read ({exc})."
+    note = "The samples were drawn from the resolved priors recorded in the manifest"
+    if path:
+        sha = rec.get("sha256")
+        note += (f", from the prior file `{path}`"
+                 + (f" (SHA-256 `{sha}` when the study ran)" if sha else "")
+                 + "; the file itself is not read")
+    return priors, note + "."
 
 
 def _chain_table(rec: dict[str, Any]) -> pd.DataFrame:
     rows = []
     for i, c in enumerate(rec.get("chain") or []):
-        now = _sha(c["path"])
         rows.append({"file": c["path"], "role": "prior file of the study" if i == 0 else
                      f"extended by {Path(rec['chain'][i - 1]['path']).name}",
-                     "sha256": c["sha256"],
-                     "now": ("unchanged" if now == c["sha256"] else
-                             "missing" if now is None else "CHANGED since the run")})
-    return pd.DataFrame(rows, columns=["file", "role", "sha256", "now"])
+                     "sha256": c["sha256"]})
+    return pd.DataFrame(rows, columns=["file", "role", "sha256"])
 
 
 def priors_blocks(rep, manifest: dict[str, Any]) -> None:
@@ -100,8 +74,7 @@ def priors_blocks(rep, manifest: dict[str, Any]) -> None:
     rep.para(note + (f" Description: {desc}" if desc else ""))
     if len(chain) > 1:
         rep.table("prior_chain", _chain_table(rec), "The prior file and the files it extends "
-                  "(`extends`), each with its SHA-256 when the study ran and whether it is "
-                  "unchanged now.")
+                  "(`extends`), each with its SHA-256 when the study ran.")
     if overrides:
         rep.para("Changed on the command line (`sfuq run --set`): "
                  + ", ".join(f"`{o}`" for o in overrides) + ".")

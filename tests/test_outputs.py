@@ -328,13 +328,13 @@ def test_quantities_are_the_stored_columns():
 
 
 def test_a_missing_engine_count_reads_as_infinite():
-    """No vehicle: the stored count is NA (-1 in results of older versions), which the analyses
-    read as +inf like the engine demand; the other outputs stay NaN there."""
+    """No vehicle: the stored count is NA, which the analyses read as +inf like the engine
+    demand; the other outputs stay NaN there."""
     from sfuq.outputs import as_float
 
-    counts = pd.array([3, None, 1, -1], dtype="Int32")
-    np.testing.assert_array_equal(as_float("engines", counts), [3.0, np.inf, 1.0, np.inf])
-    np.testing.assert_array_equal(as_float("engines", np.array([2, -1])), [2.0, np.inf])
+    counts = pd.array([3, None, 1, 0], dtype="Int32")
+    np.testing.assert_array_equal(as_float("engines", counts), [3.0, np.inf, 1.0, 0.0])
+    np.testing.assert_array_equal(as_float("engines", np.array([2.0, np.nan])), [2.0, np.inf])
     got = as_float("stages", counts)
-    assert got[0] == 3.0 and np.isnan(got[1]) and got[3] == -1.0
+    assert got[0] == 3.0 and np.isnan(got[1]) and got[3] == 0.0
     np.testing.assert_array_equal(as_float("delta_v", [1.5, np.nan]), [1.5, np.nan])

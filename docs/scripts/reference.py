@@ -312,8 +312,7 @@ def output_columns() -> str:
                "can be built) the outputs " + ", ".join(f"`{k}`" for k in NO_VEHICLE_MASKED)
                + " are null (`sfuq.results.load_run` and pandas give NaN, and NA for the "
                "counts, as `Solution.to_frame` does); the masses and the engine demand are inf "
-               "there. Results written by earlier sfuq versions hold the kernel's "
-               "placeholders there (0 stages, -1 engines, ...); sfuq reads them as missing.")
+               "there.")
     return ("#### `points` (chunk-NNNNN.points.parquet)\n\n" + points + "\n\n" + missing
             + "\n\n#### `ceilings` (chunk-NNNNN.ceilings.parquet)\n\n" + ceilings
             + "\n\n#### `planets` (chunk-NNNNN.planets.parquet, the [planets] run)\n\n"
@@ -321,7 +320,8 @@ def output_columns() -> str:
 
 
 MANIFEST_KEYS = {
-    "format": "version of the manifest's layout (an integer)",
+    "format": "version of the results layout (an integer); results of another format are "
+              "refused with the command that regenerates them",
     "kind": '"sfuq-study-results"',
     "status": "running, complete or failed (with an error key)",
     "sfuq_version": "version of sfuq that wrote the results",
@@ -329,7 +329,10 @@ MANIFEST_KEYS = {
                    "(sha256, sfuq_version, modules); --resume refuses another model",
     "git_commit": "commit of the sfuq checkout, when it is one",
     "study": "the study file: name, path, sha256",
-    "priors": "the prior file: path, sha256, sampled (names), fixed (name -> value)",
+    "priors": "the prior file: path, sha256, sampled (names), fixed (name -> value), chain "
+              "(every file of its extends chain with its sha256), overrides (--set), resolved "
+              "(the priors the samples were drawn from, which the report shows; the files "
+              "are not read again)",
     "seed": "the study's seed",
     "staging": "reliability or idealized",
     "ceiling_search": "mass_range [Earth masses] and tol of every ceiling search",

@@ -25,10 +25,9 @@ Non-finite rule of a Sobol' output: ``error`` (an output with NaN or inf is not 
 the report says why) or ``clip``: +inf (no vehicle exists, or a ceiling above the search bound)
 is replaced by ``clip`` [unit of the quantity] before the transform. A ceiling is clipped by
 default, at ``[analyses] ceiling_clip`` or else the upper bound of the ceiling search. A missing
-engine count (no vehicle; -1 in results of sfuq versions that stored placeholders) is read as
-+inf, like the engine demand (:func:`as_float`); the other outputs that have no value where no
-vehicle exists (:data:`sfuq.model.NO_VEHICLE_MASKED`) are NaN there, which the ``error`` rule
-refuses and a clip does not replace.
+engine count (no vehicle) is read as +inf, like the engine demand (:func:`as_float`); the other
+outputs that have no value where no vehicle exists (:data:`sfuq.model.NO_VEHICLE_MASKED`) are
+NaN there, which the ``error`` rule refuses and a clip does not replace.
 """
 
 from __future__ import annotations
@@ -166,8 +165,8 @@ SOBOL_OUTPUTS: tuple[OutputSpec, ...] = (
 )
 """The Sobol' outputs of the shipped studies (the ceiling at 1 bar, launch mass at 1, 4 and 10
 Earth masses, engine demand at 10 Earth masses and the drag share at 0.5 Earth masses and 10
-bar); also the outputs of results stored before a study listed its own (``[[sobol.outputs]]``,
-see :func:`sobol_outputs_of`)."""
+bar), which a ``[sobol]`` table without ``[[sobol.outputs]]`` gets (see
+:func:`sobol_outputs_of`)."""
 
 
 TRANSFORMS = ("none", "log10")
@@ -258,8 +257,7 @@ def as_float(quantity: str, values):
     """A stored column of ``quantity`` as the float values an analysis reads [its unit].
 
     Missing values (pandas' NA or NaN, where no vehicle exists) are NaN, except the engine
-    count: a missing count, or the -1 that sfuq versions before stored there, is +inf, an
-    infinite count like the engine demand's.
+    count: a missing count is +inf, an infinite count like the engine demand's.
 
     Returns
     -------
@@ -269,7 +267,7 @@ def as_float(quantity: str, values):
 
     y = np.asarray(values, dtype=float)
     if quantity == "engines":
-        y = np.where(y >= 0, y, np.inf)
+        y = np.where(np.isnan(y), np.inf, y)
     return y
 
 

@@ -18,15 +18,11 @@ from typing import Any
 
 import pandas as pd
 import pyarrow as pa
-import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
 from . import storage
 from .errors import DomainError, InputFileError, SfuqError
-from .runner import NO_VEHICLE_METADATA
 from .storage import MANIFEST_NAME, REDUCTIONS, RUNS_DIR
-
-_NO_VEHICLE_KEY = next(iter(NO_VEHICLE_METADATA))
 
 __all__ = [
     "iter_chunk_tables",
@@ -119,8 +115,8 @@ def _read_verified(path: Path, record: dict[str, Any], key: str,
 def _read_columns(parquet: pq.ParquetFile, path: Path, key: str,
                   columns: list[str] | None) -> pa.Table:
     """Only the columns asked for (all when None): decoding is most of the cost of a load.
-    Where no vehicle exists the outputs of :data:`sfuq.model.NO_VEHICLE_MASKED` come back
-    null, also from a table an older sfuq wrote with the kernel's placeholders there."""
+    Where no vehicle exists the outputs of :data:`sfuq.model.NO_VEHICLE_MASKED` are null, as
+    the engine stores them."""
     if columns is not None:
         unknown = [c for c in columns if c not in parquet.schema_arrow.names]
         if unknown:
@@ -129,39 +125,7 @@ def _read_columns(parquet: pq.ParquetFile, path: Path, key: str,
         table = storage.read_parquet(parquet, path, key, columns).select(columns)
     else:
         table = storage.read_parquet(parquet, path, key)
-    return _no_vehicle_nulls(parquet, table, path, key).replace_schema_metadata(None)
-
-
-def _no_vehicle_nulls(parquet: pq.ParquetFile, table: pa.Table, path: Path,
-                      key: str) -> pa.Table:
-    """A chunk table with nulls where no vehicle exists (see :data:`NO_VEHICLE_METADATA`).
-
-    Tables written before sfuq stored nulls there hold the kernel's placeholders instead
-    (0 stages, -1 engines, 0 for the mission reliability, drag loss and drag fraction, the
-    delta-v without drag); their rows of 0 stages are the rows without a vehicle (the stage
-    count is 0 exactly there), and those outputs become null.
-    """
-    from .model import NO_VEHICLE_MASKED
-
-    masked = [c for c in table.column_names if c in NO_VEHICLE_MASKED]
-    meta = parquet.schema_arrow.metadata or {}
-    if not masked or meta.get(_NO_VEHICLE_KEY) == NO_VEHICLE_METADATA[_NO_VEHICLE_KEY]:
-        return table
-    if "stages" in table.column_names:
-        stages = table.column("stages")
-    elif "stages" in parquet.schema_arrow.names:
-        stages = storage.read_parquet(parquet, path, key, ["stages"]).column("stages")
-    else:  # not a table of vehicles
-        return table
-    none = pc.equal(stages, 0)
-    if not pc.any(none).as_py():
-        return table
-    for name in masked:
-        i = table.column_names.index(name)
-        col = table.column(name)
-        table = table.set_column(i, table.schema.field(i),
-                                 pc.if_else(none, pa.scalar(None, type=col.type), col))
-    return table
+    return table.replace_schema_metadata(None)
 
 
 def _to_pandas(table: pa.Table) -> pd.DataFrame:
@@ -186,24 +150,7 @@ def _to_pandas(table: pa.Table) -> pd.DataFrame:
 def numpy_columns(df: pd.DataFrame) -> dict[str, Any]:
     """A table as the reductions of :mod:`sfuq.analyses` take it: column name to a numpy
     array, or to a pandas array for the categorical ``binding`` columns and the nullable
-    counts (see :func:`sfuq.runner.point_columns`).
-
-    A table read by other means (an injected loader) may hold the placeholders of an older
-    sfuq where no vehicle exists (0 stages, -1 engines, ...); they are made missing here, as
-    when sfuq reads its own files.
-    """
-    from .model import NO_VEHICLE_MASKED
-
-    if "stages" in df.columns:
-        none = (df["stages"] == 0).fillna(False).to_numpy(dtype=bool)
-        if none.any():
-            df = df.copy()
-            for name in NO_VEHICLE_MASKED:
-                if name in df.columns:
-                    col = df[name]
-                    if pd.api.types.is_integer_dtype(col.dtype):
-                        col = col.astype(f"Int{8 * col.dtype.itemsize}")
-                    df[name] = col.mask(none)
+    counts (see :func:`sfuq.runner.point_columns`)."""
     return {name: (df[name].array
                    if isinstance(df[name].dtype, pd.api.extensions.ExtensionDtype)
                    else df[name].to_numpy()) for name in df.columns}
@@ -245,9 +192,7 @@ def load_run(
         then by grid point; ``binding`` columns are categorical. Where no vehicle exists the
         outputs of :data:`sfuq.model.NO_VEHICLE_MASKED` are missing, as in
         :meth:`sfuq.model.Solution.to_frame`: ``stages`` and ``engines`` are pandas' nullable
-        integers (NA there), the others NaN; so ``mean()`` and ``count()`` skip them. Results
-        of older sfuq versions, which stored placeholders there (0 stages, -1 engines, ...),
-        read the same way.
+        integers (NA there), the others NaN; so ``mean()`` and ``count()`` skip them.
 
     Raises
     ------

@@ -209,9 +209,9 @@ def ceiling_search() -> dict[str, Any]:
 
 NO_VEHICLE_METADATA = {b"sfuq.no_vehicle": b"null"}
 """Parquet schema metadata of a chunk table whose outputs of
-:data:`sfuq.model.NO_VEHICLE_MASKED` are null where no vehicle exists. Tables written before
-carry the kernel's placeholders there (0 stages, -1 engines, ...), which
-:mod:`sfuq.results` turns into nulls when it reads them."""
+:data:`sfuq.model.NO_VEHICLE_MASKED` are null where no vehicle exists (every such table of
+format :data:`sfuq.storage.MANIFEST_FORMAT`): it says so to readers of the Parquet files other
+than sfuq."""
 
 
 def point_columns(sol, flat: Callable[[Any], np.ndarray],
@@ -805,8 +805,8 @@ def _run_locked(study: Study, out: Path, hashes: dict[str, str], be: dict[str, A
                     f"{run_dir}: the sample matrix differs from the interrupted run (library "
                     "versions changed?); refusing to resume: start again with --overwrite"
                 )
-            if (rec is not None and "ceiling_search" in rec  # (manifests before it: unknown)
-                    and rec["ceiling_search"] != plan.info.get("ceiling_search")):
+            if (rec is not None
+                    and rec.get("ceiling_search") != plan.info.get("ceiling_search")):
                 raise SfuqError(
                     f"{run_dir}: the ceiling search range differs from the interrupted run "
                     f"({rec.get('ceiling_search')} vs {plan.info.get('ceiling_search')}); "

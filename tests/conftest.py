@@ -46,25 +46,22 @@ def sfuq_cli(capsys) -> Cli:
 
 
 def _without_reductions(out: Path, dest: Path) -> Path:
-    """A copy of the results in ``out`` as sfuq stored them before it kept per-chunk
-    reductions: no reduction files, and none recorded in the manifest, so that a report reduces
-    the stored points."""
+    """A copy of the results in ``out`` whose stored reductions are recorded as of another
+    version of every analysis (version 0, which none has), so that a report reduces the stored
+    points instead, as it does after an analysis changed what it stores."""
     shutil.copytree(out, dest)
     path = dest / "manifest.json"
     m = json.loads(path.read_text())
     for rec in m["runs"].values():
-        rec.pop("reductions", None)
-        for c in rec["chunks"].values():
-            c["files"].pop("reductions", None)
+        rec["reductions"] = dict.fromkeys(rec.get("reductions") or {}, 0)
     path.write_text(json.dumps(m))
-    for f in dest.glob("runs/*/chunk-*.npz"):
-        f.unlink()
     return dest
 
 
 @pytest.fixture(scope="session")
 def without_reductions():
-    """``without_reductions(out, dest) -> dest``: copy results, leaving the reductions out."""
+    """``without_reductions(out, dest) -> dest``: copy results whose stored reductions are of
+    another version of the analyses."""
     return _without_reductions
 
 

@@ -399,10 +399,10 @@ def test_resume_refuses_results_of_another_model(references, tmp_path, sfuq_cli)
     assert "refusing to resume" in line and "changed: _kernel.py" in line, line
     assert f"sfuq run {path} --overwrite" in line
     assert snapshot(out) == before
-    del m["fingerprint"]  # a manifest from before fingerprints: unknown model, refused too
+    del m["fingerprint"]  # no fingerprint: an unknown model, refused too
     mpath.write_text(json.dumps(m))
     status, _, err = sfuq_cli(run_args(path, out, "--resume"))
-    assert status == 2 and "recorded no model fingerprint" in sfuq_cli.one_line(err)
+    assert status == 2 and "recorded with no model fingerprint" in sfuq_cli.one_line(err)
     # starting again as the message says works
     status, _, err = sfuq_cli(run_args(path, out, "--overwrite"))
     assert status == 0, err

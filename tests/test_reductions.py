@@ -318,11 +318,13 @@ def test_sobol_and_sensitivity_map_reductions_against_the_points(smoke):
 
 
 def test_report_from_points_equals_report_from_reductions(smoke, tmp_path, without_reductions):
-    """Results stored without reduction files (older runs) are reduced from the points."""
+    """Stored reductions of another version of an analysis are recomputed from the points,
+    giving the tables the stored reductions give."""
     a = build_report(smoke, tmp_path / "a", figures=False, n_jobs=1)
-    legacy = without_reductions(smoke, tmp_path / "legacy")
-    assert not list(legacy.glob("runs/*/chunk-*.npz"))
-    b = build_report(legacy, tmp_path / "b", figures=False, n_jobs=2)
+    other = without_reductions(smoke, tmp_path / "other")
+    m = json.loads((other / "manifest.json").read_text())
+    assert all(set(rec["reductions"].values()) == {0} for rec in m["runs"].values())
+    b = build_report(other, tmp_path / "b", figures=False, n_jobs=2)
     assert not a["failures"] and not b["failures"]
     for f in sorted((tmp_path / "a" / "tables").glob("*.csv")):
         if f.name == "settings.csv":

@@ -17,8 +17,10 @@ import pytest
 
 from sfuq import cli
 from sfuq.errors import SfuqError
+from sfuq.outputs import SOBOL_OUTPUTS, spec_config
 from sfuq.priors import load_priors
 from sfuq.report import build_report
+from sfuq.sampling import SaltelliDesign
 
 NAMES = ["structural_fraction", "isp_upper", "thrust_to_weight"]
 BOUNDS = {"structural_fraction": (0.06, 0.14), "isp_upper": (420.0, 460.0),
@@ -157,8 +159,11 @@ def write_study(root, tables=None) -> "pathlib.Path":  # noqa: F821
             "file": fname, "rows": len(df), "bytes": len(data),
             "sha256": hashlib.sha256(data).hexdigest()}
     if "sobol" in runs:
+        design = SaltelliDesign(tuple(NAMES), 64, False)
         runs["sobol"].update(second_order=False, groups={}, factors=NAMES,
-                             problem={"num_vars": 3, "names": NAMES, "bounds": [[0, 1]] * 3})
+                             problem={"num_vars": 3, "names": NAMES, "bounds": [[0, 1]] * 3},
+                             design=design.record(),
+                             outputs=[spec_config(o) for o in SOBOL_OUTPUTS])
     sha = hashlib.sha256(priors.read_bytes()).hexdigest()
     manifest = {
         "format": 2, "kind": "sfuq-study-results", "status": "complete",
@@ -367,7 +372,7 @@ def test_report_sensitivity_map_section(tmp_path):
     m = json.loads(mpath.read_text())
     m["runs"]["sensitivity_map"].update(
         output="engine_demand", log10=True, cap=300.0, factors=NAMES, samples=32,
-        second_order=False,
+        second_order=False, design=SaltelliDesign(tuple(NAMES), 32, False).record(),
         problem={"num_vars": 3, "names": NAMES, "bounds": [[0, 1]] * 3})
     # the search bound recorded in the manifest, not the module constant, clips the ceiling
     m["ceiling_search"] = {"mass_range": [0.1, 40.0], "tol": 1e-3, "unit": "Earth masses"}

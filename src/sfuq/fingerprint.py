@@ -86,7 +86,7 @@ def fingerprint_difference(recorded: Any, current: dict[str, Any] | None = None)
     Parameters
     ----------
     recorded : dict or None
-        The manifest's ``fingerprint`` (None: written by an sfuq that recorded none).
+        The manifest's ``fingerprint`` (None: it records none, which differs from any).
     current : dict, optional
         Default :func:`model_fingerprint`.
 
@@ -98,7 +98,7 @@ def fingerprint_difference(recorded: Any, current: dict[str, Any] | None = None)
     """
     current = model_fingerprint() if current is None else current
     if not isinstance(recorded, dict) or not recorded.get("sha256"):
-        return (f"written by an sfuq that recorded no model fingerprint, this is sfuq "
+        return (f"recorded with no model fingerprint, this is sfuq "
                 f"{current['sfuq_version']} with model fingerprint {current['sha256'][:12]}")
     if recorded["sha256"] == current["sha256"]:
         return None

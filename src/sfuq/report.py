@@ -504,14 +504,8 @@ class _SectionResult:
 
 
 def _run_info(manifest: dict, run: str) -> dict:
-    """The run's record in the manifest, with the grids and pressures of its configuration
-    filled in where an older manifest lacks them."""
+    """The run's record in the manifest, without its chunk records."""
     rec = dict((manifest.get("runs") or {}).get(run) or {})
-    cfg = ((manifest.get("config") or {}).get("runs") or {}).get(run) or {}
-    for key in ("planet_mass", "surface_pressure", "pressures", "samples", "output", "log10",
-                "cap"):
-        if key not in rec and key in cfg:
-            rec[key] = cfg[key]
     rec.pop("chunks", None)
     return rec
 
@@ -538,8 +532,8 @@ def build_report(
     is checked against it before anything is built (:func:`sfuq.integrity.verified_for_report`).
 
     Every analysis of :data:`sfuq.analyses.ANALYSES` whose run is stored merges that run's
-    per-chunk reductions (or, for results without them, reduces the stored points chunk by
-    chunk) and writes its section; the model is never run.
+    per-chunk reductions (or, where they are of another version of the analysis, reduces the
+    stored points chunk by chunk) and writes its section; the model is never run.
 
     Parameters
     ----------

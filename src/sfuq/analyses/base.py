@@ -15,9 +15,9 @@ written as
 The engine stores each chunk's reductions beside the chunk as ``chunk-NNNNN.reductions.npz``
 (plain arrays, no pickles; keys ``<analysis>/<name>``), recorded with its size and SHA-256 in the
 manifest like the Parquet tables, and the manifest's run record lists the analyses and their
-versions under ``reductions``. A report reads those files; for results stored before reductions
-existed, or by another version of an analysis, it computes the reductions from the stored points
-chunk by chunk.
+versions under ``reductions``. A report reads those files; where they were stored by another
+version of an analysis (or the run records none for it), it computes the reductions from the
+stored points chunk by chunk, and refuses when the run kept no points.
 """
 
 from __future__ import annotations
@@ -145,8 +145,7 @@ def pack(arrays: dict[str, Any]) -> bytes:
 
 
 def unpack(data: bytes, prefix: str | None = None) -> dict[str, np.ndarray]:
-    """Inverse of :func:`pack` (also reads the uncompressed files of earlier versions); with
-    ``prefix``, only the arrays whose keys start with it."""
+    """Inverse of :func:`pack`; with ``prefix``, only the arrays whose keys start with it."""
     with np.load(io.BytesIO(data), allow_pickle=False) as z:
         keys = [k for k in z.files if k != NARROWED and (prefix is None or k.startswith(prefix))]
         out = {k: z[k] for k in keys}

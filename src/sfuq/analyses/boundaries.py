@@ -452,13 +452,14 @@ class Boundaries(Analysis):
     def section(self, rep, state, ctx: ReportContext) -> None:
 
         levels = DEFAULT_LEVELS
+        if state["floor_hist"] is None:  # every ceiling table of this format stores floors
+            raise SfuqError(f"run {self.run!r}: the stored ceilings hold no floors")
         cl = ctx.opts["conf_level"]
         cls = f"{100 * cl:g}%"
         b = crossing_table(state, state["pressures"], levels, conf_level=cl)
         m = ctx.of("map").get("map") or {}
         grid = m.get("grid_boundaries")
         b = grid_crosscheck(b, grid, levels)
-        has_floor = state["floor_hist"] is not None
         rep.heading("Envelope boundaries (run `ceiling`)")
         how = ("exact order statistics of the stored values" if "values" in state else
                f"log-bucket histograms of relative accuracy {ALPHA:g} (the run is too large "
@@ -478,8 +479,6 @@ class Boundaries(Analysis):
         rows = []
         for r in b.to_dict("records"):
             for side, label in (("mass_at", "falls through"), ("lower_mass_at", "rises through")):
-                if side == "lower_mass_at" and not has_floor:
-                    continue
                 for p in levels:
                     name = f"{side}_{p:g}"
                     gv = r.get(f"{name}_grid", math.nan)
@@ -496,10 +495,7 @@ class Boundaries(Analysis):
                   "mass (quantiles of the ceiling) and rises through it at the low end "
                   "(quantiles of the floor), with the map grid's interpolation as a "
                   "cross-check.", shown=pd.DataFrame(rows))
-        if not has_floor:
-            rep.para("This ceiling run stores no floors (written by an sfuq before floors "
-                     "were stored): the lower boundaries are not reported.")
-        sep = _separation(b, levels) if has_floor else None
+        sep = _separation(b, levels)
         if sep is not None:
             rep.para(sep["text"])
         p_all = b["surface_pressure"].to_numpy(dtype=float)

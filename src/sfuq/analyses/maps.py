@@ -238,8 +238,8 @@ class Map(Analysis):
             "geophysical floors (exact sample quantiles, table `map_boundaries`; a lower "
             "boundary below the smallest grid mass lies off the map)."
             if exact_b is not None else
-            "This map run stores no crossing masses (`crossings = false`, or results written "
-            "before they were stored): the contours are interpolated between grid cells.")
+            "This map run stores no crossing masses (`crossings = false`): the contours are "
+            "interpolated between grid cells.")
         se_txt = t.attrs.get("se", "binomial sqrt(p(1-p)/n)")
         if se_txt.startswith("binomial") and not ctx.info.get("iid", True):
             se_txt += (", an iid formula that only approximates the error of this run's "
@@ -342,7 +342,7 @@ class Map(Analysis):
         rep.heading("Consistency of the envelope", 3)
         if "consistency" not in state:
             rep.para("Not checked: this map run stores no ceilings and floors of its samples "
-                     "(`crossings = false`, or results written before they were stored).")
+                     "(`crossings = false`).")
             ctx.summary["map"]["consistency"] = None
             return
         counts = state["consistency"]

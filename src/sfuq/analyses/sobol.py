@@ -24,7 +24,7 @@ from matplotlib.figure import Figure
 
 from ..errors import SfuqError
 from ..figstyle import per_output_panels, two_panels
-from ..outputs import QUANTITIES, SOBOL_OUTPUTS, sobol_rule, spec_from_config
+from ..outputs import QUANTITIES, sobol_rule, spec_from_config
 from ..sampling import SaltelliDesign
 from ..stats.sobol import SobolConvergence, SobolResult, sobol_convergence, sobol_indices
 from .base import Analysis, ReportContext
@@ -41,12 +41,10 @@ from .common import (
 
 
 def specs_of(info: dict[str, Any]) -> tuple:
-    """The outputs of a sobol run: those its manifest record lists (``outputs``), else (results
-    stored before studies listed their outputs) :data:`sfuq.outputs.SOBOL_OUTPUTS`, of
-    which the reduction keeps those whose evaluation point was stored."""
+    """The outputs of a sobol run: those its manifest record lists (``outputs``)."""
     recs = info.get("outputs")
-    if recs is None:
-        return SOBOL_OUTPUTS
+    if not isinstance(recs, list):
+        raise SfuqError("sobol run: the manifest records no outputs (runs.sobol.outputs)")
     return tuple(spec_from_config(r) for r in recs)
 
 
@@ -67,11 +65,7 @@ class Sobol(Analysis):
         return {k: tuple(sorted(v)) for k, v in cols.items()}
 
     def reduce(self, columns, info):
-
-        # outputs the study listed must all be there; the default outputs of older results
-        # are kept where their evaluation point was stored
-        return reduce_outputs(columns, specs_of(info),
-                              skip_missing=info.get("outputs") is None)
+        return reduce_outputs(columns, specs_of(info), skip_missing=False)
 
     def merge(self, parts, info):
 
@@ -173,37 +167,20 @@ class Sobol(Analysis):
 def design_of(manifest: dict[str, Any], run: str = "sobol"):
     """The run's Saltelli design from its record in the manifest, with where it came from.
 
-    Manifests written before designs were recorded give the parameter names, groups, base
-    size N (``samples``) and second-order flag of the run's configuration; none of them is
-    ever inferred from the number of outputs.
-
     Returns
     -------
     (sfuq.sampling.SaltelliDesign, str)
+
+    Raises
+    ------
+    sfuq.errors.SfuqError
+        If the run's record holds no design (``runs.<run>.design``): the layout is never
+        guessed from the number of outputs.
     """
     rec = (manifest.get("runs") or {}).get(run) or {}
-    if rec.get("design"):
-        return SaltelliDesign.from_record(rec["design"]), "design record in the manifest"
-    cfg = ((manifest.get("config") or {}).get("runs") or {}).get(run) or {}
-    names = list((rec.get("problem") or {}).get("names") or
-                 (manifest.get("priors") or {}).get("sampled") or
-                 (manifest.get("config") or {}).get("sampled") or [])
-    if not names:
-        raise SfuqError(f"{run} run: the manifest records no sampled parameters")
-    n_base = rec.get("samples", cfg.get("samples"))
-    second = rec.get("second_order", cfg.get("second_order"))
-    if n_base is None or second is None:
-        raise SfuqError(f"{run} run: the manifest records neither the design nor its base size "
-                        "and second-order flag; the layout is not guessed from the outputs")
-    groups = rec.get("groups", cfg.get("groups")) or {}
-    design = SaltelliDesign(tuple(names), int(n_base), bool(second),
-                            {k: tuple(v) for k, v in groups.items()})
-    factors = rec.get("factors")
-    if factors and list(factors) != design.factors:
-        raise SfuqError(
-            f"{run} run: the manifest's factors {list(factors)} differ from the design rebuilt "
-            f"from names and groups {design.factors}")
-    return design, "run configuration in the manifest"
+    if not rec.get("design"):
+        raise SfuqError(f"{run} run: the manifest records no design (runs.{run}.design)")
+    return SaltelliDesign.from_record(rec["design"]), "design record in the manifest"
 
 
 def analysis_problem(design) -> dict[str, Any]:

@@ -57,7 +57,7 @@ def main(args) -> int:
               + ("the same as this sfuq's: --resume possible here" if diff is None else
                  f"not this sfuq's: {diff}") + ")")
     else:
-        print("model: no fingerprint recorded (written before sfuq recorded one)")
+        print("model: the manifest records no fingerprint (--resume refused)")
     for rc in check.runs.values():
         tables = "; ".join(f"{t} {n} rows" for t, n in rc.rows.items()) or "no tables"
         samples = next((f for f in rc.files if f.key.endswith(".samples_file")), None)

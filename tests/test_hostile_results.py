@@ -27,6 +27,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from sfuq import storage
+from sfuq.errors import InputFileError
+from sfuq.results import load_run
 from sfuq.runner import run_study
 from sfuq.study import load_study
 
@@ -384,7 +387,6 @@ def test_counts_and_types_are_checked_before_use(study, sfuq_cli, key, value, fr
     (lambda m: m.update(runs=[1, 2]), "runs: expected a table"),
     (lambda m: m.pop("runs"), "runs: missing"),
     (lambda m: m.update(kind="zip"), "kind: not a manifest of sfuq run"),
-    (lambda m: m.update(format=99), "format: 99 is outside [1, 1]"),
     (lambda m: m.update(seed=-1), "seed: -1 is outside"),
     (lambda m: m.update(status=None), "status: unknown status null"),
     (lambda m: m.update(extra=json.loads("[" * 40 + "]" * 40)), "nested deeper than 32"),
@@ -394,6 +396,57 @@ def test_the_manifest_schema_names_the_key(study, sfuq_cli, change, fragment):
     edit_manifest(out, change)
     for argv in (["verify", out], ["report", out, *REPORT]):
         refused(sfuq_cli, argv, out / "manifest.json", fragment)
+
+
+# --- the format of the results ----------------------------------------------------------------
+
+
+@pytest.mark.parametrize(("change", "found"), [
+    (lambda m: m.update(format=1), "results of format 1,"),
+    (lambda m: m.update(format=99), "results of format 99,"),
+    (lambda m: m.update(format="2"), 'results of format "2",'),
+    (lambda m: m.update(format=True), "results of format true,"),
+    (lambda m: m.pop("format"), "results of no format recorded,"),
+])
+def test_results_of_another_format_are_refused_with_the_command_that_regenerates_them(
+        study, sfuq_cli, change, found):
+    out, _, path = study
+    edit_manifest(out, change)
+    recorded = json.loads((out / "manifest.json").read_text())["study"]["path"]
+    assert recorded == str(path.resolve())
+    for argv in (["verify", out], ["report", out, *REPORT]):
+        refused(sfuq_cli, argv, out / "manifest.json", found,
+                f"this sfuq reads format {storage.MANIFEST_FORMAT} only",
+                f"`sfuq run {recorded} --overwrite --out {out}`")
+    with pytest.raises(InputFileError, match="format"):
+        load_run(out, "ceiling", "ceilings")
+
+
+@pytest.mark.parametrize("study_path", ["/tmp/a b.toml", "x; rm -rf ~", 7, None, "-x.toml"])
+def test_a_study_path_that_is_not_plain_gives_a_generic_hint(study, sfuq_cli, study_path):
+    out, _, _ = study
+
+    def change(m):
+        m.update(format=1)
+        if study_path is None:
+            m["study"].pop("path")
+        else:
+            m["study"]["path"] = study_path
+    edit_manifest(out, change)
+    line = refused(sfuq_cli, ["verify", out], out / "manifest.json",
+                   f"`sfuq run <study file> --overwrite --out {out}`")
+    assert "rm -rf" not in line
+
+
+def test_results_of_another_format_are_regenerated_as_the_message_says(study, sfuq_cli):
+    out, _, path = study
+    edit_manifest(out, lambda m: m.update(format=1))
+    line = refused(sfuq_cli, ["verify", out], "format 1")
+    command = line.split("`")[1].split()
+    assert command[:2] == ["sfuq", "run"]
+    status, _, err = sfuq_cli(command[1:] + ["--quiet"])
+    assert status == 0, err
+    assert sfuq_cli(["verify", out])[0] == 0
 
 
 @pytest.mark.parametrize(("text", "fragment"), [
@@ -571,3 +624,42 @@ if given is not None:
                 assert "internal error" not in line, line
         assert outside(base, out) == before
         assert sorted(p.name for p in base.iterdir()) == ["study", "victim.txt"]
+
+
+# --- read-only commands read only the directories they were given ----------------------------
+
+
+def test_report_and_verify_open_nothing_outside_the_results_and_output(tmp_path, sfuq_cli,
+                                                                        opened):
+    """The prior files a manifest names (here a chain: the study's file extends another) lie
+    outside the results directory: the report describes the priors from the manifest alone and
+    neither it nor verify opens them, nor the study file, nor anything else under the study's
+    home but the results and the report's output folder."""
+    home = tmp_path / "home"
+    (home / "priors").mkdir(parents=True)
+    shutil.copy(ROOT / "priors" / "default.toml", home / "priors" / "default.toml")
+    child = home / "priors" / "child.toml"
+    child.write_text('extends = "default.toml"\n\n[isp_upper]\ndist = "uniform"\n'
+                     'low = 430.0\nhigh = 460.0\nunit = "s"\nsource = "a test"\n')
+    path = home / "study.toml"
+    path.write_text(textwrap.dedent(SMALL).replace("priors/default.toml", "priors/child.toml"))
+    out, report_out = home / "out", tmp_path / "elsewhere" / "report"
+    run_study(load_study(path), out, quiet=True)
+    child.write_text("this prior file changed since the run\n")  # and is not read
+    opened.clear()
+    assert sfuq_cli(["verify", out])[0] == 0
+    status, _, err = sfuq_cli(["report", out, "--out", report_out, *REPORT])
+    assert status == 0, err
+    assert opened, "the patched open saw nothing: the check would not see a read"
+    assert any(p == out.resolve() or out.resolve() in p.parents for p in opened)
+    assert not opened_under(opened, tmp_path, out, *[p for p in opened
+                                                     if report_out.resolve() in p.parents])
+    text = (report_out / "report.md").read_text()
+    assert "drawn from the resolved priors recorded in the manifest" in text
+    assert "the file itself is not read" in text
+    chain = (report_out / "tables" / "prior_chain.csv").read_text().splitlines()
+    assert chain[0] == "file,role,sha256"
+    m = json.loads((out / "manifest.json").read_text())
+    assert [row.split(",")[-1] for row in chain[1:]] == [
+        c["sha256"] for c in m["priors"]["chain"]]
+    assert "430" in (report_out / "tables" / "priors.csv").read_text()

@@ -526,9 +526,10 @@ def test_a_ceiling_run_too_large_to_keep_exactly_is_reported_from_its_sketch(tmp
                                                                              monkeypatch):
     """Above the exact limit the spread, its intervals and its figures come from the
     histograms; the quantiles stay within the sketch's relative accuracy of the exact ones."""
+    import sfuq.analyses.common as acommon
     import sfuq.analyses.spread as aspread
 
-    monkeypatch.setattr(aspread, "EXACT_LIMIT", 10)
+    monkeypatch.setattr(acommon, "EXACT_LIMIT", 10)
     text = open(SMOKE).read().replace('priors = "../priors/default.toml"',
                                       f'priors = "{load_study(SMOKE).priors_path}"')
     path = tmp_path / "sk.toml"

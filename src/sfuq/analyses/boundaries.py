@@ -6,7 +6,7 @@ the geophysical floor (see below). Per chunk and surface pressure the reduction
 keeps the number of samples and log-bucket histograms of the ceilings and of the floors, of
 relative accuracy :data:`ALPHA` (:class:`sfuq.stats.sketch.LogHistogram`), and per (replicate,
 pressure) for a run of independent replicates; while the run has at most
-:data:`sfuq.analyses.spread.EXACT_LIMIT` samples it also keeps the values themselves, and the
+:data:`sfuq.analyses.common.EXACT_LIMIT` samples it also keeps the values themselves, and the
 boundaries are then exactly :func:`exact_boundaries` of the stored table. Each
 boundary has a confidence interval: distribution-free order statistics for independent draws,
 the spread of the replicate quantiles for a randomized QMC run of several replicates.

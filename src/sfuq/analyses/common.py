@@ -277,6 +277,11 @@ class OutputFold:
         return out
 
 
+EXACT_LIMIT = 1 << 20
+"""Largest number of samples of a run whose values the reductions keep exactly (the ceilings of
+a ceiling run, the crossings of a map, ...); above it a report reads the histograms."""
+
+
 def run_pressures(columns: dict, info: dict) -> np.ndarray:
     """The surface pressures [bar] of a run: its record's ``pressures`` grid, else the distinct
     pressures of the chunk's ``surface_pressure`` column."""
@@ -287,10 +292,8 @@ def run_pressures(columns: dict, info: dict) -> np.ndarray:
 
 
 def exact_run(info: dict, n_rows: int) -> bool:
-    """Whether a run is small enough (at most :data:`sfuq.analyses.spread.EXACT_LIMIT`
-    samples; ``n_rows`` when its record does not say) for its reductions to keep every value."""
-    from .spread import EXACT_LIMIT
-
+    """Whether a run is small enough (at most :data:`EXACT_LIMIT` samples; ``n_rows`` when its
+    record does not say) for its reductions to keep every value."""
     samples = info.get("samples")
     return (samples if samples is not None else n_rows) <= EXACT_LIMIT
 

@@ -31,7 +31,7 @@ and bootstrap resample and parameter, so it runs on the first ``delta_samples`` 
 are a sample of the priors in their own right: for a Sobol' sequence the first 2^k points are
 balanced, and a run of several replicates starts with its first replicate.
 
-**Scale.** While the run has at most :data:`sfuq.analyses.spread.EXACT_LIMIT` samples the
+**Scale.** While the run has at most :data:`sfuq.analyses.common.EXACT_LIMIT` samples the
 reduction keeps the sampled values with the ceilings and everything above is exact. Above that
 limit each chunk keeps, per parameter, a histogram of its values on :data:`BINS` equal bins over
 its prior's support (fixed when the run is planned and recorded in the run's ``regional``

@@ -3,11 +3,11 @@
 Per chunk and surface pressure the reduction keeps: the number of ceilings, the censored count,
 the moments of the uncensored ceilings (count, mean, M2, merged with Chan et al.'s pairwise
 update), the count of each binding constraint, and a log-bucket histogram of the ceilings of
-relative accuracy :data:`ALPHA` (:class:`sfuq.stats.sketch.LogHistogram`). While the run has at most
-:data:`EXACT_LIMIT` samples it also keeps the ceilings themselves, and the report is then exactly
-:func:`ceiling_spread` of the stored table (percentile bootstrap up to
+relative accuracy :data:`ALPHA` (:class:`sfuq.stats.sketch.LogHistogram`). While the run has at
+most :data:`sfuq.analyses.common.EXACT_LIMIT` samples it also keeps the ceilings themselves, and
+the report is then exactly :func:`ceiling_spread` of the stored table (percentile bootstrap up to
 :data:`BOOTSTRAP_LIMIT` samples per pressure, order-statistic intervals above).
-Above :data:`EXACT_LIMIT` the quantiles come from the histogram (within a relative
+Above that limit the quantiles come from the histogram (within a relative
 :data:`ALPHA`) with order-statistic intervals, in bounded memory whatever the number of samples.
 
 The in-memory functions on a "ceilings" table (:func:`ceiling_spread`, :func:`ceiling_quantiles`)
@@ -54,9 +54,6 @@ from ..stats.intervals import (
 from ..stats.sketch import HistogramSum, LogHistogram
 from .base import Analysis, ReportContext, binding_codes, grid_index
 from .common import ceiling_search, exact_run, fmt, nearest_1_bar, pm, run_pressures, sig
-
-EXACT_LIMIT = 1 << 20
-"""Largest number of samples of a ceiling run whose ceilings the reductions keep exactly."""
 
 ALPHA = 1.0e-4
 """Relative accuracy of the sketched ceiling quantiles (0.001 Earth masses at 10 Earth masses,

@@ -17,9 +17,13 @@ from typing import Any
 
 import numpy as np
 
-from .conventions import MAX_SAMPLE_BYTES, human_bytes
+from .constants import TONNE
+from .conventions import BINDING_NAMES, MAX_SAMPLE_BYTES, human_bytes
 from .errors import SfuqError
-from .stats.intervals import binomial_proportion, replicate_interval
+from .model import Params, solve
+from .runs import run_kind
+from .sampling import SAMPLERS, default_replicates, sample
+from .stats.intervals import probability_interval
 
 __all__ = ["QUANTILES", "planet_probability", "probability_interval", "format_probability"]
 
@@ -29,49 +33,7 @@ QUANTILES = (0.05, 0.5, 0.95)
 
 def map_generator(seed: int) -> np.random.Generator:
     """The generator a ``[map]`` run of a study with this seed draws its sample from."""
-    from .runs import run_kind
-
     return run_kind("map").generator(seed)
-
-
-def probability_interval(hits, n, conf_level: float = 0.95, *, iid: bool = True
-                         ) -> dict[str, Any]:
-    """A probability with its standard error and interval, as the map's report gives them.
-
-    Parameters
-    ----------
-    hits, n : int or array_like of int
-        Successes and samples, per independent replicate (arrays of length R) or pooled.
-    conf_level : float
-        Coverage of the interval.
-    iid : bool
-        Whether the samples are independent draws (``mc``); else the Wilson interval of a
-        single QMC replicate is labelled as an approximation.
-
-    Returns
-    -------
-    dict
-        ``p`` (pooled), ``se``, ``low``, ``high`` [-] and ``method``: with R >= 2 replicates
-        whose probabilities differ, the replicate standard error and Student-t interval
-        (:func:`sfuq.stats.intervals.replicate_interval`, clipped to [0, 1]); otherwise the binomial
-        standard error and the Wilson score interval (informative at 0 and 1).
-    """
-    k = np.atleast_1d(np.asarray(hits, dtype=float))
-    m = np.atleast_1d(np.asarray(n, dtype=float))
-    p = float(k.sum() / m.sum())
-    if k.size > 1:
-        se, lo, hi = replicate_interval(k / m, conf_level)
-        if np.isfinite(se) and se > 0:
-            return {"p": p, "se": se, "low": max(0.0, lo), "high": min(1.0, hi),
-                    "method": f"Student-t interval from {k.size} independent replicates"}
-    bp = binomial_proportion(k.sum(), m.sum(), conf_level=conf_level)
-    method = "Wilson score interval"
-    if k.size > 1:
-        method += f" (the {k.size} replicates agree exactly, so their spread gives none)"
-    elif not iid:
-        method += " (an iid formula: it only approximates the error of one QMC replicate)"
-    return {"p": p, "se": float(bp["se"]), "low": float(bp["low"]), "high": float(bp["high"]),
-            "method": method}
 
 
 def planet_probability(priors, planet_mass: float, surface_pressure: float, *,
@@ -118,9 +80,6 @@ def planet_probability(priors, planet_mass: float, surface_pressure: float, *,
     SfuqError
         A bad mass, pressure, sample size, sampler or confidence level.
     """
-    from .constants import TONNE
-    from .model import BINDING_NAMES, Params, solve
-    from .sampling import SAMPLERS, sample
     if not (np.isfinite(planet_mass) and planet_mass > 0):
         raise SfuqError(f"--mass must be a positive planet mass [Earth masses], got "
                         f"{planet_mass:g}")
@@ -137,8 +96,6 @@ def planet_probability(priors, planet_mass: float, surface_pressure: float, *,
         raise SfuqError(f"--sampler must be one of mc, lhs, sobol, got {sampler!r}")
     if not 0.0 < conf_level < 1.0:
         raise SfuqError(f"--conf-level must lie in (0, 1), got {conf_level!r}")
-    from .sampling import default_replicates
-
     reps = default_replicates(sampler, samples) if replicates is None else int(replicates)
     if reps < 1 or samples % reps:
         raise SfuqError(f"--replicates: {samples} samples cannot be split into {reps} equal "

@@ -37,6 +37,7 @@ from matplotlib.figure import Figure
 from ..constants import TONNE
 from ..errors import SfuqError
 from ..figstyle import margins
+from ..stats.intervals import probability_interval
 from ..stats.sketch import (
     HistogramSum,
     LogHistogram,
@@ -304,8 +305,6 @@ class Map(Analysis):
                    label="median first-stage engines [-]")
 
     def _summary(self, ctx, state, t, grid_b, exact_b, n_masses: int) -> None:
-        from ..probability import probability_interval
-
         se = t["probability_se"].to_numpy()
         masses = np.sort(t["planet_mass"].unique())
         ratio = masses[1:] / masses[:-1] if masses.size > 1 and masses[0] > 0 else np.array([])

@@ -11,6 +11,8 @@ Estimators on plain arrays, with no knowledge of studies or stored tables:
 * :func:`binomial_proportion` - a proportion with its binomial standard error and Wilson interval;
 * :func:`replicate_interval`, :func:`replicate_limits` - Student-t intervals from the spread of
   independent replicates (randomized quasi-Monte Carlo);
+* :func:`probability_interval` - a probability from its replicates' spread or, failing that,
+  Wilson's interval (the map's and ``sfuq solve --priors``' probabilities);
 * :func:`check_values`, :func:`check_levels` - the checks of samples and levels they share.
 
 Censored values: ``+inf`` marks a value known only to lie above a bound (e.g. a ceiling
@@ -30,6 +32,7 @@ passed in (Earth masses for the ceilings and floors of sfuq).
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from scipy.stats import binom, norm
@@ -47,6 +50,7 @@ __all__ = [
     "crossing_quantiles",
     "order_statistic_interval",
     "order_statistic_limits",
+    "probability_interval",
     "replicate_interval",
     "replicate_limits",
     "sorted_quantile",
@@ -311,6 +315,45 @@ def replicate_interval(estimates, conf_level: float = 0.95) -> tuple[float, floa
     return se, mean - half, mean + half
 
 
+def probability_interval(hits, n, conf_level: float = 0.95, *, iid: bool = True
+                         ) -> dict[str, Any]:
+    """A probability with its standard error and interval (a binomial proportion, or the
+    spread of its independent replicates), as the map's report gives them.
+
+    Parameters
+    ----------
+    hits, n : int or array_like of int
+        Successes and samples, per independent replicate (arrays of length R) or pooled.
+    conf_level : float
+        Coverage of the interval.
+    iid : bool
+        Whether the samples are independent draws (``mc``); else the Wilson interval of a
+        single QMC replicate is labelled as an approximation.
+
+    Returns
+    -------
+    dict
+        ``p`` (pooled), ``se``, ``low``, ``high`` [-] and ``method``: with R >= 2 replicates
+        whose probabilities differ, the replicate standard error and Student-t interval
+        (:func:`replicate_interval`, clipped to [0, 1]); otherwise the binomial
+        standard error and the Wilson score interval (informative at 0 and 1).
+    """
+    k = np.atleast_1d(np.asarray(hits, dtype=float))
+    m = np.atleast_1d(np.asarray(n, dtype=float))
+    p = float(k.sum() / m.sum())
+    if k.size > 1:
+        se, lo, hi = replicate_interval(k / m, conf_level)
+        if np.isfinite(se) and se > 0:
+            return {"p": p, "se": se, "low": max(0.0, lo), "high": min(1.0, hi),
+                    "method": f"Student-t interval from {k.size} independent replicates"}
+    bp = binomial_proportion(k.sum(), m.sum(), conf_level=conf_level)
+    method = "Wilson score interval"
+    if k.size > 1:
+        method += f" (the {k.size} replicates agree exactly, so their spread gives none)"
+    elif not iid:
+        method += " (an iid formula: it only approximates the error of one QMC replicate)"
+    return {"p": p, "se": float(bp["se"]), "low": float(bp["low"]), "high": float(bp["high"]),
+            "method": method}
 
 
 def check_levels(levels) -> tuple[float, ...]:

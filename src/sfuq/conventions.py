@@ -18,9 +18,9 @@ from dataclasses import dataclass
 
 from .errors import DomainError
 
-__all__ = ["STAGING_RULES", "BINDING_NAMES", "BACKENDS", "JOBS_RULE", "KeySpec", "jobs_problem",
-           "check_jobs", "resolve_jobs", "cpu_count", "Rule", "RULES", "option_type",
-           "MAX_SAMPLE_BYTES", "human_bytes"]
+__all__ = ["STAGING_RULES", "BINDING_NAMES", "NO_VEHICLE_MASKED", "BACKENDS", "JOBS_RULE",
+           "KeySpec", "jobs_problem", "check_jobs", "resolve_jobs", "cpu_count", "Rule", "RULES",
+           "option_type", "MAX_SAMPLE_BYTES", "human_bytes"]
 
 STAGING_RULES: tuple[str, ...] = ("reliability", "idealized")
 """Stage-count rules. ``reliability``: n* minimizes m0 R_s^-n and both constraints apply (the
@@ -31,6 +31,14 @@ BINDING_NAMES: tuple[str, ...] = ("none", "engines", "launch_mass", "staging")
 """Binding constraint by code (the index in this tuple): 0 none (feasible), 1 engines
 (N_eng > N_max), 2 launch_mass (m0 > m0_max), 3 staging (no stage count up to max_stages can be
 built)."""
+
+NO_VEHICLE_MASKED = ("mission_reliability", "delta_v", "drag_loss", "drag_fraction", "stages",
+                     "engines")
+"""Outputs that have no value where no vehicle can be built: masked there in
+:class:`sfuq.model.Solution` (:mod:`numpy.ma`), missing in :meth:`sfuq.model.Solution.to_frame`
+and in the stored tables (NaN, or pandas' NA for the counts). The masses and the engine demand
+are ``inf`` there instead (the vehicle's mass diverges), which no mean or quantile takes for a
+finite number."""
 
 BACKENDS: tuple[str, ...] = ("loky", "dask")
 """Execution backends of a study (``[execution] backend``)."""

@@ -36,7 +36,8 @@ import pandas as pd
 from . import _kernel
 from .conventions import BINDING_NAMES
 from .errors import DomainError
-from .model import Params, _check_staging, prepare_inputs, run_parallel
+from .geophysics import geophysical_floor
+from .model import Params, check_staging, prepare_inputs, run_parallel
 
 __all__ = ["Ceiling", "ceiling", "floor", "MASS_SEARCH_RANGE", "CEILING_TOL"]
 
@@ -160,7 +161,7 @@ def ceiling(surface_pressure, params: Params | None = None, staging: str = "reli
         ``tol``, ``staging`` or ``workers``.
     """
     params = Params() if params is None else params
-    reliability = _check_staging(staging)
+    reliability = check_staging(staging)
     lo, hi = float(mass_range[0]), float(mass_range[1])
     if not (0.0 < lo < hi < np.inf):
         raise DomainError(f"mass_range must satisfy 0 < low < high < inf [Earth masses], got "
@@ -201,8 +202,6 @@ def floor(params: Params | None = None) -> np.ndarray:
     numpy.ndarray
         The floor [Earth masses], the shape of ``params.mass_radius_exponent``.
     """
-    from .geophysics import geophysical_floor
-
     params = Params() if params is None else params
     if not isinstance(params, Params):
         raise TypeError(f"params must be a sfuq.model.Params, got {type(params).__name__}")

@@ -20,12 +20,12 @@ import numpy as np
 import pandas as pd
 
 from . import _kernel
-from .conventions import BINDING_NAMES, STAGING_RULES, resolve_jobs
+from .conventions import BINDING_NAMES, NO_VEHICLE_MASKED, STAGING_RULES, resolve_jobs
 from .errors import DomainError
 from .params import Params, ParamSpec, validate_array
 
 __all__ = ["Params", "Solution", "solve", "STAGING_RULES", "BINDING_NAMES", "NO_VEHICLE_MASKED",
-           "prepare_inputs", "run_parallel", "validate_radius"]
+           "check_staging", "prepare_inputs", "run_parallel", "validate_radius"]
 
 _MASS_SPEC = ParamSpec("planet_mass", 1.0, "Earth masses", 0.0, np.inf, True, True, False,
                        "planet mass")
@@ -33,14 +33,6 @@ _PRESSURE_SPEC = ParamSpec("surface_pressure", 1.0, "bar", 0.0, np.inf, False, T
                            "surface pressure")
 _RADIUS_SPEC = ParamSpec("planet_radius", 1.0, "Earth radii", 0.0, np.inf, True, True, False,
                          "measured planet radius")
-
-NO_VEHICLE_MASKED = ("mission_reliability", "delta_v", "drag_loss", "drag_fraction", "stages",
-                     "engines")
-"""Outputs that have no value where no vehicle can be built: masked there in
-:class:`Solution` (:mod:`numpy.ma`), missing in :meth:`Solution.to_frame` (NaN, or pandas' NA
-for the counts). The masses and the engine demand are ``inf`` there instead (the vehicle's mass
-diverges), which no mean or quantile takes for a finite number."""
-
 
 @dataclass(frozen=True)
 class Solution:
@@ -192,7 +184,24 @@ class Solution:
         return pd.DataFrame(cols)
 
 
-def _check_staging(staging: str) -> bool:
+def check_staging(staging: str) -> bool:
+    """Whether a stage-count rule is ``reliability`` (else ``idealized``), refusing any other.
+
+    Parameters
+    ----------
+    staging : str
+        A rule of :data:`STAGING_RULES`.
+
+    Returns
+    -------
+    bool
+        True for ``reliability``, False for ``idealized``.
+
+    Raises
+    ------
+    DomainError
+        If ``staging`` is not in :data:`STAGING_RULES`.
+    """
     if staging not in STAGING_RULES:
         raise DomainError(f"staging must be one of {STAGING_RULES}, got {staging!r}")
     return staging == "reliability"
@@ -363,7 +372,7 @@ def solve(planet_mass, surface_pressure, params: Params | None = None,
     Habitable Super-Earths", Proc. IAU Symp. 404 (2024).
     """
     params = Params() if params is None else params
-    reliability = _check_staging(staging)
+    reliability = check_staging(staging)
     inputs, shape, kshape, strides = prepare_inputs(planet_mass, surface_pressure, params,
                                                     planet_radius)
     size = int(np.prod(kshape))

@@ -22,7 +22,10 @@ import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
 from . import storage
+from .conventions import NO_VEHICLE_MASKED
 from .errors import DomainError, InputFileError, SfuqError
+from .integrity import check_study
+from .lock import shared
 from .runner import NO_VEHICLE_METADATA
 from .storage import MANIFEST_NAME, REDUCTIONS, RUNS_DIR
 
@@ -141,8 +144,6 @@ def _no_vehicle_nulls(parquet: pq.ParquetFile, table: pa.Table, path: Path,
     delta-v without drag); their rows of 0 stages are the rows without a vehicle (the stage
     count is 0 exactly there), and those outputs become null.
     """
-    from .model import NO_VEHICLE_MASKED
-
     masked = [c for c in table.column_names if c in NO_VEHICLE_MASKED]
     meta = parquet.schema_arrow.metadata or {}
     if not masked or meta.get(_NO_VEHICLE_KEY) == NO_VEHICLE_METADATA[_NO_VEHICLE_KEY]:
@@ -169,8 +170,6 @@ def _to_pandas(table: pa.Table) -> pd.DataFrame:
     outputs: the counts of :data:`sfuq.model.NO_VEHICLE_MASKED` (``stages``, ``engines``) as
     pandas' nullable integers, NA where no vehicle exists (not floats, nor an integer dtype
     that depends on whether a chunk had such a row); the float outputs NaN there."""
-    from .model import NO_VEHICLE_MASKED
-
     counts = [f.name for f in table.schema
               if f.name in NO_VEHICLE_MASKED and pa.types.is_integer(f.type)]
     if not counts:
@@ -192,8 +191,6 @@ def numpy_columns(df: pd.DataFrame) -> dict[str, Any]:
     sfuq where no vehicle exists (0 stages, -1 engines, ...); they are made missing here, as
     when sfuq reads its own files.
     """
-    from .model import NO_VEHICLE_MASKED
-
     if "stages" in df.columns:
         none = (df["stages"] == 0).fillna(False).to_numpy(dtype=bool)
         if none.any():
@@ -438,9 +435,6 @@ def verify_study(study_dir: str | Path, *,
         At the first problem (naming the file), if the study is incomplete (unless
         ``allow_incomplete``), or if a run is writing to the directory.
     """
-    from .integrity import check_study
-    from .lock import shared
-
     study_dir = Path(study_dir)
     with shared(study_dir, purpose="verify it"):
         check = check_study(study_dir)

@@ -28,7 +28,7 @@ Tables (units: planet mass [Earth masses], pressure [bar], masses [kg], speeds [
 ``points``
     sample, planet_mass, surface_pressure, the sampled parameters, then :data:`POINT_OUTPUTS`
     (where no vehicle exists, the outputs of :data:`sfuq.model.NO_VEHICLE_MASKED` are null, as
-    in :meth:`sfuq.model.Solution.to_frame`: see :func:`point_columns`);
+    in :meth:`sfuq.model.Solution.to_frame`: see :func:`sfuq.columns.point_columns`);
 ``ceilings``
     sample, surface_pressure, the sampled parameters, floor [Earth masses; the smallest mass
     that passes the geophysical screen, :func:`sfuq.envelope.floor`], ceiling [Earth masses; inf
@@ -74,11 +74,15 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from . import __version__
-from .conventions import check_jobs, resolve_jobs
+from .analyses import ANALYSES, for_run
+from .analyses.base import pack, prefixed
+from .columns import CEILING_OUTPUTS, POINT_OUTPUTS, UNITS, point_columns
+from .conventions import BINDING_NAMES, NO_VEHICLE_MASKED, check_jobs, resolve_jobs
 from .errors import SfuqError
 from .fingerprint import fingerprint_difference, model_fingerprint
 from .lock import exclusive
 from .runs import RunPlan, run_kind
+from .runs.planets import evaluate_rows, planet_names
 from .storage import (
     MANIFEST_NAME,
     REDUCTIONS,
@@ -97,6 +101,7 @@ __all__ = [
     "MANIFEST_NAME",
     "NO_VEHICLE_METADATA",
     "POINT_OUTPUTS",
+    "UNITS",
     "ChunkTask",
     "chunk_file",
     "ceiling_search",
@@ -107,31 +112,10 @@ __all__ = [
 
 MANIFEST_FORMAT = 1
 
-POINT_OUTPUTS = (
-    "launch_mass", "stages", "engines", "engine_demand", "mission_reliability", "expected_mass",
-    "delta_v", "escape_velocity", "surface_gravity", "gravity_loss", "drag_loss",
-    "drag_fraction", "first_stage_mass", "feasible", "binding", "spacefaring",
-)
-"""Outputs stored per (sample, planet mass, pressure), from :class:`sfuq.model.Solution`."""
-
-CEILING_OUTPUTS = ("floor", "ceiling", "ceiling_binding")
-"""Outputs stored per (sample, pressure), from :func:`sfuq.envelope.floor` and
-:func:`sfuq.envelope.ceiling`."""
-
 CEILING_COST = 20
 """Model evaluations one ceiling search counts as when chunks are sized (a ceiling costs about
 twenty vehicle solutions), so that ``chunk_size`` evaluations take about the same time whatever
 the run."""
-
-UNITS = {
-    "planet_mass": "Earth masses", "planet_radius": "Earth radii",
-    "measured_radius": "Earth radii", "surface_pressure": "bar", "launch_mass": "kg",
-    "expected_mass": "kg", "first_stage_mass": "kg", "delta_v": "m s^-1",
-    "escape_velocity": "m s^-1", "surface_gravity": "m s^-2", "gravity_loss": "m s^-1",
-    "drag_loss": "m s^-1", "drag_fraction": "-", "engine_demand": "-", "stages": "-",
-    "engines": "-", "mission_reliability": "-", "ceiling": "Earth masses",
-    "floor": "Earth masses",
-}
 
 
 def _now() -> str:
@@ -214,54 +198,9 @@ carry the kernel's placeholders there (0 stages, -1 engines, ...), which
 :mod:`sfuq.results` turns into nulls when it reads them."""
 
 
-def point_columns(sol, flat: Callable[[Any], np.ndarray],
-                  int_dtype: type = np.int32) -> dict[str, Any]:
-    """The :data:`POINT_OUTPUTS` columns of a :class:`sfuq.model.Solution`, as stored.
-
-    Parameters
-    ----------
-    sol : sfuq.model.Solution
-    flat : callable
-        Lays an output of ``sol`` out as the table's 1-D column (e.g. a broadcast and ravel).
-    int_dtype : numpy dtype
-        Of the counts ``stages`` and ``engines``.
-
-    Returns
-    -------
-    dict
-        Column name to array, in the units of :data:`UNITS`. Where no vehicle exists the
-        outputs of :data:`sfuq.model.NO_VEHICLE_MASKED` are missing, as in
-        :meth:`sfuq.model.Solution.to_frame`: NaN in the float columns, pandas' NA in the
-        counts (a nullable :class:`pandas.arrays.IntegerArray`); both are stored as Parquet
-        nulls. The reductions of :mod:`sfuq.analyses` receive exactly these columns, and
-        :func:`sfuq.results.iter_chunk_tables` gives them back in the same form.
-    """
-    from .model import NO_VEHICLE_MASKED
-
-    cols: dict[str, Any] = {}
-    for name in POINT_OUTPUTS:
-        if name == "binding":
-            cols[name] = flat(sol.binding_code).astype(np.int8)
-        elif name in ("feasible", "spacefaring"):
-            cols[name] = flat(getattr(sol, name)).astype(bool)
-        else:
-            value = getattr(sol, name)
-            data = flat(np.ma.getdata(value))
-            count = np.issubdtype(data.dtype, np.integer)
-            data = data.astype(int_dtype if count else np.float64)
-            if name in NO_VEHICLE_MASKED:
-                missing = flat(np.ma.getmaskarray(value))
-                data = (pd.arrays.IntegerArray(data, missing.copy()) if count
-                        else np.where(missing, np.nan, data))
-            cols[name] = data
-    return cols
-
-
 def _arrow_column(name: str, values: Any) -> Any:
     """A column as pyarrow stores it: the missing values of :data:`sfuq.model.NO_VEHICLE_MASKED`
     (NaN, or pandas' NA) as nulls; any other column as it is."""
-    from .model import NO_VEHICLE_MASKED
-
     if name not in NO_VEHICLE_MASKED:
         return values
     if isinstance(values, pd.api.extensions.ExtensionArray):
@@ -283,8 +222,6 @@ def _parquet_bytes(columns: dict[str, Any], metadata: dict[bytes, bytes] | None 
 
 
 def _binding_array(codes: np.ndarray) -> pa.DictionaryArray:
-    from .model import BINDING_NAMES
-
     return pa.DictionaryArray.from_arrays(
         pa.array(np.asarray(codes, dtype=np.int8)), pa.array(list(BINDING_NAMES))
     )
@@ -315,8 +252,6 @@ def evaluate_chunk(task: ChunkTask) -> dict[str, Any]:
 
     raw: dict[str, dict[str, np.ndarray]] = {}
     if task.row_inputs:  # a planets run: every row its own planet
-        from .runs.planets import evaluate_rows
-
         raw["planets"] = evaluate_rows(x, task.names, task.fixed, task.staging, task.start)
     if task.points is not None and len(task.points):
         pts = np.asarray(task.points, dtype=float)
@@ -364,9 +299,6 @@ def evaluate_chunk(task: ChunkTask) -> dict[str, Any]:
             meta = NO_VEHICLE_METADATA if table in ("points", "planets") else None
             tables[table] = (_parquet_bytes(out, meta), len(cols["sample"]))
     if task.reducers:
-        from .analyses import ANALYSES
-        from .analyses.base import pack, prefixed
-
         arrays: dict[str, Any] = {}
         for analysis in ANALYSES:
             if analysis.name in task.reducers:
@@ -379,8 +311,6 @@ def evaluate_chunk(task: ChunkTask) -> dict[str, Any]:
 
 def _with_planet_names(cols: dict[str, Any], info: dict | None) -> dict[str, Any]:
     """The planets table with ``pl_name`` (dictionary-encoded) after ``pl_index``."""
-    from .runs.planets import planet_names
-
     names = pa.DictionaryArray.from_arrays(pa.array(cols["pl_index"]),
                                            pa.array(planet_names(info), type=pa.string()))
     out: dict[str, Any] = {}
@@ -416,8 +346,6 @@ def _plan(study: Study, name: str, rng: np.random.Generator) -> RunPlan:
 
 def _reducers(run: str):
     """The analyses that reduce a run's chunks."""
-    from .analyses import for_run
-
     return for_run(run)
 
 
@@ -765,6 +693,70 @@ def run_study(
         return _run_locked(study, out, hashes, be, resume, overwrite, quiet, log, t_start)
 
 
+def _run_record(study: Study, manifest: dict[str, Any], name: str, plan: RunPlan,
+                run_dir: Path, samples_file: dict[str, Any]) -> dict[str, Any]:
+    """The manifest's record of a run: the interrupted run's, once its sample matrix and ceiling
+    search are checked to be the ones planned now, else a new record (added to the manifest)."""
+    rec = manifest["runs"].get(name)
+    if rec is not None and rec.get("samples_file", {}).get("sha256") != samples_file["sha256"]:
+        raise SfuqError(
+            f"{run_dir}: the sample matrix differs from the interrupted run (library "
+            "versions changed?); refusing to resume: start again with --overwrite"
+        )
+    if (rec is not None and "ceiling_search" in rec  # (manifests before it: unknown)
+            and rec["ceiling_search"] != plan.info.get("ceiling_search")):
+        raise SfuqError(
+            f"{run_dir}: the ceiling search range differs from the interrupted run "
+            f"({rec.get('ceiling_search')} vs {plan.info.get('ceiling_search')}); "
+            "refusing to resume: start again with --overwrite"
+        )
+    if rec is None:
+        keep = run_kind(name).keep_points(study.runs[name])
+        rec = {**plan.info, "tables": plan.tables() if keep else [],
+               "evaluated_tables": plan.tables(), "n_chunks": plan.n_chunks,
+               "reductions": {a.name: a.version for a in _reducers(name)},
+               "samples_file": samples_file, "status": "running", "chunks": {}}
+        manifest["runs"][name] = rec
+    return rec
+
+
+def _chunks_to_do(study: Study, name: str, plan: RunPlan, rec: dict[str, Any], run_dir: Path,
+                  names: tuple[str, ...], fixed: dict[str, Any]) -> list[ChunkTask]:
+    """The tasks of the chunks of a run not yet stored intact (a chunk whose files are missing
+    or differ from their record is dropped from it and evaluated again)."""
+    todo = []
+    for index in range(plan.n_chunks):
+        crec = rec["chunks"].get(str(index))
+        if crec is not None and all(
+            _file_ok(run_dir / t["file"], t) for t in crec["files"].values()
+        ):
+            continue
+        rec["chunks"].pop(str(index), None)
+        start, stop = plan.bounds(index)
+        todo.append(ChunkTask(name, index, start, plan.values[start:stop], names,
+                              fixed, study.staging, plan.points, plan.pressures,
+                              *_search_args(plan), keep_points=bool(rec["tables"]),
+                              reducers=tuple(rec.get("reductions") or ()),
+                              info=_reducer_info(rec), row_inputs=plan.row_inputs))
+    return todo
+
+
+def _store_chunk(res: dict[str, Any], plan: RunPlan, rec: dict[str, Any], run_dir: Path
+                 ) -> None:
+    """Write an evaluated chunk's tables (atomically) and record them in the run's record."""
+    files = {}
+    for table, (data, rows) in res["tables"].items():
+        fname = chunk_file(res["index"], table)
+        _atomic_write(run_dir / fname, data)
+        files[table] = {"file": fname, "rows": int(rows),
+                        "sha256": _sha256(data), "bytes": len(data)}
+    start, stop = plan.bounds(res["index"])
+    rec["chunks"][str(res["index"])] = {
+        "index": res["index"], "samples": [start, stop], "files": files,
+        "seconds": round(res["seconds"], 6),
+    }
+
+
 def _run_locked(study: Study, out: Path, hashes: dict[str, str], be: dict[str, Any],
                 resume: bool, overwrite: bool, quiet: bool, log: Callable[[str], None] | None,
                 t_start: float) -> dict[str, Any]:
@@ -799,49 +791,17 @@ def _run_locked(study: Study, out: Path, hashes: dict[str, str], be: dict[str, A
             sbytes = _samples_bytes(plan, pnames)
             srec = {"file": SAMPLES_NAME, "sha256": _sha256(sbytes), "bytes": len(sbytes),
                     "rows": plan.info["rows"]}
-            rec = manifest["runs"].get(name)
-            if rec is not None and rec.get("samples_file", {}).get("sha256") != srec["sha256"]:
-                raise SfuqError(
-                    f"{run_dir}: the sample matrix differs from the interrupted run (library "
-                    "versions changed?); refusing to resume: start again with --overwrite"
-                )
-            if (rec is not None and "ceiling_search" in rec  # (manifests before it: unknown)
-                    and rec["ceiling_search"] != plan.info.get("ceiling_search")):
-                raise SfuqError(
-                    f"{run_dir}: the ceiling search range differs from the interrupted run "
-                    f"({rec.get('ceiling_search')} vs {plan.info.get('ceiling_search')}); "
-                    "refusing to resume: start again with --overwrite"
-                )
-            if rec is None:
-                keep = run_kind(name).keep_points(study.runs[name])
-                rec = {**plan.info, "tables": plan.tables() if keep else [],
-                       "evaluated_tables": plan.tables(), "n_chunks": plan.n_chunks,
-                       "reductions": {a.name: a.version for a in _reducers(name)},
-                       "samples_file": srec, "status": "running", "chunks": {}}
-                manifest["runs"][name] = rec
+            rec = _run_record(study, manifest, name, plan, run_dir, srec)
             if not _file_ok(run_dir / SAMPLES_NAME, srec):
                 _atomic_write(run_dir / SAMPLES_NAME, sbytes)
             rec["status"] = "running"
 
-            todo = []
             if rec.get("reductions") != {a.name: a.version for a in _reducers(name)}:
                 raise SfuqError(
                     f"{run_dir}: the interrupted run was written by another version of the "
                     f"analyses ({rec.get('reductions')}); refusing to resume: run without "
                     "--resume")
-            for index in range(plan.n_chunks):
-                crec = rec["chunks"].get(str(index))
-                if crec is not None and all(
-                    _file_ok(run_dir / t["file"], t) for t in crec["files"].values()
-                ):
-                    continue
-                rec["chunks"].pop(str(index), None)
-                start, stop = plan.bounds(index)
-                todo.append(ChunkTask(name, index, start, plan.values[start:stop], pnames,
-                                      pfixed, study.staging, plan.points, plan.pressures,
-                                      *_search_args(plan), keep_points=bool(rec["tables"]),
-                                      reducers=tuple(rec.get("reductions") or ()),
-                                      info=_reducer_info(rec), row_inputs=plan.row_inputs))
+            todo = _chunks_to_do(study, name, plan, rec, run_dir, pnames, pfixed)
             reused = plan.n_chunks - len(todo)
             session["reused"] += reused
             _save_manifest(out, manifest)
@@ -851,17 +811,7 @@ def _run_locked(study: Study, out: Path, hashes: dict[str, str], be: dict[str, A
             t1 = time.perf_counter()
             with _progress(len(todo), name, quiet) as bar:
                 for res in _execute(todo, be):
-                    files = {}
-                    for table, (data, rows) in res["tables"].items():
-                        fname = chunk_file(res["index"], table)
-                        _atomic_write(run_dir / fname, data)
-                        files[table] = {"file": fname, "rows": int(rows),
-                                        "sha256": _sha256(data), "bytes": len(data)}
-                    start, stop = plan.bounds(res["index"])
-                    rec["chunks"][str(res["index"])] = {
-                        "index": res["index"], "samples": [start, stop], "files": files,
-                        "seconds": round(res["seconds"], 6),
-                    }
+                    _store_chunk(res, plan, rec, run_dir)
                     session["computed"] += 1
                     _save_manifest(out, manifest)
                     bar.update(1)

@@ -41,8 +41,8 @@ The evaluated table ``planets`` (:func:`evaluate_rows`) holds, per row: ``sample
 ``pl_index``, ``pl_name``, ``design``, ``planet_mass`` [Earth masses], ``planet_radius`` (the
 radius used [Earth radii]: the measured one, or mu^beta), ``radius_measured``,
 ``surface_pressure`` [bar], the sampled parameters, the point outputs of
-:data:`sfuq.runner.POINT_OUTPUTS` (missing where no vehicle exists, see
-:func:`sfuq.runner.point_columns`) and ``geophysics`` (the geophysical screen, Ra >= 1e6 and
+:data:`sfuq.columns.POINT_OUTPUTS` (missing where no vehicle exists, see
+:func:`sfuq.columns.point_columns`) and ``geophysics`` (the geophysical screen, Ra >= 1e6 and
 Rm >= 50, :func:`sfuq.geophysics.geophysics_plausible`; spacefaring = feasible and geophysics).
 """
 
@@ -56,11 +56,15 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..catalog import read_catalog
+from ..columns import point_columns
 from ..conventions import KeySpec
+from ..copula import iman_conover
+from ..geophysics import geophysics_plausible
 from ..inputfiles import resolve_input
 from ..measurements import MEASUREMENT_COLUMNS, sample_planet, uncertain_columns
 from ..priors import DISTRIBUTIONS, check_args, freeze, support
 from ..reader import TableReader
+from ..sampling import UNIT_SAMPLERS, SaltelliDesign, spawn, unit_saltelli
 from .base import RunKind, RunPlan, register
 from .common import (
     BAR,
@@ -262,8 +266,6 @@ def _unit_params(priors: PriorSet, unit: np.ndarray, sampler: str, rng) -> np.nd
     if not priors.correlated:
         return unit
     if sampler == "lhs":
-        from ..copula import iman_conover
-
         return iman_conover(unit, priors.correlation_matrix, rng)
     return priors.copula().unit_to_unit(unit)
 
@@ -323,8 +325,6 @@ def plan(priors: PriorSet, run, rng: np.random.Generator) -> tuple[np.ndarray, l
         ``catalog`` (path, sha256, skipped rows), ``surface_pressure``, ``sobol`` (the
         settings, or None), ``replicates`` and ``iid`` (plain Monte Carlo draws).
     """
-    from ..sampling import UNIT_SAMPLERS, SaltelliDesign, spawn, unit_saltelli
-
     d = priors.dimension
     planets = run.catalog.planets
     k_planets = len(planets)
@@ -415,9 +415,7 @@ def evaluate_rows(values: np.ndarray, names: tuple[str, ...], fixed: dict[str, f
     dict of str to numpy.ndarray
         The ``planets`` table's columns (see the module docstring), ``pl_name`` excepted.
     """
-    from ..geophysics import geophysics_plausible
     from ..model import Params, solve
-    from ..runner import point_columns
 
     x = np.asarray(values, dtype=float)
     n, d = x.shape[0], len(names)

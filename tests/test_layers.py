@@ -12,7 +12,19 @@ functions included; relative imports are resolved, and ``from pkg import name`` 
     package, with ``from x import _y`` or as ``x._y`` on an imported module; the compiled kernel
     ``sfuq._kernel`` is imported, as a module, only by :data:`KERNEL_USERS`;
 (d) no function outside the compiled kernel is longer than :data:`MAX_FUNCTION_LINES` lines;
-(e) no module name exists both at the top of the package and in a subpackage.
+(e) no module name exists both at the top of the package and in a subpackage;
+(f) an import of the package inside a function is one of :data:`DEFERRED`, each with its reason
+    (the package docstring, :mod:`sfuq`, lists them for readers), and importing the study
+    parser or the report loads neither the compiled kernel nor matplotlib's figures where that
+    is the reason.
+
+The layers (:data:`LAYERS`) are the target layout of the package with two placements the code
+showed better: ``outputs`` (the outputs a Sobol' or sensitivity-map table names) sits with the
+run kinds, whose tables it parses, because its non-finite rule is a statistic's
+(:mod:`sfuq.stats.nonfinite`); and ``columns`` (the columns a solution is stored as) sits in the
+model layer, below the run kinds and the engine that both store solutions. ``storage`` and the
+engine are two layers (the engine writes through the storage, never the reverse), and the
+analyses lie below the study, which reads their options.
 
 A check that fails today is marked ``xfail(strict=True)`` with the figures of today in its
 reason: once the code meets it, the mark makes the test fail, and the mark goes. Each failing
@@ -23,6 +35,9 @@ from __future__ import annotations
 
 import ast
 import fnmatch
+import os
+import subprocess
+import sys
 from dataclasses import dataclass, field
 from functools import cache
 from pathlib import Path
@@ -33,26 +48,31 @@ PACKAGE = "sfuq"
 SRC = Path(__file__).resolve().parents[1] / "src"
 
 LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
-    # the model, with the leaf modules every layer shares: the package's namespace (its
-    # version), errors, conventions, the figure layout
-    ("model", ("__init__", "errors", "conventions", "figstyle", "constants", "params",
-               "atmosphere",
-               "geophysics", "planet", "staging", "engines", "missions", "reference", "_kernel",
-               "model", "envelope")),
+    # leaf modules every layer shares: the package's namespace (its version), errors,
+    # conventions, the figure layout, user paths, the study-table reader, physical constants
+    ("base", ("__init__", "errors", "conventions", "figstyle", "inputfiles", "reader",
+              "constants")),
+    # the model: parameters, the physics modules, the readable reference, the compiled kernel,
+    # and the columns a solution is stored as
+    ("model", ("params", "atmosphere", "geophysics", "planet", "staging", "engines",
+               "missions", "reference", "_kernel", "model", "envelope", "columns")),
     # distributions, their files and dependence; samplers and designs; measured planets
-    ("priors", ("priors", "priors.*", "copula", "sampling", "sampling.*", "catalog",
-                "measurements")),
+    ("data", ("priors", "priors.*", "copula", "sampling", "sampling.*", "catalog",
+              "measurements")),
     # estimators with no study knowledge: intervals, sketches, Sobol', Shapley, delta/PAWN
-    ("stats", ("stats", "stats.*", "sketch")),
-    # one module per run kind: its study table, design, stored columns, seed index
-    ("runs", ("runs", "runs.*")),
-    # the study file and the outputs it names
-    ("study", ("study", "outputs")),
-    # the results directory and its manifest; chunks, backends, resume, locks
-    ("storage", ("storage", "storage.*", "engine", "engine.*", "results", "integrity", "lock",
-                 "fingerprint", "runner", "probability")),
-    # one module per analysis: reduce, merge, section, figures, options, compare hook
+    ("stats", ("stats", "stats.*")),
+    # one module per run kind: its study table, design, stored columns, seed index; and the
+    # outputs a run's table names (their non-finite rule is a statistic's)
+    ("runs", ("runs", "runs.*", "outputs")),
+    # one module per analysis: reduce, merge, section, figures, options, compare hook; they
+    # know the runs' records, never the engine, the storage or the report
     ("analyses", ("analyses", "analyses.*")),
+    # the study file: its tables are the run kinds', its [analyses] options the analyses'
+    ("study", ("study",)),
+    # the results directory and its manifest, locks, integrity, fingerprints
+    ("storage", ("storage", "storage.*", "lock", "integrity", "fingerprint")),
+    # chunks, backends, resume; reading stored runs back; planet probabilities
+    ("engine", ("engine", "engine.*", "runner", "results", "probability")),
     # the document model, the report and the comparison
     ("report", ("report", "report.*", "compare", "compare.*", "scenario", "paper",
                 "figures_paper")),
@@ -67,6 +87,32 @@ KERNEL_USERS = (f"{PACKAGE}.model", f"{PACKAGE}.envelope")
 """The only modules that import the compiled kernel."""
 
 MAX_FUNCTION_LINES = 120
+
+DEFERRED: dict[tuple[str, str], str] = {
+    ("runner", "envelope"): "the compiled kernel stays out of the report (results imports runner)",
+    ("runner", "model"): "the compiled kernel stays out of the report (results imports runner)",
+    ("runs.planets", "model"): "the compiled kernel stays out of the study parser (it imports "
+                               "every run kind)",
+    ("study", "analyses.regional"): "the analyses (and matplotlib) stay out of the study parser",
+    ("storage", "analyses.base"): "the analyses (and matplotlib) stay out of the readers that "
+                                  "unpack no reduction (sfuq verify)",
+    ("commands.reproduce", "figures_paper"): "seaborn and the paper's figures only when "
+                                             "sfuq reproduce draws them",
+}
+"""Imports of the package allowed inside a function: (importing module, imported module),
+names relative to the package, to the reason. The package docstring says the same."""
+
+PENDING: dict[str, str] = {
+    "analyses": "imports being moved to module level with the analyses registry",
+    "analyses.*": "imports being moved to module level with the analyses registry",
+    "report": "imports being moved to module level with the analyses registry",
+    "compare": "imports being moved to module level with the analyses registry",
+    "commands.compare": "kept as it is until the twin-modules check is decided",
+    "commands.priors": "kept as it is until the twin-modules check is decided",
+    "commands.report": "kept as it is until the twin-modules check is decided",
+}
+"""Modules (:mod:`fnmatch` patterns) whose function-level imports are not checked yet, with
+why. This table only shrinks."""
 
 
 # --- the import graph -------------------------------------------------------------------------
@@ -287,6 +333,38 @@ def twins() -> list[str]:
                   for n in top & set(nested))
 
 
+def function_imports() -> list[tuple[str, int, str]]:
+    """(module, line, imported module) of every import of the package inside a function,
+    names relative to the package."""
+    mods = graph()
+    out = []
+
+    def rel(name: str) -> str:
+        return name[len(PACKAGE) + 1:] if name != PACKAGE else "__init__"
+
+    for m, mod in mods.items():
+        for fn in ast.walk(mod.tree):
+            if not isinstance(fn, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                continue
+            for node in ast.walk(fn):
+                targets = []
+                if isinstance(node, ast.Import):
+                    targets = [a.name for a in node.names if a.name.split(".")[0] == PACKAGE]
+                elif isinstance(node, ast.ImportFrom):
+                    base = (_absolute(mod, node.level, node.module) if node.level
+                            else node.module or "")
+                    if base.split(".")[0] == PACKAGE:
+                        targets = [f"{base}.{a.name}" if f"{base}.{a.name}" in mods else base
+                                   for a in node.names]
+                out += [(rel(m), node.lineno, rel(t)) for t in dict.fromkeys(targets)
+                        if t in mods and t != m]
+    return sorted(set(out))
+
+
+def _pending(module: str) -> bool:
+    return any(fnmatch.fnmatchcase(module, p) for p in PENDING)
+
+
 def _show(title: str, lines) -> str:
     lines = list(lines)
     text = f"{title} ({len(lines)}):\n  " + "\n  ".join(map(str, lines))
@@ -320,36 +398,30 @@ def test_every_layer_pattern_names_a_known_layer_once():
     assert len(patterns) == len(set(patterns))
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
-    "today: one import cycle of 19 modules (study, runner, outputs, planetrun, probability, "
-    "sensitivity, maps, frontier and all of analyses/) and one of 2 (catalog, measurements)"))
 def test_no_import_cycle():
     found = cycles()
     assert not found, _show("import cycles", [
         f"{len(c)} modules: {', '.join(c)}; e.g. {' -> '.join(a_cycle(c))}" for c in found])
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
-    "today: 7 modules in no layer of the target layout (spread, maps, boundaries, frontier, "
-    "shapley, sensitivity, planetrun) and 5 imports upward (results and runner import "
-    "analyses, analyses.base and analyses.shapley; study imports analyses.regional)"))
 def test_each_module_imports_only_its_own_or_lower_layers():
     found = layer_violations()
     assert not found, _show("layer violations", found)
 
 
 @pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
-    "today: 27 private names imported across modules (spread._check_values 6 times, "
-    "report's _run_info, _merged_state, _read_manifest, _DEFAULTS in compare, study._Reader, "
-    "sketch._unique_pairs 3 times, ...)"))
+    "today: 3 private names imported across modules, all report's in compare (_run_info, "
+    "_merged_state, _DEFAULTS)"))
 def test_no_private_name_is_imported_across_modules():
     found = private_imports()
     assert not found, _show("private names imported across modules", found)
 
 
 @pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
-    "today: nine functions outside the compiled kernel are longer than 120 lines "
-    "(analyses.shapley._section 208, report._build_report 181, ...)"))
+    "today: 5 functions outside the compiled kernel are longer than 120 lines, all in "
+    "analyses/, report and compare (analyses.shapley._section 207, report._build_report 190, "
+    "analyses.spread.ceiling_spread 143, compare._ceiling_sections 126, "
+    "compare.compare_studies 125)"))
 def test_no_function_outside_the_kernel_is_too_long():
     found = long_functions()
     assert not found, _show(f"functions longer than {MAX_FUNCTION_LINES} lines",
@@ -362,3 +434,33 @@ def test_no_function_outside_the_kernel_is_too_long():
 def test_no_module_name_at_the_top_and_in_a_subpackage():
     found = twins()
     assert not found, _show("twin modules", found)
+
+
+def test_every_function_level_import_is_a_documented_deferral():
+    found = [(m, line, t) for m, line, t in function_imports() if not _pending(m)]
+    unlisted = [f"sfuq.{m}:{line}: imports sfuq.{t}" for m, line, t in found
+                if (m, t) not in DEFERRED]
+    assert not unlisted, _show("imports inside functions, not in DEFERRED", unlisted)
+    stale = [f"{m} -> {t}" for m, t in DEFERRED if not any(
+        (m, t) == (fm, ft) for fm, _, ft in found)]
+    assert not stale, _show("DEFERRED entries no function imports any more", stale)
+    doc = ast.get_docstring(graph()[PACKAGE].tree)
+    undocumented = [f"{m} -> {t}" for m, t in DEFERRED
+                    if f"sfuq.{m}" not in doc.replace("``", "")]
+    assert not undocumented, _show("deferred imports the package docstring does not name",
+                                   undocumented)
+
+
+def test_the_deferrals_hold_the_study_parser_and_the_report_stay_light():
+    """What :data:`DEFERRED` gives as reasons: the study parser and the report load no compiled
+    kernel, the study parser and ``sfuq verify``'s reader no matplotlib."""
+    code = ("import sys, sfuq.study, sfuq.report, sfuq.results, sfuq.integrity, sfuq.cli; "
+            "print(sorted(m for m in ('sfuq._kernel', 'numba') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         env={**os.environ, "PYTHONPATH": str(SRC)}, check=True).stdout
+    assert out.strip() == "[]", out
+    code = ("import sys, sfuq.study, sfuq.integrity; "
+            "print('matplotlib' in sys.modules, 'sfuq.analyses' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         env={**os.environ, "PYTHONPATH": str(SRC)}, check=True).stdout
+    assert out.split() == ["False", "False"], out

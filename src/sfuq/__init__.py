@@ -4,6 +4,26 @@ The physics is the coupled model of Som, "Multistage Rocket Optimization, Geophy
 Spacefaring Envelope of Habitable Super-Earths" (IAU Symp. 404), as specified by docs/model.md.
 Everything inside the package is SI; planet mass is in Earth masses and surface pressure in bar
 only at the edges (API arguments, files, tables).
+
+Imports
+-------
+Every module imports what it uses at its top, so its header says what it depends on; the
+layers and the rule that a module imports only its own layer or lower ones are checked by the
+test suite (``tests/test_layers.py``). A few imports are deferred into the function that needs
+them, each for one of these reasons, and only these:
+
+* the compiled kernel (``sfuq._kernel``, through ``sfuq.model`` and ``sfuq.envelope``: numba)
+  stays out of the study parser and of the report: ``sfuq.runs.planets.evaluate_rows`` imports
+  the model, and ``sfuq.runner`` (which ``sfuq.results`` imports) imports the model and the
+  envelope in ``ceiling_search`` and ``evaluate_chunk``;
+* the analyses package (and matplotlib, which its figures use) stays out of the study parser
+  and of the readers that need no reduction: ``sfuq.study`` imports the regional
+  sensitivity's options in ``analysis_options`` and ``_parse_analyses``, ``sfuq.storage`` the
+  reductions' unpacking in ``load_npz``;
+* the command line loads only the module of the command that runs (``sfuq.cli`` imports
+  ``sfuq.commands.<name>`` by name), and a command loads a heavy library only on the path that
+  needs it: ``sfuq reproduce`` (``sfuq.commands.reproduce``) the paper's figures (seaborn)
+  only when it draws them.
 """
 
 __version__ = "0.1.0"

@@ -24,7 +24,9 @@ from typing import Any
 
 from . import storage
 from .errors import InputFileError, SfuqError
+from .lock import shared
 from .storage import MANIFEST_NAME, RUNS_DIR
+from .study import sha256_file
 
 __all__ = ["FileCheck", "RunCheck", "StudyCheck", "check_file", "check_study",
            "results_directory", "verified_for_report", "verified_studies"]
@@ -162,8 +164,6 @@ def _load_manifest(directory: Path) -> dict[str, Any]:
 
 
 def _sha256(path: Path) -> str:
-    from .study import sha256_file
-
     return sha256_file(path)
 
 
@@ -361,8 +361,6 @@ def verified_for_report(study_dir: str | Path, *, partial: bool = False) -> Iter
     sfuq.errors.SfuqError
         If the study is incomplete and ``partial`` is False.
     """
-    from .lock import shared
-
     directory = Path(study_dir)
     with shared(directory, purpose="build a report"):
         check = check_study(directory)

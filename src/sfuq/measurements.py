@@ -46,21 +46,22 @@ than Earth-like rock of their mass with radii measured to 1.2-1.9%, fit either a
 21 wt% iron (Earth: 32%) or Earth-like rock with some water (Agol et al. 2021, PSJ 2, 1), and
 five of the seven are flagged. The flag does not change any result: the model still computes
 the planet, and the flag travels with it.
+
+The functions that take a ``planet`` take a :class:`sfuq.catalog.Planet` (typed ``Any`` here:
+the catalog reads its rows with this module, so this module does not import it).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import Any
 
 import numpy as np
 from scipy.special import ndtr, ndtri
 
 from .errors import DomainError
-
-if TYPE_CHECKING:  # pragma: no cover
-    from .catalog import Planet
+from .sampling import unit_mc
 
 __all__ = [
     "MEASUREMENT_COLUMNS", "ROCKY_RADIUS_MAX", "EARTH_CORE_MASS_FRACTION",
@@ -263,7 +264,7 @@ def low_density_probability(mass: Measurement, radius: Measurement, nodes: int =
     return float(np.mean(1.0 - radius.cdf(earthlike_radius(m, core_mass_fraction))))
 
 
-def uncertain_columns(planet: Planet) -> tuple[str, ...]:
+def uncertain_columns(planet: Any) -> tuple[str, ...]:
     """The entries of :data:`MEASUREMENT_COLUMNS` that change this planet's draws: "mass" if
     its mass has an error, "radius" if its measured radius has one, "inclination" if its mass
     is a minimum mass. The other columns are read but have no effect (for a Sobol' group
@@ -278,7 +279,7 @@ def uncertain_columns(planet: Planet) -> tuple[str, ...]:
     return tuple(out)
 
 
-def sample_planet(planet: Planet, unit) -> tuple[np.ndarray, np.ndarray]:
+def sample_planet(planet: Any, unit) -> tuple[np.ndarray, np.ndarray]:
     """Mass and radius of ``planet`` at points of the unit cube.
 
     Parameters
@@ -318,9 +319,7 @@ def sample_planet(planet: Planet, unit) -> tuple[np.ndarray, np.ndarray]:
     return mass, radius
 
 
-def draw_planet(planet: Planet, n: int, rng=None) -> tuple[np.ndarray, np.ndarray]:
+def draw_planet(planet: Any, n: int, rng=None) -> tuple[np.ndarray, np.ndarray]:
     """:func:`sample_planet` at ``n`` plain Monte Carlo points; ``rng`` follows SPEC 7 (None,
     an int, a SeedSequence or a Generator). Returns (mass [Earth masses], radius [Earth radii])."""
-    from .sampling import unit_mc
-
     return sample_planet(planet, unit_mc(n, len(MEASUREMENT_COLUMNS), rng))

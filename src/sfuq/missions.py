@@ -14,9 +14,12 @@ import math
 from dataclasses import dataclass
 
 from .constants import EARTH_MASS, EARTH_RADIUS, G
+from .engines import turbopump_power
 from .errors import DomainError
+from .model import solve
 from .params import NOMINAL
 from .planet import circular_velocity, gravity_loss, surface_gravity
+from .reference import DRAG_SEED_PER_BAR
 
 __all__ = [
     "PARKING_ALTITUDE", "MOON_DISTANCE", "MARS_ORBIT_RADIUS", "AU", "MU_SUN", "SATURN_V_TLI_C3",
@@ -107,12 +110,8 @@ VEHICLES: tuple[Vehicle, ...] = (
 
 def _nominal_drag(drag: str) -> float:
     if drag == "seed":
-        from .reference import DRAG_SEED_PER_BAR
-
         return DRAG_SEED_PER_BAR * 1.0
     if drag == "converged":
-        from .model import solve
-
         return float(solve(1.0, 1.0).drag_loss)
     raise DomainError(f"drag must be 'converged' or 'seed', got {drag!r}")
 
@@ -166,7 +165,5 @@ def f1_turbopump_power(engine_mass_flow: float = NOMINAL.engine_mass_flow,
     pump pressure rise), ``pump_efficiency`` [-], ``propellant_density`` [kg m^-3]; defaults
     are the nominal values of :data:`sfuq.params.PARAMETERS`.
     """
-    from .engines import turbopump_power
-
     return float(turbopump_power(engine_mass_flow, pump_pressure_rise, pump_efficiency,
                                  propellant_density))

@@ -85,7 +85,7 @@ from .copula import (
     pearson_to_spearman,
     spearman_to_pearson,
 )
-from .errors import DomainError, InputFileError
+from .errors import DomainError, InputFileError, SfuqError
 from .inputfiles import read_toml, resolve_input
 from .params import PARAMETERS, Params, ParamSpec
 
@@ -958,8 +958,6 @@ def parse_overrides(items) -> dict[str, Any]:
         A malformed item, an unknown parameter (the valid ones listed) or a value that is not a
         number.
     """
-    from .errors import SfuqError
-
     out: dict[str, Any] = {}
     for item in items:
         name, sep, value = str(item).partition("=")
@@ -997,8 +995,6 @@ def apply_overrides(data: Mapping[str, Any], origins: Mapping[str, str],
     sfuq.errors.SfuqError
         A key change for a parameter that the priors do not have.
     """
-    from .errors import SfuqError
-
     data = {k: (dict(v) if isinstance(v, Mapping) else v) for k, v in data.items()}
     origins = dict(origins)
     for name, value in overrides.items():

@@ -15,12 +15,14 @@ from typing import Any
 
 import pandas as pd
 
+from .params import PARAMETERS
+from .priors import load_priors, parse_priors
+from .study import sha256_file
+
 __all__ = ["priors_of", "priors_blocks", "prior_differences"]
 
 
 def _sha(path: str) -> str | None:
-    from .study import sha256_file
-
     p = Path(path)
     return sha256_file(p) if p.is_file() else None
 
@@ -35,8 +37,6 @@ def priors_of(manifest: dict[str, Any]):
     note : str
         Provenance, for the report (Markdown).
     """
-    from .priors import load_priors, parse_priors
-
     rec = manifest.get("priors") or {}
     path = rec.get("path")
     if rec.get("resolved"):
@@ -140,8 +140,6 @@ def prior_differences(priors: list, labels: list[str]) -> pd.DataFrame:
         differ): ``parameter``, ``unit`` and one column per study with the distribution as
         written (``nominal`` when the priors do not name the parameter, ``?`` when unknown).
     """
-    from .params import PARAMETERS
-
     rows = []
     for name, spec in PARAMETERS.items():
         cells = []

@@ -2,16 +2,16 @@
 
 from __future__ import annotations
 
+import argparse
+
+from ..conventions import JOBS_RULE, jobs_problem
+
 
 def jobs_option(text: str) -> int:
     """The argparse type of every ``--n-jobs``: a worker count of
     :data:`sfuq.conventions.JOBS_RULE` (k >= 1, or -1 for all cores), checked by
     :func:`sfuq.conventions.jobs_problem` like ``[execution] n_jobs`` and the API's
     ``n_jobs``, so that a bad count is refused before anything starts."""
-    import argparse
-
-    from ..conventions import JOBS_RULE, jobs_problem
-
     try:
         n = int(text)
     except ValueError:

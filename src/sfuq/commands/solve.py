@@ -28,6 +28,9 @@ from ..geophysics import (
 )
 from ..model import STAGING_RULES, Params, solve
 from ..params import PARAMETERS
+from ..priors import load_priors
+from ..priors import parse_overrides as prior_overrides
+from ..probability import format_probability, planet_probability
 from ..staging import stage_isp, stage_wet_masses
 
 STAGES_SHOWN = 10
@@ -318,10 +321,6 @@ def run(args) -> int:
 
 def run_priors(args) -> int:
     """``sfuq solve --priors``: the probability that the planet is spacefaring."""
-    from ..priors import load_priors
-    from ..priors import parse_overrides as prior_overrides
-    from ..probability import format_probability, planet_probability
-
     if args.all_stages:
         raise SfuqError("--all-stages lists one vehicle's stages; it does not apply with "
                         "--priors")

@@ -33,7 +33,6 @@ from ..errors import SfuqError
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..priors import PriorSet
-    from ..study import Study
 
 __all__ = ["RESERVED_NAMES", "RunKind", "RunPlan", "register", "run_kind", "run_kinds",
            "run_names", "unregister"]
@@ -180,12 +179,14 @@ class RunKind(ABC):
         """
 
     @abstractmethod
-    def plan(self, study: Study, config: Any, rng: np.random.Generator) -> RunPlan:
+    def plan(self, study: Any, config: Any, rng: np.random.Generator) -> RunPlan:
         """Draw the run's sample matrix from ``rng`` and say what to evaluate on each row.
 
         Parameters
         ----------
         study : sfuq.study.Study
+            The study the run belongs to (typed ``Any`` here: the study layer lies above the
+            run kinds).
         config : Any
             The run's configuration (from :meth:`parse`).
         rng : numpy.random.Generator

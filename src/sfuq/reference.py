@@ -78,6 +78,87 @@ def _launch_mass(dv, n, eps, isp_u, isp_l, payload):
     return above, wet
 
 
+def _settle_each_stage_count(v_base, dv_drag, nmax, eps, isp_u, isp_l, payload, rs, reliability,
+                             drag_of):
+    """The vehicle where the drag fixed point does not converge: every stage count sized at its
+    own self-consistent drag, the lowest objective (Eq. (mexp)) kept, ties to the smaller n.
+
+    The drag of stage count n is found by bisection on F(d) = drag_n(v_base + d) - d (>= 0 at
+    d = 0, negative where the vehicle grows without bound). The bracket is kept in d, so that a
+    drag below the resolution of the budget is still found, and bisected to adjacent floats:
+    next to the buildability edge eps E -> 1, where these vehicles often settle, log m0 changes
+    by 1 / (c (1 - eps E)) per m/s of budget.
+
+    Parameters
+    ----------
+    v_base : float
+        v_esc + dv_grav [m s^-1] (Eq. (dvbudget) without the drag).
+    dv_drag : float
+        The drag loss [m s^-1] the fixed point ended at, returned when nothing is buildable.
+    nmax : int
+        Most stages.
+    eps, isp_u, isp_l, payload, rs : float
+        Structural fraction [-], upper and lower specific impulse [s], payload [kg], stage
+        reliability [-].
+    reliability : bool
+        Whether the objective counts R_s^-n (the ``reliability`` staging rule).
+    drag_of : callable
+        (m0, m1) [kg] -> drag loss [m s^-1] of that vehicle (Eq. (drag)).
+
+    Returns
+    -------
+    (float, tuple or None)
+        The drag loss [m s^-1] and (objective, n, m0, m1) of the vehicle kept; ``dv_drag`` and
+        None when no stage count is buildable.
+    """
+    candidates = []
+    for n in range(1, nmax + 1):
+        sized = _launch_mass(v_base, n, eps, isp_u, isp_l, payload)
+        if sized is None:
+            continue
+        lo, hi = 0.0, drag_of(*sized)
+        for _ in range(200 if hi > 0.0 else 0):  # widen until F(hi) < 0 (drag_n may grow)
+            s_hi = _launch_mass(v_base + hi, n, eps, isp_u, isp_l, payload)
+            if s_hi is None or drag_of(*s_hi) - hi < 0.0:
+                break
+            lo, hi = hi, 2.0 * hi
+        for _ in range(200 if hi > 0.0 else 0):
+            mid = 0.5 * (lo + hi)
+            if mid <= lo or mid >= hi:
+                break
+            s_mid = _launch_mass(v_base + mid, n, eps, isp_u, isp_l, payload)
+            if s_mid is not None and drag_of(*s_mid) - mid >= 0.0:
+                lo = mid
+            else:
+                hi = mid
+        sized = _launch_mass(v_base + lo, n, eps, isp_u, isp_l, payload)
+        if sized is None:
+            continue
+        objective = math.log(sized[0]) - (n * math.log(rs) if reliability else 0.0)
+        candidates.append((objective, n, lo, sized))
+    if not candidates:
+        return dv_drag, None
+    objective, n, dv_drag, sized = min(candidates)
+    return dv_drag, (objective, n, sized[0], sized[1])
+
+
+def _engines_and_binding(m0, g, get, reliability):
+    """Engine demand, engine count and binding constraint of a vehicle of launch mass ``m0``
+    [kg] at surface gravity ``g`` [m s^-2]: Eqs. (mdot) and (neng); ``get`` reads a scalar
+    parameter by name. The engine limit binds only under the ``reliability`` rule."""
+    mdot = get("thrust_to_weight") * m0 * g / (get("isp_lower") * G0)  # Eq. (mdot)
+    demand = mdot * get("pump_pressure_rise") / (get("engine_mass_flow")
+                                                 * get("reference_pump_pressure_rise"))
+    engines = math.ceil(demand)  # Eq. (neng)
+    if reliability and engines > get("max_engines"):
+        binding = "engines"
+    elif m0 > get("max_launch_mass"):
+        binding = "launch_mass"
+    else:
+        binding = "none"
+    return demand, engines, binding
+
+
 def solve_one(planet_mass, surface_pressure, p, staging="reliability", planet_radius=None):
     """Solve one vehicle.
 
@@ -177,42 +258,9 @@ def solve_one(planet_mass, surface_pressure, p, staging="reliability", planet_ra
     dv_drag, best, iterations, converged, history = fixed_point(range(1, nmax + 1))
     if not converged:
         # the iteration cycles between stage counts (near a switch) or oscillates (drag losses of
-        # several km/s): size every stage count at its own self-consistent drag, found by
-        # bisection on F(d) = drag_n(v_base + d) - d (>= 0 at d = 0, negative where the vehicle
-        # grows without bound), and keep the lowest objective, ties to the smaller n; the
-        # bracket is kept in d, so that a drag below the resolution of the budget is still found,
-        # and bisected to adjacent floats: next to the buildability edge eps E -> 1, where these
-        # vehicles often settle, log m0 changes by 1 / (c (1 - eps E)) per m/s of budget
-        v_base = v_esc + dv_grav
-        candidates = []
-        for n in range(1, nmax + 1):
-            sized = _launch_mass(v_base, n, eps, isp_u, isp_l, payload)
-            if sized is None:
-                continue
-            lo, hi = 0.0, drag_of(*sized)
-            for _ in range(200 if hi > 0.0 else 0):  # widen until F(hi) < 0 (drag_n may grow)
-                s_hi = _launch_mass(v_base + hi, n, eps, isp_u, isp_l, payload)
-                if s_hi is None or drag_of(*s_hi) - hi < 0.0:
-                    break
-                lo, hi = hi, 2.0 * hi
-            for _ in range(200 if hi > 0.0 else 0):
-                mid = 0.5 * (lo + hi)
-                if mid <= lo or mid >= hi:
-                    break
-                s_mid = _launch_mass(v_base + mid, n, eps, isp_u, isp_l, payload)
-                if s_mid is not None and drag_of(*s_mid) - mid >= 0.0:
-                    lo = mid
-                else:
-                    hi = mid
-            sized = _launch_mass(v_base + lo, n, eps, isp_u, isp_l, payload)
-            if sized is None:
-                continue
-            objective = math.log(sized[0]) - (n * math.log(rs) if reliability else 0.0)
-            candidates.append((objective, n, lo, sized))
-        best = None
-        if candidates:
-            objective, n, dv_drag, sized = min(candidates)
-            best = (objective, n, sized[0], sized[1])
+        # several km/s): size every stage count at its own self-consistent drag
+        dv_drag, best = _settle_each_stage_count(v_esc + dv_grav, dv_drag, nmax, eps, isp_u,
+                                                 isp_l, payload, rs, reliability, drag_of)
 
     dv = v_esc + dv_grav + dv_drag
     out = dict(escape_velocity=v_esc, surface_gravity=g, gravity_loss=dv_grav, drag_loss=dv_drag,
@@ -224,16 +272,7 @@ def solve_one(planet_mass, surface_pressure, p, staging="reliability", planet_ra
                    feasible=False, binding="staging")
         return out
     _, n, m0, m1 = best
-    mdot = twr * m0 * g / (isp_l * G0)  # Eq. (mdot)
-    demand = mdot * get("pump_pressure_rise") / (get("engine_mass_flow")
-                                                 * get("reference_pump_pressure_rise"))
-    engines = math.ceil(demand)  # Eq. (neng)
-    if reliability and engines > get("max_engines"):
-        binding = "engines"
-    elif m0 > get("max_launch_mass"):
-        binding = "launch_mass"
-    else:
-        binding = "none"
+    demand, engines, binding = _engines_and_binding(m0, g, get, reliability)
     out.update(launch_mass=m0, first_stage_mass=m1, stages=n, engines=engines,
                engine_demand=demand, mission_reliability=rs**n,
                expected_mass=_exp_or_inf(math.log(m0) - n * math.log(rs)),

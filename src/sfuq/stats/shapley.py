@@ -167,6 +167,38 @@ def _as_copula(dist: PriorSet | GaussianCopula) -> GaussianCopula:
     raise TypeError(f"expected a PriorSet or a GaussianCopula, got {type(dist).__name__}")
 
 
+def _fill_blocks(cop: GaussianCopula, masks: np.ndarray, outer: np.ndarray, inner: np.ndarray,
+                 blocks_z: np.ndarray) -> None:
+    """Fill the blocks of a design in normal scores, in place.
+
+    Parameters
+    ----------
+    cop : GaussianCopula
+    masks : numpy.ndarray of int, shape (n_blocks,)
+        The subset J of each block (bit j set: parameter j resampled in the inner loop).
+    outer : numpy.ndarray, shape (n_blocks, n_outer, d)
+        Independent standard normal draws of the outer loop.
+    inner : numpy.ndarray, shape (n_blocks, n_outer, n_inner, d)
+        Independent standard normal draws of the inner loop (the first |J| columns are used).
+    blocks_z : numpy.ndarray, shape (n_blocks, n_outer, n_inner, d)
+        Out: every row of a block shares its outer draw, correlated by the copula, outside J;
+        inside J it is drawn from the conditional normal given that outer draw.
+    """
+    n_outer, n_inner, d = blocks_z.shape[1:]
+    index = np.arange(d)
+    for mask in np.unique(masks):
+        sel = np.flatnonzero(masks == mask)
+        free = index[(int(mask) >> index) & 1 == 1]
+        given = index[(int(mask) >> index) & 1 == 0]
+        a, chol = cop.conditional(free, given)
+        z_out = cop.correlate(outer[sel])                     # (nb, n_outer, d)
+        mean = z_out[..., given] @ a.T                        # (nb, n_outer, |J|)
+        z_free = mean[:, :, None, :] + inner[sel][..., : free.size] @ chol.T
+        block = np.broadcast_to(z_out[:, :, None, :], (sel.size, n_outer, n_inner, d)).copy()
+        block[..., free] = z_free
+        blocks_z[sel] = block
+
+
 def shapley_design(
     dist: PriorSet | GaussianCopula,
     n_perm: int | str,
@@ -257,19 +289,7 @@ def shapley_design(
     z[:n_var] = cop.correlate(rng.standard_normal((n_var, d)))
     outer = rng.standard_normal((n_blocks, n_outer, d))
     inner = rng.standard_normal((n_blocks, n_outer, n_inner, d))
-    blocks_z = z[n_var:].reshape(n_blocks, n_outer, n_inner, d)
-    index = np.arange(d)
-    for mask in np.unique(masks):
-        sel = np.flatnonzero(masks == mask)
-        free = index[(int(mask) >> index) & 1 == 1]
-        given = index[(int(mask) >> index) & 1 == 0]
-        a, chol = cop.conditional(free, given)
-        z_out = cop.correlate(outer[sel])                     # (nb, n_outer, d)
-        mean = z_out[..., given] @ a.T                        # (nb, n_outer, |J|)
-        z_free = mean[:, :, None, :] + inner[sel][..., : free.size] @ chol.T
-        block = np.broadcast_to(z_out[:, :, None, :], (sel.size, n_outer, n_inner, d)).copy()
-        block[..., free] = z_free
-        blocks_z[sel] = block
+    _fill_blocks(cop, masks, outer, inner, z[n_var:].reshape(n_blocks, n_outer, n_inner, d))
     x = cop.values(z)
     layout = {
         "method": "shapley",

@@ -21,7 +21,10 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from . import storage
+from .conventions import NO_VEHICLE_MASKED
 from .errors import DomainError, InputFileError, SfuqError
+from .integrity import check_study
+from .lock import shared
 from .storage import MANIFEST_NAME, REDUCTIONS, RUNS_DIR
 
 __all__ = [
@@ -133,8 +136,6 @@ def _to_pandas(table: pa.Table) -> pd.DataFrame:
     outputs: the counts of :data:`sfuq.model.NO_VEHICLE_MASKED` (``stages``, ``engines``) as
     pandas' nullable integers, NA where no vehicle exists (not floats, nor an integer dtype
     that depends on whether a chunk had such a row); the float outputs NaN there."""
-    from .model import NO_VEHICLE_MASKED
-
     counts = [f.name for f in table.schema
               if f.name in NO_VEHICLE_MASKED and pa.types.is_integer(f.type)]
     if not counts:
@@ -383,9 +384,6 @@ def verify_study(study_dir: str | Path, *,
         At the first problem (naming the file), if the study is incomplete (unless
         ``allow_incomplete``), or if a run is writing to the directory.
     """
-    from .integrity import check_study
-    from .lock import shared
-
     study_dir = Path(study_dir)
     with shared(study_dir, purpose="verify it"):
         check = check_study(study_dir)

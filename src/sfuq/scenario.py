@@ -15,6 +15,9 @@ from typing import Any
 
 import pandas as pd
 
+from .params import PARAMETERS
+from .priors import parse_priors
+
 __all__ = ["priors_of", "priors_blocks", "prior_differences"]
 
 
@@ -32,8 +35,6 @@ def priors_of(manifest: dict[str, Any]):
     note : str
         Provenance, for the report (Markdown).
     """
-    from .priors import parse_priors
-
     rec = manifest.get("priors") or {}
     path = rec.get("path")
     if not rec.get("resolved"):
@@ -113,8 +114,6 @@ def prior_differences(priors: list, labels: list[str]) -> pd.DataFrame:
         differ): ``parameter``, ``unit`` and one column per study with the distribution as
         written (``nominal`` when the priors do not name the parameter, ``?`` when unknown).
     """
-    from .params import PARAMETERS
-
     rows = []
     for name, spec in PARAMETERS.items():
         cells = []

@@ -96,8 +96,16 @@ DEFERRED: dict[tuple[str, str], str] = {
     ("study", "analyses.regional"): "the analyses (and matplotlib) stay out of the study parser",
     ("storage", "analyses.base"): "the analyses (and matplotlib) stay out of the readers that "
                                   "unpack no reduction (sfuq verify)",
-    ("commands.reproduce", "figures_paper"): "seaborn and the paper's figures only when "
-                                             "sfuq reproduce draws them",
+    ("commands.reproduce_command", "figures_paper"): "seaborn and the paper's figures only "
+                                                     "when sfuq reproduce draws them",
+    ("commands.compare_command", "compare"): "a command's --help and argument errors load no "
+                                             "scientific stack",
+    ("commands.report_command", "report"): "a command's --help and argument errors load no "
+                                           "scientific stack",
+    ("commands.priors_command", "priors"): "a command's --help and argument errors load no "
+                                           "scientific stack",
+    ("commands.priors_command", "sampling"): "a command's --help and argument errors load no "
+                                             "scientific stack",
 }
 """Imports of the package allowed inside a function: (importing module, imported module),
 names relative to the package, to the reason. The package docstring says the same."""
@@ -107,9 +115,6 @@ PENDING: dict[str, str] = {
     "analyses.*": "imports being moved to module level with the analyses registry",
     "report": "imports being moved to module level with the analyses registry",
     "compare": "imports being moved to module level with the analyses registry",
-    "commands.compare": "kept as it is until the twin-modules check is decided",
-    "commands.priors": "kept as it is until the twin-modules check is decided",
-    "commands.report": "kept as it is until the twin-modules check is decided",
 }
 """Modules (:mod:`fnmatch` patterns) whose function-level imports are not checked yet, with
 why. This table only shrinks."""

@@ -21,9 +21,12 @@ them, each for one of these reasons, and only these:
   sensitivity's options in ``analysis_options`` and ``_parse_analyses``, ``sfuq.storage`` the
   reductions' unpacking in ``load_npz``;
 * the command line loads only the module of the command that runs (``sfuq.cli`` imports
-  ``sfuq.commands.<name>`` by name), and a command loads a heavy library only on the path that
-  needs it: ``sfuq reproduce`` (``sfuq.commands.reproduce``) the paper's figures (seaborn)
-  only when it draws them.
+  ``sfuq.commands.<name>_command`` by name), so that ``--help`` and argument errors load no
+  scientific stack: ``sfuq.commands.report_command``, ``sfuq.commands.compare_command`` and
+  ``sfuq.commands.priors_command`` import the report, the comparison, the priors and the
+  samplers in the function that runs the command, and
+  ``sfuq reproduce`` (``sfuq.commands.reproduce_command``) the paper's figures (seaborn) only
+  when it draws them.
 """
 
 __version__ = "0.1.0"

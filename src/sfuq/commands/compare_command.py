@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from ..errors import SfuqError
 from ._stored import add_analysis_options, analysis_options, wrote
 
 
@@ -36,8 +37,7 @@ def register(subparsers) -> None:
 
 def main(args) -> int:
     """Compare ``args.study_dirs``."""
-    from ..compare import compare_studies
-    from ..errors import SfuqError
+    from ..compare import compare_studies  # (deferred: see the package docstring)
 
     if len(args.study_dirs) < 2:
         raise SfuqError("give at least two results directories to compare")

@@ -10,7 +10,8 @@ import pytest
 
 # not a module of doctests: --doctest-modules would import it a second time as "conftest",
 # which docs/conftest.py already is
-collect_ignore = ["conftest.py"]
+# heavy_ceilings.py: a toy analysis plug-in that registers itself on import (test_analyses_registry)
+collect_ignore = ["conftest.py", "heavy_ceilings.py"]
 
 
 class Cli:

@@ -41,9 +41,8 @@ from sfuq import runner
 from sfuq.analyses import ANALYSES  # every registered analysis
 from sfuq.analyses.base import ReportContext, unprefixed
 from sfuq.conventions import ANALYSIS_DEFAULTS
-from sfuq.errors import InputFileError, SfuqError
-from sfuq.report import Report, execution_order
-from sfuq.report import _run_info as run_info  # the run record merge and reduce receive
+from sfuq.errors import InputFileError
+from sfuq.report import Report, execution_order, run_info  # run_info: what reduce receives
 from sfuq.results import iter_chunk_tables, iter_reductions, load_manifest, load_run
 from sfuq.runner import run_study
 from sfuq.study import RUN_NAMES, analysis_options, load_study  # every run kind; [analyses] keys
@@ -63,29 +62,7 @@ ROOT = Path(__file__).resolve().parents[1]
 ROUNDING = 1e-12
 """Relative tolerance of the ``rounding`` variant of a check."""
 
-KNOWN_FAILURES: dict[tuple[str, str], tuple[str, type | tuple[type, ...]]] = {
-    **{("empty_chunk", name): (f"{name}.reduce refuses a chunk of zero rows ({why})", SfuqError)
-       for name, why in (("spread", "'ceiling: no values'"), ("map", "'ceiling: no values'"),
-                         ("boundaries", "'ceiling: no values'"),
-                         ("regional", "'ceiling: no values'"),
-                         ("frontier", "'frontier ceiling: no values'"),
-                         ("sobol", "'ceiling_1bar: no rows of the ceilings table at 1 bar'"))},
-    ("empty_chunk", "shapley"): (
-        "shapley.merge refuses the reduction of a chunk of zero rows ('chunks hold different "
-        "outputs'; merged first, a ValueError from a reshape)", (SfuqError, ValueError)),
-    ("order_free_exact", "spread"): (
-        "the moments (mean, M2) merged by Chan's pairwise update in another chunk order differ "
-        "in their last bits", AssertionError),
-    ("associative_exact", "spread"): (
-        "the moments (mean, M2) merged from two halves differ in their last bits from those "
-        "merged chunk by chunk", AssertionError),
-    ("whole_table_exact", "spread"): (
-        "the moments (mean, M2) of the whole table in one chunk differ in their last bits from "
-        "those merged chunk by chunk", AssertionError),
-    ("options_accepted", "shapley"): (
-        "analyses/shapley.py reads [analyses] shapley_nonfinite, which the study reader refuses "
-        "as an unknown key", AssertionError),
-}
+KNOWN_FAILURES: dict[tuple[str, str], tuple[str, type | tuple[type, ...]]] = {}
 """(check, analysis or run kind) -> (why it fails today, the exception it fails with)."""
 
 
@@ -103,7 +80,10 @@ def analysis_params(check: str) -> list:
 
 
 def tolerance_params(check: str) -> list:
-    """(analysis, rtol) parameters of a check run exact and to rounding."""
+    """(analysis, rtol) parameters of a check run exact and to rounding. The exact variant
+    compares what the protocol promises exactly: every entry of the state but those the
+    analysis declares merged to rounding (:attr:`sfuq.analyses.base.Analysis.rounded`, e.g.
+    the spread's moments); the rounding variant compares them too, to :data:`ROUNDING`."""
     return [pytest.param(a, rtol, id=f"{a.name}-{label}", marks=_marks(f"{check}_{label}", a.name))
             for a in ANALYSES for label, rtol in (("exact", 0.0), ("rounding", ROUNDING))]
 
@@ -191,6 +171,21 @@ def at(state: Any, path: Path_) -> Any:
 
 def assert_same(a: Any, b: Any, rtol: float = 0.0, what: str = "") -> None:
     diffs = differences(a, b, rtol)
+    assert not diffs, f"{what}: " + "; ".join(f"{_show(p)}: {w}" for p, w in diffs[:8])
+
+
+def merge_differences(analysis, a: Any, b: Any, rtol: float) -> list[tuple[Path_, str]]:
+    """:func:`differences` of two merged states; exact (``rtol`` 0), those in the entries the
+    analysis declares merged to rounding (``analysis.rounded``) are not counted."""
+    diffs = differences(a, b, rtol)
+    if rtol > 0:
+        return diffs
+    rounded = [tuple(("item", k) for k in path) for path in analysis.rounded]
+    return [(p, w) for p, w in diffs if not any(tuple(p[:len(r)]) == r for r in rounded)]
+
+
+def assert_merged_same(analysis, a: Any, b: Any, rtol: float, what: str) -> None:
+    diffs = merge_differences(analysis, a, b, rtol)
     assert not diffs, f"{what}: " + "; ".join(f"{_show(p)}: {w}" for p, w in diffs[:8])
 
 
@@ -421,7 +416,7 @@ def test_merge_is_order_free(runs, analysis, rtol):
     for order in (shuffled, shuffled[::-1], list(range(len(parts)))[::-1]):
         state = merged(analysis, [parts[i] for i in order], info)
         unexplained = []
-        for path, what in differences(ref, state, rtol):
+        for path, what in merge_differences(analysis, ref, state, rtol):
             alone = alone or [merged(analysis, [p], info) for p in parts]
             pieces = [at(s, path) for s in alone]
             if not all(isinstance(p, np.ndarray) and p.ndim >= 1 for p in pieces):
@@ -444,14 +439,16 @@ def test_merge_is_associative(runs, analysis, rtol):
     ref, chunks = runs.state(analysis), runs.tables(analysis)
     assert len(chunks) >= 3
     for cut in (1, len(chunks) // 2):
-        assert_same(ref, runs.regrouped(analysis, (cut,)), rtol, f"halves at chunk {cut}")
+        assert_merged_same(analysis, ref, runs.regrouped(analysis, (cut,)), rtol,
+                           f"halves at chunk {cut}")
 
 
 @pytest.mark.parametrize(("analysis", "rtol"), tolerance_params("whole_table"))
 def test_reductions_equal_the_whole_table_computation(runs, analysis, rtol):
     """The stored per-chunk reductions merged: the state of the whole stored table reduced as
     one chunk (what a report computes from points read through a loader)."""
-    assert_same(runs.state(analysis), runs.regrouped(analysis, ()), rtol, "whole table")
+    assert_merged_same(analysis, runs.state(analysis), runs.regrouped(analysis, ()), rtol,
+                       "whole table")
 
 
 @pytest.mark.parametrize("analysis", analysis_params("inputs_kept"))

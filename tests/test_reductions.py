@@ -378,8 +378,8 @@ def test_sections_start_after_the_sections_they_read():
     for a in ANALYSES:
         for dep in a.after:
             assert order.index(dep) < order.index(a.name), (a.name, dep)
-    late = SimpleNamespace(name="late", after=("frontier",))
-    first = SimpleNamespace(name="sobol", after=("late",))
+    late = SimpleNamespace(name="late", after=("frontier",), cost_rank=None)
+    first = SimpleNamespace(name="sobol", after=("late",), cost_rank=0)
     with pytest.raises(RuntimeError, match="would start before"):
         execution_order([first, late])
 

@@ -48,7 +48,7 @@ from .conventions import ANALYSIS_DEFAULTS as _DEFAULTS
 from .errors import SfuqError
 from .storage import FIGURES_DIR, REPORT_HTML, REPORT_MD, TABLES_DIR, StoredFileError
 
-__all__ = ["build_report", "Report"]
+__all__ = ["build_report", "Report", "execution_order", "make_parallel", "merged_state", "run_info"]
 
 
 # --------------------------------------------------------------------------------------------
@@ -419,16 +419,42 @@ def make_parallel(n_jobs: int | None) -> Workers:
     return Workers(n_jobs)
 
 
-def _merged_state(study_dir: Path, manifest: dict, analysis, loader, injected: bool,
-                  verified: bool = False):
-    """The merged reductions of one analysis: from the stored reduction files when they are
-    of this analysis's version, else computed from the stored points chunk by chunk.
+def merged_state(study_dir: Path, manifest: dict, analysis, loader=None, injected: bool = False,
+                 verified: bool = False):
+    """The merged reductions of one analysis of a stored study (as the report and
+    ``sfuq compare`` read them): from the stored reduction files when they are of this
+    analysis's version, else computed from the stored points chunk by chunk.
 
-    Returns (state, source) with source "reductions" or "points"."""
+    Parameters
+    ----------
+    study_dir : pathlib.Path
+        The results directory.
+    manifest : dict
+        Its manifest.
+    analysis : sfuq.analyses.base.Analysis
+        The analysis.
+    loader : callable, optional
+        ``loader(study_dir, run, table) -> DataFrame``, used when ``injected`` (whole tables
+        instead of the stored chunks; see :func:`build_report`'s ``load_run``).
+    injected : bool
+        Read the tables through ``loader``.
+    verified : bool
+        The files were checked against the manifest already (not checked again).
+
+    Returns
+    -------
+    (state, source)
+        The merged state and where it came from: ``"reductions"`` or ``"points"``.
+
+    Raises
+    ------
+    sfuq.errors.SfuqError
+        If the reductions are missing or of another version and no points were kept.
+    """
     from .analyses.base import unprefixed
 
     rec = (manifest.get("runs") or {}).get(analysis.run)
-    info = _run_info(manifest, analysis.run)
+    info = run_info(manifest, analysis.run)
     stored = (rec or {}).get("reductions") or {}
     if not injected and stored.get(analysis.name) == analysis.version:
         from .results import iter_reductions
@@ -457,15 +483,11 @@ def _merged_state(study_dir: Path, manifest: dict, analysis, loader, injected: b
     return analysis.merge(parts, info), "points"
 
 
-EXECUTION_ORDER = ("sobol", "regional", "sensitivity_map", "map", "spread", "boundaries",
-                   "planets", "shapley", "frontier")
-"""The order the report starts its sections in: the ones that keep the workers busiest first
-(the Sobol' bootstraps, SALib's delta, the sensitivity-map cells), each after the sections it
-reads (its ``after``). Analyses not listed start last, in report order."""
-
-
 def execution_order(analyses) -> list:
-    """``analyses`` in :data:`EXECUTION_ORDER`.
+    """``analyses`` in the order the report starts their sections: by their ``cost_rank``
+    (the ones that keep the workers busiest first: the Sobol' bootstraps, SALib's delta, the
+    sensitivity-map cells), the unranked ones last in report order, each after the sections it
+    reads (its ``after``).
 
     Raises
     ------
@@ -473,9 +495,9 @@ def execution_order(analyses) -> list:
         If an analysis would start before one it reads (a section waiting for one that has not
         started could wait for ever).
     """
-    rank = {n: i for i, n in enumerate(EXECUTION_ORDER)}
-    order = sorted(analyses, key=lambda a: (rank.get(a.name, len(rank)),
-                                            list(analyses).index(a)))
+    listed = list(analyses)
+    order = sorted(listed, key=lambda a: (a.cost_rank is None, a.cost_rank or 0,
+                                          listed.index(a)))
     started: set[str] = set()
     names = {a.name for a in order}
     for a in order:
@@ -503,8 +525,9 @@ class _SectionResult:
     source: str | None = None
 
 
-def _run_info(manifest: dict, run: str) -> dict:
-    """The run's record in the manifest, with the grids and pressures of its configuration
+def run_info(manifest: dict, run: str) -> dict:
+    """The run's record in the manifest (without its chunk list), as an analysis's ``reduce``,
+    ``merge`` and ``section`` receive it, with the grids and pressures of its configuration
     filled in where an older manifest lacks them."""
     rec = dict((manifest.get("runs") or {}).get(run) or {})
     cfg = ((manifest.get("config") or {}).get("runs") or {}).get(run) or {}
@@ -537,7 +560,7 @@ def build_report(
     the directory's shared lock (refused while a run writes), every file the manifest records
     is checked against it before anything is built (:func:`sfuq.integrity.verified_for_report`).
 
-    Every analysis of :data:`sfuq.analyses.ANALYSES` whose run is stored merges that run's
+    Every registered analysis (:data:`sfuq.analyses.ANALYSES`) whose run is stored merges that run's
     per-chunk reductions (or, for results without them, reduces the stored points chunk by
     chunk) and writes its section; the model is never run.
 
@@ -598,125 +621,38 @@ def build_report(
         parallel.close()
 
 
-def _build_report(study_dir: Path, out, banner: str | None, *, verified: bool, load_run, rng,
-                  n_boot, num_resamples, conf_level, convergence_target, dpi, figures,
-                  parallel: Workers) -> dict[str, Any]:
-    """The body of :func:`build_report`; ``banner``: the first line (a partial report)."""
-    from .analyses import ANALYSES, SEED_INDEX, SUMMARIES
-    from .analyses.base import ReportContext
-    from .analyses.sobol import convergence_blocks, rules_lines
-
+def _output_directory(study_dir: Path, out) -> Path:
+    """The report's directory (default the study's), created, refusing links in it."""
     out = study_dir if out is None else Path(out)
     out.mkdir(parents=True, exist_ok=True)
     for target in (REPORT_MD, REPORT_HTML, TABLES_DIR, FIGURES_DIR):  # before writing any
         storage.refuse_link(out / target)
-    injected = load_run is not None
-    manifest, manifest_note = _read_manifest(study_dir)
-    analyses = dict(manifest.get("analyses") or {})
-    opts = {
-        "n_boot": int(_option("n_boot", n_boot, analyses)),
-        "num_resamples": int(_option("num_resamples", num_resamples, analyses)),
-        "conf_level": float(_option("conf_level", conf_level, analyses)),
-        "convergence_target": float(_option("convergence_target", convergence_target,
-                                            analyses)),
-    }
-    if rng is None:
-        seed = manifest.get("seed", (manifest.get("config") or {}).get("seed", 0))
-        rng = seed if isinstance(seed, int) and seed >= 0 else 0
-    # one child per analysis at a fixed index, so that adding one changes no other's numbers
-    children = np.random.default_rng(rng).spawn(max(SEED_INDEX.values()) + 1)
+    return out
 
-    notes: list[str] = [manifest_note] if manifest_note else []
-    failures: list[str] = []
-    recorded = manifest.get("runs") if manifest else None
-    present = [a for a in ANALYSES if recorded is None or a.run in recorded]
-    name = ((manifest.get("study") or {}).get("name")
-            or (manifest.get("config") or {}).get("name") or study_dir.name)
-    rep = Report(out, dpi=dpi, figures=figures, workers=parallel)
-    summary: dict[str, Any] = {"conf_level": opts["conf_level"]}
-    # the sections, placed after the summary they feed (both reports clear stale files when
-    # created, before any figure is drawn)
-    body = Report(out, dpi=dpi, figures=figures, workers=parallel)
+
+def _study_seed(manifest: dict) -> int:
+    """The report's default seed: the study's (0 when it has none)."""
+    seed = manifest.get("seed", (manifest.get("config") or {}).get("seed", 0))
+    return seed if isinstance(seed, int) and seed >= 0 else 0
+
+
+def _unread_notes(unread: list[str]) -> list[str]:
+    """The notes on runs no analysis reads (a run kind without one): no section."""
+    return [f"run `{r}` has no analysis in this sfuq: its tables are stored (see "
+            "`sfuq verify`) but not analysed" for r in unread]
+
+
+def _report_options(analyses: dict, **given) -> dict[str, Any]:
+    """The analysis options of a report: those given, else the study's ``[analyses]``, else
+    :data:`sfuq.conventions.ANALYSIS_DEFAULTS`."""
+    casts = {"n_boot": int, "num_resamples": int, "conf_level": float,
+             "convergence_target": float}
+    return {k: cast(_option(k, given[k], analyses)) for k, cast in casts.items()}
+
+
+def _collect(present, results, notes, failures, summary, body, sources) -> int:
+    """Append the sections' results in report order; return how many were computed."""
     computed = 0
-    sources: dict[str, str] = {}
-    runs_present = {a.run for a in present}
-    # a run no analysis reads (a run kind without one): listed in the notes, no section
-    unread = [r for r in (recorded or {}) if r not in runs_present]
-    notes += [f"run `{r}` has no analysis in this sfuq: its tables are stored (see "
-              "`sfuq verify`) but not analysed" for r in unread]
-
-    def status_of(analysis) -> str:
-        return ((recorded or {}).get(analysis.run) or {}).get("status", "complete")
-
-    def one(analysis) -> _SectionResult:
-        """Merge one analysis's reductions and write its section, into its own body, notes
-        and summary entries (assembled in report order afterwards)."""
-        res = _SectionResult(Report(out, dpi=dpi, figures=figures, workers=parallel,
-                                    clear=False))
-        status = status_of(analysis)
-        if status != "complete":  # a partial report (the caller accepted an incomplete study)
-            res.notes.append(f"run `{analysis.run}` is {status}: not analysed")
-            return res
-        seed = {"conf_level": summary["conf_level"]}
-
-        def sections(other: str) -> dict:
-            # the entries of a section this one reads (Analysis.after), once it is written
-            if other not in analysis.after:
-                raise RuntimeError(f"analysis {analysis.name!r} reads the section of "
-                                   f"{other!r}, which is not among its `after`")
-            fut = futures.get(other)
-            if fut is None:
-                return {}
-            return {k: v for k, v in fut.result().summary.items() if k not in _LISTED}
-
-        try:
-            state, res.source = _merged_state(study_dir, manifest, analysis, load_run,
-                                              injected, verified)
-        except StoredFileError:  # a stored file that cannot be loaded: refuse the study
-            raise
-        except (SfuqError, OSError, KeyError) as exc:
-            if recorded is None:  # no manifest: the run may simply not exist
-                res.notes.append(f"run `{analysis.run}` not read: {exc}")
-                return res
-            res.notes.append(f"run `{analysis.run}` ({analysis.name}) not read: {exc}")
-            res.failures.append(f"{analysis.name}: {exc}")
-            return res
-        res.summary = dict(seed)
-        ctx = ReportContext(
-            manifest=manifest, info=_run_info(manifest, analysis.run), opts=opts,
-            analyses=analyses, rng=children[SEED_INDEX.get(analysis.name, len(SEED_INDEX))],
-            summary=res.summary, notes=res.notes, failures=res.failures, parallel=parallel,
-            from_reductions_only=bool(recorded) and not (recorded.get(analysis.run) or {}
-                                                         ).get("tables"),
-            extras={"runs_present": frozenset(runs_present)},
-            sections=sections,
-        )
-        try:
-            analysis.section(res.body, state, ctx)
-            res.computed = True
-        except StoredFileError:
-            raise
-        except SfuqError as exc:
-            res.notes.append(f"{analysis.name} not computed: {exc}")
-            res.failures.append(f"{analysis.name}: {exc}")
-        res.summary = {k: v for k, v in res.summary.items()
-                       if k not in seed or v is not seed[k]}
-        return res
-
-    # Two sections at a time when the figures and tasks go to worker processes: while one
-    # waits for its tasks, the other merges and computes, so the workers stay busy. They start
-    # in EXECUTION_ORDER (the costliest first, every section after those it reads); a section
-    # that reads another's summary entries (Analysis.after) waits for it where it reads them,
-    # and the one waited for has always started. The report is assembled in report order, so
-    # it does not depend on which section finished first.
-    from concurrent.futures import ThreadPoolExecutor
-
-    futures: dict[str, Any] = {}
-    with ThreadPoolExecutor(2 if parallel.n > 1 else 1,
-                            thread_name_prefix="sfuq-section") as pool:
-        for analysis in execution_order(present):
-            futures[analysis.name] = pool.submit(one, analysis)
-        results = [futures[a.name].result() for a in present]
     for analysis, res in zip(present, results, strict=True):
         notes += res.notes
         failures += res.failures
@@ -729,13 +665,13 @@ def _build_report(study_dir: Path, out, banner: str | None, *, verified: bool, l
         computed += res.computed
         if res.source is not None:
             sources[analysis.run] = res.source
-    if not computed and not sources and not unread:
-        raise SfuqError(
-            f"{study_dir}: no stored results could be read"
-            + (f" ({'; '.join(notes)})" if notes else "")
-        )
+    return computed
 
-    # convergence diagnostics
+
+def _diagnostics(body: Report, summary: dict) -> None:
+    """The convergence diagnostics the sections gathered."""
+    from .analyses.sobol import convergence_blocks
+
     body.heading("Convergence diagnostics")
     diag = list(summary.get("diagnostics", []))
     body.bullets(diag)
@@ -743,7 +679,13 @@ def _build_report(study_dir: Path, out, banner: str | None, *, verified: bool, l
     if not diag and "convergence" not in summary:
         body.para("No analysis produced diagnostics.")
 
-    # assemble
+
+def _front_matter(rep: Report, body: Report, *, banner, name, study_dir, recorded, summary,
+                  notes, manifest) -> None:
+    """The title, summary, notes and settings, the sections (``body``) and the manifest."""
+    from .analyses import summary_builders
+    from .analyses.sobol import rules_lines
+
     generated = datetime.now(UTC).isoformat(timespec="seconds")
     if banner:
         rep.para(banner)
@@ -755,7 +697,7 @@ def _build_report(study_dir: Path, out, banner: str | None, *, verified: bool, l
                 "reductions (no points): their tables and figures come from the merged "
                 "reductions." if only else ""))
     rep.heading("Summary")
-    lines = [line for build in SUMMARIES for line in build(summary)]
+    lines = [line for build in summary_builders() for line in build(summary)]
     rules = [*rules_lines(summary), *summary.get("rules", [])]
     if rules:
         lines.append("Non-finite rules applied: " + "; ".join(rules) + ".")
@@ -782,6 +724,121 @@ def _build_report(study_dir: Path, out, banner: str | None, *, verified: bool, l
     else:
         rep.para("No manifest was found.")
 
+
+def _build_report(study_dir: Path, out, banner: str | None, *, verified: bool, load_run, rng,
+                  n_boot, num_resamples, conf_level, convergence_target, dpi, figures,
+                  parallel: Workers) -> dict[str, Any]:
+    """The body of :func:`build_report`; ``banner``: the first line (a partial report)."""
+    from .analyses import analyses as registered
+    from .analyses.base import ReportContext
+
+    out = _output_directory(study_dir, out)
+    injected = load_run is not None
+    manifest, manifest_note = _read_manifest(study_dir)
+    analyses = dict(manifest.get("analyses") or {})
+    opts = _report_options(analyses, n_boot=n_boot, num_resamples=num_resamples,
+                           conf_level=conf_level, convergence_target=convergence_target)
+    rng = _study_seed(manifest) if rng is None else rng
+    # one child per analysis at a fixed index, so that adding one changes no other's numbers
+    every = registered()
+    children = np.random.default_rng(rng).spawn(max(a.seed_index for a in every) + 1)
+
+    notes: list[str] = [manifest_note] if manifest_note else []
+    failures: list[str] = []
+    recorded = manifest.get("runs") if manifest else None
+    present = [a for a in every if recorded is None or a.run in recorded]
+    name = ((manifest.get("study") or {}).get("name")
+            or (manifest.get("config") or {}).get("name") or study_dir.name)
+    rep = Report(out, dpi=dpi, figures=figures, workers=parallel)
+    summary: dict[str, Any] = {"conf_level": opts["conf_level"]}
+    # the sections, placed after the summary they feed (both reports clear stale files when
+    # created, before any figure is drawn)
+    body = Report(out, dpi=dpi, figures=figures, workers=parallel)
+    sources: dict[str, str] = {}
+    runs_present = {a.run for a in present}
+    # a run no analysis reads (a run kind without one): listed in the notes, no section
+    unread = [r for r in (recorded or {}) if r not in runs_present]
+    notes += _unread_notes(unread)
+
+    def one(analysis) -> _SectionResult:
+        """Merge one analysis's reductions and write its section, into its own body, notes
+        and summary entries (assembled in report order afterwards)."""
+        res = _SectionResult(Report(out, dpi=dpi, figures=figures, workers=parallel,
+                                    clear=False))
+        status = ((recorded or {}).get(analysis.run) or {}).get("status", "complete")
+        if status != "complete":  # a partial report (the caller accepted an incomplete study)
+            res.notes.append(f"run `{analysis.run}` is {status}: not analysed")
+            return res
+        seed = {"conf_level": summary["conf_level"]}
+
+        def sections(other: str) -> dict:
+            # the entries of a section this one reads (Analysis.after), once it is written
+            if other not in analysis.after:
+                raise RuntimeError(f"analysis {analysis.name!r} reads the section of "
+                                   f"{other!r}, which is not among its `after`")
+            fut = futures.get(other)
+            if fut is None:
+                return {}
+            return {k: v for k, v in fut.result().summary.items() if k not in _LISTED}
+
+        try:
+            state, res.source = merged_state(study_dir, manifest, analysis, load_run,
+                                              injected, verified)
+        except StoredFileError:  # a stored file that cannot be loaded: refuse the study
+            raise
+        except (SfuqError, OSError, KeyError) as exc:
+            if recorded is None:  # no manifest: the run may simply not exist
+                res.notes.append(f"run `{analysis.run}` not read: {exc}")
+                return res
+            res.notes.append(f"run `{analysis.run}` ({analysis.name}) not read: {exc}")
+            res.failures.append(f"{analysis.name}: {exc}")
+            return res
+        res.summary = dict(seed)
+        ctx = ReportContext(
+            manifest=manifest, info=run_info(manifest, analysis.run), opts=opts,
+            analyses=analyses, rng=children[analysis.seed_index],
+            summary=res.summary, notes=res.notes, failures=res.failures, parallel=parallel,
+            from_reductions_only=bool(recorded) and not (recorded.get(analysis.run) or {}
+                                                         ).get("tables"),
+            extras={"runs_present": frozenset(runs_present)},
+            sections=sections,
+        )
+        try:
+            analysis.section(res.body, state, ctx)
+            res.computed = True
+        except StoredFileError:
+            raise
+        except SfuqError as exc:
+            res.notes.append(f"{analysis.name} not computed: {exc}")
+            res.failures.append(f"{analysis.name}: {exc}")
+        res.summary = {k: v for k, v in res.summary.items()
+                       if k not in seed or v is not seed[k]}
+        return res
+
+    # Two sections at a time when the figures and tasks go to worker processes: while one
+    # waits for its tasks, the other merges and computes, so the workers stay busy. They start
+    # in execution_order (the costliest first, every section after those it reads); a section
+    # that reads another's summary entries (Analysis.after) waits for it where it reads them,
+    # and the one waited for has always started. The report is assembled in report order, so
+    # it does not depend on which section finished first.
+    from concurrent.futures import ThreadPoolExecutor
+
+    futures: dict[str, Any] = {}
+    with ThreadPoolExecutor(2 if parallel.n > 1 else 1,
+                            thread_name_prefix="sfuq-section") as pool:
+        for analysis in execution_order(present):
+            futures[analysis.name] = pool.submit(one, analysis)
+        results = [futures[a.name].result() for a in present]
+    computed = _collect(present, results, notes, failures, summary, body, sources)
+    if not computed and not sources and not unread:
+        raise SfuqError(
+            f"{study_dir}: no stored results could be read"
+            + (f" ({'; '.join(notes)})" if notes else "")
+        )
+
+    _diagnostics(body, summary)
+    _front_matter(rep, body, banner=banner, name=name, study_dir=study_dir, recorded=recorded,
+                  summary=summary, notes=notes, manifest=manifest)
     rep.render(parallel)
     md_path = storage.write_file(out / REPORT_MD, rep.markdown(), fsync=False)
     html_path = storage.write_file(out / REPORT_HTML, rep.html(f"sfuq report: {name}"),

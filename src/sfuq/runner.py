@@ -174,6 +174,9 @@ class ChunkTask:
         Return the chunk's tables as Parquet (False: only its reductions).
     reducers : tuple of str
         Names of the analyses (:data:`sfuq.analyses.ANALYSES`) whose reductions to compute.
+    reducer_modules : tuple of str
+        Modules that register plug-in analyses among ``reducers`` (their ``module``), imported
+        by a worker process that does not have them registered.
     info : dict or None
         The run's record, handed to each reduction.
     row_inputs : tuple of str
@@ -196,6 +199,7 @@ class ChunkTask:
     reducers: tuple[str, ...] = ()
     info: dict | None = None
     row_inputs: tuple[str, ...] = ()
+    reducer_modules: tuple[str, ...] = ()
 
 
 def ceiling_search() -> dict[str, Any]:
@@ -364,13 +368,13 @@ def evaluate_chunk(task: ChunkTask) -> dict[str, Any]:
             meta = NO_VEHICLE_METADATA if table in ("points", "planets") else None
             tables[table] = (_parquet_bytes(out, meta), len(cols["sample"]))
     if task.reducers:
-        from .analyses import ANALYSES
         from .analyses.base import pack, prefixed
+        from .analyses.registry import ensure_registered, get
 
+        ensure_registered(task.reducers, task.reducer_modules)
         arrays: dict[str, Any] = {}
-        for analysis in ANALYSES:
-            if analysis.name in task.reducers:
-                arrays.update(prefixed(analysis.name, analysis.reduce(raw, task.info or {})))
+        for name in task.reducers:
+            arrays.update(prefixed(name, get(name).reduce(raw, task.info or {})))
         tables[REDUCTIONS] = (pack(arrays), n)
 
     return {"run": task.run, "index": task.index, "tables": tables,
@@ -419,6 +423,11 @@ def _reducers(run: str):
     from .analyses import for_run
 
     return for_run(run)
+
+
+def _reducer_modules(run: str) -> tuple[str, ...]:
+    """The modules registering plug-in analyses of a run (their ``module``), for workers."""
+    return tuple(sorted({a.module for a in _reducers(run) if a.module}))
 
 
 def _reducer_info(rec: dict[str, Any]) -> dict[str, Any]:
@@ -841,7 +850,8 @@ def _run_locked(study: Study, out: Path, hashes: dict[str, str], be: dict[str, A
                                       pfixed, study.staging, plan.points, plan.pressures,
                                       *_search_args(plan), keep_points=bool(rec["tables"]),
                                       reducers=tuple(rec.get("reductions") or ()),
-                                      info=_reducer_info(rec), row_inputs=plan.row_inputs))
+                                      info=_reducer_info(rec), row_inputs=plan.row_inputs,
+                                      reducer_modules=_reducer_modules(name)))
             reused = plan.n_chunks - len(todo)
             session["reused"] += reused
             _save_manifest(out, manifest)
@@ -908,4 +918,5 @@ def iter_chunk_tasks(study: Study) -> Iterable[ChunkTask]:
                             *_search_args(plan),
                             keep_points=run_kind(name).keep_points(study.runs[name]),
                             reducers=tuple(a.name for a in _reducers(name)),
-                            info=_reducer_info(plan.info), row_inputs=plan.row_inputs)
+                            info=_reducer_info(plan.info), row_inputs=plan.row_inputs,
+                            reducer_modules=_reducer_modules(name))

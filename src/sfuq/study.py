@@ -114,7 +114,6 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
-import math
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -123,7 +122,6 @@ from typing import Any
 from .conventions import (
     BACKENDS,
     MAX_SAMPLE_BYTES,
-    RULES,
     STAGING_RULES,
     KeySpec,
     human_bytes,
@@ -137,7 +135,6 @@ from .runs import run_kind, run_kinds, run_names
 from .runs.common import GRID_KEYS, NAME_RE, SENSITIVITY_OUTPUTS
 
 __all__ = [
-    "ANALYSIS_OPTIONS",
     "BACKENDS",
     "analysis_options",
     "Execution",
@@ -363,7 +360,7 @@ class Study:
     execution : Execution
         Parallelism and chunking.
     analyses : dict
-        Options for the analyses (``[analyses]``, keys in :data:`ANALYSIS_OPTIONS`).
+        Options for the analyses (``[analyses]``, keys: :func:`analysis_options`).
     """
 
     path: Path
@@ -437,75 +434,26 @@ class Study:
 # Parsing
 
 
-ANALYSIS_OPTIONS: tuple[tuple[str, str, str], ...] = (
-    ("n_boot", RULES["n_boot"].allowed,
-     "bootstrap resamples of the ceiling quantiles (default 1000)"),
-    ("num_resamples", RULES["num_resamples"].allowed,
-     "bootstrap resamples of the Sobol' confidence half-widths (default 100)"),
-    ("conf_level", RULES["conf_level"].allowed,
-     "confidence level of every interval (default 0.95)"),
-    ("convergence_target", RULES["convergence_target"].allowed,
-     "Sobol' half-width the convergence check asks for (default 0.05)"),
-    ("ceiling_clip", RULES["ceiling_clip"].allowed,
-     "value of a censored ceiling in the Sobol' analysis [Earth masses] (default: the upper "
-     "bound of the ceiling search)"),
-    ("sobol_nonfinite", "a table of output name = \"error\" or \"clip:<number>\"",
-     "non-finite rule per Sobol' output, overriding the output's own"),
-)
-"""The keys ``[analyses]`` accepts besides those of the regional sensitivity
-(:data:`sfuq.analyses.regional.OPTIONS`): (key, allowed values, meaning). The numeric ones are
-checked by :data:`sfuq.conventions.RULES`, as their command-line options are."""
-
-
 def analysis_options() -> tuple[tuple[str, str, str], ...]:
-    """Every key ``[analyses]`` accepts: :data:`ANALYSIS_OPTIONS` and the regional
-    sensitivity's, as (key, allowed values, meaning)."""
-    from .analyses.regional import OPTIONS
+    """Every key ``[analyses]`` accepts, as (key, allowed values, meaning): the options of the
+    registered analyses (:func:`sfuq.analyses.registry.options`), the common ones first."""
+    from .analyses import options
 
-    return ANALYSIS_OPTIONS + tuple(OPTIONS)
-
-
-def _parse_analyses(path: Path, table: Any, sobol: Any) -> dict[str, Any]:
-    from .analyses.regional import check_options
-
-    allowed = {k: a for k, a, _ in analysis_options()}
-    unknown = [k for k in table if k not in allowed] if isinstance(table, Mapping) else []
-    if unknown:
-        raise InputFileError(path, f"analyses.{unknown[0]}", "unknown key; valid keys of "
-                             "[analyses] are: " + ", ".join(f"{k} ({a})"
-                                                            for k, a in allowed.items()))
-    r = TableReader(path, table, "analyses", tuple(allowed))
-    check_options(path, table)  # the regional sensitivity's keys, kept as given
-    general = {k for k, _, _ in ANALYSIS_OPTIONS}
-    out: dict[str, Any] = {k: v for k, v in table.items() if k not in general}
-    for k in ("n_boot", "num_resamples", "conf_level", "convergence_target", "ceiling_clip"):
-        if r.has(k):
-            out[k] = r.ruled(k)
-    if r.has("sobol_nonfinite"):
-        raw = r.get("sobol_nonfinite")
-        if not isinstance(raw, Mapping):
-            r.fail("sobol_nonfinite", f"expected {allowed['sobol_nonfinite']}, got {raw!r}")
-        names = [o.name for o in sobol.outputs] if sobol is not None else []
-        rules = {}
-        for name, rule in raw.items():
-            key = f"sobol_nonfinite.{name}"
-            if name not in names:
-                r.fail(key, "not an output of the [sobol] run; its outputs are: "
-                       + (", ".join(names) or "(no [sobol] run)"))
-            ok = isinstance(rule, str) and (rule == "error" or (
-                rule.startswith("clip:") and _finite_number(rule[5:])))
-            if not ok:
-                r.fail(key, f"expected \"error\" or \"clip:<number>\", got {rule!r}")
-            rules[name] = rule
-        out["sobol_nonfinite"] = rules
-    return out
+    return tuple((o.name, o.allowed, o.meaning) for o in options())
 
 
-def _finite_number(text: str) -> bool:
-    try:
-        return math.isfinite(float(text))
-    except ValueError:
-        return False
+def _parse_analyses(path: Path, table: Any, runs: Mapping[str, Any]) -> dict[str, Any]:
+    """The ``[analyses]`` table, each key read and checked by the option that declares it."""
+    from .analyses import options
+
+    declared = {o.name: o for o in options()}
+    if isinstance(table, Mapping) and any(k not in declared for k in table):
+        unknown = next(k for k in table if k not in declared)
+        raise InputFileError(path, f"analyses.{unknown}", "unknown key; valid keys of "
+                             "[analyses] are: " + ", ".join(f"{k} ({o.allowed})"
+                                                            for k, o in declared.items()))
+    r = TableReader(path, table, "analyses", tuple(declared))
+    return {k: declared[k].read(r, dict(runs)) for k in table}
 
 
 def _parse_execution(path: Path, table: Any) -> Execution:
@@ -559,7 +507,7 @@ def parse_study(data: Mapping[str, Any], path: str | Path,
             + ", ".join(f"[{k.name}]" for k in kinds))
     runs = {k.name: k.parse(path, data[k.name], priors) for k in kinds if k.name in data}
     # [analyses] may override the non-finite rules of the Sobol' outputs
-    analyses = _parse_analyses(path, r.get("analyses", {}), runs.get("sobol"))
+    analyses = _parse_analyses(path, r.get("analyses", {}), runs)
     study = Study(
         path=path,
         name=name,

@@ -1,23 +1,27 @@
 """The analyses of a study, one module each: the in-memory function on a stored table, the
-reduction and merge, the tables, figures and summary. The estimators they share, which know
-nothing of studies, are in :mod:`sfuq.stats`.
+reduction and merge, the tables, figures and summary, its ``[analyses]`` options and its
+comparison of two studies. The estimators they share, which know nothing of studies, are in
+:mod:`sfuq.stats`.
 
-:data:`ANALYSES` lists them in report order. Each is an :class:`sfuq.analyses.base.Analysis`;
-the engine calls ``reduce`` on every chunk it evaluates (:mod:`sfuq.runner`) and the report
-merges the stored reductions and calls ``section`` (:mod:`sfuq.report`). To add an analysis,
-write a module with an ``Analysis`` subclass and its ``summary_lines``, and append it here (a
-new analysis takes the next bootstrap generator, so the others keep theirs).
+Each module defines an :class:`sfuq.analyses.base.Analysis` subclass and registers an instance
+(:func:`sfuq.analyses.registry.register`); :data:`BUILTIN` below lists the modules imported here.
+The engine calls ``reduce`` on every chunk it evaluates (:mod:`sfuq.runner`), the report merges
+the stored reductions and calls ``section`` (:mod:`sfuq.report`), the study reader accepts the
+``[analyses]`` keys the registry declares (:mod:`sfuq.study`) and ``sfuq compare`` calls each
+analysis's ``compare`` (:mod:`sfuq.compare`): none of them names an analysis.
 
 The report writes two sections at a time (in threads, while worker processes do their heavy
-tasks and draw their figures), in :data:`sfuq.report.EXECUTION_ORDER`, and assembles them in
-the order of :data:`ANALYSES`. A section writes only its own summary entries; one that reads
+tasks and draw their figures), in the order of the analyses' ``cost_rank``, and assembles them
+in report order (``order``). A section writes only its own summary entries; one that reads
 another's (as the regional sensitivity reads the Sobol' indices) names it in ``after`` and reads
 it with ``ctx.of(name)``, which waits for that section.
 """
 
 from __future__ import annotations
 
-from . import (
+from collections.abc import Iterator, Sequence
+
+from . import (  # the built-in analyses: importing a module registers its analysis
     boundaries,
     frontier,
     maps,
@@ -29,34 +33,51 @@ from . import (
     spread,
 )
 from .base import Analysis
+from .registry import analyses, get, options, register, unregister
 
-ANALYSES: tuple[Analysis, ...] = (
-    spread.Spread(),
-    sobol.Sobol(),
-    maps.Map(),
-    sensitivity_map.SensitivityMap(),
-    boundaries.Boundaries(),
-    planets.Planets(),
-    frontier.Frontier(),
-    regional.Regional(),
-    shapley.Shapley(),
-)
-"""Every analysis, in the order of the report's sections."""
+BUILTIN = (spread, sobol, maps, sensitivity_map, boundaries, planets, frontier, regional, shapley)
+"""The modules of the built-in analyses."""
 
-SEED_INDEX = {"spread": 0, "sobol": 1, "sensitivity_map": 2, "map": 3, "boundaries": 4,
-              "planets": 5, "frontier": 6, "regional": 7, "shapley": 8}
-"""Child of the report's SeedSequence that each analysis draws its bootstrap from (fixed, so
-that adding an analysis changes no other's numbers)."""
 
-SUMMARIES = (spread.summary_lines, sobol.summary_lines, boundaries.summary_lines,
-             maps.summary_lines, sensitivity_map.summary_lines, planets.summary_lines,
-             frontier.summary_lines, regional.summary_lines, shapley.summary_lines)
-"""Summary-sentence builders, in the order of the report's summary."""
+class _Registered(Sequence):
+    """The registered analyses in report order, read from the registry at each use (so that a
+    plug-in registered later is included)."""
+
+    def __getitem__(self, i):
+        return analyses()[i]
+
+    def __len__(self) -> int:
+        return len(analyses())
+
+    def __iter__(self) -> Iterator[Analysis]:
+        return iter(analyses())
+
+    def __repr__(self) -> str:
+        return f"ANALYSES{tuple(a.name for a in analyses())}"
+
+
+ANALYSES: Sequence[Analysis] = _Registered()
+"""Every registered analysis, in the order of the report's sections (a live view of
+:func:`sfuq.analyses.registry.analyses`)."""
+
+
+def seed_index() -> dict[str, int]:
+    """Analysis name -> the child of the report's ``SeedSequence`` its bootstrap draws from."""
+    return {a.name: a.seed_index for a in analyses()}
+
+
+def summary_builders() -> list:
+    """The registered analyses' summary-sentence builders, in the order of the report's
+    summary (``summary_order``, then report order)."""
+    order = analyses()
+    return [a.summary_lines for a in sorted(order, key=lambda a: (a.summary_order,
+                                                                   order.index(a)))]
 
 
 def for_run(run: str) -> list[Analysis]:
     """The analyses that read a run."""
-    return [a for a in ANALYSES if a.run == run]
+    return [a for a in analyses() if a.run == run]
 
 
-__all__ = ["ANALYSES", "SEED_INDEX", "SUMMARIES", "for_run"]
+__all__ = ["ANALYSES", "BUILTIN", "analyses", "for_run", "get", "options", "register",
+           "seed_index", "summary_builders", "unregister"]

@@ -10,6 +10,8 @@ written as
 * ``merge(parts, info) -> state``: the summaries of all chunks, given in chunk order, folded into
   one state; counts and histograms merge exactly and in any order, concatenated values are
   placed by chunk index, so a merge never depends on the order chunks finished in;
+* a chunk of zero rows reduces to ``{}`` and every merge ignores it (:func:`chunk_is_empty`,
+  :func:`nonempty_parts`);
 * ``section(report, state, ctx)``: the tables, figures and summary sentences of the report.
 
 The engine stores each chunk's reductions beside the chunk as ``chunk-NNNNN.reductions.npz``
@@ -31,10 +33,63 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from ..conventions import RULES
 from ..errors import SfuqError
 
-__all__ = ["Analysis", "ReportContext", "pack", "unpack", "prefixed", "unprefixed",
-           "binding_codes", "grid_index"]
+__all__ = ["Analysis", "Option", "COMMON_OPTIONS", "ReportContext", "CompareContext", "pack",
+           "unpack", "prefixed", "unprefixed", "binding_codes", "grid_index", "chunk_is_empty",
+           "nonempty_parts"]
+
+
+@dataclass(frozen=True)
+class Option:
+    """One key of a study's ``[analyses]`` table.
+
+    Attributes
+    ----------
+    name : str
+        The key.
+    allowed : str
+        The values accepted, in words (shown in errors and in the file-format reference).
+    meaning : str
+        What it sets, with its unit and default.
+    parse : callable, optional
+        ``parse(reader, runs) -> value``: the value of the key read with ``reader`` (a
+        :class:`sfuq.reader.TableReader` over ``[analyses]``; ``reader.fail(key, problem)``
+        refuses it, naming the file and the key), ``runs`` being the study's parsed runs (run
+        name to configuration). None: the rule of the same name in
+        :data:`sfuq.conventions.RULES`, which also checks the command-line option.
+    """
+
+    name: str
+    allowed: str
+    meaning: str
+    parse: Callable[[Any, dict], Any] | None = None
+
+    def read(self, reader, runs: dict) -> Any:
+        """The checked value of this key in ``reader``'s table."""
+        if self.parse is None:
+            return reader.ruled(self.name)
+        return self.parse(reader, runs)
+
+
+def _ruled(name: str, meaning: str) -> Option:
+    return Option(name, RULES[name].allowed, meaning)
+
+
+COMMON_OPTIONS: tuple[Option, ...] = (
+    _ruled("n_boot", "bootstrap resamples of the ceiling quantiles (default 1000)"),
+    _ruled("num_resamples", "bootstrap resamples of the Sobol' confidence half-widths "
+           "(default 100)"),
+    _ruled("conf_level", "confidence level of every interval (default 0.95)"),
+    _ruled("convergence_target", "Sobol' half-width the convergence check asks for "
+           "(default 0.05)"),
+    _ruled("ceiling_clip", "value of a censored ceiling in the Sobol', regional and Shapley "
+           "analyses [Earth masses] (default: the upper bound of the ceiling search)"),
+)
+"""The ``[analyses]`` keys several analyses read (declared once; each analysis's own keys are
+its :attr:`Analysis.options`), checked by :data:`sfuq.conventions.RULES` as their command-line
+options are."""
 
 
 class Analysis(ABC):
@@ -58,6 +113,29 @@ class Analysis(ABC):
     after : tuple of str
         Analyses whose summary entries this one's section reads (``ctx.summary``): the report
         writes this section once theirs are written. Sections run two at a time otherwise.
+    order : int
+        Place of the section in the report (increasing; the built-in ones hold 10 to 90).
+    summary_order : int
+        Place of its sentences in the report's summary (increasing).
+    seed_index : int
+        Child of the report's ``SeedSequence`` its bootstrap draws from: one no other analysis
+        uses (the built-in ones hold 0 to 8), so that adding an analysis changes no other's
+        numbers. ``register`` refuses a taken one.
+    cost_rank : int or None
+        When the report starts the section (increasing: the sections that keep the workers
+        busiest first); None: after the ranked ones, in report order.
+    options : tuple of Option
+        Its own ``[analyses]`` keys (besides :data:`COMMON_OPTIONS`): the study reader accepts
+        exactly these and the common ones.
+    rounded : tuple of tuple of str
+        Paths (keys, outermost first) of the state's entries that a merge computes in floating
+        point from the parts (the spread's moments, by Chan's pairwise update): another
+        grouping or order of the chunks changes them in their last bits. Everything else
+        (counts, histograms, concatenated values) merges exactly.
+    module : str or None
+        For a plug-in registered outside :mod:`sfuq.analyses`: an importable module whose import
+        registers it, which a worker process of the engine imports before reducing a chunk
+        (worker processes import :mod:`sfuq.analyses` only). None for the built-in analyses.
     """
 
     name: str = ""
@@ -66,6 +144,28 @@ class Analysis(ABC):
     version: int = 1
     columns: dict[str, tuple[str, ...]] | None = None
     after: tuple[str, ...] = ()
+    order: int = 100
+    summary_order: int = 100
+    seed_index: int = -1
+    cost_rank: int | None = None
+    options: tuple[Option, ...] = ()
+    rounded: tuple[tuple[str, ...], ...] = ()
+    module: str | None = None
+
+    def summary_lines(self, summary: dict) -> list[str]:
+        """The report's summary sentences of this analysis, from the entries its section wrote
+        into ``summary`` (default none)."""
+        return []
+
+    compares: bool = False
+    """Whether :meth:`compare` is defined: ``sfuq compare`` merges this analysis's state in
+    every study and calls it; an analysis that does not compare is listed as such."""
+
+    def compare(self, ctx: CompareContext) -> bool:
+        """Write this analysis's comparison of the studies into ``ctx.rep`` (the first study is
+        the baseline) and return whether anything was compared; what only some studies have
+        goes to ``ctx.left_out``. The default compares nothing."""
+        return False
 
     def plan_info(self, study, run: str) -> dict[str, Any]:
         """JSON-ready entries this analysis adds to the run's record when the run is planned
@@ -278,6 +378,57 @@ class ReportContext:
         if self.sections is None:  # one section after the other, into one summary
             return self.summary
         return self.sections(name)
+
+
+@dataclass
+class CompareContext:
+    """What an analysis's :meth:`Analysis.compare` hook receives.
+
+    Attributes
+    ----------
+    rep : sfuq.report.Report
+        The comparison's body: the hook writes its heading, tables and figures.
+    studies : list
+        The studies, the baseline first. Each has ``label``, ``dir``, ``manifest``,
+        ``states`` (analysis name -> merged state, for the analyses that compare and whose run
+        the study holds complete), ``errors`` (analysis name -> why its state could not be
+        read) and ``info(run)`` (the run's record, :func:`sfuq.report.run_info`).
+    opts : dict
+        ``n_boot``, ``num_resamples``, ``conf_level``.
+    rng : numpy.random.Generator
+        This analysis's generator (child ``seed_index`` of the comparison's seed).
+    parallel : callable
+        ``parallel(fn, tasks) -> list``, as in :class:`ReportContext`.
+    left_out : list of str
+        Lines for "Left out": what not every study has.
+    summary : list of str
+        The comparison's summary sentences (the hook appends its own).
+    """
+
+    rep: Any
+    studies: list
+    opts: dict
+    rng: np.random.Generator
+    parallel: Callable[[Callable, list], list]
+    left_out: list
+    summary: list
+
+    def holding(self, name: str) -> list:
+        """The studies whose merged state of analysis ``name`` was read."""
+        return [s for s in self.studies if name in s.states]
+
+
+def chunk_is_empty(columns: dict[str, dict[str, np.ndarray]]) -> bool:
+    """Whether a chunk's tables (as ``reduce`` receives them) hold no row. An empty chunk
+    reduces to ``{}`` (it contributes nothing) and :func:`nonempty_parts` drops it in a merge,
+    so that it changes no merged state."""
+    lengths = [len(next(iter(cols.values()))) for cols in columns.values() if cols]
+    return bool(lengths) and not any(lengths)
+
+
+def nonempty_parts(parts: Iterable[dict[str, Any]]) -> Iterator[dict[str, Any]]:
+    """The reductions of ``parts`` but those of empty chunks (``{}``), in order."""
+    return (p for p in parts if p)
 
 
 def concat_in_order(parts: Iterator[dict[str, Any]], key: str) -> np.ndarray:

@@ -86,8 +86,9 @@ from ..stats.intervals import (
     replicate_limits,
 )
 from ..stats.sketch import HistogramSum, LogHistogram
-from .base import Analysis, ReportContext, grid_index
+from .base import Analysis, ReportContext, chunk_is_empty, grid_index, nonempty_parts
 from .common import exact_run, fmt, nearest_1_bar, run_pressures, sig
+from .registry import register
 from .spread import replicate_of
 
 DEFAULT_LEVELS: tuple[float, ...] = (0.95, 0.5, 0.05)
@@ -419,11 +420,21 @@ class Boundaries(Analysis):
     name = "boundaries"
     after = ("map",)  # the grid boundaries it cross-checks
     run = "ceiling"
+    order = 50
+    summary_order = 30
+    seed_index = 4
+    cost_rank = 5
     tables = ("ceilings",)
     version = 1
     columns = {"ceilings": ("sample", "surface_pressure", "ceiling", "floor")}
 
+    def summary_lines(self, summary: dict) -> list[str]:
+        """See :meth:`Analysis.summary_lines`."""
+        return summary_lines(summary)
+
     def reduce(self, columns, info):
+        if chunk_is_empty(columns):  # contributes nothing
+            return {}
         columns = columns["ceilings"]
         pressures = run_pressures(columns, info)
         g = grid_index(columns["surface_pressure"], pressures, "ceilings table surface_pressure")
@@ -435,6 +446,7 @@ class Boundaries(Analysis):
                                      replicate=rep, n_replicates=n_rep)}
 
     def merge(self, parts, info):
+        parts = nonempty_parts(parts)
         fold = CrossingFold()
         pressures = None
         for p in parts:
@@ -861,3 +873,6 @@ def classify_envelope(planet_mass, spacefaring, feasible, ceiling, floor, tol: f
     kind[screen] = np.where(near_floor[screen], ENVELOPE_KINDS.index("at_floor_rounding"),
                             unexplained)
     return kind
+
+
+register(Boundaries())

@@ -11,7 +11,59 @@ import pandas as pd
 from ..errors import SfuqError
 from ..outputs import SOBOL_OUTPUTS, OutputSpec, as_float
 
-__all__ = ["fmt", "pm", "sig", "slug", "prose", "ceiling_search", "ceiling_clip", "out_of_range"]
+__all__ = ["fmt", "pm", "sig", "slug", "prose", "ceiling_search", "ceiling_clip", "out_of_range",
+           "nonfinite_option", "shared_values", "leader_lines"]
+
+
+def nonfinite_option(key: str, run: str, outputs_of, meaning: str):
+    """The ``[analyses]`` key ``key``: a table of output name = ``"error"`` or
+    ``"clip:<number>"``, the non-finite rule of each output of run ``run`` overriding the
+    output's own.
+
+    Parameters
+    ----------
+    outputs_of : callable
+        ``outputs_of(config) -> list of str``: the output names of the run's configuration.
+    """
+    from .base import Option
+
+    allowed = "a table of output name = \"error\" or \"clip:<number>\""
+
+    def parse(r, runs: dict) -> dict[str, str]:
+        raw = r.get(key)
+        if not isinstance(raw, dict):
+            r.fail(key, f"expected {allowed}, got {raw!r}")
+        cfg = runs.get(run)
+        names = list(outputs_of(cfg)) if cfg is not None else []
+        rules = {}
+        for name, rule in raw.items():
+            where = f"{key}.{name}"
+            if name not in names:
+                r.fail(where, f"not an output of the [{run}] run; its outputs are: "
+                       + (", ".join(names) or f"(no [{run}] run)"))
+            ok = isinstance(rule, str) and (rule == "error" or (
+                rule.startswith("clip:") and _finite_number(rule[5:])))
+            if not ok:
+                r.fail(where, f"expected \"error\" or \"clip:<number>\", got {rule!r}")
+            rules[name] = rule
+        return rules
+
+    return Option(key, allowed, meaning, parse)
+
+
+def shared_values(arrays) -> list[float]:
+    """The values (e.g. pressures [bar]) every one of ``arrays`` holds, increasing."""
+    shared = set(float(p) for p in arrays[0])
+    for a in arrays[1:]:
+        shared &= {float(p) for p in a}
+    return sorted(shared)
+
+
+def _finite_number(text: str) -> bool:
+    try:
+        return math.isfinite(float(text))
+    except ValueError:
+        return False
 
 
 def fmt(v: Any) -> str:
@@ -302,3 +354,28 @@ def nearest_1_bar(pressures) -> int:
     if not (p > 0).any():
         return 0
     return int(np.argmin(np.abs(np.log(np.maximum(p, 1e-12)))))
+
+
+def leader_lines(t: pd.DataFrame, labels: list[str], what: str) -> list[str]:
+    """Summary sentences of a comparison of rankings: per output, whether the leading parameter
+    (rank 1 in the ``<label> rank`` columns of ``t``) is the same in every study."""
+    lines = []
+    same, changed = [], []
+    for out, g in t.groupby("output", sort=False):
+        tops = {}
+        for lab in labels:
+            col = f"{lab} rank"
+            if col in g and (g[col] == 1).any():
+                tops[lab] = g.loc[g[col] == 1, "parameter"].iloc[0]
+        if len(tops) == len(labels) and len(set(tops.values())) == 1:
+            same.append(f"{out} ({next(iter(tops.values()))})")
+        elif tops:
+            changed.append(f"{out}: " + ", ".join(f"{p} in {lab}" for lab, p in tops.items()))
+    if changed:
+        lines.append(f"The leading parameter (largest {what}) changes for " + "; ".join(changed)
+                     + ".")
+    if same:
+        lines.append("The leading parameter is the same in every study for " + ", ".join(same)
+                     + ".")
+    return lines
+

@@ -38,8 +38,16 @@ from matplotlib.figure import Figure
 from ..errors import SfuqError
 from ..figstyle import margins
 from ..stats.intervals import censored_quantile, check_values
-from .base import Analysis, ReportContext, binding_codes, grid_index
+from .base import (
+    Analysis,
+    ReportContext,
+    binding_codes,
+    chunk_is_empty,
+    grid_index,
+    nonempty_parts,
+)
 from .common import nearest_1_bar, run_pressures
+from .registry import register
 
 __all__ = ["Frontier", "frontier_tables", "requirement", "plot_frontier", "summary_lines"]
 
@@ -51,11 +59,21 @@ class Frontier(Analysis):
 
     name = "frontier"
     run = "frontier"
+    order = 70
+    summary_order = 70
+    seed_index = 6
+    cost_rank = 8
     tables = ("ceilings",)
     version = 1
     columns = {"ceilings": ("sample", "surface_pressure", "ceiling", "ceiling_binding")}
 
+    def summary_lines(self, summary: dict) -> list[str]:
+        """See :meth:`Analysis.summary_lines`."""
+        return summary_lines(summary)
+
     def reduce(self, columns, info):
+        if chunk_is_empty(columns):  # contributes nothing
+            return {}
 
         c = columns["ceilings"]
         pressures = run_pressures(c, info)
@@ -69,6 +87,7 @@ class Frontier(Analysis):
         }
 
     def merge(self, parts, info):
+        parts = nonempty_parts(parts)
         keys = ("sample", "pressure", "ceiling", "binding")
         got: dict[str, list] = {k: [] for k in keys}
         pressures = None
@@ -450,3 +469,6 @@ def summary_lines(summary: dict) -> list[str]:
                      f"{fmt(level)} Earth masses needs " + "; ".join(parts) + "; both "
                      "moved together: table `frontier_tradeoff`.")
     return lines
+
+
+register(Frontier())

@@ -44,7 +44,7 @@ from ..stats.sketch import (
     int_histogram_quantile,
     unique_pairs,
 )
-from .base import Analysis, ReportContext, grid_index
+from .base import Analysis, ReportContext, chunk_is_empty, grid_index, nonempty_parts
 from .boundaries import (
     DEFAULT_LEVELS,
     EXAMPLE_FIELDS,
@@ -55,7 +55,8 @@ from .boundaries import (
     crossing_table,
     replicates_of,
 )
-from .common import exact_run, fmt, nearest_1_bar, sig
+from .common import exact_run, fmt, nearest_1_bar, shared_values, sig
+from .registry import register
 from .spread import replicate_of
 
 ALPHA = 5.0e-3
@@ -88,13 +89,29 @@ class Map(Analysis):
 
     name = "map"
     run = "map"
+    order = 30
+    summary_order = 40
+    seed_index = 3
+    cost_rank = 3
     tables = ("points", "ceilings")
     version = 2
     columns = {"points": ("sample", "planet_mass", "surface_pressure", "spacefaring", "feasible",
                           "launch_mass", "engines"),
                "ceilings": ("sample", "surface_pressure", "ceiling", "floor")}
 
+    compares = True
+
+    def summary_lines(self, summary: dict) -> list[str]:
+        """See :meth:`Analysis.summary_lines`."""
+        return summary_lines(summary)
+
+    def compare(self, ctx) -> bool:
+        """See :func:`compare_map`."""
+        return compare_map(ctx)
+
     def reduce(self, columns, info):
+        if chunk_is_empty(columns):  # contributes nothing
+            return {}
         ceilings = columns.get("ceilings")
         columns = columns["points"]
         masses, pressures = grids(columns, info)
@@ -140,6 +157,7 @@ class Map(Analysis):
         return out
 
     def merge(self, parts, info):
+        parts = nonempty_parts(parts)
 
         state: dict[str, Any] | None = None
         crossings = CrossingFold("crossings.")
@@ -729,3 +747,80 @@ def plot_median_map(
     grid_axes_labels(ax, mlog, plog)
     ax.set_title(title or f"{label} (feasible samples; grey: none feasible)")
     return fig
+
+
+# --------------------------------------------------------------------------------------------
+# Comparison of studies (sfuq compare)
+
+
+def _boundary_rows(bounds, usable, pressures) -> pd.DataFrame:
+    base = usable[0].label
+    rows = []
+    for p in pressures:
+        for col in bounds[base].columns:
+            level = float(col.rsplit("_", 1)[1])
+            row = {"surface_pressure": p, "level": level}
+            for s in usable:
+                row[s.label] = float(bounds[s.label].loc[p, col])
+            for s in usable[1:]:
+                with np.errstate(invalid="ignore"):
+                    row[f"{s.label} - {base}"] = row[s.label] - row[base]
+            rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def compare_map(ctx) -> bool:
+    """The comparison of the maps (:meth:`Map.compare`): the envelope boundaries at every
+    shared pressure, with the differences to the baseline."""
+    rep = ctx.rep
+    have = ctx.holding("map")
+    rep.heading("Envelope boundaries")
+    if len(have) < 2:
+        rep.para("Fewer than two studies hold a `map` run: the envelopes are not compared.")
+        if have:
+            ctx.left_out.append("the envelope boundaries (a `map` run in only "
+                                + ", ".join(s.label for s in have) + ")")
+        return False
+    tables = {s.label: Map().map_table(s.states["map"]) for s in have}
+    usable = [s for s in have if tables[s.label]["planet_mass"].nunique() >= 2]
+    for s in have:
+        if s not in usable:
+            ctx.left_out.append(f"{s.label}: the map has one planet mass (no boundary in mass)")
+    if len(usable) < 2:
+        rep.para("Fewer than two maps span more than one planet mass.")
+        return False
+    bounds = {s.label: envelope_boundaries(tables[s.label]).set_index("surface_pressure")
+              for s in usable}
+    pressures = shared_values([np.asarray(b.index) for b in bounds.values()])
+    for s in usable:
+        extra = sorted(set(map(float, bounds[s.label].index)) - set(pressures))
+        if extra:
+            ctx.left_out.append(f"{s.label}: map pressures {', '.join(fmt(p) for p in extra)} "
+                                "bar (not in every study)")
+    if not pressures:
+        rep.para("The maps share no surface pressure.")
+        return False
+    t = _boundary_rows(bounds, usable, pressures)
+    grids = {s.label: tuple(np.unique(tables[s.label]["planet_mass"])) for s in usable}
+    same = len(set(grids.values())) == 1
+    rep.para(
+        "Planet mass [Earth masses] where the probability of being spacefaring first falls "
+        "through each level going up in mass, per shared pressure [bar] (as in each study's "
+        "report: interpolated in log mass between grid masses; inf = above the grid, '-' = "
+        "never reached), with the difference to the baseline."
+        + ("" if same else " The maps' mass grids differ, so part of a difference can come "
+           "from the interpolation."))
+    rep.table("envelope_boundaries", t, "Envelope boundaries side by side [Earth masses].")
+    p = t["surface_pressure"].to_numpy(dtype=float)
+    p0 = p[nearest_1_bar(p)]
+    row = t[(t["surface_pressure"] == p0) & (t["level"] == 0.5)]
+    if len(row):
+        r = row.iloc[0]
+        ctx.summary.append(
+            f"On the maps at {fmt(p0)} bar, the probability of being spacefaring falls below "
+            "0.5 at " + ", ".join(f"{fmt(r[s.label])} Earth masses in {s.label}"
+                                  for s in ctx.studies if s.label in r) + ".")
+    return True
+
+
+register(Map())

@@ -36,8 +36,9 @@ from ..outputs import as_float
 from ..stats.intervals import binomial_proportion, replicate_interval
 from ..stats.sketch import HistogramSum, LogHistogram, PairSum, unique_pairs
 from ..stats.sobol import sobol_indices
-from .base import Analysis, ReportContext, binding_codes
+from .base import Analysis, ReportContext, binding_codes, chunk_is_empty, nonempty_parts
 from .maps import cell_edges, to_grid
+from .registry import register
 
 ALPHA_LAUNCH_MASS = 5.0e-3
 """Relative accuracy of the launch-mass quantiles (0.5%, as the map's medians)."""
@@ -70,11 +71,21 @@ class Planets(Analysis):
     name = "planets"
     after = ("map",)  # the map it draws the planets on
     run = "planets"
+    order = 60
+    summary_order = 60
+    seed_index = 5
+    cost_rank = 6
     tables = ("planets",)
     version = 1
     columns = None  # the Sobol' output is a run setting; all columns are read
 
+    def summary_lines(self, summary: dict) -> list[str]:
+        """See :meth:`Analysis.summary_lines`."""
+        return summary_lines(summary)
+
     def reduce(self, columns, info):
+        if chunk_is_empty(columns):  # contributes nothing
+            return {}
         from ..model import BINDING_NAMES
 
         c = columns["planets"]
@@ -136,6 +147,7 @@ class Planets(Analysis):
         return out
 
     def merge(self, parts, info):
+        parts = nonempty_parts(parts)
         state: dict[str, Any] | None = None
         sob: dict[str, list] = {"sample": [], "value": [], "spacefaring": []}
         hists = ("launch_mass", "mass", "radius")
@@ -877,3 +889,6 @@ def summary_lines(summary: dict) -> list[str]:
                 + ", ".join(f"{f} for {n} planet(s)" for f, n in counts.items())
                 + f" (of {len(lead)} with a Sobol' design).")
     return lines
+
+
+register(Planets())

@@ -60,7 +60,8 @@ from ..errors import InputFileError, SfuqError
 from ..figstyle import margins
 from ..stats.intervals import binomial_proportion, check_values
 from ..stats.sketch import unique_pairs
-from .base import Analysis, ReportContext, grid_index
+from .base import Analysis, Option, ReportContext, chunk_is_empty, grid_index, nonempty_parts
+from .registry import register
 
 __all__ = ["OPTIONS", "Regional", "check_options", "ks_from_histograms", "summary_lines"]
 
@@ -125,6 +126,18 @@ def check_options(path: str | Path, analyses: dict[str, Any]) -> None:
                                      f"expected an integer in [{lo}, {hi}], got {v!r}")
 
 
+def _parse_option(key: str):
+    """The parser of this analysis's key ``key`` (:class:`sfuq.analyses.base.Option`): the
+    value checked by :func:`check_options`, kept as given."""
+
+    def parse(r, runs):
+        v = r.get(key)
+        check_options(r.path, {key: v})
+        return v
+
+    return parse
+
+
 def _option(analyses: dict[str, Any], key: str) -> int:
     return int(analyses.get(key, _INT_OPTIONS[key][2]))
 
@@ -185,9 +198,19 @@ class Regional(Analysis):
     name = "regional"
     after = ("sobol",)  # the Sobol' S_T it sets beside delta and PAWN
     run = "ceiling"
+    order = 80
+    summary_order = 80
+    seed_index = 7
+    cost_rank = 1
+    options = tuple(Option(k, allowed, meaning, _parse_option(k))
+                    for k, allowed, meaning in OPTIONS)
     tables = ("ceilings",)
     version = 1
     columns = None  # the sampled parameters, whatever they are
+
+    def summary_lines(self, summary: dict) -> list[str]:
+        """See :meth:`Analysis.summary_lines`."""
+        return summary_lines(summary)
 
     def plan_info(self, study, run):
         grid = {n: list(_support(study.priors[n])) for n in study.priors.sampled}
@@ -195,6 +218,8 @@ class Regional(Analysis):
                              "grid": grid}}
 
     def reduce(self, columns, info):
+        if chunk_is_empty(columns):  # contributes nothing
+            return {}
         from ..params import PARAMETERS
         from .common import exact_run, run_pressures
 
@@ -231,6 +256,7 @@ class Regional(Analysis):
         return out
 
     def merge(self, parts, info):
+        parts = nonempty_parts(parts)
         state: dict[str, Any] | None = None
         kept: dict[str, list] = {"sample": [], "x": [], "ceiling": []}
         hist: list[tuple] = []
@@ -720,3 +746,6 @@ def summary_lines(summary: dict) -> list[str]:
                      + ("the same order by every index." if same else
                         "the orders differ (see the moment-independent table)."))
     return lines
+
+
+register(Regional())

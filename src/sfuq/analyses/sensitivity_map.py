@@ -25,7 +25,7 @@ from ..figstyle import margins
 from ..outputs import QUANTITIES, as_float
 from ..sampling import group_names
 from ..stats.sobol import sobol_indices
-from .base import Analysis, ReportContext
+from .base import Analysis, ReportContext, chunk_is_empty, nonempty_parts
 from .common import fmt, out_of_range, sig
 from .maps import (
     cell_edges,
@@ -36,6 +36,7 @@ from .maps import (
     require_columns,
     to_grid,
 )
+from .registry import register
 
 _MASS = "planet_mass"
 _PRESSURE = "surface_pressure"
@@ -62,14 +63,24 @@ class SensitivityMap(Analysis):
 
     name = "sensitivity_map"
     run = "sensitivity_map"
+    order = 40
+    summary_order = 50
+    seed_index = 2
+    cost_rank = 2
     tables = ("points",)
     version = 1
+
+    def summary_lines(self, summary: dict) -> list[str]:
+        """See :meth:`Analysis.summary_lines`."""
+        return summary_lines(summary)
 
     @property
     def columns(self):
         return None  # the output column is a run setting; all columns are read
 
     def reduce(self, columns, info):
+        if chunk_is_empty(columns):  # contributes nothing
+            return {}
         columns = columns["points"]
         column, _, _ = _settings(info)
         if column not in columns:
@@ -93,6 +104,7 @@ class SensitivityMap(Analysis):
                 "values": y}
 
     def merge(self, parts, info):
+        parts = nonempty_parts(parts)
         samples, values, grid = [], [], None
         for p in parts:
             g = (np.asarray(p["planet_mass"]), np.asarray(p["surface_pressure"]))
@@ -559,3 +571,6 @@ def plot_dominant_map(dom: pd.DataFrame, *, index: str = "ST",
     grid_axes_labels(ax, mlog, plog)
     ax.set_title(f"Parameter with the largest {index} for {output_label} (value in cell)")
     return fig
+
+
+register(SensitivityMap())

@@ -46,8 +46,18 @@ from ..stats.shapley import (
     shapley_convergence,
     shapley_effects,
 )
-from .base import Analysis, ReportContext
-from .common import OutputFold, ceiling_clip, fmt, prose, reduce_outputs, slug
+from .base import Analysis, ReportContext, chunk_is_empty, nonempty_parts
+from .common import (
+    OutputFold,
+    ceiling_clip,
+    fmt,
+    leader_lines,
+    nonfinite_option,
+    prose,
+    reduce_outputs,
+    slug,
+)
+from .registry import register
 
 _METHOD = {"spearman": "Spearman", "kendall": "Kendall"}
 
@@ -136,11 +146,33 @@ class Shapley(Analysis):
     name = "shapley"
     after = ("sobol",)  # the Sobol' indices it compares with
     run = "shapley"
+    order = 90
+    summary_order = 90
+    seed_index = 8
+    cost_rank = 7
+    options = (nonfinite_option(
+        "shapley_nonfinite", "shapley",
+        lambda cfg: [o.name for o in output_specs({"ceiling_pressures": cfg.ceiling_pressures,
+                                                   "points": cfg.points})],
+        "non-finite rule per Shapley output, overriding the output's own (a ceiling is "
+        "clipped at `ceiling_clip`, a point output is refused)"),)
     tables = ("points", "ceilings")
     version = 1
     columns = None  # the outputs and the sampled parameters (named in the run's record)
 
+    compares = True
+
+    def summary_lines(self, summary: dict) -> list[str]:
+        """See :meth:`Analysis.summary_lines`."""
+        return summary_lines(summary)
+
+    def compare(self, ctx) -> bool:
+        """See :func:`compare_shapley`."""
+        return compare_shapley(ctx)
+
     def reduce(self, columns, info):
+        if chunk_is_empty(columns):  # contributes nothing
+            return {}
 
         design = info.get("design")
         if not isinstance(design, dict):
@@ -161,6 +193,7 @@ class Shapley(Analysis):
         return {**out, "draw_sample": s[first_rows], "draws": x}
 
     def merge(self, parts, info):
+        parts = nonempty_parts(parts)
         design = info.get("design")
         if not isinstance(design, dict):
             raise SfuqError("shapley run: the run's record holds no design")
@@ -290,28 +323,24 @@ def _task(task):
 
 
 def _rules(ctx: ReportContext, specs) -> dict[str, str]:
+    return rules_of(ctx.analyses, ctx.manifest, specs)
 
-    clip = ceiling_clip(ctx.analyses, ctx.manifest)
+
+def rules_of(analyses: dict, manifest: dict, specs) -> dict[str, str]:
+    """The non-finite rule of each Shapley output of a study: a ceiling clipped at
+    ``ceiling_clip``, a point output refused, unless ``[analyses] shapley_nonfinite`` says
+    otherwise."""
+    clip = ceiling_clip(analyses, manifest)
     rules = {s.name: (f"clip:{clip:g}" if s.table == "ceilings" else "error") for s in specs}
-    rules.update(ctx.analyses.get("shapley_nonfinite") or {})
+    rules.update(analyses.get("shapley_nonfinite") or {})
     return rules
 
 
-def _section(rep, state: ShapleyState, ctx: ReportContext) -> None:
-
-    info = ctx.info
-    layout = design_layout(info.get("design"))
-    opts = ctx.opts
-    conf = float(opts["conf_level"])
-    n_boot = int(opts["n_boot"])
-    specs = output_specs(info)
-    labels = {s.name: s.label for s in specs}
+def _design_text(rep, layout: dict, conf: float, n_boot: int) -> None:
+    """The section's heading and its description of the design and the intervals."""
     names = list(layout["names"])
     d = len(names)
-    correlation = info.get("correlation")
-    correlated = bool(info.get("correlated"))
     exact = layout["variant"] == "exact"
-
     rep.heading("Shapley effects (run `shapley`)")
     orderings = (f"all {d}! = {layout['n_perm']} orderings of the {d} parameters, through "
                  f"the {layout['n_blocks']} subsets costed once each" if exact else
@@ -332,7 +361,15 @@ def _section(rep, state: ShapleyState, ctx: ReportContext) -> None:
         "below check the arithmetic, not the convergence."
     )
 
-    # the dependence used and realized
+
+def _dependence_block(rep, state: ShapleyState, ctx: ReportContext, layout: dict,
+                      conf: float) -> None:
+    """The dependence of the priors: the copula's correlation used by the design and the rank
+    correlations its independent draws realize."""
+    info = ctx.info
+    names = list(layout["names"])
+    correlation = info.get("correlation")
+    correlated = bool(info.get("correlated"))
     rep.heading("Dependence of the priors", 3)
     pearson = np.asarray(layout["correlation"], dtype=float)
     if correlated:
@@ -381,15 +418,11 @@ def _section(rep, state: ShapleyState, ctx: ReportContext) -> None:
                "Left: the copula's correlation matrix used by the design; right: the rank "
                "correlations realized by its independent draws.")
 
-    # the effects
-    for name, why in state.skipped.items():
-        ctx.notes.append(f"Shapley output `{name}` not available: {why}")
-    outs = state.outputs
-    if outs.shape[1] == 0:
-        rep.para("No Shapley output could be built from the stored tables.")
-        ctx.failures.append("Shapley effects: no output could be built from the stored tables")
-        return
-    rules = _rules(ctx, specs)
+
+def _effects_of(ctx: ReportContext, outs: pd.DataFrame, layout: dict, rules: dict,
+                conf: float, n_boot: int):
+    """The effects and convergence of every output, computed on the report's workers: the
+    rows of the non-finite table, the effects tables, the sums and the convergences."""
     children = ctx.rng.spawn(outs.shape[1])
     tasks = []
     for col, child in zip(outs.columns, children, strict=True):
@@ -419,6 +452,34 @@ def _section(rep, state: ShapleyState, ctx: ReportContext) -> None:
                      "rows": res.rows})
         if not isinstance(conv, SfuqError) and not res.constant:
             convs.append((col, conv))
+    return rule_rows, tables, sums, convs
+
+
+def _section(rep, state: ShapleyState, ctx: ReportContext) -> None:
+
+    info = ctx.info
+    layout = design_layout(info.get("design"))
+    opts = ctx.opts
+    conf = float(opts["conf_level"])
+    n_boot = int(opts["n_boot"])
+    specs = output_specs(info)
+    labels = {s.name: s.label for s in specs}
+    correlated = bool(info.get("correlated"))
+    exact = layout["variant"] == "exact"
+
+    _design_text(rep, layout, conf, n_boot)
+    _dependence_block(rep, state, ctx, layout, conf)
+
+    # the effects
+    for name, why in state.skipped.items():
+        ctx.notes.append(f"Shapley output `{name}` not available: {why}")
+    outs = state.outputs
+    if outs.shape[1] == 0:
+        rep.para("No Shapley output could be built from the stored tables.")
+        ctx.failures.append("Shapley effects: no output could be built from the stored tables")
+        return
+    rules = _rules(ctx, specs)
+    rule_rows, tables, sums, convs = _effects_of(ctx, outs, layout, rules, conf, n_boot)
     clip = ceiling_clip(ctx.analyses, ctx.manifest)
     rep.table("shapley_nonfinite", pd.DataFrame(rule_rows),
               "Outputs of the Shapley study and the rule applied to their non-finite values "
@@ -700,3 +761,108 @@ def plot_shapley_convergence(conv: pd.DataFrame, *, title: str | None = None) ->
             ax.set_xlim(*lim)
     fig.suptitle(f"Convergence of the Shapley effects: {title or conv['output'].iloc[0]}")
     return fig
+
+
+# --------------------------------------------------------------------------------------------
+# Comparison of studies (sfuq compare)
+
+
+def _effect_tasks(ctx, have, shared):
+    """One ``effects`` task of :func:`_task` per (study, shared output), with the keys."""
+    tasks, keys = [], []
+    gens = iter(ctx.rng.spawn(len(shared) * len(have)))
+    for s in have:
+        info = s.info("shapley")
+        layout = design_layout(info.get("design"))
+        rules = rules_of(dict(s.manifest.get("analyses") or {}), s.manifest, output_specs(info))
+        outs = s.states["shapley"].outputs
+        for name in shared:
+            tasks.append(("effects", dict(Y=outs[name].to_numpy(), layout=layout,
+                                          conf_level=float(ctx.opts["conf_level"]),
+                                          output_name=name, nonfinite=rules.get(name, "error"),
+                                          n_boot=int(ctx.opts["n_boot"]), rng=next(gens))))
+            keys.append((s.label, name))
+    return tasks, keys
+
+
+def _effect_rows(ctx, have, shared, by) -> pd.DataFrame:
+    """Sh, its interval and rank per (output, parameter), one column group per study."""
+    rows = []
+    for name in shared:
+        tables = {}
+        for s in have:
+            r = by[(s.label, name)]
+            if isinstance(r, SfuqError):
+                ctx.left_out.append(f"{s.label}: Shapley output {name} not analysed ({r})")
+            else:
+                tables[s.label] = r.table.set_index("parameter")
+        params: list[str] = []
+        for t in tables.values():
+            params += [p for p in t.index if p not in params]
+        for p in params:
+            row = {"output": name, "parameter": p}
+            for s in have:
+                t = tables.get(s.label)
+                for col in ("Sh", "Sh_low", "Sh_high"):
+                    row[f"{s.label} {col}"] = np.nan if t is None else t[col].get(p, np.nan)
+                rank = (np.nan if t is None else
+                        t["Sh"].rank(ascending=False, method="min").get(p, np.nan))
+                row[f"{s.label} rank"] = rank
+            rows.append(row)
+    t = pd.DataFrame(rows)
+    if t.empty:
+        return t
+    base = have[0].label
+    t["_order"] = t["output"].map({n: i for i, n in enumerate(shared)})
+    t = t.sort_values(["_order", f"{base} rank"], kind="stable").drop(columns="_order")
+    return t.reset_index(drop=True)
+
+
+def compare_shapley(ctx) -> bool:
+    """The comparison of the Shapley effects (:meth:`Shapley.compare`): the effects, their
+    bootstrap intervals and ranks for every output the studies share, recomputed from each
+    study's merged reductions with the non-finite rules of its own report."""
+    rep, opts = ctx.rep, ctx.opts
+    have = ctx.holding("shapley")
+    rep.heading("Shapley effects")
+    if len(have) < 2:
+        rep.para("Fewer than two studies hold a `shapley` run: the effects are not compared.")
+        if have:
+            ctx.left_out.append("the Shapley effects (a `shapley` run in only "
+                                + ", ".join(s.label for s in have) + ")")
+        return False
+    outs = {s.label: list(s.states["shapley"].outputs.columns) for s in have}
+    shared = [n for n in outs[have[0].label] if all(n in outs[s.label] for s in have)]
+    for s in have:
+        extra = [n for n in outs[s.label] if n not in shared]
+        if extra:
+            ctx.left_out.append(f"{s.label}: Shapley output(s) {', '.join(extra)} (not in "
+                                "every study)")
+    if not shared:
+        rep.para("The studies share no Shapley output.")
+        return False
+    tasks, keys = _effect_tasks(ctx, have, shared)
+    t = _effect_rows(ctx, have, shared, dict(zip(keys, ctx.parallel(_task, tasks), strict=True)))
+    if t.empty:
+        rep.para("No shared Shapley output could be analysed in every study.")
+        return False
+    cl = 100 * float(opts["conf_level"])
+    rep.para(
+        f"Shapley effects Sh [-] with {cl:g}% bootstrap intervals ({int(opts['n_boot'])} "
+        "resamples) and the rank of each parameter (1 = largest effect) for every output the "
+        "studies share, ordered by the baseline's ranking. The effects of each study are "
+        "recomputed from its merged reductions, with the non-finite rules of its own report.")
+    shown = pd.DataFrame({"output": t["output"], "parameter": t["parameter"]})
+    for s in have:
+        shown[f"{s.label} Sh"] = t[f"{s.label} Sh"]
+        shown[f"{s.label} {cl:g}% interval"] = [
+            f"{fmt(a)} - {fmt(b)}" for a, b in zip(t[f"{s.label} Sh_low"],
+                                                   t[f"{s.label} Sh_high"], strict=True)]
+        shown[f"{s.label} rank"] = t[f"{s.label} rank"].map(
+            lambda v: "-" if not np.isfinite(v) else str(int(v)))
+    rep.table("shapley_rankings", t, "Shapley effects side by side.", shown=shown)
+    ctx.summary.extend(leader_lines(t, [s.label for s in ctx.studies], "Shapley effect"))
+    return True
+
+
+register(Shapley())

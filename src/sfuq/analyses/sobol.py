@@ -27,17 +27,20 @@ from ..figstyle import per_output_panels, two_panels
 from ..outputs import QUANTITIES, SOBOL_OUTPUTS, sobol_rule, spec_from_config
 from ..sampling import SaltelliDesign
 from ..stats.sobol import SobolConvergence, SobolResult, sobol_convergence, sobol_indices
-from .base import Analysis, ReportContext
+from .base import Analysis, ReportContext, chunk_is_empty, nonempty_parts
 from .common import (
     OutputFold,
     ceiling_clip,
     fmt,
+    leader_lines,
+    nonfinite_option,
     out_of_range,
     pm,
     prose,
     reduce_outputs,
     slug,
 )
+from .registry import register
 
 
 def specs_of(info: dict[str, Any]) -> tuple:
@@ -55,8 +58,25 @@ class Sobol(Analysis):
 
     name = "sobol"
     run = "sobol"
+    order = 20
+    summary_order = 20
+    seed_index = 1
+    cost_rank = 0
+    options = (nonfinite_option(
+        "sobol_nonfinite", "sobol", lambda cfg: [o.name for o in cfg.outputs],
+        "non-finite rule per Sobol' output, overriding the output's own"),)
     tables = ("points", "ceilings")
     version = 1
+
+    compares = True
+
+    def summary_lines(self, summary: dict) -> list[str]:
+        """See :meth:`Analysis.summary_lines`."""
+        return summary_lines(summary)
+
+    def compare(self, ctx) -> bool:
+        """See :func:`compare_sobol`."""
+        return compare_sobol(ctx)
 
     @property
     def columns(self):  # what any output may read, per table (not the parameters)
@@ -67,6 +87,8 @@ class Sobol(Analysis):
         return {k: tuple(sorted(v)) for k, v in cols.items()}
 
     def reduce(self, columns, info):
+        if chunk_is_empty(columns):  # contributes nothing
+            return {}
 
         # outputs the study listed must all be there; the default outputs of older results
         # are kept where their evaluation point was stored
@@ -74,6 +96,7 @@ class Sobol(Analysis):
                               skip_missing=info.get("outputs") is None)
 
     def merge(self, parts, info):
+        parts = nonempty_parts(parts)
 
         design = info.get("design")
         rows = design.get("rows") if isinstance(design, dict) else None
@@ -548,3 +571,127 @@ def plot_convergence(conv: SobolConvergence, *, title: str | None = None) -> Fig
 
 def _conf(t: pd.DataFrame) -> float:
     return float(t.attrs.get("conf_level", 0.95))
+
+
+# --------------------------------------------------------------------------------------------
+# Comparison of studies (sfuq compare)
+
+
+def _indices_task(task):
+    """Sobol' indices of one output of one study (picklable for the report's workers)."""
+    try:
+        return sobol_indices(**task)
+    except SfuqError as exc:
+        return exc
+
+
+def _shared_outputs(ctx, have) -> list[str]:
+    """The Sobol' outputs every study has; the others go to ``ctx.left_out``."""
+    outs = {s.label: list(s.states["sobol"].columns) for s in have}
+    shared = [n for n in outs[have[0].label] if all(n in outs[s.label] for s in have)]
+    for s in have:
+        extra = [n for n in outs[s.label] if n not in shared]
+        if extra:
+            ctx.left_out.append(f"{s.label}: Sobol' output(s) {', '.join(extra)} (not in every "
+                                "study)")
+    return shared
+
+
+def _index_tasks(ctx, have, shared):
+    """One task of :func:`_indices_task` per (study, shared output), with the keys."""
+    opts = ctx.opts
+    tasks, keys = [], []
+    gens = iter(ctx.rng.spawn(len(shared) * len(have)))
+    for s in have:
+        design, _ = design_of(s.manifest)
+        problem, second = analysis_problem(design), design.second_order
+        specs = {sp.name: sp for sp in specs_of(s.info("sobol"))}
+        analyses = dict(s.manifest.get("analyses") or {})
+        clip = ceiling_clip(analyses, s.manifest)
+        rules = {n: sobol_rule(sp, clip) for n, sp in specs.items()}
+        rules.update(analyses.get("sobol_nonfinite") or {})
+        frame = s.states["sobol"]
+        for name in shared:
+            tasks.append(dict(problem=problem, Y=frame[name].to_numpy(), n_base=design.n_base,
+                              second_order=second,
+                              num_resamples=opts["num_resamples"], conf_level=opts["conf_level"],
+                              rng=next(gens), output_name=name,
+                              nonfinite=rules.get(name, "error"),
+                              labels=frame.index.to_numpy()))
+            keys.append((s.label, name))
+    return tasks, keys
+
+
+def _ranking_rows(ctx, have, shared, by) -> pd.DataFrame:
+    """S_T, its half-width and rank per (output, parameter), one column group per study."""
+    rows = []
+    for name in shared:
+        params: list[str] = []
+        for s in have:
+            r = by[(s.label, name)]
+            if not isinstance(r, SfuqError):
+                params += [p for p in r.indices["parameter"] if p not in params]
+        for p in params:
+            row = {"output": name, "parameter": p}
+            for s in have:
+                r = by[(s.label, name)]
+                if isinstance(r, SfuqError):
+                    row[f"{s.label} ST"] = np.nan
+                    row[f"{s.label} ST_conf"] = np.nan
+                    row[f"{s.label} rank"] = np.nan
+                    continue
+                t = r.indices.set_index("parameter")
+                order = t["ST"].rank(ascending=False, method="min")
+                row[f"{s.label} ST"] = t["ST"].get(p, np.nan)
+                row[f"{s.label} ST_conf"] = t["ST_conf"].get(p, np.nan)
+                row[f"{s.label} rank"] = order.get(p, np.nan)
+            rows.append(row)
+        for s in have:
+            r = by[(s.label, name)]
+            if isinstance(r, SfuqError):
+                ctx.left_out.append(f"{s.label}: Sobol' output {name} not analysed ({r})")
+    t = pd.DataFrame(rows)
+    base = have[0].label
+    t["_order"] = t["output"].map({n: i for i, n in enumerate(shared)})
+    t = t.sort_values(["_order", f"{base} rank"], kind="stable").drop(columns="_order")
+    return t.reset_index(drop=True)
+
+
+def compare_sobol(ctx) -> bool:
+    """The comparison of the Sobol' rankings (:meth:`Sobol.compare`): the total-order indices
+    and ranks of every output the studies share, recomputed from each study's merged
+    reductions."""
+    rep, opts = ctx.rep, ctx.opts
+    have = ctx.holding("sobol")
+    rep.heading("Sobol' rankings")
+    if len(have) < 2:
+        rep.para("Fewer than two studies hold a `sobol` run: the rankings are not compared.")
+        if have:
+            ctx.left_out.append("the Sobol' rankings (a `sobol` run in only "
+                                + ", ".join(s.label for s in have) + ")")
+        return False
+    shared = _shared_outputs(ctx, have)
+    if not shared:
+        rep.para("The studies share no Sobol' output.")
+        return False
+    tasks, keys = _index_tasks(ctx, have, shared)
+    done = ctx.parallel(_indices_task, tasks)
+    t = _ranking_rows(ctx, have, shared, dict(zip(keys, done, strict=True)))
+    rep.para(
+        f"Total-order Sobol' indices S_T (SALib, {100 * opts['conf_level']:g}% confidence "
+        f"half-widths from {opts['num_resamples']} bootstrap resamples) and the rank of each "
+        "parameter (1 = largest S_T) for every output the studies share, ordered by the "
+        "baseline's ranking. The indices of each study are recomputed from its merged "
+        "reductions, with the non-finite rules of its own report.")
+    shown = pd.DataFrame({"output": t["output"], "parameter": t["parameter"]})
+    for s in have:
+        shown[f"{s.label} S_T"] = [pm(a, b) for a, b in zip(t[f"{s.label} ST"],
+                                                         t[f"{s.label} ST_conf"], strict=True)]
+        shown[f"{s.label} rank"] = t[f"{s.label} rank"].map(
+            lambda v: "-" if not np.isfinite(v) else str(int(v)))
+    rep.table("sobol_rankings", t, "Sobol' rankings side by side.", shown=shown)
+    ctx.summary.extend(leader_lines(t, [s.label for s in ctx.studies], "S_T"))
+    return True
+
+
+register(Sobol())

@@ -40,6 +40,13 @@ from matplotlib.figure import Figure
 from ..conventions import BINDING_NAMES
 from ..errors import SfuqError
 from ..figstyle import margins
+from ..stats.differences import (
+    BOOTSTRAP_LIMIT,
+    PROBS,
+    mover_difference,
+    proportion_difference,
+    quantile_difference,
+)
 from ..stats.intervals import (
     DEFAULT_PROBS,
     binomial_proportion,
@@ -52,8 +59,25 @@ from ..stats.intervals import (
     sorted_quantile,
 )
 from ..stats.sketch import HistogramSum, LogHistogram
-from .base import Analysis, ReportContext, binding_codes, grid_index
-from .common import ceiling_search, exact_run, fmt, nearest_1_bar, pm, run_pressures, sig
+from .base import (
+    Analysis,
+    ReportContext,
+    binding_codes,
+    chunk_is_empty,
+    grid_index,
+    nonempty_parts,
+)
+from .common import (
+    ceiling_search,
+    exact_run,
+    fmt,
+    nearest_1_bar,
+    pm,
+    run_pressures,
+    shared_values,
+    sig,
+)
+from .registry import register
 
 EXACT_LIMIT = 1 << 20
 """Largest number of samples of a ceiling run whose ceilings the reductions keep exactly."""
@@ -75,10 +99,11 @@ BINDING_CATEGORIES: tuple[str, ...] = BINDING_NAMES
 goes with a censored (infinite) ceiling."""
 
 
-BOOTSTRAP_LIMIT = 1 << 16
-"""Largest number of samples per pressure whose quantile intervals are percentile-bootstrap
-intervals (n_boot resamples of n values each); above it the distribution-free order-statistic
-interval of :func:`order_statistic_interval` is used, whose cost does not grow with n."""
+# BOOTSTRAP_LIMIT (:data:`sfuq.stats.differences.BOOTSTRAP_LIMIT`, which the comparison of
+# studies shares): the largest number of samples per pressure whose quantile intervals are
+# percentile-bootstrap intervals (n_boot resamples of n values each); above it the
+# distribution-free order-statistic interval of :func:`order_statistic_interval` is used, whose
+# cost does not grow with n.
 
 
 def quantile_column(p: float) -> str:
@@ -118,11 +143,29 @@ class Spread(Analysis):
 
     name = "spread"
     run = "ceiling"
+    order = 10
+    summary_order = 10
+    seed_index = 0
+    cost_rank = 4
+    rounded = (("moments", "mean"), ("moments", "m2"), ("rep", "moments", "mean"),
+               ("rep", "moments", "m2"))  # Chan's update: exact to rounding only
     tables = ("ceilings",)
     version = 1
     columns = {"ceilings": ("sample", "surface_pressure", "ceiling", "ceiling_binding")}
 
+    compares = True
+
+    def summary_lines(self, summary: dict) -> list[str]:
+        """See :meth:`Analysis.summary_lines`."""
+        return summary_lines(summary)
+
+    def compare(self, ctx) -> bool:
+        """See :func:`compare_spread`."""
+        return compare_spread(ctx)
+
     def reduce(self, columns, info):
+        if chunk_is_empty(columns):  # contributes nothing
+            return {}
         columns = columns["ceilings"]
 
         thresholds = np.array(sorted(REFERENCE_MASSES), dtype=float)
@@ -172,6 +215,7 @@ class Spread(Analysis):
         return out
 
     def merge(self, parts, info):
+        parts = nonempty_parts(parts)
         state: dict[str, Any] | None = None
         values, groups, codes, replicates = [], [], [], []
         for p in parts:
@@ -507,6 +551,59 @@ def ceiling_quantiles(
     return pd.DataFrame(rows)
 
 
+def _spread_row(p, g: pd.DataFrame, x: np.ndarray, est, lo, hi, *, probs, thresholds,
+                conf_level: float, n_rep: int, lower_bound, categories, pressure_col: str,
+                binding_col: str, replicate_col: str) -> dict[str, float]:
+    """One row of :func:`ceiling_spread`: the ceilings ``x`` at pressure ``p`` (their rows
+    ``g``), with the quantile estimates and limits ``est``, ``lo``, ``hi``."""
+    n = x.size
+    reps = ([x[(g[replicate_col] == r).to_numpy()] for r in sorted(g[replicate_col].unique())]
+            if n_rep > 1 else [])
+    cens = np.isposinf(x)
+    fin = x[~cens]
+    row: dict[str, float] = {pressure_col: p, "n": n, "n_censored": int(cens.sum())}
+    if lower_bound is not None:
+        below = int(np.count_nonzero(x <= lower_bound))
+        row["n_censored_below"] = below
+        row["censored_below_share"] = below / n
+    row["censored_share"] = cens.mean()
+    row["mean_uncensored"] = fin.mean() if fin.size else math.nan
+    row["std_uncensored"] = fin.std(ddof=1) if fin.size > 1 else math.nan
+    row["mean_uncensored_se"] = (
+        row["std_uncensored"] / math.sqrt(fin.size) if fin.size > 1 else math.nan
+    )
+    if reps:
+        fins = [r[np.isfinite(r)] for r in reps]
+        se, _, _ = replicate_interval([f.mean() if f.size else math.nan for f in fins],
+                                      conf_level)
+        row["mean_uncensored_se"] = se
+        q_r = np.array([censored_quantile(r, probs) for r in reps])
+        for i, q in enumerate(probs):
+            se, a, b = replicate_interval(q_r[:, i], conf_level)
+            shift = est[i] - q_r[:, i].mean() if np.isfinite(est[i]) else 0.0
+            lo[i], hi[i] = ((a + shift, b + shift) if np.isfinite(se)
+                            else (math.nan, math.inf))
+            row[f"{quantile_column(q)}_se"] = se
+    for q, e, a, b in zip(probs, est, lo, hi, strict=True):
+        name = quantile_column(q)
+        row[name], row[f"{name}_low"], row[f"{name}_high"] = e, a, b
+    for t in thresholds:
+        bp = binomial_proportion(np.count_nonzero(x < t), n, conf_level=conf_level)
+        name = threshold_column(t)
+        row[name] = float(bp["p"])
+        if reps:
+            se, a, b = replicate_interval([np.mean(r < t) for r in reps], conf_level)
+            bp = {"p": bp["p"], "se": se, "low": max(0.0, a), "high": min(1.0, b)}
+        row[f"{name}_se"] = float(bp["se"])
+        row[f"{name}_low"] = float(bp["low"])
+        row[f"{name}_high"] = float(bp["high"])
+    if binding_col in g.columns:
+        b = g[binding_col].astype(str)
+        for c in categories:
+            row[f"share_{c}"] = float((b == c).mean())
+    return row
+
+
 def ceiling_spread(
     ceilings: pd.DataFrame,
     *,
@@ -586,54 +683,11 @@ def ceiling_spread(
     tasks = [(x, probs, n_boot if n_rep == 1 else 0, conf_level, child)
              for x, child in zip(values, children, strict=True)]
     intervals = (parallel or _serial)(_quantile_task, tasks)
-    rows = []
-    for (p, g), x, (est, lo, hi) in zip(groups, values, intervals, strict=True):
-        n = x.size
-        reps = ([x[(g[replicate_col] == r).to_numpy()] for r in sorted(g[replicate_col].unique())]
-                if n_rep > 1 else [])
-        cens = np.isposinf(x)
-        fin = x[~cens]
-        row: dict[str, float] = {pressure_col: p, "n": n, "n_censored": int(cens.sum())}
-        if lower_bound is not None:
-            below = int(np.count_nonzero(x <= lower_bound))
-            row["n_censored_below"] = below
-            row["censored_below_share"] = below / n
-        row["censored_share"] = cens.mean()
-        row["mean_uncensored"] = fin.mean() if fin.size else math.nan
-        row["std_uncensored"] = fin.std(ddof=1) if fin.size > 1 else math.nan
-        row["mean_uncensored_se"] = (
-            row["std_uncensored"] / math.sqrt(fin.size) if fin.size > 1 else math.nan
-        )
-        if reps:
-            fins = [r[np.isfinite(r)] for r in reps]
-            se, _, _ = replicate_interval([f.mean() if f.size else math.nan for f in fins],
-                                          conf_level)
-            row["mean_uncensored_se"] = se
-            q_r = np.array([censored_quantile(r, probs) for r in reps])
-            for i, q in enumerate(probs):
-                se, a, b = replicate_interval(q_r[:, i], conf_level)
-                shift = est[i] - q_r[:, i].mean() if np.isfinite(est[i]) else 0.0
-                lo[i], hi[i] = ((a + shift, b + shift) if np.isfinite(se)
-                                else (math.nan, math.inf))
-                row[f"{quantile_column(q)}_se"] = se
-        for q, e, a, b in zip(probs, est, lo, hi, strict=True):
-            name = quantile_column(q)
-            row[name], row[f"{name}_low"], row[f"{name}_high"] = e, a, b
-        for t in thresholds:
-            bp = binomial_proportion(np.count_nonzero(x < t), n, conf_level=conf_level)
-            name = threshold_column(t)
-            row[name] = float(bp["p"])
-            if reps:
-                se, a, b = replicate_interval([np.mean(r < t) for r in reps], conf_level)
-                bp = {"p": bp["p"], "se": se, "low": max(0.0, a), "high": min(1.0, b)}
-            row[f"{name}_se"] = float(bp["se"])
-            row[f"{name}_low"] = float(bp["low"])
-            row[f"{name}_high"] = float(bp["high"])
-        if binding_col in g.columns:
-            b = g[binding_col].astype(str)
-            for c in categories:
-                row[f"share_{c}"] = float((b == c).mean())
-        rows.append(row)
+    rows = [_spread_row(p, g, x, est, lo, hi, probs=probs, thresholds=thresholds,
+                        conf_level=conf_level, n_rep=n_rep, lower_bound=lower_bound,
+                        categories=categories, pressure_col=pressure_col,
+                        binding_col=binding_col, replicate_col=replicate_col)
+            for (p, g), x, (est, lo, hi) in zip(groups, values, intervals, strict=True)]
     out = pd.DataFrame(rows)
     n_max = int(out["n"].max()) if len(out) else 0
     out.attrs.update(
@@ -904,3 +958,261 @@ def plot_ceiling_ecdf(
     ax.set_title("Cumulative distribution of the ceiling")
     ax.legend(fontsize="small", title="surface pressure")
     return fig
+
+
+# --------------------------------------------------------------------------------------------
+# Comparison of studies (sfuq compare)
+
+
+def _spread_sketch(state, k: int):
+    """``sketch(probs, level) -> (estimate, low, high)`` of the ceilings at pressure index
+    ``k`` of a merged state known as a histogram."""
+
+    def sketch(probs, level):
+        t = ceiling_spread_from_histogram(state["hist"], state["pressures"], state["moments"],
+                                          state["binding"], state["below"], probs=probs,
+                                          thresholds=(), conf_level=level)
+        row = t.iloc[k]
+        names = [quantile_column(p) for p in probs]
+        return (np.array([row[n] for n in names]), np.array([row[f"{n}_low"] for n in names]),
+                np.array([row[f"{n}_high"] for n in names]))
+
+    return sketch
+
+
+def _mover_quantiles(ta, tb) -> pd.DataFrame:
+    """Quantile differences from two studies' spread rows, each with its own interval."""
+    rows = []
+    for q in PROBS:
+        n = quantile_column(q)
+        d, lo, hi = mover_difference(ta[n], ta[f"{n}_low"], ta[f"{n}_high"], tb[n],
+                                     tb[f"{n}_low"], tb[f"{n}_high"])
+        if np.isposinf(ta[n]) and np.isposinf(tb[n]):
+            d = math.nan
+        rows.append({"q": q, "a": ta[n], "b": tb[n], "difference": d, "low": lo, "high": hi,
+                     "method": "MOVER (Zou and Donner 2008) on each study's own quantile "
+                     "interval (replicate Student-t intervals for randomized QMC runs)"})
+    return pd.DataFrame(rows)
+
+
+def _ceiling_values(state, k: int):
+    if "values" not in state:
+        return None
+    return np.asarray(state["values"])[np.asarray(state["groups"]) == k]
+
+
+def _probability_difference(ta, tb, key: str, replicated: bool, cl: float):
+    """(difference record, method) of P(ceiling < threshold) between two spread rows."""
+    if replicated:
+        diff, lo, hi = mover_difference(ta[key], ta[f"{key}_low"], ta[f"{key}_high"], tb[key],
+                                        tb[f"{key}_low"], tb[f"{key}_high"])
+        return ({"a": float(ta[key]), "b": float(tb[key]), "difference": diff,
+                 "se": math.hypot(ta[f"{key}_se"], tb[f"{key}_se"]),
+                 "low": max(-1.0, lo), "high": min(1.0, hi)},
+                "MOVER on each study's replicate Student-t interval (Zou and Donner 2008)")
+    k_a, k_b = round(ta[key] * ta["n"]), round(tb[key] * tb["n"])
+    return (proportion_difference(k_a, int(ta["n"]), k_b, int(tb["n"]), conf_level=cl),
+            "Newcombe's hybrid score interval (the Wilson limits of each proportion combined; "
+            "valid at 0 and 1)")
+
+
+def _difference_rows(have, tables, pressures, opts, rng):
+    """The quantile and probability rows of the comparison, and the methods used."""
+    base = have[0]
+    cl = opts["conf_level"]
+    rows, prob_rows = [], []
+    methods, prob_methods = set(), set()
+    gens = iter(rng.spawn(len(pressures) * len(have)))
+    for p in pressures:
+        idx = {s.label: int(np.flatnonzero(np.asarray(s.states["spread"]["pressures"],
+                                                      dtype=float) == p)[0]) for s in have}
+        a_vals = _ceiling_values(base.states["spread"], idx[base.label])
+        ta = tables[base.label].set_index("surface_pressure").loc[p]
+        for other in have[1:]:
+            tb = tables[other.label].set_index("surface_pressure").loc[p]
+            replicated = any(tables[x.label].attrs.get("replicates", 1) > 1
+                             for x in (base, other))
+            if replicated:  # QMC replicates: combine the intervals the studies' reports give
+                d = _mover_quantiles(ta, tb)
+            else:
+                b_vals = _ceiling_values(other.states["spread"], idx[other.label])
+                d = quantile_difference(
+                    a_vals, b_vals, PROBS, n_boot=opts["n_boot"], conf_level=cl,
+                    rng=next(gens),
+                    a_sketch=_spread_sketch(base.states["spread"], idx[base.label]),
+                    b_sketch=_spread_sketch(other.states["spread"], idx[other.label]))
+            methods.add(d["method"].iloc[0])
+            for r in d.itertuples(index=False):
+                rows.append({"surface_pressure": p, "quantile": r.q, base.label: r.a,
+                             "study": other.label, "value": r.b, "difference": r.difference,
+                             "low": r.low, "high": r.high})
+            for t in (10.0, 11.5):
+                pd_, method = _probability_difference(ta, tb, f"p_below_{t:g}", replicated, cl)
+                prob_methods.add(method)
+                prob_rows.append({"surface_pressure": p, "threshold": t, base.label: pd_["a"],
+                                  "study": other.label, "value": pd_["b"],
+                                  "difference": pd_["difference"], "se": pd_["se"],
+                                  "low": pd_["low"], "high": pd_["high"]})
+    return pd.DataFrame(rows), pd.DataFrame(prob_rows), methods, prob_methods
+
+
+def _interval_texts(low, high) -> list[str]:
+    return [f"{fmt(a)} - {fmt(b)}" for a, b in zip(low, high, strict=True)]
+
+
+def _write_differences(rep, base: str, q, pr, methods, prob_methods, cl: float) -> None:
+    """The quantile and probability tables of the comparison."""
+    rep.para(
+        f"Quantiles of the ceiling [Earth masses] per shared surface pressure [bar], "
+        f"{base} (the baseline) beside each other study, with the difference (study - "
+        f"baseline) and a {100 * cl:g}% interval for it: " + "; ".join(sorted(methods))
+        + ". A quantile reported as inf lies above the search bound; the difference of two "
+        "such quantiles is undefined ('-'). The intervals treat the studies as independent; "
+        "studies sharing a seed and sampler are positively correlated, which makes them "
+        "conservative.")
+    shown = pd.DataFrame({
+        "pressure [bar]": q["surface_pressure"], "quantile": [f"q{round(100 * v):02d}"
+                                                              for v in q["quantile"]],
+        f"{base} [M_E]": q[base], "study": q["study"], "value [M_E]": q["value"],
+        "difference [M_E]": q["difference"],
+        f"{100 * cl:g}% interval": _interval_texts(q["low"], q["high"])})
+    rep.table("ceiling_quantiles", q, "Ceiling quantiles side by side with the difference to "
+              "the baseline and its interval.", shown=shown)
+    rep.para(
+        "P(ceiling < 10 Earth masses) (Hippke's 2018 limit) and P(ceiling < 11.5) (the paper's "
+        "deterministic ceiling) per shared pressure, with the difference (study - baseline), "
+        f"its standard error sqrt(se_a^2 + se_b^2) and a {100 * cl:g}% interval for it: "
+        + "; ".join(sorted(prob_methods)) + ".")
+    shown = pd.DataFrame({
+        "pressure [bar]": pr["surface_pressure"],
+        "P(ceiling <)": [f"{t:g} M_E" for t in pr["threshold"]],
+        base: pr[base], "study": pr["study"], "value": pr["value"],
+        "difference": pr["difference"],
+        f"{100 * cl:g}% interval": _interval_texts(pr["low"], pr["high"])})
+    rep.table("ceiling_probabilities", pr, "P(ceiling < 10) and P(ceiling < 11.5) side by "
+              "side.", shown=shown)
+
+
+def _shared_pressures_of(ctx, have) -> list[float]:
+    """The pressures every study's ceiling run has; the others go to ``ctx.left_out``."""
+    pressures = shared_values([s.states["spread"]["pressures"] for s in have])
+    for s in have:
+        extra = sorted(set(map(float, s.states["spread"]["pressures"])) - set(pressures))
+        if extra:
+            ctx.left_out.append(f"{s.label}: ceilings at {', '.join(fmt(p) for p in extra)} "
+                                "bar (not in every study)")
+    return pressures
+
+
+def compare_spread(ctx) -> bool:
+    """The comparison of the ceiling spreads (:meth:`Spread.compare`): quantiles and
+    P(ceiling < 10, 11.5) per shared pressure with the differences to the baseline and their
+    intervals, and the distribution functions overlaid."""
+    studies, opts, rep = ctx.studies, ctx.opts, ctx.rep
+    have = ctx.holding("spread")
+    rep.heading("Ceiling")
+    if len(have) < 2:
+        rep.para("Fewer than two studies hold a `ceiling` run: the ceilings are not compared.")
+        if have or any("spread" in s.errors for s in studies):
+            ctx.left_out.append("the ceiling spread (a `ceiling` run in only "
+                                + ", ".join(s.label for s in have) + ")" if have else
+                                "the ceiling spread (no study holds a usable `ceiling` run)")
+        return False
+    for s in studies:
+        if s not in have:
+            ctx.left_out.append(f"{s.label}: no `ceiling` run" + (
+                f" ({s.errors['spread']})" if "spread" in s.errors else ""))
+    pressures = _shared_pressures_of(ctx, have)
+    if not pressures:
+        rep.para("The studies share no surface pressure of their `ceiling` runs.")
+        return False
+    # the quantile intervals of these tables are read only when a study has QMC replicates
+    # (combined by MOVER); otherwise the differences take their own bootstrap below, and the
+    # tables' percentile bootstrap would be thrown away (n_boot 0)
+    any_replicates = any(s.states["spread"].get("rep") is not None for s in have)
+    n_boot = opts["n_boot"] if any_replicates else 0
+    tables = {s.label: Spread().spread_table(s.states["spread"], dict(opts, n_boot=n_boot),
+                                             ctx.rng.spawn(1)[0])
+              for s in have}
+    q, pr, methods, prob_methods = _difference_rows(have, tables, pressures, opts, ctx.rng)
+    _write_differences(rep, have[0].label, q, pr, methods, prob_methods, opts["conf_level"])
+    data = {}
+    for s in have:
+        st = s.states["spread"]
+        t = Spread().table_of(st)
+        data[s.label] = t if t is not None else histogram_frame(st["hist"], st["pressures"])
+    rep.figure("ceiling_ecdf_overlay", plot_ecdf_overlay, (data, pressures),
+               "Empirical distribution functions of the ceiling, one line per study, one panel "
+               "per shared pressure (a line ending below 1 has censored samples).")
+    ctx.summary.extend(_compare_summary(studies[0].label, q, pr, opts["conf_level"]))
+    return True
+
+
+def _compare_summary(base: str, q, pr, conf_level: float) -> list[str]:
+    """The comparison's summary sentences of the ceiling quantiles and probabilities."""
+    lines = []
+    cl = f"{100 * conf_level:g}%"
+    if len(q):
+        p = q["surface_pressure"].to_numpy(dtype=float)
+        p0 = p[nearest_1_bar(p)]
+        for other, g in q[q["surface_pressure"] == p0].groupby("study", sort=False):
+            med = g[g["quantile"] == 0.5].iloc[0]
+            lines.append(
+                f"At {fmt(p0)} bar the median ceiling is {fmt(med['value'])} Earth masses in "
+                f"{other} against {fmt(med[base])} in {base}: a difference of "
+                f"{fmt(med['difference'])} ({cl} interval {fmt(med['low'])} to "
+                f"{fmt(med['high'])}).")
+    if len(pr):
+        p = pr["surface_pressure"].to_numpy(dtype=float)
+        p0 = p[nearest_1_bar(p)]
+        for other, g in pr[pr["surface_pressure"] == p0].groupby("study", sort=False):
+            parts = [f"P(ceiling < {r['threshold']:g}) {fmt(r[base])} -> {fmt(r['value'])} "
+                     f"({cl} interval of the change {fmt(r['low'])} to {fmt(r['high'])})"
+                     for _, r in g.iterrows()]
+            lines.append(f"At {fmt(p0)} bar, from {base} to {other}: " + "; ".join(parts) + ".")
+    return lines
+
+
+def plot_ecdf_overlay(data: dict[str, pd.DataFrame], pressures) -> Figure:
+    """Empirical distribution functions of the ceiling, one line per study.
+
+    Parameters
+    ----------
+    data : dict of str to pandas.DataFrame
+        Per study label: ``surface_pressure`` [bar], ``ceiling`` [Earth masses] and optionally
+        ``weight`` (a sketch's buckets).
+    pressures : sequence of float
+        The panels [bar].
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Censored samples count in the denominator, so a line ends at 1 - censored share.
+    """
+    pressures = list(pressures)
+    fig = Figure(figsize=(4.6 * len(pressures), 4.2), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(1, len(pressures), squeeze=False)).ravel()
+    styles = ["-", "--", "-.", ":"]
+    for ax, p in zip(axes, pressures, strict=True):
+        for i, (label, df) in enumerate(data.items()):
+            g = df[df["surface_pressure"] == p]
+            x = g["ceiling"].to_numpy(dtype=float)
+            w = g["weight"].to_numpy(dtype=float) if "weight" in g else np.ones(x.size)
+            order = np.argsort(x, kind="stable")
+            x, w = x[order], w[order]
+            fin = np.isfinite(x)
+            y = np.cumsum(w[fin]) / w.sum()
+            ax.step(np.r_[x[fin][:1], x[fin]], np.r_[0.0, y], where="post", lw=2,
+                    ls=styles[i % len(styles)], label=label)
+        for m in sorted(REFERENCE_MASSES):
+            ax.axvline(m, color="0.5", lw=0.8, ls=":")
+        ax.set_ylim(0, 1.02)
+        ax.set_xlabel("planet mass M [Earth masses]")
+        ax.set_ylabel("P(ceiling ≤ M) [-]")
+        ax.set_title(f"{p:g} bar", fontsize="medium")
+        ax.legend(fontsize="small")
+    fig.suptitle("Cumulative distribution of the ceiling (dotted: 10 and 11.5 Earth masses)")
+    return fig
+
+
+register(Spread())

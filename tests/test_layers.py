@@ -42,8 +42,6 @@ from dataclasses import dataclass, field
 from functools import cache
 from pathlib import Path
 
-import pytest
-
 PACKAGE = "sfuq"
 SRC = Path(__file__).resolve().parents[1] / "src"
 
@@ -93,7 +91,12 @@ DEFERRED: dict[tuple[str, str], str] = {
     ("runner", "model"): "the compiled kernel stays out of the report (results imports runner)",
     ("runs.planets", "model"): "the compiled kernel stays out of the study parser (it imports "
                                "every run kind)",
-    ("study", "analyses.regional"): "the analyses (and matplotlib) stay out of the study parser",
+    ("study", "analyses"): "the analyses (and matplotlib) stay out of the study parser",
+    ("analyses.base", "model"): "the compiled kernel stays out of the report",
+    ("analyses.common", "envelope"): "the compiled kernel stays out of the report",
+    ("analyses.frontier", "model"): "the compiled kernel stays out of the report",
+    ("analyses.maps", "envelope"): "the compiled kernel stays out of the report",
+    ("analyses.planets", "model"): "the compiled kernel stays out of the report",
     ("storage", "analyses.base"): "the analyses (and matplotlib) stay out of the readers that "
                                   "unpack no reduction (sfuq verify)",
     ("commands.reproduce_command", "figures_paper"): "seaborn and the paper's figures only "
@@ -110,12 +113,7 @@ DEFERRED: dict[tuple[str, str], str] = {
 """Imports of the package allowed inside a function: (importing module, imported module),
 names relative to the package, to the reason. The package docstring says the same."""
 
-PENDING: dict[str, str] = {
-    "analyses": "imports being moved to module level with the analyses registry",
-    "analyses.*": "imports being moved to module level with the analyses registry",
-    "report": "imports being moved to module level with the analyses registry",
-    "compare": "imports being moved to module level with the analyses registry",
-}
+PENDING: dict[str, str] = {}
 """Modules (:mod:`fnmatch` patterns) whose function-level imports are not checked yet, with
 why. This table only shrinks."""
 
@@ -414,19 +412,11 @@ def test_each_module_imports_only_its_own_or_lower_layers():
     assert not found, _show("layer violations", found)
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
-    "today: 3 private names imported across modules, all report's in compare (_run_info, "
-    "_merged_state, _DEFAULTS)"))
 def test_no_private_name_is_imported_across_modules():
     found = private_imports()
     assert not found, _show("private names imported across modules", found)
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
-    "today: 5 functions outside the compiled kernel are longer than 120 lines, all in "
-    "analyses/, report and compare (analyses.shapley._section 207, report._build_report 190, "
-    "analyses.spread.ceiling_spread 143, compare._ceiling_sections 126, "
-    "compare.compare_studies 125)"))
 def test_no_function_outside_the_kernel_is_too_long():
     found = long_functions()
     assert not found, _show(f"functions longer than {MAX_FUNCTION_LINES} lines",

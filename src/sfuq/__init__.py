@@ -14,12 +14,15 @@ them, each for one of these reasons, and only these:
 
 * the compiled kernel (``sfuq._kernel``, through ``sfuq.model`` and ``sfuq.envelope``: numba)
   stays out of the study parser and of the report: ``sfuq.runs.planets.evaluate_rows`` imports
-  the model, and ``sfuq.runner`` (which ``sfuq.results`` imports) imports the model and the
-  envelope in ``ceiling_search`` and ``evaluate_chunk``;
+  the model, ``sfuq.runner`` (which ``sfuq.results`` imports) imports the model and the
+  envelope in ``ceiling_search`` and ``evaluate_chunk``, and the analyses that check stored
+  results against the model (``sfuq.analyses.base``, ``sfuq.analyses.common``,
+  ``sfuq.analyses.frontier``, ``sfuq.analyses.maps``, ``sfuq.analyses.planets``) import it in
+  the function that needs it;
 * the analyses package (and matplotlib, which its figures use) stays out of the study parser
-  and of the readers that need no reduction: ``sfuq.study`` imports the regional
-  sensitivity's options in ``analysis_options`` and ``_parse_analyses``, ``sfuq.storage`` the
-  reductions' unpacking in ``load_npz``;
+  and of the readers that need no reduction: ``sfuq.study`` imports the analyses' options in
+  ``analysis_options`` and ``_parse_analyses``, ``sfuq.storage`` the reductions' unpacking in
+  ``load_npz``;
 * the command line loads only the module of the command that runs (``sfuq.cli`` imports
   ``sfuq.commands.<name>_command`` by name), so that ``--help`` and argument errors load no
   scientific stack: ``sfuq.commands.report_command``, ``sfuq.commands.compare_command`` and

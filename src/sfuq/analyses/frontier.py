@@ -37,9 +37,18 @@ from matplotlib.figure import Figure
 
 from ..errors import SfuqError
 from ..figstyle import margins
+from ..params import PARAMETERS
 from ..stats.intervals import censored_quantile, check_values
-from .base import Analysis, ReportContext, binding_codes, grid_index
-from .common import nearest_1_bar, run_pressures
+from .base import (
+    Analysis,
+    ReportContext,
+    binding_codes,
+    chunk_is_empty,
+    grid_index,
+    nonempty_parts,
+)
+from .common import ceiling_search, fmt, nearest_1_bar, run_pressures, sig
+from .registry import register
 
 __all__ = ["Frontier", "frontier_tables", "requirement", "plot_frontier", "summary_lines"]
 
@@ -51,11 +60,21 @@ class Frontier(Analysis):
 
     name = "frontier"
     run = "frontier"
+    order = 70
+    summary_order = 70
+    seed_index = 6
+    cost_rank = 8
     tables = ("ceilings",)
     version = 1
     columns = {"ceilings": ("sample", "surface_pressure", "ceiling", "ceiling_binding")}
 
+    def summary_lines(self, summary: dict) -> list[str]:
+        """See :meth:`Analysis.summary_lines`."""
+        return summary_lines(summary)
+
     def reduce(self, columns, info):
+        if chunk_is_empty(columns):  # contributes nothing
+            return {}
 
         c = columns["ceilings"]
         pressures = run_pressures(c, info)
@@ -69,6 +88,7 @@ class Frontier(Analysis):
         }
 
     def merge(self, parts, info):
+        parts = nonempty_parts(parts)
         keys = ("sample", "pressure", "ceiling", "binding")
         got: dict[str, list] = {k: [] for k in keys}
         pressures = None
@@ -95,8 +115,6 @@ class Frontier(Analysis):
                 "binding": a["binding"][order].reshape(rows, k)}
 
     def section(self, rep, state, ctx: ReportContext) -> None:
-        from .common import ceiling_search, fmt
-
         specs = ctx.info.get("frontiers")
         if not specs:
             raise SfuqError("frontier run: the manifest records no frontier layout")
@@ -144,8 +162,6 @@ class Frontier(Analysis):
 
 
 def _unit(name: str) -> str:
-    from ..params import PARAMETERS
-
     return PARAMETERS[name].unit
 
 
@@ -180,8 +196,6 @@ def frontier_tables(state: dict[str, Any], info: dict[str, Any]
         grid value, what y must be on that grid line).
     """
     from ..model import BINDING_NAMES
-    from ..params import PARAMETERS
-    from .common import ceiling_search
 
     hi = ceiling_search({"runs": {"frontier": info}})[0][1]  # the bound the run recorded
     pressures = np.asarray(state["pressures"], dtype=float)
@@ -226,8 +240,6 @@ def frontier_tables(state: dict[str, Any], info: dict[str, Any]
 
 def _held(spec: dict[str, Any], names: list[str]) -> dict[str, float]:
     """The value each parameter off the frontier's grid is held at (NaN: drawn)."""
-    from ..params import PARAMETERS
-
     held = spec.get("held") or {}
     out = {}
     for n in names:
@@ -411,8 +423,6 @@ def plot_frontier(table: pd.DataFrame, spec: dict[str, Any], bound: float) -> Fi
 def summary_lines(summary: dict) -> list[str]:
     """Per frontier, what it takes to reach 15 Earth masses (or its highest level) at the
     pressure nearest 1 bar."""
-    from .common import fmt, sig
-
     f = summary.get("frontier")
     if not f:
         return []
@@ -450,3 +460,6 @@ def summary_lines(summary: dict) -> list[str]:
                      f"{fmt(level)} Earth masses needs " + "; ".join(parts) + "; both "
                      "moved together: table `frontier_tradeoff`.")
     return lines
+
+
+register(Frontier())

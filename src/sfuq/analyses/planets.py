@@ -30,14 +30,19 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
+from ..catalog import FLAGS
+from ..constants import TONNE
 from ..errors import SfuqError
 from ..figstyle import margins
 from ..outputs import as_float
+from ..sampling import SaltelliDesign, spawn
 from ..stats.intervals import binomial_proportion, replicate_interval
 from ..stats.sketch import HistogramSum, LogHistogram, PairSum, unique_pairs
 from ..stats.sobol import sobol_indices
-from .base import Analysis, ReportContext, binding_codes
+from .base import Analysis, ReportContext, binding_codes, chunk_is_empty, nonempty_parts
+from .common import fmt, pm
 from .maps import cell_edges, to_grid
+from .registry import register
 
 ALPHA_LAUNCH_MASS = 5.0e-3
 """Relative accuracy of the launch-mass quantiles (0.5%, as the map's medians)."""
@@ -70,11 +75,21 @@ class Planets(Analysis):
     name = "planets"
     after = ("map",)  # the map it draws the planets on
     run = "planets"
+    order = 60
+    summary_order = 60
+    seed_index = 5
+    cost_rank = 6
     tables = ("planets",)
     version = 1
     columns = None  # the Sobol' output is a run setting; all columns are read
 
+    def summary_lines(self, summary: dict) -> list[str]:
+        """See :meth:`Analysis.summary_lines`."""
+        return summary_lines(summary)
+
     def reduce(self, columns, info):
+        if chunk_is_empty(columns):  # contributes nothing
+            return {}
         from ..model import BINDING_NAMES
 
         c = columns["planets"]
@@ -136,6 +151,7 @@ class Planets(Analysis):
         return out
 
     def merge(self, parts, info):
+        parts = nonempty_parts(parts)
         state: dict[str, Any] | None = None
         sob: dict[str, list] = {"sample": [], "value": [], "spacefaring": []}
         hists = ("launch_mass", "mass", "radius")
@@ -198,7 +214,6 @@ class Planets(Analysis):
         ``mass_provenance``, ``minimum_mass``, ``flags`` (comma-separated),
         ``volatile_rich``, ``low_density_probability``, ``n``, ``reference``, ``line``.
         """
-        from ..constants import TONNE
         from ..model import BINDING_NAMES
 
         planets = _planets(info)
@@ -262,8 +277,6 @@ class Planets(Analysis):
     def sobol_tasks(self, state, info, opts, rng) -> tuple[list[dict], list[dict]]:
         """The per-planet Sobol' analyses to run (tasks for :func:`sobol_task`) and the rows of
         the planets that need none (one uncertain group, or none)."""
-        from ..sampling import spawn
-
         planets = _planets(info)
         settings = info.get("sobol") or {}
         column = settings.get("output", "engine_demand")
@@ -299,7 +312,6 @@ class Planets(Analysis):
             if log10:
                 with np.errstate(divide="ignore", invalid="ignore"):
                     y = np.log10(y)
-            from ..sampling import SaltelliDesign
 
             d = SaltelliDesign.from_record(design["design"])
             d.check(stop - start, f"planets run: Sobol' design of {p['name']}")
@@ -314,8 +326,6 @@ class Planets(Analysis):
         return tasks, rows
 
     def section(self, rep, state, ctx: ReportContext) -> None:
-        from .common import fmt
-
         info = ctx.info
         planets = _planets(info)
         cl = ctx.opts["conf_level"]
@@ -377,8 +387,6 @@ class Planets(Analysis):
                   "standard errors and Wilson limits included).", shown=shown)
         flags = sorted({f for p in planets for f in p["flags"]})
         if flags:
-            from ..catalog import FLAGS
-
             rep.bullets([f"`{f}`: {FLAGS.get(f, f)}" for f in flags])
         skipped = cat.get("skipped") or []
         if skipped:
@@ -416,8 +424,6 @@ class Planets(Analysis):
                        "half-widths.")
 
     def _sobol_section(self, rep, state, ctx, t) -> pd.DataFrame | None:
-        from .common import fmt, pm
-
         info = ctx.info
         settings = info.get("sobol")
         rep.heading("Measurement or technology: Sobol' shares per planet", 3)
@@ -544,8 +550,6 @@ def _error_method(info: dict[str, Any], conf_level: float) -> tuple[str, str]:
 
 def _pressure_text(pressure, quantiles) -> str:
     """The surface pressure of the run in words [bar]."""
-    from .common import fmt
-
     if not isinstance(pressure, dict):
         return f"{fmt(float(pressure))} bar for every planet"
     args = ", ".join(f"{k}={fmt(v)}" for k, v in pressure.items() if k != "dist")
@@ -554,8 +558,6 @@ def _pressure_text(pressure, quantiles) -> str:
 
 
 def _range(med, lo, hi) -> str:
-    from .common import fmt
-
     if not np.isfinite(med):
         return fmt(med)
     return f"{fmt(med)} ({fmt(lo)}-{fmt(hi)})"
@@ -832,8 +834,6 @@ def plot_planets_sobol(sobol: pd.DataFrame) -> Figure:
 
 def summary_lines(summary: dict) -> list[str]:
     """Summary sentences on the catalog planets."""
-    from .common import fmt
-
     s = summary.get("planets")
     if not s:
         return []
@@ -877,3 +877,6 @@ def summary_lines(summary: dict) -> list[str]:
                 + ", ".join(f"{f} for {n} planet(s)" for f, n in counts.items())
                 + f" (of {len(lead)} with a Sobol' design).")
     return lines
+
+
+register(Planets())

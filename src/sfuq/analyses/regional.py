@@ -58,9 +58,12 @@ from matplotlib.figure import Figure
 
 from ..errors import InputFileError, SfuqError
 from ..figstyle import margins
+from ..params import PARAMETERS
 from ..stats.intervals import binomial_proportion, check_values
 from ..stats.sketch import unique_pairs
-from .base import Analysis, ReportContext, grid_index
+from .base import Analysis, Option, ReportContext, chunk_is_empty, grid_index, nonempty_parts
+from .common import ceiling_clip, exact_run, fmt, nearest_1_bar, pm, run_pressures, sig
+from .registry import register
 
 __all__ = ["OPTIONS", "Regional", "check_options", "ks_from_histograms", "summary_lines"]
 
@@ -125,6 +128,18 @@ def check_options(path: str | Path, analyses: dict[str, Any]) -> None:
                                      f"expected an integer in [{lo}, {hi}], got {v!r}")
 
 
+def _parse_option(key: str):
+    """The parser of this analysis's key ``key`` (:class:`sfuq.analyses.base.Option`): the
+    value checked by :func:`check_options`, kept as given."""
+
+    def parse(r, runs):
+        v = r.get(key)
+        check_options(r.path, {key: v})
+        return v
+
+    return parse
+
+
 def _option(analyses: dict[str, Any], key: str) -> int:
     return int(analyses.get(key, _INT_OPTIONS[key][2]))
 
@@ -185,9 +200,19 @@ class Regional(Analysis):
     name = "regional"
     after = ("sobol",)  # the Sobol' S_T it sets beside delta and PAWN
     run = "ceiling"
+    order = 80
+    summary_order = 80
+    seed_index = 7
+    cost_rank = 1
+    options = tuple(Option(k, allowed, meaning, _parse_option(k))
+                    for k, allowed, meaning in OPTIONS)
     tables = ("ceilings",)
     version = 1
     columns = None  # the sampled parameters, whatever they are
+
+    def summary_lines(self, summary: dict) -> list[str]:
+        """See :meth:`Analysis.summary_lines`."""
+        return summary_lines(summary)
 
     def plan_info(self, study, run):
         grid = {n: list(_support(study.priors[n])) for n in study.priors.sampled}
@@ -195,8 +220,8 @@ class Regional(Analysis):
                              "grid": grid}}
 
     def reduce(self, columns, info):
-        from ..params import PARAMETERS
-        from .common import exact_run, run_pressures
+        if chunk_is_empty(columns):  # contributes nothing
+            return {}
 
         c = columns["ceilings"]
         names = [n for n in PARAMETERS if n in c]
@@ -231,6 +256,7 @@ class Regional(Analysis):
         return out
 
     def merge(self, parts, info):
+        parts = nonempty_parts(parts)
         state: dict[str, Any] | None = None
         kept: dict[str, list] = {"sample": [], "x": [], "ceiling": []}
         hist: list[tuple] = []
@@ -279,8 +305,6 @@ class Regional(Analysis):
     # ------------------------------------------------------------------------------------
 
     def section(self, rep, state, ctx: ReportContext) -> None:
-        from .common import ceiling_clip, fmt
-
         rep.heading("Regional sensitivity of the ceiling (run `ceiling`)")
         names = state["names"]
         if not names:
@@ -372,8 +396,6 @@ class Regional(Analysis):
 
 def _reference(pressures: np.ndarray) -> float:
     """The pressure nearest 1 bar [bar]."""
-    from .common import nearest_1_bar
-
     p = np.asarray(pressures, dtype=float)
     return float(p[nearest_1_bar(p)])
 
@@ -452,7 +474,6 @@ def filtering(state: dict[str, Any], targets, conf_level: float = 0.95):
     """
     from scipy import stats
 
-    from ..params import PARAMETERS
 
     names, pressures = state["names"], state["pressures"]
     exact = state["exact"]
@@ -517,8 +538,6 @@ def filtering(state: dict[str, Any], targets, conf_level: float = 0.95):
 
 
 def _shown_requirements(r: pd.DataFrame) -> pd.DataFrame:
-    from .common import fmt, pm
-
     return pd.DataFrame({
         "target [M_E]": r["target"], "parameter": r["parameter"], "unit": r["unit"],
         "P(ceiling > target)": [pm(a, b) for a, b in zip(r["p_reach"], r["p_reach_se"],
@@ -680,8 +699,6 @@ def plot_moment_independent(table: pd.DataFrame, pressure: float) -> Figure:
 def summary_lines(summary: dict) -> list[str]:
     """Summary sentences: which parameter separates reaching each target, what it takes, and
     whether the ranking holds without variance."""
-    from .common import fmt, pm, sig
-
     reg = summary.get("regional")
     lines: list[str] = []
     if reg:
@@ -720,3 +737,6 @@ def summary_lines(summary: dict) -> list[str]:
                      + ("the same order by every index." if same else
                         "the orders differ (see the moment-independent table)."))
     return lines
+
+
+register(Regional())

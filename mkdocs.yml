@@ -51,6 +51,7 @@ nav:
   - Home: index.md
   - The model: model.md
   - How it is fast, and how it is checked: checked.md
+  - How sfuq is built: architecture.md
   - Tutorial:
       - The scientist's loop: tutorial.md
       - From Python: python.md

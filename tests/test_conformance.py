@@ -27,6 +27,7 @@ import dataclasses
 import inspect
 import math
 import random
+import shutil
 import textwrap
 from collections.abc import Iterable
 from pathlib import Path
@@ -40,11 +41,13 @@ import pytest
 from sfuq import runner
 from sfuq.analyses import ANALYSES  # every registered analysis
 from sfuq.analyses.base import ReportContext, unprefixed
+from sfuq.compare import compare_studies
 from sfuq.conventions import ANALYSIS_DEFAULTS
 from sfuq.errors import InputFileError
 from sfuq.report import Report, execution_order, run_info  # run_info: what reduce receives
 from sfuq.results import iter_chunk_tables, iter_reductions, load_manifest, load_run
 from sfuq.runner import run_study
+from sfuq.runs import run_kind
 from sfuq.study import RUN_NAMES, analysis_options, load_study  # every run kind; [analyses] keys
 
 RUN_KINDS = RUN_NAMES
@@ -716,3 +719,56 @@ def test_the_interrupted_run_left_runs_whole_partial_and_untouched(runs):
     assert ends[0] < INTERRUPT_AFTER < ends[-1]
     assert INTERRUPT_AFTER not in ends  # one run is cut in the middle
     assert load_manifest(runs.resumed)["sessions"][-1]["reused"] == INTERRUPT_AFTER
+
+
+# --- compare hooks -----------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="session")
+def compared(runs, tmp_path_factory) -> dict[str, Any]:
+    """``sfuq compare`` of the conformance study with a copy of itself, every analysis's compare
+    hook recorded: name -> (returned value, raised exception or None)."""
+    base = tmp_path_factory.mktemp("compare")
+    copy_dir = base / "copy"
+    shutil.copytree(runs.one, copy_dir)
+    seen: dict[str, Any] = {}
+    mp = pytest.MonkeyPatch()
+    for a in ANALYSES:
+        real = type(a).compare
+
+        def hook(self, ctx, _real=real):
+            try:
+                out = _real(self, ctx)
+            except Exception as exc:  # reported by the test of this analysis
+                seen[self.name] = (None, exc)
+                raise
+            seen[self.name] = (out, None)
+            return out
+
+        mp.setattr(type(a), "compare", hook)
+    try:
+        paths = compare_studies([runs.one, copy_dir], base / "out", labels=["a", "b"],
+                                n_boot=20, num_resamples=10, figures=False, n_jobs=1)
+    finally:
+        mp.undo()
+    return {"hooks": seen, "paths": paths}
+
+
+@pytest.mark.parametrize("analysis", analysis_params("compare"))
+def test_the_compare_hook_runs(compared, analysis):
+    """An analysis that defines a comparison (``compares``) has its hook called on two studies
+    that both hold its run, and the hook compares them without an error; one that defines none
+    is listed among what the comparison left out, never skipped without a word."""
+    paths = compared["paths"]
+    assert not paths.get("failures"), paths["failures"]
+    if not analysis.compares:
+        assert analysis.name not in compared["hooks"]
+        said = (f"the {analysis.name} analysis", run_kind(analysis.run).plural)
+        assert any(line.startswith(said) for line in paths["left_out"]), (
+            f"{analysis.name}: neither compared nor listed as left out: {paths['left_out']}")
+        return
+    assert analysis.name in compared["hooks"], f"{analysis.name}: compare hook not called"
+    out, exc = compared["hooks"][analysis.name]
+    if exc is not None:
+        raise exc
+    assert out is True, f"{analysis.name}: compared nothing of two studies that hold its run"

@@ -24,6 +24,8 @@ from .common import (
     GRID_SAMPLERS,
     KEEP_POINTS,
     REPLICATES,
+    SAMPLER,
+    SAMPLES,
     check_replicates,
     keep,
     replicates,
@@ -34,9 +36,8 @@ from .common import (
 __all__ = ["CeilingKind", "CeilingRun", "KEYS"]
 
 KEYS = {
-    "sampler": KeySpec("string", '"sobol"', ", ".join(GRID_SAMPLERS),
-                       "how the priors are sampled"),
-    "samples": KeySpec("integer", "required", ">= 1", "number of parameter samples", "-"),
+    "sampler": SAMPLER,
+    "samples": SAMPLES,
     "pressures": KeySpec("list of numbers", "required", "non-empty, each >= 0",
                          "surface pressures at which each sample's ceiling is found", BAR),
     "keep_points": KEEP_POINTS,

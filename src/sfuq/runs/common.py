@@ -45,6 +45,10 @@ KEEP_POINTS = KeySpec("boolean", "true", "true, false",
                       "store every evaluated point as Parquet; false stores only the per-chunk "
                       "reductions the report needs")
 """The ``keep_points`` key of every run but ``frontier``."""
+SAMPLER = KeySpec("string", '"sobol"', ", ".join(GRID_SAMPLERS), "how the priors are sampled")
+"""The ``sampler`` key of the runs that sample the priors on their own (``ceiling``, ``map``)."""
+SAMPLES = KeySpec("integer", "required", ">= 1", "number of parameter samples", "-")
+"""Their ``samples`` key."""
 REPLICATES = ("8 for sobol and lhs when samples is a multiple of 8 and >= 64, else 1",
               ">= 1, dividing samples")
 """Default and allowed values of a ``replicates`` key."""

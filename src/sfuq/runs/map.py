@@ -28,6 +28,8 @@ from .common import (
     MASSES,
     PRESSURE_GRID,
     REPLICATES,
+    SAMPLER,
+    SAMPLES,
     check_cells,
     check_replicates,
     grid,
@@ -40,9 +42,8 @@ from .common import (
 __all__ = ["KEYS", "MapKind", "MapRun"]
 
 KEYS = {
-    "sampler": KeySpec("string", '"sobol"', ", ".join(GRID_SAMPLERS),
-                       "how the priors are sampled"),
-    "samples": KeySpec("integer", "required", ">= 1", "number of parameter samples", "-"),
+    "sampler": SAMPLER,
+    "samples": SAMPLES,
     "planet_mass": KeySpec(GRID, "required", MASS_GRID, "planet masses of the grid", MASSES),
     "surface_pressure": KeySpec(GRID, "required", PRESSURE_GRID,
                                 "surface pressures of the grid", BAR),

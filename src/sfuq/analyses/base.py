@@ -416,6 +416,20 @@ class CompareContext:
         """The studies whose merged state of analysis ``name`` was read."""
         return [s for s in self.studies if name in s.states]
 
+    def comparable(self, name: str, run: str, what: str, noun: str) -> list | None:
+        """The studies holding analysis ``name``'s state when at least two do; else None,
+        having said so under the section's heading ("Fewer than two studies hold a `run` run:
+        the ``noun`` are not compared.") and listed ``what`` as left out when one study holds
+        it."""
+        have = self.holding(name)
+        if len(have) >= 2:
+            return have
+        self.rep.para(f"Fewer than two studies hold a `{run}` run: the {noun} are not compared.")
+        if have:
+            self.left_out.append(f"{what} (a `{run}` run in only "
+                                 + ", ".join(s.label for s in have) + ")")
+        return None
+
 
 def chunk_is_empty(columns: dict[str, dict[str, np.ndarray]]) -> bool:
     """Whether a chunk's tables (as ``reduce`` receives them) hold no row. An empty chunk

@@ -772,13 +772,9 @@ def compare_map(ctx) -> bool:
     """The comparison of the maps (:meth:`Map.compare`): the envelope boundaries at every
     shared pressure, with the differences to the baseline."""
     rep = ctx.rep
-    have = ctx.holding("map")
     rep.heading("Envelope boundaries")
-    if len(have) < 2:
-        rep.para("Fewer than two studies hold a `map` run: the envelopes are not compared.")
-        if have:
-            ctx.left_out.append("the envelope boundaries (a `map` run in only "
-                                + ", ".join(s.label for s in have) + ")")
+    have = ctx.comparable("map", "map", "the envelope boundaries", "envelopes")
+    if have is None:
         return False
     tables = {s.label: Map().map_table(s.states["map"]) for s in have}
     usable = [s for s in have if tables[s.label]["planet_mass"].nunique() >= 2]

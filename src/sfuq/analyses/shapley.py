@@ -823,13 +823,9 @@ def compare_shapley(ctx) -> bool:
     bootstrap intervals and ranks for every output the studies share, recomputed from each
     study's merged reductions with the non-finite rules of its own report."""
     rep, opts = ctx.rep, ctx.opts
-    have = ctx.holding("shapley")
     rep.heading("Shapley effects")
-    if len(have) < 2:
-        rep.para("Fewer than two studies hold a `shapley` run: the effects are not compared.")
-        if have:
-            ctx.left_out.append("the Shapley effects (a `shapley` run in only "
-                                + ", ".join(s.label for s in have) + ")")
+    have = ctx.comparable("shapley", "shapley", "the Shapley effects", "effects")
+    if have is None:
         return False
     outs = {s.label: list(s.states["shapley"].outputs.columns) for s in have}
     shared = [n for n in outs[have[0].label] if all(n in outs[s.label] for s in have)]

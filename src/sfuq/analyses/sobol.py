@@ -639,13 +639,9 @@ def compare_sobol(ctx) -> bool:
     and ranks of every output the studies share, recomputed from each study's merged
     reductions."""
     rep, opts = ctx.rep, ctx.opts
-    have = ctx.holding("sobol")
     rep.heading("Sobol' rankings")
-    if len(have) < 2:
-        rep.para("Fewer than two studies hold a `sobol` run: the rankings are not compared.")
-        if have:
-            ctx.left_out.append("the Sobol' rankings (a `sobol` run in only "
-                                + ", ".join(s.label for s in have) + ")")
+    have = ctx.comparable("sobol", "sobol", "the Sobol' rankings", "rankings")
+    if have is None:
         return False
     shared = _shared_outputs(ctx, have)
     if not shared:

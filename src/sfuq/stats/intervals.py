@@ -8,11 +8,14 @@ Estimators on plain arrays, with no knowledge of studies or stored tables:
   keep right-censored values;
 * :func:`bootstrap_quantiles` - percentile-bootstrap intervals of those quantiles;
 * :func:`crossing_quantiles` - quantiles with order-statistic limits at checked levels;
-* :func:`binomial_proportion` - a proportion with its binomial standard error and Wilson interval;
+* :func:`binomial_proportion` - a proportion with its binomial standard error and Wilson or
+  Clopper-Pearson interval;
 * :func:`replicate_interval`, :func:`replicate_limits` - Student-t intervals from the spread of
   independent replicates (randomized quasi-Monte Carlo);
-* :func:`probability_interval` - a probability from its replicates' spread or, failing that,
-  Wilson's interval (the map's and ``sfuq solve --priors``' probabilities);
+* :func:`probability_interval` - a probability from its replicates' spread or, where they
+  agree (at 0 or 1), the binomial interval of the pooled count: never of zero width (the
+  one rule for the probabilities of every table: map cells, planets, P(ceiling < M),
+  ``sfuq solve --priors``);
 * :func:`check_values`, :func:`check_levels` - the checks of samples and levels they share.
 
 Censored values: ``+inf`` marks a value known only to lie above a bound (e.g. a ceiling
@@ -35,12 +38,13 @@ import math
 from typing import Any
 
 import numpy as np
-from scipy.stats import binom, norm
+from scipy.stats import beta, binom, norm
 from scipy.stats import t as student_t
 
 from ..errors import SfuqError
 
 __all__ = [
+    "BINOMIAL_METHODS",
     "DEFAULT_PROBS",
     "binomial_proportion",
     "bootstrap_quantiles",
@@ -248,8 +252,13 @@ def bootstrap_quantiles(
     return estimate, limits[:, 0], limits[:, 1]
 
 
-def binomial_proportion(successes, n, *, conf_level: float = 0.95) -> dict[str, np.ndarray]:
-    """A proportion with its binomial standard error and Wilson score interval.
+BINOMIAL_METHODS = ("wilson", "clopper-pearson")
+"""Intervals of a binomial proportion :func:`binomial_proportion` computes."""
+
+
+def binomial_proportion(successes, n, *, conf_level: float = 0.95,
+                        method: str = "wilson") -> dict[str, np.ndarray]:
+    """A proportion with its binomial standard error and Wilson or Clopper-Pearson interval.
 
     Parameters
     ----------
@@ -258,26 +267,48 @@ def binomial_proportion(successes, n, *, conf_level: float = 0.95) -> dict[str, 
     n : array_like of int
         Number of samples.
     conf_level : float
-        Coverage of the Wilson interval.
+        Coverage of the interval, in (0, 1).
+    method : {"wilson", "clopper-pearson"}
+        Wilson's score interval (the default) or the Clopper-Pearson ("exact") interval.
 
     Returns
     -------
     dict
-        ``p`` = successes / n [-], ``se`` = sqrt(p (1 - p) / n) [-], and the Wilson limits
-        ``low`` and ``high`` [-] (which stay informative when p is 0 or 1, where se is 0).
+        ``p`` = successes / n [-], ``se`` = sqrt(p (1 - p) / n) [-], and the limits ``low``
+        and ``high`` [-], which stay informative when p is 0 or 1, where se is 0: for n >= 1
+        the interval always has a positive width. NaN where n is 0.
+
+    Notes
+    -----
+    Wilson (1927): the p0 with |p - p0| <= z sqrt(p0 (1 - p0) / n), z the normal quantile of
+    (1 + conf_level) / 2; at k = 0 it is [0, z^2 / (n + z^2)]. Clopper and Pearson (1934): the
+    beta quantiles B((1 - c)/2; k, n - k + 1) and B((1 + c)/2; k + 1, n - k), with 0 at k = 0
+    and 1 at k = n; at k = 0 the upper limit is 1 - ((1 - c)/2)^(1/n). Both are what
+    :meth:`scipy.stats.binomtest`'s ``proportion_ci`` gives ("wilson", "exact").
     """
+    if method not in BINOMIAL_METHODS:
+        raise SfuqError(f"binomial interval method must be one of {list(BINOMIAL_METHODS)}, "
+                        f"got {method!r}")
+    if not 0.0 < conf_level < 1.0:
+        raise SfuqError(f"conf_level must lie in (0, 1), got {conf_level!r}")
     k = np.asarray(successes, dtype=float)
     n = np.asarray(n, dtype=float)
     with np.errstate(invalid="ignore", divide="ignore"):
         p = k / n
         se = np.sqrt(p * (1.0 - p) / n)
-        z = norm.ppf(0.5 + conf_level / 2.0)
-        denom = 1.0 + z**2 / n
-        centre = (p + z**2 / (2.0 * n)) / denom
-        half = z * np.sqrt(p * (1.0 - p) / n + z**2 / (4.0 * n**2)) / denom
+        if method == "wilson":
+            z = norm.ppf(0.5 + conf_level / 2.0)
+            denom = 1.0 + z**2 / n
+            centre = (p + z**2 / (2.0 * n)) / denom
+            half = z * np.sqrt(p * (1.0 - p) / n + z**2 / (4.0 * n**2)) / denom
+            low, high = centre - half, centre + half
+        else:
+            a = 1.0 - conf_level
+            low = np.where(k > 0, beta.ppf(a / 2.0, k, n - k + 1.0), 0.0)
+            high = np.where(k < n, beta.ppf(1.0 - a / 2.0, k + 1.0, n - k), 1.0)
     # the limits bracket p exactly (rounding could put them a hair inside at p = 0 or 1)
-    low = np.clip(np.minimum(centre - half, p), 0.0, 1.0)
-    high = np.clip(np.maximum(centre + half, p), 0.0, 1.0)
+    low = np.clip(np.minimum(low, p), 0.0, 1.0)
+    high = np.clip(np.maximum(high, p), 0.0, 1.0)
     return {"p": p, "se": se, "low": low, "high": high}
 
 
@@ -315,45 +346,78 @@ def replicate_interval(estimates, conf_level: float = 0.95) -> tuple[float, floa
     return se, mean - half, mean + half
 
 
-def probability_interval(hits, n, conf_level: float = 0.95, *, iid: bool = True
-                         ) -> dict[str, Any]:
-    """A probability with its standard error and interval (a binomial proportion, or the
-    spread of its independent replicates), as the map's report gives them.
+def probability_interval(hits, n, conf_level: float = 0.95, *, iid: bool = True,
+                         method: str = "wilson") -> dict[str, Any]:
+    """A probability with its standard error and an interval that never has zero width: the
+    spread of its independent replicates, or a binomial interval on the pooled count.
+
+    The one rule for every probability sfuq tables: the map's cells, the planets, P(ceiling <
+    M) and ``sfuq solve --priors``.
 
     Parameters
     ----------
     hits, n : int or array_like of int
-        Successes and samples, per independent replicate (arrays of length R) or pooled.
+        Successes and samples. Shape (R,): the R independent replicates of one probability
+        (R = 1, or scalars: a pooled count). Shape (R, k): k probabilities at once, replicates
+        down the first axis.
     conf_level : float
-        Coverage of the interval.
+        Coverage of the interval, in (0, 1).
     iid : bool
-        Whether the samples are independent draws (``mc``); else the Wilson interval of a
+        Whether the samples are independent draws (``mc``); else the binomial interval of a
         single QMC replicate is labelled as an approximation.
+    method : {"wilson", "clopper-pearson"}
+        The binomial interval used on the pooled count (:func:`binomial_proportion`).
 
     Returns
     -------
     dict
-        ``p`` (pooled), ``se``, ``low``, ``high`` [-] and ``method``: with R >= 2 replicates
-        whose probabilities differ, the replicate standard error and Student-t interval
-        (:func:`replicate_interval`, clipped to [0, 1]); otherwise the binomial
-        standard error and the Wilson score interval (informative at 0 and 1).
+        ``p`` (pooled, sum of hits / sum of n), ``se``, ``low``, ``high`` [-] and ``method``
+        (a sentence), each a float for shape (R,) and an array of length k (``method`` a list)
+        for shape (R, k). NaN where no sample was drawn.
+
+    Notes
+    -----
+    With R >= 2 replicates whose probabilities differ, the replicate standard error and
+    Student-t interval (:func:`replicate_interval`, clipped to [0, 1]); its width is positive
+    because the replicates differ. Otherwise - one replicate, or replicates that agree exactly,
+    as they do at P = 0 or 1, where their spread would claim certainty - the binomial standard
+    error and interval of the pooled count, whose width is positive for any n >= 1 (at k = n,
+    Wilson's lower limit is n / (n + z^2)).
     """
-    k = np.atleast_1d(np.asarray(hits, dtype=float))
-    m = np.atleast_1d(np.asarray(n, dtype=float))
-    p = float(k.sum() / m.sum())
-    if k.size > 1:
-        se, lo, hi = replicate_interval(k / m, conf_level)
-        if np.isfinite(se) and se > 0:
-            return {"p": p, "se": se, "low": max(0.0, lo), "high": min(1.0, hi),
-                    "method": f"Student-t interval from {k.size} independent replicates"}
-    bp = binomial_proportion(k.sum(), m.sum(), conf_level=conf_level)
-    method = "Wilson score interval"
-    if k.size > 1:
-        method += f" (the {k.size} replicates agree exactly, so their spread gives none)"
+    k = np.asarray(hits, dtype=float)
+    m = np.asarray(n, dtype=float)
+    if k.shape != m.shape:
+        k, m = np.broadcast_arrays(k, m)
+    if k.ndim > 2:
+        raise SfuqError(f"probability_interval: hits of shape {k.shape}; expected (R,) or "
+                        "(R, k)")
+    one = k.ndim < 2
+    k2 = k.reshape(-1, 1) if one else k
+    m2 = m.reshape(-1, 1) if one else m
+    r = k2.shape[0]
+    kk, nn = k2.sum(axis=0), m2.sum(axis=0)
+    bp = binomial_proportion(kk, nn, conf_level=conf_level, method=method)
+    p, se = np.asarray(bp["p"], dtype=float), np.asarray(bp["se"], dtype=float)
+    low, high = np.asarray(bp["low"], dtype=float), np.asarray(bp["high"], dtype=float)
+    name = "Wilson score interval" if method == "wilson" else "Clopper-Pearson interval"
+    texts = [name] * p.size
+    if r > 1:
+        texts = [f"{name} (the {r} replicates agree exactly, so their spread gives "
+                 "none)"] * p.size
+        with np.errstate(invalid="ignore", divide="ignore"):
+            pr = k2 / m2
+        for j in range(p.size):
+            s_r, a, b = replicate_interval(pr[:, j], conf_level)
+            if np.isfinite(s_r) and s_r > 0:
+                se[j], low[j], high[j] = s_r, max(0.0, a), min(1.0, b)
+                texts[j] = f"Student-t interval from {r} independent replicates"
     elif not iid:
-        method += " (an iid formula: it only approximates the error of one QMC replicate)"
-    return {"p": p, "se": float(bp["se"]), "low": float(bp["low"]), "high": float(bp["high"]),
-            "method": method}
+        texts = [f"{name} (an iid formula: it only approximates the error of one QMC "
+                 "replicate)"] * p.size
+    if one:
+        return {"p": float(p[0]), "se": float(se[0]), "low": float(low[0]),
+                "high": float(high[0]), "method": texts[0]}
+    return {"p": p, "se": se, "low": low, "high": high, "method": texts}
 
 
 def check_levels(levels) -> tuple[float, ...]:

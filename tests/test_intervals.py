@@ -87,7 +87,7 @@ def test_many_probabilities_at_once_equal_one_at_a_time():
     for j in range(30):
         one = probability_interval(k[:, j], n[:, j])
         for key in ("p", "se", "low", "high"):
-            assert many[key][j] == one[key]
+            assert many[key][j] == pytest.approx(one[key], rel=1e-12, abs=1e-15)
         assert many["method"][j] == one["method"]
 
 

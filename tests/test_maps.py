@@ -258,3 +258,76 @@ def test_map_outputs_cap_clips_before_the_log():
     np.testing.assert_allclose(got.ravel(), np.log10(np.minimum(demand, cap)), rtol=1e-12)
     raw, _, _ = map_outputs(df)
     assert np.isposinf(raw).sum() == np.isinf(demand).sum()
+
+
+# --------------------------------------------------------------------------------------------
+# One formula for the per-cell intervals: the report's map_cells and map_table
+
+
+def test_map_table_of_a_single_replicate_has_wilson_limits():
+    df = pd.DataFrame({
+        "planet_mass": [1.0] * 10 + [2.0] * 4, "surface_pressure": 1.0,
+        "spacefaring": [True] * 3 + [False] * 7 + [True] * 4,
+    })
+    t = map_table(df).set_index("planet_mass")
+    z = 1.959963984540054
+    # P = 1 of 4 samples: Wilson's lower limit n / (n + z^2), never 1
+    assert t.loc[2.0, "probability_low"] == pytest.approx(4 / (4 + z**2), rel=1e-12)
+    assert t.loc[2.0, "probability_high"] == 1.0
+    assert (t["interval"] == "wilson").all()
+    assert t.attrs["se"].startswith("binomial")
+
+
+def _tiny_map(tmp_path):
+    from pathlib import Path
+
+    from sfuq.runner import run_study
+    from sfuq.study import load_study
+
+    root = Path(__file__).resolve().parents[1]
+    study = tmp_path / "s.toml"
+    study.write_text(
+        f'priors = "{root / "priors" / "default.toml"}"\nseed = 7\n[map]\nsampler = "sobol"\n'
+        "samples = 128\nplanet_mass = [1.0, 8.0, 10.0, 12.0]\nsurface_pressure = [1.0]\n"
+        "crossings = false\n")
+    out = tmp_path / "out"
+    manifest = run_study(load_study(study), out, quiet=True)
+    return out, manifest["runs"]["map"]
+
+
+def test_report_and_map_table_give_the_same_intervals(tmp_path):
+    from sfuq.analyses import for_run
+    from sfuq.analyses.base import unprefixed
+    from sfuq.analyses.maps import Map
+    from sfuq.report import build_report
+    from sfuq.results import iter_reductions, load_run
+
+    out, info = _tiny_map(tmp_path)
+    assert info["replicates"] == 8
+    a = [x for x in for_run("map") if x.name == "map"][0]
+    state = a.merge(iter([unprefixed(a.name, r) for r in iter_reductions(out, "map")]), info)
+    merged = Map().map_table(state)
+    direct = map_table(load_run(out, "map", "points"), info=info)
+    cols = ["planet_mass", "surface_pressure", "n", "probability", "probability_se",
+            "probability_low", "probability_high", "interval", "feasible_probability",
+            "feasible_probability_se", "feasible_probability_low",
+            "feasible_probability_high", "n_feasible"]
+    pd.testing.assert_frame_equal(merged[cols], direct[cols], check_exact=True,
+                                  check_dtype=False)
+    assert merged.attrs["se"] == direct.attrs["se"]
+    # the replicates' spread where they differ, the pooled count's Wilson limits where they
+    # agree (P = 0 or 1 here: the grid spans the transition)
+    assert set(merged["interval"]) == {"replicates", "wilson"}
+    assert (merged["probability_high"] > merged["probability_low"]).all()
+    ones = merged[merged["probability"] == 1.0]
+    assert len(ones) and (ones["probability_low"] < 1.0).all()
+    # without the run record the helper takes the samples as one replicate: binomial errors
+    iid = map_table(load_run(out, "map", "points"))
+    p, n = iid["probability"], iid["n"]
+    np.testing.assert_allclose(iid["probability_se"], np.sqrt(p * (1 - p) / n), rtol=1e-12)
+    # the report's table is the same
+    build_report(out, figures=False, n_jobs=1)
+    cells = pd.read_csv(out / "tables" / "map_cells.csv")
+    np.testing.assert_allclose(cells["probability_low"], merged["probability_low"],
+                               rtol=1e-15)
+    assert list(cells["interval"]) == list(merged["interval"])

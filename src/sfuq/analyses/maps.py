@@ -66,6 +66,7 @@ ALPHA = 5.0e-3
 
 _MASS = "planet_mass"
 _PRESSURE = "surface_pressure"
+_REP_KEYS = ("rep.n", "rep.spacefaring", "rep.feasible")
 
 
 def grids(columns, info) -> tuple[np.ndarray, np.ndarray]:
@@ -85,6 +86,52 @@ def cells(columns, masses, pressures) -> np.ndarray:
     return i.astype(np.int64) * pressures.size + j
 
 
+def cell_intervals(hits, n, name: str, conf_level: float = 0.95
+                   ) -> tuple[dict[str, np.ndarray], str]:
+    """Per-cell probabilities with their standard errors and intervals: the one formula of the
+    report's ``map_cells`` table and of :func:`map_table`
+    (:func:`sfuq.stats.intervals.probability_interval`).
+
+    Parameters
+    ----------
+    hits, n : numpy.ndarray, shape (R, cells)
+        Successes and samples per replicate (R = 1: one pooled count) and cell.
+    name : str
+        The probability's column, e.g. ``probability``.
+    conf_level : float
+        Coverage of the intervals.
+
+    Returns
+    -------
+    (dict, str)
+        Columns ``<name>``, ``<name>_se``, ``<name>_low``, ``<name>_high`` [-] and, for
+        ``probability``, ``interval`` (``replicates``: the Student-t interval of the
+        replicates' spread; ``wilson``: the Wilson score interval of the pooled count, used
+        where the replicates agree exactly, as at P = 0 or 1, and for one replicate); and a
+        sentence saying how the standard error and the interval are computed.
+    """
+    hits = np.asarray(hits)
+    r = hits.shape[0]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        res = probability_interval(hits, n, conf_level)
+    cols = {name: res["p"], f"{name}_se": res["se"], f"{name}_low": res["low"],
+            f"{name}_high": res["high"]}
+    if name == "probability":
+        cols["interval"] = np.where([m.startswith("Student-t") for m in res["method"]],
+                                    "replicates", "wilson")
+    cl = f"{100 * conf_level:g}%"
+    if r > 1:
+        text = (f"standard deviation of the {r} independent replicates' probabilities / "
+                f"sqrt({r}) (randomized QMC), with the {cl} Student-t interval of their spread "
+                "(`interval` = replicates); where the replicates agree exactly, as they do at "
+                "P = 0 or 1, their spread would claim certainty, so the binomial error and the "
+                f"{cl} Wilson score interval of the pooled count are given instead "
+                "(`interval` = wilson)")
+    else:
+        text = f"binomial sqrt(p(1-p)/n), with the {cl} Wilson score interval"
+    return cols, text
+
+
 class Map(Analysis):
     """Per-cell probabilities and medians of the map run."""
 
@@ -95,7 +142,7 @@ class Map(Analysis):
     seed_index = 3
     cost_rank = 3
     tables = ("points", "ceilings")
-    version = 2
+    version = 3
     columns = {"points": ("sample", "planet_mass", "surface_pressure", "spacefaring", "feasible",
                           "launch_mass", "engines"),
                "ceilings": ("sample", "surface_pressure", "ceiling", "floor")}
@@ -133,7 +180,9 @@ class Map(Analysis):
             rc = replicate_of(columns["sample"], info) * n_cells + c
             extra = {"rep.n": np.bincount(rc, minlength=reps * n_cells).astype(np.int64),
                      "rep.spacefaring": np.bincount(rc[sf], minlength=reps * n_cells
-                                                    ).astype(np.int64)}
+                                                    ).astype(np.int64),
+                     "rep.feasible": np.bincount(rc[feas], minlength=reps * n_cells
+                                                 ).astype(np.int64)}
         out = {
             **extra,
             "planet_mass": masses, "surface_pressure": pressures,
@@ -179,11 +228,11 @@ class Map(Analysis):
                 state["hist"], state["engines"] = HistogramSum(), PairSum()
                 state["hist"].add(hist)
                 state["engines"].add(*eng)
-                for k in ("rep.n", "rep.spacefaring"):
+                for k in _REP_KEYS:
                     if k in p:
                         state[k] = np.asarray(p[k])
                 continue
-            for k in ("rep.n", "rep.spacefaring"):
+            for k in _REP_KEYS:
                 if k in p:
                     state[k] = state[k] + p[k]
             for k in ("planet_mass", "surface_pressure"):
@@ -202,37 +251,41 @@ class Map(Analysis):
             state["crossings"] = crossings.state()
         return state
 
-    def map_table(self, state) -> pd.DataFrame:
-        """The table of :func:`map_table` from the merged state."""
+    def map_table(self, state, conf_level: float = 0.95, iid: bool = True) -> pd.DataFrame:
+        """The table of :func:`map_table` from the merged state (the same columns, from the
+        same counts by the same formula, :func:`cell_intervals`)."""
 
         m, p = state["planet_mass"], state["surface_pressure"]
         n_cells = m.size * p.size
         mi, pj = np.divmod(np.arange(n_cells), p.size)
         n = state["n"]
-        with np.errstate(invalid="ignore", divide="ignore"):
-            prob = state["spacefaring"] / n
-            fprob = state["feasible"] / n
         med_lm = state["hist"].quantile([0.5])[:, 0] / TONNE
         g, v, k = state["engines"]
         dense = np.zeros((n_cells, int(v.max()) + 1 if v.size else 1), dtype=np.int64)
         np.add.at(dense, (g, v), k)
         med_eng = int_histogram_quantile(dense, [0.5])[:, 0]
-        t = pd.DataFrame({
-            "planet_mass": m[mi], "surface_pressure": p[pj], "n": n,
-            "probability": prob, "probability_se": np.sqrt(prob * (1.0 - prob) / n),
-            "feasible_probability": fprob, "n_feasible": state["feasible"],
-            "median_launch_mass_t": med_lm, "median_engines": med_eng,
-        })
-        if "rep.n" in state:  # randomized QMC: the standard error from the replicates
+        if "rep.n" in state:  # randomized QMC: the error bars from the replicates
             r = state["rep.n"].size // n_cells
             rn = state["rep.n"].reshape(r, n_cells)
-            with np.errstate(invalid="ignore", divide="ignore"):
-                pr = state["rep.spacefaring"].reshape(r, n_cells) / rn
-            t["probability_se"] = pr.std(axis=0, ddof=1) / np.sqrt(r)
-            t.attrs["se"] = (f"standard deviation of the {r} independent replicates' "
-                             f"probabilities / sqrt({r}) (randomized QMC)")
+            hits = state["rep.spacefaring"].reshape(r, n_cells)
+            feas = (state["rep.feasible"].reshape(r, n_cells) if "rep.feasible" in state
+                    else state["feasible"].reshape(1, n_cells))
+            feas_n = rn if "rep.feasible" in state else n.reshape(1, n_cells)
         else:
-            t.attrs["se"] = "binomial sqrt(p(1-p)/n)"
+            rn, hits = n.reshape(1, n_cells), state["spacefaring"].reshape(1, n_cells)
+            feas, feas_n = state["feasible"].reshape(1, n_cells), rn
+        sf, text = cell_intervals(hits, rn, "probability", conf_level)
+        fe, _ = cell_intervals(feas, feas_n, "feasible_probability", conf_level)
+        t = pd.DataFrame({
+            "planet_mass": m[mi], "surface_pressure": p[pj], "n": n, **sf, **fe,
+            "n_feasible": state["feasible"], "median_launch_mass_t": med_lm,
+            "median_engines": med_eng,
+        })
+        if not iid and hits.shape[0] == 1:
+            text += (", an iid formula that only approximates the error of this run's QMC "
+                     "sample (one replicate)")
+        t.attrs["se"] = text
+        t.attrs["conf_level"] = conf_level
         t = t[t["n"] > 0]
         attrs = dict(t.attrs)
         t = t.sort_values(["surface_pressure", "planet_mass"]).reset_index(drop=True)
@@ -242,7 +295,7 @@ class Map(Analysis):
     def section(self, rep, state, ctx: ReportContext) -> None:
 
         rep.heading("Probability-of-spacefaring maps (run `map`)")
-        t = self.map_table(state)
+        t = self.map_table(state, ctx.opts.get("conf_level", 0.95), ctx.info.get("iid", True))
         n_masses = t["planet_mass"].nunique()
         # no boundary in mass can be interpolated on one planet mass
         grid_b = envelope_boundaries(t if n_masses >= 2 else t.iloc[:0])
@@ -259,13 +312,11 @@ class Map(Analysis):
             if exact_b is not None else
             "This map run stores no crossing masses (`crossings = false`): the contours are "
             "interpolated between grid cells.")
-        se_txt = t.attrs.get("se", "binomial sqrt(p(1-p)/n)")
-        if se_txt.startswith("binomial") and not ctx.info.get("iid", True):
-            se_txt += (", an iid formula that only approximates the error of this run's "
-                       "QMC sample (one replicate)")
+        se_txt = t.attrs["se"]
         rep.para(
             "Per grid cell: the share of samples that are spacefaring (feasible vehicle, "
-            f"Ra >= 1e6 and Rm >= 50) with its standard error: {se_txt}. "
+            f"Ra >= 1e6 and Rm >= 50) and the share with a feasible vehicle, each with its "
+            f"standard error and limits (`_low`, `_high`): {se_txt}. "
             f"{contours} Grid-interpolated boundaries (a cross-check): per pressure, the "
             "planet mass where the cell probability first falls through 0.95, 0.5 and 0.05 "
             "going up in mass, linear in probability against log mass (inf = still above the "
@@ -288,7 +339,9 @@ class Map(Analysis):
                       f"limits ({exact_b.attrs.get('interval', '')}; the contours of the map).",
                       shown=False)
         rep.table("map_cells", t, "Per-cell statistics (planet mass [Earth masses], pressure "
-                  "[bar], probabilities [-], median launch mass [t], median engines [-]).",
+                  "[bar], probabilities with standard errors and "
+                  f"{100 * ctx.opts.get('conf_level', 0.95):g}% limits [-], median launch mass "
+                  "[t], median engines [-]).",
                   shown=None if len(t) <= 60 else False)
         single = len(t) == 1
         if single:
@@ -483,7 +536,8 @@ def require_columns(df: pd.DataFrame, cols, what: str) -> None:
         raise SfuqError(f"{what}: column(s) {missing} missing (has {list(df.columns)})")
 
 
-def map_table(points: pd.DataFrame, *, column: str = "spacefaring") -> pd.DataFrame:
+def map_table(points: pd.DataFrame, *, column: str = "spacefaring", info=None,
+              conf_level: float = 0.95) -> pd.DataFrame:
     """Per-cell statistics of the map run.
 
     Parameters
@@ -491,42 +545,70 @@ def map_table(points: pd.DataFrame, *, column: str = "spacefaring") -> pd.DataFr
     points : pandas.DataFrame
         The "map" run's points table: ``planet_mass`` [Earth masses], ``surface_pressure``
         [bar], ``spacefaring`` (bool) and, if present, ``feasible`` (bool), ``launch_mass`` [kg]
-        and ``engines`` [-].
+        and ``engines`` [-]; with ``info``, ``sample`` too.
     column : str
         Boolean column whose probability is mapped.
+    info : dict, optional
+        The run's record in the manifest (``samples``, ``replicates``). With R > 1 independent
+        replicates (the ``sobol`` and ``lhs`` samplers' default) the error bars come from
+        their spread, as in the report; without it the samples are taken as one replicate.
+    conf_level : float
+        Coverage of the intervals.
 
     Returns
     -------
     pandas.DataFrame
         One row per (planet_mass, surface_pressure), sorted by pressure then mass: ``n``,
-        ``probability`` = k / n [-], ``probability_se`` = sqrt(p (1 - p) / n) [-], and when the
-        columns exist ``feasible_probability`` [-], ``n_feasible``, ``median_launch_mass_t``
-        [t] and ``median_engines`` [-]. The medians are over the feasible samples of the cell
-        only (NaN if none is feasible), so they describe the vehicles that can be built.
+        ``probability`` = k / n [-] with ``probability_se``, ``probability_low`` and
+        ``probability_high`` [-] and ``interval`` (:func:`cell_intervals`: the same formula
+        and the same numbers as the report's ``map_cells`` table), and when the columns exist
+        ``feasible_probability`` with its ``_se``, ``_low``, ``_high`` [-], ``n_feasible``,
+        ``median_launch_mass_t`` [t] and ``median_engines`` [-]. The medians are over the
+        feasible samples of the cell only (NaN if none is feasible), so they describe the
+        vehicles that can be built. ``attrs["se"]`` says how the errors are computed.
     """
     require_columns(points, [_MASS, _PRESSURE, column], "map points table")
+    reps = int((info or {}).get("replicates") or 1)
+    if reps > 1:
+        require_columns(points, ["sample"], "map points table (with replicates)")
     df = points.copy()
     df["_hit"] = df[column].astype(bool)
     keys = [_PRESSURE, _MASS]
     g = df.groupby(keys, sort=True)
-    out = g["_hit"].agg(n="size", k="sum").reset_index()
-    p = out["k"] / out["n"]
-    out["probability"] = p
-    out["probability_se"] = np.sqrt(p * (1.0 - p) / out["n"])
-    out = out.drop(columns="k")
+    out = g.size().rename("n").reset_index()
+    n_cells = len(out)
+    cell = g.ngroup().to_numpy(dtype=np.int64)
+    rep = (replicate_of(df["sample"], info) if reps > 1
+           else np.zeros(len(df), dtype=np.int64))
+    idx = rep * n_cells + cell
+
+    def counts(mask=None):
+        sel = idx if mask is None else idx[np.asarray(mask, dtype=bool)]
+        return np.bincount(sel, minlength=reps * n_cells).reshape(reps, n_cells)
+
+    n_rep = counts()
+    cols, text = cell_intervals(counts(df["_hit"]), n_rep, "probability", conf_level)
+    for c, v in cols.items():
+        out[c] = v
+    attrs = {"se": text, "conf_level": conf_level}
     if "feasible" in df.columns:
         df["_feasible"] = df["feasible"].astype(bool)
         feas = df[df["_feasible"]]
-        f = df.groupby(keys, sort=True)["_feasible"].agg(["mean", "sum"]).reset_index()
-        out["feasible_probability"] = f["mean"].to_numpy()
-        out["n_feasible"] = f["sum"].astype(int).to_numpy()
+        cols, _ = cell_intervals(counts(df["_feasible"]), n_rep, "feasible_probability",
+                                 conf_level)
+        for c, v in cols.items():
+            out[c] = v
+        out["n_feasible"] = df.groupby(keys, sort=True)["_feasible"].sum().astype(int
+                                                                                   ).to_numpy()
         for src, dst, scale in (("launch_mass", "median_launch_mass_t", 1.0 / TONNE),
                                 ("engines", "median_engines", 1.0)):
             if src in df.columns:
                 # (float: a nullable count's median would be a nullable float)
                 med = feas.groupby(keys, sort=True)[src].median().astype(float) * scale
                 out = out.merge(med.rename(dst).reset_index(), on=keys, how="left")
-    return out[[_MASS, _PRESSURE] + [c for c in out.columns if c not in (_MASS, _PRESSURE)]]
+    out = out[[_MASS, _PRESSURE] + [c for c in out.columns if c not in (_MASS, _PRESSURE)]]
+    out.attrs.update(attrs)
+    return out
 
 
 def to_grid(table: pd.DataFrame, value: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

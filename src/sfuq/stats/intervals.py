@@ -382,7 +382,9 @@ def probability_interval(hits, n, conf_level: float = 0.95, *, iid: bool = True,
     because the replicates differ. Otherwise - one replicate, or replicates that agree exactly,
     as they do at P = 0 or 1, where their spread would claim certainty - the binomial standard
     error and interval of the pooled count, whose width is positive for any n >= 1 (at k = n,
-    Wilson's lower limit is n / (n + z^2)).
+    Wilson's lower limit is n / (n + z^2)). The (R, k) form reduces along the first axis for
+    all k columns at once, so its replicate statistics can differ from the (R,) form's in the
+    last bit.
     """
     k = np.asarray(hits, dtype=float)
     m = np.asarray(n, dtype=float)
@@ -406,11 +408,21 @@ def probability_interval(hits, n, conf_level: float = 0.95, *, iid: bool = True,
                  "none)"] * p.size
         with np.errstate(invalid="ignore", divide="ignore"):
             pr = k2 / m2
-        for j in range(p.size):
-            s_r, a, b = replicate_interval(pr[:, j], conf_level)
-            if np.isfinite(s_r) and s_r > 0:
-                se[j], low[j], high[j] = s_r, max(0.0, a), min(1.0, b)
-                texts[j] = f"Student-t interval from {r} independent replicates"
+        if one:
+            s_r, a, b = replicate_interval(pr[:, 0], conf_level)
+            s_r, a, b = np.array([s_r]), np.array([a]), np.array([b])
+        else:  # the same formula, reduced along the replicates' axis for every column at once
+            with np.errstate(invalid="ignore"):
+                s_r = pr.std(axis=0, ddof=1) / np.sqrt(r)
+                half = float(student_t.ppf(0.5 + conf_level / 2.0, r - 1)) * s_r
+                mean = pr.mean(axis=0)
+            a, b = mean - half, mean + half
+        spread = np.isfinite(s_r) & (s_r > 0)
+        se[spread] = s_r[spread]
+        low[spread] = np.maximum(0.0, a[spread])
+        high[spread] = np.minimum(1.0, b[spread])
+        for j in np.flatnonzero(spread):
+            texts[j] = f"Student-t interval from {r} independent replicates"
     elif not iid:
         texts = [f"{name} (an iid formula: it only approximates the error of one QMC "
                  "replicate)"] * p.size

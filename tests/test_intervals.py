@@ -107,3 +107,26 @@ def test_never_zero_width(method):
 def test_no_sample_gives_nan():
     r = probability_interval(0, 0)
     assert math.isnan(r["p"]) and math.isnan(r["low"]) and math.isnan(r["high"])
+
+
+def test_p_below_of_replicates_that_agree_is_not_certain():
+    import pandas as pd
+
+    from sfuq.analyses.spread import ceiling_spread
+
+    # 4 replicates of 8 ceilings, all below 10 Earth masses and none below 5: P(ceiling < 10)
+    # is 1 and P(ceiling < 5) is 0 in every replicate, so their spread is 0
+    rng = np.random.default_rng(3)
+    c = rng.uniform(6.0, 9.5, 32)
+    df = pd.DataFrame({"surface_pressure": 1.0, "ceiling": c, "replicate": np.repeat(range(4), 8),
+                       "sample": np.arange(32)})
+    r = ceiling_spread(df, thresholds=(5.0, 10.0, 8.0), n_boot=50, rng=1).iloc[0]
+    assert r["p_below_10"] == 1.0 and r["p_below_10_high"] == 1.0
+    assert r["p_below_10_low"] == pytest.approx(32 / (32 + Z95**2), rel=1e-12)
+    assert r["p_below_5"] == 0.0 and r["p_below_5_low"] == 0.0
+    assert r["p_below_5_high"] == pytest.approx(Z95**2 / (32 + Z95**2), rel=1e-12)
+    # where they differ, their Student-t interval, as before
+    k = [np.count_nonzero(c[8 * i:8 * i + 8] < 8.0) for i in range(4)]
+    se, lo, hi = replicate_interval(np.array(k) / 8)
+    assert r["p_below_8_se"] == pytest.approx(se, rel=1e-12)
+    assert r["p_below_8_low"] == pytest.approx(max(0.0, lo), rel=1e-12)

@@ -55,6 +55,7 @@ from ..stats.intervals import (
     check_values,
     order_statistic_interval,
     order_statistic_limits,
+    probability_interval,
     replicate_interval,
     sorted_quantile,
 )
@@ -414,10 +415,10 @@ def _replicate_errors(s: pd.DataFrame, state: dict, conf_level: float) -> None:
             s.loc[i, f"{name}_low"], s.loc[i, f"{name}_high"] = (
                 (a + shift, b + shift) if np.isfinite(se) else (np.nan, np.inf))
         for j, t in enumerate(s.attrs["thresholds"]):
-            se, a, b = replicate_interval(below[:, i, j] / n[:, i], conf_level)
+            pi = probability_interval(below[:, i, j], n[:, i], conf_level)
             name = threshold_column(t)
-            s.loc[i, f"{name}_se"] = se
-            s.loc[i, f"{name}_low"], s.loc[i, f"{name}_high"] = max(0.0, a), min(1.0, b)
+            s.loc[i, f"{name}_se"] = pi["se"]
+            s.loc[i, f"{name}_low"], s.loc[i, f"{name}_high"] = pi["low"], pi["high"]
     s.attrs["replicates"] = r_count
     s.attrs["interval"] = (f"randomized QMC: Student-t intervals from the spread of the "
                            f"estimates across {r_count} independent replicates, on the "
@@ -588,9 +589,10 @@ def _spread_row(p, g: pd.DataFrame, x: np.ndarray, est, lo, hi, *, probs, thresh
         bp = binomial_proportion(np.count_nonzero(x < t), n, conf_level=conf_level)
         name = threshold_column(t)
         row[name] = float(bp["p"])
-        if reps:
-            se, a, b = replicate_interval([np.mean(r < t) for r in reps], conf_level)
-            bp = {"p": bp["p"], "se": se, "low": max(0.0, a), "high": min(1.0, b)}
+        if reps:  # the replicates' spread, or the pooled count where they agree
+            pi = probability_interval([np.count_nonzero(r < t) for r in reps],
+                                      [r.size for r in reps], conf_level)
+            bp = {"p": bp["p"], "se": pi["se"], "low": pi["low"], "high": pi["high"]}
         row[f"{name}_se"] = float(bp["se"])
         row[f"{name}_low"] = float(bp["low"])
         row[f"{name}_high"] = float(bp["high"])

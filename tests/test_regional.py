@@ -287,6 +287,9 @@ def test_report_tables_equal_a_direct_computation(reported):
         g = t[t["surface_pressure"] == p].sort_values("sample")
         reach = g["ceiling"].to_numpy() > target
         v = g[name].to_numpy()
+        if min(reach.sum(), (~reach).sum()) < rg.MIN_SIDE:  # a thin split: skipped
+            assert math.isnan(row["ks"]) and row["status"].startswith("skipped")
+            continue
         ref = stats.ks_2samp(v[reach], v[~reach])
         assert row["ks"] == pytest.approx(ref.statistic, rel=1e-15)
         assert row["p_value"] == pytest.approx(ref.pvalue, rel=1e-12)
@@ -300,9 +303,18 @@ def test_report_tables_equal_a_direct_computation(reported):
     y = np.minimum(g["ceiling"].to_numpy(), clip)
     ref = pawn.analyze({"num_vars": len(names), "names": names}, g[names].to_numpy(), y, S=5)
     mi = pd.read_csv(base / "a" / "tables" / "moment_independent.csv")
+    assert mi["parameter"].iloc[-1] == rg.DUMMY  # the null baseline, last
+    dummy, mi = mi.iloc[-1], mi.iloc[:-1]
     np.testing.assert_allclose(mi["pawn_median"], ref["median"], rtol=1e-12)
     assert mi["delta"].between(-0.5, 1.5).all() and "ST" not in mi  # no Sobol' run
     assert set(mi["rank_delta"]) <= set(range(1, len(names) + 1))
+    assert math.isnan(dummy["rank_delta"]) and dummy["delta"] > 0
+    # 256 samples hold no independent blocks of 128: SALib's half-width, with its caveat
+    np.testing.assert_allclose(mi["delta_low"], mi["delta"] - mi["delta_conf"], rtol=1e-12)
+    above = mi["delta_low"] > dummy["delta_high"]
+    assert list(mi["above_null"]) == list(above)
+    md = (base / "a" / "report.md").read_text()
+    assert "1.6 to 2.9 times wider" in md and "Null baseline" in md
 
 
 def test_report_numbers_do_not_depend_on_the_workers(reported):
@@ -342,3 +354,122 @@ def test_histogram_grids_cover_every_prior_of_a_wide_file():
         if math.isfinite(high):
             assert hi == high
         assert ((x[:, j] >= lo) & (x[:, j] <= hi)).all(), name
+
+
+# --- caveats with numbers ----------------------------------------------------------------------
+
+
+def test_a_split_with_ten_samples_on_one_side_is_skipped():
+    # at 10 bar the ceiling is 10 + 10 x1: of 2000 samples, exactly 10 exceed the target
+    x, c = synthetic(2000, seed=4)
+    target = float(np.sort(c[:, 1])[-11])
+    ks, req, curves = rg.filtering(merged(x, c, 2000), (target, 12.0))
+    thin = ks[(ks["surface_pressure"] == 10.0) & (ks["target"] == target)]
+    assert (thin["n_reach"] == 10).all() and thin["ks"].isna().all()
+    assert thin["p_value"].isna().all() and thin["ks_upper"].isna().all()
+    assert thin["status"].str.startswith("skipped: 10 sample(s) reach the target").all()
+    assert thin["status"].str.contains(f"fewer than {rg.MIN_SIDE} on one side").all()
+    r = req[(req["surface_pressure"] == 10.0) & (req["target"] == target)]
+    assert r[["q05", "q50", "q95"]].isna().all().all()  # quantiles of 10 samples: not given
+    assert (r["p_reach"] == 10 / 2000).all() and (r["p_reach_low"] > 0).all()
+    # the wide split beside it is computed as before
+    wide = ks[(ks["surface_pressure"] == 10.0) & (ks["target"] == 12.0)]
+    assert wide["ks"].notna().all() and (wide["status"] == "").all()
+    assert [cv["skipped"] for cv in curves if cv["target"] == target
+            and cv["pressure"] == 10.0] == [True] * 3
+    assert rg.MIN_SIDE == 50
+    lines = rg.summary_lines({"regional": {"ks": ks, "requirements": req, "reference": 10.0,
+                                           "targets": (target, 12.0)}})
+    assert any("skipped at 10 bar" in ln and "fewer than 50 samples" in ln for ln in lines)
+    assert not any(f"{target:g} Earth masses (P =" in ln for ln in lines)
+
+
+def _serial(fn, tasks):
+    return [fn(t) for t in tasks]
+
+
+NAMES2 = ["structural_fraction", "isp_upper"]
+
+
+@pytest.fixture(scope="module")
+def delta_of_x1():
+    """y = x1 + small noise, x2 without effect: 5 blocks of 512 independent draws."""
+    rng = np.random.default_rng(1)
+    n = 2560
+    x = rng.random((n, 2))
+    y = x[:, 0] + 0.05 * rng.normal(size=n)
+    head, deltas, null = rg.delta_and_pawn(
+        NAMES2, x, y, 512, 512, 5, 5, 0.95, np.random.default_rng(3), _serial, replicates=1,
+        samples=n, first=[("pawn", NAMES2, x[:512], y[:512], 5)])
+    return x, y, head, deltas, null
+
+
+def test_the_dummy_adds_a_null_row_and_changes_no_other_delta(delta_of_x1):
+    x, y, head, deltas, null = delta_of_x1
+    # the parameters' seeds are the first draw of the generator, as without the dummy
+    seeds = np.random.default_rng(3).integers(1, 2**31 - 1, size=2)
+    for i, name in enumerate(NAMES2):
+        alone = rg._salib_task(("delta", [name], x[:512, [i]], y[:512], (5, 0.95,
+                                                                         int(seeds[i]))))
+        assert deltas[i] == alone
+    mi = rg._moment_table(NAMES2, deltas, head[0], None, 1.0, null, 0.95)
+    assert list(mi["parameter"]) == [*NAMES2, rg.DUMMY]
+    assert list(mi["rank_delta"][:2]) == [1.0, 2.0] and mi["rank_delta"].isna().iloc[2]
+    np.testing.assert_array_equal(mi["delta"][:2], [d["delta"] for d in deltas])
+    # y = x1: x1 lies above the null baseline, x2 (no effect) does not, and the dummy's delta
+    # is where x2's is, within the two intervals (both measure the estimator's bias alone)
+    assert mi["above_null"].tolist()[:2] == [True, False]
+    dum, x2 = mi.iloc[2], mi.iloc[1]
+    assert dum["delta_low"] < x2["delta"] < dum["delta_high"]
+    assert x2["delta_low"] < dum["delta"] < x2["delta_high"]
+    assert 0.0 < dum["delta"] < 0.15 and mi.iloc[0]["delta"] > 0.5
+    assert "5 blocks" in mi.attrs["delta_interval"]
+    lines = rg.summary_lines({"moment_independent": mi})
+    assert "delta: structural_fraction (only 1 above the null baseline)" in lines[0]
+    assert rg.DUMMY not in lines[0]
+
+
+def test_delta_limits_come_from_the_spread_of_the_blocks(delta_of_x1):
+    _, _, _, deltas, null = delta_of_x1
+    main = np.array([d["delta"] for d in deltas] + [null["delta"]["delta"]])
+    e = np.vstack([main, null["blocks"]])
+    assert e.shape == (5, 3)
+    half = stats.t.ppf(0.975, 4) * e.std(axis=0, ddof=1)
+    low, high, sd = rg.delta_limits(main, np.zeros(3), null["blocks"])
+    np.testing.assert_allclose(low, main - half, rtol=1e-14)
+    np.testing.assert_allclose(high, main + half, rtol=1e-14)
+    # without blocks: SALib's half-width, and the table says it is too narrow
+    conf = np.array([d["delta_conf"] for d in deltas] + [null["delta"]["delta_conf"]])
+    low, high, sd = rg.delta_limits(main, conf, None)
+    np.testing.assert_array_equal(low, main - conf)
+    assert np.isnan(sd).all()
+    mi = rg._moment_table(NAMES2, deltas, {"median": [0, 0], "minimum": [0, 0],
+                                           "maximum": [0, 0]}, None, 1.0,
+                          dict(null, blocks=np.zeros((0, 3))), 0.95)
+    assert "1.6 to 2.9 times wider" in mi.attrs["delta_interval"]
+
+
+def test_delta_blocks_are_independent_replicates_or_consecutive_blocks():
+    starts, text = rg.delta_blocks(2048, 32768, 8, 32768)
+    assert starts == [0, 4096, 8192, 12288, 16384] and "independent replicates" in text
+    starts, text = rg.delta_blocks(2048, 32768, 1, 32768)
+    assert starts == [0, 2048, 4096, 6144, 8192] and "independent draws" in text
+    starts, text = rg.delta_blocks(2048, 16384, 4, 16384)  # too few replicates
+    assert starts == [0, 2048, 4096, 6144, 8192] and "not strictly independent" in text
+    assert rg.delta_blocks(128, 256, 8, 256) == ([0], "")
+
+
+def test_filtering_under_correlated_priors_says_dependence_confounds_it():
+    manifest = {"priors": {"resolved": {"correlation": {
+        "method": "spearman", "pairs": [["isp_upper", "isp_lower", 0.3],
+                                        ["drag_coefficient", "thrust_to_weight", 0.0]]}}}}
+    assert rg.correlated_pairs(manifest) == [("isp_upper", "isp_lower", 0.3)]
+    text = rg._dependence_text(manifest)
+    assert "isp_upper ~ isp_lower (0.3)" in text and "confounds" in text
+    assert "drag_coefficient" not in text
+    assert rg._dependence_text({"priors": {"resolved": {}}}) == ""
+    x, c = synthetic(500)
+    ks, req, _ = rg.filtering(merged(x, c, 500), TARGETS)
+    reg = {"ks": ks, "requirements": req, "reference": 1.0, "targets": TARGETS}
+    assert "confounds" in rg.summary_lines({"regional": dict(reg, correlated=True)})[0]
+    assert "confounds" not in rg.summary_lines({"regional": reg})[0]

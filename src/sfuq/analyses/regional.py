@@ -55,6 +55,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
+from scipy.stats import t as student_t
 
 from ..errors import InputFileError, SfuqError
 from ..figstyle import margins
@@ -81,6 +82,26 @@ DELTA_SAMPLES = 2048
 
 RSA_BINS = 10
 """Bins of the ceiling in SALib's output-space RSA (deciles)."""
+
+MIN_SIDE = 50
+"""Fewest samples on either side of a target (reaching it and not) for its KS distance and
+the quantiles of the samples that reach it: with fewer, the target is skipped and the tables
+say why (a split of one sample against thirty thousand gives a KS distance near 1 that
+means nothing)."""
+
+DUMMY = "dummy"
+"""Name of the null-baseline row of the moment-independent table: an independent U(0, 1)
+column the ceiling does not depend on."""
+
+DELTA_BLOCKS = 5
+"""Independent blocks of ``delta_samples`` samples (the first one is the reported estimate)
+whose spread gives delta's interval, where the run holds that many."""
+
+DELTA_CONF_CAVEAT = (
+    "SALib's bootstrap half-width (`delta_conf`) understates the spread of delta between "
+    "independent samples: measured on the shipped studies' ceiling, the seed-to-seed spread is "
+    "1.6 to 2.9 times wider")
+"""The measured caveat on SALib's delta confidence width."""
 
 _PROBS = (0.05, 0.5, 0.95)
 
@@ -327,7 +348,11 @@ class Regional(Analysis):
             "statistic instead, which does not fit a split at a target: it is given below). "
             f"Computed from {how}. A censored ceiling (above the search bound) reaches every "
             "target below the bound. The p-values are those of independent samples; for a "
-            "quasi-Monte Carlo sample (sobol, lhs) they are indicative only."
+            "quasi-Monte Carlo sample (sobol, lhs) they are indicative only. A target with "
+            f"fewer than {MIN_SIDE} samples on either side is skipped (no distance, no "
+            "quantiles of the samples that reach it; `status` says so): a distance between a "
+            "handful of samples and all the others is near 1 whatever the parameter."
+            + _skipped_text(ks, ref) + _dependence_text(ctx.manifest)
         )
         rep.table("regional_ks", ks, "Kolmogorov-Smirnov distance between the parameter's "
                   "distributions in the samples whose ceiling exceeds the target [Earth masses] "
@@ -345,7 +370,8 @@ class Regional(Analysis):
                        f"Distribution of each parameter in the samples whose ceiling exceeds "
                        f"{fmt(target)} Earth masses and in the others, at {fmt(ref)} bar.")
         ctx.summary["regional"] = {"ks": ks, "requirements": reqs, "reference": ref,
-                                   "targets": targets}
+                                   "targets": targets,
+                                   "correlated": bool(correlated_pairs(ctx.manifest))}
 
         # SALib's output-space RSA and the moment-independent indices, at the reference pressure
         clip = ceiling_clip(ctx.analyses, ctx.manifest)
@@ -354,14 +380,13 @@ class Regional(Analysis):
         x = state["x"]
         n_delta = min(_option(ctx.analyses, "delta_samples"), y.size)
         n_pawn = min(_option(ctx.analyses, "pawn_samples"), y.size)
-        seeds = ctx.rng.integers(1, 2**31 - 1, size=len(names))
         tasks = [("rsa", names, x[:SUBSAMPLE], y[:SUBSAMPLE], RSA_BINS),
                  ("pawn", names, x[:n_pawn], y[:n_pawn], _option(ctx.analyses, "pawn_slides"))]
-        tasks += [("delta", [n], x[:n_delta, [i]], y[:n_delta],
-                   (_option(ctx.analyses, "delta_resamples"), ctx.opts["conf_level"],
-                    int(seeds[i]))) for i, n in enumerate(names)]
-        results = ctx.parallel(_salib_task, tasks)
-        rsa, pawn, deltas = results[0], results[1], results[2:]
+        (rsa, pawn), deltas, null = delta_and_pawn(
+            names, x, y, n_delta, n_pawn, _option(ctx.analyses, "delta_resamples"),
+            _option(ctx.analyses, "pawn_slides"), ctx.opts["conf_level"], ctx.rng,
+            ctx.parallel, replicates=int(ctx.info.get("replicates") or 1),
+            samples=int(ctx.info.get("samples") or y.size), first=tasks)
         rep.para(
             f"SALib's regional sensitivity analysis in output space, at {fmt(ref)} bar: the "
             f"ceiling is cut into {RSA_BINS} bins at its quantiles (censored ceilings at "
@@ -371,7 +396,9 @@ class Regional(Analysis):
         )
         rep.table("regional_rsa_salib", rsa, "SALib rsa (target Y): Cramer-von Mises statistic "
                   "per ceiling quantile bin and parameter.")
-        mi = _moment_table(names, deltas, pawn, ctx.of("sobol").get("sobol"), ref)
+        mi = _moment_table(names, deltas, pawn, ctx.of("sobol").get("sobol"), ref, null,
+                           ctx.opts["conf_level"])
+        n_above = int(mi["above_null"].eq(True).sum())
         rep.para(
             f"Moment-independent indices of the ceiling at {fmt(ref)} bar beside its Sobol' "
             "indices: Borgonovo's delta (SALib's given-data estimator, `delta_raw`, with its "
@@ -382,9 +409,18 @@ class Regional(Analysis):
             "the Sobol' analysis. Ranks: 1 = most influential."
             + ("" if "ST" in mi else " The study has no Sobol' index of the ceiling at this "
                "pressure to compare with.")
+            + f" Null baseline: the row `{DUMMY}` is an independent U(0, 1) column the ceiling "
+            "does not depend on, analysed like the parameters (its own seed; the other rows "
+            "are computed exactly as without it). A parameter with no effect scores about as "
+            "much, because the estimators are biased upwards on a finite sample; "
+            f"`above_null` marks the indices whose lower limit lies above the dummy's upper "
+            f"limit ({n_above} of {len(names)}). {mi.attrs['delta_interval']}"
         )
         rep.table("moment_independent", mi, "Delta and PAWN indices of the ceiling, with the "
-                  "total-order Sobol' index where the study has it, and the three rankings.")
+                  "total-order Sobol' index where the study has it, and the three rankings "
+                  f"(of the parameters); delta's limits `delta_low`, `delta_high` "
+                  f"({mi.attrs['delta_interval_short']}); the null baseline row `{DUMMY}` and "
+                  "`above_null` (delta above it).")
         rep.figure("moment_independent", plot_moment_independent, (mi, ref),
                    "Delta, PAWN (median) and Sobol' S_T of the ceiling per parameter.")
         ctx.summary["moment_independent"] = mi
@@ -522,6 +558,13 @@ def filtering(state: dict[str, Any], targets, conf_level: float = 0.95):
                     fb = np.cumsum(hb)[:-1] / max(nb, 1)
                 status = ("all samples reach the target" if n_reach == n else
                           "no sample reaches the target" if n_reach == 0 else "")
+                thin = not status and min(n_reach, n - n_reach) < MIN_SIDE
+                if thin:  # skipped: too few samples on one side for a distance to mean much
+                    status = (f"skipped: {n_reach} sample(s) reach the target and "
+                              f"{n - n_reach} do not, fewer than {MIN_SIDE} on one side")
+                    d = d_hi = pv = math.nan
+                    if n_reach < MIN_SIDE:
+                        q = np.full(3, np.nan)
                 ks_rows.append({**row, "n_reach": n_reach, "n_miss": n - n_reach, "ks": d,
                                 "ks_upper": d_hi, "p_value": pv, "status": status})
                 req_rows.append({**row, "unit": PARAMETERS[name].unit, "n": n,
@@ -533,7 +576,8 @@ def filtering(state: dict[str, Any], targets, conf_level: float = 0.95):
                                  "q05_all": q_all[0], "q50_all": q_all[1], "q95_all": q_all[2]})
                 curves.append({"pressure": float(p), "target": float(target), "parameter": name,
                                "unit": PARAMETERS[name].unit, "grid": grid, "reach": fa,
-                               "miss": fb, "ks": d, "n_reach": n_reach, "n_miss": n - n_reach})
+                               "miss": fb, "ks": d, "n_reach": n_reach, "n_miss": n - n_reach,
+                               "skipped": thin})
     return pd.DataFrame(ks_rows), pd.DataFrame(req_rows), curves
 
 
@@ -602,7 +646,144 @@ def _salib_task(task):
         np.random.set_state(state)  # noqa: NPY002
 
 
-def _moment_table(names, deltas, pawn, sobol: pd.DataFrame | None, ref: float) -> pd.DataFrame:
+def correlated_pairs(manifest: dict) -> list[tuple[str, str, float]]:
+    """The correlated pairs (a, b, r != 0) of the study's priors, from its manifest."""
+    corr = (((manifest or {}).get("priors") or {}).get("resolved") or {}).get("correlation")
+    return [(str(a), str(b), float(r)) for a, b, r in (corr or {}).get("pairs", [])
+            if float(r) != 0.0]
+
+
+def _dependence_text(manifest: dict) -> str:
+    pairs = correlated_pairs(manifest)
+    if not pairs:
+        return ""
+    listed = ", ".join(f"{a} ~ {b} ({r:g})" for a, b, r in pairs)
+    return (f" The priors are correlated ({listed}): under dependence a parameter's two "
+            "conditional distributions differ also when it only moves with a parameter that "
+            "matters, so here a KS distance (and delta and PAWN below) measures the "
+            "parameter's association with reaching the target, not its influence: dependence "
+            "confounds the filtering. The Shapley effects apportion the influence under "
+            "dependence.")
+
+
+def _skipped_text(ks: pd.DataFrame, ref: float) -> str:
+    k = ks[(ks["surface_pressure"] == ref) & ks["status"].str.startswith("skipped")]
+    k = k.drop_duplicates("target")
+    if not len(k):
+        return ""
+    parts = [f"{fmt(r['target'])} Earth masses ({int(r['n_reach'])} of "
+             f"{int(r['n_reach'] + r['n_miss'])} samples reach it)" for _, r in k.iterrows()]
+    return f" Skipped at {fmt(ref)} bar: " + "; ".join(parts) + "."
+
+
+def delta_blocks(n_delta: int, n_kept: int, replicates: int, samples: int
+                 ) -> tuple[list[int], str]:
+    """Starts of the blocks of ``n_delta`` samples whose delta spread gives its interval.
+
+    The first block is the reported estimate's (samples 0 to n_delta - 1). With at least
+    :data:`DELTA_BLOCKS` independent replicates of at least ``n_delta`` samples each, the
+    first ``n_delta`` samples of each of the first :data:`DELTA_BLOCKS` replicates; else
+    :data:`DELTA_BLOCKS` consecutive blocks when the ``n_kept`` samples hold them; else the
+    first block alone (``[0]``, no spread). Returns the starts and a phrase describing them.
+    """
+    m = samples // replicates if replicates > 1 else 0
+    if (replicates >= DELTA_BLOCKS and m >= n_delta
+            and (DELTA_BLOCKS - 1) * m + n_delta <= n_kept):
+        return ([r * m for r in range(DELTA_BLOCKS)],
+                f"the first {n_delta} samples of each of the first {DELTA_BLOCKS} independent "
+                "replicates")
+    if DELTA_BLOCKS * n_delta <= n_kept:
+        indep = ("independent draws" if replicates <= 1 else
+                 "one replicate, so not strictly independent")
+        return ([b * n_delta for b in range(DELTA_BLOCKS)],
+                f"{DELTA_BLOCKS} consecutive blocks of {n_delta} samples ({indep})")
+    return [0], ""
+
+
+def delta_and_pawn(names, x, y, n_delta: int, n_pawn: int, resamples: int, slides: int,
+                   conf_level: float, rng, parallel, *, replicates: int = 1,
+                   samples: int | None = None, first=()):
+    """SALib's delta of each parameter, and the null baseline and the independent blocks that
+    qualify it, on the report's workers.
+
+    Parameters
+    ----------
+    names : list of str
+        The sampled parameters, the columns of ``x``.
+    x : numpy.ndarray, shape (n, d)
+        Their values, in sample order.
+    y : numpy.ndarray, shape (n,)
+        The output (the clipped ceiling at the reference pressure) [Earth masses].
+    n_delta, n_pawn : int
+        Samples delta and PAWN read (the first).
+    resamples, slides : int
+        Delta's bootstrap resamples; PAWN's slides.
+    conf_level : float
+        Coverage of delta's bootstrap and block intervals.
+    rng : numpy.random.Generator
+        The section's generator: first the parameters' delta seeds (one draw of ``d``
+        integers, so their values do not depend on what follows), then one draw that seeds
+        the dummy column, its delta and the blocks.
+    parallel : callable
+        ``parallel(fn, tasks)``.
+    replicates, samples : int
+        The run's independent replicates and samples (:func:`delta_blocks`).
+    first : sequence
+        Tasks run in the same batch before the delta tasks (their results come first).
+
+    Returns
+    -------
+    (list, list of dict, dict)
+        The results of ``first``; per parameter ``delta``, ``delta_conf``, ``note``; and the
+        null entry: ``delta`` (the dummy's result), ``pawn`` (PAWN of the dummy), ``blocks``
+        (array (B - 1, d + 1) of delta on the further blocks, the dummy last) and ``text``.
+    """
+    d = len(names)
+    seeds = rng.integers(1, 2**31 - 1, size=d)
+    more = np.random.default_rng(int(rng.integers(1, 2**63 - 1)))
+    starts, text = delta_blocks(n_delta, y.size, replicates, samples or y.size)
+    u = more.random(y.size)  # the dummy: independent of every parameter and of the ceiling
+    dummy_seed = int(more.integers(1, 2**31 - 1))
+    block_seeds = more.integers(1, 2**31 - 1, size=(max(len(starts) - 1, 0), d + 1))
+    opt = (resamples, conf_level)
+    tasks = list(first)
+    tasks += [("delta", [n], x[:n_delta, [i]], y[:n_delta], (*opt, int(seeds[i])))
+              for i, n in enumerate(names)]
+    tasks += [("delta", [DUMMY], u[:n_delta, None], y[:n_delta], (*opt, dummy_seed)),
+              ("pawn", [DUMMY], u[:n_pawn, None], y[:n_pawn], slides)]
+    cols = [x[:, [i]] for i in range(d)] + [u[:, None]]
+    for b, st in enumerate(starts[1:]):
+        tasks += [("delta", [n], cols[i][st:st + n_delta], y[st:st + n_delta],
+                   (*opt, int(block_seeds[b, i]))) for i, n in enumerate([*names, DUMMY])]
+    res = parallel(_salib_task, tasks)
+    k = len(first)
+    head, deltas = res[:k], res[k:k + d]
+    blocks = np.array([[r["delta"] for r in res[k + d + 2 + b * (d + 1):
+                                                k + d + 2 + (b + 1) * (d + 1)]]
+                       for b in range(len(starts) - 1)], dtype=float).reshape(-1, d + 1)
+    null = {"delta": res[k + d], "pawn": res[k + d + 1], "blocks": blocks, "text": text}
+    return head, deltas, null
+
+
+def delta_limits(main: np.ndarray, conf: np.ndarray, blocks: np.ndarray | None,
+                 conf_level: float = 0.95) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Limits of delta per column: the Student-t interval of one block's estimate from the
+    spread over the blocks (``main`` and the rows of ``blocks``), or, with fewer than three
+    blocks, SALib's bootstrap half-width ``conf`` around ``main``.
+
+    Returns (low, high, sd), ``sd`` the blocks' standard deviation (NaN without blocks).
+    """
+    main = np.asarray(main, dtype=float)
+    if blocks is None or blocks.shape[0] < 2:
+        return main - conf, main + conf, np.full(main.shape, np.nan)
+    e = np.vstack([main, blocks])
+    sd = e.std(axis=0, ddof=1)
+    half = float(student_t.ppf(0.5 + conf_level / 2.0, e.shape[0] - 1)) * sd
+    return main - half, main + half, sd
+
+
+def _moment_table(names, deltas, pawn, sobol: pd.DataFrame | None, ref: float,
+                  null: dict | None = None, conf_level: float = 0.95) -> pd.DataFrame:
     t = pd.DataFrame({"parameter": names,
                       "delta": [d["delta"] for d in deltas],
                       "delta_conf": [d["delta_conf"] for d in deltas],
@@ -616,8 +797,42 @@ def _moment_table(names, deltas, pawn, sobol: pd.DataFrame | None, ref: float) -
         if col in t:
             t[f"rank_{col.split('_')[0]}"] = t[col].rank(ascending=False, method="min")
     notes = [d.get("note", "") for d in deltas]
-    if any(notes):
+    if any(notes) or (null is not None and null["delta"].get("note")):
         t["delta_note"] = notes
+    if null is None:
+        return t
+    dum = null["delta"]
+    row = {"parameter": DUMMY, "delta": dum["delta"], "delta_conf": dum["delta_conf"],
+           "pawn_median": float(null["pawn"]["median"][0]),
+           "pawn_min": float(null["pawn"]["minimum"][0]),
+           "pawn_max": float(null["pawn"]["maximum"][0])}
+    if "delta_note" in t:
+        row["delta_note"] = dum.get("note", "")
+    t = pd.concat([t, pd.DataFrame([row])], ignore_index=True)
+    blocks = null["blocks"]
+    spread = blocks.shape[0] >= 2 and np.isfinite(blocks).all()
+    low, high, _ = delta_limits(t["delta"].to_numpy(dtype=float),
+                                t["delta_conf"].to_numpy(dtype=float),
+                                blocks if spread else None, conf_level)
+    t["delta_low"], t["delta_high"] = low, high
+    above = [bool(lo > high[-1]) if np.isfinite(lo) and np.isfinite(high[-1]) else pd.NA
+             for lo in low[:-1]]
+    t["above_null"] = pd.array([*above, pd.NA], dtype="boolean")
+    cl = f"{100 * conf_level:g}%"
+    if spread:
+        t.attrs["delta_interval"] = (
+            f"Delta's {cl} limits come from its spread over {blocks.shape[0] + 1} blocks of "
+            f"samples ({null['text']}; the first is the reported estimate): a Student-t "
+            f"interval of one block's estimate, because {DELTA_CONF_CAVEAT}.")
+        t.attrs["delta_interval_short"] = (f"{cl} Student-t from the spread over "
+                                           f"{blocks.shape[0] + 1} blocks of samples")
+    else:
+        t.attrs["delta_interval"] = (
+            "The run holds too few samples for independent blocks of that size, so delta's "
+            f"limits are SALib's bootstrap half-width around it; {DELTA_CONF_CAVEAT}, so "
+            "`above_null` is optimistic here.")
+        t.attrs["delta_interval_short"] = ("SALib's bootstrap half-width, narrower than the "
+                                           "spread between samples")
     return t
 
 
@@ -659,8 +874,10 @@ def plot_regional_ecdfs(curves: list[dict], target: float, pressure: float) -> F
         unit = "" if cv["unit"] == "-" else f" [{cv['unit']}]"
         ax.set_xlabel(cv["parameter"] + unit)
         ax.set_ylim(-0.02, 1.02)
-        ax.set_title(f"KS D = {cv['ks']:.3f}" if math.isfinite(cv["ks"]) else "KS undefined",
-                     fontsize="medium")
+        title = (f"KS D = {cv['ks']:.3f}" if math.isfinite(cv["ks"]) else
+                 f"skipped (< {MIN_SIDE} samples on a side)" if cv.get("skipped") else
+                 "KS undefined")
+        ax.set_title(title, fontsize="medium")
     for ax in axes[len(curves):]:
         ax.set_visible(False)
     for ax in axes[::ncols]:
@@ -682,9 +899,17 @@ def plot_moment_independent(table: pd.DataFrame, pressure: float) -> Figure:
     margins(fig, left=0.7, right=0.15, bottom=1.3, top=0.4)  # room for the slanted names
     ax = fig.subplots()
     for k, c in enumerate(cols):
-        e = table[errs[c]].to_numpy(dtype=float) if c in errs else None
-        ax.bar(x + (k - (len(cols) - 1) / 2) * w, table[c].to_numpy(dtype=float), w,
-               yerr=e, capsize=2, label=labels[c])
+        v = table[c].to_numpy(dtype=float)
+        if c == "delta" and "delta_low" in table:  # its limits (from the blocks' spread)
+            e = np.clip(np.vstack([v - table["delta_low"].to_numpy(dtype=float),
+                                   table["delta_high"].to_numpy(dtype=float) - v]), 0, None)
+        else:
+            e = table[errs[c]].to_numpy(dtype=float) if c in errs else None
+        ax.bar(x + (k - (len(cols) - 1) / 2) * w, v, w, yerr=e, capsize=2, label=labels[c])
+    dummy = table[table["parameter"] == DUMMY]
+    if len(dummy) and "delta_high" in table and np.isfinite(dummy["delta_high"].iloc[0]):
+        ax.axhline(float(dummy["delta_high"].iloc[0]), color="0.3", ls=":", lw=1,
+                   label="null baseline (dummy's upper delta limit)")
     ax.set_xticks(x, table["parameter"], rotation=30, ha="right")
     ax.set_ylabel("index [-]")
     ax.set_title(f"Sensitivity of the ceiling at {pressure:g} bar, with and without variance")
@@ -721,17 +946,32 @@ def summary_lines(summary: dict) -> list[str]:
         if parts:
             lines.append(f"Monte Carlo filtering at {fmt(ref)} bar - the parameter that best "
                          "separates samples whose ceiling exceeds a target from the others: "
-                         + "; ".join(parts) + ".")
+                         + "; ".join(parts) + "."
+                         + (" The priors are correlated, so these distances measure "
+                            "association, not influence (dependence confounds the "
+                            "filtering)." if reg.get("correlated") else ""))
+        skipped = ks[(ks["surface_pressure"] == ref)
+                     & ks["status"].str.startswith("skipped")]["target"].unique()
+        if len(skipped):
+            lines.append(f"Monte Carlo filtering skipped at {fmt(ref)} bar for "
+                         + ", ".join(fmt(t) for t in skipped) + " Earth masses: fewer than "
+                         f"{MIN_SIDE} samples on one side of the split.")
     mi = summary.get("moment_independent")
     if mi is not None and len(mi):
-        def order(col):
-            return ", ".join(mi.sort_values(col, ascending=False)["parameter"].head(3))
+        params = mi[mi["parameter"] != DUMMY]
+        above = (params[params["above_null"].eq(True)] if "above_null" in params
+                 else params)
 
-        ranks = [f"delta: {order('delta')}", f"PAWN: {order('pawn_median')}"]
-        same = order("delta") == order("pawn_median")
+        def order(col, rows=params):
+            return ", ".join(rows.sort_values(col, ascending=False)["parameter"].head(3))
+
+        ranks = [f"delta: {order('delta', above)}" + (
+            f" (only {len(above)} above the null baseline)" if len(above) < min(
+                3, len(params)) else ""), f"PAWN: {order('pawn_median')}"]
+        same = order("delta", above) == order("pawn_median")
         if "ST" in mi and mi["ST"].notna().any():
             ranks.append(f"Sobol' S_T: {order('ST')}")
-            same = same and order("delta") == order("ST")
+            same = same and order("delta", above) == order("ST")
         lines.append("Ranking of the ceiling's leading three parameters without variance ("
                      + "; ".join(ranks) + "): "
                      + ("the same order by every index." if same else

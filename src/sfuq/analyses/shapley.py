@@ -488,11 +488,25 @@ def _section(rep, state: ShapleyState, ctx: ReportContext) -> None:
     if not tables:
         ctx.failures.append("Shapley effects: no output could be analysed")
         return
-    eff = pd.concat(tables, ignore_index=True)
+    eff = flag_negative(pd.concat(tables, ignore_index=True))
     eff.insert(1, "description", eff["output"].map(labels).fillna(""))
     rep.table("shapley_effects", eff,
               f"Shapley effects Sh [-] with {100 * conf:g}% bootstrap intervals "
-              "(Sh_low, Sh_high) and bootstrap standard errors, per output.")
+              "(Sh_low, Sh_high) and bootstrap standard errors, per output; `flag`: an "
+              "interval that lies below zero.")
+    bad = eff[eff["flag"] != ""]
+    if len(bad):
+        rep.para(
+            "A Shapley effect is a share of the output's variance and cannot be negative. "
+            f"{len(bad)} effect(s) have an interval that lies wholly below zero ("
+            + "; ".join(f"{r.parameter} on `{r.output}`: {r.Sh:.3f} [{r.Sh_low:.3f}, "
+                        f"{r.Sh_high:.3f}]" for r in bad.itertuples())
+            + "): the estimator's error there is larger than its bootstrap interval says. "
+            "Read these effects as indistinguishable from zero, and the other intervals as "
+            "possibly as narrow.")
+        ctx.summary.setdefault("diagnostics", []).append(
+            f"Shapley effects: {len(bad)} interval(s) lie below zero (flagged in the "
+            "`shapley_effects` table; a Shapley effect cannot be negative).")
     rep.figure("shapley_effects", plot_shapley_bars, (eff.drop(columns="description"),),
                f"Shapley effects per output with {100 * conf:g}% bootstrap intervals.",
                titles=labels)
@@ -565,6 +579,22 @@ def _section(rep, state: ShapleyState, ctx: ReportContext) -> None:
     ctx.summary["shapley_labels"] = labels
     ctx.summary["shapley_correlated"] = correlated
     ctx.summary["shapley_rules"] = pd.DataFrame(rule_rows)
+
+
+NEGATIVE_FLAG = "interval below zero (a Shapley effect cannot be negative)"
+"""The ``flag`` of a Shapley effect whose upper limit lies below zero."""
+
+
+def flag_negative(eff: pd.DataFrame) -> pd.DataFrame:
+    """The effects table with a ``flag`` column: :data:`NEGATIVE_FLAG` where ``Sh_high`` < 0,
+    else empty. Shapley effects of a variance decomposition lie in [0, 1] (Song, Nelson and
+    Staum 2016), so an interval wholly below zero says the estimator's error exceeds its
+    bootstrap interval."""
+    out = eff.copy()
+    high = out["Sh_high"].to_numpy(dtype=float)
+    with np.errstate(invalid="ignore"):
+        out["flag"] = np.where(high < 0.0, NEGATIVE_FLAG, "")
+    return out
 
 
 def summary_lines(summary: dict) -> list[str]:

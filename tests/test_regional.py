@@ -311,7 +311,7 @@ def test_report_tables_equal_a_direct_computation(reported):
     assert math.isnan(dummy["rank_delta"]) and dummy["delta"] > 0
     # 256 samples hold no independent blocks of 128: SALib's half-width, with its caveat
     np.testing.assert_allclose(mi["delta_low"], mi["delta"] - mi["delta_conf"], rtol=1e-12)
-    above = mi["delta_low"] > dummy["delta_high"]
+    above = mi["delta"] > dummy["delta"] + dummy["delta_conf"]
     assert list(mi["above_null"]) == list(above)
     md = (base / "a" / "report.md").read_text()
     assert "1.6 to 2.9 times wider" in md and "Null baseline" in md
@@ -424,6 +424,11 @@ def test_the_dummy_adds_a_null_row_and_changes_no_other_delta(delta_of_x1):
     assert x2["delta_low"] < dum["delta"] < x2["delta_high"]
     assert 0.0 < dum["delta"] < 0.15 and mi.iloc[0]["delta"] > 0.5
     assert "5 blocks" in mi.attrs["delta_interval"]
+    # the null threshold: the dummy's 95% prediction bound from its 5 block estimates
+    e = np.concatenate([[dum["delta"]], null["blocks"][:, -1]])
+    cut = e.mean() + stats.t.ppf(0.975, 4) * e.std(ddof=1) * math.sqrt(1 + 1 / 5)
+    assert mi.attrs["null_upper"] == pytest.approx(cut, rel=1e-12)
+    assert list(mi["above_null"][:2]) == list(mi["delta"][:2] > cut)
     lines = rg.summary_lines({"moment_independent": mi})
     assert "delta: structural_fraction (only 1 above the null baseline)" in lines[0]
     assert rg.DUMMY not in lines[0]

@@ -413,8 +413,10 @@ class Regional(Analysis):
             "does not depend on, analysed like the parameters (its own seed; the other rows "
             "are computed exactly as without it). A parameter with no effect scores about as "
             "much, because the estimators are biased upwards on a finite sample; "
-            f"`above_null` marks the indices whose lower limit lies above the dummy's upper "
-            f"limit ({n_above} of {len(names)}). {mi.attrs['delta_interval']}"
+            "`above_null` marks the parameters whose delta exceeds what a parameter without "
+            f"effect may score, {fmt(mi.attrs['null_upper'])} "
+            f"({mi.attrs['null_rule']}): {n_above} of {len(names)}. "
+            f"{mi.attrs['delta_interval']}"
         )
         rep.table("moment_independent", mi, "Delta and PAWN indices of the ceiling, with the "
                   "total-order Sobol' index where the study has it, and the three rankings "
@@ -782,6 +784,20 @@ def delta_limits(main: np.ndarray, conf: np.ndarray, blocks: np.ndarray | None,
     return main - half, main + half, sd
 
 
+def null_threshold(dummy: float, dummy_conf: float, dummy_blocks: np.ndarray | None,
+                   conf_level: float = 0.95) -> float:
+    """What a parameter without effect may score: the upper limit of the two-sided
+    ``conf_level`` prediction interval of one more estimate of the dummy's delta, from its B
+    block estimates, mean + t_(B-1) sd sqrt(1 + 1/B); with fewer than three blocks, the
+    dummy's delta plus SALib's bootstrap half-width (too narrow: see the module's caveat)."""
+    if dummy_blocks is None or np.asarray(dummy_blocks).size < 2:
+        return float(dummy + dummy_conf)
+    e = np.concatenate([[dummy], np.asarray(dummy_blocks, dtype=float)])
+    b = e.size
+    return float(e.mean() + student_t.ppf(0.5 + conf_level / 2.0, b - 1)
+                 * e.std(ddof=1) * math.sqrt(1.0 + 1.0 / b))
+
+
 def _moment_table(names, deltas, pawn, sobol: pd.DataFrame | None, ref: float,
                   null: dict | None = None, conf_level: float = 0.95) -> pd.DataFrame:
     t = pd.DataFrame({"parameter": names,
@@ -815,9 +831,12 @@ def _moment_table(names, deltas, pawn, sobol: pd.DataFrame | None, ref: float,
                                 t["delta_conf"].to_numpy(dtype=float),
                                 blocks if spread else None, conf_level)
     t["delta_low"], t["delta_high"] = low, high
-    above = [bool(lo > high[-1]) if np.isfinite(lo) and np.isfinite(high[-1]) else pd.NA
-             for lo in low[:-1]]
+    cut = null_threshold(t["delta"].iloc[-1], t["delta_conf"].iloc[-1],
+                         blocks[:, -1] if spread else None, conf_level)
+    above = [bool(v > cut) if np.isfinite(v) and np.isfinite(cut) else pd.NA
+             for v in t["delta"].iloc[:-1]]
     t["above_null"] = pd.array([*above, pd.NA], dtype="boolean")
+    t.attrs["null_upper"] = cut
     cl = f"{100 * conf_level:g}%"
     if spread:
         t.attrs["delta_interval"] = (
@@ -826,6 +845,8 @@ def _moment_table(names, deltas, pawn, sobol: pd.DataFrame | None, ref: float,
             f"interval of one block's estimate, because {DELTA_CONF_CAVEAT}.")
         t.attrs["delta_interval_short"] = (f"{cl} Student-t from the spread over "
                                            f"{blocks.shape[0] + 1} blocks of samples")
+        t.attrs["null_rule"] = (f"the upper limit of the {cl} prediction interval of the "
+                                f"dummy's delta from its {blocks.shape[0] + 1} block estimates")
     else:
         t.attrs["delta_interval"] = (
             "The run holds too few samples for independent blocks of that size, so delta's "
@@ -833,6 +854,7 @@ def _moment_table(names, deltas, pawn, sobol: pd.DataFrame | None, ref: float,
             "`above_null` is optimistic here.")
         t.attrs["delta_interval_short"] = ("SALib's bootstrap half-width, narrower than the "
                                            "spread between samples")
+        t.attrs["null_rule"] = "the dummy's delta plus its bootstrap half-width"
     return t
 
 

@@ -402,8 +402,8 @@ class Map(Analysis):
                 interval=[r["method"] for r in rows])
             ctx.summary["map"]["conf_level"] = conf
         ctx.summary.setdefault("diagnostics", []).append(
-            f"Map: at least {ctx.summary['map']['n_min']} samples per cell; largest binomial "
-            f"standard error {fmt(ctx.summary['map']['max_se'])}.")
+            f"Map: at least {ctx.summary['map']['n_min']} samples per cell; largest standard "
+            f"error {fmt(ctx.summary['map']['max_se'])} ({t.attrs['se'].split(',')[0]}).")
 
     def _consistency(self, rep, state, ctx: ReportContext, t: pd.DataFrame) -> None:
         """The check that every solved vehicle is spacefaring exactly for floor <= M < ceiling;

@@ -499,8 +499,8 @@ def _section(rep, state: ShapleyState, ctx: ReportContext) -> None:
         rep.para(
             "A Shapley effect is a share of the output's variance and cannot be negative. "
             f"{len(bad)} effect(s) have an interval that lies wholly below zero ("
-            + "; ".join(f"{r.parameter} on `{r.output}`: {r.Sh:.3f} [{r.Sh_low:.3f}, "
-                        f"{r.Sh_high:.3f}]" for r in bad.itertuples())
+            + "; ".join(f"{r.parameter} on `{r.output}`: {r.Sh:.3g} [{r.Sh_low:.3g}, "
+                        f"{r.Sh_high:.3g}]" for r in bad.itertuples())
             + "): the estimator's error there is larger than its bootstrap interval says. "
             "Read these effects as indistinguishable from zero, and the other intervals as "
             "possibly as narrow.")

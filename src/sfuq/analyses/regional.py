@@ -424,7 +424,10 @@ class Regional(Analysis):
                   f"({mi.attrs['delta_interval_short']}); the null baseline row `{DUMMY}` and "
                   "`above_null` (delta above it).")
         rep.figure("moment_independent", plot_moment_independent, (mi, ref),
-                   "Delta, PAWN (median) and Sobol' S_T of the ceiling per parameter.")
+                   "Delta, PAWN (median) and Sobol' S_T of the ceiling per parameter, with the "
+                   "null baseline: the independent dummy column's row and what a parameter "
+                   "without effect may score on delta (dotted).",
+                   null_upper=mi.attrs.get("null_upper"))
         ctx.summary["moment_independent"] = mi
         ctx.summary.setdefault("diagnostics", []).append(
             f"Regional sensitivity: {state['n']} samples"
@@ -784,6 +787,19 @@ def delta_limits(main: np.ndarray, conf: np.ndarray, blocks: np.ndarray | None,
     return main - half, main + half, sd
 
 
+def _ratio_text(sd: np.ndarray, conf: np.ndarray, conf_level: float) -> str:
+    """'; here ...': the blocks' standard deviation of delta over SALib's bootstrap standard
+    error (its half-width over z), smallest and largest over the rows."""
+    z = float(student_t.ppf(0.5 + conf_level / 2.0, 1e9))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        r = sd / (conf / z)
+    r = r[np.isfinite(r)]
+    if not r.size:
+        return ""
+    return (f" (here the blocks' standard deviation is {r.min():.2g} to {r.max():.2g} times "
+            "SALib's bootstrap standard error)")
+
+
 def null_threshold(dummy: float, dummy_conf: float, dummy_blocks: np.ndarray | None,
                    conf_level: float = 0.95) -> float:
     """What a parameter without effect may score: the upper limit of the two-sided
@@ -827,9 +843,9 @@ def _moment_table(names, deltas, pawn, sobol: pd.DataFrame | None, ref: float,
     t = pd.concat([t, pd.DataFrame([row])], ignore_index=True)
     blocks = null["blocks"]
     spread = blocks.shape[0] >= 2 and np.isfinite(blocks).all()
-    low, high, _ = delta_limits(t["delta"].to_numpy(dtype=float),
-                                t["delta_conf"].to_numpy(dtype=float),
-                                blocks if spread else None, conf_level)
+    low, high, sd = delta_limits(t["delta"].to_numpy(dtype=float),
+                                 t["delta_conf"].to_numpy(dtype=float),
+                                 blocks if spread else None, conf_level)
     t["delta_low"], t["delta_high"] = low, high
     cut = null_threshold(t["delta"].iloc[-1], t["delta_conf"].iloc[-1],
                          blocks[:, -1] if spread else None, conf_level)
@@ -842,7 +858,8 @@ def _moment_table(names, deltas, pawn, sobol: pd.DataFrame | None, ref: float,
         t.attrs["delta_interval"] = (
             f"Delta's {cl} limits come from its spread over {blocks.shape[0] + 1} blocks of "
             f"samples ({null['text']}; the first is the reported estimate): a Student-t "
-            f"interval of one block's estimate, because {DELTA_CONF_CAVEAT}.")
+            f"interval of one block's estimate, because {DELTA_CONF_CAVEAT}"
+            + _ratio_text(sd, t["delta_conf"].to_numpy(dtype=float), conf_level) + ".")
         t.attrs["delta_interval_short"] = (f"{cl} Student-t from the spread over "
                                            f"{blocks.shape[0] + 1} blocks of samples")
         t.attrs["null_rule"] = (f"the upper limit of the {cl} prediction interval of the "
@@ -909,8 +926,11 @@ def plot_regional_ecdfs(curves: list[dict], target: float, pressure: float) -> F
     return fig
 
 
-def plot_moment_independent(table: pd.DataFrame, pressure: float) -> Figure:
-    """Grouped bars of delta, PAWN median and (where present) Sobol' S_T per parameter."""
+def plot_moment_independent(table: pd.DataFrame, pressure: float,
+                            null_upper: float | None = None) -> Figure:
+    """Grouped bars of delta, PAWN median and (where present) Sobol' S_T per parameter, with
+    delta's limits, and a dotted line at ``null_upper`` (what a parameter without effect may
+    score on delta, :func:`null_threshold`) [-]."""
     cols = [c for c in ("delta", "pawn_median", "ST") if c in table]
     labels = {"delta": "delta (Borgonovo)", "pawn_median": "PAWN (median KS)",
               "ST": "Sobol' S_T"}
@@ -928,10 +948,9 @@ def plot_moment_independent(table: pd.DataFrame, pressure: float) -> Figure:
         else:
             e = table[errs[c]].to_numpy(dtype=float) if c in errs else None
         ax.bar(x + (k - (len(cols) - 1) / 2) * w, v, w, yerr=e, capsize=2, label=labels[c])
-    dummy = table[table["parameter"] == DUMMY]
-    if len(dummy) and "delta_high" in table and np.isfinite(dummy["delta_high"].iloc[0]):
-        ax.axhline(float(dummy["delta_high"].iloc[0]), color="0.3", ls=":", lw=1,
-                   label="null baseline (dummy's upper delta limit)")
+    if null_upper is not None and np.isfinite(null_upper):
+        ax.axhline(float(null_upper), color="0.3", ls=":", lw=1,
+                   label="delta of no effect (null baseline)")
     ax.set_xticks(x, table["parameter"], rotation=30, ha="right")
     ax.set_ylabel("index [-]")
     ax.set_title(f"Sensitivity of the ceiling at {pressure:g} bar, with and without variance")

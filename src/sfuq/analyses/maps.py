@@ -17,8 +17,9 @@ contours are drawn as exact quantiles, and counts per cell the (sample, cell) pa
 non-zero) when a disagreement has no explanation.
 
 The in-memory functions on a stored points table are here too: :func:`map_table` (per cell the
-probability of being spacefaring with its binomial standard error, the probability of a feasible
-vehicle, and the median launch mass [t] and engine count over the feasible samples),
+probability of being spacefaring and that of a feasible vehicle, each with its standard error and
+limits by the report's formula, :func:`cell_intervals`, and the median launch mass [t] and engine
+count over the feasible samples),
 :func:`envelope_boundaries` (per pressure, the mass where the probability falls through given
 levels, interpolated in log mass) and the figures. Planet masses are in Earth masses,
 pressures in bar and launch masses in tonnes in the tables (kg in the stored points table).

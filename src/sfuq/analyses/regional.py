@@ -13,6 +13,12 @@ P(ceiling > M) with its binomial standard error and Wilson interval, and the 5/5
 the parameter among the samples that reach M, beside those of all samples. A censored ceiling
 (feasible up to the search bound) reaches every target below the bound.
 
+A target with fewer than :data:`MIN_SIDE` samples on either side is skipped (no distance, no
+quantiles of the samples that reach it; the ``status`` column and the report say how many there
+are), and under correlated priors the report says that dependence confounds the filtering: a
+parameter correlated with one that matters differs between the two groups without any influence
+of its own.
+
 SALib's ``rsa`` does not fit this split: it cuts the output into quantile bins and compares the
 inputs inside and outside each bin with the Cramer-von Mises statistic. The split at a target
 therefore uses :func:`scipy.stats.ks_2samp`, and SALib's binned analysis is reported beside it
@@ -27,7 +33,14 @@ variance. A censored ceiling enters them at the value the Sobol' analysis uses
 (:func:`sfuq.analyses.common.ceiling_clip`). SALib's delta costs about a millisecond per sample
 and bootstrap resample and parameter, so it runs on the first ``delta_samples`` samples (default
 :data:`DELTA_SAMPLES`) with ``delta_resamples`` bootstrap resamples, and PAWN on the first
-``pawn_samples`` (default :data:`SUBSAMPLE`); the report says how many. The first samples
+``pawn_samples`` (default :data:`SUBSAMPLE`); the report says how many. The table's last row,
+:data:`DUMMY`, is the null baseline: an independent U(0, 1) column, analysed like a parameter with
+a seed of its own (drawn after the parameters' seeds, so their rows do not change), and
+``above_null`` marks the parameters whose delta exceeds its prediction bound
+(:func:`null_threshold`). Delta's limits come from its spread over :data:`DELTA_BLOCKS`
+independent blocks of ``delta_samples`` samples where the run holds them
+(:func:`delta_blocks`), because SALib's bootstrap half-width understates the spread between
+samples; else they are that half-width, with the caveat. The first samples
 are a sample of the priors in their own right: for a Sobol' sequence the first 2^k points are
 balanced, and a run of several replicates starts with its first replicate.
 

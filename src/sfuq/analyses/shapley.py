@@ -25,7 +25,8 @@ shapley_effects`) and their convergence with the number of orderings
 (:func:`sfuq.stats.shapley.shapley_convergence`) for every output, independent tasks on the report's
 workers, and shows the correlation matrix used, the realized rank correlations, and, under
 independent priors, the first-order and total Sobol' indices of a ``sobol`` run of the same
-study next to the effects.
+study next to the effects. An effect whose interval lies below zero is flagged
+(:func:`flag_negative`): a Shapley effect cannot be negative.
 """
 
 from __future__ import annotations

@@ -456,6 +456,24 @@ def _effects_of(ctx: ReportContext, outs: pd.DataFrame, layout: dict, rules: dic
     return rule_rows, tables, sums, convs
 
 
+def _negative_effects(rep, eff: pd.DataFrame, ctx: ReportContext) -> None:
+    """The paragraph and the diagnostic on the effects :func:`flag_negative` flagged."""
+    bad = eff[eff["flag"] != ""]
+    if not len(bad):
+        return
+    rep.para(
+        "A Shapley effect is a share of the output's variance and cannot be negative. "
+        f"{len(bad)} effect(s) have an interval that lies wholly below zero ("
+        + "; ".join(f"{r.parameter} on `{r.output}`: {r.Sh:.3g} [{r.Sh_low:.3g}, "
+                    f"{r.Sh_high:.3g}]" for r in bad.itertuples())
+        + "): the estimator's error there is larger than its bootstrap interval says. "
+        "Read these effects as indistinguishable from zero, and the other intervals as "
+        "possibly as narrow.")
+    ctx.summary.setdefault("diagnostics", []).append(
+        f"Shapley effects: {len(bad)} interval(s) lie below zero (flagged in the "
+        "`shapley_effects` table; a Shapley effect cannot be negative).")
+
+
 def _section(rep, state: ShapleyState, ctx: ReportContext) -> None:
 
     info = ctx.info
@@ -495,19 +513,7 @@ def _section(rep, state: ShapleyState, ctx: ReportContext) -> None:
               f"Shapley effects Sh [-] with {100 * conf:g}% bootstrap intervals "
               "(Sh_low, Sh_high) and bootstrap standard errors, per output; `flag`: an "
               "interval that lies below zero.")
-    bad = eff[eff["flag"] != ""]
-    if len(bad):
-        rep.para(
-            "A Shapley effect is a share of the output's variance and cannot be negative. "
-            f"{len(bad)} effect(s) have an interval that lies wholly below zero ("
-            + "; ".join(f"{r.parameter} on `{r.output}`: {r.Sh:.3g} [{r.Sh_low:.3g}, "
-                        f"{r.Sh_high:.3g}]" for r in bad.itertuples())
-            + "): the estimator's error there is larger than its bootstrap interval says. "
-            "Read these effects as indistinguishable from zero, and the other intervals as "
-            "possibly as narrow.")
-        ctx.summary.setdefault("diagnostics", []).append(
-            f"Shapley effects: {len(bad)} interval(s) lie below zero (flagged in the "
-            "`shapley_effects` table; a Shapley effect cannot be negative).")
+    _negative_effects(rep, eff, ctx)
     rep.figure("shapley_effects", plot_shapley_bars, (eff.drop(columns="description"),),
                f"Shapley effects per output with {100 * conf:g}% bootstrap intervals.",
                titles=labels)

@@ -56,7 +56,7 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
                "missions", "reference", "_kernel", "model", "envelope", "columns")),
     # distributions, their files and dependence; samplers and designs; measured planets
     ("data", ("priors", "priors.*", "copula", "sampling", "sampling.*", "catalog",
-              "measurements")),
+              "measurements", "massradius")),
     # estimators with no study knowledge: intervals, sketches, Sobol', Shapley, delta/PAWN
     ("stats", ("stats", "stats.*")),
     # one module per run kind: its study table, design, stored columns, seed index; and the

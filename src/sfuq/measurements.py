@@ -61,6 +61,7 @@ import numpy as np
 from scipy.special import ndtr, ndtri
 
 from .errors import DomainError
+from .massradius import rocky_radius
 from .sampling import unit_mc
 
 __all__ = [
@@ -246,8 +247,7 @@ def earthlike_radius(mass, core_mass_fraction=EARTH_CORE_MASS_FRACTION) -> np.nd
     1-8 M_E and CMF 0-0.4 and extrapolated outside; CMF = 0.325 (Earth's) by default, 0 for a
     rock with no iron core (the least dense rock of the relation).
     """
-    m = np.asarray(mass, dtype=float)
-    return (1.07 - 0.21 * core_mass_fraction) * m ** (1.0 / 3.7)
+    return rocky_radius(mass, core_mass_fraction)
 
 
 def low_density_probability(mass: Measurement, radius: Measurement, nodes: int = 4096,

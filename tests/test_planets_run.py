@@ -198,19 +198,21 @@ def test_sample_matrix_blocks_groups_and_measurements(tmp_path):
         a, b = rec["rows"]
         assert b - a == run.samples
         assert np.all(col["pl_index"][a:b] == k) and np.all(col["design"][a:b] == 0)
-    # Sobol' designs: RV c varies mass and inclination, Exact RV e only its inclination,
-    # Earth has no planet group
+    # Sobol' designs: RV c varies mass, inclination and its radius (drawn from the mass-radius
+    # relation), Exact RV e its inclination and radius, Earth has no planet group
     factors = {r["name"]: r["sobol"]["factors"] for r in recs}
     assert factors["RV c"] == ["planet", "pressure", "technology"]
     assert factors["Earth"] == ["pressure", "technology"]
-    assert recs[1]["sobol"]["design"]["names"][:2] == ["mass", "inclination"]
+    assert recs[1]["sobol"]["design"]["names"][:3] == ["mass", "radius", "inclination"]
+    assert [r["radius_source"] for r in recs] == ["measured", "relation", "measured",
+                                                  "relation", "measured"]
     for rec in recs:
         a, b = rec["sobol"]["rows"]
         assert b - a == 32 * (len(rec["sobol"]["factors"]) + 2)
         assert np.all(col["design"][a:b] == 1) and np.all(col["pl_index"][a:b] == rec["index"])
-    # measurements: model radius (NaN) for the m sin i planets, true mass >= m sin i
+    # measurements: a radius from the relation for the m sin i planets, true mass >= m sin i
     rv = slice(*recs[1]["rows"])
-    assert np.isnan(col["measured_radius"][rv]).all()
+    assert np.all(col["measured_radius"][rv] > 0)
     ex = slice(*recs[3]["rows"])
     assert np.all(col["planet_mass"][ex] >= 2.0)
     earth = slice(*recs[4]["rows"])
@@ -319,6 +321,9 @@ def test_the_stored_rows_solve_the_drawn_planet(default_run):
                                t.loc[model, "planet_mass"] ** t.loc[model, "mass_radius_exponent"],
                                rtol=1e-14)
     assert (t["spacefaring"] == (t["feasible"] & t["geophysics"])).all()
+    # the composition screen, written out: at or below 1.07 M^(1/3.7) (Zeng et al. 2016)
+    assert (t["rocky"] == (t["planet_radius"] <= 1.07 * t["planet_mass"] ** (1 / 3.7))).all()
+    assert 0 < t["rocky"].sum() < len(t)  # both kinds of draw: the check has something to find
     assert list(t["pl_name"].cat.categories) == [p.name for p in study.planets.catalog]
     samples = load_samples(out, "planets")
     assert np.array_equal(samples["planet_mass"], t["planet_mass"])
@@ -414,14 +419,20 @@ def test_a_qmc_sampler_takes_its_error_bars_from_replicates(tmp_path):
         start = rec["rows"][0]
         g = points[(points["pl_index"] == rec["index"]) & (points["design"] == 0)]
         r = (g["sample"] - start) // 16
-        per = g.groupby(r)["spacefaring"].mean().to_numpy()
+        sf = g["spacefaring"] & g["rocky"]  # composition = "rocky"
+        per = sf.groupby(r).mean().to_numpy()
         assert per.size == 8
         se, lo, hi = replicate_interval(per, 0.95)
         row = t.loc[rec["name"]]
         assert math.isclose(row["p_spacefaring_se"], se, rel_tol=1e-12, abs_tol=1e-15)
         assert math.isclose(row["p_spacefaring_low"], max(0.0, lo), abs_tol=1e-12)
         assert math.isclose(row["p_spacefaring_high"], min(1.0, hi), abs_tol=1e-12)
-        bp = binomial_proportion(g["spacefaring"].sum(), len(g))
+        per_rocky = g["rocky"].groupby(r).mean().to_numpy()
+        se_r, lo_r, _ = replicate_interval(per_rocky, 0.95)
+        if se_r > 0:  # the replicates' spread (probability_interval), else Wilson's
+            assert math.isclose(row["p_rocky_se"], se_r, rel_tol=1e-12)
+            assert math.isclose(row["p_rocky_low"], max(0.0, lo_r), abs_tol=1e-12)
+        bp = binomial_proportion(sf.sum(), len(g))
         assert math.isclose(row["p_spacefaring_wilson_low"], float(bp["low"]), rel_tol=1e-12)
     assert t["p_spacefaring_se"].gt(0).any()  # a real spread somewhere (Big d)
     res = build_report(out, tmp_path / "rep", figures=False, n_jobs=1)
@@ -456,11 +467,14 @@ def _exact_table(points: pd.DataFrame) -> pd.DataFrame:
     rows = []
     for k, g in main.groupby("pl_index", sort=True):
         veh = g[g["binding"].astype(str) != "staging"]
-        row = {"pl_index": k, "n": len(g), "p_spacefaring": g["spacefaring"].mean(),
+        sf = g["spacefaring"] & g["rocky"]
+        row = {"pl_index": k, "n": len(g), "p_spacefaring": sf.mean(),
+               "p_rocky": g["rocky"].mean(), "p_spacefaring_any": g["spacefaring"].mean(),
                "p_feasible": g["feasible"].mean(), "p_geophysics": g["geophysics"].mean(),
                "n_vehicle": len(veh)}
         for b in ("none", "engines", "launch_mass", "staging"):
-            row[f"share_{b}"] = float((g["binding"].astype(str) == b).mean())
+            row[f"share_{b}"] = float(((g["binding"].astype(str) == b) & g["rocky"]).mean())
+        row["share_composition"] = float((~g["rocky"]).mean())
         for q in (5, 50, 95):
             row[f"launch_mass_t_q{q:02d}"] = np.quantile(veh["launch_mass"] / 1000.0, q / 100)
             row[f"engines_q{q:02d}"] = np.quantile(veh["engines"], q / 100)
@@ -483,6 +497,7 @@ def test_reduction_against_the_stored_points_and_in_another_order(default_run):
     points = load_run(out, "planets", "planets")
     exact = _exact_table(points)
     for col in ("n", "n_vehicle", "p_spacefaring", "p_feasible", "p_geophysics",
+                "p_rocky", "p_spacefaring_any", "share_composition",
                 "share_none", "share_engines", "share_launch_mass", "share_staging",
                 "engines_q05", "engines_q50", "engines_q95"):
         assert np.array_equal(got[col].to_numpy(dtype=float), exact[col].to_numpy(dtype=float)), col
@@ -498,6 +513,9 @@ def test_reduction_against_the_stored_points_and_in_another_order(default_run):
     design = points[points["design"] == 1]
     assert np.array_equal(state["sobol"]["sample"], design["sample"].to_numpy())
     assert np.array_equal(state["sobol"]["value"], design["engine_demand"].to_numpy())
+    # the Sobol' indicator is the composition-aware verdict (composition = "rocky")
+    assert np.array_equal(state["sobol"]["spacefaring"],
+                          (design["spacefaring"] & design["rocky"]).to_numpy())
     # a report computed from the points (no reduction files) gives the same tables
     assert isinstance(a, Planets)
 
@@ -526,7 +544,7 @@ def test_report_section_tables_figures_and_summary(default_run):
     assert list(t["pl_name"]) == [p.name for p in study.planets.catalog]
     row = t.set_index("pl_name").loc["RV c"]
     assert row["mass_provenance"] == "Msini" and row["minimum_mass"]
-    assert row["radius_source"] == "model"
+    assert row["radius_source"] == "relation"
     assert t.set_index("pl_name").loc["Big d", "flags"] == "large_radius"
     assert bool(t.set_index("pl_name").loc["Big d", "volatile_rich"])
     skipped = pd.read_csv(out / "tables" / "planets_skipped.csv")
@@ -541,7 +559,8 @@ def test_report_section_tables_figures_and_summary(default_run):
     md = res["markdown"].read_text()
     summary = md.split("## Summary")[1].split("## Study settings")[0]
     assert "Known planets (5 of catalog `cat.csv`" in summary
-    assert "Nomass f" in summary and "probably volatile-rich (Big d)" in summary
+    assert "Nomass f" in summary
+    assert "Composition screen `rocky` (radius rule `relation`)" in summary
     assert "on the probability-of-spacefaring map of the study's `map` run" in md
 
 

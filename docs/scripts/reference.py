@@ -265,15 +265,22 @@ PLANET_COLUMNS = {
     "pl_name": ("-", "the planet's name"),
     "design": ("-", "which design the row belongs to (sfuq.runs.planets.DESIGNS)"),
     "planet_mass": ("Earth masses", "the drawn planet mass"),
-    "planet_radius": ("Earth radii", "the radius used: the measured one, or mu^beta"),
-    "radius_measured": ("-", "whether planet_radius is a measured radius (boolean)"),
+    "planet_radius": ("Earth radii", "the radius used: the measured one, one drawn from the "
+                                     "mass-radius relation ([planets] radius = \"relation\"), "
+                                     "or mu^beta"),
+    "radius_measured": ("-", "whether planet_radius is a given radius, measured or drawn from "
+                             "the relation, rather than the model's mu^beta (boolean)"),
     "surface_pressure": ("bar", "the drawn surface pressure"),
     "geophysics": ("-", "the geophysical screen, Ra >= 1e6 and Rm >= 50 (boolean)"),
+    "rocky": ("-", "the composition screen: planet_radius at or below the pure-silicate "
+                   "radius 1.07 M^(1/3.7) of the drawn mass (Zeng et al. 2016); true for the "
+                   "model's mu^beta (boolean)"),
 }
 """Columns of the ``planets`` table besides the sampled parameters and the point outputs."""
 SAMPLE_COLUMNS = {
-    "measured_radius": ("Earth radii", "[planets] samples.parquet: the drawn measured radius "
-                                       "(NaN: none, the model's R = R_E mu^beta)"),
+    "measured_radius": ("Earth radii", "[planets] samples.parquet: the drawn measured radius, "
+                                       "or one drawn from the mass-radius relation (NaN: "
+                                       "none, the model's R = R_E mu^beta)"),
 }
 """Columns of a run's samples.parquet besides ``sample`` and the sampled parameters."""
 

@@ -61,17 +61,20 @@ import numpy as np
 from scipy.special import ndtr, ndtri
 
 from .errors import DomainError
-from .massradius import rocky_radius
+from .massradius import forecaster_radius, rocky_radius
 from .sampling import unit_mc
 
 __all__ = [
-    "MEASUREMENT_COLUMNS", "ROCKY_RADIUS_MAX", "EARTH_CORE_MASS_FRACTION",
+    "MEASUREMENT_COLUMNS", "RADIUS_RULES", "ROCKY_RADIUS_MAX", "EARTH_CORE_MASS_FRACTION",
     "LOW_DENSITY_PROBABILITY", "Measurement", "split_normal_cdf", "split_normal_ppf",
     "truncated_split_normal_cdf", "truncated_split_normal_ppf", "true_mass", "true_mass_cdf",
     "earthlike_radius", "low_density_probability", "uncertain_columns", "sample_planet",
     "draw_planet",
 ]
 
+RADIUS_RULES = ("relation", "model")
+"""How a planet without a measured radius gets one: drawn from the probabilistic mass-radius
+relation of Chen & Kipping (2017) (``relation``), or the model's R = R_E mu^beta (``model``)."""
 MEASUREMENT_COLUMNS = ("mass", "radius", "inclination")
 """Unit-cube columns of one planet, in order: the mass draw, the radius draw and cos i."""
 ROCKY_RADIUS_MAX = 1.6
@@ -264,22 +267,26 @@ def low_density_probability(mass: Measurement, radius: Measurement, nodes: int =
     return float(np.mean(1.0 - radius.cdf(earthlike_radius(m, core_mass_fraction))))
 
 
-def uncertain_columns(planet: Any) -> tuple[str, ...]:
+def uncertain_columns(planet: Any, radius_rule: str = "model") -> tuple[str, ...]:
     """The entries of :data:`MEASUREMENT_COLUMNS` that change this planet's draws: "mass" if
-    its mass has an error, "radius" if its measured radius has one, "inclination" if its mass
-    is a minimum mass. The other columns are read but have no effect (for a Sobol' group
-    "planet", these are its members)."""
+    its mass has an error, "radius" if its measured radius has one or if it has none and
+    ``radius_rule`` is ``"relation"`` (the radius is drawn from the mass-radius relation's
+    scatter), "inclination" if its mass is a minimum mass. The other columns are read but have
+    no effect (for a Sobol' group "planet", these are its members)."""
     out = []
     if not planet.mass.exact:
         out.append("mass")
     if planet.radius is not None and not planet.radius.exact:
+        out.append("radius")
+    elif planet.radius is None and radius_rule == "relation":
         out.append("radius")
     if planet.minimum_mass:
         out.append("inclination")
     return tuple(out)
 
 
-def sample_planet(planet: Any, unit) -> tuple[np.ndarray, np.ndarray]:
+def sample_planet(planet: Any, unit, radius_rule: str = "model"
+                  ) -> tuple[np.ndarray, np.ndarray]:
     """Mass and radius of ``planet`` at points of the unit cube.
 
     Parameters
@@ -289,6 +296,11 @@ def sample_planet(planet: Any, unit) -> tuple[np.ndarray, np.ndarray]:
     unit : array_like, shape (n, 3)
         Uniforms in [0, 1], columns :data:`MEASUREMENT_COLUMNS` (mass, radius, cos i); a
         column the planet does not need is ignored.
+    radius_rule : {"model", "relation"}
+        For a planet without a measured radius: ``"model"``, no radius (NaN: the model's
+        R = R_E mu^beta applies); ``"relation"``, a radius drawn at the drawn mass from the
+        probabilistic relation of Chen & Kipping (2017,
+        :func:`sfuq.massradius.forecaster_radius`) with the radius column as its uniform.
 
     Returns
     -------
@@ -296,14 +308,18 @@ def sample_planet(planet: Any, unit) -> tuple[np.ndarray, np.ndarray]:
         Planet mass [Earth masses]: the truncated split normal of the catalog mass, divided by
         sin i for a minimum mass (cos i = the third column).
     radius : ndarray, shape (n,)
-        Planet radius [Earth radii], NaN for a planet without a measured radius (the model's
-        R = R_E mu^beta applies: pass it on as ``planet_radius`` to :func:`sfuq.model.solve`).
+        Planet radius [Earth radii]: measured, drawn from the relation, or NaN for a planet
+        without a measured radius under ``"model"`` (the model's R = R_E mu^beta applies: pass
+        it on as ``planet_radius`` to :func:`sfuq.model.solve`).
 
     Raises
     ------
     sfuq.errors.DomainError
-        (a ValueError) if ``unit`` is not of shape (n, 3).
+        (a ValueError) if ``unit`` is not of shape (n, 3) or ``radius_rule`` is unknown.
     """
+    if radius_rule not in RADIUS_RULES:
+        raise DomainError(f"radius_rule must be one of {', '.join(RADIUS_RULES)}, got "
+                          f"{radius_rule!r}")
     unit = np.asarray(unit, dtype=float)
     if unit.ndim != 2 or unit.shape[1] != len(MEASUREMENT_COLUMNS):
         raise DomainError(f"unit: expected unit-cube points of shape (n, "
@@ -312,14 +328,17 @@ def sample_planet(planet: Any, unit) -> tuple[np.ndarray, np.ndarray]:
     mass = planet.mass.ppf(unit[:, 0])
     if planet.minimum_mass:
         mass = true_mass(mass, unit[:, 2])
-    if planet.radius is None:
+    if planet.radius is None and radius_rule == "relation":
+        radius = forecaster_radius(mass, unit[:, 1])
+    elif planet.radius is None:
         radius = np.full(unit.shape[0], np.nan)
     else:
         radius = planet.radius.ppf(unit[:, 1])
     return mass, radius
 
 
-def draw_planet(planet: Any, n: int, rng=None) -> tuple[np.ndarray, np.ndarray]:
+def draw_planet(planet: Any, n: int, rng=None, radius_rule: str = "model"
+                ) -> tuple[np.ndarray, np.ndarray]:
     """:func:`sample_planet` at ``n`` plain Monte Carlo points; ``rng`` follows SPEC 7 (None,
     an int, a SeedSequence or a Generator). Returns (mass [Earth masses], radius [Earth radii])."""
-    return sample_planet(planet, unit_mc(n, len(MEASUREMENT_COLUMNS), rng))
+    return sample_planet(planet, unit_mc(n, len(MEASUREMENT_COLUMNS), rng), radius_rule)

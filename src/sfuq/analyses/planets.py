@@ -36,7 +36,7 @@ from ..errors import SfuqError
 from ..figstyle import margins
 from ..outputs import as_float
 from ..sampling import SaltelliDesign, spawn
-from ..stats.intervals import binomial_proportion, replicate_interval
+from ..stats.intervals import binomial_proportion, probability_interval, replicate_interval
 from ..stats.sketch import HistogramSum, LogHistogram, PairSum, unique_pairs
 from ..stats.sobol import sobol_indices
 from .base import Analysis, ReportContext, binding_codes, chunk_is_empty, nonempty_parts
@@ -80,7 +80,7 @@ class Planets(Analysis):
     seed_index = 5
     cost_rank = 6
     tables = ("planets",)
-    version = 1
+    version = 2
     columns = None  # the Sobol' output is a run setting; all columns are read
 
     def summary_lines(self, summary: dict) -> list[str]:
@@ -110,9 +110,10 @@ class Planets(Analysis):
             raise SfuqError("planets run: a vehicle with a negative engine count")
         eg, ev, ec = sum_pairs(gv, eng, np.ones(eng.size, dtype=np.int64))
 
+        flags = _verdicts(c, info)
+
         def count(flag):
-            return np.bincount(g[np.asarray(c[flag], dtype=bool)[main]],
-                               minlength=k).astype(np.int64)
+            return np.bincount(g[flags[flag][main]], minlength=k).astype(np.int64)
 
         mass = np.asarray(c["planet_mass"], dtype=float)[main]
         radius = np.asarray(c["planet_radius"], dtype=float)[main]
@@ -120,8 +121,12 @@ class Planets(Analysis):
             "n_planets": np.array(k, dtype=np.int64),
             "n": np.bincount(g, minlength=k).astype(np.int64),
             "spacefaring": count("spacefaring"), "feasible": count("feasible"),
-            "geophysics": count("geophysics"),
-            "binding": np.bincount(g * nb + b, minlength=k * nb).reshape(k, nb).astype(np.int64),
+            "geophysics": count("geophysics"), "rocky": count("rocky"),
+            "spacefaring_any": count("spacefaring_any"),
+            "spacefaring_rocky": count("spacefaring_rocky"),
+            # a draw screened out by its composition binds "composition" (code nb)
+            "binding": np.bincount(g * (nb + 1) + np.where(flags["screened"][main], nb, b),
+                                   minlength=k * (nb + 1)).reshape(k, nb + 1).astype(np.int64),
             "engines.group": eg, "engines.value": ev, "engines.count": ec,
             **LogHistogram.from_values(lm, gv, k, ALPHA_LAUNCH_MASS,
                                        what="launch mass").to_arrays("launch_mass"),
@@ -136,8 +141,8 @@ class Planets(Analysis):
         if reps > 1:  # independent replicates: their spread gives the error bars
             r = _replicate_of(np.asarray(c["sample"], dtype=np.int64)[main], g, info)
             rg = r * k + g
-            for key in ("spacefaring", "feasible", "geophysics"):
-                flag = np.asarray(c[key], dtype=bool)[main]
+            for key in _COUNTED:
+                flag = flags[key][main]
                 out[f"rep.{key}"] = np.bincount(rg[flag], minlength=reps * k).astype(np.int64)
             out["rep.n"] = np.bincount(rg, minlength=reps * k).astype(np.int64)
         s = design == 1
@@ -147,7 +152,7 @@ class Planets(Analysis):
         out["sobol.sample"] = np.asarray(c["sample"], dtype=np.int64)[s]
         out["sobol.value"] = (np.asarray(c[column], dtype=float)[s] if column is not None
                               else np.zeros(0))
-        out["sobol.spacefaring"] = np.asarray(c["spacefaring"], dtype=bool)[s]
+        out["sobol.spacefaring"] = flags["spacefaring"][s]  # composition-aware
         return out
 
     def merge(self, parts, info):
@@ -160,8 +165,7 @@ class Planets(Analysis):
                 sob[key].append(np.asarray(p[f"sobol.{key}"]))
             eng = (p["engines.group"], p["engines.value"], p["engines.count"])
             if state is None:
-                state = {key: np.asarray(p[key]) for key in ("n", "spacefaring", "feasible",
-                                                             "geophysics", "binding")}
+                state = {key: np.asarray(p[key]) for key in ("n", *_COUNTED, "binding")}
                 state.update({h: HistogramSum() for h in hists})
                 for h in hists:
                     state[h].add(LogHistogram.from_arrays(p, h))
@@ -177,7 +181,7 @@ class Planets(Analysis):
                     state[key] = state[key] + p[key]
             if int(p["n_planets"]) != state["n_planets"]:
                 raise SfuqError("planets reductions of different catalogs cannot merge")
-            for key in ("n", "spacefaring", "feasible", "geophysics", "binding"):
+            for key in ("n", *_COUNTED, "binding"):
                 state[key] = state[key] + p[key]
             for h in hists:
                 state[h].add(LogHistogram.from_arrays(p, h))
@@ -240,8 +244,9 @@ class Planets(Analysis):
             if key == "spacefaring":  # the iid binomial error and Wilson interval, always
                 t[f"{col}_binomial_se"] = bp["se"]
                 t[f"{col}_wilson_low"], t[f"{col}_wilson_high"] = bp["low"], bp["high"]
+        self._composition_columns(t, state, info, conf_level, reps)
         with np.errstate(invalid="ignore", divide="ignore"):
-            for j, b in enumerate(BINDING_NAMES):
+            for j, b in enumerate((*BINDING_NAMES, "composition")):
                 t[f"share_{b}"] = state["binding"][:, j] / n
         lm = _quantiles(state, "launch_mass") / TONNE
         eng = pair_quantiles(*state["engines"], k, QUANTILES)
@@ -256,7 +261,8 @@ class Planets(Analysis):
             t[f"planet_mass_q{round(100 * q):02d}"] = mass[:, j]
         for j, q in enumerate(QUANTILES):
             t[f"planet_radius_q{round(100 * q):02d}"] = radius[:, j]
-        t["radius_source"] = ["measured" if p["radius"] else "model" for p in planets]
+        t["radius_source"] = [p.get("radius_source") or ("measured" if p["radius"] else "model")
+                              for p in planets]
         for key, label in (("mass", "catalog_mass"), ("radius", "catalog_radius")):
             vals = [p[key] or [math.nan] * 3 for p in planets]
             t[label] = [x[0] for x in vals]
@@ -273,6 +279,30 @@ class Planets(Analysis):
         t["reference"] = [p["reference"] for p in planets]
         t["line"] = [p["line"] for p in planets]
         return pd.DataFrame(t)
+
+    @staticmethod
+    def _composition_columns(t, state, info, conf_level, reps) -> None:
+        """``p_rocky``, ``p_spacefaring_if_rocky`` and ``p_spacefaring_any`` with their standard
+        errors and intervals (:func:`sfuq.stats.intervals.probability_interval`: the spread of
+        the replicates, or Wilson's), into the table ``t``."""
+        k = state["n"].size
+        iid = bool(info.get("iid", True))
+        for col, hits, of in (("p_rocky", "rocky", "n"),
+                              ("p_spacefaring_if_rocky", "spacefaring_rocky", "rocky"),
+                              ("p_spacefaring_any", "spacefaring_any", "n")):
+            h = (state[f"rep.{hits}"].reshape(reps, k) if reps > 1
+                 else state[hits].reshape(1, k))
+            m = state[f"rep.{of}"].reshape(reps, k) if reps > 1 else state[of].reshape(1, k)
+            vals = {x: np.full(k, np.nan) for x in ("p", "se", "low", "high")}
+            for i in range(k):
+                if m[:, i].sum() == 0:  # no rocky draw: no conditional verdict
+                    continue
+                with np.errstate(invalid="ignore", divide="ignore"):
+                    r = probability_interval(h[:, i], m[:, i], conf_level, iid=iid)
+                for x in vals:
+                    vals[x][i] = r[x]
+            t[col], t[f"{col}_se"] = vals["p"], vals["se"]
+            t[f"{col}_low"], t[f"{col}_high"] = vals["low"], vals["high"]
 
     def sobol_tasks(self, state, info, opts, rng) -> tuple[list[dict], list[dict]]:
         """The per-planet Sobol' analyses to run (tasks for :func:`sobol_task`) and the rows of
@@ -344,26 +374,32 @@ class Planets(Analysis):
             "radius and of the sampled model parameters together. Measurement model: the "
             "catalog's asymmetric errors as a two-piece (split) normal truncated to positive "
             "values, mass and radius independent; a minimum mass m sin i is divided by sin i of "
-            "an isotropic orientation (cos i uniform); with a measured radius, g and v_esc come "
-            "from it and the mass-radius exponent sets only the geophysical screen, else R = "
-            f"R_E mu^beta. Surface pressure: {pressure_txt}. P(spacefaring) = a feasible "
-            f"vehicle and the geophysical screen (Ra >= 1e6, Rm >= 50); {errors} Launch mass "
+            "an isotropic orientation (cos i uniform); with a radius (measured, or drawn from "
+            "the relation below), g and v_esc come from it and the mass-radius exponent sets "
+            f"only the geophysical screen, else R = R_E mu^beta. {_composition_text(info)} "
+            f"Surface pressure: {pressure_txt}. P(spacefaring) = a feasible "
+            "vehicle, the geophysical screen (Ra >= 1e6, Rm >= 50) and, under composition "
+            f"`rocky`, a rocky draw; {errors} Launch mass "
             "and engine quantiles are over the "
             "draws in which a vehicle exists (one over the engine or launch-mass limit "
             f"counts), launch mass within {100 * ALPHA_LAUNCH_MASS:g}% of the exact quantile; "
-            "mass and radius are those used. A planet flagged probably volatile-rich is still "
-            "computed as a rocky planet: its numbers assume a rocky surface."
+            "mass and radius are those used; P(feasible) and P(geophysics) are the model's, "
+            "at the radius used, whatever the composition."
         )
         shown = pd.DataFrame({
             "planet": t["pl_name"],
             "P(spacefaring)": [f"{fmt(p)} [{fmt(a)}, {fmt(b)}]" for p, a, b in
                                zip(t["p_spacefaring"], t["p_spacefaring_low"],
                                    t["p_spacefaring_high"], strict=True)],
+            "P(rocky)": [f"{fmt(p)} [{fmt(a)}, {fmt(b)}]" for p, a, b in
+                         zip(t["p_rocky"], t["p_rocky_low"], t["p_rocky_high"], strict=True)],
+            "P(spacefaring | rocky)": t["p_spacefaring_if_rocky"],
+            "P(spacefaring), any composition": t["p_spacefaring_any"],
             "P(feasible)": t["p_feasible"], "P(geophysics)": t["p_geophysics"],
-            "binding (engines/launch mass/staging)": [
-                f"{fmt(a)}/{fmt(b)}/{fmt(c)}" for a, b, c in
+            "binding (engines/launch mass/staging/composition)": [
+                f"{fmt(a)}/{fmt(b)}/{fmt(c)}/{fmt(d)}" for a, b, c, d in
                 zip(t["share_engines"], t["share_launch_mass"], t["share_staging"],
-                    strict=True)],
+                    t["share_composition"], strict=True)],
             "launch mass [t] median (5-95%)": [_range(a, b, c) for a, b, c in zip(
                 t["launch_mass_t_q50"], t["launch_mass_t_q05"], t["launch_mass_t_q95"],
                 strict=True)],
@@ -373,18 +409,21 @@ class Planets(Analysis):
                 t["planet_mass_q50"], t["planet_mass_q05"], t["planet_mass_q95"],
                 strict=True)],
             "radius [R_E] median (5-95%)": [
-                _range(a, b, c) + ("" if s == "measured" else " (model)") for a, b, c, s in zip(
+                _range(a, b, c) + ("" if s == "measured" else f" ({s})") for a, b, c, s in zip(
                     t["planet_radius_q50"], t["planet_radius_q05"], t["planet_radius_q95"],
                     t["radius_source"], strict=True)],
             "mass provenance": t["mass_provenance"],
             "flags": t["flags"].replace("", "-"),
         })
-        rep.table("planets", t, f"Per planet: P(spacefaring) [-] with its {interval}, "
+        rep.table("planets", t, f"Per planet: P(spacefaring) [-] with its {interval} "
+                  f"(composition `{composition_of(info)[0]}`), P(rocky) with its interval, "
+                  "P(spacefaring) of the rocky draws and under composition `any`, "
                   "P(feasible vehicle) and P(geophysical screen) [-], shares of the "
                   "binding constraints [-], launch mass [t] and first-stage engines [-] over "
                   "the draws with a vehicle, the mass [Earth masses] and radius [Earth radii] "
-                  "used (model: R = R_E mu^beta), provenance and flags (CSV: every column, "
-                  "standard errors and Wilson limits included).", shown=shown)
+                  "used (relation: Chen & Kipping 2017; model: R = R_E mu^beta), provenance and "
+                  "flags (CSV: every column, standard errors and Wilson limits included).",
+                  shown=shown)
         flags = sorted({f for p in planets for f in p["flags"]})
         if flags:
             rep.bullets([f"`{f}`: {FLAGS.get(f, f)}" for f in flags])
@@ -395,7 +434,8 @@ class Planets(Analysis):
                       "Catalog rows skipped (no usable mass), with the reason; not computed.")
         ctx.summary["planets"] = {"table": t, "skipped": skipped, "conf_level": cl,
                                   "catalog": cat.get("file", "?"), "n": n_draws,
-                                  "pressure": pressure_txt, "interval": interval}
+                                  "pressure": pressure_txt, "interval": interval,
+                                  "composition": composition_of(info)}
         se = t["p_spacefaring_se"].to_numpy(dtype=float)
         ctx.summary.setdefault("diagnostics", []).append(
             f"Planets: {n_draws} draws per planet; largest standard error of P(spacefaring) "
@@ -474,7 +514,33 @@ class Planets(Analysis):
         return sob[sob["output"] == label]
 
 
-_REP_KEYS = ("rep.n", "rep.spacefaring", "rep.feasible", "rep.geophysics")
+_COUNTED = ("spacefaring", "feasible", "geophysics", "rocky", "spacefaring_any",
+            "spacefaring_rocky")
+"""The per-planet counts of the probability sample (and of each replicate)."""
+_REP_KEYS = ("rep.n", *(f"rep.{k}" for k in _COUNTED))
+
+
+def composition_of(info: dict[str, Any] | None) -> tuple[str, str]:
+    """(composition, radius rule) of a planets run from its record; a record without them
+    (stored before the composition screen existed) was computed as ``any`` and ``model``."""
+    info = info or {}
+    return str(info.get("composition", "any")), str(info.get("radius_rule", "model"))
+
+
+def _verdicts(c, info) -> dict[str, np.ndarray]:
+    """Per stored row: ``rocky`` (the composition screen; all rocky in a table stored without
+    it), ``spacefaring_any`` (the model's verdict: a feasible vehicle and the geophysical
+    screen), ``spacefaring`` (composition-aware: also rocky unless the composition is
+    ``any``), ``spacefaring_rocky`` (spacefaring_any and rocky), ``screened`` (not rocky under
+    ``rocky``: its binding constraint is ``composition``), ``feasible`` and ``geophysics``."""
+    sf = np.asarray(c["spacefaring"], dtype=bool)
+    rocky = (np.asarray(c["rocky"], dtype=bool) if "rocky" in c
+             else np.ones(sf.shape, dtype=bool))
+    screened = ~rocky if composition_of(info)[0] == "rocky" else np.zeros(sf.shape, bool)
+    return {"rocky": rocky, "spacefaring_any": sf, "spacefaring": sf & ~screened,
+            "spacefaring_rocky": sf & rocky, "screened": screened,
+            "feasible": np.asarray(c["feasible"], dtype=bool),
+            "geophysics": np.asarray(c["geophysics"], dtype=bool)}
 
 
 def _replicate_of(sample: np.ndarray, planet: np.ndarray, info: dict[str, Any]) -> np.ndarray:
@@ -546,6 +612,28 @@ def _error_method(info: dict[str, Any], conf_level: float) -> tuple[str, str]:
             f"binomial standard error and {cl} Wilson interval (iid formulas: this run's "
             "sampler is not plain Monte Carlo and it has one replicate, so they only "
             "approximate its error).")
+
+
+def _composition_text(info: dict[str, Any]) -> str:
+    """The composition and radius rules of the run, in words."""
+    composition, radius_rule = composition_of(info)
+    if composition == "rocky":
+        text = ("Composition `rocky`: a draw is rocky when its radius is at or below that of a "
+                "pure-silicate (iron-free) planet of its mass, R = 1.07 M^(1/3.7) (Zeng et al. "
+                "2016, fitted for 1-8 Earth masses and extrapolated outside); a draw that is "
+                "not rocky has no solid surface at that radius and is not spacefaring (binding "
+                "constraint `composition`).")
+    else:
+        text = ("Composition `any`: the radius is the launch surface whatever the planet's "
+                "density (the rocky share is still shown).")
+    if radius_rule == "relation":
+        text += (" Radius `relation`: a planet without a measured radius gets one drawn at "
+                 "each drawn mass from the probabilistic relation of Chen & Kipping (2017) "
+                 "with its intrinsic scatter.")
+    else:
+        text += (" Radius `model`: a planet without a measured radius gets the model's "
+                 "R = R_E mu^beta, a rocky radius by assumption.")
+    return text
 
 
 def _pressure_text(pressure, quantiles) -> str:
@@ -857,11 +945,20 @@ def summary_lines(summary: dict) -> list[str]:
         lines.append("Uncertain: " + "; ".join(
             f"{r['pl_name']} {fmt(r['p_spacefaring'])} [{fmt(r['p_spacefaring_low'])}, "
             f"{fmt(r['p_spacefaring_high'])}]" for _, r in mid.iterrows()) + ".")
+    composition, radius_rule = s.get("composition", ("any", "model"))
     vol = t[t["volatile_rich"]]
-    if len(vol):
+    rocky = t["p_rocky"].to_numpy(dtype=float) if "p_rocky" in t else np.ones(len(t))
+    if composition == "rocky":
+        out = t[rocky < 0.5]
+        lines.append(f"Composition screen `rocky` (radius rule `{radius_rule}`): "
+                     + (f"{len(out)} planet(s) are more likely not rocky than rocky "
+                        f"({', '.join(out['pl_name'])}) and lose the draws in which they have "
+                        "no solid surface" if len(out) else "every planet is more likely rocky "
+                        "than not") + ".")
+    elif len(vol):
         lines.append(f"{len(vol)} planet(s) are flagged probably volatile-rich "
-                     f"({', '.join(vol['pl_name'])}); their probabilities assume a rocky "
-                     "surface.")
+                     f"({', '.join(vol['pl_name'])}); under composition `any` their "
+                     "probabilities take the measured radius as a solid surface.")
     if s["skipped"]:
         lines.append("Skipped catalog rows (no usable mass): " + "; ".join(
             f"{r['name']} (line {r['line']}: {r['reason']})" for r in s["skipped"]) + ".")

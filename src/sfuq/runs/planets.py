@@ -55,16 +55,26 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ..catalog import Planet as CatalogPlanet
 from ..catalog import read_catalog
 from ..columns import point_columns
-from ..conventions import KeySpec
+from ..conventions import BINDING_NAMES, KeySpec
+from ..errors import SfuqError
 from ..geophysics import geophysics_plausible
 from ..inputfiles import resolve_input
-from ..measurements import MEASUREMENT_COLUMNS, sample_planet, uncertain_columns
+from ..massradius import is_rocky, silicate_radius
+from ..measurements import (
+    MEASUREMENT_COLUMNS,
+    RADIUS_RULES,
+    Measurement,
+    sample_planet,
+    uncertain_columns,
+)
 from ..priors import DISTRIBUTIONS, check_args, freeze, support
 from ..priors.copula import iman_conover
 from ..reader import TableReader
-from ..sampling import UNIT_SAMPLERS, SaltelliDesign, spawn, unit_saltelli
+from ..sampling import UNIT_SAMPLERS, SaltelliDesign, spawn, unit_mc, unit_saltelli
+from ..stats.intervals import probability_interval
 from .base import RunKind, RunPlan, register
 from .common import (
     BAR,
@@ -83,9 +93,12 @@ if TYPE_CHECKING:  # pragma: no cover
     from ..catalog import Catalog, Planet
     from ..priors import PriorSet
 
-__all__ = ["ROW_COLUMNS", "DESIGNS", "SOBOL_GROUPS", "DEFAULT_PRESSURE", "PRESSURE_DISTRIBUTIONS",
+__all__ = ["ROW_COLUMNS", "DESIGNS", "SOBOL_GROUPS", "COMPOSITIONS", "radius_source",
+           "DEFAULT_PRESSURE", "PRESSURE_DISTRIBUTIONS",
            "SurfacePressure", "PlanetSobol", "parse_surface_pressure", "sobol_groups",
-           "design_rows", "plan", "evaluate_rows", "KEYS", "SOBOL_KEYS", "PlanetsKind",
+           "design_rows", "plan", "evaluate_rows", "measured_planet", "format_measured",
+           "nominal_verdict", "format_nominal",
+           "KEYS", "SOBOL_KEYS", "PlanetsKind",
            "PlanetsRun"]
 
 ROW_COLUMNS = ("pl_index", "design", "planet_mass", "measured_radius", "surface_pressure")
@@ -94,6 +107,10 @@ DESIGNS = {0: "sample", 1: "sobol"}
 """Codes of the ``design`` column: a row of the probability sample or of a Sobol' design."""
 SOBOL_GROUPS = ("planet", "pressure", "technology")
 """The factors of a planet's Sobol' decomposition, in design order."""
+COMPOSITIONS = ("rocky", "any")
+"""``[planets] composition``: ``rocky`` (a draw whose radius is above the pure-silicate radius
+of its mass has no solid surface there and is not spacefaring) or ``any`` (the radius is the
+launch surface whatever the density)."""
 DEFAULT_PRESSURE = {"dist": "loguniform", "low": 0.1, "high": 10.0}
 """Surface pressure when the study gives none [bar]: log-uniform on 0.1-10 bar."""
 PRESSURE_DISTRIBUTIONS = ("uniform", "loguniform", "truncnorm", "lognormal", "triangular",
@@ -226,31 +243,34 @@ class PlanetSobol:
                 "cap": self.cap}
 
 
-def sobol_groups(planet: Planet, sampled: tuple[str, ...],
-                 pressure_sampled: bool) -> dict[str, tuple[str, ...]]:
+def sobol_groups(planet: Planet, sampled: tuple[str, ...], pressure_sampled: bool,
+                 radius_rule: str = "model") -> dict[str, tuple[str, ...]]:
     """The non-empty groups of a planet's Sobol' decomposition, in :data:`SOBOL_GROUPS` order.
 
     Returns
     -------
     dict of str to tuple of str
-        ``planet``: the planet's uncertain measurement columns (mass, radius, inclination);
+        ``planet``: the planet's uncertain measurement columns (mass, radius, inclination;
+        the radius of a planet without one under ``radius_rule = "relation"``, whose draw is
+        the relation's scatter);
         ``pressure``: ``("surface_pressure",)`` when it is drawn; ``technology``: the sampled
         model parameters. Empty groups are left out.
     """
-    groups = {"planet": tuple(uncertain_columns(planet)),
+    groups = {"planet": tuple(uncertain_columns(planet, radius_rule)),
               "pressure": ("surface_pressure",) if pressure_sampled else (),
               "technology": tuple(sampled)}
     return {g: m for g, m in groups.items() if m}
 
 
 def design_rows(catalog: Catalog, samples: int, sobol: PlanetSobol | None,
-                sampled: tuple[str, ...], pressure_sampled: bool) -> int:
+                sampled: tuple[str, ...], pressure_sampled: bool,
+                radius_rule: str = "model") -> int:
     """Rows of the run's sample matrix: ``samples`` per planet plus N (D + 2) per planet with
     D >= 2 uncertain groups."""
     rows = len(catalog.planets) * int(samples)
     if sobol is not None:
         for p in catalog.planets:
-            d = len(sobol_groups(p, sampled, pressure_sampled))
+            d = len(sobol_groups(p, sampled, pressure_sampled, radius_rule))
             if d >= 2:
                 rows += sobol.samples * (d + 2)
     return rows
@@ -271,11 +291,12 @@ def _unit_params(priors: PriorSet, unit: np.ndarray, sampler: str, rng) -> np.nd
 
 
 def _values(priors: PriorSet, planet: Planet, pressure: SurfacePressure, index: int, design: int,
-            u_params: np.ndarray, u_planet: np.ndarray) -> np.ndarray:
+            u_params: np.ndarray, u_planet: np.ndarray, radius_rule: str = "model"
+            ) -> np.ndarray:
     """Rows of the sample matrix from unit-cube points: parameters, then :data:`ROW_COLUMNS`."""
     n = u_planet.shape[0]
     params = priors.ppf(u_params) if priors.dimension else np.empty((n, 0))
-    mass, radius = sample_planet(planet, u_planet[:, :len(MEASUREMENT_COLUMNS)])
+    mass, radius = sample_planet(planet, u_planet[:, :len(MEASUREMENT_COLUMNS)], radius_rule)
     p = pressure.ppf(u_planet[:, len(MEASUREMENT_COLUMNS)])
     return np.column_stack([params, np.full(n, float(index)), np.full(n, float(design)), mass,
                             radius, p])
@@ -285,17 +306,28 @@ def _measurement(m) -> list[float] | None:
     return None if m is None else [m.value, m.err_plus, m.err_minus]
 
 
-def planet_record(planet: Planet, index: int) -> dict[str, Any]:
+def radius_source(planet: Planet, radius_rule: str = "model") -> str:
+    """Where a planet's radius comes from: ``measured``, ``relation`` (drawn from Chen &
+    Kipping 2017) or ``model`` (R = R_E mu^beta)."""
+    if planet.radius is not None:
+        return "measured"
+    return "relation" if radius_rule == "relation" else "model"
+
+
+def planet_record(planet: Planet, index: int, radius_rule: str = "model") -> dict[str, Any]:
     """What the report needs of a planet, JSON-ready (stored in the manifest's run record):
     index, name, line, mass and radius as [value, err_plus, err_minus] [Earth masses, Earth
-    radii] (radius None: the model's relation), provenance, flags and reference."""
+    radii] (radius None: none measured), ``radius_source`` (:func:`radius_source`),
+    provenance, flags and reference."""
     return {
         "index": index, "name": planet.name, "line": planet.line,
         "mass": _measurement(planet.mass), "mass_provenance": planet.mass_provenance,
         "minimum_mass": planet.minimum_mass, "radius": _measurement(planet.radius),
         "flags": list(planet.flags), "volatile_rich": planet.volatile_rich,
         "low_density_probability": planet.low_density_probability,
-        "reference": planet.reference, "uncertain": list(uncertain_columns(planet)),
+        "reference": planet.reference,
+        "uncertain": list(uncertain_columns(planet, radius_rule)),
+        "radius_source": radius_source(planet, radius_rule),
     }
 
 
@@ -339,13 +371,14 @@ def plan(priors: PriorSet, run, rng: np.random.Generator) -> tuple[np.ndarray, l
         for gen in (spawn(sample_gens[k], reps) if reps > 1 else [sample_gens[k]]):
             unit = UNIT_SAMPLERS[run.sampler](m, d + len(_UNIT_COLUMNS), rng=gen)
             u_params = _unit_params(priors, unit[:, :d], run.sampler, gen)
-            blocks.append(_values(priors, planet, pressure, k, 0, u_params, unit[:, d:]))
-        rec = planet_record(planet, k)
+            blocks.append(_values(priors, planet, pressure, k, 0, u_params, unit[:, d:],
+                                  run.radius_rule))
+        rec = planet_record(planet, k, run.radius_rule)
         rec["rows"] = [start, start + run.samples]
         start += run.samples
         records.append(rec)
     for k, planet in enumerate(planets):
-        groups = sobol_groups(planet, priors.sampled, pressure.sampled)
+        groups = sobol_groups(planet, priors.sampled, pressure.sampled, run.radius_rule)
         rec = records[k]
         if run.sobol is None:
             rec["sobol"] = {"rows": None, "factors": list(groups), "why": "not asked for "
@@ -367,7 +400,8 @@ def plan(priors: PriorSet, run, rng: np.random.Generator) -> tuple[np.ndarray, l
             if c in _UNIT_COLUMNS:
                 u_planet[:, _UNIT_COLUMNS.index(c)] = unit[:, j]
         u_params = unit[:, [names.index(p) for p in priors.sampled]] if d else np.empty((n, 0))
-        blocks.append(_values(priors, planet, pressure, k, 1, u_params, u_planet))
+        blocks.append(_values(priors, planet, pressure, k, 1, u_params, u_planet,
+                              run.radius_rule))
         rec["sobol"] = {"rows": [start, start + n], "factors": design.factors,
                         "design": design.record()}
         start += n
@@ -383,6 +417,7 @@ def plan(priors: PriorSet, run, rng: np.random.Generator) -> tuple[np.ndarray, l
         "surface_pressure_quantiles": [float(v) for v in pressure.quantile([0.05, 0.5, 0.95])],
         "sobol": None if run.sobol is None else run.sobol.config(),
         "replicates": reps, "iid": run.sampler == "mc",
+        "composition": run.composition, "radius_rule": run.radius_rule,
         "designs": {str(k): v for k, v in DESIGNS.items()},
         "planets": records,
     }
@@ -441,7 +476,192 @@ def evaluate_rows(values: np.ndarray, names: tuple[str, ...], fixed: dict[str, f
     # need more engines than an int32 holds
     cols.update(point_columns(sol, np.ascontiguousarray, np.int64))
     cols["geophysics"] = np.asarray(geophysics_plausible(mass, beta), dtype=bool)
+    # the composition screen: at or below the pure-silicate radius (Zeng et al. 2016); the
+    # model's R_E mu^beta is a rocky radius by assumption
+    cols["rocky"] = np.where(measured, is_rocky(mass, radius), True)
     return cols
+
+
+def measured_planet(priors: PriorSet, mass: float, radius: float, surface_pressure: float, *,
+                    mass_err: float = 0.0, radius_err: float = 0.0, composition: str = "rocky",
+                    samples: int = 4096, seed: int = 0, staging: str = "reliability",
+                    conf_level: float = 0.95) -> dict[str, Any]:
+    """P(spacefaring) of one measured planet under priors, by the rules of a ``[planets]`` run
+    (``sfuq solve --radius``).
+
+    Mass and radius are split normals (here symmetric: ``value +/- err``) truncated to positive
+    values, independent; the sampled model parameters and the planet's two measurement columns
+    are ``samples`` plain Monte Carlo draws from ``numpy.random.default_rng(seed)`` (through the
+    priors' copula when they are correlated); each draw is solved at its own mass and radius
+    (:func:`evaluate_rows`) and screened for composition (rocky: at or below the pure-silicate
+    radius of its mass).
+
+    Parameters
+    ----------
+    priors : sfuq.priors.PriorSet
+        The priors.
+    mass, radius : float
+        Measured mass [Earth masses] and radius [Earth radii], > 0.
+    surface_pressure : float
+        [bar], >= 0.
+    mass_err, radius_err : float
+        One-sigma errors [Earth masses, Earth radii], >= 0 (0: exact).
+    composition : {"rocky", "any"}
+        As ``[planets] composition``.
+    samples, seed, staging, conf_level
+        Number of draws, seed, stage-count rule and coverage of the intervals.
+
+    Returns
+    -------
+    dict
+        Plain Python values: the inputs; ``silicate_radius`` [Earth radii] at the mass;
+        ``rocky``, ``spacefaring`` (composition-aware), ``spacefaring_if_rocky``,
+        ``spacefaring_any`` and ``feasible``, each with ``p``, ``se``, ``low``, ``high`` and
+        ``method`` (:func:`sfuq.stats.intervals.probability_interval`; None where no draw is
+        rocky); ``binding``: share of draws per binding constraint, ``composition`` included.
+
+    Raises
+    ------
+    SfuqError
+        A bad mass, radius, error, pressure, sample size or composition (one line naming the
+        option).
+    """
+    for name, v, rule in (("--mass", mass, "> 0 [Earth masses]"),
+                          ("--radius", radius, "> 0 [Earth radii]"),
+                          ("--mass-err", mass_err, ">= 0 [Earth masses]"),
+                          ("--radius-err", radius_err, ">= 0 [Earth radii]"),
+                          ("--pressure", surface_pressure, ">= 0 [bar]")):
+        ok = math.isfinite(v) and (v > 0 if rule.startswith(">") and name in (
+            "--mass", "--radius") else v >= 0)
+        if not ok:
+            raise SfuqError(f"{name} must be finite and {rule}, got {v:g}")
+    if composition not in COMPOSITIONS:
+        raise SfuqError(f"--composition must be one of {', '.join(COMPOSITIONS)}, got "
+                        f"{composition!r}")
+    if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
+        raise SfuqError(f"--samples must be a positive integer, got {samples!r}")
+    planet = CatalogPlanet(name="planet", mass=Measurement(mass, mass_err, mass_err),
+                           mass_provenance="Mass", radius=Measurement(radius, radius_err,
+                                                                      radius_err),
+                           reference="", line=0, flags=(), low_density_probability=None)
+    d = priors.dimension
+    rng = np.random.default_rng(seed)
+    unit = unit_mc(samples, d + len(_UNIT_COLUMNS), rng)
+    u_params = _unit_params(priors, unit[:, :d], "mc", rng)
+    pressure = SurfacePressure("fixed", {"value": float(surface_pressure)})
+    values = _values(priors, planet, pressure, 0, 0, u_params, unit[:, d:])
+    cols = evaluate_rows(values, priors.sampled, priors.fixed, staging, 0)
+    rocky = np.asarray(cols["rocky"], dtype=bool)
+    sf_any = np.asarray(cols["spacefaring"], dtype=bool)
+    screened = ~rocky if composition == "rocky" else np.zeros(samples, dtype=bool)
+    out: dict[str, Any] = {
+        "planet_mass": float(mass), "mass_err": float(mass_err), "planet_radius": float(radius),
+        "radius_err": float(radius_err), "surface_pressure": float(surface_pressure),
+        "silicate_radius": float(silicate_radius(mass)), "composition": composition,
+        "priors": str(priors.path) if priors.path else None, "samples": samples, "seed": seed,
+        "sampler": "mc", "staging": staging, "conf_level": conf_level,
+    }
+    for key, hits, of in (("rocky", rocky, None), ("spacefaring", sf_any & ~screened, None),
+                          ("spacefaring_if_rocky", sf_any & rocky, rocky),
+                          ("spacefaring_any", sf_any, None),
+                          ("feasible", np.asarray(cols["feasible"], dtype=bool), None)):
+        n = samples if of is None else int(of.sum())
+        out[key] = (None if n == 0 else
+                    {**probability_interval(int(hits.sum()), n, conf_level), "count":
+                     int(hits.sum())})
+    codes = np.asarray(cols["binding"], dtype=np.int64)
+    out["binding"] = {b: float(np.mean((codes == j) & ~screened))
+                      for j, b in enumerate(BINDING_NAMES)}
+    out["binding"]["composition"] = float(screened.mean())
+    return out
+
+
+def nominal_verdict(mass: float, radius: float, surface_pressure: float, params, *,
+                    composition: str = "rocky", staging: str = "reliability") -> dict[str, Any]:
+    """The verdict on one planet of measured ``mass`` [Earth masses] and ``radius`` [Earth
+    radii] at ``surface_pressure`` [bar] with scalar ``params`` (a :class:`sfuq.model.Params`):
+    the vehicle launched from that radius and the composition screen (``sfuq solve --radius``
+    without priors). Returns plain values: the inputs, ``silicate_radius`` [Earth radii],
+    ``rocky``, ``feasible``, ``geophysics``, ``spacefaring_any`` (the model's verdict),
+    ``spacefaring`` (composition-aware), ``binding`` (``composition`` when screened out),
+    ``launch_mass_t`` [t] and ``engines`` (None without a vehicle) and ``surface_gravity``
+    [m/s^2]."""
+    from ..model import solve
+
+    for name, v in (("--mass", mass), ("--radius", radius)):
+        if not (math.isfinite(v) and v > 0):
+            raise SfuqError(f"{name} must be finite and > 0, got {v:g}")
+    if not (math.isfinite(surface_pressure) and surface_pressure >= 0):
+        raise SfuqError(f"--pressure must be finite and >= 0 [bar], got {surface_pressure:g}")
+    if composition not in COMPOSITIONS:
+        raise SfuqError(f"--composition must be one of {', '.join(COMPOSITIONS)}, got "
+                        f"{composition!r}")
+    sol = solve(float(mass), float(surface_pressure), params, staging=staging,
+                planet_radius=float(radius))
+    beta = float(np.asarray(params.mass_radius_exponent))
+    rocky = bool(is_rocky(mass, radius))
+    geo = bool(geophysics_plausible(float(mass), beta))
+    sf_any = bool(sol.feasible) and geo
+    screened = composition == "rocky" and not rocky
+    lm = float(sol.launch_mass)
+    return {
+        "planet_mass": float(mass), "planet_radius": float(radius),
+        "surface_pressure": float(surface_pressure), "composition": composition,
+        "staging": staging, "silicate_radius": float(silicate_radius(mass)), "rocky": rocky,
+        "feasible": bool(sol.feasible), "geophysics": geo, "spacefaring_any": sf_any,
+        "spacefaring": sf_any and not screened,
+        "binding": "composition" if screened else str(np.ravel(sol.binding)[0]),
+        "launch_mass_t": lm / 1e3 if math.isfinite(lm) else None,
+        "engines": int(sol.engines) if bool(sol.buildable) else None,
+        "surface_gravity": float(sol.surface_gravity),
+    }
+
+
+def format_nominal(d: dict[str, Any]) -> str:
+    """The text of ``sfuq solve --radius`` without priors: :func:`nominal_verdict`'s output."""
+    yes = {True: "yes", False: "no"}
+    lm = "none" if d["launch_mass_t"] is None else f"{d['launch_mass_t']:,.1f} t"
+    return "\n".join([
+        f"Planet {d['planet_mass']:g} M_E, radius {d['planet_radius']:g} R_E (g = "
+        f"{d['surface_gravity']:.2f} m/s^2), surface pressure {d['surface_pressure']:g} bar, "
+        f"staging {d['staging']}",
+        f"Pure-silicate radius at this mass (Zeng et al. 2016, CMF = 0): "
+        f"{d['silicate_radius']:.3f} R_E; rocky: {yes[d['rocky']]}",
+        f"Vehicle launched from the measured radius: launch mass {lm}, engines "
+        f"{d['engines'] if d['engines'] is not None else 'none'}; feasible: "
+        f"{yes[d['feasible']]}; geophysics: {yes[d['geophysics']]}",
+        f"Binding constraint: {d['binding']}",
+        f"Spacefaring (composition {d['composition']}): {yes[d['spacefaring']]}; with any "
+        f"composition: {yes[d['spacefaring_any']]}",
+    ])
+
+
+def format_measured(d: dict[str, Any]) -> str:
+    """The text of ``sfuq solve --radius ... --priors``: :func:`measured_planet`'s output."""
+
+    def prob(r):
+        if r is None:
+            return "undefined (no rocky draw)"
+        return (f"{r['p']:.4f} (standard error {r['se']:.4f}; {100 * d['conf_level']:g}% "
+                f"interval {r['low']:.4f}-{r['high']:.4f}, {r['method']})")
+
+    lines = [
+        f"Planet {d['planet_mass']:g} +/- {d['mass_err']:g} M_E, radius {d['planet_radius']:g} "
+        f"+/- {d['radius_err']:g} R_E, surface pressure {d['surface_pressure']:g} bar; "
+        f"{d['samples']} draws (mc, seed {d['seed']}) of the priors {d['priors'] or ''} and "
+        "the measurement",
+        f"Pure-silicate radius at {d['planet_mass']:g} M_E (Zeng et al. 2016, CMF = 0): "
+        f"{d['silicate_radius']:.3f} R_E",
+        f"P(rocky)                      {prob(d['rocky'])}",
+        f"P(spacefaring)                {prob(d['spacefaring'])}   [composition "
+        f"{d['composition']}]",
+        f"P(spacefaring | rocky)        {prob(d['spacefaring_if_rocky'])}",
+        f"P(spacefaring), any compos.   {prob(d['spacefaring_any'])}",
+        f"P(feasible vehicle)           {prob(d['feasible'])}",
+        "Binding constraint shares: " + ", ".join(f"{k} {v:.3f}"
+                                                  for k, v in d["binding"].items()),
+    ]
+    return "\n".join(lines)
 
 
 def planet_names(info: dict[str, Any] | None) -> list[str]:
@@ -478,6 +698,14 @@ KEYS = {
     "keep_points": KEEP_POINTS,
     "replicates": KeySpec("integer", *REPLICATES,
                           "independent replicates of each planet's sample", "-"),
+    "composition": KeySpec("string", '"rocky"', ", ".join(COMPOSITIONS),
+                           "rocky: a draw above the pure-silicate radius of its mass (Zeng et "
+                           "al. 2016) has no solid surface and is not spacefaring; any: the "
+                           "radius is the launch surface whatever the density"),
+    "radius": KeySpec("string", '"relation"', ", ".join(RADIUS_RULES),
+                      "the radius of a planet without a measured one: drawn from the "
+                      "mass-radius relation of Chen & Kipping (2017) with its scatter, or the "
+                      "model's R = R_E mu^beta"),
 }
 """The keys of ``[planets]``."""
 
@@ -501,6 +729,10 @@ class PlanetsRun:
         A number or a distribution [bar]; default log-uniform on 0.1-10 bar.
     sobol : PlanetSobol or None
         The per-planet Sobol' decomposition (None: ``sobol = false``).
+    composition : str
+        ``[planets] composition``, one of :data:`COMPOSITIONS`.
+    radius_rule : str
+        ``[planets] radius``, one of :data:`sfuq.measurements.RADIUS_RULES`.
     """
 
     catalog_file: str
@@ -512,6 +744,8 @@ class PlanetsRun:
     keep_points: bool = True
     sampled: tuple[str, ...] = ()
     replicates: int = 0
+    composition: str = "rocky"
+    radius_rule: str = "relation"
 
     extra_columns = 5
 
@@ -525,7 +759,7 @@ class PlanetsRun:
         """Rows of the sample matrix (``dimension`` is not needed: the sampled parameters are
         recorded in :attr:`sampled`)."""
         return design_rows(self.catalog, self.samples, self.sobol, self.sampled,
-                           self.surface_pressure.sampled)
+                           self.surface_pressure.sampled, self.radius_rule)
 
     def config(self) -> dict[str, Any]:
         """JSON-ready description (stored in the manifest)."""
@@ -536,6 +770,8 @@ class PlanetsRun:
             "samples": self.samples,
             "surface_pressure": self.surface_pressure.config(),
             "sobol": self.sobol.config() if self.sobol is not None else False,
+            "composition": self.composition,
+            "radius": self.radius_rule,
         }, self)
 
 
@@ -597,7 +833,9 @@ class PlanetsKind(RunKind):
         run = PlanetsRun(catalog_file=rel, catalog=catalog, samples=n, sampler=sampler,
                          surface_pressure=pressure, sobol=sobol,
                          keep_points=r.boolean("keep_points", True), sampled=priors.sampled,
-                         replicates=reps)
+                         replicates=reps,
+                         composition=r.string("composition", "rocky", choices=COMPOSITIONS),
+                         radius_rule=r.string("radius", "relation", choices=RADIUS_RULES))
         check_replicates(r, run)
         return run
 

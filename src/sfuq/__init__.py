@@ -27,7 +27,8 @@ them, each for one of these reasons, and only these:
   ``sfuq.commands.<name>_command`` by name), so that ``--help`` and argument errors load no
   scientific stack: ``sfuq.commands.report_command``, ``sfuq.commands.compare_command`` and
   ``sfuq.commands.priors_command`` import the report, the comparison, the priors and the
-  samplers in the function that runs the command, and
+  samplers in the function that runs the command, ``sfuq.commands.solve_command`` the
+  known-planets rules (``sfuq.runs.planets``) in the function that runs ``--radius``, and
   ``sfuq reproduce`` (``sfuq.commands.reproduce_command``) the paper's figures (seaborn) only
   when it draws them.
 """

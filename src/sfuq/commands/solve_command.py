@@ -83,6 +83,23 @@ def register(subparsers):
                         "multiple of 8 and at least 64, else 1)")
     q.add_argument("--conf-level", type=option_type("conf_level"), default=0.95,
                    help="coverage of the intervals (default: %(default)s)")
+    m = p.add_argument_group(
+        "a measured planet",
+        "with --radius, the vehicle launches from the measured radius and the planet is "
+        "screened for composition as in a [planets] run: rocky when the radius is at or below "
+        "that of a pure-silicate planet of its mass (Zeng et al. 2016); with --priors, the "
+        "mass and radius are drawn with their errors, e.g. sfuq solve --mass 8.17 --mass-err "
+        "0.43 --radius 2.742 --radius-err 0.05 --priors priors/default.toml")
+    m.add_argument("--radius", type=float, default=None, metavar="R",
+                   help="measured planet radius [Earth radii]")
+    m.add_argument("--mass-err", type=float, default=0.0, metavar="DM",
+                   help="one-sigma error of --mass [Earth masses] (with --priors; default 0)")
+    m.add_argument("--radius-err", type=float, default=0.0, metavar="DR",
+                   help="one-sigma error of --radius [Earth radii] (with --priors; default 0)")
+    m.add_argument("--composition", choices=("rocky", "any"), default="rocky",
+                   help="rocky: a planet above the pure-silicate radius has no solid surface "
+                        "and is not spacefaring; any: the radius is the launch surface "
+                        "whatever the density (default: %(default)s)")
     p.set_defaults(func=run)
     return p
 
@@ -308,6 +325,11 @@ def format_text(d: dict, all_stages: bool = False) -> str:
 def run(args) -> int:
     """Run ``sfuq solve``; an SfuqError (a bad value) becomes a one-line error (exit 2) in the
     CLI."""
+    if args.radius is not None:
+        return run_measured(args)
+    if args.mass_err or args.radius_err or args.composition != "rocky":
+        raise SfuqError("--mass-err, --radius-err and --composition apply to a measured "
+                        "planet: give its --radius")
     if args.priors is not None:
         return run_priors(args)
     params = Params(**parse_overrides(args.overrides))
@@ -329,4 +351,32 @@ def run_priors(args) -> int:
                            sampler=args.sampler, seed=args.seed, staging=args.staging,
                            conf_level=args.conf_level, replicates=args.replicates)
     print(json.dumps(d, indent=2, allow_nan=False) if args.json else format_probability(d))
+    return 0
+
+
+def run_measured(args) -> int:
+    """``sfuq solve --radius``: one measured planet under the rules of a ``[planets]`` run
+    (:func:`sfuq.runs.planets.nominal_verdict`, or with --priors
+    :func:`sfuq.runs.planets.measured_planet`)."""
+    from ..runs.planets import format_measured, format_nominal, measured_planet, nominal_verdict
+
+    if args.all_stages:
+        raise SfuqError("--all-stages lists one vehicle's stages; it does not apply with "
+                        "--radius")
+    if args.priors is None:
+        if args.mass_err or args.radius_err:
+            raise SfuqError("--mass-err and --radius-err need --priors (without priors the "
+                            "nominal planet is solved once)")
+        params = Params(**parse_overrides(args.overrides))
+        d = nominal_verdict(args.mass, args.radius, args.pressure, params,
+                            composition=args.composition, staging=args.staging)
+        print(json.dumps(_finite(d), indent=2, allow_nan=False) if args.json
+              else format_nominal(d))
+        return 0
+    priors = load_priors(args.priors, prior_overrides(args.overrides))
+    d = measured_planet(priors, args.mass, args.radius, args.pressure, mass_err=args.mass_err,
+                        radius_err=args.radius_err, composition=args.composition,
+                        samples=args.samples, seed=args.seed, staging=args.staging,
+                        conf_level=args.conf_level)
+    print(json.dumps(d, indent=2, allow_nan=False) if args.json else format_measured(d))
     return 0

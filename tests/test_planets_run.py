@@ -554,20 +554,22 @@ def test_report_section_tables_figures_and_summary(default_run):
     big = sob[(sob["pl_name"] == "Big d") & (sob["output"] == "log10_engine_demand")]
     assert set(big["factor"]) == {"planet", "pressure", "technology"}
     assert (big["status"] == "analysed").all() and big["ST"].notna().all()
-    for name in ("planets_map", "planets_forest", "planets_sobol"):
+    for name in ("planets_map", "planets_forest", "planets_sobol", "planets_mass_radius"):
         assert (out / "figures" / f"{name}.png").stat().st_size > 10_000, name
     md = res["markdown"].read_text()
     summary = md.split("## Summary")[1].split("## Study settings")[0]
     assert "Known planets (5 of catalog `cat.csv`" in summary
     assert "Nomass f" in summary
     assert "Composition screen `rocky` (radius rule `relation`)" in summary
-    assert "on the probability-of-spacefaring map of the study's `map` run" in md
+    assert "The probability-of-spacefaring map of the study's `map` run (above)" in md
+    assert "The catalog on a mass-radius diagram" in md
 
 
 def test_no_planets_figure_is_cut_by_its_edges(default_run, tmp_path, report_figures_inside):
     _, out = default_run
     drawn = report_figures_inside(out, tmp_path / "rep", n_boot=20)
-    assert {"planets_map.png", "planets_forest.png", "planets_sobol.png"} <= set(drawn)
+    assert {"planets_map.png", "planets_forest.png", "planets_sobol.png",
+            "planets_mass_radius.png"} <= set(drawn)
 
 
 def test_reductions_only_run_gives_the_same_tables(default_run, tmp_path):

@@ -1,24 +1,27 @@
 """Known planets (run ``planets``, table ``planets``): reduction, merge, section.
 
 Per chunk and planet the reduction keeps, over the rows of the probability sample: exact counts
-(draws, spacefaring, feasible vehicle, geophysical screen passed, and each binding constraint),
+(draws, spacefaring under the run's composition, spacefaring under any composition, rocky,
+spacefaring and rocky, feasible vehicle, geophysical screen passed, and each binding
+constraint, ``composition`` for a draw the composition screen rejects),
 a log-bucket histogram (:class:`sfuq.stats.sketch.LogHistogram`) of the launch mass of relative
 accuracy :data:`ALPHA_LAUNCH_MASS` and the exact count of each engine number, both over the
 draws in which a vehicle exists (binding constraint other than ``staging``, so a vehicle over the
 engine or launch-mass limit counts), and histograms of the mass and the radius used of relative
 accuracy :data:`ALPHA_PLANET`, with the exact smallest and largest value of each (a quantile is
 clipped into them: exact for a planet without errors, never further from the exact quantile).
-Over the rows of the planets' Sobol' designs it keeps the
-analysed output and the spacefaring indicator of every row, which the merge places in design
-order. Counts and histograms merge exactly and in any order.
+Over the rows of the planets' Sobol' designs it keeps the analysed output and the
+(composition-aware) spacefaring indicator of every row, which the merge places in design order.
+Counts and histograms merge exactly and in any order.
 
 The section writes ``tables/planets.csv`` (columns ``pl_name`` and ``p_spacefaring`` first; see
 :meth:`Planets.planets_table`), the skipped catalog rows, the per-planet Sobol' indices of the
 groups ``planet`` (its measured mass, radius and orientation), ``pressure`` (the unknown surface
 pressure, when it is drawn) and ``technology`` (the sampled model parameters), estimated with
-SALib (:func:`sfuq.stats.sobol.sobol_indices`) on the report's workers, and three figures: the
-planets on the probability-of-spacefaring map (drawn on the study's ``[map]`` run when it has
-one), a forest plot of P(spacefaring) with its interval, and the Sobol' shares.
+SALib (:func:`sfuq.stats.sobol.sobol_indices`) on the report's workers, and four figures: the
+catalog on a mass-radius diagram with the rocky curves, the planets against the
+probability-of-spacefaring map (drawn from the study's ``[map]`` run when it has one), a forest
+plot of P(spacefaring) with its interval, and the Sobol' shares.
 """
 
 from __future__ import annotations
@@ -34,6 +37,7 @@ from ..catalog import FLAGS
 from ..constants import TONNE
 from ..errors import SfuqError
 from ..figstyle import margins
+from ..massradius import ZENG2016_MASS_RANGE, earthlike_radius, silicate_radius
 from ..outputs import as_float
 from ..sampling import SaltelliDesign, spawn
 from ..stats.intervals import binomial_proportion, probability_interval, replicate_interval
@@ -210,11 +214,16 @@ class Planets(Analysis):
         a Student-t interval), and always its iid binomial error ``_binomial_se`` and Wilson
         interval ``_wilson_low``/``_wilson_high``; the same (first three) for ``p_feasible``
         (a vehicle within the engine and launch-mass limits) and ``p_geophysics`` (Ra >= 1e6
-        and Rm >= 50); ``share_<constraint>`` of each binding constraint [-];
+        and Rm >= 50); ``p_rocky`` (radius at or below the pure-silicate radius of the mass),
+        ``p_spacefaring_if_rocky`` (among the rocky draws; NaN without one) and
+        ``p_spacefaring_any`` (the verdict of composition ``any``), each with ``_se``,
+        ``_low`` and ``_high`` (:func:`sfuq.stats.intervals.probability_interval`);
+        ``share_<constraint>`` of each binding constraint [-], ``share_composition`` the
+        draws the composition screen rejects (0 under ``any``);
         ``launch_mass_t_q05/q50/q95`` [t] and ``engines_q05/q50/q95`` [-] over the draws with a
         vehicle (``n_vehicle`` of them); ``planet_mass_q05/q50/q95`` [Earth masses] and
-        ``planet_radius_q05/q50/q95`` [Earth radii] used; ``radius_source`` (``measured`` or
-        ``model`` R = R_E mu^beta); the catalog's mass and radius with their errors;
+        ``planet_radius_q05/q50/q95`` [Earth radii] used; ``radius_source`` (``measured``,
+        ``relation`` or ``model`` R = R_E mu^beta); the catalog's mass and radius with their errors;
         ``mass_provenance``, ``minimum_mass``, ``flags`` (comma-separated),
         ``volatile_rich``, ``low_density_probability``, ``n``, ``reference``, ``line``.
         """
@@ -393,7 +402,7 @@ class Planets(Analysis):
                                    t["p_spacefaring_high"], strict=True)],
             "P(rocky)": [f"{fmt(p)} [{fmt(a)}, {fmt(b)}]" for p, a, b in
                          zip(t["p_rocky"], t["p_rocky_low"], t["p_rocky_high"], strict=True)],
-            "P(spacefaring | rocky)": t["p_spacefaring_if_rocky"],
+            "P(spacefaring if rocky)": t["p_spacefaring_if_rocky"],
             "P(spacefaring), any composition": t["p_spacefaring_any"],
             "P(feasible)": t["p_feasible"], "P(geophysics)": t["p_geophysics"],
             "binding (engines/launch mass/staging/composition)": [
@@ -443,21 +452,28 @@ class Planets(Analysis):
 
         sob = self._sobol_section(rep, state, ctx, t)
         map_table = (ctx.of("map").get("map") or {}).get("table")
+        rep.figure("planets_mass_radius", plot_planets_mass_radius, (t,),
+                   "The catalog on a mass-radius diagram: each planet at its catalog mass and "
+                   "radius with their errors (grey bars: no measured radius, the median and 90% "
+                   "range of the mass and radius used), coloured by P(spacefaring), hollow when "
+                   "P(rocky) < 0.5, triangles for minimum masses, numbered as in the key. "
+                   "Curves: the pure-silicate (CMF = 0) and Earth-like (CMF = 0.325) radii of "
+                   "Zeng et al. (2016), dotted outside their fitted 1-8 Earth masses; above the "
+                   "pure-silicate curve a planet is not rocky.")
         rep.figure("planets_map", plot_planets_map, (t, map_table, tuple(pq)),
-                   "The catalog planets on the probability-of-spacefaring map"
-                   + (" of the study's `map` run" if map_table is not None else
-                      " (no `map` run in this study: a plain mass-pressure plane)")
-                   + ": marker at the median mass used, horizontal bars its 90% range, marker "
-                   "colour P(spacefaring) (triangles: minimum masses, thick edge: probably "
-                   "volatile-rich). Every planet has the same surface pressure distribution: "
-                   "the planets are drawn at its median (dashed lines: its 90% range), in "
-                   "lanes a little above and below so that overlapping mass ranges can be told "
-                   "apart; their vertical offsets are not pressures.",
+                   ("The probability-of-spacefaring map of the study's `map` run (above) and "
+                    "the catalog planets on the same mass axis (below)" if map_table is not None
+                    else "The catalog planets (no `map` run in this study)")
+                   + ": one row per planet, sorted by mass, marker at the median mass used, "
+                   "bar its 90% range, colour P(spacefaring) (triangles: minimum masses, "
+                   "hollow: P(rocky) < 0.5). Every planet has the same surface pressure "
+                   "distribution (dashed lines on the map: its 90% range), so the planets are "
+                   "not placed at a pressure.",
                    pressure_fixed=not isinstance(pressure, dict))
         rep.figure("planets_forest", plot_planets_forest, (t, cl),
                    f"P(spacefaring) per planet with its {interval} (filled); "
-                   "P(feasible vehicle) hollow. Triangles: minimum mass (m sin i); orange: "
-                   "flagged probably volatile-rich.")
+                   "P(feasible vehicle) hollow, P(rocky) crosses. Triangles: minimum mass "
+                   "(m sin i); orange: flagged probably volatile-rich.")
         if sob is not None and len(sob):
             rep.figure("planets_sobol", plot_planets_sobol, (sob,),
                        "Total-order Sobol' index S_T of each group per planet, with confidence "
@@ -701,10 +717,16 @@ def _marker(row) -> str:
     return "v" if row["minimum_mass"] else "o"
 
 
+def _hollow(row) -> bool:
+    """Drawn hollow: more likely not rocky than rocky (P(rocky) < 0.5; probably volatile-rich)."""
+    p = row.get("p_rocky", 1.0)
+    return bool(np.isfinite(p) and p < 0.5)
+
+
 def plot_planets_map(planets: pd.DataFrame, map_table: pd.DataFrame | None = None,
                      pressure_quantiles=(math.nan, math.nan, math.nan), *,
                      pressure_fixed: bool = False) -> Figure:
-    """The planets on the probability-of-spacefaring map.
+    """The planets against the probability-of-spacefaring map.
 
     Parameters
     ----------
@@ -712,132 +734,228 @@ def plot_planets_map(planets: pd.DataFrame, map_table: pd.DataFrame | None = Non
         :meth:`Planets.planets_table`.
     map_table : pandas.DataFrame, optional
         The merged map table of a ``[map]`` run (:meth:`sfuq.analyses.maps.Map.map_table`):
-        drawn underneath, with contours at 0.05, 0.5 and 0.95; None: a plain plane.
+        drawn in the upper panel, with contours at 0.05, 0.5 and 0.95; None: no upper panel.
     pressure_quantiles : (float, float, float)
-        5%, 50% and 95% of the surface pressure [bar]: planets are drawn at the median (in
-        lanes just above and below it), dashed lines mark the 90% range.
+        5%, 50% and 95% of the surface pressure [bar]: dashed lines mark the 90% range on the
+        map (every planet has the same pressure distribution).
     pressure_fixed : bool
-        The pressure is one number (no lines).
+        The pressure is one number (one line at it).
 
     Returns
     -------
     matplotlib.figure.Figure
-        Log planet mass [Earth masses] against log surface pressure [bar]; each planet a marker
-        at its median mass with its 90% mass range as horizontal bars, coloured by
-        P(spacefaring), labelled.
+        Upper panel: log planet mass [Earth masses] against log surface pressure [bar], the
+        map. Lower panel, on the same mass axis: one row per planet (sorted by mass, so that
+        no label can collide and no planet is placed at a pressure it does not have), a marker
+        at its median mass with its 90% mass range as a bar, coloured by P(spacefaring),
+        hollow when P(rocky) < 0.5, a triangle for a minimum mass, and its name and
+        P(spacefaring) beside it.
+    """
+    from matplotlib import colormaps
+    from matplotlib.cm import ScalarMappable
+    from matplotlib.colors import Normalize
+
+    k = len(planets)
+    has_map = map_table is not None and len(map_table)
+    labelled = k <= MAX_LABELLED  # a large catalog (an archive download): rows without names
+    strip = 0.3 + (0.21 * k if labelled else min(12.0, 0.05 * k))
+    top_h = 3.6 if has_map else 0.0
+    fig = Figure(figsize=(10, 1.2 + strip + top_h + (0.35 if has_map else 0.0)))
+    margins(fig, left=0.8, right=1.3, bottom=0.6, top=0.4,
+            hspace=0.35 / max(1e-9, 0.5 * (strip + top_h)) if has_map else None)
+    if has_map:
+        ax_map, ax = fig.subplots(2, 1, sharex=True,
+                                  gridspec_kw={"height_ratios": [top_h, strip]})
+    else:
+        ax_map, ax = None, fig.subplots()
+    cmap, norm = colormaps["viridis"], Normalize(0.0, 1.0)
+    m = planets["planet_mass_q50"].to_numpy(dtype=float)
+    lo = planets["planet_mass_q05"].to_numpy(dtype=float)
+    hi = planets["planet_mass_q95"].to_numpy(dtype=float)
+    xmin, xmax = float(np.nanmin(lo)) / 1.3, float(np.nanmax(hi)) * 1.3
+    if has_map:
+        gm, gp, z = to_grid(map_table, "probability")
+        ax_map.pcolormesh(cell_edges(gm, True), cell_edges(gp, True), z, cmap=cmap, norm=norm,
+                          shading="flat", alpha=0.85)
+        if gm.size > 1 and gp.size > 1 and np.isfinite(z).any():
+            cs = ax_map.contour(gm, gp, z, levels=[0.05, 0.5, 0.95], colors=["w", "w", "k"],
+                                linewidths=1.2, linestyles=[":", "-", "--"])
+            ax_map.clabel(cs, fmt=lambda v: f"{v:g}", fontsize="small")
+        xmin, xmax = min(xmin, float(gm.min())), max(xmax, float(gm.max()))
+        ax_map.set_yscale("log")
+        ax_map.set_ylim(float(gp.min()), float(gp.max()))
+        ax_map.set_ylabel("surface pressure [bar]")
+        _pressure_lines(ax_map, pressure_quantiles, pressure_fixed)
+        ax_map.set_title("Probability-of-spacefaring map (above) and the catalog planets "
+                         "(below, same mass axis)", fontsize="medium")
+    order = np.argsort(m, kind="stable")
+    span = math.log10(xmax / xmin)
+    for row_i, i in enumerate(order):
+        row = planets.iloc[i]
+        y = k - 1 - row_i
+        colour = cmap(norm(row["p_spacefaring"]))
+        ax.plot([lo[i], hi[i]], [y, y], color="0.25", lw=1.0, zorder=2)
+        ax.scatter([m[i]], [y], s=42 if labelled else 10, marker=_marker(row), zorder=3,
+                   facecolors="none" if _hollow(row) else [colour],
+                   edgecolors=[colour] if _hollow(row) else "k",
+                   linewidths=2.0 if _hollow(row) else 0.8)
+        if not labelled:
+            continue
+        label = f"{row['pl_name']}  P = {row['p_spacefaring']:.2f}"
+        right = math.log10(hi[i] / xmin) < 0.62 * span  # room on the right of the bar
+        ax.annotate(label, (hi[i] if right else lo[i], y), xytext=(4 if right else -4, 0),
+                    textcoords="offset points", ha="left" if right else "right",
+                    va="center", fontsize=7)
+    ax.set_xscale("log")
+    ax.set_xlim(xmin, xmax)
+    ax.set_ylim(-0.7, k - 0.3)
+    ax.set_yticks([])
+    ax.grid(True, axis="x", which="both", alpha=0.25)
+    ax.set_xlabel("planet mass [Earth masses] (marker: median mass used; bar: its 90% range)")
+    from matplotlib.lines import Line2D
+
+    handles = [Line2D([], [], marker="o", ls="", mfc="0.6", mec="k", label="measured mass"),
+               Line2D([], [], marker="v", ls="", mfc="0.6", mec="k", label="minimum mass"),
+               Line2D([], [], marker="o", ls="", mfc="none", mec="0.3", mew=2.0,
+                      label="P(rocky) < 0.5")]
+    ax.legend(handles=handles, loc="upper left", fontsize="x-small", framealpha=0.9)
+    cax = fig.add_axes((1 - 1.05 / fig.get_size_inches()[0], 0.6 / fig.get_size_inches()[1],
+                        0.18 / fig.get_size_inches()[0],
+                        1 - 1.0 / fig.get_size_inches()[1]))
+    fig.colorbar(ScalarMappable(norm=norm, cmap=cmap), cax=cax, label="P(spacefaring) [-]")
+    if not has_map:
+        ax.set_title("The catalog planets (no map run in this study)", fontsize="medium")
+    return fig
+
+
+MAX_LABELLED = 60
+"""Most planets the planets figures name one by one (beyond: markers only)."""
+
+
+def _pressure_lines(ax, pressure_quantiles, pressure_fixed: bool) -> None:
+    """Dashed lines at the 5% and 95% surface pressure (or one line at a fixed pressure)."""
+    p05, p50, p95 = (float(v) for v in pressure_quantiles)
+    marks = (((p50, "pressure of every planet"),) if pressure_fixed else
+             ((p05, "pressure 5%"), (p95, "pressure 95%")))
+    for y, tag in marks:
+        if not (np.isfinite(y) and y > 0):
+            continue
+        ax.axhline(y, color="0.25", lw=0.9, ls=(0, (6, 3)), zorder=2)
+        ax.annotate(tag, (1.0, y), xycoords=("axes fraction", "data"), xytext=(-3, 2),
+                    textcoords="offset points", ha="right", va="bottom", fontsize=7,
+                    color="0.2")
+
+
+def plot_planets_mass_radius(planets: pd.DataFrame) -> Figure:
+    """The catalog on a mass-radius diagram.
+
+    Log planet mass [Earth masses] against radius [Earth radii]: each planet at its catalog
+    mass and radius with their errors, or, without a measured radius, at the median mass and
+    radius used with their 90% ranges (grey bars; the radius from the mass-radius relation or
+    the model's); coloured by P(spacefaring), hollow when P(rocky) < 0.5, triangles for
+    minimum masses, numbered with a key (up to 30 planets). The pure-silicate (CMF = 0) and
+    Earth-like (CMF = 0.325) curves of Zeng et al. (2016), solid over their fitted 1-8 Earth
+    masses and dotted where extrapolated; a planet above the pure-silicate curve is not rocky.
     """
     from matplotlib import colormaps
     from matplotlib.colors import Normalize
 
-
+    k = len(planets)
     fig = Figure(figsize=(10, 6.5))
-    margins(fig, left=0.8, right=0.35, bottom=0.6, top=0.4)  # the colour bar takes its share
+    margins(fig, left=0.8, right=3.2, bottom=0.6, top=0.4)
     ax = fig.subplots()
     cmap, norm = colormaps["viridis"], Normalize(0.0, 1.0)
-    p05, p50, p95 = (float(v) for v in pressure_quantiles)
-    m = planets["planet_mass_q50"].to_numpy(dtype=float)
-    lo = planets["planet_mass_q05"].to_numpy(dtype=float)
-    hi = planets["planet_mass_q95"].to_numpy(dtype=float)
-    if map_table is not None and len(map_table):
-        gm, gp, z = to_grid(map_table, "probability")
-        mesh = ax.pcolormesh(cell_edges(gm, True), cell_edges(gp, True), z, cmap=cmap,
-                             norm=norm, shading="flat", alpha=0.85)
-        if gm.size > 1 and gp.size > 1 and np.isfinite(z).any():
-            cs = ax.contour(gm, gp, z, levels=[0.05, 0.5, 0.95],
-                            colors=["w", "w", "k"], linewidths=1.2,
-                            linestyles=[":", "-", "--"])
-            ax.clabel(cs, fmt=lambda v: f"{v:g}", fontsize="small")
-        xmin, xmax = float(gm.min()), float(gm.max())
-        ymin, ymax = float(gp.min()), float(gp.max())
-    else:
-        mesh = None
-        xmin, xmax = float(np.nanmin(lo)) / 1.5, float(np.nanmax(hi)) * 1.5
-        ymin, ymax = (p05 / 3, p95 * 3) if p05 > 0 else (0.01, 100.0)
-        ax.grid(True, which="both", alpha=0.3)
-    xmin, xmax = min(xmin, float(np.nanmin(lo)) / 1.2), max(xmax, float(np.nanmax(hi)) * 1.2)
-    y0 = p50 if p50 > 0 else 1.0
-    if ymin <= 0:
-        ymin = min(y0 / 30, 0.01)
-    ymin, ymax = min(ymin, y0 / 10), max(ymax, y0 * 10)
-    if not pressure_fixed and p05 > 0:
-        for y, tag in ((p05, "5%"), (p95, "95%")):
-            ax.axhline(y, color="0.25", lw=0.9, ls=(0, (6, 3)), zorder=2)
-            ax.annotate(f"pressure {tag}", (1.0, y), xycoords=("axes fraction", "data"),
-                        xytext=(-3, 2), textcoords="offset points", ha="right", va="bottom",
-                        fontsize=7, color="0.2")
-    order = np.argsort(m, kind="stable")
-    labels = [f"{planets['pl_name'].iloc[i]} ({planets['p_spacefaring'].iloc[i]:.2f})"
-              for i in range(len(planets))]
-    levels = _label_levels(np.log10(m), labels, math.log10(xmax / xmin))
-    lanes = _lanes(np.log10(lo), np.log10(hi), gap=0.02 * math.log10(xmax / xmin))
-    span = math.log10(ymax / ymin)
-    lane_step = LANE_STEP * span
-    reach = lane_step * max(abs(v) for v in lanes) if lanes else 0.0
-    for i in order:
+    measured = planets["radius_source"].to_numpy() == "measured"
+    x = np.where(measured, planets["catalog_mass"], planets["planet_mass_q50"]).astype(float)
+    y = np.where(measured, planets["catalog_radius"], planets["planet_radius_q50"]).astype(float)
+    xe = np.where(measured, [planets["catalog_mass_err_minus"], planets["catalog_mass_err_plus"]],
+                  [planets["planet_mass_q50"] - planets["planet_mass_q05"],
+                   planets["planet_mass_q95"] - planets["planet_mass_q50"]]).astype(float)
+    ye = np.where(measured,
+                  [planets["catalog_radius_err_minus"], planets["catalog_radius_err_plus"]],
+                  [planets["planet_radius_q50"] - planets["planet_radius_q05"],
+                   planets["planet_radius_q95"] - planets["planet_radius_q50"]]).astype(float)
+    xe, ye = np.nan_to_num(xe), np.nan_to_num(ye)
+    xmin, xmax = float(np.nanmin(x - xe[0])) / 1.4, float(np.nanmax(x + xe[1])) * 1.4
+    grid = np.geomspace(xmin, xmax, 200)
+    a, b = ZENG2016_MASS_RANGE
+    for fn, label, colour in ((silicate_radius, "pure silicate (CMF = 0)", "tab:brown"),
+                              (earthlike_radius, "Earth-like (CMF = 0.325)", "tab:blue")):
+        inside = (grid >= a) & (grid <= b)
+        ax.plot(grid[inside], fn(grid[inside]), color=colour, lw=1.6, label=label)
+        for part in (grid <= a, grid >= b):
+            ax.plot(grid[part], fn(grid[part]), color=colour, lw=1.2, ls=":")
+    for i in range(k):
         row = planets.iloc[i]
         colour = cmap(norm(row["p_spacefaring"]))
-        yi = y0 * 10 ** (lane_step * lanes[i])
-        ax.errorbar([m[i]], [yi], xerr=[[m[i] - lo[i]], [hi[i] - m[i]]], fmt="none",
-                    ecolor="k", elinewidth=1.0, capsize=3, zorder=3)
-        ax.scatter([m[i]], [yi], s=60, marker=_marker(row), c=[colour], edgecolors="k",
-                   linewidths=1.2 if not row["volatile_rich"] else 2.2, zorder=4)
-        level = levels[i]  # 1, 2, ... above the planets, -1, -2, ... below
-        dy = (reach + 0.05 * span + 0.05 * span * (abs(level) - 1)) * (1 if level > 0 else -1)
-        ax.annotate(labels[i], (m[i], yi), xytext=(m[i], y0 * 10 ** dy), textcoords="data",
-                    fontsize=7, ha="center", va="bottom" if level > 0 else "top",
-                    arrowprops={"arrowstyle": "-", "color": "0.3", "lw": 0.6},
-                    bbox={"boxstyle": "round,pad=0.15", "fc": "w", "ec": "none",
-                          "alpha": 0.85}, zorder=5)
+        ax.errorbar([x[i]], [y[i]], xerr=xe[:, [i]], yerr=ye[:, [i]], fmt="none",
+                    ecolor="k" if measured[i] else "0.6", elinewidth=0.9, capsize=2, zorder=3)
+        ax.scatter([x[i]], [y[i]], s=55, marker=_marker(row), zorder=4,
+                   facecolors="none" if _hollow(row) else [colour],
+                   edgecolors=[colour] if _hollow(row) else "k",
+                   linewidths=2.0 if _hollow(row) else 0.8)
     ax.set_xscale("log")
-    ax.set_yscale("log")
     ax.set_xlim(xmin, xmax)
-    ax.set_ylim(ymin, ymax)
+    top = float(np.nanmax(y + ye[1])) * 1.08
+    ax.set_ylim(0.0, max(top, float(silicate_radius(xmax)) * 1.05))
+    if k <= MAX_LABELLED // 2:  # beyond, numbers and a key would not fit: markers only
+        _number_labels(ax, x, y)
+    key = "" if k > MAX_LABELLED // 2 else "\n".join(
+        f"{i + 1:>2}  {row['pl_name']}  ({row['p_spacefaring']:.2f}"
+        + ("" if measured[i] else f"; R: {row['radius_source']}") + ")"
+        for i, (_, row) in enumerate(planets.iterrows()))
+    if key:
+        ax.text(1.02, 1.0, "planet (P(spacefaring))\n" + key, transform=ax.transAxes,
+                va="top", ha="left", fontsize=6.5, family="monospace")
     ax.set_xlabel("planet mass [Earth masses]")
-    ax.set_ylabel("surface pressure [bar]")
+    ax.set_ylabel("planet radius [Earth radii]")
+    ax.legend(loc="upper left", fontsize="small", framealpha=0.9)
+    ax.grid(True, which="both", alpha=0.25)
     from matplotlib.cm import ScalarMappable
 
-    fig.colorbar(mesh if mesh is not None else ScalarMappable(norm=norm, cmap=cmap), ax=ax,
-                 label="P(spacefaring) [-]")
-    ax.set_title("Known planets on the probability-of-spacefaring map (labels: name, "
-                 "P(spacefaring))", fontsize="medium")
+    cax = ax.inset_axes((0.72, 0.05, 0.25, 0.03))
+    bar = fig.colorbar(ScalarMappable(norm=norm, cmap=cmap), cax=cax, orientation="horizontal")
+    cax.set_title("P(spacefaring) [-]", fontsize="small")
+    bar.ax.tick_params(labelsize="small")
+    ax.set_title("The catalog on a mass-radius diagram (hollow: P(rocky) < 0.5; grey bars: "
+                 "radius not measured)", fontsize="medium")
     return fig
 
 
-LANE_STEP = 0.012
-"""Vertical step between the lanes of the planets map, as a share of its log pressure axis."""
+def _number_labels(ax, x, y, fontsize: float = 7.0) -> None:
+    """Number each point (1, 2, ...) beside it, at the first of a ring of offsets whose text box
+    overlaps no box placed before and no marker (greedy, in display points), with a leader
+    line when the offset is the far ring."""
+    fig = ax.figure
+    to_pt = 72.0 / fig.dpi
+    pts = ax.transData.transform(np.column_stack([x, y])) * to_pt
+    boxes: list[tuple[float, float, float, float]] = []
+    rings = [(dx * r, dy * r) for r in (7.0, 13.0, 20.0)
+             for dx, dy in ((1, 1), (1, -1), (-1, 1), (-1, -1), (1.3, 0), (-1.3, 0), (0, 1.3),
+                            (0, -1.3))]
 
+    def free(b):
+        if any(not (b[2] <= c[0] or b[0] >= c[2] or b[3] <= c[1] or b[1] >= c[3]) for c in boxes):
+            return False
+        return not any(b[0] - 3 < px < b[2] + 3 and b[1] - 3 < py < b[3] + 3 for px, py in pts)
 
-def _lanes(lo: np.ndarray, hi: np.ndarray, gap: float) -> list[int]:
-    """A lane for each interval [lo, hi] (0, 1, -1, 2, -2, ...: nearest the middle first) such
-    that no two intervals of one lane overlap or come within ``gap``."""
-    taken: dict[int, list[tuple[float, float]]] = {}
-    out = [0] * len(lo)
-    for i in np.argsort(lo, kind="stable"):
-        for lane in (0, *(s * r for r in range(1, 200) for s in (1, -1))):
-            if all(hi[i] + gap <= a or lo[i] - gap >= b for a, b in taken.get(lane, [])):
-                taken.setdefault(lane, []).append((lo[i], hi[i]))
-                out[i] = lane
-                break
-    return out
-
-
-def _label_levels(x: np.ndarray, labels: list[str], x_span: float,
-                  chars_per_axis: float = 150.0) -> list[int]:
-    """A text row for each label (1, -1, 2, -2, ...: above and below the planets, nearest
-    first) such that no two labels of one row overlap; ``x`` in log10 units, ``x_span`` the
-    axis width in the same units, ``chars_per_axis`` the characters that fit across it."""
-    width = x_span / chars_per_axis
-    taken: dict[int, list[tuple[float, float]]] = {}
-    out = [0] * len(labels)
     for i in np.argsort(x, kind="stable"):
-        half = 0.5 * (len(labels[i]) + 2) * width
-        a, b = x[i] - half, x[i] + half
-        for level in (s * r for r in range(1, 100) for s in (1, -1)):
-            if all(b <= c or a >= d for c, d in taken.get(level, [])):
-                taken.setdefault(level, []).append((a, b))
-                out[i] = level
+        text = str(i + 1)
+        w, h = 0.62 * fontsize * len(text), fontsize
+        px, py = pts[i]
+        chosen = rings[0]
+        for dx, dy in rings:
+            cx, cy = px + dx, py + dy
+            b = (cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2)
+            if free(b):
+                chosen = (dx, dy)
                 break
-    return out
+        cx, cy = px + chosen[0], py + chosen[1]
+        boxes.append((cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2))
+        far = abs(chosen[0]) + abs(chosen[1]) > 20
+        ax.annotate(text, (x[i], y[i]), xytext=chosen, textcoords="offset points",
+                    ha="center", va="center", fontsize=fontsize, zorder=6,
+                    arrowprops={"arrowstyle": "-", "color": "0.4", "lw": 0.5} if far else None)
 
 
 def _name_margin(names) -> float:
@@ -847,11 +965,12 @@ def _name_margin(names) -> float:
 
 def plot_planets_forest(planets: pd.DataFrame, conf_level: float = 0.95) -> Figure:
     """Forest plot: P(spacefaring) per planet with its interval (``p_spacefaring_low`` to
-    ``_high``) [-], catalog order top to bottom; P(feasible vehicle) as hollow markers; minimum
-    masses as triangles, planets flagged probably volatile-rich in orange."""
+    ``_high``) [-], catalog order top to bottom; P(feasible vehicle) as hollow markers and
+    P(rocky) as crosses; minimum masses as triangles, planets flagged probably volatile-rich in
+    orange."""
     k = len(planets)
-    fig = Figure(figsize=(8, 0.9 + 0.32 * k))
-    margins(fig, left=_name_margin(planets["pl_name"]), right=0.55, bottom=0.55, top=0.3)
+    fig = Figure(figsize=(8, 1.3 + 0.32 * k))
+    margins(fig, left=_name_margin(planets["pl_name"]), right=0.55, bottom=1.0, top=0.3)
     ax = fig.subplots()
     y = np.arange(k)[::-1]
     for i in range(k):
@@ -863,6 +982,9 @@ def plot_planets_forest(planets: pd.DataFrame, conf_level: float = 0.95) -> Figu
                     fmt=_marker(row), color=colour, ms=6, capsize=3, lw=1.4)
         ax.scatter([row["p_feasible"]], [y[i]], marker=_marker(row), s=40, facecolors="none",
                    edgecolors="0.4", zorder=3)
+        if "p_rocky" in row and np.isfinite(row["p_rocky"]):
+            ax.scatter([row["p_rocky"]], [y[i]], marker="x", s=30, color="tab:brown", lw=1.2,
+                       zorder=3)
         ax.text(1.03, y[i], f"{p:.3f}", va="center", fontsize=8,
                 transform=ax.get_yaxis_transform())
     from matplotlib.lines import Line2D
@@ -872,8 +994,10 @@ def plot_planets_forest(planets: pd.DataFrame, conf_level: float = 0.95) -> Figu
                Line2D([], [], marker="o", ls="", color="tab:orange",
                       label="probably volatile-rich"),
                Line2D([], [], marker="o", ls="", mfc="none", mec="0.4",
-                      label="P(feasible vehicle)")]
-    ax.legend(handles=handles, loc="lower left", fontsize="small", framealpha=0.9)
+                      label="P(feasible vehicle)"),
+               Line2D([], [], marker="x", ls="", color="tab:brown", label="P(rocky)")]
+    fig.legend(handles=handles, loc="lower center", bbox_to_anchor=(0.5, 0.0), ncol=3,
+               fontsize="small", frameon=False)
     ax.set_yticks(y, planets["pl_name"])
     ax.set_xlim(-0.02, 1.02)
     ax.set_ylim(-0.7, k - 0.3)

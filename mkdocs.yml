@@ -50,6 +50,7 @@ validation:
 nav:
   - Home: index.md
   - The model: model.md
+  - "Known planets: composition and radius": planets.md
   - How it is fast, and how it is checked: checked.md
   - How sfuq is built: architecture.md
   - Tutorial:

@@ -11,7 +11,8 @@ downloads as leading ``#`` comment lines, one header row and one row per planet;
 - ``pl_bmassprov``: the mass provenance (required): ``Mass`` or ``Msin(i)/sin(i)`` (true
   masses), ``Msini`` (a minimum mass) or ``M-R relationship`` (inferred from the radius);
 - ``pl_rade``, ``pl_radeerr1``, ``pl_radeerr2``: radius and errors [Earth radii]; an empty
-  radius means the model's R = R_E mu^beta;
+  radius means none measured (a ``[planets]`` run then draws one from a mass-radius relation,
+  or takes the model's R = R_E mu^beta: its ``radius`` key);
 - ``pl_bmasselim``, ``pl_radelim`` (optional): limit flags, 0 for a value, 1 or -1 for an upper
   or lower limit; a planet whose mass is a limit is skipped, a radius that is a limit is not
   used;
@@ -38,9 +39,10 @@ How a row is read (the physics is in :mod:`sfuq.measurements`):
   that is below every radius error of the shipped catalog and moves g by 0.2%.
 
 Flags (:data:`FLAGS`) travel with the planet into every result: ``large_radius`` and
-``low_density`` mark it as probably volatile-rich (the model assumes a rocky surface; the planet
-is still computed), ``mass_from_radius`` a mass that was not measured, ``msini_transiting``,
-``radius_calculated`` and ``radius_limit`` the choices above.
+``low_density`` mark it as probably volatile-rich (for the reader; what decides is the
+composition screen of a ``[planets]`` run, draw by draw: :mod:`sfuq.runs.planets`),
+``mass_from_radius`` a mass that was not measured, ``msini_transiting``, ``radius_calculated``
+and ``radius_limit`` the choices above.
 """
 
 from __future__ import annotations
@@ -86,8 +88,8 @@ FLAGS = {
     "mass_from_radius": "mass inferred from the radius, not measured",
     "msini_transiting": "minimum mass of a transiting planet, taken as its mass (sin i ~ 1)",
     "radius_calculated": "radius calculated by the archive from the mass, not measured: the "
-                         "model's mass-radius relation is used",
-    "radius_limit": "radius given only as a limit: the model's mass-radius relation is used",
+                         "run's radius rule is used",
+    "radius_limit": "radius given only as a limit: the run's radius rule is used",
 }
 """Flags a planet can carry, and what each means."""
 VOLATILE_FLAGS = ("large_radius", "low_density")
@@ -114,7 +116,7 @@ class Planet:
     mass_provenance : str
         A key of :data:`PROVENANCES`.
     radius : Measurement or None
-        The measured radius [Earth radii]; None: the model's R = R_E mu^beta.
+        The measured radius [Earth radii]; None: none measured.
     reference : str
         Where the values come from (``pl_refname`` or ``pl_bmasse_reflink``, as plain text).
     line : int

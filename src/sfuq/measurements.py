@@ -33,7 +33,7 @@ quantity, :data:`MEASUREMENT_COLUMNS`) instead of a random generator, so that th
 draws them with its own samplers (mc, lhs, sobol, saltelli) as extra columns of the sample
 matrix; :func:`draw_planet` is the plain Monte Carlo convenience with a SPEC 7 ``rng``.
 
-Composition. The model assumes a rocky surface. A planet is flagged as probably volatile-rich
+Composition. The model launches from a solid surface. A planet is flagged as probably volatile-rich
 when its published radius exceeds 1.6 Earth radii (Rogers 2015, ApJ 801, 41: most planets larger
 than about 1.6 R_E are not rocky) or when it is less dense than an Earth-like rock at one sigma
 (:func:`low_density_probability` >= :data:`LOW_DENSITY_PROBABILITY`). The Earth-like radius is
@@ -44,8 +44,10 @@ the model's nominal R = M^0.27 between 0.1 and 10 M_E. Zeng et al. fit 1-8 M_E; 
 Earth-like rock without volatiles, if it has less iron: the TRAPPIST-1 planets, 1.5-4.5% larger
 than Earth-like rock of their mass with radii measured to 1.2-1.9%, fit either a rock with
 21 wt% iron (Earth: 32%) or Earth-like rock with some water (Agol et al. 2021, PSJ 2, 1), and
-five of the seven are flagged. The flag does not change any result: the model still computes
-the planet, and the flag travels with it.
+five of the seven are flagged. The flag does not change any result, it travels with the planet
+for the reader: what decides is the composition screen of a ``[planets]`` run, draw by draw
+against the pure-silicate radius (:mod:`sfuq.massradius`, :mod:`sfuq.runs.planets`), which a
+rock poorer in iron than Earth passes.
 
 The functions that take a ``planet`` take a :class:`sfuq.catalog.Planet` (typed ``Any`` here:
 the catalog reads its rows with this module, so this module does not import it).

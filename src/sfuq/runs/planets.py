@@ -32,18 +32,33 @@ Sobol' design from child k of the second, so the probability sample does not dep
 Sobol' options. The draws are made once, before anything is evaluated, and chunks only slice
 the matrix (bit-identical results for any number of workers).
 
+Composition and radius (``[planets] composition`` and ``radius``). A draw (mass, radius) is
+*rocky* when its radius is at or below that of a pure-silicate planet of its mass
+(:func:`sfuq.massradius.is_rocky`, Zeng et al. 2016): a larger radius needs volatiles (water,
+hydrogen) and is the top of an envelope, not a surface. Under ``composition = "rocky"`` (the
+default) such a draw is not spacefaring, whatever the vehicle, and its binding constraint is
+``composition``; ``"any"`` keeps the model's verdict (the radius is the launch surface whatever
+the density). A planet without a measured radius gets one drawn at each drawn mass from the
+probabilistic relation of Chen & Kipping (2017) with its intrinsic scatter (``radius =
+"relation"``, the default: the uniform of the radius column is the relation's quantile, so the
+radius joins the planet's Sobol' group), or the model's R = R_E mu^beta (``"model"``: no radius
+is drawn, and such a draw is rocky by assumption). The composition is applied by the analysis
+(:mod:`sfuq.analyses.planets`), so the stored rows are those of either composition.
+
 Columns of the sample matrix: the sampled parameters [their units], then :data:`ROW_COLUMNS`:
 ``pl_index`` (row of the catalog's usable planets, 0-based), ``design`` (:data:`DESIGNS`),
-``planet_mass`` [Earth masses], ``measured_radius`` [Earth radii; NaN: the model's
-R = R_E mu^beta] and ``surface_pressure`` [bar].
+``planet_mass`` [Earth masses], ``measured_radius`` [Earth radii: measured, or drawn from the
+relation; NaN: the model's R = R_E mu^beta] and ``surface_pressure`` [bar].
 
 The evaluated table ``planets`` (:func:`evaluate_rows`) holds, per row: ``sample``,
 ``pl_index``, ``pl_name``, ``design``, ``planet_mass`` [Earth masses], ``planet_radius`` (the
-radius used [Earth radii]: the measured one, or mu^beta), ``radius_measured``,
+radius used [Earth radii]: the measured one, one drawn from the relation, or mu^beta),
+``radius_measured`` (a radius was given, measured or drawn, not mu^beta),
 ``surface_pressure`` [bar], the sampled parameters, the point outputs of
 :data:`sfuq.columns.POINT_OUTPUTS` (missing where no vehicle exists, see
 :func:`sfuq.columns.point_columns`) and ``geophysics`` (the geophysical screen, Ra >= 1e6 and
-Rm >= 50, :func:`sfuq.geophysics.geophysics_plausible`; spacefaring = feasible and geophysics).
+Rm >= 50, :func:`sfuq.geophysics.geophysics_plausible`; spacefaring = feasible and geophysics,
+the model's verdict before the composition screen) and ``rocky`` (the composition screen).
 """
 
 from __future__ import annotations

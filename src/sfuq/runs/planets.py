@@ -541,15 +541,14 @@ def measured_planet(priors: PriorSet, mass: float, radius: float, surface_pressu
         A bad mass, radius, error, pressure, sample size or composition (one line naming the
         option).
     """
-    for name, v, rule in (("--mass", mass, "> 0 [Earth masses]"),
-                          ("--radius", radius, "> 0 [Earth radii]"),
-                          ("--mass-err", mass_err, ">= 0 [Earth masses]"),
-                          ("--radius-err", radius_err, ">= 0 [Earth radii]"),
-                          ("--pressure", surface_pressure, ">= 0 [bar]")):
-        ok = math.isfinite(v) and (v > 0 if rule.startswith(">") and name in (
-            "--mass", "--radius") else v >= 0)
-        if not ok:
-            raise SfuqError(f"{name} must be finite and {rule}, got {v:g}")
+    for name, v, positive, unit in (("--mass", mass, True, "Earth masses"),
+                                    ("--radius", radius, True, "Earth radii"),
+                                    ("--mass-err", mass_err, False, "Earth masses"),
+                                    ("--radius-err", radius_err, False, "Earth radii"),
+                                    ("--pressure", surface_pressure, False, "bar")):
+        if not (math.isfinite(v) and (v > 0 if positive else v >= 0)):
+            raise SfuqError(f"{name} must be finite and {'>' if positive else '>='} 0 [{unit}], "
+                            f"got {v:g}")
     if composition not in COMPOSITIONS:
         raise SfuqError(f"--composition must be one of {', '.join(COMPOSITIONS)}, got "
                         f"{composition!r}")

@@ -56,7 +56,7 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
                "missions", "reference", "_kernel", "model", "envelope", "columns")),
     # distributions, their files and dependence; samplers and designs; measured planets
     ("data", ("priors", "priors.*", "copula", "sampling", "sampling.*", "catalog",
-              "measurements")),
+              "measurements", "massradius")),
     # estimators with no study knowledge: intervals, sketches, Sobol', Shapley, delta/PAWN
     ("stats", ("stats", "stats.*")),
     # one module per run kind: its study table, design, stored columns, seed index; and the
@@ -109,6 +109,8 @@ DEFERRED: dict[tuple[str, str], str] = {
                                            "scientific stack",
     ("commands.priors_command", "sampling"): "a command's --help and argument errors load no "
                                              "scientific stack",
+    ("commands.solve_command", "runs.planets"): "a command's --help and argument errors load "
+                                                "no scientific stack",
 }
 """Imports of the package allowed inside a function: (importing module, imported module),
 names relative to the package, to the reason. The package docstring says the same."""

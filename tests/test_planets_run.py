@@ -424,9 +424,16 @@ def test_a_qmc_sampler_takes_its_error_bars_from_replicates(tmp_path):
         assert per.size == 8
         se, lo, hi = replicate_interval(per, 0.95)
         row = t.loc[rec["name"]]
-        assert math.isclose(row["p_spacefaring_se"], se, rel_tol=1e-12, abs_tol=1e-15)
-        assert math.isclose(row["p_spacefaring_low"], max(0.0, lo), abs_tol=1e-12)
-        assert math.isclose(row["p_spacefaring_high"], min(1.0, hi), abs_tol=1e-12)
+        assert row["p_spacefaring_low"] < row["p_spacefaring_high"]  # never zero width
+        if se > 0:  # the replicates' spread
+            assert math.isclose(row["p_spacefaring_se"], se, rel_tol=1e-12, abs_tol=1e-15)
+            assert math.isclose(row["p_spacefaring_low"], max(0.0, lo), abs_tol=1e-12)
+            assert math.isclose(row["p_spacefaring_high"], min(1.0, hi), abs_tol=1e-12)
+        else:  # every replicate agrees: the pooled count's Wilson limits
+            pooled = binomial_proportion(sf.sum(), len(g))
+            assert math.isclose(row["p_spacefaring_low"], float(pooled["low"]), rel_tol=1e-12)
+            assert math.isclose(row["p_spacefaring_high"], float(pooled["high"]),
+                                rel_tol=1e-12)
         per_rocky = g["rocky"].groupby(r).mean().to_numpy()
         se_r, lo_r, _ = replicate_interval(per_rocky, 0.95)
         if se_r > 0:  # the replicates' spread (probability_interval), else Wilson's
@@ -435,6 +442,8 @@ def test_a_qmc_sampler_takes_its_error_bars_from_replicates(tmp_path):
         bp = binomial_proportion(sf.sum(), len(g))
         assert math.isclose(row["p_spacefaring_wilson_low"], float(bp["low"]), rel_tol=1e-12)
     assert t["p_spacefaring_se"].gt(0).any()  # a real spread somewhere (Big d)
+    # and somewhere every replicate agrees, so the Wilson branch above was exercised too
+    assert (t["p_spacefaring"].isin([0.0, 1.0])).any()
     res = build_report(out, tmp_path / "rep", figures=False, n_jobs=1)
     assert not res["failures"]
     assert "Student-t intervals from the spread of the estimates across 8" in (

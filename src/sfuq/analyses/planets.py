@@ -40,7 +40,7 @@ from ..figstyle import margins
 from ..massradius import ZENG2016_MASS_RANGE, earthlike_radius, silicate_radius
 from ..outputs import as_float
 from ..sampling import SaltelliDesign, spawn
-from ..stats.intervals import binomial_proportion, probability_interval, replicate_interval
+from ..stats.intervals import binomial_proportion, probability_interval
 from ..stats.sketch import HistogramSum, LogHistogram, PairSum, unique_pairs
 from ..stats.sobol import sobol_indices
 from .base import Analysis, ReportContext, binding_codes, chunk_is_empty, nonempty_parts
@@ -243,13 +243,18 @@ class Planets(Analysis):
             t[col], t[f"{col}_se"] = bp["p"], bp["se"]
             t[f"{col}_low"], t[f"{col}_high"] = bp["low"], bp["high"]
             if reps > 1:  # the error bars of randomized QMC, from the replicates
+                # one planet at a time: the replicates' spread, or the pooled count's Wilson
+                # limits where every replicate agrees (never an interval of zero width)
                 rn = state["rep.n"].reshape(reps, k)
-                with np.errstate(invalid="ignore", divide="ignore"):
-                    pr = state[f"rep.{key}"].reshape(reps, k) / rn
-                ci = [replicate_interval(pr[:, i], conf_level) for i in range(k)]
-                t[f"{col}_se"] = np.array([x[0] for x in ci])
-                t[f"{col}_low"] = np.clip([x[1] for x in ci], 0.0, 1.0)
-                t[f"{col}_high"] = np.clip([x[2] for x in ci], 0.0, 1.0)
+                rh = state[f"rep.{key}"].reshape(reps, k)
+                ci = []
+                for i in range(k):
+                    with np.errstate(invalid="ignore", divide="ignore"):
+                        ci.append(probability_interval(rh[:, i], rn[:, i], conf_level,
+                                                       iid=bool(info.get("iid", True))))
+                t[f"{col}_se"] = np.array([x["se"] for x in ci], dtype=float)
+                t[f"{col}_low"] = np.clip([x["low"] for x in ci], 0.0, 1.0)
+                t[f"{col}_high"] = np.clip([x["high"] for x in ci], 0.0, 1.0)
             if key == "spacefaring":  # the iid binomial error and Wilson interval, always
                 t[f"{col}_binomial_se"] = bp["se"]
                 t[f"{col}_wilson_low"], t[f"{col}_wilson_high"] = bp["low"], bp["high"]

@@ -66,7 +66,7 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     # know the runs' records, never the engine, the storage or the report
     ("analyses", ("analyses", "analyses.*")),
     # the study file: its tables are the run kinds', its [analyses] options the analyses'
-    ("study", ("study",)),
+    ("study", ("study", "plausibility")),
     # the results directory and its manifest, locks, integrity, fingerprints
     ("storage", ("storage", "storage.*", "lock", "integrity", "fingerprint")),
     # chunks, backends, resume; reading stored runs back; planet probabilities

@@ -183,9 +183,11 @@ def correlation_keys() -> str:
 def parameters() -> str:
     from sfuq.params import DEFAULT_UNCERTAIN, PARAMETERS
 
-    return _table(("parameter", "nominal", "unit", "domain", "uncertain by default", "meaning"),
+    return _table(("parameter", "nominal", "unit", "domain", "plausible range",
+                   "uncertain by default", "meaning"),
                   ((f"`{p.name}`", f"{p.nominal:g}", p.unit,
                     p.domain + (" integer" if p.integer else ""),
+                    p.plausible_range if p.plausible is not None else "the domain",
                     "yes" if p.name in DEFAULT_UNCERTAIN else "", p.description)
                    for p in PARAMETERS.values()))
 
@@ -341,6 +343,9 @@ MANIFEST_KEYS = {
     "seed": "the study's seed",
     "staging": "reliability or idealized",
     "ceiling_search": "mass_range [Earth masses] and tol of every ceiling search",
+    "warnings": "one line per value of the study or its priors that lies outside its "
+                "plausible range (inside the domain, so used as given; most often a unit "
+                "slip), also printed by sfuq run and shown at the top of the report",
     "config": "what determines the results (compared on resume): name, seed, staging, "
               "chunk_size, sampled, runs",
     "analyses": "the study's [analyses] table",

@@ -25,7 +25,8 @@ import numpy as np
 
 from .errors import DomainError
 
-__all__ = ["Params", "ParamSpec", "PARAMETERS", "DEFAULT_UNCERTAIN", "NOMINAL", "validate_array"]
+__all__ = ["Params", "ParamSpec", "PARAMETERS", "SURFACE_PRESSURE", "INPUTS", "DEFAULT_UNCERTAIN",
+           "NOMINAL", "validate_array", "plausibility_warning"]
 
 
 @dataclass(frozen=True)
@@ -48,6 +49,13 @@ class ParamSpec:
         Whether the parameter is a count.
     description : str
         What it is and where it enters.
+    plausible : (float, float) or None
+        The range [low, high] of values a study plausibly means [unit]: a value outside it is
+        allowed (the domain is the hard limit) but gets a warning
+        (:func:`plausibility_warning`); None: every value of the domain is plausible.
+    below, above : str
+        The likely cause of a value below or above the plausible range, e.g. "pressure in Pa?
+        the unit is bar" (empty: none known).
     """
 
     name: str
@@ -59,6 +67,9 @@ class ParamSpec:
     high_open: bool
     integer: bool
     description: str
+    plausible: tuple[float, float] | None = None
+    below: str = ""
+    above: str = ""
 
     @property
     def domain(self) -> str:
@@ -76,6 +87,22 @@ class ParamSpec:
             ok &= np.floor(x) == x
         return ok
 
+    @property
+    def plausible_range(self) -> str:
+        """The plausible range written as ``low-high unit``, e.g. ``1-1000 bar``."""
+        if self.plausible is None:
+            return self.domain
+        unit = "" if self.unit == "-" else f" {self.unit}"
+        return f"{_fmt(self.plausible[0])}-{_fmt(self.plausible[1])}{unit}"
+
+    def outside_plausible(self, x) -> tuple[np.ndarray, np.ndarray]:
+        """Boolean masks of the elements of ``x`` below and above the plausible range (NaN is
+        neither)."""
+        x = np.asarray(x, dtype=float)
+        if self.plausible is None:
+            return np.zeros(x.shape, bool), np.zeros(x.shape, bool)
+        return x < self.plausible[0], x > self.plausible[1]
+
 
 def _fmt(v: float) -> str:
     if math.isinf(v):
@@ -84,50 +111,85 @@ def _fmt(v: float) -> str:
 
 
 _INF = math.inf
-# name, nominal, unit, low, high, low_open, high_open, integer, description
+_PA = "pressure in Pa? the unit is bar; 1 bar = 1e5 Pa"
+_KMS = "an exhaust speed in km/s? the unit is s (Isp = v_e / 9.80665 m s^-2)"
+_MS = "an exhaust speed in m/s? the unit is s (Isp = v_e / 9.80665 m s^-2)"
+_TONNES = "in tonnes? the unit is kg"
+# name, nominal, unit, low, high, low_open, high_open, integer, description,
+# then the plausible range and the likely cause of a value below it and above it
 _TABLE = [
     ("structural_fraction", 0.10, "-", 0.0, 1.0, True, True, False,
-     "structural mass / stage wet mass, every stage (Eq. mwet)"),
+     "structural mass / stage wet mass, every stage (Eq. mwet)",
+     (0.01, 0.5), "", "a stage heavier than any flown (a percentage? the unit is a fraction)"),
     ("isp_upper", 450.0, "s", 0.0, _INF, True, True, False,
-     "specific impulse of the top two stages, LH2/LOX"),
+     "specific impulse of the top two stages, LH2/LOX",
+     (100.0, 1000.0), _KMS, _MS),
     ("isp_lower", 350.0, "s", 0.0, _INF, True, True, False,
-     "specific impulse of stages 3..n, RP-1/LOX, and of the liftoff engines (Eq. mdot)"),
+     "specific impulse of stages 3..n, RP-1/LOX, and of the liftoff engines (Eq. mdot)",
+     (100.0, 1000.0), _KMS, _MS),
     ("drag_coefficient", 0.2, "-", 0.0, _INF, False, True, False,
-     "drag coefficient C_d (Eq. drag)"),
+     "drag coefficient C_d (Eq. drag)",
+     (0.0, 2.0), "", "a drag area or force? C_d is a plain number"),
     ("stage_reliability", 0.97, "-", 0.0, 1.0, True, False, False,
-     "probability that one stage works, R_s (Eq. rmission)"),
+     "probability that one stage works, R_s (Eq. rmission)",
+     (0.5, 1.0), "a failure probability? R_s is the probability that a stage works", ""),
     ("thrust_to_weight", 1.5, "-", 1.0, _INF, True, True, False,
-     "liftoff thrust-to-weight ratio TWR; net ascent acceleration (TWR - 1) g"),
+     "liftoff thrust-to-weight ratio TWR; net ascent acceleration (TWR - 1) g",
+     (1.01, 10.0), "", "a thrust? the unit is a ratio of thrust to weight"),
     ("pump_pressure_rise", 100.0, "bar", 0.0, _INF, True, True, False,
-     "turbopump pressure rise the vehicle needs, Delta P (Eq. turbo)"),
+     "turbopump pressure rise the vehicle needs, Delta P (Eq. turbo)",
+     (1.0, 1000.0), "", _PA),
     ("mass_radius_exponent", 0.27, "-", 0.0, 0.5, True, True, False,
-     "beta in R = R_E mu^beta (Eq. radius); g grows with mass only for beta < 1/2"),
+     "beta in R = R_E mu^beta (Eq. radius); g grows with mass only for beta < 1/2",
+     (0.15, 0.4), "", ""),
     ("payload_mass", 1000.0, "kg", 0.0, _INF, True, True, False,
-     "payload on the escape trajectory"),
+     "payload on the escape trajectory",
+     (1.0, 1.0e6), _TONNES, "in grams? the unit is kg"),
     ("surface_temperature", 288.0, "K", 0.0, _INF, True, True, False,
-     "surface temperature of the isothermal atmosphere (Eq. expatmo)"),
+     "surface temperature of the isothermal atmosphere (Eq. expatmo)",
+     (30.0, 3000.0), "in degrees Celsius? the unit is K", ""),
     ("propellant_density", 1000.0, "kg m^-3", 0.0, _INF, True, True, False,
-     "mixture density of the propellant: tank size and pump power (Eq. turbo)"),
+     "mixture density of the propellant: tank size and pump power (Eq. turbo)",
+     (50.0, 3000.0), "in g cm^-3 or kg/L? the unit is kg m^-3", ""),
     ("tank_aspect_ratio", 3.0, "-", 0.0, _INF, True, True, False,
-     "first-stage tank height / diameter"),
+     "first-stage tank height / diameter",
+     (0.2, 50.0), "", ""),
     ("gravity_loss_earth", 1500.0, "m s^-1", 0.0, _INF, False, True, False,
-     "gravity loss on Earth at TWR = 1.5 (Eq. dvbudget)"),
+     "gravity loss on Earth at TWR = 1.5 (Eq. dvbudget)",
+     (0.0, 10000.0), "", ""),
     ("engine_mass_flow", 2600.0, "kg s^-1", 0.0, _INF, True, True, False,
-     "mass flow of the F-1 reference engine"),
+     "mass flow of the F-1 reference engine",
+     (1.0, 1.0e5), "in tonnes per second? the unit is kg s^-1", ""),
     ("reference_pump_pressure_rise", 100.0, "bar", 0.0, _INF, True, True, False,
-     "pump pressure rise of the F-1 reference turbopump, Delta P_0"),
+     "pump pressure rise of the F-1 reference turbopump, Delta P_0",
+     (1.0, 1000.0), "", _PA),
     ("pump_efficiency", 0.7, "-", 0.0, 1.0, True, False, False,
-     "turbopump efficiency eta (Eq. turbo)"),
+     "turbopump efficiency eta (Eq. turbo)",
+     (0.1, 1.0), "", ""),
     ("max_engines", 100.0, "-", 0.0, _INF, False, True, False,
-     "clustering limit on first-stage engines, N_max"),
+     "clustering limit on first-stage engines, N_max",
+     (1.0, 1.0e5), "", ""),
     ("max_launch_mass", 4.0e8, "kg", 0.0, _INF, True, True, False,
-     "'Cheops' launch-mass limit (4e5 t)"),
+     "'Cheops' launch-mass limit (4e5 t)",
+     (1.0e5, 1.0e12), _TONNES, ""),
     ("max_stages", 200.0, "-", 1.0, 100000.0, False, False, True,
-     "largest stage count considered in the optimization"),
+     "largest stage count considered in the optimization",
+     None, "", ""),
 ]
 
 PARAMETERS: dict[str, ParamSpec] = {row[0]: ParamSpec(*row) for row in _TABLE}
 """Every parameter of the model, keyed by its :class:`Params` field name."""
+
+SURFACE_PRESSURE: ParamSpec = ParamSpec(
+    "surface_pressure", 1.0, "bar", 0.0, _INF, False, True, False,
+    "surface pressure of the planet's atmosphere (Eq. expatmo); an input of the model beside "
+    "the planet mass, not a field of Params",
+    (0.0, 1000.0), "", _PA)
+"""The surface pressure [bar]: its domain and plausible range (0 for an airless body; Venus
+has 92 bar)."""
+
+INPUTS: dict[str, ParamSpec] = {**PARAMETERS, "surface_pressure": SURFACE_PRESSURE}
+"""Every quantity with a plausible range: the parameters and the surface pressure."""
 
 DEFAULT_UNCERTAIN: tuple[str, ...] = (
     "structural_fraction",
@@ -176,6 +238,51 @@ def validate_array(name: str, value: Any, spec: ParamSpec | None = None) -> np.n
             f"{nbad} of {arr.size} element(s) outside, e.g. {first!r}"
         )
     return arr
+
+
+def plausibility_warning(name: str, value: Any, *, where: str | None = None,
+                         spec: ParamSpec | None = None) -> str | None:
+    """The one-line warning for values outside the plausible range, or None.
+
+    The domain stays the hard limit (:func:`validate_array`): a value inside the domain but
+    outside :attr:`ParamSpec.plausible` is allowed, and this sentence says so, naming the
+    parameter, the value, the plausible range and the likely cause.
+
+    Parameters
+    ----------
+    name : str
+        A key of :data:`INPUTS` (a parameter or ``surface_pressure``).
+    value : array_like
+        The value(s) [unit of the parameter].
+    where : str, optional
+        Where the value comes from, e.g. ``"--set"``; written in parentheses after the value.
+    spec : ParamSpec, optional
+        Defaults to ``INPUTS[name]``.
+
+    Returns
+    -------
+    str or None
+        E.g. ``"pump_pressure_rise = 1e+07 bar (--set) is outside the plausible range 1-1000
+        bar (pressure in Pa? the unit is bar; 1 bar = 1e5 Pa); used as given, the domain
+        (0, inf) being the hard limit"``.
+    """
+    spec = spec if spec is not None else INPUTS[name]
+    arr = np.asarray(value, dtype=float).ravel()
+    low, high = spec.outside_plausible(arr)
+    if not (low.any() or high.any()):
+        return None
+    cause = spec.above if high.any() else spec.below
+    bad = arr[high if high.any() else low]
+    unit = "" if spec.unit == "-" else f" {spec.unit}"
+    nbad = int(low.sum() + high.sum())
+    shown = (", ".join(f"{v:g}" for v in bad) if nbad <= 3 else f"{bad[0]:g}, ...") + unit
+    notes = [where] if where else []
+    if arr.size > 1:
+        notes.append(f"{nbad} of {arr.size} values")
+    return (f"{name} = {shown}" + (f" ({'; '.join(notes)})" if notes else "")
+            + f" is outside the plausible range {spec.plausible_range}"
+            + (f" ({cause})" if cause else "")
+            + f"; used as given, the domain {spec.domain} being the hard limit")
 
 
 def _nominal_field(name: str):

@@ -33,6 +33,7 @@ import base64
 import html
 import io
 import json
+import re
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
@@ -102,6 +103,23 @@ class Report:
         if items:
             self.blocks.append(("bullets", list(items)))
 
+    def findings(self, items: list[tuple[str, tuple[str, ...]]]) -> None:
+        """A numbered list of findings, each ``(sentence, refs)`` with the names of the
+        figures and tables that show it (linked in both renderings; a name that is neither a
+        figure nor a table of the report when it is rendered is left out)."""
+        if items:
+            self.blocks.append(("findings", [(t, tuple(r)) for t, r in items]))
+
+    def _refs(self, refs: tuple[str, ...]) -> list[tuple[str, str]]:
+        """(kind, name) of the refs that exist: a figure first, else a table."""
+        out = []
+        for name in dict.fromkeys(refs):
+            if name in self.figures:
+                out.append(("figure", name))
+            elif name in self.tables:
+                out.append(("table", name))
+        return out
+
     def code(self, text: str, lang: str = "") -> None:
         self.blocks.append(("code", text, lang))
 
@@ -160,6 +178,13 @@ class Report:
                 lines += [b[1], ""]
             elif kind == "bullets":
                 lines += [f"- {item}" for item in b[1]] + [""]
+            elif kind == "findings":
+                for i, (text, refs) in enumerate(b[1], 1):
+                    links = [f"[{k.capitalize()} {n}]"
+                             f"({'figures' if k == 'figure' else 'tables'}/{n}."
+                             f"{'png' if k == 'figure' else 'csv'})" for k, n in self._refs(refs)]
+                    lines.append(f"{i}. {text}" + (f" ({'; '.join(links)})" if links else ""))
+                lines.append("")
             elif kind == "code":
                 lines += [f"```{b[2]}", b[1].rstrip("\n"), "```", ""]
             elif kind == "table":
@@ -177,21 +202,28 @@ class Report:
         body: list[str] = []
         for b in self.blocks:
             kind = b[0]
-            if kind == "heading":
-                body.append(f"<h{b[1]}>{e(b[2])}</h{b[1]}>")
+            if kind == "heading":  # `code` spans as <code>, never literal backticks
+                body.append(f"<h{b[1]}>{_inline_html(b[2])}</h{b[1]}>")
             elif kind == "para":
                 body.append(f"<p>{_inline_html(b[1])}</p>")
             elif kind == "bullets":
                 body.append("<ul>" + "".join(f"<li>{_inline_html(i)}</li>" for i in b[1])
                             + "</ul>")
+            elif kind == "findings":
+                items = []
+                for text, refs in b[1]:
+                    links = [f"<a href='#{k}-{e(n)}'>{k.capitalize()} {e(n)}</a>"
+                             for k, n in self._refs(refs)]
+                    items.append(f"<li>{_inline_html(text)}"
+                                 + (f" ({'; '.join(links)})" if links else "") + "</li>")
+                body.append("<ol class='findings'>" + "".join(items) + "</ol>")
             elif kind == "code":
                 body.append(f"<pre><code>{e(b[1])}</code></pre>")
             elif kind == "table":
-                cells = b[2].map(_fmt) if len(b[2]) else b[2]
                 body.append(
-                    f"<figure class='table'><figcaption><b>Table ({e(b[1])}).</b> "
-                    f"{_inline_html(b[3])} <a href='tables/{e(b[1])}.csv'>CSV</a>"
-                    f"</figcaption>{cells.to_html(index=False, escape=True, border=0)}</figure>"
+                    f"<figure class='table' id='table-{e(b[1])}'><figcaption><b>Table "
+                    f"({e(b[1])}).</b> {_inline_html(b[3])} <a href='tables/{e(b[1])}.csv'>CSV"
+                    f"</a></figcaption><div class='scroll'>{_html_table(b[2])}</div></figure>"
                 )
             elif kind == "tablelink":
                 body.append(f"<p><b>Table ({e(b[1])}).</b> {_inline_html(b[3])} {b[2]} rows: "
@@ -199,7 +231,8 @@ class Report:
             elif kind == "figure":
                 data = base64.b64encode(Path(b[2]).read_bytes()).decode("ascii")
                 body.append(
-                    f"<figure><img alt='{e(b[3])}' src='data:image/png;base64,{data}'/>"
+                    f"<figure id='figure-{e(b[1])}'><img alt='{e(b[3])}' "
+                    f"src='data:image/png;base64,{data}'/>"
                     f"<figcaption><b>Figure ({e(b[1])}).</b> {_inline_html(b[3])}"
                     "</figcaption></figure>"
                 )
@@ -207,10 +240,17 @@ class Report:
             "body{font-family:system-ui,sans-serif;max-width:72rem;margin:2rem auto;"
             "padding:0 1rem;line-height:1.45;color:#222}"
             "table{border-collapse:collapse;font-size:0.85rem;margin:0.5rem 0}"
-            "td,th{border:1px solid #ccc;padding:0.2rem 0.45rem;text-align:right}"
-            "th{background:#f2f2f2}img{max-width:100%}figure{margin:1.2rem 0}"
-            "figure.table{overflow-x:auto}pre{background:#f6f6f6;padding:0.6rem;"
+            "td,th{border:1px solid #ccc;padding:0.2rem 0.45rem;text-align:left;"
+            "vertical-align:top}"
+            "td.num,th.num{text-align:right;white-space:nowrap;"
+            "font-variant-numeric:tabular-nums}"
+            "td.text{min-width:10ch}th{background:#f2f2f2}"
+            "img{max-width:100%}figure{margin:1.2rem 0}"
+            "div.scroll{overflow-x:auto;max-width:100%}"
+            "pre{background:#f6f6f6;padding:0.6rem;"
             "overflow-x:auto;font-size:0.8rem}figcaption{font-size:0.9rem;color:#444}"
+            "ol.findings li{margin:0.35rem 0}"
+            "h1 code,h2 code,h3 code{font-size:0.9em}"
         )
         return (
             "<!DOCTYPE html>\n<html lang='en'><head><meta charset='utf-8'>"
@@ -237,6 +277,30 @@ def _draw(job: tuple) -> str:
 
 
 _fmt = fmt
+
+_NUMBER = re.compile(r"^[-+]?(\d[\d,]*\.?\d*|\.\d+)(e[-+]?\d+)?( ± [-+]?[\d.]+(e[-+]?\d+)?)?"
+                     r"( - [-+]?[\d.]+(e[-+]?\d+)?)?%?$|^-?inf$|^-$|^$")
+
+
+def _numeric_column(cells: list[str]) -> bool:
+    """Whether a column of formatted cells holds numbers (plain, ``a ± b``, ``a - b``
+    intervals, ``inf``, ``-`` for none), to be right-aligned."""
+    return any(c not in ("", "-") for c in cells) and all(_NUMBER.match(c) for c in cells)
+
+
+def _html_table(df: pd.DataFrame) -> str:
+    """A table as HTML: text columns left-aligned, numeric ones right-aligned (class
+    ``num``), every cell escaped."""
+    e = html.escape
+    cols = [str(c) for c in df.columns]
+    cells = [[_fmt(v) for v in row] for row in df.itertuples(index=False)]
+    kinds = ["num" if _numeric_column([r[j] for r in cells]) else "text"
+             for j in range(len(cols))]
+    head = "".join(f"<th class='{k}'>{e(c)}</th>" for c, k in zip(cols, kinds, strict=True))
+    rows = "".join("<tr>" + "".join(f"<td class='{k}'>{e(v)}</td>"
+                                    for v, k in zip(r, kinds, strict=True)) + "</tr>"
+                   for r in cells)
+    return f"<table><thead><tr>{head}</tr></thead><tbody>{rows}</tbody></table>"
 
 
 def _md_table(df: pd.DataFrame) -> list[str]:
@@ -666,6 +730,21 @@ def _diagnostics(body: Report, summary: dict) -> None:
         body.para("No analysis produced diagnostics.")
 
 
+MAX_FINDINGS = 5
+"""Most findings at the head of the summary (the analyses' :meth:`findings`, in summary
+order)."""
+
+
+def main_findings(summary: dict) -> list[tuple[str, tuple[str, ...], tuple[str, ...]]]:
+    """The findings that lead the summary: every analysis's
+    :meth:`~sfuq.analyses.base.Analysis.findings`, in summary order, at most
+    :data:`MAX_FINDINGS`."""
+    order = registered()
+    ranked = sorted(order, key=lambda a: (a.summary_order, order.index(a)))
+    out = [f for a in ranked for f in a.findings(summary)]
+    return out[:MAX_FINDINGS]
+
+
 def _front_matter(rep: Report, body: Report, *, banner, name, study_dir, recorded, summary,
                   notes, manifest) -> None:
     """The title, summary, notes and settings, the sections (``body``) and the manifest."""
@@ -679,12 +758,28 @@ def _front_matter(rep: Report, body: Report, *, banner, name, study_dir, recorde
              + (f" Runs {', '.join(f'`{r}`' for r in only)} kept only their per-chunk "
                 "reductions (no points): their tables and figures come from the merged "
                 "reductions." if only else ""))
+    warnings = [w for w in (manifest or {}).get("warnings") or [] if isinstance(w, str)]
+    if warnings:
+        rep.heading("Warnings")
+        rep.para("Values outside their plausible ranges (recorded in the manifest when the "
+                 "study ran; each lies inside its physical domain and was used as given, but "
+                 "is most often a unit slip):")
+        rep.bullets(warnings)
     rep.heading("Summary")
     lines = [line for build in summary_builders() for line in build(summary)]
     rules = [*rules_lines(summary), *summary.get("rules", [])]
     if rules:
         lines.append("Non-finite rules applied: " + "; ".join(rules) + ".")
-    rep.bullets(lines or ["No analysis could be computed; see the notes below."])
+    found = main_findings(summary)
+    if found:
+        covered = {c for _, _, covers in found for c in covers}
+        rep.para("Main findings:")
+        rep.findings([(text, refs) for text, refs, _ in found])
+        lines = [x for x in lines if x not in covered]
+        if lines:
+            rep.heading("Further results", 3)
+    rep.bullets(lines or ([] if found else
+                          ["No analysis could be computed; see the notes below."]))
     if notes:
         rep.heading("Notes", 3)
         rep.bullets(notes)

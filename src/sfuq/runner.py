@@ -82,6 +82,7 @@ from .conventions import BINDING_NAMES, NO_VEHICLE_MASKED, check_jobs, resolve_j
 from .errors import SfuqError
 from .fingerprint import fingerprint_difference, model_fingerprint
 from .lock import exclusive
+from .plausibility import study_warnings
 from .runs import RunPlan, run_kind
 from .runs.planets import evaluate_rows, planet_names
 from .storage import (
@@ -522,6 +523,7 @@ def _fresh_manifest(study: Study, hashes: dict[str, str], backend: dict[str, Any
         "seed": study.seed,
         "staging": study.staging,
         "ceiling_search": ceiling_search(),
+        "warnings": study_warnings(study),  # values outside their plausible ranges
         "config": study.config(),
         "analyses": study.analyses,
         "units": UNITS,

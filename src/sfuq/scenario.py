@@ -10,15 +10,17 @@ given), whether or not they still exist or have changed since.
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pandas as pd
 
 from .params import PARAMETERS
 from .priors import parse_priors
 
-__all__ = ["priors_of", "priors_blocks", "prior_differences"]
+__all__ = ["priors_of", "priors_blocks", "prior_differences", "paper_quantile", "paper_columns"]
 
 
 def priors_of(manifest: dict[str, Any]):
@@ -64,6 +66,34 @@ def _chain_table(rec: dict[str, Any]) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=["file", "role", "sha256"])
 
 
+def paper_quantile(prior, value: float) -> float:
+    """The quantile of ``prior`` at which ``value`` lies, i.e. its CDF there [-]; NaN for a
+    fixed prior. A family without a CDF is inverted through its inverse CDF by bisection."""
+    if prior.fixed:
+        return math.nan
+    frozen = prior.frozen
+    if frozen is not None and hasattr(frozen, "cdf"):
+        return float(frozen.cdf(value))
+    lo, hi = 0.0, 1.0
+    for _ in range(60):  # the CDF to 1e-18 by bisection of the inverse CDF
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if float(prior.ppf(np.array([mid]))[0]) < value else (lo, mid)
+    return 0.5 * (lo + hi)
+
+
+def paper_columns(table: pd.DataFrame, priors) -> pd.DataFrame:
+    """The priors table with each parameter's paper value (``paper``, its nominal value in
+    :data:`sfuq.params.PARAMETERS`) and its quantile under the prior (``paper_quantile``),
+    before the ``source`` column."""
+    names = list(table["parameter"])
+    at = list(table.columns).index("source") if "source" in table else len(table.columns)
+    table = table.copy()
+    table.insert(at, "paper", [PARAMETERS[n].nominal for n in names])
+    table.insert(at + 1, "paper_quantile",
+                 [paper_quantile(priors.priors[n], PARAMETERS[n].nominal) for n in names])
+    return table
+
+
 def priors_blocks(rep, manifest: dict[str, Any]) -> None:
     """The report's "Priors" subsection: provenance, the chain of files, the overrides and the
     resolved priors (quantiles in the parameters' units)."""
@@ -80,13 +110,15 @@ def priors_blocks(rep, manifest: dict[str, Any]) -> None:
         rep.para("Changed on the command line (`sfuq run --set`): "
                  + ", ".join(f"`{o}`" for o in overrides) + ".")
     if priors is not None:
-        table = pd.DataFrame(priors.table())
+        table = paper_columns(pd.DataFrame(priors.table()), priors)
         if len(chain) > 1 or overrides:
             table["set in"] = [Path(priors.origins.get(n, "")).name
                                if not str(priors.origins.get(n, "")).startswith("--set")
                                else priors.origins[n] for n in table["parameter"]]
         rep.table("priors", table, "Priors of the sampled and fixed parameters (quantiles in "
-                  "the parameter's unit).")
+                  "the parameter's unit), with the paper's value and the quantile of the prior "
+                  "at which it lies (`paper_quantile`: 0.5 for a prior centred on the paper's "
+                  "value; empty for a fixed one).")
         return
     # a file the manifest names but that is not a prior file is never copied into the
     # report: the manifest may come from anyone

@@ -103,6 +103,8 @@ MAX_GRID = 10**6
 """Longest grid (masses, pressures) a run record may hold."""
 MAX_DEPTH = 32
 """Deepest nesting of lists and tables in a manifest."""
+MAX_WARNINGS = 10_000
+"""Most plausibility warnings (``warnings``, :mod:`sfuq.plausibility`) a manifest may list."""
 _MAX_INT = 2**63 - 1
 
 _ZLIB_RATIO = 1100
@@ -711,6 +713,9 @@ def validate_manifest(manifest: Any, path: str | Path) -> None:
             s.name(r, "config.runs")
     if "ceiling_search" in m:
         _search(s, m["ceiling_search"], "ceiling_search")
+    if m.get("warnings") is not None:  # values outside their plausible ranges (sfuq.params)
+        for i, w in enumerate(s.list(m["warnings"], "warnings", MAX_WARNINGS)):
+            s.str(w, f"warnings[{i}]")
     if m.get("sessions") is not None:
         for i, x in enumerate(s.list(m["sessions"], "sessions", 10**6)):
             s.dict(x, f"sessions[{i}]")

@@ -157,6 +157,12 @@ class Analysis(ABC):
         into ``summary`` (default none)."""
         return []
 
+    def findings(self, summary: dict) -> list[tuple[str, tuple[str, ...], tuple[str, ...]]]:
+        """The main findings this analysis contributes to the head of the report's summary
+        (default none): ``(sentence, refs, covers)`` with ``refs`` the figures and tables
+        (by name) that show it and ``covers`` the summary sentences it replaces there."""
+        return []
+
     compares: bool = False
     """Whether :meth:`compare` is defined: ``sfuq compare`` merges this analysis's state in
     every study and calls it; an analysis that does not compare is listed as such."""

@@ -432,6 +432,11 @@ class Boundaries(Analysis):
         """See :meth:`Analysis.summary_lines`."""
         return summary_lines(summary)
 
+    def findings(self, summary: dict):
+        """See :meth:`Analysis.findings`: the envelope's boundaries at 1 bar."""
+        lines = summary_lines(summary)
+        return [(x, ("map_probability", "envelope_boundaries"), (x,)) for x in lines[:1]]
+
     def reduce(self, columns, info):
         if chunk_is_empty(columns):  # contributes nothing
             return {}
@@ -573,10 +578,14 @@ def summary_lines(summary: dict) -> list[str]:
     r, levels = s["row"], s["levels"]
     cl = f"{100 * s['conf_level']:g}%"
 
+    bottom = (summary.get("ceiling_search") or (None, None))[0]
+
     def val(name):
         v, lo, hi = r[name], r[f"{name}_low"], r[f"{name}_high"]
         if not math.isfinite(v):
             return "above the search bound" if v > 0 else "-"
+        if bottom is not None and v <= bottom:  # censored below: a bound, not a value
+            return f"at or below {fmt(bottom)}"
         if not math.isfinite(hi):
             return (f"{sig(v, 4)} (at least {sig(lo, 4)})" if math.isfinite(lo)
                     else f"{sig(v, 4)} (interval unbounded)")

@@ -10,10 +10,11 @@ import pandas as pd
 
 from ..errors import SfuqError
 from ..outputs import SOBOL_OUTPUTS, OutputSpec, as_float
+from ..params import Params
 from .base import Option
 
-__all__ = ["fmt", "pm", "sig", "slug", "prose", "ceiling_search", "ceiling_clip", "out_of_range",
-           "nonfinite_option", "shared_values", "leader_lines"]
+__all__ = ["fmt", "pm", "sig", "slug", "prose", "ceiling_search", "deterministic_ceilings",
+           "ceiling_clip", "out_of_range", "nonfinite_option", "shared_values", "leader_lines"]
 
 
 def nonfinite_option(key: str, run: str, outputs_of, meaning: str):
@@ -123,6 +124,35 @@ def ceiling_search(manifest: dict[str, Any]) -> tuple[list[float], float | None,
 
     return ([float(v) for v in MASS_SEARCH_RANGE], float(CEILING_TOL),
             "the current sfuq.envelope (not recorded in the manifest)")
+
+
+def deterministic_ceilings(values: dict[str, np.ndarray], pressures,
+                           manifest: dict[str, Any]) -> np.ndarray:
+    """Ceilings of a few fixed parameter sets, with the study's staging rule and search.
+
+    Parameters
+    ----------
+    values : dict of str to array_like
+        Parameter -> K values [the parameter's unit]; the parameters not named keep the
+        paper's values.
+    pressures : array_like
+        P surface pressures [bar].
+    manifest : dict
+        The study's manifest: its ``staging`` and ``ceiling_search``.
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (P, K) [Earth masses]; ``inf`` above the search bound.
+    """
+    from ..envelope import ceiling
+
+    (lo, hi), tol, _ = ceiling_search(manifest)
+    params = Params(**{n: np.asarray(v, dtype=float)[None, :] for n, v in values.items()})
+    kw = {"tol": tol} if tol else {}
+    return ceiling(np.asarray(pressures, dtype=float)[:, None], params,
+                   staging=str(manifest.get("staging") or "reliability"),
+                   mass_range=(lo, hi), **kw).mass
 
 
 def ceiling_clip(analyses: dict[str, Any], manifest: dict[str, Any] | None = None) -> float:

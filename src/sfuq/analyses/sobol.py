@@ -72,6 +72,12 @@ class Sobol(Analysis):
         """See :meth:`Analysis.summary_lines`."""
         return summary_lines(summary)
 
+    def findings(self, summary: dict):
+        """See :meth:`Analysis.findings`: the leading parameter of the ceiling."""
+        lines = summary_lines(summary)
+        lead = [x for x in lines[:1] if x.startswith("The parameter that matters most")]
+        return [(x, ("sobol_indices",), (x,)) for x in lead]
+
     def compare(self, ctx) -> bool:
         """See :func:`compare_sobol`."""
         return compare_sobol(ctx)

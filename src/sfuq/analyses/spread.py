@@ -40,6 +40,8 @@ from matplotlib.figure import Figure
 from ..conventions import BINDING_NAMES
 from ..errors import SfuqError
 from ..figstyle import margins
+from ..params import PARAMETERS
+from ..priors import parse_priors
 from ..stats.differences import (
     BOOTSTRAP_LIMIT,
     PROBS,
@@ -69,6 +71,7 @@ from .base import (
 )
 from .common import (
     ceiling_search,
+    deterministic_ceilings,
     exact_run,
     fmt,
     nearest_1_bar,
@@ -155,6 +158,11 @@ class Spread(Analysis):
     def summary_lines(self, summary: dict) -> list[str]:
         """See :meth:`Analysis.summary_lines`."""
         return summary_lines(summary)
+
+    def findings(self, summary: dict):
+        """See :meth:`Analysis.findings`: the censoring (when more than 1%), the ceiling's
+        range at 1 bar and where the paper's ceiling lies in it, and the shift."""
+        return findings(summary)
 
     def compare(self, ctx) -> bool:
         """See :func:`compare_spread`."""
@@ -348,8 +356,10 @@ class Spread(Analysis):
                               "mean [M_E]": s["mean_uncensored"],
                               "std [M_E]": s["std_uncensored"]})
         for q in ("q05", "q50", "q95"):
-            if q in s:
-                shown[f"{q} [M_E]"] = s[q]
+            if q in s:  # a quantile at a search bound is shown as that bound, not a value
+                shown[f"{q} [M_E]"] = [v if not _at_bound(v, (lo, hi)) else
+                                       quantile_text(v, (lo, hi)).replace(" Earth masses", "")
+                                       for v in s[q]]
                 shown[f"{q} {cl} CI"] = [f"{fmt(a)} - {fmt(b)}" for a, b in
                                          zip(s[f"{q}_low"], s[f"{q}_high"], strict=True)]
         for t in s.attrs.get("thresholds", []):
@@ -371,6 +381,7 @@ class Spread(Analysis):
                    "samples.")
         p = s["surface_pressure"].to_numpy()
         i = nearest_1_bar(p)
+        shift_section(rep, ctx, data, p)
         ctx.summary["spread"] = s.iloc[i].to_dict()
         ctx.summary["spread_all"] = s
         ctx.summary["ceiling_search"] = (lo, hi)
@@ -382,6 +393,216 @@ class Spread(Analysis):
             "ceiling spread: a ceiling above the search bound"
             + (f" ({fmt(hi)} Earth masses)" if hi else "")
             + " is kept as inf in the quantiles and left out of mean and std")
+
+
+# --------------------------------------------------------------------------------------------
+# Shift and spread: where the priors sit against the paper's values
+
+
+def manifest_priors(manifest: dict[str, Any]):
+    """The resolved priors recorded in the manifest (a :class:`sfuq.priors.PriorSet`), or None
+    when there are none or they cannot be read."""
+    rec = manifest.get("priors") or {}
+    if not rec.get("resolved"):
+        return None
+    try:
+        return parse_priors(rec["resolved"], rec.get("path") or "<manifest>")
+    except Exception:  # noqa: BLE001 - the manifest may come from anyone
+        return None
+
+
+def prior_medians(priors) -> dict[str, float]:
+    """Each prior's median (a fixed prior's value) [the parameter's unit], in prior order."""
+    return {n: (float(p.mean()) if p.fixed else float(p.quantile(np.array([0.5]))[0]))
+            for n, p in priors.priors.items()}
+
+
+def shift_table(priors, pressures, manifest: dict[str, Any]) -> pd.DataFrame:
+    """The ceiling as the parameters move one at a time from the paper's values to their
+    priors' medians.
+
+    Row 0 of each pressure is the paper's values (every parameter nominal); then, for each
+    parameter whose prior median differs from the paper's value (in prior order), the ceiling
+    with that one moved alone and the ceiling after it and every earlier one have moved. The
+    last row's ``ceiling_after_moves`` is the ceiling at the priors' medians.
+
+    Parameters
+    ----------
+    priors : sfuq.priors.PriorSet
+    pressures : array_like
+        Surface pressures [bar].
+    manifest : dict
+        The study's manifest (staging rule and ceiling search).
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``surface_pressure`` [bar], ``step``, ``parameter`` ("" for the paper's values),
+        ``unit``, ``paper_value``, ``prior_median`` [the parameter's unit],
+        ``ceiling_moved_alone``, ``ceiling_after_moves`` and ``change`` (the step's change of
+        ``ceiling_after_moves``) [Earth masses].
+    """
+    med = prior_medians(priors)
+    moves = [n for n, v in med.items() if v != PARAMETERS[n].nominal]
+    k = 1 + 2 * len(moves)
+    values = {n: np.full(k, PARAMETERS[n].nominal) for n in moves}
+    for i, n in enumerate(moves):
+        values[n][1 + i] = med[n]  # alone
+        for m in moves[:i + 1]:
+            values[m][1 + len(moves) + i] = med[m]  # after the moves so far
+    pressures = np.asarray(pressures, dtype=float)
+    c = deterministic_ceilings(values, pressures, manifest)
+    rows = []
+    for j, p in enumerate(pressures):
+        rows.append({"surface_pressure": float(p), "step": 0, "parameter": "", "unit": "",
+                     "paper_value": math.nan, "prior_median": math.nan,
+                     "ceiling_moved_alone": c[j, 0], "ceiling_after_moves": c[j, 0],
+                     "change": 0.0})
+        for i, n in enumerate(moves):
+            after = c[j, 1 + len(moves) + i]
+            before = rows[-1]["ceiling_after_moves"]
+            rows.append({"surface_pressure": float(p), "step": i + 1, "parameter": n,
+                         "unit": PARAMETERS[n].unit, "paper_value": PARAMETERS[n].nominal,
+                         "prior_median": med[n], "ceiling_moved_alone": c[j, 1 + i],
+                         "ceiling_after_moves": after,
+                         "change": after - before if np.isfinite(after - before) else math.nan})
+    return pd.DataFrame(rows)
+
+
+def share_below(data: pd.DataFrame, p: float, value: float) -> float:
+    """The share of the ceilings at pressure ``p`` below ``value`` (weighted rows of a
+    histogram too; a censored ceiling is not below) [-]."""
+    g = data[data["surface_pressure"] == p]
+    x = g["ceiling"].to_numpy(dtype=float)
+    w = g["weight"].to_numpy(dtype=float) if "weight" in g else np.ones(x.size)
+    return float(w[x < value].sum() / w.sum()) if w.sum() else math.nan
+
+
+def shift_section(rep, ctx: ReportContext, data: pd.DataFrame, pressures) -> None:
+    """The subsection on where the priors sit: the ceiling at the paper's values and at the
+    priors' medians, the share of the sampled ceilings below the paper's, and the table of
+    one-at-a-time moves (``ceiling_shift``); entries ``shift`` of the summary."""
+    priors = manifest_priors(ctx.manifest)
+    if priors is None:
+        return
+    shown_p = sorted({*map(float, pressures), 1.0})
+    t = shift_table(priors, shown_p, ctx.manifest)
+    rep.heading("Where the priors sit: the paper's values against the priors' medians", 3)
+    quant = {float(p): share_below(data, float(p), float(g["ceiling_after_moves"].iloc[0]))
+             for p, g in t.groupby("surface_pressure") if float(p) in set(map(float, pressures))}
+    rep.para(
+        "The priors need not be centred on the paper's values, so the sampled ceilings differ "
+        "from the paper's ceiling both by a shift (where the priors sit) and by a spread (how "
+        "wide they are). The table gives the ceiling [Earth masses] at the paper's values "
+        "(step 0), then moves the parameters one at a time to their priors' medians: "
+        "`ceiling_moved_alone` with only that parameter moved, `ceiling_after_moves` with it "
+        "and every earlier one moved (the last row is the ceiling at the priors' medians), "
+        "`change` the step's change of the latter. Computed here with the model's ceiling "
+        "search (sfuq.envelope, the study's staging rule and search range): deterministic, a "
+        "few vehicles per pressure. "
+        + _percentile_text(quant))
+    shown = t[t["surface_pressure"] == shown_p[nearest_1_bar(np.array(shown_p))]]
+    rep.table("ceiling_shift", t, "The ceiling as the parameters move one at a time from the "
+              "paper's values to their priors' medians (one block per pressure in the CSV; "
+              "shown at the pressure nearest 1 bar).",
+              shown=pd.DataFrame({
+                  "step": shown["step"],
+                  "moved": ["(paper's values)" if not n else n for n in shown["parameter"]],
+                  "paper value": shown["paper_value"], "prior median": shown["prior_median"],
+                  "unit": shown["unit"],
+                  "ceiling, moved alone [M_E]": shown["ceiling_moved_alone"],
+                  "ceiling after the moves [M_E]": shown["ceiling_after_moves"],
+                  "change [M_E]": shown["change"]}))
+    ctx.summary["shift"] = {"table": t, "quantile": quant}
+
+
+def _percentile_text(quant: dict[float, float]) -> str:
+    """``The paper's ceiling lies at the 90.4th, 90.4th and 90.1st percentile of the sampled
+    ceilings at 0.1, 1 and 10 bar.`` (empty when none is known)."""
+    known = {p: q for p, q in quant.items() if math.isfinite(q)}
+    if not known:
+        return ""
+
+    def join(xs):
+        xs = list(xs)
+        return xs[0] if len(xs) == 1 else ", ".join(xs[:-1]) + " and " + xs[-1]
+
+    return ("The paper's ceiling lies at the "
+            + join(_ordinal(100 * q) for q in known.values())
+            + " percentile of the sampled ceilings at " + join(fmt(p) for p in known)
+            + " bar.")
+
+
+def _ordinal(x: float) -> str:
+    """``90.4th``, ``1st``, ``22nd`` for a percentile."""
+    v = f"{x:.3g}" if x < 99.95 else f"{x:.4g}"
+    if "." in v or "e" in v:
+        return f"{v}th"
+    n = int(v)
+    suffix = "th" if 10 <= n % 100 <= 20 else {1: "st", 2: "nd", 3: "rd"}.get(n % 10, "th")
+    return f"{v}{suffix}"
+
+
+def _shift_rows(summary: dict):
+    """The ``ceiling_shift`` rows at the summary's pressure (nearest 1 bar), or None."""
+    sh, s = summary.get("shift"), summary.get("spread")
+    if not sh or not s:
+        return None
+    t = sh["table"][sh["table"]["surface_pressure"] == float(s["surface_pressure"])]
+    return t if len(t) else None
+
+
+def paper_clause(summary: dict) -> str:
+    """`` The paper's values give 11.58 Earth masses, at the 90.4th percentile of the sampled
+    ceilings.`` (empty without a shift table)."""
+    t = _shift_rows(summary)
+    if t is None:
+        return ""
+    p = float(summary["spread"]["surface_pressure"])
+    paper = float(t["ceiling_after_moves"].iloc[0])
+    q = summary["shift"]["quantile"].get(p, math.nan)
+    where = (f", at the {_ordinal(100 * q)} percentile of the sampled ceilings"
+             if math.isfinite(q) else "")
+    bounds = summary.get("ceiling_search")
+    value = quantile_text(paper, bounds, digits=4)
+    return (f" The paper's values give {value}"
+            + ("" if value.endswith("masses") else " Earth masses") + f"{where}.")
+
+
+def shift_sentence(summary: dict) -> str | None:
+    """The summary's sentence on the ceiling at the priors' medians against the paper's (at
+    the pressure nearest 1 bar): the largest one-parameter step and how much of the gap
+    between the sampled median and the paper's ceiling is where the priors sit."""
+    t = _shift_rows(summary)
+    if t is None:
+        return None
+    s = summary["spread"]
+    paper = float(t["ceiling_after_moves"].iloc[0])
+    medians = float(t["ceiling_after_moves"].iloc[-1])
+    moves = t.iloc[1:]
+    big = ""
+    if len(moves) and moves["change"].abs().max() > 0:
+        r = moves.loc[moves["change"].abs().idxmax()]
+        big = (f"; the largest of the one-at-a-time moves is {r['parameter']} from the "
+               f"paper's {fmt(r['paper_value'])} to its prior median {fmt(r['prior_median'])}"
+               + ("" if r["unit"] in ("", "-") else f" {r['unit']}")
+               + f" ({'+' if r['change'] > 0 else ''}{sig(r['change'])} Earth masses)")
+    med = s.get("q50")
+    tail = ""
+    bounds = summary.get("ceiling_search")
+    if (med is not None and all(math.isfinite(v) for v in (med, medians, paper))
+            and not any(_at_bound(v, bounds) for v in (med, medians, paper))):
+        gap, shift = abs(paper - med), abs(paper - medians)
+        tail = (f". The sampled median, {sig(med)}, lies {sig(gap)} "
+                f"{'below' if med < paper else 'above'} the paper's ceiling, and moving the "
+                f"parameters to the priors' medians accounts for {sig(shift)} of that: "
+                + ("the difference is mostly where the priors sit, not their spread"
+                   if shift >= 0.5 * gap else "the spread of the priors matters more than "
+                   "where they sit"))
+    return (f"At {fmt(float(s['surface_pressure']))} bar the ceiling at the priors' medians is "
+            f"{quantile_text(medians, summary.get('ceiling_search'), digits=4)} Earth masses "
+            f"against the paper's {quantile_text(paper, summary.get('ceiling_search'), 4)}"
+            f"{big}{tail}.").replace("Earth masses Earth masses", "Earth masses")
 
 
 def replicate_of(sample, info) -> np.ndarray:
@@ -424,19 +645,58 @@ def _replicate_errors(s: pd.DataFrame, state: dict, conf_level: float) -> None:
                            "sketched order statistics")
 
 
-def spread_sentence(row: dict, first: bool) -> str:
-    """One sentence (or clause) of the summary on the ceiling at one pressure."""
+CENSORED_SHARE = 0.01
+"""Share of a pressure's ceilings censored at one end of the search above which the summary
+says so before any quantile [-]."""
+
+
+def quantile_text(v, bounds=None, digits: int = 3) -> str:
+    """A ceiling quantile [Earth masses] for running text: ``at or below 0.1 Earth masses`` at
+    the lower search bound (infeasible already there), ``at or above 100 Earth masses`` when
+    censored above (``inf``), else its value to ``digits`` significant digits (without the
+    unit)."""
+    lo, hi = bounds if bounds is not None else (None, None)
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return "-"
+    if math.isinf(v) and v > 0:
+        return (f"at or above {fmt(hi)} Earth masses" if hi is not None
+                else "above the search bound")
+    if lo is not None and v <= lo:
+        return f"at or below {fmt(lo)} Earth masses"
+    return sig(v, digits)
+
+
+def _at_bound(v, bounds) -> bool:
+    return v is not None and (math.isinf(v) or (bounds is not None and bounds[0] is not None
+                                                and v <= bounds[0]))
+
+
+def spread_sentence(row: dict, first: bool, bounds=None) -> str:
+    """One sentence (or clause) of the summary on the ceiling at one pressure; ``bounds``:
+    the ceiling search's (low, high) [Earth masses], so that a quantile at a bound reads "at
+    or below" / "at or above" it."""
 
     p, n = fmt(row["surface_pressure"]), int(row["n"])
     lo, hi, med = row.get("q05"), row.get("q95"), row.get("q50")
-    if degenerate(row):  # a deterministic value: all its digits
+    if degenerate(row) and not _at_bound(lo, bounds):  # a deterministic value: all its digits
         if not first:
             return f"{fmt(lo)} at {p} bar"
         return (f"At {p} bar the ceiling is {fmt(lo)} Earth masses in all {n} samples (a "
                 "degenerate distribution: no sampled parameter moves it).")
-    hi_txt = "above the search bound" if hi is not None and math.isinf(hi) else sig(hi)
     cens = row.get("censored_share", 0.0)
     cens_txt = f"; {100 * cens:.1f}% censored" if cens else ""
+    below = row.get("censored_below_share", 0.0) or 0.0
+    cens_txt += f"; {100 * below:.1f}% at the lower bound" if below else ""
+    q = {k: quantile_text(row.get(k), bounds) for k in ("q05", "q50", "q95")}
+    if bounds is not None and any(_at_bound(row.get(k), bounds) for k in q):
+        # a quantile at a bound is written as such, never as a value
+        if first:
+            return (f"At {p} bar the 5%, 50% and 95% quantiles of the ceiling are {q['q05']}, "
+                    f"{q['q50']} and {q['q95']}" + ("" if q["q95"].endswith("masses") else
+                                                      " Earth masses")
+                    + f" ({n} samples{cens_txt}).")
+        return f"5%, 50%, 95% quantiles {q['q05']}, {q['q50']}, {q['q95']} at {p} bar"
+    hi_txt = "above the search bound" if hi is not None and math.isinf(hi) else sig(hi)
     if first:
         return (f"At {p} bar the ceiling lies between {sig(lo)} and {hi_txt} Earth masses "
                 f"with 90% probability (5% and 95% quantiles; median {sig(med)}; {n} "
@@ -450,20 +710,59 @@ def degenerate(row: dict) -> bool:
             and not row.get("std_uncensored", 0.0))
 
 
+def censoring_sentence(summary: dict) -> str | None:
+    """The summary's first sentence when more than :data:`CENSORED_SHARE` of a pressure's
+    ceilings are censored at either end of the search range, else None."""
+    allp = summary.get("spread_all")
+    if allp is None or not len(allp):
+        return None
+    lo, hi = summary.get("ceiling_search") or (None, None)
+    parts = []
+    for r in allp.to_dict("records"):
+        below = float(r.get("censored_below_share", 0.0) or 0.0)
+        above = float(r.get("censored_share", 0.0) or 0.0)
+        side = []
+        if below > CENSORED_SHARE:
+            side.append(f"{100 * below:.1f}% at or below the lower bound of the search, "
+                        f"{fmt(lo)} Earth masses (infeasible already there)")
+        if above > CENSORED_SHARE:
+            side.append(f"{100 * above:.1f}% at or above its upper bound, {fmt(hi)} Earth "
+                        "masses (feasible up to it)")
+        if side:
+            parts.append(f"at {fmt(r['surface_pressure'])} bar " + " and ".join(side))
+    if not parts:
+        return None
+    return ("Censored ceilings: of the ceilings of the `ceiling` run, " + "; ".join(parts)
+            + ". These are bounds, not located ceilings: a quantile among them is written as "
+            "'at or below' or 'at or above' the bound, and the mean and standard deviation "
+            "leave them out. Values far outside the plausible ranges (see the warnings, if "
+            "any) are the usual cause.")
+
+
 def summary_lines(summary: dict) -> list[str]:
-    """Summary sentences on the ceiling's spread."""
+    """Summary sentences on the ceiling's spread: the censoring first (when more than 1% of
+    a pressure's ceilings are censored), then the quantiles, the paper's ceiling among them
+    and the exceedance probabilities."""
 
     lines: list[str] = []
     s = summary.get("spread")
     if not s:
         return lines
-    lines.append(spread_sentence(s, first=True))
+    cens = censoring_sentence(summary)
+    if cens:
+        lines.append(cens)
+    bounds = summary.get("ceiling_search")
+    lines.append(spread_sentence(s, first=True, bounds=bounds) + paper_clause(summary))
+    shift = shift_sentence(summary)
+    if shift:
+        lines.append(shift)
     allp = summary.get("spread_all")
     if allp is not None and len(allp) > 1:
         rest = [r for r in allp.to_dict("records")
                 if r["surface_pressure"] != s["surface_pressure"]]
-        others = [spread_sentence(r, first=False) for r in rest]
-        if others and all(degenerate(r) for r in rest):
+        others = [spread_sentence(r, first=False, bounds=bounds) for r in rest]
+        if others and all(degenerate(r) and not _at_bound(r.get("q05"), bounds)
+                          for r in rest):
             lines.append("At the other pressures it is equally fixed: "
                          + ", and ".join(others) + " [Earth masses].")
         elif others:
@@ -488,6 +787,27 @@ def summary_lines(summary: dict) -> list[str]:
             "deterministic ceiling)."
         )
     return lines
+
+
+def findings(summary: dict) -> list[tuple[str, tuple[str, ...], tuple[str, ...]]]:
+    """The spread's main findings (:meth:`Analysis.findings`): the censoring when more than
+    :data:`CENSORED_SHARE` of a pressure's ceilings lie at a bound; the ceiling's 90% range at
+    the pressure nearest 1 bar with the paper's ceiling placed in it; and how much of the gap
+    between the sampled median and the paper's ceiling is where the priors sit."""
+    s = summary.get("spread")
+    if not s:
+        return []
+    out = []
+    cens = censoring_sentence(summary)
+    if cens:
+        out.append((cens, ("ceiling_spread",), (cens,)))
+    bounds = summary.get("ceiling_search")
+    first = spread_sentence(s, first=True, bounds=bounds) + paper_clause(summary)
+    shift = shift_sentence(summary)
+    out.append((first, ("ceiling_ecdf", "ceiling_spread"), (first,)))
+    if shift:
+        out.append((shift, ("ceiling_shift",), (shift,)))
+    return out
 
 
 def _groups(ceilings: pd.DataFrame, pressure_col: str, ceiling_col: str):

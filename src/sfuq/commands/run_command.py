@@ -7,6 +7,7 @@ import time
 
 from ..conventions import option_type
 from ..errors import SfuqError
+from ..plausibility import print_warnings, study_warnings
 from ..priors import parse_overrides
 from ..runner import run_study
 from ..study import load_study
@@ -61,6 +62,7 @@ def main(args) -> int:
     study = load_study(args.study, parse_overrides(args.overrides))
     if args.samples is not None:
         study = study.with_samples(args.samples)
+    print_warnings(study_warnings(study))  # values outside their plausible ranges, even --quiet
 
     def log(msg: str) -> None:
         if not args.quiet:

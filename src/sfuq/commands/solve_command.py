@@ -28,6 +28,7 @@ from ..geophysics import (
 )
 from ..model import STAGING_RULES, Params, solve
 from ..params import PARAMETERS
+from ..plausibility import print_warnings, prior_warnings, value_warnings
 from ..priors import load_priors
 from ..priors import parse_overrides as prior_overrides
 from ..probability import format_probability, planet_probability
@@ -310,7 +311,10 @@ def run(args) -> int:
     CLI."""
     if args.priors is not None:
         return run_priors(args)
-    params = Params(**parse_overrides(args.overrides))
+    overrides = parse_overrides(args.overrides)
+    params = Params(**overrides)  # the domains first: a value outside is an error
+    print_warnings([*value_warnings(overrides, "--set"),
+                    *value_warnings({"surface_pressure": args.pressure}, "--pressure")])
     d = describe(args.mass, args.pressure, params, staging=args.staging)
     if args.json:
         print(json.dumps(_finite(d), indent=2, allow_nan=False))
@@ -325,6 +329,8 @@ def run_priors(args) -> int:
         raise SfuqError("--all-stages lists one vehicle's stages; it does not apply with "
                         "--priors")
     priors = load_priors(args.priors, prior_overrides(args.overrides))
+    print_warnings([*prior_warnings(priors),
+                    *value_warnings({"surface_pressure": args.pressure}, "--pressure")])
     d = planet_probability(priors, args.mass, args.pressure, samples=args.samples,
                            sampler=args.sampler, seed=args.seed, staging=args.staging,
                            conf_level=args.conf_level, replicates=args.replicates)

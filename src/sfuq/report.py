@@ -103,6 +103,12 @@ class Report:
         if items:
             self.blocks.append(("bullets", list(items)))
 
+    def more(self, title: str, items: list[str]) -> None:
+        """A titled list of further bullets: a level-3 heading and bullets in Markdown, a
+        disclosure (``<details>``, closed) in HTML."""
+        if items:
+            self.blocks.append(("more", title, list(items)))
+
     def findings(self, items: list[tuple[str, tuple[str, ...]]]) -> None:
         """A numbered list of findings, each ``(sentence, refs)`` with the names of the
         figures and tables that show it (linked in both renderings; a name that is neither a
@@ -178,6 +184,8 @@ class Report:
                 lines += [b[1], ""]
             elif kind == "bullets":
                 lines += [f"- {item}" for item in b[1]] + [""]
+            elif kind == "more":
+                lines += [f"### {b[1]}", ""] + [f"- {item}" for item in b[2]] + [""]
             elif kind == "findings":
                 for i, (text, refs) in enumerate(b[1], 1):
                     links = [f"[{k.capitalize()} {n}]"
@@ -209,6 +217,10 @@ class Report:
             elif kind == "bullets":
                 body.append("<ul>" + "".join(f"<li>{_inline_html(i)}</li>" for i in b[1])
                             + "</ul>")
+            elif kind == "more":
+                body.append(f"<details><summary>{_inline_html(b[1])}</summary><ul>"
+                            + "".join(f"<li>{_inline_html(i)}</li>" for i in b[2])
+                            + "</ul></details>")
             elif kind == "findings":
                 items = []
                 for text, refs in b[1]:
@@ -249,7 +261,8 @@ class Report:
             "div.scroll{overflow-x:auto;max-width:100%}"
             "pre{background:#f6f6f6;padding:0.6rem;"
             "overflow-x:auto;font-size:0.8rem}figcaption{font-size:0.9rem;color:#444}"
-            "ol.findings li{margin:0.35rem 0}"
+            "ol.findings li{margin:0.35rem 0}details{margin:0.6rem 0}"
+            "details summary{cursor:pointer;font-weight:600}"
             "h1 code,h2 code,h3 code{font-size:0.9em}"
         )
         return (
@@ -745,6 +758,36 @@ def main_findings(summary: dict) -> list[tuple[str, tuple[str, ...], tuple[str, 
     return out[:MAX_FINDINGS]
 
 
+def _warnings_block(rep: Report, manifest: dict | None) -> None:
+    """The plausibility warnings the manifest records (``warnings``), first after the title."""
+    warnings = [w for w in (manifest or {}).get("warnings") or [] if isinstance(w, str)]
+    if warnings:
+        rep.heading("Warnings")
+        rep.para("Values outside their plausible ranges (recorded in the manifest when the "
+                 "study ran; each lies inside its physical domain and was used as given, but "
+                 "is most often a unit slip):")
+        rep.bullets(warnings)
+
+
+def _summary_block(rep: Report, summary: dict) -> None:
+    """The summary: the main findings (:func:`main_findings`), each with its figure or table,
+    then every other summary sentence under "Further results"."""
+    rep.heading("Summary")
+    lines = [line for build in summary_builders() for line in build(summary)]
+    rules = [*rules_lines(summary), *summary.get("rules", [])]
+    if rules:
+        lines.append("Non-finite rules applied: " + "; ".join(rules) + ".")
+    found = main_findings(summary)
+    if not found:
+        rep.bullets(lines or ["No analysis could be computed; see the notes below."])
+        return
+    covered = {c for _, _, covers in found for c in covers}
+    rep.para("Main findings:")
+    rep.findings([(text, refs) for text, refs, _ in found])
+    rest = [x for x in lines if x not in covered]
+    rep.more(f"Further results ({len(rest)})", rest)
+
+
 def _front_matter(rep: Report, body: Report, *, banner, name, study_dir, recorded, summary,
                   notes, manifest) -> None:
     """The title, summary, notes and settings, the sections (``body``) and the manifest."""
@@ -758,28 +801,8 @@ def _front_matter(rep: Report, body: Report, *, banner, name, study_dir, recorde
              + (f" Runs {', '.join(f'`{r}`' for r in only)} kept only their per-chunk "
                 "reductions (no points): their tables and figures come from the merged "
                 "reductions." if only else ""))
-    warnings = [w for w in (manifest or {}).get("warnings") or [] if isinstance(w, str)]
-    if warnings:
-        rep.heading("Warnings")
-        rep.para("Values outside their plausible ranges (recorded in the manifest when the "
-                 "study ran; each lies inside its physical domain and was used as given, but "
-                 "is most often a unit slip):")
-        rep.bullets(warnings)
-    rep.heading("Summary")
-    lines = [line for build in summary_builders() for line in build(summary)]
-    rules = [*rules_lines(summary), *summary.get("rules", [])]
-    if rules:
-        lines.append("Non-finite rules applied: " + "; ".join(rules) + ".")
-    found = main_findings(summary)
-    if found:
-        covered = {c for _, _, covers in found for c in covers}
-        rep.para("Main findings:")
-        rep.findings([(text, refs) for text, refs, _ in found])
-        lines = [x for x in lines if x not in covered]
-        if lines:
-            rep.heading("Further results", 3)
-    rep.bullets(lines or ([] if found else
-                          ["No analysis could be computed; see the notes below."]))
+    _warnings_block(rep, manifest)
+    _summary_block(rep, summary)
     if notes:
         rep.heading("Notes", 3)
         rep.bullets(notes)

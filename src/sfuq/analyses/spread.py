@@ -517,8 +517,8 @@ def shift_section(rep, ctx: ReportContext, data: pd.DataFrame, pressures) -> Non
 
 
 def _percentile_text(quant: dict[float, float]) -> str:
-    """``The paper's ceiling lies at the 90.4th, 90.4th and 90.1st percentile of the sampled
-    ceilings at 0.1, 1 and 10 bar.`` (empty when none is known)."""
+    """``The paper's ceiling lies above 90.4%, 90.4% and 90.1% of the sampled ceilings at 0.1,
+    1 and 10 bar.`` (empty when none is known)."""
     known = {p: q for p, q in quant.items() if math.isfinite(q)}
     if not known:
         return ""
@@ -527,20 +527,14 @@ def _percentile_text(quant: dict[float, float]) -> str:
         xs = list(xs)
         return xs[0] if len(xs) == 1 else ", ".join(xs[:-1]) + " and " + xs[-1]
 
-    return ("The paper's ceiling lies at the "
-            + join(_ordinal(100 * q) for q in known.values())
-            + " percentile of the sampled ceilings at " + join(fmt(p) for p in known)
-            + " bar.")
+    return ("The paper's ceiling lies above "
+            + join(_percent(q) for q in known.values())
+            + " of the sampled ceilings at " + join(fmt(p) for p in known) + " bar.")
 
 
-def _ordinal(x: float) -> str:
-    """``90.4th``, ``1st``, ``22nd`` for a percentile."""
-    v = f"{x:.3g}" if x < 99.95 else f"{x:.4g}"
-    if "." in v or "e" in v:
-        return f"{v}th"
-    n = int(v)
-    suffix = "th" if 10 <= n % 100 <= 20 else {1: "st", 2: "nd", 3: "rd"}.get(n % 10, "th")
-    return f"{v}{suffix}"
+def _percent(q: float) -> str:
+    """A share as a percentage to three significant digits: ``90.3%``."""
+    return f"{100 * q:.3g}%"
 
 
 def _shift_rows(summary: dict):
@@ -553,15 +547,15 @@ def _shift_rows(summary: dict):
 
 
 def paper_clause(summary: dict) -> str:
-    """`` The paper's values give 11.58 Earth masses, at the 90.4th percentile of the sampled
-    ceilings.`` (empty without a shift table)."""
+    """`` The paper's values give 11.58 Earth masses, above 90.3% of the sampled ceilings
+    (their 0.903 quantile).`` (empty without a shift table)."""
     t = _shift_rows(summary)
     if t is None:
         return ""
     p = float(summary["spread"]["surface_pressure"])
     paper = float(t["ceiling_after_moves"].iloc[0])
     q = summary["shift"]["quantile"].get(p, math.nan)
-    where = (f", at the {_ordinal(100 * q)} percentile of the sampled ceilings"
+    where = (f", above {_percent(q)} of the sampled ceilings (their {q:.3g} quantile)"
              if math.isfinite(q) else "")
     bounds = summary.get("ceiling_search")
     value = quantile_text(paper, bounds, digits=4)

@@ -166,6 +166,15 @@ class Shapley(Analysis):
         """See :meth:`Analysis.summary_lines`."""
         return summary_lines(summary)
 
+    def findings(self, summary: dict):
+        """See :meth:`Analysis.findings`: the Shapley effects of the ceiling, when no Sobol'
+        indices (summary entry ``sobol``) say what drives it."""
+        if summary.get("sobol") is not None:
+            return []
+        lead = [x for x in summary_lines(summary) if x.startswith("Shapley effects of the "
+                                                                  "ceiling")][:1]
+        return [(x, ("shapley_effects",), (x,)) for x in lead]
+
     def compare(self, ctx) -> bool:
         """See :func:`compare_shapley`."""
         return compare_shapley(ctx)

@@ -111,6 +111,7 @@ def test_a_value_outside_its_plausible_range_warns_with_the_likely_cause():
     w = plausibility_warning("isp_lower", 3400.0)
     assert "exhaust speed in m/s" in w
     assert plausibility_warning("surface_pressure", 0.0) is None  # an airless body
+    assert plausibility_warning("surface_pressure", -1.0) is None  # the domain's error instead
     arr = plausibility_warning("surface_pressure", [1.0, 2e5, 3e5])
     assert "2 of 3 values" in arr and "200000, 300000 bar" in arr
     # the domain stays the hard limit

@@ -269,6 +269,8 @@ def plausibility_warning(name: str, value: Any, *, where: str | None = None,
     spec = spec if spec is not None else INPUTS[name]
     arr = np.asarray(value, dtype=float).ravel()
     low, high = spec.outside_plausible(arr)
+    inside = spec.contains(arr)  # a value outside the domain is an error elsewhere, not this
+    low, high = low & inside, high & inside
     if not (low.any() or high.any()):
         return None
     cause = spec.above if high.any() else spec.below

@@ -201,14 +201,17 @@ pressures = [1.0, 10.0]
 """
 
 
-def _tiny(tmp_path, overrides=()):
+def _tiny(tmp_path, overrides=(), cli=None):
     from pathlib import Path
 
     path = tmp_path / "tiny.toml"
     path.write_text(STUDY.format(priors=Path(PRIORS).resolve()))
-    study = load_study(path, parse_overrides(list(overrides)))
     out = tmp_path / "out"
-    run_study(study, out, quiet=True)
+    if cli is None:
+        run_study(load_study(path, parse_overrides(list(overrides))), out, quiet=True)
+    else:  # through the command line, whose stderr ``cli`` (capsys) captures
+        sets = [a for o in overrides for a in ("--set", o)]
+        assert main(["run", str(path), *sets, "--out", str(out), "--quiet"]) == 0
     res = build_report(out, figures=False, n_jobs=1, n_boot=50)
     return out, res["markdown"].read_text(), res["html"].read_text()
 
@@ -243,11 +246,12 @@ def test_report_places_the_paper_ceiling_among_the_sampled_ones(tmp_path):
     assert "<td class='num'>350</td>" in html and "<td class='text'>isp_lower</td>" in html
 
 
-def test_a_censored_run_says_so_first_and_never_gives_a_bound_as_a_value(tmp_path):
-    out, md, _ = _tiny(tmp_path, ["pump_pressure_rise=1e7"])  # Pa labelled bar
+def test_a_censored_run_says_so_first_and_never_gives_a_bound_as_a_value(tmp_path, capsys):
+    out, md, _ = _tiny(tmp_path, ["pump_pressure_rise=1e7"], cli=capsys)  # Pa labelled bar
     manifest = json.loads((out / "manifest.json").read_text())
     (w,) = manifest["warnings"]
     assert "pump_pressure_rise = 1e+07 bar" in w and "Pa?" in w
+    assert f"sfuq: warning: {w}\n" in capsys.readouterr().err  # also on stderr, one line
     head = md.split("## Summary")[0]
     assert "## Warnings" in head and w in head
     summary = _summary(md)

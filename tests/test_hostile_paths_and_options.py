@@ -351,7 +351,11 @@ def test_extreme_solve_values_print_no_warning(sfuq_cli, argv):
         warnings.simplefilter("error")  # a numpy RuntimeWarning would be an internal error
         status, out, err = sfuq_cli(["solve", *argv])
     assert status == 0, err
-    assert err == ""
+    # nothing on stderr but, for a changed parameter, the one line saying that the value lies
+    # outside its plausible range (sfuq.params); the planet mass has none
+    lines = err.splitlines()
+    assert len(lines) == (1 if "--set" in argv else 0), err
+    assert all(x.startswith("sfuq: warning: ") and "plausible range" in x for x in lines)
     assert out.strip()
 
 

@@ -416,7 +416,8 @@ def test_results_of_another_format_are_refused_with_the_command_that_regenerates
     assert recorded == str(path.resolve())
     for argv in (["verify", out], ["report", out, *REPORT]):
         refused(sfuq_cli, argv, out / "manifest.json", found,
-                f"this sfuq reads format {storage.MANIFEST_FORMAT} only",
+                "this sfuq reads formats "
+                f"{', '.join(map(str, storage.READ_FORMATS))} only",
                 f"`sfuq run {recorded} --overwrite --out {out}`")
     with pytest.raises(InputFileError, match="format"):
         load_run(out, "ceiling", "ceilings")
@@ -548,6 +549,132 @@ def test_the_public_api_refuses_the_same(study):
     for fn in (load_manifest, verify_study, lambda d: load_ceilings(d, "ceiling")):
         with pytest.raises(InputFileError, match=r"runs\.ceiling\.n_chunks"):
             fn(out)
+
+
+# --- the merged reductions of a map run (format 3) ---------------------------------------------
+
+MAP = """\
+name = "hostile-map"
+priors = "priors/default.toml"
+seed = 5
+
+[map]
+sampler = "sobol"
+samples = 16
+planet_mass = [1.0, 8.0]
+surface_pressure = [1.0]
+keep_points = false
+
+[execution]
+chunk_size = 44
+"""
+# 2 samples per chunk (2 points + 20 for the ceiling at the one pressure): 8 chunks, 1 group each
+
+
+@pytest.fixture(scope="module")
+def stored_map(tmp_path_factory):
+    """A map study that keeps only its merged reductions, run once: (study file, results)."""
+    base = tmp_path_factory.mktemp("hostile-map-ref")
+    (base / "priors").mkdir()
+    shutil.copy(ROOT / "priors" / "default.toml", base / "priors" / "default.toml")
+    path = base / "study.toml"
+    path.write_text(textwrap.dedent(MAP))
+    out = base / "out"
+    run_study(load_study(path), out, quiet=True)
+    return path, out
+
+
+@pytest.fixture
+def map_study(stored_map, tmp_path):
+    path, ref = stored_map
+    out = tmp_path / "home" / "study"
+    shutil.copytree(ref, out)
+    return out
+
+
+def test_a_map_run_stores_one_merged_reduction_file(map_study, sfuq_cli):
+    out = map_study
+    rec = json.loads((out / "manifest.json").read_text())["runs"]["map"]
+    assert rec["n_chunks"] == 8 and rec[storage.MERGED]["chunks"] == 8
+    assert all(c["files"] == {} for c in rec["chunks"].values())
+    assert sorted(p.name for p in (out / "runs" / "map").iterdir()) == [
+        "merged-00008.reductions.npz", "samples.parquet"]
+    assert sfuq_cli(["verify", out])[0] == 0
+
+
+def _merged(m):
+    return m["runs"]["map"][storage.MERGED]
+
+
+@pytest.mark.parametrize(("change", "fragment"), [
+    (lambda m: _merged(m).update(chunks=9), "runs.map.merged_reductions.chunks: 9 is outside"),
+    (lambda m: _merged(m).update(chunks=0), "runs.map.merged_reductions.chunks: 0 is outside"),
+    (lambda m: _merged(m).update(chunks=True), "runs.map.merged_reductions.chunks: expected an "
+     "integer"),
+    (lambda m: _merged(m).pop("chunks"), "runs.map.merged_reductions.chunks: missing"),
+    (lambda m: _merged(m).update(file="../../victim.txt"), "runs.map.merged_reductions.file"),
+    (lambda m: _merged(m).update(bytes=-1), "runs.map.merged_reductions.bytes"),
+    (lambda m: _merged(m).pop("sha256"), "runs.map.merged_reductions.sha256: missing"),
+    (lambda m: m["runs"]["map"].update(merged_reductions=[1]),
+     "runs.map.merged_reductions: expected a table"),
+    (lambda m: m["runs"]["map"]["chunks"]["3"]["files"].update(reductions=_merged(m)),
+     "runs.map.chunks[3].reductions: chunk 3 is merged into runs.map.merged_reductions"),
+])
+def test_the_merged_record_is_checked_before_use(map_study, sfuq_cli, change, fragment):
+    out = map_study
+    edit_manifest(out, change)
+    for argv in (["verify", out], ["report", out, *REPORT]):
+        refused(sfuq_cli, argv, out / "manifest.json", fragment)
+
+
+def test_a_merged_file_climbing_out_through_a_link_is_refused(map_study, tmp_path, sfuq_cli):
+    out = map_study
+    victim = tmp_path / "home" / "victim.npz"
+    merged = out / "runs" / "map" / "merged-00008.reductions.npz"
+    shutil.copy(merged, victim)
+    merged.unlink()
+    merged.symlink_to(victim)
+    for argv in (["verify", out], ["report", out, *REPORT]):
+        refused(sfuq_cli, argv, "runs.map.merged_reductions", "outside")
+
+
+@pytest.mark.parametrize(("damage", "fragment"), [
+    (lambda p: p.unlink(), "merged reduction file is missing"),
+    (lambda p: p.write_bytes(p.read_bytes()[:-10]), "merged reduction is truncated or altered"),
+])
+def test_a_damaged_merged_file_is_refused(map_study, sfuq_cli, damage, fragment):
+    out = map_study
+    path = out / "runs" / "map" / "merged-00008.reductions.npz"
+    damage(path)
+    for argv in (["verify", out], ["report", out, *REPORT]):
+        refused(sfuq_cli, argv, path, "runs.map.merged_reductions", fragment)
+
+
+def test_a_merged_file_that_cannot_be_loaded_is_refused(map_study, sfuq_cli):
+    out = map_study
+    data = b"not a zip at all " * 20
+
+    def change(m):
+        rec = _merged(m)
+        rec.update(bytes=len(data), sha256=hashlib.sha256(data).hexdigest())
+        (out / "runs" / "map" / rec["file"]).write_bytes(data)
+    edit_manifest(out, change)
+    assert sfuq_cli(["verify", out])[0] == 0  # size and SHA-256 match: verify checks no more
+    refused(sfuq_cli, ["report", out, *REPORT], "runs.map.merged_reductions",
+            "not a readable reduction file")
+
+
+def test_format_2_results_read_but_are_not_resumed(stored, tmp_path, sfuq_cli):
+    """Results of format 2 (reductions per chunk, as this layout still stores them for every
+    run but the map) read as they were written; resuming them is refused with the reason."""
+    path, ref = stored
+    out = tmp_path / "old"
+    shutil.copytree(ref, out)
+    edit_manifest(out, lambda m: m.update(format=2))
+    assert sfuq_cli(["verify", out])[0] == 0
+    assert len(load_run(out, "ceiling", "ceilings")) == 8
+    refused(sfuq_cli, ["run", path, "--out", out, "--resume", "--quiet"],
+            "results of format 2", "--overwrite")
 
 
 # --- a property: any mutation of a real manifest ------------------------------------------------

@@ -1,8 +1,9 @@
 """End-to-end checks of a results directory against its manifest, before anything is read.
 
 :func:`check_study` goes through every file the manifest records, for every run: the sample
-table (``samples_file``) and every file listed under each chunk's ``files``, whatever its table
-name (Parquet tables, reductions, ...). Each file must exist and match the recorded size and
+table (``samples_file``), a run's merged reductions (:data:`sfuq.storage.MERGED`) and every
+file listed under each chunk's ``files``, whatever its table name (Parquet tables, reductions,
+...). Each file must exist and match the recorded size and
 SHA-256, and a Parquet file the recorded number of rows. It also checks that each run has the
 chunks it should, that every chunk holds each of the run's tables, and lists the files of
 ``runs/`` that the manifest does not record (they are never read).
@@ -250,6 +251,15 @@ def _check_run(directory: Path, mpath: Path, name: str, rec: dict[str, Any],
         path = _confined(directory, name, srec["file"], key, mpath, check)
         if path is not None:
             rc.files.append(pool.submit(check_file, path, srec, key, mpath, "sample table"))
+            recorded.add(path)
+
+    mrec = rec.get(storage.MERGED)
+    if mrec is not None:  # the merged reductions of the run's first chunks (format 3)
+        key = f"{prefix}.{storage.MERGED}"
+        path = _confined(directory, name, mrec["file"], key, mpath, check)
+        if path is not None:
+            rc.files.append(pool.submit(check_file, path, mrec, key, mpath,
+                                         "merged reduction"))
             recorded.add(path)
 
     for key in sorted(chunks, key=int):

@@ -258,13 +258,17 @@ def _chunk_records(study_dir: Path, run: str, allow_incomplete: bool = False):
 
 def iter_reductions(study_dir: str | Path, run: str, *, verify: bool = True,
                     analysis: str | None = None):
-    """The reductions of every chunk of a run, in chunk order, each checked against the
-    manifest; with ``analysis``, only that analysis's arrays (the others are not decoded).
+    """The reductions of a run, in chunk order, each file checked against the manifest; with
+    ``analysis``, only that analysis's arrays (the others are not decoded).
+
+    A run whose analyses combine their reductions (format 3, :data:`sfuq.storage.MERGED`)
+    yields its merged file first (the reductions of its first chunks, merged), then the
+    reduction file of each later chunk; any other run, one reduction file per chunk.
 
     Yields
     ------
     dict of str to numpy.ndarray
-        The arrays of one ``chunk-NNNNN.reductions.npz`` (keys ``<analysis>/<name>``, see
+        The arrays of one reduction file (keys ``<analysis>/<name>``, see
         :mod:`sfuq.analyses.base`).
 
     Raises
@@ -274,16 +278,25 @@ def iter_reductions(study_dir: str | Path, run: str, *, verify: bool = True,
         stores none.
     """
     study_dir = Path(study_dir)
-    _, chunks = _chunk_records(study_dir, run)
+    rec, chunks = _chunk_records(study_dir, run)
+    prefix = None if analysis is None else f"{analysis}/"
+    merged = rec.get(storage.MERGED)
+    if merged is not None:
+        key = f"runs.{run}.{storage.MERGED}"
+        path = _stored_path(study_dir, run, merged, key)
+        data = _verified_bytes(path, merged, key) if verify else storage.read_bytes(path, key)
+        yield storage.load_npz(data, path, key, prefix=prefix)
+    first = merged["chunks"] if merged is not None else 0
     for index, c in chunks:
+        if int(index) < first:
+            continue
         frec = c["files"].get(REDUCTIONS)
         key = f"runs.{run}.chunks[{index}].{REDUCTIONS}"
         if frec is None:
             raise InputFileError(study_dir / MANIFEST_NAME, key, "no reduction file recorded")
         path = _stored_path(study_dir, run, frec, key)
         data = _verified_bytes(path, frec, key) if verify else storage.read_bytes(path, key)
-        yield storage.load_npz(data, path, key,
-                               prefix=None if analysis is None else f"{analysis}/")
+        yield storage.load_npz(data, path, key, prefix=prefix)
 
 
 def iter_chunk_tables(study_dir: str | Path, run: str, tables, columns=None, *,

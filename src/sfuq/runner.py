@@ -75,7 +75,7 @@ import pyarrow.parquet as pq
 
 from . import __version__
 from .analyses import for_run
-from .analyses.base import pack, prefixed
+from .analyses.base import pack, prefixed, unprefixed
 from .analyses.registry import ensure_registered, get
 from .columns import CEILING_OUTPUTS, POINT_OUTPUTS, UNITS, point_columns
 from .conventions import BINDING_NAMES, NO_VEHICLE_MASKED, check_jobs, resolve_jobs
@@ -87,11 +87,15 @@ from .runs.planets import evaluate_rows, planet_names
 from .storage import (
     MANIFEST_FORMAT,
     MANIFEST_NAME,
+    MERGED,
     REDUCTIONS,
     RUNS_DIR,
     SAMPLES_NAME,
     chunk_file,
+    load_npz,
     make_directory,
+    merged_file,
+    read_bytes,
     read_manifest,
     write_file,
     write_manifest,
@@ -384,8 +388,27 @@ def _samples_bytes(plan: RunPlan, names: tuple[str, ...]) -> bytes:
 
 
 def _atomic_write(path: Path, data: bytes) -> None:
-    """A new file, renamed into place (:func:`sfuq.storage.write_file`)."""
-    write_file(path, data)
+    """A new file, renamed into place (:func:`sfuq.storage.write_file`), not flushed to disk
+    yet: a kill leaves either the whole file or none, and the files of a run are flushed
+    together before its record says it is complete (:func:`_flush`). A file that a power cut
+    loses before then fails its SHA-256 on ``--resume`` and is computed again."""
+    write_file(path, data, fsync=False)
+
+
+def _flush(run_dir: Path, rec: dict[str, Any]) -> None:
+    """Flush every file a run's record lists to disk (the chunks' files, the merged reductions,
+    the sample table): once, when the run completes, instead of after every chunk."""
+    names = [f["file"] for c in rec["chunks"].values() for f in c["files"].values()]
+    names += [r["file"] for r in (rec.get(MERGED), rec.get("samples_file")) if r]
+    for name in names:
+        try:
+            fd = os.open(run_dir / name, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0))
+        except OSError:
+            continue  # (checked against its record when read)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
 
 
 def _sha256(data: bytes) -> str:
@@ -559,6 +582,10 @@ def _load_for_resume(out: Path, study: Study, hashes: dict[str, str]) -> dict[st
     except SfuqError as exc:
         raise SfuqError(f"{path}: unreadable manifest ({exc}); refusing to resume: start "
                         "again with --overwrite") from None
+    if manifest.get("format") != MANIFEST_FORMAT:
+        raise SfuqError(f"{path}: results of format {manifest.get('format')}, written by an "
+                        f"older sfuq; this one resumes format {MANIFEST_FORMAT} only: finish "
+                        "them with the sfuq that wrote them, or start again with --overwrite")
     for key, label in (("study", "study"), ("priors", "priors"), ("catalog", "catalog")):
         if key not in hashes:
             continue
@@ -767,6 +794,155 @@ def _store_chunk(res: dict[str, Any], plan: RunPlan, rec: dict[str, Any], run_di
     }
 
 
+MERGE_COMMITS = 16
+"""Into how many consecutive groups of chunks a merging run's chunks fall (:class:`_Merger`):
+the merged reductions are rewritten once per group, and a group's per-chunk reduction files
+live until their group is merged."""
+
+
+def _merges(run: str) -> bool:
+    """Whether a run's reductions are kept merged (every analysis of it combines)."""
+    analyses = _reducers(run)
+    return bool(analyses) and all(a.combines for a in analyses)
+
+
+class _Merger:
+    """Folds the reductions of a run's chunks into one file as the run goes (format 3,
+    :data:`sfuq.storage.MERGED`).
+
+    The chunks fall into consecutive groups of ``ceil(n_chunks / MERGE_COMMITS)`` (a function
+    of the study only, never of the workers). Once every chunk of the next group is stored, the
+    group is combined into the merged part (:meth:`sfuq.analyses.base.Analysis.combine`, chunk
+    order), ``merged-NNNNN.reductions.npz`` is written for the first NNNNN chunks and the run's
+    record points at it; the chunks it covers list no reduction file of their own, and those
+    files (and the previous merged file) are removed once the manifest saying so is written. A
+    chunk that finishes its group is merged without being written on its own; the others wait
+    in their own reduction files, so that a kill loses no finished chunk. The combine is exact,
+    so the merged file's bytes do not depend on when the groups were merged.
+    """
+
+    def __init__(self, name: str, rec: dict[str, Any], run_dir: Path, plan: RunPlan):
+        self.analyses = _reducers(name)
+        self.rec, self.run_dir, self.plan = rec, run_dir, plan
+        self.n = plan.n_chunks
+        self.group = max(1, -(-self.n // MERGE_COMMITS))
+        merged = rec.get(MERGED)
+        if merged is not None and not _file_ok(run_dir / merged["file"], merged):
+            # lost or damaged: the chunks it held are computed again
+            for i in range(merged["chunks"]):
+                rec["chunks"].pop(str(i), None)
+            rec.pop(MERGED)
+            merged = None
+        self.done = merged["chunks"] if merged is not None else 0
+        self.arrays: dict[str, Any] | None = None  # the merged part, read when first needed
+        self.present = {int(k) for k in rec["chunks"] if int(k) >= self.done}
+        self.held: dict[int, bytes] = {}  # reductions merged before being written
+        self.stale: list[str] = self._leftovers()
+
+    def _leftovers(self) -> list[str]:
+        """Reduction files a cut-short run left behind that no record lists any more."""
+        keep = {f["file"] for c in self.rec["chunks"].values() for f in c["files"].values()}
+        if self.rec.get(MERGED):
+            keep.add(self.rec[MERGED]["file"])
+        return [p.name for p in self.run_dir.glob(f"*.{REDUCTIONS}.npz")
+                if p.name not in keep and not p.is_symlink()]
+
+    def _reach(self) -> int:
+        """The end of the last group all of whose chunks are stored."""
+        end = self.done
+        while end < self.n:
+            stop = min(end + self.group, self.n)
+            if not all(i in self.present for i in range(end, stop)):
+                break
+            end = stop
+        return end
+
+    def accept(self, res: dict[str, Any]) -> None:
+        """Take a chunk's reductions out of its result when they are merged at once (or were
+        merged already, by an earlier session: a chunk computed again for its other files)."""
+        index = res["index"]
+        if index < self.done:
+            res["tables"].pop(REDUCTIONS, None)
+            return
+        self.present.add(index)
+        if index < self._reach():
+            self.held[index] = res["tables"].pop(REDUCTIONS)[0]
+
+    def _part(self, index: int, prefix: str) -> dict[str, Any]:
+        data = self.held.get(index)
+        if data is None:
+            path = self.run_dir / chunk_file(index, REDUCTIONS)
+            data = read_bytes(path)
+        return load_npz(data, self.run_dir / chunk_file(index, REDUCTIONS), prefix=prefix)
+
+    def _merged_arrays(self) -> dict[str, Any]:
+        if self.arrays is None:
+            m = self.rec[MERGED]
+            self.arrays = load_npz(read_bytes(self.run_dir / m["file"]),
+                                   self.run_dir / m["file"])
+        return self.arrays
+
+    def commit(self) -> bool:
+        """Merge every group whose chunks are all stored; True if the record changed."""
+        reach = self._reach()
+        if reach <= self.done:
+            return False
+        info = _reducer_info(self.rec)
+        arrays = self._merged_arrays() if self.done else None
+        start = self.done
+        while start < reach:  # one group at a time: the grouping depends on the study only
+            stop = min(start + self.group, self.n)
+            combined: dict[str, Any] = {}
+            for a in self.analyses:
+                p = f"{a.name}/"
+                parts = ([unprefixed(a.name, arrays)] if arrays is not None else [])
+                parts = _chain_parts(parts, (unprefixed(a.name, self._part(i, p))
+                                             for i in range(start, stop)))
+                combined.update(prefixed(a.name, a.combine(parts, info)))
+            arrays, start = combined, stop
+        data = pack(arrays)
+        name = merged_file(reach)
+        _atomic_write(self.run_dir / name, data)
+        old = self.rec.get(MERGED)
+        if old is not None and old["file"] != name:
+            self.stale.append(old["file"])
+        self.rec[MERGED] = {"file": name, "rows": int(self.plan.bounds(reach - 1)[1]),
+                            "chunks": reach, "sha256": _sha256(data), "bytes": len(data)}
+        for i in range(self.done, reach):
+            frec = self.rec["chunks"][str(i)]["files"].pop(REDUCTIONS, None)
+            if frec is not None:
+                self.stale.append(frec["file"])
+            self.held.pop(i, None)
+            self.present.discard(i)
+        self.arrays, self.done = arrays, reach
+        return True
+
+    def commit_or_forget(self) -> None:
+        """:meth:`commit`; if it fails (a full disk), the chunks whose reductions were held for
+        it leave the record, so that the saved manifest lists none without its reductions."""
+        try:
+            self.commit()
+        except BaseException:
+            for i in self.held:
+                self.rec["chunks"].pop(str(i), None)
+                self.present.discard(i)
+            self.held = {}
+            raise
+
+    def clean(self) -> None:
+        """Remove the files the saved manifest no longer lists."""
+        for name in self.stale:
+            path = self.run_dir / name
+            if not path.is_symlink():
+                path.unlink(missing_ok=True)
+        self.stale = []
+
+
+def _chain_parts(first: list, rest: Iterable) -> Iterator:
+    yield from first
+    yield from rest
+
+
 def _run_locked(study: Study, out: Path, hashes: dict[str, str], be: dict[str, Any],
                 resume: bool, overwrite: bool, quiet: bool, log: Callable[[str], None] | None,
                 t_start: float) -> dict[str, Any]:
@@ -811,19 +987,31 @@ def _run_locked(study: Study, out: Path, hashes: dict[str, str], be: dict[str, A
                     f"{run_dir}: the interrupted run was written by another version of the "
                     f"analyses ({rec.get('reductions')}); refusing to resume: run without "
                     "--resume")
+            merger = _Merger(name, rec, run_dir, plan) if _merges(name) else None
             todo = _chunks_to_do(study, name, plan, rec, run_dir, pnames, pfixed)
             reused = plan.n_chunks - len(todo)
             session["reused"] += reused
+            if merger is not None:
+                merger.present &= {int(k) for k in rec["chunks"]}
+                merger.commit()
             _save_manifest(out, manifest)
+            if merger is not None:
+                merger.clean()
             say(f"{name}: {plan.info['rows']} {run_kind(name).label}, {plan.n_chunks} chunk(s)"
                 + (f", {reused} reused" if reused else ""))
 
             t1 = time.perf_counter()
             with _progress(len(todo), name, quiet) as bar:
                 for res in _execute(todo, be):
+                    if merger is not None:
+                        merger.accept(res)
                     _store_chunk(res, plan, rec, run_dir)
+                    if merger is not None:
+                        merger.commit_or_forget()
                     session["computed"] += 1
                     _save_manifest(out, manifest)
+                    if merger is not None:
+                        merger.clean()
                     bar.update(1)
             rec["chunks"] = {k: rec["chunks"][k]
                              for k in sorted(rec["chunks"], key=int)}
@@ -833,6 +1021,7 @@ def _run_locked(study: Study, out: Path, hashes: dict[str, str], be: dict[str, A
             }
             rec["timings"] = {"sampling_seconds": round(t_sample, 6),
                               "evaluation_seconds": round(time.perf_counter() - t1, 6)}
+            _flush(run_dir, rec)
             rec["status"] = "complete"
             _save_manifest(out, manifest)
     except BaseException as exc:

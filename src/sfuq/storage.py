@@ -4,8 +4,11 @@ A results directory (``reports/<study>``) may come from another machine or anoth
 everything here treats it as input from a stranger:
 
 * **Layout.** ``manifest.json``; per run ``runs/<run>/samples.parquet``,
-  ``runs/<run>/chunk-NNNNN.<table>.parquet`` and ``runs/<run>/chunk-NNNNN.reductions.npz``;
-  the lock ``.sfuq.lock``; a report's ``report.md``, ``report.html``, ``tables/*.csv`` and
+  ``runs/<run>/chunk-NNNNN.<table>.parquet`` and ``runs/<run>/chunk-NNNNN.reductions.npz``
+  (for a run whose analyses combine their reductions, the map, one
+  ``runs/<run>/merged-NNNNN.reductions.npz`` holding those of its first NNNNN chunks, and
+  per-chunk reduction files only for later chunks not merged yet: :data:`MERGED`); the lock
+  ``.sfuq.lock``; a report's ``report.md``, ``report.html``, ``tables/*.csv`` and
   ``figures/*.png``. The names are defined here and nowhere else.
 * **One manifest reader.** :func:`read_manifest` parses the manifest and validates all of it
   against the schema (:func:`validate_manifest`) before anything uses it: names of the study,
@@ -44,11 +47,11 @@ from .errors import InputFileError
 
 __all__ = [
     "FIGURES_DIR", "LOCK_NAME", "MANIFEST_NAME", "MAX_CHUNKS", "MAX_FILE_BYTES", "MAX_ROWS",
-    "NAME_PATTERN", "REDUCTIONS", "REPORT_HTML", "REPORT_MD", "RUNS_DIR", "SAMPLES_NAME",
-    "STATUSES", "TABLES_DIR", "StoredFileError", "chunk_file", "inside", "load_npz",
-    "make_directory", "manifest_path", "parquet_file", "read_bytes", "read_manifest",
-    "read_parquet", "refuse_link", "run_directory", "safe_name", "sanitized_name",
-    "validate_manifest", "write_file", "write_manifest",
+    "MERGED", "NAME_PATTERN", "READ_FORMATS", "REDUCTIONS", "REPORT_HTML", "REPORT_MD",
+    "RUNS_DIR", "SAMPLES_NAME", "STATUSES", "TABLES_DIR", "StoredFileError", "chunk_file",
+    "inside", "load_npz", "make_directory", "manifest_path", "merged_file", "parquet_file",
+    "read_bytes", "read_manifest", "read_parquet", "refuse_link", "run_directory", "safe_name",
+    "sanitized_name", "validate_manifest", "write_file", "write_manifest",
 ]
 
 # --------------------------------------------------------------------------------------------
@@ -69,12 +72,20 @@ REPORT_MD, REPORT_HTML = "report.md", "report.html"
 TABLES_DIR, FIGURES_DIR = "tables", "figures"
 """The report's directories of CSV tables and PNG figures."""
 MANIFEST_KIND = "sfuq-study-results"
-MANIFEST_FORMAT = 2
-"""Format of the results layout this sfuq writes and reads (the manifest's ``format``). A
-manifest of any other format, or without one, is refused with a one-line message saying how to
-regenerate the results (:func:`validate_manifest`): there is no reading of older layouts.
+MANIFEST_FORMAT = 3
+"""Format of the results layout this sfuq writes (the manifest's ``format``). A manifest of a
+format not in :data:`READ_FORMATS`, or without one, is refused with a one-line message saying
+how to regenerate the results (:func:`validate_manifest`).
 Format 2: reductions stored for every chunk, nulls where no vehicle exists, the resolved priors
-and each run's design recorded in the manifest."""
+and each run's design recorded in the manifest. Format 3: as 2, and the run whose analyses
+combine their reductions (the map) keeps them merged in one file (:data:`MERGED`), so that they
+grow with the map's cells, not with its chunks."""
+READ_FORMATS = (2, 3)
+"""Formats this sfuq reads (a format-2 directory reads as it was written; it is not resumed)."""
+MERGED = "merged_reductions"
+"""Key of a run record holding its merged reduction file: ``file``, ``bytes``, ``sha256``,
+``rows`` (samples covered) and ``chunks`` (it holds the reductions of chunks 0 to chunks - 1,
+whose chunk records then list no reduction file of their own)."""
 STATUSES = ("running", "complete", "failed", "interrupted")
 """Statuses of a study and of a run."""
 
@@ -119,6 +130,12 @@ def chunk_file(index: int, table: str) -> str:
     reductions, ``chunk-00003.reductions.npz``."""
     ext = "npz" if table == REDUCTIONS else "parquet"
     return f"chunk-{index:05d}.{table}.{ext}"
+
+
+def merged_file(chunks: int) -> str:
+    """File name of a run's merged reductions of its first ``chunks`` chunks, e.g.
+    ``merged-00029.reductions.npz`` (see :data:`MERGED`)."""
+    return f"merged-{chunks:05d}.{REDUCTIONS}.npz"
 
 
 def safe_name(name: Any) -> bool:
@@ -617,6 +634,15 @@ def _run(s: _Schema, rec, key: str) -> None:
             for name, v in s.dict(rec[k], f"{key}.{k}").items():
                 s.name(name, f"{key}.{k}")
                 s.int(v, f"{key}.{k}.{name}")
+    merged = 0
+    if MERGED in rec:
+        mkey = f"{key}.{MERGED}"
+        s.file(rec[MERGED], mkey)
+        if "chunks" not in rec[MERGED]:
+            s.fail(f"{mkey}.chunks", "missing")
+        merged = s.int(rec[MERGED]["chunks"], f"{mkey}.chunks", 1, max(n, 1))
+        if n == 0:
+            s.fail(f"{mkey}.chunks", "a run of no chunks has nothing to merge")
     chunks = s.dict(rec["chunks"], f"{key}.chunks")
     for c, crec in chunks.items():
         ckey = f"{key}.chunks[{c}]"
@@ -640,6 +666,9 @@ def _run(s: _Schema, rec, key: str) -> None:
         for t, frec in files.items():
             s.name(t, f"{ckey}.files")
             s.file(frec, f"{ckey}.{t}")
+        if int(c) < merged and REDUCTIONS in files:
+            s.fail(f"{ckey}.{REDUCTIONS}", f"chunk {c} is merged into {key}.{MERGED} (chunks 0 "
+                   f"to {merged - 1}) but records a reduction file of its own too")
         absent = [t for t in tables if t not in files]
         if absent:
             s.fail(ckey, f"no file recorded for table(s) {', '.join(absent)}")
@@ -653,11 +682,11 @@ _PLAIN_PATH = re.compile(r"[A-Za-z0-9_+./][A-Za-z0-9_+./-]{0,1023}")
 
 
 def _format(s: _Schema, m: dict) -> None:
-    """Refuse a manifest whose ``format`` is not :data:`MANIFEST_FORMAT` (or that has none),
+    """Refuse a manifest whose ``format`` is not one of :data:`READ_FORMATS` (or that has none),
     with the command that regenerates the results: the recorded study file when its path is
     plain (:data:`_PLAIN_PATH`), a placeholder otherwise."""
     found = m.get("format")
-    if type(found) is int and found == MANIFEST_FORMAT:
+    if type(found) is int and found in READ_FORMATS:
         return
     study = m.get("study")
     path = study.get("path") if isinstance(study, dict) else None
@@ -666,8 +695,9 @@ def _format(s: _Schema, m: dict) -> None:
     out = str(s.path.parent)
     out = out if _PLAIN_PATH.fullmatch(out) else shlex.quote(out)
     what = ("no format recorded" if "format" not in m else f"format {_short(found)}")
-    s.fail("format", f"results of {what}, this sfuq reads format {MANIFEST_FORMAT} only: "
-           f"regenerate them with `sfuq run {study_file} --overwrite --out {out}`")
+    s.fail("format", f"results of {what}, this sfuq reads formats "
+           f"{', '.join(map(str, READ_FORMATS))} only: regenerate them with "
+           f"`sfuq run {study_file} --overwrite --out {out}`")
 
 
 def validate_manifest(manifest: Any, path: str | Path) -> None:

@@ -15,11 +15,14 @@ written as
 * ``section(report, state, ctx)``: the tables, figures and summary sentences of the report.
 
 The engine stores each chunk's reductions beside the chunk as ``chunk-NNNNN.reductions.npz``
-(plain arrays, no pickles; keys ``<analysis>/<name>``), recorded with its size and SHA-256 in the
-manifest like the Parquet tables, and the manifest's run record lists the analyses and their
-versions under ``reductions``. A report reads those files; where they were stored by another
-version of an analysis (or the run records none for it), it computes the reductions from the
-stored points chunk by chunk, and refuses when the run kept no points.
+(plain arrays, no pickles; keys ``<analysis>/<name>``), or, for a run whose analyses all
+``combine`` (:attr:`Analysis.combines`: the map), folds them as the run goes into one
+``merged-NNNNN.reductions.npz`` holding the first NNNNN chunks (one combined part); each file is
+recorded with its size and SHA-256 in the manifest like the Parquet tables, and the manifest's
+run record lists the analyses and their versions under ``reductions``. A report reads those
+files; where they were stored by another version of an analysis (or the run records none for
+it), it computes the reductions from the stored points chunk by chunk, and refuses when the run
+kept no points.
 """
 
 from __future__ import annotations
@@ -189,6 +192,19 @@ class Analysis(ABC):
     @abstractmethod
     def section(self, rep, state: Any, ctx: ReportContext) -> None:
         """See the module docstring."""
+
+    combines: bool = False
+    """Whether :meth:`combine` is defined. The engine keeps the reductions of a run whose
+    analyses all combine merged in one file as the run goes (their size then grows with the
+    run's cells, not with its chunks); the others are stored one file per chunk."""
+
+    def combine(self, parts: Iterable[dict[str, Any]], info: dict[str, Any]) -> dict[str, Any]:
+        """One part standing for ``parts``, the reductions of consecutive chunks given in chunk
+        order (the first may itself be a combined part): ``merge`` of the combined part
+        followed by the later parts must give exactly, bit for bit, the state ``merge`` gives
+        of all the parts. Only an analysis that sets :attr:`combines` defines it (one whose
+        state has no :attr:`rounded` entries)."""
+        raise NotImplementedError(f"analysis {self.name!r} does not combine its reductions")
 
 
 # --------------------------------------------------------------------------------------------

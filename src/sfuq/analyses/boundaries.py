@@ -259,6 +259,28 @@ class CrossingFold:
         return out
 
 
+def crossing_part(state: dict[str, Any] | None, prefix: str = "") -> dict[str, Any]:
+    """A :meth:`CrossingFold.state` written back as one :func:`crossing_reduction` part, which
+    :class:`CrossingFold` folds into the same state (the engine's merged reductions, see
+    :meth:`sfuq.analyses.base.Analysis.combine`); ``{}`` for no state."""
+    if state is None:
+        return {}
+    out: dict[str, Any] = {"n": state["n"]}
+    reps = state.get("replicate_hists") or (None, None)
+    for name, h in (("ceiling_hist", state["ceiling_hist"]), ("floor_hist", state["floor_hist"]),
+                    ("rep.ceiling_hist", reps[0]), ("rep.floor_hist", reps[1])):
+        if h is not None:
+            out.update(h.to_arrays(name))
+    if "values" in state:
+        ceiling, floor, groups = state["values"]
+        out.update(ceiling=ceiling, groups=groups)
+        if floor is not None:
+            out["floor"] = floor
+        if state.get("replicate") is not None:
+            out["replicate"] = state["replicate"]
+    return {f"{prefix}{k}": v for k, v in out.items()}
+
+
 def crossing_table(state: dict[str, Any], pressures, levels=None, *,
                    conf_level: float = 0.95) -> pd.DataFrame:
     """The boundaries of a merged crossing state (:func:`exact_boundaries` on

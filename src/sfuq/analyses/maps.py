@@ -52,6 +52,7 @@ from .boundaries import (
     CrossingFold,
     consistency_reduction,
     consistency_table,
+    crossing_part,
     crossing_reduction,
     crossing_table,
     replicates_of,
@@ -83,6 +84,11 @@ def cells(columns, masses, pressures) -> np.ndarray:
     i = grid_index(columns["planet_mass"], masses, "points table planet_mass")
     j = grid_index(columns["surface_pressure"], pressures, "points table surface_pressure")
     return i.astype(np.int64) * pressures.size + j
+
+
+def _chain(first, rest):
+    yield first
+    yield from rest
 
 
 class Map(Analysis):
@@ -201,6 +207,27 @@ class Map(Analysis):
             state["examples"] = {f: np.concatenate(v) for f, v in examples.items()}
             state["crossings"] = crossings.state()
         return state
+
+    combines = True
+
+    def combine(self, parts, info):
+        """See :meth:`Analysis.combine`: the merged state written back as one part (counts,
+        histograms and engine pairs summed, crossing values and examples in chunk order)."""
+        parts = nonempty_parts(parts)
+        first = next(parts, None)
+        if first is None:
+            return {}
+        state = self.merge(_chain(first, parts), info)
+        out = {k: state[k] for k in ("planet_mass", "surface_pressure", "n", "spacefaring",
+                                     "feasible", "rep.n", "rep.spacefaring") if k in state}
+        g, v, k = state["engines"]
+        out.update({"engines.group": g, "engines.value": v, "engines.count": k,
+                    **state["hist"].to_arrays("launch_mass")})
+        if "consistency" in state:
+            out["consistency.counts"] = state["consistency"]
+            out.update({f"consistency.example_{f}": x for f, x in state["examples"].items()})
+            out.update(crossing_part(state["crossings"], "crossings."))
+        return out
 
     def map_table(self, state) -> pd.DataFrame:
         """The table of :func:`map_table` from the merged state."""

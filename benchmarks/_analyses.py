@@ -24,10 +24,30 @@ HERE = Path(__file__).resolve().parent
 GIB = 2**30
 
 
-def _child(script: str, *args: str) -> dict[str, Any]:
+BASELINE_ENV = "SFUQ_BENCH_BASELINE"
+"""Environment variable naming the ``src`` directory of the sfuq to compare with (e.g. a
+checkout of the previous commit): the side-by-side figures run it in the same fresh processes,
+interleaved with this tree's; unset, they measure this tree only."""
+
+
+def baseline_src() -> Path | None:
+    """The baseline's ``src`` directory (:data:`BASELINE_ENV`), or None."""
+    import os
+
+    v = os.environ.get(BASELINE_ENV)
+    return Path(v) if v else None
+
+
+def _child(script: str, *args: str, src: Path | None = None) -> dict[str, Any]:
+    """Run a child script in a fresh process; ``src``: import sfuq from there instead."""
+    import os
+
+    env = dict(os.environ)
+    if src is not None:
+        env["PYTHONPATH"] = str(src)
     t0 = time.perf_counter()
     res = subprocess.run([sys.executable, str(HERE / script), *args], capture_output=True,
-                         text=True, check=False, cwd=HERE)
+                         text=True, check=False, cwd=HERE, env=env)
     wall = time.perf_counter() - t0
     if res.returncode != 0:
         raise RuntimeError(f"{script} failed ({res.returncode}):\n{res.stderr[-3000:]}")
@@ -41,9 +61,10 @@ def _tree_bound(rec: dict[str, Any]) -> float:
     return rec["hwm_self_bytes"] + sum(rec.get("hwm_workers_bytes", []))
 
 
-def _run_and_report(study: Path, out: Path, n_jobs: int) -> tuple[dict, dict]:
-    run = _child("_study_child.py", str(study), str(out), "--n-jobs", str(n_jobs))
-    rep = _child("_report_child.py", str(out), "--n-jobs", str(n_jobs))
+def _run_and_report(study: Path, out: Path, n_jobs: int, src: Path | None = None
+                    ) -> tuple[dict, dict]:
+    run = _child("_study_child.py", str(study), str(out), "--n-jobs", str(n_jobs), src=src)
+    rep = _child("_report_child.py", str(out), "--n-jobs", str(n_jobs), src=src)
     if rep["failures"]:
         raise RuntimeError(f"report of {study} failed: {rep['failures']}")
     return run, rep
@@ -180,7 +201,117 @@ def bench_report_memory(cfg: dict, jobs: int) -> tuple[list[Figure], dict]:
                                applies=not q,
                                note=f"run {run['wall_s']:.1f} s, report {rep['wall_s']:.1f} "
                                     f"s, {disk / 2**20:.0f} MiB on disk"))
+            if name == "map":
+                figs.append(Figure(f"map of {evals:,} evaluations: sfuq report / sfuq run",
+                                   rep["wall_s"] / run["wall_s"], "x", 1.0, better="lower",
+                                   applies=not q))
     return figs, detail
+
+
+def _reduction_bytes(out: Path) -> int:
+    """Bytes of every reduction file of a results directory (per chunk or merged)."""
+    return sum(f.stat().st_size for f in (out / "runs").rglob("*.reductions.npz"))
+
+
+def bench_reductions(cfg: dict, jobs: int) -> tuple[list[Figure], dict]:
+    """A 100 x 100-cell map of 8192 samples (8.2 x 10^7 evaluations, ``keep_points = false``,
+    ``crossings = false``): the bytes of reductions it stores and its report against its run,
+    with the baseline (:data:`BASELINE_ENV`) run the same way, interleaved (run, baseline run,
+    report, baseline report)."""
+    q = cfg["quick"]
+    samples = 512 if q else 8192
+    evals = samples * 10_000
+    base = baseline_src()
+    sides = {"this": None, **({"baseline": base} if base else {})}
+    detail: dict[str, Any] = {"evaluations": evals, "baseline_src": str(base) if base else None}
+    with tempfile.TemporaryDirectory(prefix="sfuq-bench-") as d:
+        tmp = Path(d)
+        path = write_study(tmp, "cells", {"map": {
+            "sampler": "sobol", "samples": samples, "keep_points": False, "crossings": False,
+            "planet_mass": {"start": 0.1, "stop": 20.0, "num": 100, "spacing": "log"},
+            "surface_pressure": {"start": 0.1, "stop": 10.0, "num": 100, "spacing": "log"}}},
+            n_jobs=jobs)
+        for side, src in sides.items():
+            out = tmp / side
+            detail[side] = {"run": _child("_study_child.py", str(path), str(out), "--n-jobs",
+                                          str(jobs), src=src)}
+            detail[side]["reduction_bytes"] = _reduction_bytes(out)
+        for side, src in sides.items():
+            out = tmp / side
+            rep = _child("_report_child.py", str(out), "--n-jobs", str(jobs), src=src)
+            if rep["failures"]:
+                raise RuntimeError(f"report of the {side} map failed: {rep['failures']}")
+            detail[side]["report"] = rep
+            shutil.rmtree(out)
+    this = detail["this"]
+    mib = this["reduction_bytes"] / 2**20
+    ratio = this["report"]["wall_s"] / this["run"]["wall_s"]
+    old = detail.get("baseline")
+    figs = [
+        Figure(f"{evals:,}-evaluation map of 10^4 cells: reductions stored", mib, "MiB", 64.0,
+               better="lower", note=(f"baseline {old['reduction_bytes'] / 2**20:,.0f} MiB"
+                                     if old else "no baseline (SFUQ_BENCH_BASELINE unset)")),
+        Figure(f"{evals:,}-evaluation map of 10^4 cells: sfuq report / sfuq run", ratio, "x",
+               1.0, better="lower", applies=not q,
+               note=f"report {this['report']['wall_s']:.1f} s, run {this['run']['wall_s']:.1f} s"
+                    + (f"; baseline report {old['report']['wall_s']:.1f} s, run "
+                       f"{old['run']['wall_s']:.1f} s" if old else "")),
+    ]
+    if old:
+        figs.append(Figure("map of 10^4 cells: reductions stored / baseline's",
+                           this["reduction_bytes"] / max(old["reduction_bytes"], 1), "x",
+                           better="lower"))
+        figs.append(Figure("map of 10^4 cells: run + report wall / baseline's",
+                           (this["run"]["wall_s"] + this["report"]["wall_s"])
+                           / (old["run"]["wall_s"] + old["report"]["wall_s"]), "x",
+                           better="lower"))
+    return figs, detail
+
+
+def bench_flagship_vs_baseline(cfg: dict, jobs: int) -> tuple[list[Figure], dict]:
+    """studies/default.toml run and reported by this tree and by the baseline
+    (:data:`BASELINE_ENV`), each in fresh processes, interleaved (this run, baseline run, this
+    report, baseline report), ``repeats`` rounds; medians of the wall times."""
+    base = baseline_src()
+    study = ROOT / "studies" / "default.toml"
+    rounds = 1 if cfg["quick"] else 2
+    sides = {"this": None, **({"baseline": base} if base else {})}
+    walls: dict[str, dict[str, list[float]]] = {k: {"run": [], "report": []} for k in sides}
+    with tempfile.TemporaryDirectory(prefix="sfuq-bench-") as d:
+        tmp = Path(d)
+        if cfg["quick"]:  # a smaller copy, as the report benchmark's
+            text = study.read_text().replace("samples = 32768", "samples = 2048") \
+                .replace("samples = 16384", "samples = 1024")
+            text = text.replace('priors = "../priors/default.toml"',
+                                f'priors = "{ROOT / "priors" / "default.toml"}"')
+            study = tmp / "default.toml"
+            study.write_text(text)
+        for r in range(rounds):
+            for side, src in sides.items():
+                out = tmp / f"{side}{r}"
+                walls[side]["run"].append(_child("_study_child.py", str(study), str(out),
+                                                 "--n-jobs", str(jobs), src=src)["wall_s"])
+            for side, src in sides.items():
+                out = tmp / f"{side}{r}"
+                rep = _child("_report_child.py", str(out), "--n-jobs", str(jobs), src=src)
+                if rep["failures"]:
+                    raise RuntimeError(f"{side} report failed: {rep['failures']}")
+                walls[side]["report"].append(rep["wall_s"])
+                shutil.rmtree(out)
+    med = {k: {w: float(np.median(v)) for w, v in x.items()} for k, x in walls.items()}
+    this = med["this"]
+    figs = [Figure("flagship: sfuq run + sfuq report (fresh processes)",
+                   this["run"] + this["report"], "s",
+                   note=f"run {this['run']:.1f} s, report {this['report']:.1f} s")]
+    if "baseline" in med:
+        old = med["baseline"]
+        figs.append(Figure("flagship: run + report / baseline's (interleaved)",
+                           (this["run"] + this["report"]) / (old["run"] + old["report"]), "x",
+                           0.4, better="lower", applies=not cfg["quick"],
+                           note=f"baseline run {old['run']:.1f} s, report "
+                                f"{old['report']:.1f} s"))
+    return figs, {"walls_s": walls, "medians_s": med, "baseline_src": str(base) if base
+                  else None}
 
 
 def bench_sketch(cfg: dict) -> tuple[list[Figure], dict]:
@@ -264,6 +395,8 @@ def register(benchmarks: dict, jobs: int) -> None:
     benchmarks["report_big_map"] = lambda cfg: bench_report_big_map(cfg, jobs)
     benchmarks["report_memory"] = lambda cfg: bench_report_memory(cfg, jobs)
     benchmarks["sketch"] = bench_sketch
+    benchmarks["reductions"] = lambda cfg: bench_reductions(cfg, jobs)
+    benchmarks["flagship"] = lambda cfg: bench_flagship_vs_baseline(cfg, jobs)
 
 
 __all__ = ["register", "math"]

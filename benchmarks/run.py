@@ -569,7 +569,7 @@ def bench_overhead(cfg: dict) -> tuple[list[Figure], dict]:
                                "s", note=f"{100 * (wall - kern) / wall:.0f}% of {wall:.1f} s; "
                                          f"direct kernel {med['kernel_direct_s']:.1f} s"))
             figs.append(Figure(f"engine overhead share, {label}", 100 * (wall - kern) / wall,
-                               "%"))
+                               "%", 15.0, better="lower"))
     return figs, detail
 
 
@@ -751,7 +751,7 @@ BENCHMARKS = {
 import _analyses  # noqa: E402  (the analyses' benchmarks, in their own module)
 
 _analyses.register(BENCHMARKS, STUDY_JOBS)
-QUICK_SKIP = ("profile",)
+QUICK_SKIP = ("profile", "flagship")
 
 
 def _kernel_stamp() -> float | None:

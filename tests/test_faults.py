@@ -195,30 +195,25 @@ def test_unwritable_output_directory(tmp_path, sfuq_cli, where):
 # --- a full disk ------------------------------------------------------------------------------
 
 
-def _fd_path(fd: int) -> str:
-    try:
-        return os.readlink(f"/proc/self/fd/{fd}")
-    except OSError:
-        return ""
-
-
 class DiskFills:
-    """Replaces ``os.fsync`` in the engine: after ``after`` chunk files, every fsync of a chunk
-    (and, with ``everything``, of any file, including the manifest) fails with ENOSPC. The
-    temporary file has already been written when fsync fails, as on a real full disk."""
+    """Replaces ``os.replace`` in the engine's writes: after ``after`` chunk files, completing
+    the write of a chunk (and, with ``everything``, of any file, including the manifest) fails
+    with ENOSPC. The temporary file has already been written when the rename fails, as on a
+    real full disk (the engine flushes a run's files together when it completes, not each one:
+    the error of a full disk reaches it when the file is written)."""
 
     def __init__(self, after: int, everything: bool = False):
         self.after = after
         self.everything = everything
         self.chunks = 0
-        self.real = os.fsync
+        self.real = os.replace
 
-    def __call__(self, fd):
-        name = os.path.basename(_fd_path(fd))
+    def __call__(self, src, dst):
+        name = os.path.basename(os.fspath(src))
         is_chunk = name.startswith(".chunk-")
         if self.chunks >= self.after and (is_chunk or self.everything):
             raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
-        self.real(fd)
+        self.real(src, dst)
         if is_chunk:
             self.chunks += 1
 
@@ -230,7 +225,7 @@ def test_full_disk_keeps_finished_chunks_and_resume_completes(reference, tmp_pat
     path = study_folder(tmp_path)
     out = tmp_path / "out"
     full = DiskFills(after=6, everything=everything)  # 3 chunks: a table and reductions each
-    monkeypatch.setattr(runner.os, "fsync", full)
+    monkeypatch.setattr(runner.os, "replace", full)
     status, _, err = sfuq_cli(["run", path, "--out", out, "--quiet"])
     monkeypatch.undo()
     assert status == 2

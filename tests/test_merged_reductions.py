@@ -32,7 +32,7 @@ surface_pressure = [0.1, 1.0, 10.0]
 chunk_size = 260
 """
 # 15 points + 3 ceilings x 20 = 75 evaluations per sample: 3 samples per chunk, 22 chunks in
-# groups of 2 (the last group one chunk)
+# groups of 3 (the last group one chunk)
 
 
 @pytest.fixture(scope="module")
@@ -131,18 +131,18 @@ def test_a_cut_short_run_resumes_to_the_same_bytes(study, reference, tmp_path, m
         def shuffled(tasks, backend):
             yield from real(tasks[::-1], backend)
         monkeypatch.setattr(runner, "_execute", shuffled)
-    _cut_after(monkeypatch, 9)
+    _cut_after(monkeypatch, 10)
     with pytest.raises(KeyboardInterrupt):
         run_study(study, out, n_jobs=1, quiet=True)
     m = json.loads((out / "manifest.json").read_text())
     run = m["runs"]["map"]
-    assert m["status"] == "interrupted" and len(run["chunks"]) == 9
+    assert m["status"] == "interrupted" and len(run["chunks"]) == 10
     own = [k for k, c in run["chunks"].items() if storage.REDUCTIONS in c["files"]]
     merged = run.get(storage.MERGED, {}).get("chunks", 0)
     if order == "in order":
-        assert merged == 8 and own == ["8"]  # chunk 8 waits for chunk 9, its group's other
+        assert merged == 9 and own == ["9"]  # chunk 9 waits for 10 and 11, its group's others
     else:
-        assert merged == 0 and len(own) == 9  # chunks 21 down to 13: no group starts at 0
+        assert merged == 0 and len(own) == 10  # chunks 21 down to 12: no group starts at 0
     on_disk = sorted(p.name for p in (out / "runs" / "map").glob("*.reductions.npz"))
     assert on_disk == sorted([storage.merged_file(merged)] * bool(merged)
                              + [storage.chunk_file(int(k), storage.REDUCTIONS) for k in own])

@@ -265,6 +265,13 @@ def test_every_run_stores_its_reductions(smoke):
     m = json.loads((smoke / "manifest.json").read_text())
     for run, rec in m["runs"].items():
         assert rec["reductions"] == {a.name: a.version for a in for_run(run)}
+        merged = rec.get("merged_reductions")
+        if merged is not None:  # the map's, kept merged: one file holds every chunk's
+            assert all(a.combines for a in for_run(run))
+            assert merged["chunks"] == rec["n_chunks"] and merged["file"].endswith(
+                ".reductions.npz")
+            assert all("reductions" not in c["files"] for c in rec["chunks"].values())
+            continue
         for c in rec["chunks"].values():
             assert c["files"]["reductions"]["file"].endswith(".reductions.npz")
     assert {a.run for a in ANALYSES} >= set(m["runs"])

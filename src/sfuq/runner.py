@@ -75,7 +75,7 @@ import pyarrow.parquet as pq
 
 from . import __version__
 from .analyses import for_run
-from .analyses.base import pack, prefixed, unprefixed
+from .analyses.base import pack, prefixed, unpack, unprefixed
 from .analyses.registry import ensure_registered, get
 from .columns import CEILING_OUTPUTS, POINT_OUTPUTS, UNITS, point_columns
 from .conventions import BINDING_NAMES, NO_VEHICLE_MASKED, check_jobs, resolve_jobs
@@ -171,6 +171,10 @@ class ChunkTask:
     row_inputs : tuple of str
         Columns of ``values`` after the sampled parameters that give every row its own planet
         (a planets run, :data:`sfuq.runs.planets.ROW_COLUMNS`); empty for the other runs.
+    merged : bool
+        The run keeps its reductions merged (:class:`_Merger`): the worker returns them as
+        arrays, which the calling process folds (or, waiting for their group, stores packed
+        without compression: they are read back once and removed).
     """
 
     run: str
@@ -189,6 +193,7 @@ class ChunkTask:
     info: dict | None = None
     row_inputs: tuple[str, ...] = ()
     reducer_modules: tuple[str, ...] = ()
+    merged: bool = False
 
 
 def ceiling_search() -> dict[str, Any]:
@@ -226,7 +231,9 @@ def _parquet_bytes(columns: dict[str, Any], metadata: dict[bytes, bytes] | None 
     # for float columns they cost 3x the encoding time and make the file larger
     dictionary = [f.name for f in table.schema if not pa.types.is_floating(f.type)]
     buf = io.BytesIO()
-    pq.write_table(table, buf, compression="zstd", use_dictionary=dictionary)
+    # no column statistics (min/max per page): sfuq reads whole columns, never filters on them
+    pq.write_table(table, buf, compression="zstd", use_dictionary=dictionary,
+                   write_statistics=False)
     return buf.getvalue()
 
 
@@ -247,7 +254,9 @@ def evaluate_chunk(task: ChunkTask) -> dict[str, Any]:
     -------
     dict
         ``run``, ``index``, ``seconds`` and ``tables``: a dict of table name to
-        ``(parquet_bytes, rows)``.
+        ``(bytes, rows, sha256)`` (hashed here, in the worker, not in the calling process); the
+        reductions of a run that keeps them merged as ``(arrays, rows, None)``, which the
+        calling process folds (:class:`_Merger`).
     """
     from .envelope import ceiling, floor
     from .model import Params, solve
@@ -306,13 +315,18 @@ def evaluate_chunk(task: ChunkTask) -> dict[str, Any]:
             if table == "planets":
                 out = _with_planet_names(out, task.info)
             meta = NO_VEHICLE_METADATA if table in ("points", "planets") else None
-            tables[table] = (_parquet_bytes(out, meta), len(cols["sample"]))
+            data = _parquet_bytes(out, meta)
+            tables[table] = (data, len(cols["sample"]), _sha256(data))
     if task.reducers:
         ensure_registered(task.reducers, task.reducer_modules)
         arrays: dict[str, Any] = {}
         for name in task.reducers:
             arrays.update(prefixed(name, get(name).reduce(raw, task.info or {})))
-        tables[REDUCTIONS] = (pack(arrays), n)
+        if task.merged:  # folded by the calling process: the arrays themselves
+            tables[REDUCTIONS] = (arrays, n, None)
+        else:
+            data = pack(arrays)
+            tables[REDUCTIONS] = (data, n, _sha256(data))
 
     return {"run": task.run, "index": task.index, "tables": tables,
             "seconds": time.perf_counter() - t0}
@@ -417,12 +431,26 @@ def _sha256(data: bytes) -> str:
     return hashlib.sha256(data).hexdigest()
 
 
-def _save_manifest(out: Path, manifest: dict[str, Any], final: bool = False) -> None:
+MANIFEST_FLUSH_SECONDS = 1.0
+"""Shortest time [s] between two flushes to disk of the manifest saved after each chunk."""
+
+_last_flush = [0.0]
+
+
+def _save_manifest(out: Path, manifest: dict[str, Any], final: bool = False,
+                   chunk: bool = False) -> None:
     """Write the manifest atomically. Saves after each chunk are compact (json's C encoder,
     about 10x faster than the indented one, whose cost grows with the number of chunks); the
-    last save of a run, complete or not, is indented for people to read."""
+    last save of a run, complete or not, is indented for people to read. Every save is renamed
+    into place (a kill leaves the last one whole); a save after a chunk (``chunk``) is flushed
+    to disk only if the last flush is :data:`MANIFEST_FLUSH_SECONDS` old, every other save
+    always."""
     manifest["updated"] = _now()
-    write_manifest(out, manifest, final=final)
+    now = time.monotonic()
+    flush = not chunk or now - _last_flush[0] >= MANIFEST_FLUSH_SECONDS
+    write_manifest(out, manifest, final=final, fsync=flush)
+    if flush:
+        _last_flush[0] = now
 
 
 def _git_commit() -> str | None:
@@ -774,7 +802,8 @@ def _chunks_to_do(study: Study, name: str, plan: RunPlan, rec: dict[str, Any], r
                               *_search_args(plan), keep_points=bool(rec["tables"]),
                               reducers=tuple(rec.get("reductions") or ()),
                               info=_reducer_info(rec), row_inputs=plan.row_inputs,
-                              reducer_modules=_reducer_modules(name)))
+                              reducer_modules=_reducer_modules(name),
+                              merged=_merges(name)))
     return todo
 
 
@@ -782,11 +811,13 @@ def _store_chunk(res: dict[str, Any], plan: RunPlan, rec: dict[str, Any], run_di
                  ) -> None:
     """Write an evaluated chunk's tables (atomically) and record them in the run's record."""
     files = {}
-    for table, (data, rows) in res["tables"].items():
+    for table, (data, rows, digest) in res["tables"].items():
+        if isinstance(data, dict):  # reductions waiting for their group (read back once)
+            data = pack(data, compress=False)
+            digest = _sha256(data)
         fname = chunk_file(res["index"], table)
         _atomic_write(run_dir / fname, data)
-        files[table] = {"file": fname, "rows": int(rows),
-                        "sha256": _sha256(data), "bytes": len(data)}
+        files[table] = {"file": fname, "rows": int(rows), "sha256": digest, "bytes": len(data)}
     start, stop = plan.bounds(res["index"])
     rec["chunks"][str(res["index"])] = {
         "index": res["index"], "samples": [start, stop], "files": files,
@@ -794,10 +825,14 @@ def _store_chunk(res: dict[str, Any], plan: RunPlan, rec: dict[str, Any], run_di
     }
 
 
-MERGE_COMMITS = 16
+MERGE_COMMITS = 8
 """Into how many consecutive groups of chunks a merging run's chunks fall (:class:`_Merger`):
 the merged reductions are rewritten once per group, and a group's per-chunk reduction files
 live until their group is merged."""
+
+MERGE_MEMORY = 256 << 20
+"""Bytes of waiting chunks' reductions the engine also keeps in memory for their group's
+merge (beyond it they are read back from their files)."""
 
 
 def _merges(run: str) -> bool:
@@ -836,7 +871,9 @@ class _Merger:
         self.done = merged["chunks"] if merged is not None else 0
         self.arrays: dict[str, Any] | None = None  # the merged part, read when first needed
         self.present = {int(k) for k in rec["chunks"] if int(k) >= self.done}
-        self.held: dict[int, bytes] = {}  # reductions merged before being written
+        self.held: dict[int, dict] = {}  # reductions merged before being written
+        self.waiting: dict[int, dict] = {}  # written, and kept for the merge while they fit
+        self.waiting_bytes = 0
         self.stale: list[str] = self._leftovers()
 
     def _leftovers(self) -> list[str]:
@@ -867,13 +904,20 @@ class _Merger:
         self.present.add(index)
         if index < self._reach():
             self.held[index] = res["tables"].pop(REDUCTIONS)[0]
+            return
+        arrays = res["tables"][REDUCTIONS][0]
+        size = sum(np.asarray(v).nbytes for v in arrays.values())
+        if self.waiting_bytes + size <= MERGE_MEMORY:
+            self.waiting[index] = arrays
+            self.waiting_bytes += size
 
     def _part(self, index: int, prefix: str) -> dict[str, Any]:
-        data = self.held.get(index)
-        if data is None:
-            path = self.run_dir / chunk_file(index, REDUCTIONS)
-            data = read_bytes(path)
-        return load_npz(data, self.run_dir / chunk_file(index, REDUCTIONS), prefix=prefix)
+        arrays = self.held.get(index, self.waiting.get(index))
+        if arrays is not None:
+            return {k: v for k, v in arrays.items() if k.startswith(prefix)}
+        # written by this engine, and checked against its record if by an earlier session
+        path = self.run_dir / chunk_file(index, REDUCTIONS)
+        return unpack(read_bytes(path), prefix=prefix)
 
     def _merged_arrays(self) -> dict[str, Any]:
         if self.arrays is None:
@@ -900,7 +944,7 @@ class _Merger:
                                              for i in range(start, stop)))
                 combined.update(prefixed(a.name, a.combine(parts, info)))
             arrays, start = combined, stop
-        data = pack(arrays)
+        data = pack(arrays, compress=reach == self.n)  # (compressed once, when complete)
         name = merged_file(reach)
         _atomic_write(self.run_dir / name, data)
         old = self.rec.get(MERGED)
@@ -913,6 +957,9 @@ class _Merger:
             if frec is not None:
                 self.stale.append(frec["file"])
             self.held.pop(i, None)
+            w = self.waiting.pop(i, None)
+            if w is not None:
+                self.waiting_bytes -= sum(np.asarray(v).nbytes for v in w.values())
             self.present.discard(i)
         self.arrays, self.done = arrays, reach
         return True
@@ -1009,7 +1056,7 @@ def _run_locked(study: Study, out: Path, hashes: dict[str, str], be: dict[str, A
                     if merger is not None:
                         merger.commit_or_forget()
                     session["computed"] += 1
-                    _save_manifest(out, manifest)
+                    _save_manifest(out, manifest, chunk=True)
                     if merger is not None:
                         merger.clean()
                     bar.update(1)
@@ -1058,4 +1105,4 @@ def iter_chunk_tasks(study: Study) -> Iterable[ChunkTask]:
                             keep_points=run_kind(name).keep_points(study.runs[name]),
                             reducers=tuple(a.name for a in _reducers(name)),
                             info=_reducer_info(plan.info), row_inputs=plan.row_inputs,
-                            reducer_modules=_reducer_modules(name))
+                            reducer_modules=_reducer_modules(name), merged=_merges(name))

@@ -475,13 +475,14 @@ _VALIDATED: set[bytes] = set()
 
 
 def write_manifest(directory: str | Path, manifest: dict[str, Any], *,
-                   final: bool = False) -> Path:
-    """Write the manifest (see :func:`write_file`). Saves after each chunk are compact (json's C
-    encoder, about 10x faster than the indented one, whose cost grows with the number of
-    chunks); the last save of a run, complete or not, is indented for people to read."""
+                   final: bool = False, fsync: bool = True) -> Path:
+    """Write the manifest (see :func:`write_file`; ``fsync=False``: not flushed to disk yet).
+    Saves after each chunk are compact (json's C encoder, about 10x faster than the indented
+    one, whose cost grows with the number of chunks); the last save of a run, complete or not,
+    is indented for people to read."""
     text = (json.dumps(manifest, indent=1) if final
             else json.dumps(manifest, separators=(",", ":")))
-    return write_file(manifest_path(directory), text + "\n")
+    return write_file(manifest_path(directory), text + "\n", fsync=fsync)
 
 
 class _Schema:

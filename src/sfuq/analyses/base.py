@@ -217,7 +217,7 @@ NARROWED = "__int64__"
 _NARROW_MIN = 256  # smaller arrays are stored as they are
 
 
-def pack(arrays: dict[str, Any]) -> bytes:
+def pack(arrays: dict[str, Any], compress: bool = True) -> bytes:
     """``.npz`` bytes of a flat dict of arrays, integers compressed (zlib level 1), no pickles.
 
     Large int64 arrays (histogram bins, counts, group indices) are stored in the narrowest
@@ -225,6 +225,8 @@ def pack(arrays: dict[str, Any]) -> bytes:
     compression, a map chunk's per-cell histograms take 25 times less disk (77 KB instead of
     1.9 MB for a 65 536-row chunk of a 10 000-cell map) at about 7 ms per chunk. Keys are
     written in sorted order with a fixed time stamp, so equal reductions give equal bytes.
+    ``compress=False`` stores every entry as it is (reductions on their way to a merge, which
+    are read back once and removed).
     """
     import zipfile
 
@@ -248,7 +250,7 @@ def pack(arrays: dict[str, Any]) -> bytes:
             info = zipfile.ZipInfo(k + ".npy", date_time=(1980, 1, 1, 0, 0, 0))
             # integers and flags compress well (sorted bins, small counts); floating-point
             # values hardly do, and are stored as they are (no time spent packing them)
-            if items[k].dtype.kind in "biuU" and items[k].nbytes >= 1024:
+            if compress and items[k].dtype.kind in "biuU" and items[k].nbytes >= 1024:
                 info.compress_type = zipfile.ZIP_DEFLATED
                 # the level's attribute is public from Python 3.13
                 setattr(info, "compress_level" if hasattr(info, "compress_level")

@@ -478,8 +478,8 @@ def test_damaged_results_are_refused_not_analysed(reference, tmp_path, sfuq_cli,
         target = run_dir / "samples.parquet"
         _flip_byte(target)
         fragment = "altered"
-    elif damage == "flip_reductions":
-        target = run_dir / "chunk-00002.reductions.npz"
+    elif damage == "flip_reductions":  # the map's merged reductions (one file)
+        target, = run_dir.glob("merged-*.reductions.npz")
         _flip_byte(target)
         fragment = "altered"
     elif damage == "swap_chunks":  # two valid Parquet files, each in the other's place

@@ -568,7 +568,7 @@ keep_points = false
 [execution]
 chunk_size = 44
 """
-# 2 samples per chunk (2 points + 20 for the ceiling at the one pressure): 8 chunks, 1 group each
+# 2 samples per chunk (2 points + 20 for the ceiling at the one pressure): 8 chunks, one group
 
 
 @pytest.fixture(scope="module")

@@ -31,8 +31,15 @@ surface_pressure = [0.1, 1.0, 10.0]
 [execution]
 chunk_size = 260
 """
-# 15 points + 3 ceilings x 20 = 75 evaluations per sample: 3 samples per chunk, 22 chunks in
-# groups of 3 (the last group one chunk)
+# 15 points + 3 ceilings x 20 = 75 evaluations per sample: 3 samples per chunk, 22 chunks: one
+# group (runner.MERGE_MIN_GROUP), or groups of 3 (the last one chunk) where a test sets
+# runner.MERGE_MIN_GROUP = 1, as the runs compared with the reference do: the bytes do not
+# depend on the grouping.
+
+
+@pytest.fixture
+def groups_of_3(monkeypatch):
+    monkeypatch.setattr(runner, "MERGE_MIN_GROUP", 1)
 
 
 @pytest.fixture(scope="module")
@@ -103,7 +110,7 @@ def test_merged_state_is_the_merge_of_every_chunk(study, reference):
     _equal_states(split, direct)
 
 
-def test_two_workers_store_the_same_bytes(study, reference, tmp_path):
+def test_two_workers_store_the_same_bytes(study, reference, tmp_path, groups_of_3):
     out = tmp_path / "two"
     run_study(study, out, n_jobs=2, quiet=True)
     assert _merged_bytes(out)[1] == _merged_bytes(reference)[1]
@@ -125,6 +132,7 @@ def _cut_after(monkeypatch, k: int) -> None:
 def test_a_cut_short_run_resumes_to_the_same_bytes(study, reference, tmp_path, monkeypatch,
                                                    order):
     out = tmp_path / "cut"
+    monkeypatch.setattr(runner, "MERGE_MIN_GROUP", 1)
     if order == "out of order":  # chunks finishing out of order wait in their own files
         real = runner._execute
 
@@ -156,6 +164,7 @@ def test_a_cut_short_run_resumes_to_the_same_bytes(study, reference, tmp_path, m
 def test_a_lost_merged_file_is_computed_again_on_resume(study, reference, tmp_path,
                                                         monkeypatch):
     out = tmp_path / "lost"
+    monkeypatch.setattr(runner, "MERGE_MIN_GROUP", 1)
     _cut_after(monkeypatch, 12)
     with pytest.raises(KeyboardInterrupt):
         run_study(study, out, n_jobs=1, quiet=True)

@@ -830,6 +830,10 @@ MERGE_COMMITS = 8
 the merged reductions are rewritten once per group, and a group's per-chunk reduction files
 live until their group is merged."""
 
+MERGE_MIN_GROUP = 64
+"""Fewest chunks of a group (a run of at most this many chunks is merged once, when its last
+chunk is stored: its waiting reduction files are few and small)."""
+
 MERGE_MEMORY = 256 << 20
 """Bytes of waiting chunks' reductions the engine also keeps in memory for their group's
 merge (beyond it they are read back from their files)."""
@@ -845,22 +849,23 @@ class _Merger:
     """Folds the reductions of a run's chunks into one file as the run goes (format 3,
     :data:`sfuq.storage.MERGED`).
 
-    The chunks fall into consecutive groups of ``ceil(n_chunks / MERGE_COMMITS)`` (a function
-    of the study only, never of the workers). Once every chunk of the next group is stored, the
-    group is combined into the merged part (:meth:`sfuq.analyses.base.Analysis.combine`, chunk
-    order), ``merged-NNNNN.reductions.npz`` is written for the first NNNNN chunks and the run's
-    record points at it; the chunks it covers list no reduction file of their own, and those
-    files (and the previous merged file) are removed once the manifest saying so is written. A
-    chunk that finishes its group is merged without being written on its own; the others wait
-    in their own reduction files, so that a kill loses no finished chunk. The combine is exact,
-    so the merged file's bytes do not depend on when the groups were merged.
+    The chunks fall into consecutive groups of ``max(MERGE_MIN_GROUP, ceil(n_chunks /
+    MERGE_COMMITS))`` (a function of the study only, never of the workers). Once every chunk of
+    the next group is stored, the group is combined into the merged part
+    (:meth:`sfuq.analyses.base.Analysis.combine`, chunk order), ``merged-NNNNN.reductions.npz``
+    is written for the first NNNNN chunks and the run's record points at it; the chunks it
+    covers list no reduction file of their own, and those files (and the previous merged file)
+    are removed once the manifest saying so is written. A chunk that finishes its group is
+    merged without being written on its own; the others wait in their own reduction files, so
+    that a kill loses no finished chunk. The combine is exact, so the merged file's bytes do not
+    depend on when the groups were merged.
     """
 
     def __init__(self, name: str, rec: dict[str, Any], run_dir: Path, plan: RunPlan):
         self.analyses = _reducers(name)
         self.rec, self.run_dir, self.plan = rec, run_dir, plan
         self.n = plan.n_chunks
-        self.group = max(1, -(-self.n // MERGE_COMMITS))
+        self.group = max(1, MERGE_MIN_GROUP, -(-self.n // MERGE_COMMITS))
         merged = rec.get(MERGED)
         if merged is not None and not _file_ok(run_dir / merged["file"], merged):
             # lost or damaged: the chunks it held are computed again

@@ -834,7 +834,7 @@ MERGE_MIN_GROUP = 64
 """Fewest chunks of a group (a run of at most this many chunks is merged once, when its last
 chunk is stored: its waiting reduction files are few and small)."""
 
-MERGE_MEMORY = 256 << 20
+MERGE_MEMORY = 128 << 20
 """Bytes of waiting chunks' reductions the engine also keeps in memory for their group's
 merge (beyond it they are read back from their files)."""
 

@@ -292,8 +292,16 @@ class Runs:
         return self._cached(("info", analysis.name), lambda: present(self, analysis))
 
     def parts(self, analysis) -> list[dict[str, np.ndarray]]:
-        """The stored per-chunk reductions of the 1-worker run."""
-        return self._cached(("parts", analysis.name), lambda: stored_parts(self.one, analysis))
+        """The per-chunk reductions of the 1-worker run: those stored, or, for a run that keeps
+        its reductions merged (an analysis that combines), each chunk's stored tables
+        reduced."""
+        def make():
+            if "merged_reductions" in load_manifest(self.one)["runs"][analysis.run]:
+                info = self.info(analysis)
+                return [analysis.reduce(c, info) for c in self.tables(analysis)]
+            return stored_parts(self.one, analysis)
+
+        return self._cached(("parts", analysis.name), make)
 
     def state(self, analysis) -> Any:
         """Those merged in chunk order (the reference state)."""
@@ -435,6 +443,23 @@ def test_merge_is_order_free(runs, analysis, rtol):
         assert not unexplained, f"order {order}: " + "; ".join(unexplained[:8])
 
 
+@pytest.mark.parametrize("analysis", analysis_params("combine"))
+def test_combined_parts_merge_to_the_chunk_by_chunk_state(runs, analysis):
+    """An analysis that combines (the engine then stores its reductions merged): the stored
+    merged reductions, and any run of consecutive parts combined into one, merge exactly to
+    the state of the chunk-by-chunk merge."""
+    if not analysis.combines:
+        pytest.skip(f"{analysis.name} does not combine its reductions")
+    info, parts, ref = runs.info(analysis), runs.parts(analysis), runs.state(analysis)
+    assert len(parts) >= 3
+    assert_merged_same(analysis, ref, merged(analysis, stored_parts(runs.one, analysis), info),
+                       0.0, "the stored merged reductions")
+    for a, b in ((0, 2), (1, len(parts)), (0, len(parts))):
+        combined = analysis.combine(iter(parts[a:b]), info)
+        assert_merged_same(analysis, ref, merged(analysis, [*parts[:a], combined, *parts[b:]],
+                                                 info), 0.0, f"parts {a} to {b} combined")
+
+
 @pytest.mark.parametrize(("analysis", "rtol"), tolerance_params("associative"))
 def test_merge_is_associative(runs, analysis, rtol):
     """Each half of the run's chunks reduced as one chunk, the two merged: the state of the
@@ -492,14 +517,14 @@ def reductions_of(out: Path, analysis) -> list[dict[str, np.ndarray]]:
 @pytest.mark.parametrize("analysis", analysis_params("workers"))
 def test_reductions_identical_for_one_and_two_workers(runs, analysis):
     runs.info(analysis)
-    assert_same(runs.parts(analysis), reductions_of(runs.two, analysis), 0.0,
+    assert_same(stored_parts(runs.one, analysis), reductions_of(runs.two, analysis), 0.0,
                 "2 workers")
 
 
 @pytest.mark.parametrize("analysis", analysis_params("resume"))
 def test_reductions_identical_after_an_interrupted_run_is_resumed(runs, analysis):
     runs.info(analysis)
-    assert_same(runs.parts(analysis), reductions_of(runs.resumed, analysis), 0.0,
+    assert_same(stored_parts(runs.one, analysis), reductions_of(runs.resumed, analysis), 0.0,
                 "resumed")
 
 
@@ -668,10 +693,15 @@ def test_a_run_stores_its_declared_tables_in_every_chunk(runs, run):
     assert list(rec["chunks"]) == [str(i) for i in range(rec["n_chunks"])]
     assert rec["tables"], f"run {run!r} declares no table"
     stop = 0
+    merged = rec.get("merged_reductions")  # a run whose analyses combine: one merged file
+    if merged is not None:
+        assert merged["chunks"] == rec["n_chunks"]
+        assert (run_dir / merged["file"]).stat().st_size == merged["bytes"]
     for k, c in rec["chunks"].items():
         assert c["index"] == int(k) and c["samples"][0] == stop < c["samples"][1]
         stop = c["samples"][1]
-        assert set(c["files"]) == {*rec["tables"], "reductions"}, k
+        own = set() if merged is not None else {"reductions"}
+        assert set(c["files"]) == {*rec["tables"], *own}, k
         for f in c["files"].values():
             assert (run_dir / f["file"]).stat().st_size == f["bytes"]
     assert stop == rec["samples_file"]["rows"]
@@ -685,6 +715,8 @@ def test_a_run_stores_its_declared_tables_in_every_chunk(runs, run):
         assert set(a.tables) & set(rec["tables"]), f"{a.name} finds none of {a.tables}"
     stored = {p.name for p in run_dir.iterdir()}
     recorded = {f["file"] for c in rec["chunks"].values() for f in c["files"].values()}
+    if merged is not None:
+        recorded.add(merged["file"])
     assert stored == recorded | {rec["samples_file"]["file"]}
 
 

@@ -307,7 +307,8 @@ def test_results_page_documents_every_column_and_file(smoke_results):
     patterns = {"samples.parquet": r"samples\.parquet",
                 "chunk-NNNNN.points.parquet": r"chunk-\d{5}\.points\.parquet",
                 "chunk-NNNNN.ceilings.parquet": r"chunk-\d{5}\.ceilings\.parquet",
-                "chunk-NNNNN.reductions.npz": r"chunk-\d{5}\.reductions\.npz"}
+                "chunk-NNNNN.reductions.npz": r"chunk-\d{5}\.reductions\.npz",
+                "merged-NNNNN.reductions.npz": r"merged-\d{5}\.reductions\.npz"}
     for name in patterns:
         assert name in layout
     for run in manifest["runs"]:

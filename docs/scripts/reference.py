@@ -395,6 +395,9 @@ RUN_RECORD_KEYS = {
     "evaluated_tables": "tables evaluated (and reduced) per chunk",
     "n_chunks": "number of chunks",
     "reductions": "analysis -> version of its per-chunk reduction",
+    "merged_reductions": "[map]: merged-NNNNN.reductions.npz, the reductions of the first "
+                         "chunks chunks merged: file, sha256, bytes, rows (samples covered), "
+                         "chunks",
     "samples_file": "samples.parquet: file, sha256, bytes, rows",
     "status": "running or complete",
     "chunks": "chunk index -> chunk record (below)",

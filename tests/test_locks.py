@@ -424,9 +424,9 @@ def _add_extra_file(out: Path) -> Path:
 
     mpath = out / "manifest.json"
     m = json.loads(mpath.read_text())
-    extra = out / "runs" / "map" / "chunk-00001.reductions.npz"
+    extra = out / "runs" / "sobol" / "chunk-00001.reductions.npz"
     extra.write_bytes(b"reduction bytes " * 64)
-    m["runs"]["map"]["chunks"]["1"]["files"]["reductions"] = {
+    m["runs"]["sobol"]["chunks"]["1"]["files"]["reductions"] = {
         "file": extra.name, "bytes": extra.stat().st_size,
         "sha256": hashlib.sha256(extra.read_bytes()).hexdigest()}
     mpath.write_text(json.dumps(m))
@@ -482,10 +482,9 @@ def test_verify_good_and_bad_directories(references, tmp_path, sfuq_cli):
         assert (f"run {run}: complete, {n} of {n} chunk(s); {tables}; sample table {samples} "
                 "rows") in lines
     # every chunk: its tables and its reductions (sobol, map and shapley chunks have two
-    # tables); one sample table per run
+    # tables), but the map's reductions are one merged file; one sample table per run
     n_files = (2 * sum(N_CHUNKS.values()) + m["runs"]["sobol"]["n_chunks"]
-               + m["runs"]["map"]["n_chunks"] + m["runs"]["shapley"]["n_chunks"]
-               + len(N_CHUNKS))
+               + m["runs"]["shapley"]["n_chunks"] + 1 + len(N_CHUNKS))
     assert f"checked {n_files} file(s), " in text
     assert lines[-1] == "OK: every recorded file matches the manifest and the study is complete"
 
@@ -500,7 +499,7 @@ def test_verify_good_and_bad_directories(references, tmp_path, sfuq_cli):
     assert len(bad) == 2
     assert "chunk-00001.ceilings.parquet: runs.ceiling.chunks[1].ceilings: chunk file is " \
            "missing" in bad[0]
-    assert f"{extra}: runs.map.chunks[1].reductions: chunk was altered" in bad[1]
+    assert f"{extra}: runs.sobol.chunks[1].reductions: chunk was altered" in bad[1]
     assert "not recorded in the manifest (never read): runs/map/chunk-00009.points.parquet" \
         in text
     line = sfuq_cli.one_line(err)

@@ -15,11 +15,14 @@ written as
 * ``section(report, state, ctx)``: the tables, figures and summary sentences of the report.
 
 The engine stores each chunk's reductions beside the chunk as ``chunk-NNNNN.reductions.npz``
-(plain arrays, no pickles; keys ``<analysis>/<name>``), recorded with its size and SHA-256 in the
-manifest like the Parquet tables, and the manifest's run record lists the analyses and their
-versions under ``reductions``. A report reads those files; where they were stored by another
-version of an analysis (or the run records none for it), it computes the reductions from the
-stored points chunk by chunk, and refuses when the run kept no points.
+(plain arrays, no pickles; keys ``<analysis>/<name>``), or, for a run whose analyses all
+``combine`` (:attr:`Analysis.combines`: the map), folds them as the run goes into one
+``merged-NNNNN.reductions.npz`` holding the first NNNNN chunks (one combined part); each file is
+recorded with its size and SHA-256 in the manifest like the Parquet tables, and the manifest's
+run record lists the analyses and their versions under ``reductions``. A report reads those
+files; where they were stored by another version of an analysis (or the run records none for
+it), it computes the reductions from the stored points chunk by chunk, and refuses when the run
+kept no points.
 """
 
 from __future__ import annotations
@@ -196,6 +199,19 @@ class Analysis(ABC):
     def section(self, rep, state: Any, ctx: ReportContext) -> None:
         """See the module docstring."""
 
+    combines: bool = False
+    """Whether :meth:`combine` is defined. The engine keeps the reductions of a run whose
+    analyses all combine merged in one file as the run goes (their size then grows with the
+    run's cells, not with its chunks); the others are stored one file per chunk."""
+
+    def combine(self, parts: Iterable[dict[str, Any]], info: dict[str, Any]) -> dict[str, Any]:
+        """One part standing for ``parts``, the reductions of consecutive chunks given in chunk
+        order (the first may itself be a combined part): ``merge`` of the combined part
+        followed by the later parts must give exactly, bit for bit, the state ``merge`` gives
+        of all the parts. Only an analysis that sets :attr:`combines` defines it (one whose
+        state has no :attr:`rounded` entries)."""
+        raise NotImplementedError(f"analysis {self.name!r} does not combine its reductions")
+
 
 # --------------------------------------------------------------------------------------------
 # Storage of reductions
@@ -207,7 +223,7 @@ NARROWED = "__int64__"
 _NARROW_MIN = 256  # smaller arrays are stored as they are
 
 
-def pack(arrays: dict[str, Any]) -> bytes:
+def pack(arrays: dict[str, Any], compress: bool = True) -> bytes:
     """``.npz`` bytes of a flat dict of arrays, integers compressed (zlib level 1), no pickles.
 
     Large int64 arrays (histogram bins, counts, group indices) are stored in the narrowest
@@ -215,6 +231,8 @@ def pack(arrays: dict[str, Any]) -> bytes:
     compression, a map chunk's per-cell histograms take 25 times less disk (77 KB instead of
     1.9 MB for a 65 536-row chunk of a 10 000-cell map) at about 7 ms per chunk. Keys are
     written in sorted order with a fixed time stamp, so equal reductions give equal bytes.
+    ``compress=False`` stores every entry as it is (reductions on their way to a merge, which
+    are read back once and removed).
     """
     import zipfile
 
@@ -238,7 +256,7 @@ def pack(arrays: dict[str, Any]) -> bytes:
             info = zipfile.ZipInfo(k + ".npy", date_time=(1980, 1, 1, 0, 0, 0))
             # integers and flags compress well (sorted bins, small counts); floating-point
             # values hardly do, and are stored as they are (no time spent packing them)
-            if items[k].dtype.kind in "biuU" and items[k].nbytes >= 1024:
+            if compress and items[k].dtype.kind in "biuU" and items[k].nbytes >= 1024:
                 info.compress_type = zipfile.ZIP_DEFLATED
                 # the level's attribute is public from Python 3.13
                 setattr(info, "compress_level" if hasattr(info, "compress_level")

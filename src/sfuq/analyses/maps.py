@@ -53,6 +53,7 @@ from .boundaries import (
     CrossingFold,
     consistency_reduction,
     consistency_table,
+    crossing_part,
     crossing_reduction,
     crossing_table,
     replicates_of,
@@ -131,6 +132,11 @@ def cell_intervals(hits, n, name: str, conf_level: float = 0.95
     else:
         text = f"binomial sqrt(p(1-p)/n), with the {cl} Wilson score interval"
     return cols, text
+
+
+def _chain(first, rest):
+    yield first
+    yield from rest
 
 
 class Map(Analysis):
@@ -251,6 +257,28 @@ class Map(Analysis):
             state["examples"] = {f: np.concatenate(v) for f, v in examples.items()}
             state["crossings"] = crossings.state()
         return state
+
+    combines = True
+
+    def combine(self, parts, info):
+        """See :meth:`Analysis.combine`: the merged state written back as one part (counts,
+        histograms and engine pairs summed, crossing values and examples in chunk order)."""
+        parts = nonempty_parts(parts)
+        first = next(parts, None)
+        if first is None:
+            return {}
+        state = self.merge(_chain(first, parts), info)
+        out = {k: state[k] for k in ("planet_mass", "surface_pressure", "n", "spacefaring",
+                                     "feasible", *_REP_KEYS) if k in state}
+        g, v, k = state["engines"]
+        out.update({"engines.group": g, "engines.value": v, "engines.count": k,
+                    **state["hist"].to_arrays("launch_mass")})
+        if "consistency" in state:
+            out["consistency.counts"] = state["consistency"]
+            out.update({f"consistency.example_{f}": x for f, x in state["examples"].items()})
+            out.update(crossing_part(state["crossings"], "crossings."))
+        return out
+
 
     def map_table(self, state, conf_level: float = 0.95, iid: bool = True) -> pd.DataFrame:
         """The table of :func:`map_table` from the merged state (the same columns, from the

@@ -53,7 +53,8 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     # the model: parameters, the physics modules, the readable reference, the compiled kernel,
     # and the columns a solution is stored as
     ("model", ("params", "atmosphere", "geophysics", "planet", "staging", "engines",
-               "missions", "reference", "_kernel", "model", "envelope", "columns")),
+               "missions", "reference", "_kernel", "model", "envelope", "columns", "_ascent",
+               "ascent")),
     # distributions, their files and dependence; samplers and designs; measured planets
     ("data", ("priors", "priors.*", "copula", "sampling", "sampling.*", "catalog",
               "measurements")),

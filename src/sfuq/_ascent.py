@@ -1,0 +1,671 @@
+"""Compiled core of the integrated ascent (numba). Plain SI floats in, tuples of floats out.
+
+The public functions, their units and the physics are in :mod:`sfuq.ascent` (and
+docs/ascent.md). This module holds the numerics only:
+
+- :func:`_fly` integrates one sized vehicle: a point mass in the plane of the equator, in
+  inertial Cartesian coordinates (x, y, vx, vy) centred on the planet, plus three loss
+  accumulators, by the classical fourth-order Runge-Kutta method with ``steps`` equal steps per
+  stage. Mass, thrust acceleration and the staging times are closed forms of time (constant
+  thrust per stage), so every staging event falls on a step boundary; the steering law
+  switches phase only at step boundaries. The step at which the specific orbital energy
+  crosses zero is repeated with a shorter length found by regula falsi (Illinois), so that the
+  escape time, and with it the delta-v burned, is smooth in the inputs.
+- :func:`_integrated_vehicle` finds the delta-v budget at which the vehicle the optimizer sizes
+  for it just reaches escape (secant iteration on F(B) - B, B = budget), choosing the stage
+  count at every iterate with the same rule and the same certificates as the budget kernel.
+
+Nothing here changes the budget model's kernel (:mod:`sfuq._kernel`); the stage-count scan
+(:func:`_choose_n`) is a plain one with the same stopping bounds, written out again here.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from .constants import AIR_MOLAR_MASS, BAR, EARTH_MASS, EARTH_RADIUS, G0, GAS_CONSTANT, G
+
+_JIT = dict(cache=True, nogil=True, fastmath=False, error_model="numpy")
+
+UPPER_STEP_RATIO = 4
+"""The stages above the first take steps // UPPER_STEP_RATIO RK4 steps (at least 4): their flight,
+above the air and already turned, is smoother than the first stage's."""
+DENSITY_CUTOFF = 60.0
+"""Above this many scale heights the air density (below exp(-60) = 9e-27 of the surface's) is
+taken as zero, which saves the exponential for most of the flight [-]."""
+ESCAPE_RTOL = 1.0e-12
+"""The escape step is shortened until |E| <= ESCAPE_RTOL G M / R [-]."""
+
+# _fly result codes
+ESCAPED, BURNOUT, CRASHED = 0, 1, 2
+
+# rows of the stage table passed to _fly: one column per stage, the first stage (lit at
+# lift-off) first
+ST_TAU, ST_BURN, ST_MASS, ST_C, ST_DV = 0, 1, 2, 3, 4
+N_STAGE_ROWS = 5
+
+
+@nb.njit(inline='always', **_JIT)
+def _deriv(x, y, vx, vy, t, tau, c, m_ign, gm, radius, g_flat, rho_s, inv_h, cds, omega,
+           phase, sin_k, cos_k):
+    """Time derivatives of (x, y, vx, vy) and of the gravity, drag and steering accumulators.
+
+    ``t`` is the time since the stage's ignition [s]; the thrust acceleration is
+    c / (tau - t) (constant thrust, mass m_ign (1 - t / tau)). ``g_flat`` > 0 replaces the
+    inverse-square gravity by a uniform one of that magnitude, pointing to the centre (a test
+    of the closed forms). Steering ``phase``: 0 thrust along the local vertical, 1 at the
+    kick angle from it toward the direction of rotation (prograde), 2 along the velocity
+    relative to the air (gravity turn).
+    """
+    r = math.sqrt(x * x + y * y)
+    rx = x / r
+    ry = y / r
+    gmag = g_flat if g_flat > 0.0 else gm / (r * r)
+    # velocity relative to the air, which turns with the planet at omega
+    wx = vx + omega * y
+    wy = vy - omega * x
+    w = math.sqrt(wx * wx + wy * wy)
+    alt = (r - radius) * inv_h
+    kd = 0.0
+    if cds > 0.0 and alt < DENSITY_CUTOFF:
+        m = m_ign * (1.0 - t / tau)
+        kd = 0.5 * rho_s * math.exp(-alt) * cds / m  # drag acceleration / w^2 [m^-1]
+    at = c / (tau - t)
+    if phase == 0:
+        ux = rx
+        uy = ry
+    elif phase == 1:
+        # prograde horizontal: (-ry, rx)
+        ux = cos_k * rx - sin_k * ry
+        uy = cos_k * ry + sin_k * rx
+    else:
+        if w > 0.0:
+            ux = wx / w
+            uy = wy / w
+        else:
+            ux = rx
+            uy = ry
+    ax = at * ux - gmag * rx - kd * w * wx
+    ay = at * uy - gmag * ry - kd * w * wy
+    v = math.sqrt(vx * vx + vy * vy)
+    if v > 0.0:
+        ex = vx / v
+        ey = vy / v
+    else:
+        ex = ux
+        ey = uy
+    dgrav = gmag * (rx * ex + ry * ey)
+    ddrag = kd * w * (wx * ex + wy * ey)
+    dsteer = at * (1.0 - (ux * ex + uy * ey))
+    return vx, vy, ax, ay, dgrav, ddrag, dsteer
+
+
+@nb.njit(**_JIT)
+def _rk4(s0, s1, s2, s3, s4, s5, s6, t, h, tau, c, m_ign, gm, radius, g_flat, rho_s, inv_h,
+         cds, omega, phase, sin_k, cos_k):
+    """One classical RK4 step of length h [s] from time t of the stage."""
+    k10, k11, k12, k13, k14, k15, k16 = _deriv(s0, s1, s2, s3, t, tau, c, m_ign, gm, radius,
+                                               g_flat, rho_s, inv_h, cds, omega, phase, sin_k,
+                                               cos_k)
+    hh = 0.5 * h
+    k20, k21, k22, k23, k24, k25, k26 = _deriv(s0 + hh * k10, s1 + hh * k11, s2 + hh * k12,
+                                               s3 + hh * k13, t + hh, tau, c, m_ign, gm, radius,
+                                               g_flat, rho_s, inv_h, cds, omega, phase, sin_k,
+                                               cos_k)
+    k30, k31, k32, k33, k34, k35, k36 = _deriv(s0 + hh * k20, s1 + hh * k21, s2 + hh * k22,
+                                               s3 + hh * k23, t + hh, tau, c, m_ign, gm, radius,
+                                               g_flat, rho_s, inv_h, cds, omega, phase, sin_k,
+                                               cos_k)
+    k40, k41, k42, k43, k44, k45, k46 = _deriv(s0 + h * k30, s1 + h * k31, s2 + h * k32,
+                                               s3 + h * k33, t + h, tau, c, m_ign, gm, radius,
+                                               g_flat, rho_s, inv_h, cds, omega, phase, sin_k,
+                                               cos_k)
+    h6 = h / 6.0
+    return (s0 + h6 * (k10 + 2.0 * (k20 + k30) + k40),
+            s1 + h6 * (k11 + 2.0 * (k21 + k31) + k41),
+            s2 + h6 * (k12 + 2.0 * (k22 + k32) + k42),
+            s3 + h6 * (k13 + 2.0 * (k23 + k33) + k43),
+            s4 + h6 * (k14 + 2.0 * (k24 + k34) + k44),
+            s5 + h6 * (k15 + 2.0 * (k25 + k35) + k45),
+            s6 + h6 * (k16 + 2.0 * (k26 + k36) + k46))
+
+
+@nb.njit(**_JIT)
+def _event(x, y, vx, vy, omega, phase, kick_speed, cos_k):
+    """The steering event of ``phase``, crossing zero upward: 0, the air-relative speed reaches
+    kick_speed; 1, its angle from the vertical reaches the kick angle."""
+    wx = vx + omega * y
+    wy = vy - omega * x
+    if phase == 0:
+        return wx * wx + wy * wy - kick_speed * kick_speed
+    w = math.sqrt(wx * wx + wy * wy)
+    if w == 0.0:
+        return -1.0
+    return cos_k - (wx * x + wy * y) / (w * math.sqrt(x * x + y * y))
+
+
+@nb.njit(**_JIT)
+def _locate_event(s0, s1, s2, s3, s4, s5, s6, t, h, fh, tau, c, m_ign, gm, radius, g_flat,
+                  rho_s, inv_h, cds, omega, phase, sin_k, cos_k, kick_speed):
+    """The step length s in (0, h] [s] at which the event of ``phase`` crosses zero (Illinois
+    regula falsi on RK4 steps of length s; fh >= 0 is the event at s = h)."""
+    a = 0.0
+    fa = _event(s0, s1, s2, s3, omega, phase, kick_speed, cos_k)
+    b = h
+    fb = fh
+    side = 0
+    for _ in range(60):
+        if fb - fa <= 0.0:
+            break
+        sm = b - fb * (b - a) / (fb - fa)
+        if not (a < sm < b):
+            sm = 0.5 * (a + b)
+        q0, q1, q2, q3, _q4, _q5, _q6 = _rk4(s0, s1, s2, s3, s4, s5, s6, t, sm, tau, c, m_ign,
+                                             gm, radius, g_flat, rho_s, inv_h, cds, omega,
+                                             phase, sin_k, cos_k)
+        fm = _event(q0, q1, q2, q3, omega, phase, kick_speed, cos_k)
+        if fm >= 0.0:
+            b = sm
+            fb = fm
+            if side == 1:
+                fa *= 0.5
+            side = 1
+        else:
+            a = sm
+            fa = fm
+            if side == -1:
+                fb *= 0.5
+            side = -1
+        if b - a <= 1e-13 * h + 1e-300:
+            break
+    return b
+
+
+@nb.njit(**_JIT)
+def _escape_point(s0, s1, s2, s3, s4, s5, s6, t, h_step, e_new, n0, n1, n2, n3, n4, n5, n6, tau,
+                  c, m_ign, gm, radius, g_flat, rho_s, inv_h, cds, omega, phase, sin_k, cos_k,
+                  limit):
+    """The step length sb in (0, h_step] at which E = v^2/2 - G M / r reaches 0, and the state
+    there: regula falsi (Illinois) on RK4 steps of length s from the step's start (state s*),
+    E(h_step) = e_new >= 0 with state n*."""
+    # escape inside this step: shorten it by regula falsi (Illinois) on E(s)
+    e_lo = 0.5 * (s2 * s2 + s3 * s3) - gm / math.sqrt(s0 * s0 + s1 * s1)
+    a = 0.0
+    fa = e_lo
+    b = h_step
+    fb = e_new
+    side = 0
+    sb = h_step
+    m0_, m1_, m2_, m3_, m4_, m5_, m6_ = n0, n1, n2, n3, n4, n5, n6
+    q0, q1, q2, q3, q4, q5, q6 = n0, n1, n2, n3, n4, n5, n6
+    sm = h_step
+    fm = e_new
+    for _ in range(60):
+        if fb - fa <= 0.0:
+            break
+        sm = b - fb * (b - a) / (fb - fa)
+        if not (a < sm < b):
+            sm = 0.5 * (a + b)
+        q0, q1, q2, q3, q4, q5, q6 = _rk4(s0, s1, s2, s3, s4, s5, s6, t, sm, tau,
+                                          c, m_ign, gm, radius, g_flat, rho_s,
+                                          inv_h, cds, omega, phase, sin_k, cos_k)
+        fm = 0.5 * (q2 * q2 + q3 * q3) - gm / math.sqrt(q0 * q0 + q1 * q1)
+        if fm >= 0.0:
+            b = sm
+            fb = fm
+            sb = sm
+            m0_, m1_, m2_, m3_, m4_, m5_, m6_ = q0, q1, q2, q3, q4, q5, q6
+            if side == 1:
+                fa *= 0.5
+            side = 1
+        else:
+            a = sm
+            fa = fm
+            if side == -1:
+                fb *= 0.5
+            side = -1
+        if abs(fm) <= limit or b - a <= 1e-12 * h_step:
+            break
+    # the escape point: the last iterate at or past E = 0 (E >= 0 within limit)
+    if abs(fm) <= limit and fm < 0.0:
+        sb = sm
+        m0_, m1_, m2_, m3_, m4_, m5_, m6_ = q0, q1, q2, q3, q4, q5, q6
+    return sb, m0_, m1_, m2_, m3_, m4_, m5_, m6_
+
+
+@nb.njit(**_JIT)
+def _fly(stages, n, gm, radius, g_flat, rho_s, scale_height, cds, omega, kick_speed,
+         kick_angle, steps):
+    """Integrate one vehicle from lift-off until E = v^2/2 - G M / r reaches 0 or the last stage
+    burns out.
+
+    Parameters
+    ----------
+    stages : 2-D float array
+        Rows ST_TAU (c / (TWR g) [s]), ST_BURN (burn time [s]), ST_MASS (ignition mass [kg]),
+        ST_C (Isp g0 [m/s]), ST_DV (ideal delta-v of the stage [m/s]); columns 0..n-1, the
+        first stage (lit at lift-off) first.
+    n : int
+        Stages.
+    gm, radius : float
+        G M [m^3 s^-2], surface radius [m].
+    g_flat : float
+        0 for inverse-square gravity, else a uniform gravity [m s^-2] (tests).
+    rho_s, scale_height, cds : float
+        Surface density [kg m^-3], scale height [m], drag coefficient times frontal area [m^2].
+    omega : float
+        Rotation rate of the planet and its air [rad/s]; the launch is eastward at the equator.
+    kick_speed, kick_angle : float
+        Speed relative to the air at which the vertical rise ends [m/s] and the pitch kick from
+        the vertical [rad]; kick_angle = 0 keeps the ascent vertical.
+    steps : int
+        RK4 steps per stage.
+
+    Returns
+    -------
+    tuple
+        (code ESCAPED/BURNOUT/CRASHED, delta-v burned [m/s], gravity, drag and steering
+        accumulators [m/s], final speed [m/s], final radius [m], flight time [s]).
+    """
+    inv_h = 1.0 / scale_height if scale_height > 0.0 else 0.0
+    sin_k = math.sin(kick_angle)
+    cos_k = math.cos(kick_angle)
+    s0 = radius
+    s1 = 0.0
+    s2 = 0.0
+    s3 = omega * radius
+    s4 = 0.0
+    s5 = 0.0
+    s6 = 0.0
+    phase = 0
+    burned = 0.0
+    elapsed = 0.0
+    limit = ESCAPE_RTOL * gm / radius
+    for k in range(n):
+        tau = stages[ST_TAU, k]
+        burn = stages[ST_BURN, k]
+        m_ign = stages[ST_MASS, k]
+        c = stages[ST_C, k]
+        ns = steps if k == 0 else max(4, steps // UPPER_STEP_RATIO)
+        h = burn / ns
+        t = 0.0
+        for i in range(ns):
+            # the first stage's steps grow as (i / steps)^2: short where the vehicle is slow
+            # and in the thick air, and where the pitch-over sets the whole gravity turn
+            if k == 0:
+                t = burn * (i / steps) ** 2
+                hs = burn * ((i + 1) / steps) ** 2 - t
+            else:
+                t = i * h
+                hs = h
+            stepped = False
+            # steering events inside the step (kick, end of the pitch-over): located and the
+            # step split there, so that the trajectory is smooth in the inputs
+            while phase < 2 and kick_angle > 0.0:
+                if _event(s0, s1, s2, s3, omega, phase, kick_speed, cos_k) >= 0.0:
+                    phase += 1
+                    continue
+                n0, n1, n2, n3, n4, n5, n6 = _rk4(s0, s1, s2, s3, s4, s5, s6, t, hs, tau, c,
+                                                  m_ign, gm, radius, g_flat, rho_s, inv_h, cds,
+                                                  omega, phase, sin_k, cos_k)
+                fe = _event(n0, n1, n2, n3, omega, phase, kick_speed, cos_k)
+                if fe < 0.0:
+                    stepped = True
+                    break
+                se = _locate_event(s0, s1, s2, s3, s4, s5, s6, t, hs, fe, tau, c, m_ign, gm,
+                                   radius, g_flat, rho_s, inv_h, cds, omega, phase, sin_k,
+                                   cos_k, kick_speed)
+                s0, s1, s2, s3, s4, s5, s6 = _rk4(s0, s1, s2, s3, s4, s5, s6, t, se, tau, c,
+                                                  m_ign, gm, radius, g_flat, rho_s, inv_h, cds,
+                                                  omega, phase, sin_k, cos_k)
+                t += se
+                hs -= se
+                phase += 1
+            h_step = hs
+            if not stepped:
+                n0, n1, n2, n3, n4, n5, n6 = _rk4(s0, s1, s2, s3, s4, s5, s6, t, h_step, tau, c,
+                                                  m_ign, gm, radius, g_flat, rho_s, inv_h, cds,
+                                                  omega, phase, sin_k, cos_k)
+            r_new = math.sqrt(n0 * n0 + n1 * n1)
+            e_new = 0.5 * (n2 * n2 + n3 * n3) - gm / r_new
+            if e_new >= 0.0:
+                sb, m0_, m1_, m2_, m3_, m4_, m5_, m6_ = _escape_point(
+                    s0, s1, s2, s3, s4, s5, s6, t, h_step, e_new, n0, n1, n2, n3, n4, n5, n6,
+                    tau, c, m_ign, gm, radius, g_flat, rho_s, inv_h, cds, omega, phase, sin_k,
+                    cos_k, limit)
+                te = t + sb
+                burned += c * math.log(tau / (tau - te))
+                return (ESCAPED, burned, m4_, m5_, m6_, math.sqrt(m2_ * m2_ + m3_ * m3_),
+                        math.sqrt(m0_ * m0_ + m1_ * m1_), elapsed + te)
+            if r_new < radius and phase > 0:
+                return (CRASHED, burned, n4, n5, n6, math.sqrt(n2 * n2 + n3 * n3), r_new,
+                        elapsed + t + h_step)
+            s0, s1, s2, s3, s4, s5, s6 = n0, n1, n2, n3, n4, n5, n6
+        burned += stages[ST_DV, k]
+        elapsed += burn
+    return (BURNOUT, burned, s4, s5, s6, math.sqrt(s2 * s2 + s3 * s3),
+            math.sqrt(s0 * s0 + s1 * s1), elapsed)
+
+
+@nb.njit(**_JIT)
+def _size(budget, n, eps, isp_u, isp_l, pay, twr, g, stages):
+    """Size the n-stage vehicle for ``budget`` [m/s] (equal split, Eq. mwet) into ``stages``
+    (first stage first, see :func:`_fly`); returns (ok, m0, m1) [kg]."""
+    dvi = budget / n
+    above = pay
+    # top (k = 1) down; column n - k holds stage k
+    for k in range(1, n + 1):
+        isp = isp_u if k <= 2 else isp_l
+        c = isp * G0
+        e = math.exp(dvi / c)
+        if eps * e >= 1.0:
+            return False, math.inf, math.inf
+        wet = above * (e - 1.0) / (1.0 - eps * e)
+        m_ign = above + wet
+        j = n - k
+        tau = c / (twr * g)
+        stages[ST_TAU, j] = tau
+        stages[ST_BURN, j] = tau * (1.0 - 1.0 / e)
+        stages[ST_MASS, j] = m_ign
+        stages[ST_C, j] = c
+        stages[ST_DV, j] = dvi
+        above = m_ign
+        if not above < math.exp(LOG_MASS_MAX):
+            return False, math.inf, math.inf
+    return True, above, stages[ST_MASS, 0] - stages[ST_MASS, 1] if n > 1 else above - pay
+
+
+LOG_MASS_MAX = 709.0
+"""A vehicle heavier than exp(709) kg (the float64 limit) cannot be built, as in the budget
+model."""
+
+
+@nb.njit(**_JIT)
+def _log_growth(x, c, eps):
+    """(g, g') of one stage: g(x) = log f, the log growth factor at stage delta-v x [m/s]
+    (Eq. mwet), and its derivative [s/m]; g = inf when eps exp(x / c) >= 1."""
+    q = eps * math.exp(x / c)
+    if q >= 1.0:
+        return math.inf, math.inf
+    return x / c + math.log(1.0 - eps) - math.log(1.0 - q), 1.0 / (c * (1.0 - q))
+
+
+@nb.njit(**_JIT)
+def _choose_n(budget, eps, isp_u, isp_l, pay, rs, reliability, nmax):
+    """Global argmin of phi(n) = log m0(n) + C n, C = -log R_s (C = 0 when not
+    ``reliability``), over n = 1..nmax at total delta-v ``budget`` [m/s], ties to the smaller n;
+    (0, inf) when none can be built.
+
+    g is convex with g(0) = 0 and g'(0) = 1/(c (1 - eps)), so g(x) >= x / (c (1 - eps)) and,
+    for m >= n >= 3, phi(m) >= A + min(B / n, 0) + C n with A = log m_pay + D / (c_l (1 - eps)),
+    B = 2 D (1/c_u - 1/c_l) / (1 - eps): the scan stops once that bound reaches the best. With
+    c_u >= c_l it also stops where phi is non-decreasing from n on, which holds when
+    D (x g_l'(x) - g_l(x) - C) <= 2 delta x^2 at x = D / n, delta = (1/c_l - 1/c_u)/(1 - eps)
+    (the bound of the budget model's kernel, docs/checked.md).
+    """
+    cu = isp_u * G0
+    cl = isp_l * G0
+    log_pay = math.log(pay)
+    c_rel = -math.log(rs) if reliability else 0.0
+    inv1m = 1.0 / (1.0 - eps)
+    a_lb = log_pay + budget / cl * inv1m
+    b_lb = 2.0 * budget * (1.0 / cu - 1.0 / cl) * inv1m
+    delta = (1.0 / cl - 1.0 / cu) * inv1m
+    best_phi = math.inf
+    best_n = 0
+    gl = 0.0
+    glp = 0.0
+    for n in range(1, nmax + 1):
+        x = budget / n
+        gu, _gup = _log_growth(x, cu, eps)
+        if n <= 2:
+            lm0 = log_pay + n * gu
+        else:
+            gl, glp = _log_growth(x, cl, eps)
+            lm0 = log_pay + 2.0 * gu + (n - 2) * gl
+        if lm0 <= LOG_MASS_MAX:
+            phi = lm0 + c_rel * n
+            if phi < best_phi:
+                best_phi = phi
+                best_n = n
+        if n < 3 or c_rel <= 0.0 or best_n == 0:
+            continue
+        if a_lb + min(b_lb / n, 0.0) + c_rel * n >= best_phi:
+            break
+        strong = budget * (x * glp - gl - c_rel) <= 2.0 * delta * x * x
+        if cu >= cl and lm0 <= LOG_MASS_MAX and strong:
+            break
+    return best_n, best_phi
+
+
+@nb.njit(**_JIT)
+def flight(budget, n, eps, isp_u, isp_l, pay, twr, g, gm, radius, g_flat, rho_s, h_scale,
+              cd, rho_f, ar, omega, kick_speed, kick_angle, steps, stages):
+    """F(B): the delta-v the n-stage vehicle sized for B burns up to escape [m/s], or, when it
+    burns out first, B plus the impulsive burn that would still take it from burnout to escape
+    (sqrt(2 G M / r) - v). Returns F, the :func:`_fly` tuple, m0 and m1 [kg]; code -1 where no
+    stage can be built."""
+    ok, m0, m1 = _size(budget, n, eps, isp_u, isp_l, pay, twr, g, stages)
+    if not ok:
+        return math.inf, -1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, m0, m1
+    vt = m1 * (1.0 - eps) / rho_f
+    d = (4.0 * vt / (ar * math.pi)) ** (1.0 / 3.0)
+    cds = cd * math.pi * d * d / 4.0
+    code, burned, lg, ld, ls, vf, rf, tf = _fly(stages, n, gm, radius, g_flat, rho_s, h_scale,
+                                                cds, omega, kick_speed, kick_angle, steps)
+    if code == ESCAPED:
+        f = burned
+    elif code == BURNOUT:
+        f = budget + max(math.sqrt(2.0 * gm / rf) - vf, 0.0)
+    else:
+        f = math.inf
+    return f, code, burned, lg, ld, ls, vf, rf, tf, m0, m1
+
+
+MAX_ITERATIONS = 60
+"""Cap of the evaluations of F in the budget fixed point (bracketing and regula falsi)."""
+BUDGET_RTOL = 1.0e-6
+"""The fixed point stops when |F(B) - B| <= BUDGET_RTOL B, or its bracket is narrower [-]."""
+N_OUT = 16
+"""Floats returned per vehicle by :func:`_integrated_vehicle` (see :data:`sfuq.ascent.OUTPUTS`)."""
+
+
+@nb.njit(**_JIT)
+def _residual(b, fixed_n, eps, isp_u, isp_l, pay, rs, reliability, nmax, twr, g, gm, radius,
+              g_flat, rho_s, h_scale, cd, rho_f, ar, omega, kick_speed, kick_angle, steps,
+              stages):
+    """(G(B) = F(B) - B [m/s], n): n = fixed_n, or n*(B) when fixed_n is 0; G = +inf when no
+    vehicle can be built or it falls back to the ground (more budget is then tried)."""
+    n = fixed_n
+    if n == 0:
+        n = _choose_n(b, eps, isp_u, isp_l, pay, rs, reliability, nmax)[0]
+        if n == 0:
+            return math.inf, 0
+    f = flight(b, n, eps, isp_u, isp_l, pay, twr, g, gm, radius, g_flat, rho_s, h_scale, cd,
+                  rho_f, ar, omega, kick_speed, kick_angle, steps, stages)[0]
+    return f - b, n
+
+
+@nb.njit(**_JIT)
+def _root(seed, b_max, fixed_n, eps, isp_u, isp_l, pay, rs, reliability, nmax, twr, g, gm,
+          radius, g_flat, rho_s, h_scale, cd, rho_f, ar, omega, kick_speed, kick_angle, steps,
+          stages):
+    """The budget B with G(B) = F(B) - B = 0, G > 0 below it (the vehicle falls short) and
+    G <= 0 above (it escapes with propellant left).
+
+    Bracketed from ``seed`` (steps of the residual itself, doubling), then Illinois regula
+    falsi. Returns (B, converged, evaluations, n at the low end, n at the high end, B low,
+    B high): converged is False where the bracket closed on a jump of G (the stage count
+    switches there) or no bracket was found below ``b_max``.
+    """
+    evals = 1
+    b = seed
+    gb, nb_ = _residual(b, fixed_n, eps, isp_u, isp_l, pay, rs, reliability, nmax, twr, g, gm,
+                        radius, g_flat, rho_s, h_scale, cd, rho_f, ar, omega, kick_speed,
+                        kick_angle, steps, stages)
+    if gb == 0.0:
+        return b, True, evals, nb_, nb_, b, b
+    tol = BUDGET_RTOL * seed
+    if gb > 0.0:
+        lo, g_lo, n_lo = b, gb, nb_
+        step = gb if gb < math.inf else 0.05 * b
+        hi, g_hi, n_hi = lo, gb, nb_
+        while evals < MAX_ITERATIONS:
+            hi = lo + max(step, tol)
+            if hi > b_max:
+                return lo, False, evals, n_lo, 0, lo, hi
+            g_hi, n_hi = _residual(hi, fixed_n, eps, isp_u, isp_l, pay, rs, reliability, nmax,
+                                   twr, g, gm, radius, g_flat, rho_s, h_scale, cd, rho_f, ar,
+                                   omega, kick_speed, kick_angle, steps, stages)
+            evals += 1
+            if g_hi <= 0.0:
+                break
+            lo, g_lo, n_lo = hi, g_hi, n_hi
+            step = 2.0 * step
+    else:
+        hi, g_hi, n_hi = b, gb, nb_
+        step = -gb
+        lo, g_lo, n_lo = hi, gb, nb_
+        while evals < MAX_ITERATIONS:
+            lo = max(hi - max(step, tol), 0.5 * hi)
+            g_lo, n_lo = _residual(lo, fixed_n, eps, isp_u, isp_l, pay, rs, reliability, nmax,
+                                   twr, g, gm, radius, g_flat, rho_s, h_scale, cd, rho_f, ar,
+                                   omega, kick_speed, kick_angle, steps, stages)
+            evals += 1
+            if g_lo > 0.0:
+                break
+            hi, g_hi, n_hi = lo, g_lo, n_lo
+            step = 2.0 * step
+    if not (g_lo > 0.0 and g_hi <= 0.0):
+        return hi, False, evals, n_lo, n_hi, lo, hi
+    side = 0
+    while evals < MAX_ITERATIONS:
+        if hi - lo <= tol:
+            break
+        if g_lo < math.inf:
+            m = hi - g_hi * (hi - lo) / (g_hi - g_lo)
+            if not (lo < m < hi):
+                m = 0.5 * (lo + hi)
+        else:
+            m = 0.5 * (lo + hi)
+        gm_, nm = _residual(m, fixed_n, eps, isp_u, isp_l, pay, rs, reliability, nmax, twr, g,
+                            gm, radius, g_flat, rho_s, h_scale, cd, rho_f, ar, omega,
+                            kick_speed, kick_angle, steps, stages)
+        evals += 1
+        if abs(gm_) <= tol:
+            return m, True, evals, nm, nm, m, m
+        if gm_ > 0.0:
+            lo, g_lo, n_lo = m, gm_, nm
+            if side == 1:
+                g_hi *= 0.5
+            side = 1
+        else:
+            hi, g_hi, n_hi = m, gm_, nm
+            if side == -1:
+                g_lo *= 0.5
+            side = -1
+    # a bracket narrower than tol: a root if both ends have the same vehicle and G is small
+    ok = n_lo == n_hi and -g_hi <= 1e3 * tol and g_lo <= 1e3 * tol
+    return hi, ok, evals, n_lo, n_hi, lo, hi
+
+
+@nb.njit(**_JIT)
+def _integrated_vehicle(mu, radius_re, pbar, eps, isp_u, isp_l, cd, rs, twr, dp, beta, pay,
+                        temp, rho_f, ar, mdot_f1, dp0, nmax_engines, m0_max, nmax, reliability,
+                        seed_budget, rotation_speed, kick_speed, kick_angle, steps, flat, stages,
+                        out):
+    """One vehicle under the integrated ascent, written to ``out`` (N_OUT floats, order of
+    :data:`sfuq.ascent.OUTPUTS`)."""
+    mass = mu * EARTH_MASS
+    radius = radius_re * EARTH_RADIUS if radius_re == radius_re else EARTH_RADIUS * mu ** beta
+    gm = G * mass
+    g = gm / (radius * radius)
+    v_esc = math.sqrt(2.0 * gm / radius)
+    rho_s = pbar * BAR * AIR_MOLAR_MASS / (GAS_CONSTANT * temp)
+    h_scale = GAS_CONSTANT * temp / (AIR_MOLAR_MASS * g)
+    omega = rotation_speed / radius
+    g_flat = g if flat else 0.0
+    seed = seed_budget if seed_budget > 0.0 else v_esc
+    # no stage of any count is buildable beyond nmax stages of c log(1/eps) each
+    b_max = nmax * max(isp_u, isp_l) * G0 * math.log(1.0 / eps) if eps > 0.0 else 1e3 * seed
+    b, converged, evals, n_lo, n_hi, b_lo, b_hi = _root(
+        seed, b_max, 0, eps, isp_u, isp_l, pay, rs, reliability, nmax, twr, g, gm, radius,
+        g_flat, rho_s, h_scale, cd, rho_f, ar, omega, kick_speed, kick_angle, steps, stages)
+    n = n_hi if converged else 0
+    if not converged and n_lo > 0 and n_hi > 0 and n_lo != n_hi:
+        # G jumps across zero where the stage count switches: no budget is a fixed point with
+        # its own optimal count. Each count is settled with the count held, the lower
+        # objective (Eq. mexp) kept.
+        best_obj = math.inf
+        for cand, start in ((n_lo, b_lo), (n_hi, b_hi)):
+            bc, ok, ev, _a, _b, _c, _d = _root(start, b_max, cand, eps, isp_u, isp_l, pay, rs,
+                                               reliability, nmax, twr, g, gm, radius, g_flat,
+                                               rho_s, h_scale, cd, rho_f, ar, omega, kick_speed,
+                                               kick_angle, steps, stages)
+            evals += ev
+            if not ok:
+                continue
+            okm, m0c, _m1c = _size(bc, cand, eps, isp_u, isp_l, pay, twr, g, stages)
+            if not okm:
+                continue
+            obj = math.log(m0c) - (cand * math.log(rs) if reliability else 0.0)
+            if obj < best_obj:
+                best_obj = obj
+                b = bc
+                n = cand
+    for i in range(N_OUT):
+        out[i] = math.nan
+    out[0] = b
+    out[1] = v_esc
+    out[2] = rotation_speed
+    out[14] = evals
+    out[15] = 1.0 if converged else 0.0
+    if n == 0:
+        out[3] = 0.0
+        out[11] = 3.0  # binding: staging (no vehicle)
+        return
+    f, code, burned, lg, ld, ls, vf, _rf, tf, m0, m1 = flight(
+        b, n, eps, isp_u, isp_l, pay, twr, g, gm, radius, g_flat, rho_s, h_scale, cd, rho_f, ar,
+        omega, kick_speed, kick_angle, steps, stages)
+    out[3] = n
+    out[4] = f - (v_esc - rotation_speed) - ld - ls  # gravity loss (the remainder)
+    out[5] = ld
+    out[6] = ls
+    out[7] = m0
+    out[8] = m1
+    demand = twr * m0 * g / (isp_l * G0) * dp / (mdot_f1 * dp0)
+    engines = math.ceil(demand)
+    out[9] = demand
+    out[10] = engines
+    if reliability and engines > nmax_engines:
+        out[11] = 1.0
+    elif m0 > m0_max:
+        out[11] = 2.0
+    else:
+        out[11] = 0.0
+    out[12] = tf
+    out[13] = lg + vf - v_esc  # gravity loss from its own integral (a check of the remainder)
+
+
+@nb.njit(nogil=True, cache=True)
+def solve_many(cols, reliability, rotation_speed, kick_speed, kick_angle, steps, flat, start,
+               stop, out):
+    """Vehicles start..stop of the column table ``cols`` (rows: the inputs of
+    :data:`sfuq.ascent.INPUTS`, one column per vehicle) into ``out[:, start:stop]``."""
+    buf = np.empty(N_OUT)
+    nmax = 1
+    for j in range(start, stop):
+        nmax = max(nmax, int(cols[19, j]))
+    stages = np.empty((N_STAGE_ROWS, nmax))
+    for j in range(start, stop):
+        _integrated_vehicle(cols[0, j], cols[1, j], cols[2, j], cols[3, j], cols[4, j],
+                            cols[5, j], cols[6, j], cols[7, j], cols[8, j], cols[9, j],
+                            cols[10, j], cols[11, j], cols[12, j], cols[13, j], cols[14, j],
+                            cols[15, j], cols[16, j], cols[17, j], cols[18, j],
+                            int(cols[19, j]), reliability, cols[20, j], rotation_speed,
+                            kick_speed, kick_angle, steps, flat, stages, buf)
+        for i in range(N_OUT):
+            out[i, j] = buf[i]

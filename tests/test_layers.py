@@ -110,6 +110,8 @@ DEFERRED: dict[tuple[str, str], str] = {
                                            "scientific stack",
     ("commands.priors_command", "sampling"): "a command's --help and argument errors load no "
                                              "scientific stack",
+    ("commands.solve_command", "ascent"): "the integrated ascent's compiled code only for "
+                                          "sfuq solve --ascent integrated",
 }
 """Imports of the package allowed inside a function: (importing module, imported module),
 names relative to the package, to the reason. The package docstring says the same."""

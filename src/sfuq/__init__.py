@@ -29,7 +29,8 @@ them, each for one of these reasons, and only these:
   ``sfuq.commands.priors_command`` import the report, the comparison, the priors and the
   samplers in the function that runs the command, and
   ``sfuq reproduce`` (``sfuq.commands.reproduce_command``) the paper's figures (seaborn) only
-  when it draws them.
+  when it draws them; ``sfuq solve`` (``sfuq.commands.solve_command``) imports the
+  integrated ascent (``sfuq.ascent``) only for ``--ascent integrated``.
 """
 
 __version__ = "0.1.0"

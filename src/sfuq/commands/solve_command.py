@@ -35,6 +35,8 @@ from ..staging import stage_isp, stage_wet_masses
 
 STAGES_SHOWN = 10
 """Stages listed at each end of a vehicle with more than twice as many (without --all-stages)."""
+ASCENT_CHOICES = ("budget", "integrated")
+"""The ascent models of ``--ascent`` (:data:`sfuq.ascent.ASCENT_MODELS`)."""
 
 
 def register(subparsers):
@@ -58,6 +60,10 @@ def register(subparsers):
                         "change the priors (isp_lower.low=340)")
     p.add_argument("--staging", choices=STAGING_RULES, default="reliability",
                    help="stage-count rule (default: %(default)s)")
+    p.add_argument("--ascent", choices=ASCENT_CHOICES, default="budget",
+                   help="also fly the vehicle: 'integrated' prints the integrated ascent's "
+                        "gravity, drag and steering losses beside the budget's (docs/ascent.md; "
+                        "default: %(default)s, the budget alone)")
     p.add_argument("--all-stages", action="store_true",
                    help=f"list every stage (default: top and bottom {STAGES_SHOWN} of long "
                         "vehicles)")
@@ -309,14 +315,77 @@ def run(args) -> int:
     """Run ``sfuq solve``; an SfuqError (a bad value) becomes a one-line error (exit 2) in the
     CLI."""
     if args.priors is not None:
+        if args.ascent != "budget":
+            raise SfuqError("--ascent integrated flies one vehicle; it does not apply with "
+                            "--priors")
         return run_priors(args)
     params = Params(**parse_overrides(args.overrides))
     d = describe(args.mass, args.pressure, params, staging=args.staging)
+    if args.ascent == "integrated":
+        d["integrated"] = describe_integrated(args.mass, args.pressure, params, args.staging)
     if args.json:
         print(json.dumps(_finite(d), indent=2, allow_nan=False))
     else:
-        print(format_text(d, all_stages=args.all_stages))
+        text = format_text(d, all_stages=args.all_stages)
+        if "integrated" in d:
+            text += "\n\n" + format_integrated(d)
+        print(text)
     return 0
+
+
+def describe_integrated(planet_mass: float, surface_pressure: float, params: Params,
+                        staging: str = "reliability") -> dict:
+    """The integrated ascent's vehicle (:func:`sfuq.ascent.solve_integrated`), for
+    ``--ascent integrated``: speeds in km/s, masses in tonnes, None where no vehicle exists."""
+    from ..ascent import KICK_ANGLE, KICK_SPEED, solve_integrated  # only for --ascent integrated
+
+    s = solve_integrated(planet_mass, surface_pressure, params, staging=staging)
+    built = int(s.stages) > 0
+
+    def kms(x):
+        return float(x) / 1e3 if built else None
+
+    return dict(
+        stages=int(s.stages), delta_v_kms=kms(s.delta_v),
+        escape_velocity_kms=float(s.escape_velocity) / 1e3,
+        gravity_loss_kms=kms(s.gravity_loss), drag_loss_kms=kms(s.drag_loss),
+        steering_loss_kms=kms(s.steering_loss),
+        launch_mass_t=_scaled(s.launch_mass, 1.0 / TONNE) if built else None,
+        engines=int(s.engines) if built else None, binding=str(np.ravel(s.binding)[0]),
+        feasible=bool(s.feasible), flight_time_s=float(s.flight_time) if built else None,
+        converged=bool(s.converged), kick_speed=KICK_SPEED, kick_angle_deg=KICK_ANGLE)
+
+
+def format_text_row(label: str, budget, integrated, spec: str) -> str:
+    """One row of the side-by-side table of :func:`format_integrated`."""
+    def cell(v):
+        return f"{'n/a':>11}" if v is None else f"{format(v, spec):>11}"
+    return f"  {label:<18}{cell(budget)}{cell(integrated)}"
+
+
+def format_integrated(d: dict) -> str:
+    """The budget's ascent and the integrated one side by side (``--ascent integrated``)."""
+    b, i = d["budget"], d["integrated"]
+    yes = {True: "yes", False: "no"}
+    lines = ["Ascent: the budget's losses and the integrated ascent's (docs/ascent.md):",
+             f"a vertical rise to {i['kick_speed']:g} m/s, a pitch kick of "
+             f"{i['kick_angle_deg']:g} deg, a gravity turn, flown to escape",
+             f"  {'[km/s]':<18}{'budget':>11}{'integrated':>11}",
+             format_text_row("escape velocity", b["escape_velocity_kms"],
+                             i["escape_velocity_kms"], ".3f"),
+             format_text_row("gravity loss", b["gravity_loss_kms"], i["gravity_loss_kms"], ".3f"),
+             format_text_row("drag loss", b["drag_loss_kms"], i["drag_loss_kms"], ".3f"),
+             format_text_row("steering loss", None, i["steering_loss_kms"], ".3f"),
+             format_text_row("total delta-v", b["total_kms"], i["delta_v_kms"], ".3f"),
+             format_text_row("stages", d["n_stages"] or None, i["stages"] or None, "d"),
+             format_text_row("launch mass [t]", d["launch_mass_t"], i["launch_mass_t"], ",.1f"),
+             format_text_row("engines", d["engines"]["count"], i["engines"], "d"),
+             f"  {'binding':<18}{d['binding']:>11}{i['binding']:>11}",
+             f"  {'feasible':<18}{yes[d['feasible']]:>11}{yes[i['feasible']]:>11}"]
+    if not i["converged"] and i["stages"]:
+        lines.append("  (the integrated budget sits where the stage count switches: each count "
+                     "was settled with the count held, the lower expected mass kept)")
+    return "\n".join(lines)
 
 
 def run_priors(args) -> int:

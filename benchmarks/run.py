@@ -748,6 +748,50 @@ BENCHMARKS = {
     "startup": bench_startup,
     "profile": bench_profile,
 }
+# ---------------------------------------------------------------------------------------------
+# Integrated ascent (sfuq.ascent): its own block
+
+
+def bench_ascent(cfg: dict) -> tuple[list[Figure], dict]:
+    """solve_integrated(): vehicles flown to escape per second on one core, default priors.
+
+    The same draws as the kernel benchmark (masses U(0.5, 20), 1 bar), fewer of them: each
+    vehicle is a fixed point of several RK4 flights.
+    """
+    from sfuq.ascent import solve_integrated
+
+    n = 512 if cfg["quick"] else 8192
+    pr, x, mass = _draw(n)
+    params = pr.params(x)
+    solve_integrated(mass[:16], 1.0, pr.params(x[:16]))  # compile / load the cache
+    keep: dict[str, Any] = {}
+
+    def one():
+        keep["sol"] = solve_integrated(mass, 1.0, params)
+
+    cpu = time.process_time()
+    timing, _ = measure(one, cfg["repeats"], warmup=0)
+    cpu = (time.process_time() - cpu) / cfg["repeats"]
+    sol = keep["sol"]
+    rate = n / timing.median
+    built = sol.stages > 0
+    figs = [Figure("ascent: integrated vehicles/s, 1 core", rate, "1/s", 1.0e4,
+                   applies=not cfg["quick"],
+                   note=f"{n} vehicles of the default priors, masses U(0.5, 20), 1 bar"),
+            Figure("ascent: integrated vehicles per CPU second", n / cpu, "1/s",
+                   note="the same calls by process time: what a shared machine leaves out")]
+    detail = {
+        "vehicles": n, "solve_integrated": timing.record(), "rate_per_s": rate,
+        "rate_per_cpu_s": n / cpu,
+        "built_share": float(np.mean(built)), "converged_share": float(np.mean(sol.converged)),
+        "mean_fixed_point_evaluations": float(np.mean(sol.iterations)),
+        "mean_stages": float(np.mean(sol.stages[built])) if built.any() else None,
+    }
+    return figs, detail
+
+
+BENCHMARKS["ascent"] = bench_ascent
+
 import _analyses  # noqa: E402  (the analyses' benchmarks, in their own module)
 
 _analyses.register(BENCHMARKS, STUDY_JOBS)

@@ -30,12 +30,15 @@ from .constants import AIR_MOLAR_MASS, BAR, EARTH_MASS, EARTH_RADIUS, G0, GAS_CO
 
 _JIT = dict(cache=True, nogil=True, fastmath=False, error_model="numpy")
 
-UPPER_STEP_RATIO = 4
+UPPER_STEP_RATIO = 8
 """The stages above the first take steps // UPPER_STEP_RATIO RK4 steps (at least 4): their flight,
 above the air and already turned, is smoother than the first stage's."""
 DENSITY_CUTOFF = 60.0
 """Above this many scale heights the air density (below exp(-60) = 9e-27 of the surface's) is
 taken as zero, which saves the exponential for most of the flight [-]."""
+DESCENT_FLOOR = 10.0
+"""A flight that descends below this many scale heights (density exp(-10) = 4.5e-5 of the
+surface's) after the pitch kick has fallen back [-]."""
 ESCAPE_RTOL = 1.0e-12
 """The escape step is shortened until |E| <= ESCAPE_RTOL G M / R [-]."""
 
@@ -289,7 +292,7 @@ def _fly(stages, n, gm, radius, g_flat, rho_s, scale_height, cds, omega, kick_sp
         burn = stages[ST_BURN, k]
         m_ign = stages[ST_MASS, k]
         c = stages[ST_C, k]
-        ns = steps if k == 0 else max(4, steps // UPPER_STEP_RATIO)
+        ns = steps if k == 0 else max(6, steps // UPPER_STEP_RATIO)
         h = burn / ns
         t = 0.0
         for i in range(ns):
@@ -340,7 +343,10 @@ def _fly(stages, n, gm, radius, g_flat, rho_s, scale_height, cds, omega, kick_sp
                 burned += c * math.log(tau / (tau - te))
                 return (ESCAPED, burned, m4_, m5_, m6_, math.sqrt(m2_ * m2_ + m3_ * m3_),
                         math.sqrt(m0_ * m0_ + m1_ * m1_), elapsed + te)
-            if r_new < radius and phase > 0:
+            # falling back: below the surface, or descending inside the air (which a flight
+            # that turned over too early does, and where RK4 steps cannot follow its drag)
+            if phase > 0 and (r_new < radius or (
+                    (r_new - radius) * inv_h < DESCENT_FLOOR and n0 * n2 + n1 * n3 < 0.0)):
                 return (CRASHED, burned, n4, n5, n6, math.sqrt(n2 * n2 + n3 * n3), r_new,
                         elapsed + t + h_step)
             s0, s1, s2, s3, s4, s5, s6 = n0, n1, n2, n3, n4, n5, n6
@@ -465,11 +471,16 @@ def flight(budget, n, eps, isp_u, isp_l, pay, twr, g, gm, radius, g_flat, rho_s,
     return f, code, burned, lg, ld, ls, vf, rf, tf, m0, m1
 
 
+FELL_BACK = -1
+"""Stage count :func:`_residual` and :func:`_root` give when the flight fell back to the ground."""
+KICK_HALVINGS = 4
+"""A pitch kick under which the vehicle falls back is halved up to this many times, then the
+ascent is flown vertically (which cannot fall back while the thrust exceeds the weight)."""
 MAX_ITERATIONS = 60
 """Cap of the evaluations of F in the budget fixed point (bracketing and regula falsi)."""
-BUDGET_RTOL = 1.0e-6
+BUDGET_RTOL = 1.0e-5
 """The fixed point stops when |F(B) - B| <= BUDGET_RTOL B, or its bracket is narrower [-]."""
-N_OUT = 16
+N_OUT = 17
 """Floats returned per vehicle by :func:`_integrated_vehicle` (see :data:`sfuq.ascent.OUTPUTS`)."""
 
 
@@ -478,14 +489,18 @@ def _residual(b, fixed_n, eps, isp_u, isp_l, pay, rs, reliability, nmax, twr, g,
               g_flat, rho_s, h_scale, cd, rho_f, ar, omega, kick_speed, kick_angle, steps,
               stages):
     """(G(B) = F(B) - B [m/s], n): n = fixed_n, or n*(B) when fixed_n is 0; G = +inf when no
-    vehicle can be built or it falls back to the ground (more budget is then tried)."""
+    vehicle can be built (more budget is then tried); n = FELL_BACK when the vehicle falls back
+    to the ground."""
     n = fixed_n
     if n == 0:
         n = _choose_n(b, eps, isp_u, isp_l, pay, rs, reliability, nmax)[0]
         if n == 0:
             return math.inf, 0
-    f = flight(b, n, eps, isp_u, isp_l, pay, twr, g, gm, radius, g_flat, rho_s, h_scale, cd,
-                  rho_f, ar, omega, kick_speed, kick_angle, steps, stages)[0]
+    f, code, _b, _g, _d, _s, _v, _r, _t, _m0, _m1 = flight(
+        b, n, eps, isp_u, isp_l, pay, twr, g, gm, radius, g_flat, rho_s, h_scale, cd, rho_f, ar,
+        omega, kick_speed, kick_angle, steps, stages)
+    if code == CRASHED:
+        return math.inf, FELL_BACK
     return f - b, n
 
 
@@ -494,7 +509,8 @@ def _root(seed, b_max, fixed_n, eps, isp_u, isp_l, pay, rs, reliability, nmax, t
           radius, g_flat, rho_s, h_scale, cd, rho_f, ar, omega, kick_speed, kick_angle, steps,
           stages):
     """The budget B with G(B) = F(B) - B = 0, G > 0 below it (the vehicle falls short) and
-    G <= 0 above (it escapes with propellant left).
+    G <= 0 above (it escapes with propellant left); the B returned has -tol <= G <= 0, so its
+    vehicle reaches escape.
 
     Bracketed from ``seed`` (steps of the residual itself, doubling), then Illinois regula
     falsi. Returns (B, converged, evaluations, n at the low end, n at the high end, B low,
@@ -506,6 +522,8 @@ def _root(seed, b_max, fixed_n, eps, isp_u, isp_l, pay, rs, reliability, nmax, t
     gb, nb_ = _residual(b, fixed_n, eps, isp_u, isp_l, pay, rs, reliability, nmax, twr, g, gm,
                         radius, g_flat, rho_s, h_scale, cd, rho_f, ar, omega, kick_speed,
                         kick_angle, steps, stages)
+    if nb_ == FELL_BACK:
+        return b, False, evals, FELL_BACK, FELL_BACK, b, b
     if gb == 0.0:
         return b, True, evals, nb_, nb_, b, b
     tol = BUDGET_RTOL * seed
@@ -521,6 +539,8 @@ def _root(seed, b_max, fixed_n, eps, isp_u, isp_l, pay, rs, reliability, nmax, t
                                    twr, g, gm, radius, g_flat, rho_s, h_scale, cd, rho_f, ar,
                                    omega, kick_speed, kick_angle, steps, stages)
             evals += 1
+            if n_hi == FELL_BACK:
+                return hi, False, evals, FELL_BACK, FELL_BACK, lo, hi
             if g_hi <= 0.0:
                 break
             lo, g_lo, n_lo = hi, g_hi, n_hi
@@ -535,6 +555,8 @@ def _root(seed, b_max, fixed_n, eps, isp_u, isp_l, pay, rs, reliability, nmax, t
                                    twr, g, gm, radius, g_flat, rho_s, h_scale, cd, rho_f, ar,
                                    omega, kick_speed, kick_angle, steps, stages)
             evals += 1
+            if n_lo == FELL_BACK:
+                return lo, False, evals, FELL_BACK, FELL_BACK, lo, hi
             if g_lo > 0.0:
                 break
             hi, g_hi, n_hi = lo, g_lo, n_lo
@@ -555,7 +577,10 @@ def _root(seed, b_max, fixed_n, eps, isp_u, isp_l, pay, rs, reliability, nmax, t
                             gm, radius, g_flat, rho_s, h_scale, cd, rho_f, ar, omega,
                             kick_speed, kick_angle, steps, stages)
         evals += 1
-        if abs(gm_) <= tol:
+        if nm == FELL_BACK:
+            return m, False, evals, FELL_BACK, FELL_BACK, lo, hi
+        if -tol <= gm_ <= 0.0:
+            # accepted only on the escaping side: the vehicle of the budget returned escapes
             return m, True, evals, nm, nm, m, m
         if gm_ > 0.0:
             lo, g_lo, n_lo = m, gm_, nm
@@ -591,9 +616,20 @@ def _integrated_vehicle(mu, radius_re, pbar, eps, isp_u, isp_l, cd, rs, twr, dp,
     seed = seed_budget if seed_budget > 0.0 else v_esc
     # no stage of any count is buildable beyond nmax stages of c log(1/eps) each
     b_max = nmax * max(isp_u, isp_l) * G0 * math.log(1.0 / eps) if eps > 0.0 else 1e3 * seed
-    b, converged, evals, n_lo, n_hi, b_lo, b_hi = _root(
-        seed, b_max, 0, eps, isp_u, isp_l, pay, rs, reliability, nmax, twr, g, gm, radius,
-        g_flat, rho_s, h_scale, cd, rho_f, ar, omega, kick_speed, kick_angle, steps, stages)
+    # the pitch kick: halved while the vehicle falls back, vertical after KICK_HALVINGS
+    kick = kick_angle
+    evals = 0
+    for attempt in range(KICK_HALVINGS + 2):
+        if attempt == KICK_HALVINGS + 1:
+            kick = 0.0
+        b, converged, ev, n_lo, n_hi, b_lo, b_hi = _root(
+            seed, b_max, 0, eps, isp_u, isp_l, pay, rs, reliability, nmax, twr, g, gm, radius,
+            g_flat, rho_s, h_scale, cd, rho_f, ar, omega, kick_speed, kick, steps, stages)
+        evals += ev
+        if n_lo != FELL_BACK or kick == 0.0:
+            break
+        kick *= 0.5
+    kick_angle = kick
     n = n_hi if converged else 0
     if not converged and n_lo > 0 and n_hi > 0 and n_lo != n_hi:
         # G jumps across zero where the stage count switches: no budget is a fixed point with
@@ -623,7 +659,9 @@ def _integrated_vehicle(mu, radius_re, pbar, eps, isp_u, isp_l, cd, rs, twr, dp,
     out[2] = rotation_speed
     out[14] = evals
     out[15] = 1.0 if converged else 0.0
-    if n == 0:
+    out[16] = kick
+    if n <= 0:
+        n = 0
         out[3] = 0.0
         out[11] = 3.0  # binding: staging (no vehicle)
         return

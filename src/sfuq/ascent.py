@@ -76,7 +76,7 @@ INPUTS = ("planet_mass", "planet_radius", "surface_pressure", "structural_fracti
 OUTPUTS = ("delta_v", "escape_velocity", "rotation_speed", "stages", "gravity_loss",
            "drag_loss", "steering_loss", "launch_mass", "first_stage_mass", "engine_demand",
            "engines", "binding_code", "flight_time", "gravity_loss_integral", "iterations",
-           "converged")
+           "converged", "kick_angle")
 """Rows of the compiled driver's output table, the fields of :class:`IntegratedSolution`."""
 
 
@@ -155,6 +155,9 @@ class IntegratedSolution:
         The fixed point converged with the stage count free; False where the count flipped
         between two values and each was settled with its count held (the lower expected mass
         kept).
+    kick_angle : ndarray
+        The pitch kick flown [degrees]: the option's, halved while the vehicle fell back to the
+        ground (up to :data:`sfuq._ascent.KICK_HALVINGS` times, then 0: a vertical ascent).
     staging : str
     options : AscentOptions
     """
@@ -175,6 +178,7 @@ class IntegratedSolution:
     gravity_loss_integral: np.ndarray
     iterations: np.ndarray
     converged: np.ndarray
+    kick_angle: np.ndarray
     staging: str = "reliability"
     options: AscentOptions = AscentOptions()
 
@@ -259,6 +263,7 @@ def solve_integrated(planet_mass, surface_pressure, params: Params | None = None
         res[name] = np.where(np.isfinite(res[name]), res[name], -1).astype(np.int64)
     res["binding_code"] = res["binding_code"].astype(np.int8)
     res["converged"] = res["converged"] > 0.5
+    res["kick_angle"] = np.degrees(res["kick_angle"])
     return IntegratedSolution(staging=staging, options=options, **res)
 
 

@@ -50,6 +50,7 @@ validation:
 nav:
   - Home: index.md
   - The model: model.md
+  - The integrated ascent: ascent.md
   - How it is fast, and how it is checked: checked.md
   - How sfuq is built: architecture.md
   - Tutorial:

@@ -15,9 +15,11 @@ the vehicle the optimizer sized is flown instead, and its losses come from the f
   its own specific impulse, and drops its structure eps m_wet,k when its propellant is gone;
 - steering: a vertical rise until the air-relative speed reaches ``kick_speed``, a pitch-over
   at a fixed thrust angle ``kick_angle`` from the vertical (prograde) until the air-relative
-  velocity has turned as far, then a gravity turn (thrust along the air-relative velocity);
-- integrated (RK4, :data:`STEPS` equal steps per stage) until the specific orbital energy
-  E = v^2/2 - G M / r reaches zero: escape.
+  velocity has turned as far, then a gravity turn (thrust along the air-relative velocity); a
+  kick under which the vehicle falls back (to the surface, or descending below 10 scale
+  heights) is halved, up to four times, then the ascent is flown vertically;
+- integrated (RK4, :data:`STEPS` steps in the first stage, an eighth as many, at least 6, in each
+  stage above) until the specific orbital energy E = v^2/2 - G M / r reaches zero: escape.
 
 The losses are the terms of d|v|/dt along the inertial velocity: drag
 integral (D/m) cos(angle(D, -v)) dt, steering integral (T/m)(1 - cos(angle(T, v))) dt, and
@@ -58,8 +60,8 @@ ASCENT_MODELS: tuple[str, ...] = ("budget", "integrated")
 """The ascent models: the paper's loss budget (the default) and this module's integration."""
 
 STEPS = 32
-"""RK4 steps per stage. The budget at 1 Earth mass and 1 bar moves by less than 0.05 m/s when
-it is doubled (tested)."""
+"""RK4 steps of the first stage (the stages above take STEPS // 8, at least 6). The budget at
+1 Earth mass and 1 bar is within 3 m/s of a 256-step integration (tested)."""
 KICK_SPEED = 50.0
 """Air-relative speed at which the vertical rise ends and the pitch-over starts [m s^-1]."""
 KICK_ANGLE = 1.0
@@ -95,7 +97,7 @@ class AscentOptions:
         Eastward speed of the launch site, an equatorial site of a rotating planet [m s^-1],
         >= 0 (0: non-rotating, the budget model's assumption).
     steps : int
-        RK4 steps per stage, >= 4.
+        RK4 steps of the first stage, >= 4 (the stages above take steps // 8, at least 6).
     """
 
     kick_speed: float = KICK_SPEED

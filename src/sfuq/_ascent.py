@@ -476,6 +476,8 @@ FELL_BACK = -1
 KICK_HALVINGS = 4
 """A pitch kick under which the vehicle falls back is halved up to this many times, then the
 ascent is flown vertically (which cannot fall back while the thrust exceeds the weight)."""
+ENGINES_CAP = 9.0e18
+"""Engine counts beyond this (int64's range) are reported as it, as by the budget kernel."""
 MAX_ITERATIONS = 60
 """Cap of the evaluations of F in the budget fixed point (bracketing and regula falsi)."""
 BUDGET_RTOL = 1.0e-5
@@ -675,7 +677,7 @@ def _integrated_vehicle(mu, radius_re, pbar, eps, isp_u, isp_l, cd, rs, twr, dp,
     out[7] = m0
     out[8] = m1
     demand = twr * m0 * g / (isp_l * G0) * dp / (mdot_f1 * dp0)
-    engines = math.ceil(demand)
+    engines = math.ceil(demand) if demand < ENGINES_CAP else ENGINES_CAP
     out[9] = demand
     out[10] = engines
     if reliability and engines > nmax_engines:

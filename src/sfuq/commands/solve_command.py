@@ -359,8 +359,8 @@ def describe_integrated(planet_mass: float, surface_pressure: float, params: Par
 def format_text_row(label: str, budget, integrated, spec: str) -> str:
     """One row of the side-by-side table of :func:`format_integrated`."""
     def cell(v):
-        return f"{'n/a':>11}" if v is None else f"{format(v, spec):>11}"
-    return f"  {label:<18}{cell(budget)}{cell(integrated)}"
+        return f" {'n/a':>11}" if v is None else f" {format(v, spec):>11}"
+    return f"  {label:<17}{cell(budget)}{cell(integrated)}"
 
 
 def format_integrated(d: dict) -> str:
@@ -370,7 +370,7 @@ def format_integrated(d: dict) -> str:
     lines = ["Ascent: the budget's losses and the integrated ascent's (docs/ascent.md):",
              f"a vertical rise to {i['kick_speed']:g} m/s, a pitch kick of "
              f"{i['kick_angle_deg']:g} deg, a gravity turn, flown to escape",
-             f"  {'[km/s]':<18}{'budget':>11}{'integrated':>11}",
+             f"  {'[km/s]':<17} {'budget':>11} {'integrated':>11}",
              format_text_row("escape velocity", b["escape_velocity_kms"],
                              i["escape_velocity_kms"], ".3f"),
              format_text_row("gravity loss", b["gravity_loss_kms"], i["gravity_loss_kms"], ".3f"),
@@ -380,8 +380,8 @@ def format_integrated(d: dict) -> str:
              format_text_row("stages", d["n_stages"] or None, i["stages"] or None, "d"),
              format_text_row("launch mass [t]", d["launch_mass_t"], i["launch_mass_t"], ",.1f"),
              format_text_row("engines", d["engines"]["count"], i["engines"], "d"),
-             f"  {'binding':<18}{d['binding']:>11}{i['binding']:>11}",
-             f"  {'feasible':<18}{yes[d['feasible']]:>11}{yes[i['feasible']]:>11}"]
+             f"  {'binding':<17} {d['binding']:>11} {i['binding']:>11}",
+             f"  {'feasible':<17} {yes[d['feasible']]:>11} {yes[i['feasible']]:>11}"]
     if not i["converged"] and i["stages"]:
         lines.append("  (the integrated budget sits where the stage count switches: each count "
                      "was settled with the count held, the lower expected mass kept)")

@@ -51,6 +51,7 @@ nav:
   - Home: index.md
   - The model: model.md
   - "Known planets: composition and radius": planets.md
+  - The integrated ascent: ascent.md
   - How it is fast, and how it is checked: checked.md
   - How sfuq is built: architecture.md
   - Tutorial:

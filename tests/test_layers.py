@@ -53,7 +53,8 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     # the model: parameters, the physics modules, the readable reference, the compiled kernel,
     # and the columns a solution is stored as
     ("model", ("params", "atmosphere", "geophysics", "planet", "staging", "engines",
-               "missions", "reference", "_kernel", "model", "envelope", "columns")),
+               "missions", "reference", "_kernel", "model", "envelope", "columns", "_ascent",
+               "ascent")),
     # distributions, their files and dependence; samplers and designs; measured planets
     ("data", ("priors", "priors.*", "copula", "sampling", "sampling.*", "catalog",
               "measurements", "massradius")),
@@ -111,6 +112,8 @@ DEFERRED: dict[tuple[str, str], str] = {
                                              "scientific stack",
     ("commands.solve_command", "runs.planets"): "a command's --help and argument errors load "
                                                 "no scientific stack",
+    ("commands.solve_command", "ascent"): "the integrated ascent's compiled code only for "
+                                          "sfuq solve --ascent integrated",
 }
 """Imports of the package allowed inside a function: (importing module, imported module),
 names relative to the package, to the reason. The package docstring says the same."""

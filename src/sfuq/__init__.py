@@ -30,7 +30,8 @@ them, each for one of these reasons, and only these:
   samplers in the function that runs the command, ``sfuq.commands.solve_command`` the
   known-planets rules (``sfuq.runs.planets``) in the function that runs ``--radius``, and
   ``sfuq reproduce`` (``sfuq.commands.reproduce_command``) the paper's figures (seaborn) only
-  when it draws them.
+  when it draws them; ``sfuq solve`` (``sfuq.commands.solve_command``) imports the
+  integrated ascent (``sfuq.ascent``) only for ``--ascent integrated``.
 """
 
 __version__ = "0.1.0"

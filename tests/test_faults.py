@@ -399,11 +399,65 @@ def test_ctrl_c_marks_the_run_interrupted_and_resume_completes(reference, tmp_pa
     status, _, err = sfuq_cli(["run", path, "--out", out, "--quiet"])
     monkeypatch.undo()
     assert status == 130
-    assert sfuq_cli.one_line(err) == "sfuq run: interrupted"
+    assert sfuq_cli.one_line(err).startswith("sfuq run: interrupted; the chunks finished so far "
+                                             f"are kept in {out}: finish with `sfuq run")
     m = load_manifest(out)
     assert m["status"] == "interrupted" and finished_chunks_verify(out) == 3
     assert sfuq_cli(["run", path, "--out", out, "--quiet", "--resume"])[0] == 0
     assert_same_results(out, ref_out)
+
+
+def _hint(err: str) -> list[str]:
+    """The command quoted in backticks in a one-line message, split as a shell would."""
+    import shlex
+
+    line = [ln for ln in err.splitlines() if "`" in ln][-1]
+    words = shlex.split(line.split("`")[1])
+    assert words[:2] == ["sfuq", "run"], line
+    return words[1:]
+
+
+def test_the_hint_of_an_interrupted_run_resumes_it_when_pasted(tmp_path, sfuq_cli, monkeypatch):
+    """The hint of an interrupted run into its own directory with --set and --samples repeats
+    them, and pasted from the directory the run was started in, it finishes that study, not
+    reports/<name>, to the results of an uninterrupted run with the same options; the report's
+    refusal of the unfinished study names the same command."""
+    path = study_folder(tmp_path / "study")
+    opts = ["--set", "isp_lower.low=340", "--set", "drag_coefficient=0.3", "--samples", "16"]
+    ref = tmp_path / "reference"
+    assert sfuq_cli(["run", path, "--out", ref, "--quiet", *opts])[0] == 0
+    out = tmp_path / "my scenario"  # a space: the hint must quote it
+    calls = {"n": 0}
+    real = runner.evaluate_chunk
+
+    def interrupted(task):
+        calls["n"] += 1
+        if calls["n"] == 3:
+            raise KeyboardInterrupt
+        return real(task)
+
+    monkeypatch.setattr(runner, "evaluate_chunk", interrupted)
+    status, _, err = sfuq_cli(["run", path, "--out", out, "--quiet", *opts])
+    monkeypatch.undo()
+    assert status == 130 and load_manifest(out)["status"] == "interrupted"
+    words = _hint(err)
+    assert words[words.index("--out") + 1] == str(out)
+    assert [words[i + 1] for i, w in enumerate(words) if w == "--set"] == [
+        "isp_lower.low=340", "drag_coefficient=0.3"]
+    assert words[words.index("--samples") + 1] == "16"
+    # the report refuses the unfinished study with the command that finishes it
+    status, _, err = sfuq_cli(["report", out, "--out", tmp_path / "rep"])
+    assert status == 2
+    again = _hint(err)
+    assert again[again.index("--out") + 1] == str(out) and "--resume" in again
+    assert [again[i + 1] for i, w in enumerate(again) if w == "--set"] == [
+        "isp_lower.low=340", "drag_coefficient=0.3"]
+    assert again[again.index("--samples") + 1] == "16"
+    monkeypatch.chdir(tmp_path)  # no reports/ here: a hint without --out would write one
+    assert sfuq_cli([*words, "--quiet"])[0] == 0
+    assert not (tmp_path / "reports").exists()
+    assert load_manifest(out)["status"] == "complete"
+    assert_same_results(out, ref)
 
 
 @pytest.mark.slow

@@ -16,7 +16,8 @@ the set-up that ``sfuq report`` and ``sfuq compare`` share.
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+import shlex
+from collections.abc import Iterable, Iterator
 from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -29,7 +30,8 @@ from .storage import MANIFEST_NAME, RUNS_DIR
 from .study import sha256_file
 
 __all__ = ["FileCheck", "RunCheck", "StudyCheck", "check_file", "check_study",
-           "results_directory", "verified_for_report", "verified_studies"]
+           "results_directory", "resume_command", "resume_command_of", "verified_for_report",
+           "verified_studies"]
 
 
 
@@ -373,11 +375,11 @@ def verified_for_report(study_dir: str | Path, *, partial: bool = False) -> Iter
         if not partial:
             if status == "running":  # we hold the shared lock: nobody is writing it
                 status = "running, but no sfuq run is writing it (killed?)"
-            study = (check.manifest.get("study") or {}).get("path") or "STUDY"
             raise SfuqError(
                 f"{directory}: the study is {status}; runs missing: {missing}; refusing to "
-                f"build a report from it: finish it with `sfuq run {study} --resume`, or pass "
-                "--partial for a report of the complete runs"
+                "build a report from it: finish it with "
+                f"`{resume_command_of(check.manifest, directory)}`, or pass --partial for a "
+                "report of the complete runs"
             )
         yield (f"PARTIAL REPORT: the study is {check.status}, not complete; runs missing: "
                f"{missing}. Only the complete runs are analysed.")
@@ -434,3 +436,62 @@ def verified_studies(study_dirs, *, partial: bool = False,
         return
     with ExitStack() as stack:
         yield [stack.enter_context(verified_for_report(d, partial=partial)) for d in dirs]
+
+
+# --------------------------------------------------------------------------------------------
+# The command that finishes an interrupted run
+
+
+def resume_command(study: str | Path, out: str | Path, *, overrides: Iterable[str] = (),
+                   samples: int | None = None, scheduler: str | None = None,
+                   n_jobs: int | None = None) -> str:
+    """The ``sfuq run ... --resume`` command line that finishes the run of ``study`` into
+    ``out``, repeating every option that decides what is computed and where: ``--out``, each
+    ``--set``, ``--samples``, and how it was run (``--scheduler``, ``--n-jobs``). Arguments are
+    shell-quoted where needed, so the line can be pasted as it is.
+
+    Parameters
+    ----------
+    study : path-like
+        The study file.
+    out : path-like
+        The results directory.
+    overrides : iterable of str
+        The ``--set`` items (``NAME[.KEY]=VALUE``), in order.
+    samples : int, optional
+        The ``--samples`` option.
+    scheduler : str, optional
+        The Dask scheduler address (empty or None: none).
+    n_jobs : int, optional
+        The ``--n-jobs`` option (None: the study file's).
+
+    Returns
+    -------
+    str
+    """
+    words = ["sfuq", "run", str(study), "--resume", "--out", str(out)]
+    for item in overrides:
+        words += ["--set", str(item)]
+    if samples is not None:
+        words += ["--samples", str(int(samples))]
+    if scheduler:
+        words += ["--scheduler", str(scheduler)]
+    elif n_jobs is not None:
+        words += ["--n-jobs", str(int(n_jobs))]
+    return shlex.join(words)
+
+
+def resume_command_of(manifest: dict[str, Any], out: str | Path) -> str:
+    """:func:`resume_command` for the study recorded in ``manifest``, stored in ``out``: its
+    study file, ``--set`` items and ``--samples`` (``config.prior_overrides`` and
+    ``config.samples_option``) and its backend (``backend.scheduler`` and ``n_jobs``)."""
+    study = (manifest.get("study") or {}).get("path") or "STUDY"
+    cfg = manifest.get("config") or {}
+    be = manifest.get("backend") or {}
+    n_jobs = be.get("n_jobs")
+    samples = cfg.get("samples_option")
+    return resume_command(
+        study, out, overrides=[str(x) for x in cfg.get("prior_overrides") or ()],
+        samples=samples if type(samples) is int else None,
+        scheduler=str(be.get("scheduler") or "") or None,
+        n_jobs=n_jobs if type(n_jobs) is int else None)

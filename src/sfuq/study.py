@@ -361,6 +361,9 @@ class Study:
         Parallelism and chunking.
     analyses : dict
         Options for the analyses (``[analyses]``, keys: :func:`analysis_options`).
+    samples_option : int or None
+        The sample size :meth:`with_samples` set (``sfuq run --samples``), recorded in
+        :meth:`config` so that the command finishing an interrupted run can repeat it.
     """
 
     path: Path
@@ -372,6 +375,7 @@ class Study:
     runs: dict[str, Any] = field(default_factory=dict)
     execution: Execution = field(default_factory=Execution)
     analyses: dict[str, Any] = field(default_factory=dict)
+    samples_option: int | None = None
 
     def __getattr__(self, name: str) -> Any:
         """A run by its kind's name (None when the study has none)."""
@@ -407,7 +411,8 @@ class Study:
                                      f"{n} samples cannot be split into {r.replicates} equal "
                                      "replicates: give a multiple of replicates")
         out = dataclasses.replace(self, runs={k: run_kind(k).with_samples(r, n)
-                                              for k, r in self.runs.items()})
+                                              for k, r in self.runs.items()},
+                                  samples_option=n)
         check_size(out, option=f"--samples {n}")
         return out
 
@@ -427,6 +432,8 @@ class Study:
         }
         if self.priors.overrides:  # sfuq run --set
             cfg["prior_overrides"] = list(self.priors.overrides)
+        if self.samples_option is not None:  # sfuq run --samples
+            cfg["samples_option"] = self.samples_option
         return cfg
 
 

@@ -7,6 +7,7 @@ import time
 
 from ..conventions import option_type
 from ..errors import SfuqError
+from ..integrity import resume_command
 from ..priors import parse_overrides
 from ..runner import run_study
 from ..study import load_study
@@ -68,6 +69,9 @@ def main(args) -> int:
 
     t0 = time.perf_counter()
     out = args.out or f"reports/{study.name}"
+    # every option that decides what is computed, where and how: pasted, it finishes this run
+    hint = resume_command(args.study, out, overrides=args.overrides, samples=args.samples,
+                          scheduler=args.scheduler, n_jobs=args.n_jobs)
     try:
         manifest = run_study(study, args.out, n_jobs=args.n_jobs, scheduler=args.scheduler,
                              resume=args.resume, overwrite=args.overwrite, quiet=args.quiet,
@@ -75,8 +79,12 @@ def main(args) -> int:
     except OSError as exc:  # e.g. a full disk or a lost scheduler, after the run had started
         raise SfuqError(
             f"{out}: {exc}; the chunks finished so far are kept: fix the problem and finish "
-            f"with `sfuq run {args.study} --resume`"
+            f"with `{hint}`"
         ) from exc
+    except KeyboardInterrupt:  # Ctrl-C: the manifest says interrupted; say how to go on
+        print(f"sfuq run: interrupted; the chunks finished so far are kept in {out}: finish "
+              f"with `{hint}`", file=sys.stderr)
+        return 130
     seconds = time.perf_counter() - t0
     be = manifest["backend"]
     if not args.quiet:

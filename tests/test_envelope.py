@@ -91,6 +91,55 @@ def test_ceiling_is_the_first_crossing_where_the_stage_count_fell_on_the_way(sam
     assert bool(solve(cm - CEILING_TOL, pressure, p).feasible)
 
 
+# Draws of a wide box around the default priors (high drag coefficients) at 10 bar where n*
+# falls from 12 (or 10) stages at 0.1 Earth masses to 4, climbs back tooth by tooth, and the
+# search, having seen n* = 11 (9) at its last step, searched the tooth again with that count
+# from the lower bound: it missed the crossing of the 10-stage (8-stage) optimum just before n*
+# steps up (12.9527 and 5.6919 Earth masses) and reported the 11-stage (9-stage) one, 13.1545
+# and 5.8148; and three more of another draw (5.7347, 8.5890, 8.6176 missed).
+FEWER_STAGES_DIP = [
+    {"structural_fraction": 0.10297462643069052, "isp_upper": 411.9989888300697,
+     "isp_lower": 371.1738865907065, "drag_coefficient": 0.8598732565942433,
+     "stage_reliability": 0.9346417104759859, "thrust_to_weight": 2.0306288922287523,
+     "pump_pressure_rise": 58.000285319503504, "mass_radius_exponent": 0.2524679898819506},
+    {"structural_fraction": 0.14724916661599724, "isp_upper": 445.34056584802215,
+     "isp_lower": 313.8400217859508, "drag_coefficient": 0.9403937034397846,
+     "stage_reliability": 0.9210593567403178, "thrust_to_weight": 2.3097807028311284,
+     "pump_pressure_rise": 193.84743671190668, "mass_radius_exponent": 0.27115132472943676},
+    {"structural_fraction": 0.15257538060632814, "isp_upper": 424.62718256202646,
+     "isp_lower": 340.6197923176227, "drag_coefficient": 0.7394796948469861,
+     "stage_reliability": 0.9301326687839135, "thrust_to_weight": 2.395448248274685,
+     "pump_pressure_rise": 235.3968052793216, "mass_radius_exponent": 0.23331917665901275},
+    {"structural_fraction": 0.11490023345391465, "isp_upper": 458.00069462087794,
+     "isp_lower": 328.6184939966982, "drag_coefficient": 0.9285712353707963,
+     "stage_reliability": 0.9457872423519127, "thrust_to_weight": 2.1559316328016616,
+     "pump_pressure_rise": 177.46714336003572, "mass_radius_exponent": 0.29716684643182784},
+    {"structural_fraction": 0.17401019697913875, "isp_upper": 438.80196243420767,
+     "isp_lower": 369.9774647836824, "drag_coefficient": 0.9230760455645753,
+     "stage_reliability": 0.9635281756843208, "thrust_to_weight": 1.8392008989993682,
+     "pump_pressure_rise": 202.90909548941747, "mass_radius_exponent": 0.2767927976220388},
+]
+
+
+@pytest.mark.parametrize("kw", FEWER_STAGES_DIP)
+def test_ceiling_is_the_first_crossing_where_the_stage_count_dipped_below_the_tracked_one(kw):
+    p = Params(**kw)
+    cm = float(ceiling(10.0, p).mass)
+    assert np.isfinite(cm)
+    grid = np.arange(MASS_SEARCH_RANGE[0], cm - CEILING_TOL, CEILING_TOL / 2)
+    scan = solve(grid, 10.0, p)
+    assert scan.feasible.all(), grid[~scan.feasible][:3]
+    at, below = solve(np.array([cm, cm - CEILING_TOL]), 10.0, p).feasible
+    assert not at and below
+    # the case in point: n* dips below the count at the ceiling and climbs back to it
+    n_c = int(solve(cm, 10.0, p).stages)
+    stages = np.asarray(scan.stages)
+    assert stages[0] > n_c and stages.min() < n_c - 1
+    # and the stage count steps up just above the ceiling, where the vehicle is feasible again
+    up = solve(np.arange(cm, cm + 0.1, CEILING_TOL / 2), 10.0, p)
+    assert (np.asarray(up.stages) > n_c).any() and up.feasible.any()
+
+
 # Sample 7064 of the same map: at 0.1 bar the 5-stage optimum needs more than 100 engines from
 # 8.07363 Earth masses, and n* steps up to 6 stages (feasible again) at 8.07397, inside one
 # bracket width of the search, which had continued to the next tooth (8.250).

@@ -1119,6 +1119,48 @@ def _first_infeasible(v, reliability, lo, hi, tol, w):
     return hi, code
 
 
+@nb.njit(inline="always", **_JIT)
+def _fewer_stage_crossings(v, reliability, mu_r, g, m_hi, best, code, n, tol, w):
+    """Crossings of vehicles with fewer stages than the tracked count n, below ``best``, once
+    a tooth was searched again with a smaller count (:func:`_fewer_stages`).
+
+    The count the search then tracks is n* at one mass only; between mu_r (where it started
+    again) and ``best`` n* can dip below it (on small planets at high pressure it falls from
+    about 12 at 0.1 Earth masses to 4 and climbs back, tooth by tooth), where V_n is no
+    certificate. The tooth whose crossing is missed is then one of n - 1 stages whose own
+    crossing falls just before n* steps up to n. For k = n - 1, n - 2, ... V_k's crossing is
+    located (from g, the last step of the last tooth, when V_k is feasible there: it is then
+    feasible below g too; else from mu_r) and the optimized vehicle solved at its infeasible
+    end b: infeasible there and more than ``tol`` below ``best``, b is the new ceiling and
+    the next smaller count is tried; with more than k stages optimal at b the k-stage tooth is
+    not where the optimum is, and the check stops, as it does when V_k is feasible up to
+    ``best``. Returns (ceiling, binding code)."""
+    k = n - 1
+    while k >= 1:
+        w[WS, 4] = -1.0  # the fixed-n drag seed of another stage count
+        fk = _margin(v, g, reliability, k, w)[0]
+        start = g
+        if fk < 0.0:
+            start = mu_r
+            if _margin(v, mu_r, reliability, k, w)[0] < 0.0:
+                break
+        top = best if best < m_hi else m_hi
+        if start >= top:
+            break
+        gk, fgk, bk, fbk = _geometric_bracket(v, reliability, start, k, top, w)
+        if fbk >= 0.0:
+            break
+        a, b = _regula_falsi(v, reliability, gk, fgk, bk, fbk, k, tol, w)
+        fo, n_opt, c = _margin(v, b, reliability, 0, w)
+        if fo < 0.0 and b < best - tol:
+            best, code = b, c
+        if n_opt > k or fo >= 0.0:
+            break
+        k -= 1
+    w[WS, 4] = -1.0
+    return best, code
+
+
 @nb.njit(**_JIT)
 def _ceiling_one(v, reliability, m_lo, m_hi, tol, w):
     """Ceiling [Earth masses] and binding code for one parameter set and pressure.
@@ -1144,6 +1186,10 @@ def _ceiling_one(v, reliability, m_lo, m_hi, tol, w):
       V_n crossed: the bracket is bisected for a mass where the n-stage optimum is infeasible
       (a tooth narrower than ``tol``), else the next tooth starts at b.
 
+    Once a tooth was searched again with fewer stages, the ceiling found is checked against
+    the crossings of vehicles with fewer stages still (:func:`_fewer_stage_crossings`): n* may
+    have dipped below the tracked count between the masses where it was solved.
+
     Returns (inf, 0) when feasible up to ``m_hi``, (m_lo, code) when already infeasible at
     ``m_lo``. Assumes that V_n's margin falls with mass and that n* does not dip below n
     between two masses where it is at least n (checked against brute-force grids in the tests).
@@ -1153,32 +1199,49 @@ def _ceiling_one(v, reliability, m_lo, m_hi, tol, w):
     f0, n, code = _margin(v, mu, reliability, 0, w)
     if f0 < 0.0:
         return m_lo, code
+    mass = math.nan
+    done = False  # mass and code hold the ceiling
+    restarted = False  # a tooth was searched again with fewer stages (first from mu_r)
+    mu_r = mu
+    g = mu
     for _ in range(10000):
         g, fg, b, fb = _geometric_bracket(v, reliability, mu, n, m_hi, w)
         if g > mu:
             fo, n_opt, code = _margin(v, g, reliability, 0, w)
             if 0 < n_opt < n:
                 found, mass, code, mu, n = _fewer_stages(v, reliability, mu, n, n_opt, g, tol, w)
+                mu_r = mu if not restarted else mu_r
+                restarted = True
                 if found:
-                    return mass, code
+                    done = True
+                    break
                 continue
             if fo < 0.0:
-                return _first_infeasible(v, reliability, mu, g, tol, w)
+                mass, code = _first_infeasible(v, reliability, mu, g, tol, w)
+                done = True
+                break
             if n_opt > n:
                 mu, n = g, n_opt
                 continue
         if fb >= 0.0:  # V_n, and the optimized vehicle with it, feasible up to m_hi
-            return math.inf, NONE
+            mass, code = math.inf, NONE
+            done = True
+            break
         a, b = _regula_falsi(v, reliability, g, fg, b, fb, n, tol, w)
         if a > g:
             fo, n_opt, code = _margin(v, a, reliability, 0, w)
             if 0 < n_opt < n:
                 found, mass, code, mu, n = _fewer_stages(v, reliability, mu, n, n_opt, a, tol, w)
+                mu_r = mu if not restarted else mu_r
+                restarted = True
                 if found:
-                    return mass, code
+                    done = True
+                    break
                 continue
             if fo < 0.0:
-                return _first_infeasible(v, reliability, g, a, tol, w)
+                mass, code = _first_infeasible(v, reliability, g, a, tol, w)
+                done = True
+                break
             if n_opt > n:
                 mu, n = a, n_opt
                 continue
@@ -1186,11 +1249,15 @@ def _ceiling_one(v, reliability, m_lo, m_hi, tol, w):
         fo, n_opt, code = _margin(v, b, reliability, 0, w)
         if 0 < n_opt < n:
             found, mass, code, mu, n = _fewer_stages(v, reliability, mu, n, n_opt, b, tol, w)
+            mu_r = mu if not restarted else mu_r
+            restarted = True
             if found:
-                return mass, code
+                done = True
+                break
             continue
         if fo < 0.0:
-            return b, code
+            mass, done = b, True
+            break
         if n_opt > n:
             # n* stepped up inside the bracket: a tooth narrower than tol may lie between V_n's
             # crossing and the step
@@ -1202,18 +1269,26 @@ def _ceiling_one(v, reliability, m_lo, m_hi, tol, w):
                 if nm > n:
                     hi = mid
                 elif fm < 0.0:
-                    return mid, cm
+                    mass, code, done = mid, cm, True
+                    break
                 else:
                     lo = mid
+            if done:  # a tooth inside the bracket
+                break
         else:
             # same stage count yet feasible: the two drag iterations straddle the edge
             b = b + tol
             fo, n_opt, code = _margin(v, b, reliability, 0, w)
             if fo < 0.0:
-                return b, code
+                mass, done = b, True
+                break
         mu = b
         n = n_opt
-    return math.nan, STAGING
+    if not done:
+        return math.nan, STAGING
+    if restarted:
+        return _fewer_stage_crossings(v, reliability, mu_r, g, m_hi, mass, code, n, tol, w)
+    return mass, code
 
 
 @nb.njit(**_JIT)

@@ -16,8 +16,13 @@ if it stepped up inside the final bracket, the bracket is searched for a tooth n
 where drag dominates: 18 stages at 0.1 Earth masses and 10 bar, 12 at 9.5, 13 at 10.4 for one
 draw of the default priors), where the n-stage vehicle can be lighter than the optimized one and
 proves nothing, so the tooth is searched again with the smaller count. Infeasible at the far end
-with n stages: that is the ceiling. This needs a few dozen vehicle evaluations instead of
-thousands on a fine grid. It assumes that the fixed-n vehicle's margin falls with mass and that
+with n stages: that is the ceiling. Once a tooth was searched again with fewer
+stages, the stage count tracked is n* at one mass, and n* can dip below it in between (from 12
+stages at 0.1 Earth masses down to 4 and back up, tooth by tooth, at 10 bar with drag
+coefficients near 0.9): the ceiling found is then checked against the crossings of vehicles with
+one stage fewer, and fewer again while those are the optimum where they cross
+(:func:`sfuq._kernel._fewer_stage_crossings`). This needs a few dozen vehicle evaluations instead
+of thousands on a fine grid. It assumes that the fixed-n vehicle's margin falls with mass and that
 n* does not dip below n between two masses where it is at least n, both checked against
 brute-force grids in the tests. Where the drag coupling has several self-consistent vehicles
 (stage counts of 2 and 6 for the same planet) and the iteration from the seed lands on one or

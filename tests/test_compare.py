@@ -13,7 +13,6 @@ import pandas as pd
 import pytest
 from scipy.stats import norm
 
-from sfuq.analyses.maps import envelope_boundaries, map_table
 from sfuq.cli import main as cli_main
 from sfuq.compare import (
     compare_studies,
@@ -24,7 +23,6 @@ from sfuq.compare import (
 from sfuq.envelope import ceiling
 from sfuq.errors import SfuqError
 from sfuq.model import Params
-from sfuq.results import load_run
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -146,19 +144,33 @@ def test_two_deterministic_studies_with_a_known_difference(tmp_path, capsys, sam
     diff = pd.read_csv(out / "tables" / "prior_differences.csv")
     assert diff["parameter"].tolist() == ["max_engines"]
     assert diff["a"].iloc[0] == "nominal (100)" and diff["b"].iloc[0] == "fixed(value=50)"
-    # the boundaries side by side are those of each study's own map
-    bnd = pd.read_csv(out / "tables" / "envelope_boundaries.csv")
+    # the boundaries side by side, with their limits, are those of each study's own report:
+    # the ceiling run's (envelope_boundaries) and the map's crossing masses (map_boundaries)
     for label, d in (("a", a), ("b", b)):
-        own = envelope_boundaries(map_table(load_run(d, "map", "points"))).set_index(
-            "surface_pressure")
-        for r in bnd.itertuples(index=False):
-            want = own.loc[r.surface_pressure, f"mass_at_{r.level:g}"]
-            got = getattr(r, label)
-            assert (got == want) or (np.isnan(got) and np.isnan(want))
+        rep = tmp_path / f"rep-{label}"
+        assert cli_main(["report", str(d), "--out", str(rep), "--no-figures", "--n-jobs", "1",
+                         "--n-boot", "50"]) == 0
+        for name in ("envelope_boundaries", "map_boundaries"):
+            own = pd.read_csv(rep / "tables" / f"{name}.csv").set_index("surface_pressure")
+            got = pd.read_csv(out / "tables" / f"{name}.csv")
+            assert set(got["surface_pressure"]) == {1.0, 10.0}
+            assert len(got) == 2 * 2 * 3  # pressures x sides x levels
+            for r in got.to_dict("records"):
+                col = ("mass_at_" if r["boundary"] == "upper" else "lower_mass_at_") + \
+                    f"{r['level']:g}"
+                for suffix, key in (("", label), ("_low", f"{label} low"),
+                                    ("_high", f"{label} high")):
+                    want = own.loc[r["surface_pressure"], col + suffix]
+                    assert r[key] == want or (np.isnan(r[key]) and np.isnan(want)), (name, r)
+            # the difference of two degenerate samples is exact, its interval that point
+            up = got[got["boundary"] == "upper"]
+            np.testing.assert_allclose(up["b - a"], up["b"] - up["a"], rtol=1e-12)
+    capsys.readouterr()
     assert (out / "figures" / "ceiling_ecdf_overlay.png").is_file()
     md = (out / "report.md").read_text()
     assert "baseline: a" in md and "## What differs" in md
-    assert ("MOVER" in md) == (sampler == "sobol")  # replicates: each study's own interval
+    # replicates: the ceiling quantiles' differences use each study's own interval
+    assert ("MOVER" in md.split("## Envelope boundaries")[0]) == (sampler == "sobol")
     from sfuq.analyses.common import fmt
 
     d1 = float(ceiling(1.0, Params(max_engines=50)).mass) - float(ceiling(1.0, Params()).mass)
@@ -254,3 +266,44 @@ def test_nothing_shared_and_bad_arguments(tmp_path, capsys):
     assert "given twice" in capsys.readouterr().err
     with pytest.raises(SfuqError, match="would overwrite a study's report"):
         compare_studies([a, b], a)
+
+
+SHAPLEY = f"""
+    name = "shap"
+    priors = "{ROOT / 'priors' / 'correlated.toml'}"
+    seed = 11
+    [shapley]
+    permutations = 6
+    n_var = 24
+    ceiling_pressures = [1.0]
+    points = [[1.0, 1.0]]
+    """
+
+
+def test_studies_with_shapley_runs_have_a_shapley_section(tmp_path):
+    """Two studies with Shapley runs are compared on their Shapley effects (the numbers of each
+    study's own report), and what only one study has (here a map) is listed as left out."""
+    a = run(tmp_path, "a", SHAPLEY + """
+    [map]
+    samples = 8
+    planet_mass = [1.0, 10.0]
+    surface_pressure = [1.0]
+    """)
+    b = run(tmp_path, "b", SHAPLEY, "--set", "isp_lower.low=340")
+    res = compare_studies([a, b], tmp_path / "cmp", labels=["a", "b"], figures=False, n_jobs=1,
+                          n_boot=40, rng=2)
+    assert not res["failures"]
+    md = res["markdown"].read_text()
+    assert "## Shapley effects" in md
+    assert "the envelope boundaries (a `map` run in only a)" in " | ".join(res["left_out"])
+    t = pd.read_csv(tmp_path / "cmp" / "tables" / "shapley_rankings.csv")
+    assert set(t["output"]) == {"ceiling_1bar", "log10_launch_mass_1ME_1bar"}
+    for d, label in ((a, "a"), (b, "b")):
+        rep = tmp_path / f"rep-{label}"
+        assert cli_main(["report", str(d), "--out", str(rep), "--no-figures", "--n-jobs", "1",
+                         "--n-boot", "40"]) == 0
+        own = pd.read_csv(rep / "tables" / "shapley_effects.csv")
+        for r in t.to_dict("records"):
+            o = own[(own["output"] == r["output"]) & (own["parameter"] == r["parameter"])]
+            assert len(o) == 1
+            np.testing.assert_allclose(r[f"{label} Sh"], o["Sh"].iloc[0], rtol=1e-12)

@@ -77,6 +77,7 @@ import numpy as np
 import pandas as pd
 
 from ..errors import SfuqError
+from ..stats.differences import mover_difference
 from ..stats.intervals import (
     censored_quantile,
     check_levels,
@@ -87,7 +88,7 @@ from ..stats.intervals import (
 )
 from ..stats.sketch import HistogramSum, LogHistogram
 from .base import Analysis, ReportContext, chunk_is_empty, grid_index, nonempty_parts
-from .common import exact_run, fmt, nearest_1_bar, run_pressures, sig
+from .common import exact_run, fmt, nearest_1_bar, run_pressures, shared_values, sig
 from .registry import register
 from .spread import replicate_of
 
@@ -431,6 +432,12 @@ class Boundaries(Analysis):
     def summary_lines(self, summary: dict) -> list[str]:
         """See :meth:`Analysis.summary_lines`."""
         return summary_lines(summary)
+
+    compares = True
+
+    def compare(self, ctx) -> bool:
+        """See :func:`compare_boundaries`."""
+        return compare_boundaries(ctx)
 
     def reduce(self, columns, info):
         if chunk_is_empty(columns):  # contributes nothing
@@ -869,6 +876,129 @@ def classify_envelope(planet_mass, spacefaring, feasible, ceiling, floor, tol: f
     kind[screen] = np.where(near_floor[screen], ENVELOPE_KINDS.index("at_floor_rounding"),
                             unexplained)
     return kind
+
+
+# --------------------------------------------------------------------------------------------
+# Comparison of studies (sfuq compare)
+
+
+def boundary_comparison(tables: dict, levels=DEFAULT_LEVELS) -> tuple[pd.DataFrame, list]:
+    """Exact boundary tables of several studies side by side, at the pressures all share.
+
+    Parameters
+    ----------
+    tables : dict
+        Study label -> :func:`exact_boundaries` table (the baseline first).
+    levels : sequence of float
+        Probability levels [-].
+
+    Returns
+    -------
+    (pandas.DataFrame, list of float)
+        One row per shared pressure, side (``upper``: ``mass_at_<p>``, a quantile of the
+        ceiling; ``lower``: ``lower_mass_at_<p>``, of the floor) and level: per study its
+        boundary with its ``low`` and ``high`` limits [Earth masses], as in its own report;
+        per other study the difference to the baseline with the MOVER interval built from the
+        two studies' limits (:func:`sfuq.stats.differences.mover_difference`; NaN where a
+        value is censored). And the shared pressures [bar].
+    """
+    labels = list(tables)
+    base = labels[0]
+    by = {k: t.set_index(_PRESSURE) for k, t in tables.items()}
+    pressures = shared_values([np.asarray(t.index, dtype=float) for t in by.values()])
+    rows = []
+    for p in pressures:
+        for side, col in (("upper", "mass_at"), ("lower", "lower_mass_at")):
+            for v in check_levels(levels):
+                name = f"{col}_{v:g}"
+                row: dict[str, Any] = {_PRESSURE: p, "boundary": side, "level": v}
+                vals = {}
+                for k in labels:
+                    r = by[k].loc[p]
+                    vals[k] = tuple(float(r[f"{name}{x}"]) for x in ("", "_low", "_high"))
+                    row[k], row[f"{k} low"], row[f"{k} high"] = vals[k]
+                for k in labels[1:]:
+                    with np.errstate(invalid="ignore"):
+                        d = mover_difference(*vals[base], *vals[k])
+                    row[f"{k} - {base}"], row[f"{k} - {base} low"], row[f"{k} - {base} high"] = d
+                rows.append(row)
+    return pd.DataFrame(rows), pressures
+
+
+def write_boundary_comparison(ctx, have: list, tables: dict, *, name: str, source: str
+                              ) -> bool:
+    """Write the table of :func:`boundary_comparison` of ``tables`` (label -> exact boundary
+    table of each study in ``have``) into ``ctx.rep`` as ``name``, with what ``source`` the
+    boundaries come from, the pressures left out and a summary sentence; return whether a
+    pressure was shared."""
+    rep = ctx.rep
+    t, pressures = boundary_comparison(tables)
+    for s in have:
+        extra = sorted(set(map(float, tables[s.label][_PRESSURE])) - set(pressures))
+        if extra:
+            ctx.left_out.append(f"{s.label}: {source} at {', '.join(fmt(p) for p in extra)} "
+                                "bar (not in every study)")
+    if not pressures:
+        rep.para("The studies share no surface pressure.")
+        return False
+    cl = f"{100 * float(ctx.opts['conf_level']):g}%"
+    base = have[0].label
+    methods = sorted({str(tables[s.label].attrs.get("interval", "")) for s in have} - {""})
+    rep.para(
+        f"Envelope boundaries from {source} [Earth masses] at every shared pressure [bar], as "
+        "in each study's own report: going up in mass, P(spacefaring) falls through each "
+        "level at the (1 - level) quantile of the ceilings (`upper`) and rises through it at "
+        "the level quantile of the geophysical floors (`lower`), exact sample quantiles with "
+        f"{cl} limits ({'; '.join(methods) or 'see each report'}); beside them the difference "
+        f"to {base} with its MOVER interval from the two studies' limits (inf = censored above "
+        "the search range, NaN differences then).")
+    shown = pd.DataFrame({"pressure [bar]": t[_PRESSURE], "boundary": [
+        f"{'falls' if b == 'upper' else 'rises'} through {v:g}"
+        for b, v in zip(t["boundary"], t["level"], strict=True)]})
+    for s in have:
+        k = s.label
+        shown[k] = [f"{fmt(a)} ({fmt(lo)} - {fmt(hi)})" for a, lo, hi in
+                    zip(t[k], t[f"{k} low"], t[f"{k} high"], strict=True)]
+    for s in have[1:]:
+        d = f"{s.label} - {base}"
+        shown[d] = [f"{fmt(a)} ({fmt(lo)} - {fmt(hi)})" for a, lo, hi in
+                    zip(t[d], t[f"{d} low"], t[f"{d} high"], strict=True)]
+    rep.table(name, t, f"Envelope boundaries from {source} side by side [Earth masses], "
+              f"with {cl} limits and the differences to the baseline.", shown=shown)
+    p = np.asarray(pressures, dtype=float)
+    p0 = float(p[nearest_1_bar(p)])
+    row = t[(t[_PRESSURE] == p0) & (t["boundary"] == "upper") & (t["level"] == 0.05)]
+    if len(row):
+        r = row.iloc[0]
+        ctx.summary.append(
+            f"Envelope boundaries from {source} at {fmt(p0)} bar: P(spacefaring) falls below "
+            "0.05 at " + ", ".join(f"{fmt(r[s.label])} [{fmt(r[s.label + ' low'])}, "
+                                   f"{fmt(r[s.label + ' high'])}] Earth masses in {s.label}"
+                                   for s in have) + ".")
+    return True
+
+
+def compare_boundaries(ctx) -> bool:
+    """The comparison of the ceiling runs' envelope boundaries (:meth:`Boundaries.compare`):
+    each study's exact boundaries with their limits (the table of its own report) at every
+    shared pressure, and the differences to the baseline with intervals."""
+    ctx.rep.heading("Envelope boundaries (run `ceiling`)")
+    have = ctx.comparable("boundaries", "ceiling", "the envelope boundaries of the ceiling "
+                          "runs", "boundaries")
+    if have is None:
+        return False
+    usable = [s for s in have if s.states["boundaries"].get("floor_hist") is not None]
+    for s in have:
+        if s not in usable:
+            ctx.left_out.append(f"{s.label}: the ceiling run stores no floors (no boundaries)")
+    if len(usable) < 2:
+        ctx.rep.para("Fewer than two ceiling runs store floors: no boundaries are compared.")
+        return False
+    cl = float(ctx.opts["conf_level"])
+    tables = {s.label: crossing_table(s.states["boundaries"], s.states["boundaries"]["pressures"],
+                                      conf_level=cl) for s in usable}
+    return write_boundary_comparison(ctx, usable, tables, name="envelope_boundaries",
+                                     source="the ceiling runs")
 
 
 register(Boundaries())

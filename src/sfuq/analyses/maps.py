@@ -55,6 +55,7 @@ from .boundaries import (
     crossing_reduction,
     crossing_table,
     replicates_of,
+    write_boundary_comparison,
 )
 from .common import exact_run, fmt, nearest_1_bar, shared_values, sig
 from .registry import register
@@ -770,12 +771,30 @@ def _boundary_rows(bounds, usable, pressures) -> pd.DataFrame:
 
 def compare_map(ctx) -> bool:
     """The comparison of the maps (:meth:`Map.compare`): the envelope boundaries at every
-    shared pressure, with the differences to the baseline."""
+    shared pressure, with the differences to the baseline. Maps that found their samples'
+    crossing masses (``crossings = true``) are compared on the exact boundaries with their
+    limits, the table ``map_boundaries`` of each study's report
+    (:func:`sfuq.analyses.boundaries.write_boundary_comparison`); otherwise on the boundaries
+    interpolated between grid masses."""
     rep = ctx.rep
-    rep.heading("Envelope boundaries")
+    rep.heading("Envelope boundaries (run `map`)")
     have = ctx.comparable("map", "map", "the envelope boundaries", "envelopes")
     if have is None:
         return False
+    if all(s.states["map"].get("crossings") is not None for s in have):
+        cl = float(ctx.opts["conf_level"])
+        exact = {s.label: crossing_table(s.states["map"]["crossings"],
+                                         s.states["map"]["surface_pressure"], conf_level=cl)
+                 for s in have}
+        return write_boundary_comparison(ctx, have, exact, name="map_boundaries",
+                                         source="the map runs' crossing masses")
+    return _compare_grid_boundaries(ctx, have)
+
+
+def _compare_grid_boundaries(ctx, have) -> bool:
+    """:func:`compare_map` of maps some of which store no crossing masses: the boundaries
+    interpolated on each map's grid."""
+    rep = ctx.rep
     tables = {s.label: Map().map_table(s.states["map"]) for s in have}
     usable = [s for s in have if tables[s.label]["planet_mass"].nunique() >= 2]
     for s in have:
@@ -798,23 +817,28 @@ def compare_map(ctx) -> bool:
     t = _boundary_rows(bounds, usable, pressures)
     grids = {s.label: tuple(np.unique(tables[s.label]["planet_mass"])) for s in usable}
     same = len(set(grids.values())) == 1
+    without = [s.label for s in have if s.states["map"].get("crossings") is None]
     rep.para(
         "Planet mass [Earth masses] where the probability of being spacefaring first falls "
-        "through each level going up in mass, per shared pressure [bar] (as in each study's "
-        "report: interpolated in log mass between grid masses; inf = above the grid, '-' = "
-        "never reached), with the difference to the baseline."
+        "through each level going up in mass, per shared pressure [bar], interpolated in log "
+        "mass between grid masses (inf = above the grid, '-' = never reached), with the "
+        "difference to the baseline: the map run of " + ", ".join(without) + " stores no "
+        "crossing masses (`crossings = false`), so the exact boundaries with limits cannot be "
+        "set beside each other."
         + ("" if same else " The maps' mass grids differ, so part of a difference can come "
            "from the interpolation."))
-    rep.table("envelope_boundaries", t, "Envelope boundaries side by side [Earth masses].")
+    rep.table("envelope_boundaries_grid", t, "Envelope boundaries interpolated on the map "
+              "grids side by side [Earth masses].")
     p = t["surface_pressure"].to_numpy(dtype=float)
     p0 = p[nearest_1_bar(p)]
     row = t[(t["surface_pressure"] == p0) & (t["level"] == 0.5)]
     if len(row):
         r = row.iloc[0]
         ctx.summary.append(
-            f"On the maps at {fmt(p0)} bar, the probability of being spacefaring falls below "
-            "0.5 at " + ", ".join(f"{fmt(r[s.label])} Earth masses in {s.label}"
-                                  for s in ctx.studies if s.label in r) + ".")
+            f"On the maps at {fmt(p0)} bar (grid interpolation), the probability of being "
+            "spacefaring falls below 0.5 at "
+            + ", ".join(f"{fmt(r[s.label])} Earth masses in {s.label}"
+                        for s in ctx.studies if s.label in r) + ".")
     return True
 
 

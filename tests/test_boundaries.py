@@ -308,9 +308,12 @@ def test_map_contours_are_the_quantiles_of_the_map_samples(flagship_map, tmp_pat
     assert len(mb) == 15 and not rep["failures"]
 
 
-def test_an_unexplained_disagreement_fails_the_report(tmp_path):
-    """A map whose stored flags contradict the stored envelope: the section raises and the
-    report records the failure (``sfuq report`` then exits 1)."""
+def test_an_unexplained_disagreement_is_listed_with_its_parameters_and_fails_when_strict(
+        tmp_path):
+    """A map whose stored flags contradict the stored envelope: the report warns at its top
+    and lists the pair with its sample's parameters (a model edge case), and exits 0; with
+    ``strict`` the section fails and the report records the failure (``sfuq report --strict``
+    then exits 1)."""
     rng = np.random.default_rng(2)
     n, masses = 20, [0.5, 2.0, 8.0, 15.0]
     c = rng.uniform(9.0, 12.0, n)
@@ -323,8 +326,10 @@ def test_an_unexplained_disagreement_fails_the_report(tmp_path):
     pts = pd.DataFrame({"sample": sample, "planet_mass": mm, "surface_pressure": 1.0,
                         "spacefaring": sf, "feasible": sf, "launch_mass": 1e6,
                         "engines": 10})
+    beta = rng.uniform(0.26, 0.28, n)
     cei = pd.DataFrame({"sample": np.arange(n), "surface_pressure": 1.0, "floor": f,
-                        "ceiling": c})
+                        "ceiling": c, "mass_radius_exponent": beta,
+                        "isp_lower": np.linspace(300.0, 360.0, n)})
     tables = {("map", "points"): pts, ("map", "ceilings"): cei}
 
     def load(study_dir, run, table):
@@ -332,12 +337,26 @@ def test_an_unexplained_disagreement_fails_the_report(tmp_path):
             raise SfuqError(f"no table {table} in run {run}")
         return tables[(run, table)].copy()
 
-    res = build_report(tmp_path, load_run=load, figures=False, n_jobs=1)
-    assert len(res["failures"]) == 1 and res["failures"][0].startswith("map: ")
-    assert "1 (sample, cell) pair(s) disagree" in res["failures"][0]
-    assert "sample 1 at 2 Earth masses" in res["failures"][0]
-    tab = pd.read_csv(tmp_path / "tables" / "map_consistency.csv").set_index("kind")
+    (tmp_path / "warn").mkdir()
+    res = build_report(tmp_path / "warn", load_run=load, figures=False, n_jobs=1)
+    assert res["failures"] == []
+    tab = pd.read_csv(tmp_path / "warn" / "tables" / "map_consistency.csv").set_index("kind")
     assert tab.loc["unexplained", "pairs"] == 1 and tab["pairs"].sum() == n * len(masses)
+    edge = pd.read_csv(tmp_path / "warn" / "tables" / "map_edge_cases.csv")
+    assert len(edge) == 1
+    r = edge.iloc[0]
+    assert (r["sample"], r["planet_mass"], r["surface_pressure"]) == (1, 2.0, 1.0)
+    assert r["ceiling"] == c[1] and not r["feasible"] and not r["spacefaring"]
+    assert r["mass_radius_exponent"] == beta[1] and r["isp_lower"] == cei["isp_lower"][1]
+    md = (tmp_path / "warn" / "report.md").read_text()
+    warning = "Warning: 1 (sample, cell) pair(s) of the map disagree"
+    # at the top (the notes under the summary), before the map's section
+    assert warning in md and md.index(warning) < md.index("Probability-of-spacefaring maps")
+    res = build_report(tmp_path, load_run=load, figures=False, n_jobs=1, strict=True)
+    assert len(res["failures"]) == 1 and res["failures"][0].startswith("map: ")
+    assert "1 (sample, cell) pair(s) of the map disagree" in res["failures"][0]
+    assert "sample 1 at 2 Earth masses" in res["failures"][0]
+    assert "--strict" in res["failures"][0]
 
 
 def test_a_map_run_without_crossings_is_not_checked(tmp_path):

@@ -543,6 +543,7 @@ def build_report(
     figures: bool = True,
     n_jobs: int | None = None,
     partial: bool = False,
+    strict: bool = False,
 ) -> dict[str, Any]:
     """Build ``report.md`` and ``report.html`` from a study's stored results.
 
@@ -581,6 +582,9 @@ def build_report(
         Accept a study whose status is ``running``, ``failed`` or ``interrupted``: its complete
         runs are analysed, and the report's first line says that it is partial and which runs
         are missing. Default: such a study is refused.
+    strict : bool
+        Fail a section on a model edge case it would otherwise list with a warning (the map's
+        unexplained envelope disagreements, :meth:`sfuq.analyses.maps.Map.section`).
 
     Returns
     -------
@@ -600,7 +604,7 @@ def build_report(
     parallel.warm()  # the workers start while the results are checked
     opts = dict(load_run=load_run, rng=rng, n_boot=n_boot, num_resamples=num_resamples,
                 conf_level=conf_level, convergence_target=convergence_target, dpi=dpi,
-                figures=figures, parallel=parallel)
+                figures=figures, parallel=parallel, strict=strict)
     verify = load_run is None
     try:
         with verified_studies([study_dir], partial=partial, verify=verify) as (banner,):
@@ -709,7 +713,7 @@ def _front_matter(rep: Report, body: Report, *, banner, name, study_dir, recorde
 
 def _build_report(study_dir: Path, out, banner: str | None, *, verified: bool, load_run, rng,
                   n_boot, num_resamples, conf_level, convergence_target, dpi, figures,
-                  parallel: Workers) -> dict[str, Any]:
+                  parallel: Workers, strict: bool = False) -> dict[str, Any]:
     """The body of :func:`build_report`; ``banner``: the first line (a partial report)."""
     out = _output_directory(study_dir, out)
     injected = load_run is not None
@@ -717,6 +721,7 @@ def _build_report(study_dir: Path, out, banner: str | None, *, verified: bool, l
     analyses = dict(manifest.get("analyses") or {})
     opts = _report_options(analyses, n_boot=n_boot, num_resamples=num_resamples,
                            conf_level=conf_level, convergence_target=convergence_target)
+    opts["strict"] = bool(strict)  # fail on a model edge case instead of warning
     rng = _study_seed(manifest) if rng is None else rng
     # one child per analysis at a fixed index, so that adding one changes no other's numbers
     every = registered()

@@ -77,6 +77,7 @@ import numpy as np
 import pandas as pd
 
 from ..errors import SfuqError
+from ..params import PARAMETERS
 from ..stats.differences import mover_difference
 from ..stats.intervals import (
     censored_quantile,
@@ -351,16 +352,23 @@ def consistency_reduction(points: dict[str, np.ndarray], ceilings: dict[str, np.
     n_cells = masses.size * k
     counts = np.bincount(kind * n_cells + cells, minlength=len(ENVELOPE_KINDS) * n_cells)
     bad = np.flatnonzero(kind == ENVELOPE_KINDS.index("unexplained"))[:MAX_EXAMPLES]
+    # the sample's parameters, where the ceilings table holds them (as the run writes it), so
+    # that the report can list the model's edge cases with what reproduces them
+    params = {f"{EXAMPLE_PARAM}{k}": np.asarray(ceilings[k], dtype=float)[row[bad]]
+              for k in ceilings if k in PARAMETERS}
     return {
         "consistency.counts": counts.reshape(len(ENVELOPE_KINDS), n_cells).astype(np.int64),
         "consistency.example_sample": ps[bad], "consistency.example_mass": m[bad],
         "consistency.example_pressure": np.asarray(points["surface_pressure"], float)[bad],
         "consistency.example_ceiling": c[bad], "consistency.example_floor": f[bad],
         "consistency.example_spacefaring": sf[bad], "consistency.example_feasible": feas[bad],
+        **params,
     }
 
 
 EXAMPLE_FIELDS = ("sample", "mass", "pressure", "ceiling", "floor", "spacefaring", "feasible")
+EXAMPLE_PARAM = "consistency.example_param."
+"""Key prefix of the kept examples' parameters [units of :data:`sfuq.params.PARAMETERS`]."""
 
 
 def consistency_table(counts: np.ndarray, n: np.ndarray, masses: np.ndarray,

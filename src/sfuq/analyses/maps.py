@@ -49,6 +49,8 @@ from .base import Analysis, ReportContext, chunk_is_empty, grid_index, nonempty_
 from .boundaries import (
     DEFAULT_LEVELS,
     EXAMPLE_FIELDS,
+    EXAMPLE_PARAM,
+    MAX_EXAMPLES,
     CrossingFold,
     consistency_reduction,
     consistency_table,
@@ -164,6 +166,7 @@ class Map(Analysis):
         state: dict[str, Any] | None = None
         crossings = CrossingFold("crossings.")
         counts, examples, checked = None, {f: [] for f in EXAMPLE_FIELDS}, []
+        params: dict[str, list] = {}
         for p in parts:
             checked.append("consistency.counts" in p)
             if checked[-1]:
@@ -172,6 +175,9 @@ class Map(Analysis):
                 counts = c if counts is None else counts + c
                 for f in EXAMPLE_FIELDS:
                     examples[f].append(np.asarray(p[f"consistency.example_{f}"]))
+                for k in p:
+                    if k.startswith(EXAMPLE_PARAM):
+                        params.setdefault(k[len(EXAMPLE_PARAM):], []).append(np.asarray(p[k]))
             hist = LogHistogram.from_arrays(p, "launch_mass")
             eng = (p["engines.group"], p["engines.value"], p["engines.count"])
             if state is None:
@@ -200,6 +206,9 @@ class Map(Analysis):
         if all(checked):  # the check and the contours need every chunk's crossings
             state["consistency"] = counts
             state["examples"] = {f: np.concatenate(v) for f, v in examples.items()}
+            # the parameters of the examples, where every chunk kept them
+            state["example_params"] = {k: np.concatenate(v) for k, v in params.items()
+                                       if len(v) == len(examples["sample"])}
             state["crossings"] = crossings.state()
         return state
 
@@ -386,8 +395,9 @@ class Map(Analysis):
             "it raises the cell's probability above P(floor <= M < ceiling) by the cell's "
             "window share, at most `max_cell_share`, so an upper boundary read as a ceiling "
             "quantile lies below the probability's own crossing by about that share divided by "
-            "the ceiling's probability density there); rounding at the floor; unexplained (the "
-            "report fails)."
+            "the ceiling's probability density there); rounding at the floor; unexplained (a "
+            "model edge case: warned about, listed with its sample's parameters in the table "
+            "`map_edge_cases`; `sfuq report --strict` fails on it)."
         )
         rep.table("map_consistency", tab, "Disagreements between the stored spacefaring flag and "
                   "floor <= M < ceiling, by kind: pairs, their share of all pairs, cells touched, "
@@ -401,16 +411,44 @@ class Map(Analysis):
             f"{by['unexplained']} of them unexplained.")
         bad = by["unexplained"]
         if bad:
-            ex = state["examples"]
-            first = (f"sample {int(ex['sample'][0])} at {fmt(float(ex['mass'][0]))} Earth "
-                     f"masses and {fmt(float(ex['pressure'][0]))} bar: floor "
-                     f"{fmt(float(ex['floor'][0]))}, ceiling {fmt(float(ex['ceiling'][0]))}, "
-                     f"stored spacefaring {bool(ex['spacefaring'][0])}, feasible "
-                     f"{bool(ex['feasible'][0])}") if ex["sample"].size else "no example kept"
+            self._edge_cases(rep, state, ctx, bad)
+
+    def _edge_cases(self, rep, state, ctx: ReportContext, bad: int) -> None:
+        """The unexplained disagreements: a warning at the top of the report and a table of the
+        kept examples with their samples' parameters (a model edge case to reproduce with
+        :func:`sfuq.model.solve` and :func:`sfuq.envelope.ceiling`); with the ``strict``
+        option the section then fails (the report exits 1)."""
+        ex = state["examples"]
+        first = (f"sample {int(ex['sample'][0])} at {fmt(float(ex['mass'][0]))} Earth "
+                 f"masses and {fmt(float(ex['pressure'][0]))} bar: floor "
+                 f"{fmt(float(ex['floor'][0]))}, ceiling {fmt(float(ex['ceiling'][0]))}, "
+                 f"stored spacefaring {bool(ex['spacefaring'][0])}, feasible "
+                 f"{bool(ex['feasible'][0])}") if ex["sample"].size else "no example kept"
+        what = (f"{bad} (sample, cell) pair(s) of the map disagree with floor <= M < ceiling "
+                f"in no explained way (first: {first})")
+        tab = pd.DataFrame({"sample": ex["sample"].astype(np.int64),
+                            "planet_mass": ex["mass"], "surface_pressure": ex["pressure"],
+                            "ceiling": ex["ceiling"], "floor": ex["floor"],
+                            "spacefaring": ex["spacefaring"].astype(bool),
+                            "feasible": ex["feasible"].astype(bool),
+                            **state.get("example_params", {})})
+        rep.para(
+            f"**Warning: a model edge case.** {what}. The envelope boundaries describe this "
+            "model only up to these pairs, a share of at most "
+            f"{fmt(bad / max(int(state['n'].sum()), 1))} of the map. The table lists them (up "
+            f"to {MAX_EXAMPLES} per chunk) with their samples' parameters, to reproduce each "
+            "with `sfuq solve --mass M --pressure P --set NAME=VALUE ...` and "
+            "`sfuq.envelope.ceiling`; `sfuq report --strict` fails on them.")
+        rep.table("map_edge_cases", tab, "Unexplained disagreements kept as examples: sample, "
+                  "planet mass [Earth masses], pressure [bar], the sample's ceiling and floor "
+                  "[Earth masses], the stored flags and the sample's parameters [units of the "
+                  "parameter table].")
+        ctx.notes.append(f"Warning: {what}; see the table `map_edge_cases` (a model edge "
+                         "case; `--strict` makes the report fail on it).")
+        if ctx.opts.get("strict"):
             raise SfuqError(
-                f"map run: {bad} (sample, cell) pair(s) disagree with floor <= M < ceiling in "
-                f"no explained way (first: {first}); the envelope boundaries do not describe "
-                "this model: see tables/map_consistency.csv")
+                f"map run: {what}; the envelope boundaries do not describe this model: see "
+                "tables/map_edge_cases.csv (--strict)")
 
 
 def _tol(info) -> float:

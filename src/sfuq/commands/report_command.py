@@ -26,6 +26,10 @@ def register(subparsers) -> None:
     add_analysis_options(p, from_study=True, partial="report the complete runs of a study that "
                          "did not complete (failed, interrupted or killed); the report says so "
                          "on its first line")
+    p.add_argument("--strict", action="store_true",
+                   help="fail (exit 1) on a model edge case that is otherwise listed with a "
+                   "warning: a map's vehicle that disagrees with its sample's envelope in no "
+                   "explained way (table map_edge_cases)")
     p.set_defaults(func=main)
 
 
@@ -33,5 +37,6 @@ def main(args) -> int:
     """Build the report of ``args.study_dir``."""
     from ..report import build_report
 
-    paths = build_report(args.study_dir, args.out, **analysis_options(args))
+    paths = build_report(args.study_dir, args.out, strict=args.strict,
+                         **analysis_options(args))
     return wrote("report", paths, "section not computed")

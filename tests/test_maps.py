@@ -258,3 +258,41 @@ def test_map_outputs_cap_clips_before_the_log():
     np.testing.assert_allclose(got.ravel(), np.log10(np.minimum(demand, cap)), rtol=1e-12)
     raw, _, _ = map_outputs(df)
     assert np.isposinf(raw).sum() == np.isinf(demand).sum()
+
+
+def test_transition_curves_are_the_share_of_samples_inside_their_envelope(texts_inside):
+    """P(spacefaring) against mass from the crossing masses is, at every mass and drawn
+    pressure, the share of samples with floor <= M < ceiling, inside its interval; with
+    replicates the interval is theirs; the figure fits its frame."""
+    from sfuq.analyses.maps import plot_transition, transition_curves
+    from sfuq.stats.intervals import probability_interval
+
+    rng = np.random.default_rng(5)
+    pressures = np.array([0.1, 0.3, 1.0, 3.0, 10.0, 30.0, 100.0])
+    n = 400
+    g = np.repeat(np.arange(pressures.size), n)
+    c = rng.normal(9.0, 1.5, g.size) - 0.2 * g
+    c[::97] = np.inf  # censored above: inside at every mass
+    f = rng.uniform(0.08, 0.09, g.size)
+    got = transition_curves({"values": (c, f, g), "replicate": None}, pressures)
+    drawn = sorted(got["surface_pressure"].unique())
+    assert len(drawn) == 5 and drawn[0] == 0.1 and drawn[-1] == 100.0
+    for p, d in got.groupby("surface_pressure"):
+        at = g == int(np.flatnonzero(pressures == p)[0])
+        m = d["planet_mass"].to_numpy()
+        want = ((f[at][None, :] <= m[:, None]) & (m[:, None] < c[at][None, :])).mean(axis=1)
+        np.testing.assert_allclose(d["probability"], want, rtol=0, atol=1e-15)
+        assert (d["low"] <= d["probability"]).all() and (d["probability"] <= d["high"]).all()
+        # the curve spans the transition: from near 1 down to near 0
+        assert want[0] > 0.97 and want[-1] < 0.03 + 1 / 97
+        k = int(np.argmin(np.abs(want - 0.5)))
+        pi = probability_interval(int(round(want[k] * at.sum())), int(at.sum()))
+        assert (d["low"].iloc[k], d["high"].iloc[k]) == (pi["low"], pi["high"])
+    rep = np.tile(np.arange(4), g.size // 4)
+    with_reps = transition_curves({"values": (c, f, g), "replicate": rep}, pressures)
+    assert "replicates" in with_reps.attrs["method"]
+    np.testing.assert_array_equal(with_reps["probability"], got["probability"])
+    assert transition_curves({"values": (np.full(3, np.inf), f[:3], g[:3]), "replicate": None},
+                             pressures) is None
+    assert transition_curves({"n": 1}, pressures) is None
+    texts_inside(plot_transition(got))

@@ -305,6 +305,7 @@ class Map(Analysis):
             rep.para("One grid cell: no map is drawn (it would be a single square).")
         else:
             self._figures(rep, t, exact_b)
+            self._transition(rep, state, ctx)
         if "sensitivity_map" not in ctx.extras.get("runs_present", ()):
             rep.para(
                 "Per-cell Sobol' indices of log10 engine demand "
@@ -412,6 +413,29 @@ class Map(Analysis):
         bad = by["unexplained"]
         if bad:
             self._edge_cases(rep, state, ctx, bad)
+
+    def _transition(self, rep, state, ctx: ReportContext) -> None:
+        """The transition figure and its table (:func:`transition_curves`), where the run kept
+        its samples' crossing masses."""
+        cl = float(ctx.opts["conf_level"])
+        curves = transition_curves(state.get("crossings"), state["surface_pressure"],
+                                   conf_level=cl, iid=bool(ctx.info.get("iid", True)))
+        if curves is None:
+            return
+        m = np.sort(np.asarray(state["planet_mass"], dtype=float))
+        step = (f": the map's cells are a factor of {fmt((m[-1] / m[0]) ** (1 / (m.size - 1)))} "
+                "apart in mass" if m.size > 1 and m[0] > 0 else "")
+        rep.table("map_transition", curves, "P(spacefaring) against planet mass [Earth masses] "
+                  f"at {curves['surface_pressure'].nunique()} of the map's pressures [bar], "
+                  "from the samples' floors and ceilings (no grid), with pointwise "
+                  f"{100 * cl:g}% limits ({curves.attrs.get('method', '')}).", shown=False)
+        rep.figure("map_transition", plot_transition, (curves,),
+                   "The transition where it is: P(spacefaring) = P(floor <= M < ceiling) "
+                   "against planet mass at "
+                   f"{curves['surface_pressure'].nunique()} of the map's pressures, from the "
+                   f"samples' crossing masses (no grid{step}), with pointwise "
+                   f"{100 * cl:g}% bands; dotted: the levels of the boundaries.",
+                   conf_level=cl)
 
     def _edge_cases(self, rep, state, ctx: ReportContext, bad: int) -> None:
         """The unexplained disagreements: a warning at the top of the report and a table of the
@@ -784,6 +808,115 @@ def plot_median_map(
     fig.colorbar(mesh, ax=ax, label=label)
     grid_axes_labels(ax, mlog, plog)
     ax.set_title(title or f"{label} (feasible samples; grey: none feasible)")
+    return fig
+
+
+# --------------------------------------------------------------------------------------------
+# The transition from the samples' crossing masses (no grid)
+
+TRANSITION_CURVES = 5
+"""Pressures of the map drawn in the transition figure (spread evenly over the map's)."""
+
+
+def transition_curves(state: dict[str, Any], pressures, *, conf_level: float = 0.95,
+                      n_masses: int = 241, iid: bool = True) -> pd.DataFrame | None:
+    """P(spacefaring) against planet mass at some of the map's pressures, from each sample's
+    floor and ceiling: P(M, p) = P(floor <= M < ceiling(p)), with pointwise intervals.
+
+    The transition of the flagship map (from 6 to 13 Earth masses) spans a few cells of its grid;
+    the crossing masses resolve it at any mass without one.
+
+    Parameters
+    ----------
+    state : dict
+        A merged crossing state (:class:`sfuq.analyses.boundaries.CrossingFold`) that kept the
+        values (a run of at most :data:`sfuq.analyses.common.EXACT_LIMIT` samples).
+    pressures : array_like
+        The map's pressures [bar] (the groups of the state).
+    conf_level : float
+        Coverage of the pointwise intervals.
+    n_masses : int
+        Planet masses of each curve, evenly spaced over the transition: from the 0.5% quantile
+        of the ceilings of the drawn pressures to their 99.5% quantile, widened by 5% [Earth
+        masses].
+    iid : bool
+        Whether the samples are independent draws (else a single QMC replicate's Wilson
+        interval is an approximation, as in the map's cells).
+
+    Returns
+    -------
+    pandas.DataFrame or None
+        ``surface_pressure`` [bar], ``planet_mass`` [Earth masses], ``probability``, ``low``
+        and ``high`` [-] (:func:`sfuq.stats.intervals.probability_interval` of the pooled count,
+        or of the replicates' when the run has independent replicates); None when the state
+        kept no values or every ceiling is censored.
+    """
+    if state is None or "values" not in state:
+        return None
+    c, f, g = state["values"]
+    pressures = np.asarray(pressures, dtype=float)
+    rep = state.get("replicate")
+    pick = np.unique(np.round(np.linspace(0, pressures.size - 1,
+                                          min(TRANSITION_CURVES, pressures.size))).astype(int))
+    fin = np.isfinite(c) & np.isin(g, pick)
+    if not fin.any():
+        return None
+    lo, hi = np.quantile(c[fin], [0.005, 0.995])
+    pad = 0.05 * max(hi - lo, 1e-3 * max(abs(hi), 1.0))
+    masses = np.linspace(max(lo - pad, 0.0), hi + pad, n_masses)
+    rows = []
+    for j in pick:
+        at = g == j
+        cj, fj = c[at], (np.zeros(at.sum()) if f is None else f[at])
+        rj = None if rep is None else rep[at]
+        inside = (fj[None, :] <= masses[:, None]) & (masses[:, None] < cj[None, :])
+        for i, m in enumerate(masses):
+            if rj is None or np.unique(rj).size < 2:
+                hits, n = int(inside[i].sum()), int(cj.size)
+            else:
+                r = np.unique(rj)
+                hits = np.array([inside[i, rj == x].sum() for x in r])
+                n = np.array([(rj == x).sum() for x in r])
+            pi = probability_interval(hits, n, conf_level, iid=iid)
+            rows.append({"surface_pressure": float(pressures[j]), "planet_mass": float(m),
+                         "probability": pi["p"], "low": pi["low"], "high": pi["high"]})
+    out = pd.DataFrame(rows)
+    out.attrs["method"] = pi["method"]
+    return out
+
+
+def plot_transition(curves: pd.DataFrame, *, levels=DEFAULT_LEVELS,
+                    conf_level: float = 0.95) -> Figure:
+    """P(spacefaring) against planet mass at each pressure of ``curves``
+    (:func:`transition_curves`), each with its pointwise interval band, and the levels of the
+    map's boundaries as dotted lines.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    from matplotlib import colormaps
+
+    fig = Figure(figsize=(7.5, 4.2))
+    margins(fig, left=0.8, right=0.25, bottom=0.6, top=0.4)
+    ax = fig.subplots()
+    ps = sorted(curves["surface_pressure"].unique())
+    cmap = colormaps["viridis"]
+    for k, p in enumerate(ps):
+        d = curves[curves["surface_pressure"] == p]
+        col = cmap(0.9 * k / max(len(ps) - 1, 1))
+        ax.fill_between(d["planet_mass"], d["low"], d["high"], color=col, alpha=0.3, lw=0)
+        ax.plot(d["planet_mass"], d["probability"], color=col, lw=1.0, label=f"{fmt(p)} bar")
+    for v in levels:
+        ax.axhline(v, color="0.5", lw=0.8, ls=":")
+    ax.set_ylim(-0.02, 1.02)
+    ax.set_xlim(curves["planet_mass"].min(), curves["planet_mass"].max())
+    ax.set_xlabel("planet mass [Earth masses]")
+    ax.set_ylabel("P(spacefaring) [-]")
+    ax.set_title(f"The transition, from the samples' ceilings ({100 * conf_level:g}% bands)")
+    ax.legend(fontsize="small", loc="lower left", title="surface pressure",
+              title_fontsize="small")
+    ax.grid(alpha=0.3)
     return fig
 
 

@@ -49,6 +49,7 @@ validation:
 
 nav:
   - Home: index.md
+  - User guide: guide.md
   - The model: model.md
   - How it is fast, and how it is checked: checked.md
   - How sfuq is built: architecture.md

@@ -16,8 +16,13 @@ order. The built-in hooks compare
   distribution functions overlaid (:func:`sfuq.analyses.spread.compare_spread`);
 * the Sobol' rankings (total-order indices) of every output the studies share
   (:func:`sfuq.analyses.sobol.compare_sobol`);
-* the envelope boundaries of the maps at every shared pressure
-  (:func:`sfuq.analyses.maps.compare_map`);
+* the envelope boundaries of the maps at every shared pressure: the exact quantiles of the
+  samples' crossing masses with each study's own limits, the table ``map_boundaries`` of its
+  report (:func:`sfuq.analyses.maps.compare_map`; the grid interpolation for maps that stored
+  no crossing masses);
+* the envelope boundaries of the ceiling runs, likewise (the table ``envelope_boundaries`` of
+  each report; :func:`sfuq.analyses.boundaries.compare_boundaries`), each difference with the
+  MOVER interval built from the two studies' limits;
 * the Shapley effects of every output the studies share
   (:func:`sfuq.analyses.shapley.compare_shapley`).
 

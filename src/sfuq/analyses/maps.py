@@ -37,6 +37,7 @@ from matplotlib.figure import Figure
 from ..constants import TONNE
 from ..errors import SfuqError
 from ..figstyle import margins
+from ..params import PARAMETERS
 from ..stats.intervals import probability_interval
 from ..stats.sketch import (
     HistogramSum,
@@ -101,7 +102,9 @@ class Map(Analysis):
     version = 2
     columns = {"points": ("sample", "planet_mass", "surface_pressure", "spacefaring", "feasible",
                           "launch_mass", "engines"),
-               "ceilings": ("sample", "surface_pressure", "ceiling", "floor")}
+               # the parameters, which the check keeps for its unexplained examples (those
+               # the table holds: the columns a run's file lacks are skipped)
+               "ceilings": ("sample", "surface_pressure", "ceiling", "floor", *PARAMETERS)}
 
     compares = True
 

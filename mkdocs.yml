@@ -49,6 +49,7 @@ validation:
 
 nav:
   - Home: index.md
+  - User guide: guide.md
   - The model: model.md
   - "Known planets: composition and radius": planets.md
   - The integrated ascent: ascent.md

@@ -38,6 +38,7 @@ from matplotlib.figure import Figure
 from ..constants import TONNE
 from ..errors import SfuqError
 from ..figstyle import margins
+from ..params import PARAMETERS
 from ..stats.intervals import probability_interval
 from ..stats.sketch import (
     HistogramSum,
@@ -50,6 +51,8 @@ from .base import Analysis, ReportContext, chunk_is_empty, grid_index, nonempty_
 from .boundaries import (
     DEFAULT_LEVELS,
     EXAMPLE_FIELDS,
+    EXAMPLE_PARAM,
+    MAX_EXAMPLES,
     CrossingFold,
     consistency_reduction,
     consistency_table,
@@ -57,6 +60,7 @@ from .boundaries import (
     crossing_reduction,
     crossing_table,
     replicates_of,
+    write_boundary_comparison,
 )
 from .common import exact_run, fmt, nearest_1_bar, shared_values, sig
 from .registry import register
@@ -152,7 +156,9 @@ class Map(Analysis):
     version = 3
     columns = {"points": ("sample", "planet_mass", "surface_pressure", "spacefaring", "feasible",
                           "launch_mass", "engines"),
-               "ceilings": ("sample", "surface_pressure", "ceiling", "floor")}
+               # the parameters, which the check keeps for its unexplained examples (those
+               # the table holds: the columns a run's file lacks are skipped)
+               "ceilings": ("sample", "surface_pressure", "ceiling", "floor", *PARAMETERS)}
 
     compares = True
 
@@ -219,6 +225,7 @@ class Map(Analysis):
         state: dict[str, Any] | None = None
         crossings = CrossingFold("crossings.")
         counts, examples, checked = None, {f: [] for f in EXAMPLE_FIELDS}, []
+        params: dict[str, list] = {}
         for p in parts:
             checked.append("consistency.counts" in p)
             if checked[-1]:
@@ -227,6 +234,9 @@ class Map(Analysis):
                 counts = c if counts is None else counts + c
                 for f in EXAMPLE_FIELDS:
                     examples[f].append(np.asarray(p[f"consistency.example_{f}"]))
+                for k in p:
+                    if k.startswith(EXAMPLE_PARAM):
+                        params.setdefault(k[len(EXAMPLE_PARAM):], []).append(np.asarray(p[k]))
             hist = LogHistogram.from_arrays(p, "launch_mass")
             eng = (p["engines.group"], p["engines.value"], p["engines.count"])
             if state is None:
@@ -255,6 +265,9 @@ class Map(Analysis):
         if all(checked):  # the check and the contours need every chunk's crossings
             state["consistency"] = counts
             state["examples"] = {f: np.concatenate(v) for f, v in examples.items()}
+            # the parameters of the examples, where every chunk kept them
+            state["example_params"] = {k: np.concatenate(v) for k, v in params.items()
+                                       if len(v) == len(examples["sample"])}
             state["crossings"] = crossings.state()
         return state
 
@@ -377,6 +390,7 @@ class Map(Analysis):
             rep.para("One grid cell: no map is drawn (it would be a single square).")
         else:
             self._figures(rep, t, exact_b)
+            self._transition(rep, state, ctx)
         if "sensitivity_map" not in ctx.extras.get("runs_present", ()):
             rep.para(
                 "Per-cell Sobol' indices of log10 engine demand "
@@ -467,8 +481,9 @@ class Map(Analysis):
             "it raises the cell's probability above P(floor <= M < ceiling) by the cell's "
             "window share, at most `max_cell_share`, so an upper boundary read as a ceiling "
             "quantile lies below the probability's own crossing by about that share divided by "
-            "the ceiling's probability density there); rounding at the floor; unexplained (the "
-            "report fails)."
+            "the ceiling's probability density there); rounding at the floor; unexplained (a "
+            "model edge case: warned about, listed with its sample's parameters in the table "
+            "`map_edge_cases`; `sfuq report --strict` fails on it)."
         )
         rep.table("map_consistency", tab, "Disagreements between the stored spacefaring flag and "
                   "floor <= M < ceiling, by kind: pairs, their share of all pairs, cells touched, "
@@ -482,16 +497,67 @@ class Map(Analysis):
             f"{by['unexplained']} of them unexplained.")
         bad = by["unexplained"]
         if bad:
-            ex = state["examples"]
-            first = (f"sample {int(ex['sample'][0])} at {fmt(float(ex['mass'][0]))} Earth "
-                     f"masses and {fmt(float(ex['pressure'][0]))} bar: floor "
-                     f"{fmt(float(ex['floor'][0]))}, ceiling {fmt(float(ex['ceiling'][0]))}, "
-                     f"stored spacefaring {bool(ex['spacefaring'][0])}, feasible "
-                     f"{bool(ex['feasible'][0])}") if ex["sample"].size else "no example kept"
+            self._edge_cases(rep, state, ctx, bad)
+
+    def _transition(self, rep, state, ctx: ReportContext) -> None:
+        """The transition figure and its table (:func:`transition_curves`), where the run kept
+        its samples' crossing masses."""
+        cl = float(ctx.opts["conf_level"])
+        curves = transition_curves(state.get("crossings"), state["surface_pressure"],
+                                   conf_level=cl, iid=bool(ctx.info.get("iid", True)))
+        if curves is None:
+            return
+        m = np.sort(np.asarray(state["planet_mass"], dtype=float))
+        step = (f": the map's cells are a factor of {fmt((m[-1] / m[0]) ** (1 / (m.size - 1)))} "
+                "apart in mass" if m.size > 1 and m[0] > 0 else "")
+        rep.table("map_transition", curves, "P(spacefaring) against planet mass [Earth masses] "
+                  f"at {curves['surface_pressure'].nunique()} of the map's pressures [bar], "
+                  "from the samples' floors and ceilings (no grid), with pointwise "
+                  f"{100 * cl:g}% limits ({curves.attrs.get('method', '')}).", shown=False)
+        rep.figure("map_transition", plot_transition, (curves,),
+                   "The transition where it is: P(spacefaring) = P(floor <= M < ceiling) "
+                   "against planet mass at "
+                   f"{curves['surface_pressure'].nunique()} of the map's pressures, from the "
+                   f"samples' crossing masses (no grid{step}), with pointwise "
+                   f"{100 * cl:g}% bands; dotted: the levels of the boundaries.",
+                   conf_level=cl)
+
+    def _edge_cases(self, rep, state, ctx: ReportContext, bad: int) -> None:
+        """The unexplained disagreements: a warning at the top of the report and a table of the
+        kept examples with their samples' parameters (a model edge case to reproduce with
+        :func:`sfuq.model.solve` and :func:`sfuq.envelope.ceiling`); with the ``strict``
+        option the section then fails (the report exits 1)."""
+        ex = state["examples"]
+        first = (f"sample {int(ex['sample'][0])} at {fmt(float(ex['mass'][0]))} Earth "
+                 f"masses and {fmt(float(ex['pressure'][0]))} bar: floor "
+                 f"{fmt(float(ex['floor'][0]))}, ceiling {fmt(float(ex['ceiling'][0]))}, "
+                 f"stored spacefaring {bool(ex['spacefaring'][0])}, feasible "
+                 f"{bool(ex['feasible'][0])}") if ex["sample"].size else "no example kept"
+        what = (f"{bad} (sample, cell) pair(s) of the map disagree with floor <= M < ceiling "
+                f"in no explained way (first: {first})")
+        tab = pd.DataFrame({"sample": ex["sample"].astype(np.int64),
+                            "planet_mass": ex["mass"], "surface_pressure": ex["pressure"],
+                            "ceiling": ex["ceiling"], "floor": ex["floor"],
+                            "spacefaring": ex["spacefaring"].astype(bool),
+                            "feasible": ex["feasible"].astype(bool),
+                            **state.get("example_params", {})})
+        rep.para(
+            f"**Warning: a model edge case.** {what}. The envelope boundaries describe this "
+            "model only up to these pairs, a share of at most "
+            f"{fmt(bad / max(int(state['n'].sum()), 1))} of the map. The table lists them (up "
+            f"to {MAX_EXAMPLES} per chunk) with their samples' parameters, to reproduce each "
+            "with `sfuq solve --mass M --pressure P --set NAME=VALUE ...` and "
+            "`sfuq.envelope.ceiling`; `sfuq report --strict` fails on them.")
+        rep.table("map_edge_cases", tab, "Unexplained disagreements kept as examples: sample, "
+                  "planet mass [Earth masses], pressure [bar], the sample's ceiling and floor "
+                  "[Earth masses], the stored flags and the sample's parameters [units of the "
+                  "parameter table].")
+        ctx.notes.append(f"Warning: {what}; see the table `map_edge_cases` (a model edge "
+                         "case; `--strict` makes the report fail on it).")
+        if ctx.opts.get("strict"):
             raise SfuqError(
-                f"map run: {bad} (sample, cell) pair(s) disagree with floor <= M < ceiling in "
-                f"no explained way (first: {first}); the envelope boundaries do not describe "
-                "this model: see tables/map_consistency.csv")
+                f"map run: {what}; the envelope boundaries do not describe this model: see "
+                "tables/map_edge_cases.csv (--strict)")
 
 
 def _tol(info) -> float:
@@ -860,6 +926,115 @@ def plot_median_map(
 
 
 # --------------------------------------------------------------------------------------------
+# The transition from the samples' crossing masses (no grid)
+
+TRANSITION_CURVES = 5
+"""Pressures of the map drawn in the transition figure (spread evenly over the map's)."""
+
+
+def transition_curves(state: dict[str, Any], pressures, *, conf_level: float = 0.95,
+                      n_masses: int = 241, iid: bool = True) -> pd.DataFrame | None:
+    """P(spacefaring) against planet mass at some of the map's pressures, from each sample's
+    floor and ceiling: P(M, p) = P(floor <= M < ceiling(p)), with pointwise intervals.
+
+    The transition of the flagship map (from 6 to 13 Earth masses) spans a few cells of its grid;
+    the crossing masses resolve it at any mass without one.
+
+    Parameters
+    ----------
+    state : dict
+        A merged crossing state (:class:`sfuq.analyses.boundaries.CrossingFold`) that kept the
+        values (a run of at most :data:`sfuq.analyses.common.EXACT_LIMIT` samples).
+    pressures : array_like
+        The map's pressures [bar] (the groups of the state).
+    conf_level : float
+        Coverage of the pointwise intervals.
+    n_masses : int
+        Planet masses of each curve, evenly spaced over the transition: from the 0.5% quantile
+        of the ceilings of the drawn pressures to their 99.5% quantile, widened by 5% [Earth
+        masses].
+    iid : bool
+        Whether the samples are independent draws (else a single QMC replicate's Wilson
+        interval is an approximation, as in the map's cells).
+
+    Returns
+    -------
+    pandas.DataFrame or None
+        ``surface_pressure`` [bar], ``planet_mass`` [Earth masses], ``probability``, ``low``
+        and ``high`` [-] (:func:`sfuq.stats.intervals.probability_interval` of the pooled count,
+        or of the replicates' when the run has independent replicates); None when the state
+        kept no values or every ceiling is censored.
+    """
+    if state is None or "values" not in state:
+        return None
+    c, f, g = state["values"]
+    pressures = np.asarray(pressures, dtype=float)
+    rep = state.get("replicate")
+    pick = np.unique(np.round(np.linspace(0, pressures.size - 1,
+                                          min(TRANSITION_CURVES, pressures.size))).astype(int))
+    fin = np.isfinite(c) & np.isin(g, pick)
+    if not fin.any():
+        return None
+    lo, hi = np.quantile(c[fin], [0.005, 0.995])
+    pad = 0.05 * max(hi - lo, 1e-3 * max(abs(hi), 1.0))
+    masses = np.linspace(max(lo - pad, 0.0), hi + pad, n_masses)
+    rows = []
+    for j in pick:
+        at = g == j
+        cj, fj = c[at], (np.zeros(at.sum()) if f is None else f[at])
+        rj = None if rep is None else rep[at]
+        inside = (fj[None, :] <= masses[:, None]) & (masses[:, None] < cj[None, :])
+        for i, m in enumerate(masses):
+            if rj is None or np.unique(rj).size < 2:
+                hits, n = int(inside[i].sum()), int(cj.size)
+            else:
+                r = np.unique(rj)
+                hits = np.array([inside[i, rj == x].sum() for x in r])
+                n = np.array([(rj == x).sum() for x in r])
+            pi = probability_interval(hits, n, conf_level, iid=iid)
+            rows.append({"surface_pressure": float(pressures[j]), "planet_mass": float(m),
+                         "probability": pi["p"], "low": pi["low"], "high": pi["high"]})
+    out = pd.DataFrame(rows)
+    out.attrs["method"] = pi["method"]
+    return out
+
+
+def plot_transition(curves: pd.DataFrame, *, levels=DEFAULT_LEVELS,
+                    conf_level: float = 0.95) -> Figure:
+    """P(spacefaring) against planet mass at each pressure of ``curves``
+    (:func:`transition_curves`), each with its pointwise interval band, and the levels of the
+    map's boundaries as dotted lines.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    from matplotlib import colormaps
+
+    fig = Figure(figsize=(7.5, 4.2))
+    margins(fig, left=0.8, right=0.25, bottom=0.6, top=0.4)
+    ax = fig.subplots()
+    ps = sorted(curves["surface_pressure"].unique())
+    cmap = colormaps["viridis"]
+    for k, p in enumerate(ps):
+        d = curves[curves["surface_pressure"] == p]
+        col = cmap(0.9 * k / max(len(ps) - 1, 1))
+        ax.fill_between(d["planet_mass"], d["low"], d["high"], color=col, alpha=0.3, lw=0)
+        ax.plot(d["planet_mass"], d["probability"], color=col, lw=1.0, label=f"{fmt(p)} bar")
+    for v in levels:
+        ax.axhline(v, color="0.5", lw=0.8, ls=":")
+    ax.set_ylim(-0.02, 1.02)
+    ax.set_xlim(curves["planet_mass"].min(), curves["planet_mass"].max())
+    ax.set_xlabel("planet mass [Earth masses]")
+    ax.set_ylabel("P(spacefaring) [-]")
+    ax.set_title(f"The transition, from the samples' ceilings ({100 * conf_level:g}% bands)")
+    ax.legend(fontsize="small", loc="lower left", title="surface pressure",
+              title_fontsize="small")
+    ax.grid(alpha=0.3)
+    return fig
+
+
+# --------------------------------------------------------------------------------------------
 # Comparison of studies (sfuq compare)
 
 
@@ -881,12 +1056,30 @@ def _boundary_rows(bounds, usable, pressures) -> pd.DataFrame:
 
 def compare_map(ctx) -> bool:
     """The comparison of the maps (:meth:`Map.compare`): the envelope boundaries at every
-    shared pressure, with the differences to the baseline."""
+    shared pressure, with the differences to the baseline. Maps that found their samples'
+    crossing masses (``crossings = true``) are compared on the exact boundaries with their
+    limits, the table ``map_boundaries`` of each study's report
+    (:func:`sfuq.analyses.boundaries.write_boundary_comparison`); otherwise on the boundaries
+    interpolated between grid masses."""
     rep = ctx.rep
-    rep.heading("Envelope boundaries")
+    rep.heading("Envelope boundaries (run `map`)")
     have = ctx.comparable("map", "map", "the envelope boundaries", "envelopes")
     if have is None:
         return False
+    if all(s.states["map"].get("crossings") is not None for s in have):
+        cl = float(ctx.opts["conf_level"])
+        exact = {s.label: crossing_table(s.states["map"]["crossings"],
+                                         s.states["map"]["surface_pressure"], conf_level=cl)
+                 for s in have}
+        return write_boundary_comparison(ctx, have, exact, name="map_boundaries",
+                                         source="the map runs' crossing masses")
+    return _compare_grid_boundaries(ctx, have)
+
+
+def _compare_grid_boundaries(ctx, have) -> bool:
+    """:func:`compare_map` of maps some of which store no crossing masses: the boundaries
+    interpolated on each map's grid."""
+    rep = ctx.rep
     tables = {s.label: Map().map_table(s.states["map"]) for s in have}
     usable = [s for s in have if tables[s.label]["planet_mass"].nunique() >= 2]
     for s in have:
@@ -909,23 +1102,28 @@ def compare_map(ctx) -> bool:
     t = _boundary_rows(bounds, usable, pressures)
     grids = {s.label: tuple(np.unique(tables[s.label]["planet_mass"])) for s in usable}
     same = len(set(grids.values())) == 1
+    without = [s.label for s in have if s.states["map"].get("crossings") is None]
     rep.para(
         "Planet mass [Earth masses] where the probability of being spacefaring first falls "
-        "through each level going up in mass, per shared pressure [bar] (as in each study's "
-        "report: interpolated in log mass between grid masses; inf = above the grid, '-' = "
-        "never reached), with the difference to the baseline."
+        "through each level going up in mass, per shared pressure [bar], interpolated in log "
+        "mass between grid masses (inf = above the grid, '-' = never reached), with the "
+        "difference to the baseline: the map run of " + ", ".join(without) + " stores no "
+        "crossing masses (`crossings = false`), so the exact boundaries with limits cannot be "
+        "set beside each other."
         + ("" if same else " The maps' mass grids differ, so part of a difference can come "
            "from the interpolation."))
-    rep.table("envelope_boundaries", t, "Envelope boundaries side by side [Earth masses].")
+    rep.table("envelope_boundaries_grid", t, "Envelope boundaries interpolated on the map "
+              "grids side by side [Earth masses].")
     p = t["surface_pressure"].to_numpy(dtype=float)
     p0 = p[nearest_1_bar(p)]
     row = t[(t["surface_pressure"] == p0) & (t["level"] == 0.5)]
     if len(row):
         r = row.iloc[0]
         ctx.summary.append(
-            f"On the maps at {fmt(p0)} bar, the probability of being spacefaring falls below "
-            "0.5 at " + ", ".join(f"{fmt(r[s.label])} Earth masses in {s.label}"
-                                  for s in ctx.studies if s.label in r) + ".")
+            f"On the maps at {fmt(p0)} bar (grid interpolation), the probability of being "
+            "spacefaring falls below 0.5 at "
+            + ", ".join(f"{fmt(r[s.label])} Earth masses in {s.label}"
+                        for s in ctx.studies if s.label in r) + ".")
     return True
 
 

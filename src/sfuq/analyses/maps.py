@@ -289,6 +289,8 @@ class Map(Analysis):
         if "consistency" in state:
             out["consistency.counts"] = state["consistency"]
             out.update({f"consistency.example_{f}": x for f, x in state["examples"].items()})
+            out.update({f"{EXAMPLE_PARAM}{k}": x
+                        for k, x in state.get("example_params", {}).items()})
             out.update(crossing_part(state["crossings"], "crossings."))
         return out
 

@@ -101,14 +101,28 @@ DEFERRED: dict[tuple[str, str], str] = {
                                   "unpack no reduction (sfuq verify)",
     ("commands.reproduce_command", "figures_paper"): "seaborn and the paper's figures only "
                                                      "when sfuq reproduce draws them",
-    ("commands.compare_command", "compare"): "a command's --help and argument errors load no "
-                                             "scientific stack",
-    ("commands.report_command", "report"): "a command's --help and argument errors load no "
-                                           "scientific stack",
-    ("commands.priors_command", "priors"): "a command's --help and argument errors load no "
-                                           "scientific stack",
-    ("commands.priors_command", "sampling"): "a command's --help and argument errors load no "
-                                             "scientific stack",
+    # one rule for every command module: it imports at its top only what builds its parser
+    # (sfuq.conventions, sfuq.errors, sfuq.constants), and what runs the command in the
+    # functions that run it
+    **dict.fromkeys([
+        ("commands.compare_command", "compare"),
+        ("commands.priors_command", "priors"),
+        ("commands.priors_command", "sampling"),
+        ("commands.report_command", "report"),
+        ("commands.reproduce_command", "paper"),
+        ("commands.run_command", "priors"),
+        ("commands.run_command", "runner"),
+        ("commands.run_command", "study"),
+        ("commands.solve_command", "geophysics"),
+        ("commands.solve_command", "model"),
+        ("commands.solve_command", "params"),
+        ("commands.solve_command", "priors"),
+        ("commands.solve_command", "probability"),
+        ("commands.solve_command", "staging"),
+        ("commands.verify_command", "fingerprint"),
+        ("commands.verify_command", "integrity"),
+        ("commands.verify_command", "lock"),
+    ], "a command's --help and argument errors load no scientific stack"),
 }
 """Imports of the package allowed inside a function: (importing module, imported module),
 names relative to the package, to the reason. The package docstring says the same."""
@@ -456,3 +470,38 @@ def test_the_deferrals_hold_the_study_parser_and_the_report_stay_light():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          env={**os.environ, "PYTHONPATH": str(SRC)}, check=True).stdout
     assert out.split() == ["False", "False"], out
+
+
+HEAVY = ("numpy", "pandas", "scipy", "numba", "matplotlib", "pyarrow", "seaborn")
+"""Third-party packages that the command line's parsers do not load."""
+
+
+def test_the_command_line_parses_and_helps_without_the_scientific_stack():
+    """What the command modules' deferrals give (:data:`DEFERRED`): in a fresh process,
+    ``sfuq --help``, every ``sfuq COMMAND --help`` and an argument error of each command load
+    none of :data:`HEAVY` (a structural check of ``sys.modules``, not a timing)."""
+    code = (
+        "import sys, contextlib, io\n"
+        "from sfuq import cli\n"
+        "argvs = [['--help']] + [[c, '--help'] for c in cli.COMMANDS] + "
+        "[[c, '--no-such-option'] for c in cli.COMMANDS] + [['no-such-command']]\n"
+        "statuses = []\n"
+        "for argv in argvs:\n"
+        "    with contextlib.redirect_stdout(io.StringIO()), "
+        "contextlib.redirect_stderr(io.StringIO()):\n"
+        "        try:\n"
+        "            cli.main(argv)\n"
+        "        except SystemExit as exc:\n"
+        "            statuses.append(exc.code)\n"
+        f"print(statuses, sorted(m for m in {HEAVY!r} if m in sys.modules))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         env={**os.environ, "PYTHONPATH": str(SRC)}, check=True).stdout
+    n = len(_commands())
+    assert out.strip() == f"{[0] * (n + 1) + [2] * (n + 1)} []", out
+
+
+def _commands() -> tuple[str, ...]:
+    from sfuq.cli import COMMANDS
+
+    return COMMANDS

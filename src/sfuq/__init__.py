@@ -23,13 +23,21 @@ them, each for one of these reasons, and only these:
   and of the readers that need no reduction: ``sfuq.study`` imports the analyses' options in
   ``analysis_options`` and ``_parse_analyses``, ``sfuq.storage`` the reductions' unpacking in
   ``load_npz``;
-* the command line loads only the module of the command that runs (``sfuq.cli`` imports
-  ``sfuq.commands.<name>_command`` by name), so that ``--help`` and argument errors load no
-  scientific stack: ``sfuq.commands.report_command``, ``sfuq.commands.compare_command`` and
-  ``sfuq.commands.priors_command`` import the report, the comparison, the priors and the
-  samplers in the function that runs the command, and
-  ``sfuq reproduce`` (``sfuq.commands.reproduce_command``) the paper's figures (seaborn) only
-  when it draws them.
+* the command line builds its parsers without the scientific stack (numpy, pandas, scipy,
+  numba, matplotlib), so that ``sfuq --help``, ``sfuq COMMAND --help`` and argument errors are
+  quick: ``sfuq.cli`` imports ``sfuq.commands.<name>_command`` by name, only the one of the
+  command that runs (all of them for ``sfuq --help``), and every command module imports at its
+  top only what builds its parser (``sfuq.conventions``, ``sfuq.errors``, ``sfuq.constants``),
+  and what runs the command in the functions that run it: ``sfuq.commands.run_command`` the
+  study parser, the priors and the engine; ``sfuq.commands.solve_command`` the model (and with
+  it the compiled kernel), the parameters, the geophysics, the staging, and with ``--priors``
+  the priors and the probabilities; ``sfuq.commands.report_command``,
+  ``sfuq.commands.compare_command`` and ``sfuq.commands.priors_command`` the report, the
+  comparison, the priors and the samplers; ``sfuq.commands.verify_command`` the integrity
+  checks, the locks and the fingerprint; ``sfuq.commands.reproduce_command`` the paper's
+  tables, and its figures (seaborn) only when it draws them. A command module that imported
+  anything heavier at its top would fail ``tests/test_layers.py``, which builds every parser
+  in a fresh process and looks at what it loaded.
 """
 
 __version__ = "0.1.0"

@@ -10,11 +10,12 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-
-import pandas as pd
+from typing import TYPE_CHECKING
 
 from .. import __version__
-from .. import paper as paper_mod
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 TITLES = {
     "table4": "Table 4: reliability-optimal 1000 kg escape vehicle",
@@ -90,6 +91,8 @@ def markdown_table(df: pd.DataFrame, title: str) -> str:
 
 def index_readme(tables: dict[str, pd.DataFrame], figures: list[Path]) -> str:
     """The index README.md: matches per table, every mismatch, the files."""
+    import pandas as pd
+
     total = sum(len(df) for df in tables.values())
     matched = sum(int(df["match"].sum()) for df in tables.values())
     lines = ["# sfuq reproduces Som, IAU Symp. 404", "",
@@ -139,6 +142,8 @@ def reproduce(out_dir, figures: bool = True) -> dict:
         ``tables`` (name -> DataFrame), ``files`` (list of Path written), ``matched``,
         ``total``.
     """
+    from .. import paper as paper_mod  # (deferred: see the package docstring)
+
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     tables = paper_mod.all_tables()

@@ -7,9 +7,6 @@ import time
 
 from ..conventions import option_type
 from ..errors import SfuqError
-from ..priors import parse_overrides
-from ..runner import run_study
-from ..study import load_study
 from . import jobs_option
 
 
@@ -58,6 +55,10 @@ def register(subparsers) -> None:
 
 def main(args) -> int:
     """Run the study named in ``args``; returns the exit status."""
+    from ..priors import parse_overrides  # (deferred: see the package docstring)
+    from ..runner import run_study
+    from ..study import load_study
+
     study = load_study(args.study, parse_overrides(args.overrides))
     if args.samples is not None:
         study = study.with_samples(args.samples)

@@ -14,24 +14,18 @@ from __future__ import annotations
 
 import json
 import math
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from ..constants import TONNE
-from ..conventions import option_type
+from ..conventions import STAGING_RULES, option_type
 from ..errors import SfuqError
-from ..geophysics import (
-    convection_label,
-    dynamo_label,
-    magnetic_reynolds_number,
-    rayleigh_number,
-)
-from ..model import STAGING_RULES, Params, solve
-from ..params import PARAMETERS
-from ..priors import load_priors
-from ..priors import parse_overrides as prior_overrides
-from ..probability import format_probability, planet_probability
-from ..staging import stage_isp, stage_wet_masses
+
+if TYPE_CHECKING:
+    from ..model import Params
+
+# The parser needs only the light modules above; the model (numpy, the compiled kernel), the
+# priors and the probabilities are imported by the functions that use them (deferred: see the
+# package docstring), so that ``sfuq solve --help`` and its argument errors load neither.
 
 STAGES_SHOWN = 10
 """Stages listed at each end of a vehicle with more than twice as many (without --all-stages)."""
@@ -96,6 +90,8 @@ def parse_overrides(items) -> dict[str, float]:
         For a malformed item, an unknown name (listing the valid ones) or a value that is not a
         number. Domain checks are left to :class:`Params` (:class:`sfuq.errors.DomainError`).
     """
+    from ..params import PARAMETERS
+
     out: dict[str, float] = {}
     for item in items:
         name, sep, value = item.partition("=")
@@ -114,6 +110,8 @@ def parse_overrides(items) -> dict[str, float]:
 
 def _scalar(x):
     """A 0-d array or numpy scalar as a plain Python value (inf, NaN and masked as None)."""
+    import numpy as np
+
     if np.ma.is_masked(x):
         return None
     v = np.asarray(x).item()
@@ -147,6 +145,18 @@ def describe(planet_mass: float, surface_pressure: float, params: Params,
     dict
         Masses in tonnes, speeds in km/s, fractions in percent where the key says so.
     """
+    import numpy as np
+
+    from ..geophysics import (
+        convection_label,
+        dynamo_label,
+        magnetic_reynolds_number,
+        rayleigh_number,
+    )
+    from ..model import Params, solve
+    from ..params import PARAMETERS
+    from ..staging import stage_isp, stage_wet_masses
+
     sol = solve(planet_mass, surface_pressure, params, staging=staging)
     p = {name: float(np.asarray(getattr(params, name))) for name in Params.names()}
     built = bool(sol.buildable)
@@ -230,6 +240,8 @@ def format_text(d: dict, all_stages: bool = False) -> str:
         List every stage; otherwise vehicles with more than 2 x :data:`STAGES_SHOWN` stages show
         the top and bottom :data:`STAGES_SHOWN`.
     """
+    from ..params import PARAMETERS
+
     yes = {True: "yes", False: "no"}
     g = d["surface_gravity"]
     lines = [f"Planet {d['planet_mass']:g} M_E (g = {g:.2f} m/s^2), surface pressure "
@@ -310,6 +322,8 @@ def run(args) -> int:
     CLI."""
     if args.priors is not None:
         return run_priors(args)
+    from ..model import Params
+
     params = Params(**parse_overrides(args.overrides))
     d = describe(args.mass, args.pressure, params, staging=args.staging)
     if args.json:
@@ -321,6 +335,10 @@ def run(args) -> int:
 
 def run_priors(args) -> int:
     """``sfuq solve --priors``: the probability that the planet is spacefaring."""
+    from ..priors import load_priors
+    from ..priors import parse_overrides as prior_overrides
+    from ..probability import format_probability, planet_probability
+
     if args.all_stages:
         raise SfuqError("--all-stages lists one vehicle's stages; it does not apply with "
                         "--priors")

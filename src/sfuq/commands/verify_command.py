@@ -12,9 +12,6 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..errors import SfuqError
-from ..fingerprint import fingerprint_difference
-from ..integrity import check_study, results_directory
-from ..lock import shared
 
 
 def register(subparsers) -> None:
@@ -43,6 +40,10 @@ def _rel(path: Path, base: Path) -> str:
 
 def main(args) -> int:
     """Verify ``args.study_dir``; returns the exit status."""
+    from ..fingerprint import fingerprint_difference  # (deferred: see the package docstring)
+    from ..integrity import check_study, results_directory
+    from ..lock import shared
+
     directory = results_directory(args.study_dir)
     with shared(directory, purpose="verify it"):
         check = check_study(directory)

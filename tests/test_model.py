@@ -250,6 +250,17 @@ def test_closed_form_drag_integral_agrees_with_the_paper_sum():
     assert abs(np.trapezoid(np.exp(-x) * np.sqrt(x), x) / atmosphere.DRAG_INTEGRAL_EXACT - 1) < 1e-5
 
 
+def test_closed_form_drag_integral_is_the_lower_incomplete_gamma_function():
+    """DRAG_INTEGRAL_EXACT (written with math.erf, so that the model imports no scipy) is
+    gamma(3/2) P(3/2, 10) as scipy computes it, to the last bits of a double."""
+    from scipy.special import gamma, gammainc
+
+    k = atmosphere.DRAG_INTEGRAL_EXACT
+    ref = float(gamma(1.5) * gammainc(1.5, atmosphere.DRAG_INTEGRAL_TOP))
+    assert abs(k - ref) <= 2 * math.ulp(ref)
+    assert atmosphere.drag_integral("exact") == k
+
+
 def test_no_pressure_means_no_drag_and_launch_mass_linear_in_payload():
     payloads = np.array([1.0, 1000.0, 45000.0, 1.0e5])
     sol = solve(6.0, 0.0, Params(payload_mass=payloads))

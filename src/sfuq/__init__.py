@@ -38,6 +38,10 @@ them, each for one of these reasons, and only these:
   tables, and its figures (seaborn) only when it draws them. A command module that imported
   anything heavier at its top would fail ``tests/test_layers.py``, which builds every parser
   in a fresh process and looks at what it loaded.
+
+Of the third-party packages, one is deferred for the same reason: ``sfuq.model`` imports pandas
+in ``Solution.to_frame`` only, so that one vehicle of ``sfuq solve`` loads the model, numpy and
+numba and no pandas (and the model's constants need no scipy).
 """
 
 __version__ = "0.1.0"

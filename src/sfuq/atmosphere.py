@@ -18,7 +18,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.special import gamma, gammainc
 
 from .constants import AIR_MOLAR_MASS, BAR, GAS_CONSTANT
 from .errors import DomainError
@@ -38,8 +37,11 @@ __all__ = [
 DRAG_INTEGRAL_TOP = 10.0
 """Top of the integration in scale heights (density there is below 0.1% of the surface's)."""
 
-DRAG_INTEGRAL_EXACT = float(gamma(1.5) * gammainc(1.5, DRAG_INTEGRAL_TOP))
-"""Closed form of integral_0^10 exp(-x) x^(1/2) dx [-] (lower incomplete gamma)."""
+DRAG_INTEGRAL_EXACT = (0.5 * math.sqrt(math.pi) * math.erf(math.sqrt(DRAG_INTEGRAL_TOP))
+                       - math.sqrt(DRAG_INTEGRAL_TOP) * math.exp(-DRAG_INTEGRAL_TOP))
+"""Closed form of integral_0^10 exp(-x) x^(1/2) dx [-]: the lower incomplete gamma function
+gamma(3/2, x) = (sqrt(pi) / 2) erf(sqrt(x)) - sqrt(x) exp(-x) at x = 10 (in the standard
+library, so that the model does not import scipy)."""
 
 
 def _paper_sum(step: float = 0.01, top: float = DRAG_INTEGRAL_TOP) -> float:

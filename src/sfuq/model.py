@@ -15,14 +15,17 @@ from __future__ import annotations
 
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, fields
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
 
 from . import _kernel
 from .conventions import BINDING_NAMES, NO_VEHICLE_MASKED, STAGING_RULES, resolve_jobs
 from .errors import DomainError
 from .params import Params, ParamSpec, validate_array
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 __all__ = ["Params", "Solution", "solve", "STAGING_RULES", "BINDING_NAMES", "NO_VEHICLE_MASKED",
            "check_staging", "prepare_inputs", "run_parallel", "validate_radius"]
@@ -158,6 +161,8 @@ class Solution:
             ``stages`` and ``engines`` are missing (pandas ``Int64`` NA) and the other outputs
             of :data:`NO_VEHICLE_MASKED` NaN, so that means and counts skip them.
         """
+        import pandas as pd  # (deferred: one vehicle of ``sfuq solve`` needs no DataFrame)
+
         shape = self.shape
         cols: dict[str, object] = {"planet_mass": np.ravel(self.planet_mass),
                                    "surface_pressure": np.ravel(self.surface_pressure)}

@@ -12,7 +12,8 @@ to ``benchmarks/results.json`` (merged per benchmark when ``--only`` is used) an
 figure means.
 
 Benchmarks: machine (calibration), kernel, ceiling, sobol, map, salib, overhead, memory, jobs,
-startup, profile.
+startup, profile; and those of ``_analyses.py`` and ``_commands.py`` (the command line's
+start-up against a baseline version: ``SFUQ_BENCH_BASELINE``).
 """
 
 from __future__ import annotations
@@ -751,6 +752,9 @@ BENCHMARKS = {
 import _analyses  # noqa: E402  (the analyses' benchmarks, in their own module)
 
 _analyses.register(BENCHMARKS, STUDY_JOBS)
+import _commands  # noqa: E402  (the command line's start-up, in its own module)
+
+_commands.register(BENCHMARKS)
 QUICK_SKIP = ("profile",)
 
 

@@ -1,0 +1,102 @@
+"""Start-up of the command line: ``sfuq --help``, ``sfuq run --help``, an argument error and
+``sfuq solve`` of one vehicle, each a fresh process timed from outside, against the same command
+of a baseline version of sfuq in the same run (the two alternate, A B A B ..., so that a noisy
+spell hits both alike).
+
+The baseline is the source tree named by ``SFUQ_BENCH_BASELINE``: a directory holding the
+package (``.../src``, as on ``PYTHONPATH``) or a git revision of this repository (extracted with
+``git archive`` into a temporary directory; its compile cache is filled at the warm-up, which is
+not timed). Without it the figures are this version's alone.
+
+Targets: 0.3 s for the help and the argument error, 0.6 s for one vehicle with a warm compile
+cache (a warm-up run of each command comes first).
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import tarfile
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from _common import ROOT, Figure
+
+ENTRY = "import sys; from sfuq.cli import main; sys.exit(main())"
+"""What the ``sfuq`` script runs."""
+
+COMMANDS: tuple[tuple[str, tuple[str, ...], int, float], ...] = (
+    ("sfuq --help", ("--help",), 0, 0.3),
+    ("sfuq run --help", ("run", "--help"), 0, 0.3),
+    ("sfuq run (argument error: no study)", ("run",), 2, 0.3),
+    ("sfuq solve --mass 1 --pressure 1", ("solve", "--mass", "1", "--pressure", "1"), 0, 0.6),
+)
+"""(figure name, arguments, expected exit status, target [s])."""
+
+
+def _baseline(tmp: Path) -> Path | None:
+    """The baseline's source directory (see the module docstring), or None."""
+    spec = os.environ.get("SFUQ_BENCH_BASELINE")
+    if not spec:
+        return None
+    path = Path(spec)
+    if (path / "sfuq" / "cli.py").is_file():
+        return path
+    if (path / "src" / "sfuq" / "cli.py").is_file():
+        return path / "src"
+    archive = tmp / "baseline.tar"
+    with archive.open("wb") as fh:
+        subprocess.run(["git", "-C", str(ROOT), "archive", spec, "src"], stdout=fh, check=True)
+    with tarfile.open(archive) as tar:
+        tar.extractall(tmp / "baseline", filter="data")
+    return tmp / "baseline" / "src"
+
+
+def _once(src: Path, argv: tuple[str, ...], status: int, cwd: Path) -> float:
+    env = {**os.environ, "PYTHONPATH": str(src)}
+    t0 = time.perf_counter()
+    res = subprocess.run([sys.executable, "-c", ENTRY, *argv], capture_output=True, text=True,
+                         env=env, cwd=cwd, check=False)
+    wall = time.perf_counter() - t0
+    if res.returncode != status:
+        raise RuntimeError(f"sfuq {' '.join(argv)} with {src}: exit {res.returncode}, "
+                           f"expected {status}:\n{res.stderr[-2000:]}")
+    return wall
+
+
+def bench_commands(cfg: dict) -> tuple[list[Figure], dict]:
+    """Each command of :data:`COMMANDS` in fresh processes, this version and the baseline in
+    turn; medians."""
+    repeats = max(3, 2 * cfg["repeats"] - 1)
+    figs, detail = [], {}
+    with tempfile.TemporaryDirectory(prefix="sfuq-bench-commands-") as d:
+        tmp = Path(d)
+        base = _baseline(tmp)
+        trees = {"this": ROOT / "src", **({"baseline": base} if base is not None else {})}
+        detail["baseline"] = os.environ.get("SFUQ_BENCH_BASELINE")
+        for name, argv, status, target in COMMANDS:
+            times: dict[str, list[float]] = {k: [] for k in trees}
+            for src in trees.values():  # warm-up: bytecode and the compile cache
+                _once(src, argv, status, tmp)
+            for _ in range(repeats):
+                for k, src in trees.items():
+                    times[k].append(_once(src, argv, status, tmp))
+            med = {k: float(np.median(v)) for k, v in times.items()}
+            detail[name] = {"seconds": times, "median_s": med}
+            note = (f"baseline {med['baseline']:.2f} s ({med['this'] / med['baseline']:.2f}x)"
+                    if "baseline" in med else "no baseline (SFUQ_BENCH_BASELINE unset)")
+            figs.append(Figure(f"start-up: {name}", med["this"], "s", target, better="lower",
+                               note=note))
+        if base is not None and base.is_relative_to(tmp):
+            shutil.rmtree(base, ignore_errors=True)
+    return figs, detail
+
+
+def register(benchmarks: dict[str, Any]) -> None:
+    """Add the ``commands`` benchmark to the suite's table."""
+    benchmarks["commands"] = bench_commands

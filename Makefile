@@ -34,11 +34,13 @@ reproduce: $(STAMP)
 	$(VENV)/bin/sfuq reproduce --out reports/paper
 
 # two test processes (pytest-xdist), each taking whole files: a module's study runs are computed
-# once, the examples of a docs page (one namespace) stay together. TEST_JOBS=0: serially
+# once, the examples of a docs page (one namespace) stay together. The files run longest first
+# (tests/conftest.py: LONGEST_FIRST; --no-loadscope-reorder keeps that order instead of xdist's
+# most-tests-first), so that no long file starts last. TEST_JOBS=0: serially
 TEST_JOBS ?= 2
 
 test: $(STAMP)
-	$(PY) -m pytest -q -n $(TEST_JOBS) --dist loadfile
+	$(PY) -m pytest -q -n $(TEST_JOBS) --dist loadfile --no-loadscope-reorder
 
 $(STAMP_MIN): pyproject.toml tools/min_requirements.py
 	rm -rf $(VENV_MIN)

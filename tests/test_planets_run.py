@@ -648,3 +648,25 @@ def test_draws_without_a_vehicle_are_missing_and_report_the_same_from_points(
     sob = pd.read_csv(tmp_path / "a" / "tables" / "planets_sobol.csv")
     high_sob = sob[(sob["pl_name"] == "High") & (sob["output"] == "engines")]
     assert len(high_sob) and high_sob["status"].str.startswith("constant").all()  # all capped
+
+
+def test_the_planets_map_legend_covers_no_planet():
+    """The legend of the planets' rows sits in rows of its own above them: no planet's marker
+    lies inside its box, whichever planet is lightest (the top row, at the left edge)."""
+    from sfuq.analyses.planets import plot_planets_map
+
+    k = 12
+    m = np.geomspace(0.1, 12.0, k)
+    planets = pd.DataFrame({
+        "pl_name": [f"P{i}" for i in range(k)], "p_spacefaring": np.linspace(1, 0, k),
+        "planet_mass_q05": m / 1.05, "planet_mass_q50": m, "planet_mass_q95": m * 1.05,
+        "p_rocky": 1.0, "minimum_mass": False, "mass_provenance": "Mass",
+    })
+    fig = plot_planets_map(planets)
+    fig.canvas.draw()
+    ax = fig.axes[0]
+    box = ax.get_legend().get_window_extent()
+    points = np.vstack([c.get_offsets() for c in ax.collections])
+    assert len(points) == k
+    inside = [box.contains(*ax.transData.transform(p)) for p in points]
+    assert not any(inside), f"the legend covers planets {np.flatnonzero(inside)}"

@@ -763,7 +763,8 @@ def plot_planets_map(planets: pd.DataFrame, map_table: pd.DataFrame | None = Non
     k = len(planets)
     has_map = map_table is not None and len(map_table)
     labelled = k <= MAX_LABELLED  # a large catalog (an archive download): rows without names
-    strip = 0.3 + (0.21 * k if labelled else min(12.0, 0.05 * k))
+    head = 3.0  # empty rows above the planets, where the legend sits (it covers no planet)
+    strip = 0.3 + (0.21 * (k + head) if labelled else min(12.0, 0.05 * k) + 0.6)
     top_h = 3.6 if has_map else 0.0
     fig = Figure(figsize=(10, 1.2 + strip + top_h + (0.35 if has_map else 0.0)))
     margins(fig, left=0.8, right=1.3, bottom=0.6, top=0.4,
@@ -813,7 +814,7 @@ def plot_planets_map(planets: pd.DataFrame, map_table: pd.DataFrame | None = Non
                     va="center", fontsize=7)
     ax.set_xscale("log")
     ax.set_xlim(xmin, xmax)
-    ax.set_ylim(-0.7, k - 0.3)
+    ax.set_ylim(-0.7, k - 0.3 + (head if labelled else 0.12 * k + 3.0))
     ax.set_yticks([])
     ax.grid(True, axis="x", which="both", alpha=0.25)
     ax.set_xlabel("planet mass [Earth masses] (marker: median mass used; bar: its 90% range)")

@@ -307,3 +307,144 @@ def test_studies_with_shapley_runs_have_a_shapley_section(tmp_path):
             o = own[(own["output"] == r["output"]) & (own["parameter"] == r["parameter"])]
             assert len(o) == 1
             np.testing.assert_allclose(r[f"{label} Sh"], o["Sh"].iloc[0], rtol=1e-12)
+
+
+def own_table(tmp_path, study: Path, label: str, name: str) -> pd.DataFrame:
+    """Table ``name`` of the study's own report."""
+    rep = tmp_path / f"rep-{label}"
+    if not rep.exists():
+        assert cli_main(["report", str(study), "--out", str(rep), "--no-figures", "--n-jobs",
+                         "1", "--n-boot", "40", "--num-resamples", "20"]) == 0
+    return pd.read_csv(rep / "tables" / f"{name}.csv")
+
+
+def compared(tmp_path, a, b, table: str) -> tuple[str, pd.DataFrame]:
+    res = compare_studies([a, b], tmp_path / "cmp", labels=["a", "b"], figures=False, n_jobs=1,
+                          n_boot=40, num_resamples=20, rng=2)
+    assert not res["failures"]
+    return res["markdown"].read_text(), pd.read_csv(tmp_path / "cmp" / "tables" / f"{table}.csv")
+
+
+CATALOG = """\
+pl_name,hostname,pl_bmasse,pl_bmasseerr1,pl_bmasseerr2,pl_bmasselim,pl_bmassprov,\
+pl_rade,pl_radeerr1,pl_radeerr2,pl_radelim,pl_refname,sy_dist
+Inner b,Star A,1.20,0.10,-0.10,0,Mass,1.050,0.030,-0.020,0,Test 2020,10.1
+Big d,Star C,9.70,1.41,-1.44,0,Mass,1.868,0.066,-0.034,0,Test 2016,290
+"""
+
+
+def test_studies_with_planets_runs_have_a_planets_section(tmp_path):
+    """Per shared planet, P(spacefaring) of each study's own report and their difference."""
+    (tmp_path / "cat.csv").write_text(CATALOG)
+    body = f"""
+    name = "pl"
+    priors = "{ROOT / 'priors' / 'default.toml'}"
+    seed = 5
+    [planets]
+    catalog = "cat.csv"
+    samples = 64
+    sampler = "mc"
+    """
+    a = run(tmp_path, "a", body)
+    b = run(tmp_path, "b", body, "--set", "isp_lower.low=340")
+    md, t = compared(tmp_path, a, b, "planets_comparison")
+    assert "## Known planets" in md
+    assert list(t["pl_name"]) == ["Inner b", "Big d"]
+    for d, label in ((a, "a"), (b, "b")):
+        own = own_table(tmp_path, d, label, "planets").set_index("pl_name")
+        for col in ("p_spacefaring", "p_spacefaring_low", "p_spacefaring_high"):
+            np.testing.assert_allclose(t[f"{label} {col}"], own.loc[t["pl_name"], col],
+                                       rtol=1e-12)
+    np.testing.assert_allclose(t["b - a p_spacefaring"],
+                               t["b p_spacefaring"] - t["a p_spacefaring"], atol=1e-15)
+    assert (t["b - a p_spacefaring_low"] <= t["b - a p_spacefaring"]).all()
+
+
+FRONTIER = f"""
+    name = "fr"
+    priors = "{ROOT / 'priors' / 'default.toml'}"
+    seed = 7
+    [[frontier]]
+    name = "isp-structure"
+    x = {{parameter = "isp_lower", start = 300.0, stop = 400.0, num = 3}}
+    y = {{parameter = "structural_fraction", start = 0.06, stop = 0.14, num = 2}}
+    pressures = [1.0]
+    others = "priors"
+    samples_per_point = 4
+    """
+
+
+def test_studies_with_frontier_runs_have_a_frontier_section(tmp_path):
+    """The ceiling at every shared frontier grid point, as in each study's own report."""
+    a = run(tmp_path, "a", FRONTIER)
+    b = run(tmp_path, "b", FRONTIER.replace("seed = 7", "seed = 8"))
+    md, t = compared(tmp_path, a, b, "frontier_comparison")
+    assert "## Technology frontiers" in md
+    assert len(t) == 6 and set(t["x"]) == {"isp_lower"}
+    for d, label in ((a, "a"), (b, "b")):
+        own = own_table(tmp_path, d, label, "frontier")
+        m = t.merge(own, left_on=["x value", "y value"],
+                    right_on=["isp_lower", "structural_fraction"])
+        assert len(m) == 6
+        np.testing.assert_allclose(m[f"{label} ceiling"], m["ceiling"], rtol=1e-12)
+    assert not np.allclose(t["b - a ceiling"], 0.0)  # other draws of the other parameters
+
+
+SMAP = f"""
+    name = "sm"
+    priors = "{ROOT / 'priors' / 'default.toml'}"
+    seed = 9
+    [sensitivity_map]
+    samples = 8
+    planet_mass = [1.0, 10.0]
+    surface_pressure = [1.0]
+    output = "engine_demand"
+    """
+
+
+def test_studies_with_sensitivity_maps_have_a_sensitivity_map_section(tmp_path):
+    """The dominant parameter and its S_T per shared cell, as in each study's own report."""
+    a = run(tmp_path, "a", SMAP)
+    b = run(tmp_path, "b", SMAP, "--set", "isp_lower.low=340")
+    md, t = compared(tmp_path, a, b, "sensitivity_dominant_comparison")
+    assert "## Sensitivity maps" in md
+    assert sorted(t["planet_mass"]) == [1.0, 10.0]
+    st = pd.read_csv(tmp_path / "cmp" / "tables" / "sensitivity_map_st_comparison.csv")
+    keys = ["planet_mass", "surface_pressure"]
+    for d, label in ((a, "a"), (b, "b")):
+        own = own_table(tmp_path, d, label, "sensitivity_dominant")
+        m = t.merge(own, on=keys)
+        assert len(m) == 2 and (m[f"{label} dominant"] == m["dominant"]).all()
+        np.testing.assert_allclose(m[f"{label} dominant_index"], m["dominant_index"],
+                                   rtol=1e-12)
+        own_st = own_table(tmp_path, d, label, "sensitivity_map")
+        m = st.merge(own_st, on=[*keys, "parameter"])
+        assert len(m) == len(st) > 0
+        np.testing.assert_allclose(m[f"{label} ST"], m["ST"], rtol=1e-12)
+
+
+REGIONAL = f"""
+    name = "rg"
+    priors = "{ROOT / 'priors' / 'default.toml'}"
+    seed = 13
+    [ceiling]
+    sampler = "mc"
+    samples = 200
+    pressures = [1.0]
+    """
+
+
+def test_studies_with_ceiling_runs_have_a_regional_section(tmp_path):
+    """The KS distances per parameter and target, as in each study's own report."""
+    a = run(tmp_path, "a", REGIONAL)
+    b = run(tmp_path, "b", REGIONAL, "--set", "isp_lower.low=340")
+    md, t = compared(tmp_path, a, b, "regional_ks_comparison")
+    assert "## Regional sensitivity of the ceiling" in md
+    keys = ["surface_pressure", "target", "parameter"]
+    for d, label in ((a, "a"), (b, "b")):
+        own = own_table(tmp_path, d, label, "regional_ks")
+        m = t.merge(own, on=keys)
+        assert len(m) == len(t) == len(own)
+        np.testing.assert_allclose(m[f"{label} ks"], m["ks"], rtol=1e-12, equal_nan=True)
+    assert np.isfinite(t["a ks"]).any()
+    np.testing.assert_allclose(t["b - a ks"], t["b ks"] - t["a ks"], equal_nan=True)

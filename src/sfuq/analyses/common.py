@@ -14,7 +14,8 @@ from ..params import Params
 from .base import Option
 
 __all__ = ["fmt", "pm", "sig", "slug", "prose", "ceiling_search", "deterministic_ceilings",
-           "ceiling_clip", "out_of_range", "nonfinite_option", "shared_values", "leader_lines"]
+           "ceiling_clip", "out_of_range", "nonfinite_option", "shared_values", "leader_lines",
+           "side_by_side"]
 
 
 def nonfinite_option(key: str, run: str, outputs_of, meaning: str):
@@ -411,3 +412,37 @@ def leader_lines(t: pd.DataFrame, labels: list[str], what: str) -> list[str]:
                      + ".")
     return lines
 
+
+
+def side_by_side(ctx, tables: dict[str, pd.DataFrame], keys: list[str], values: list[str],
+                 differences: list[str], what: str) -> pd.DataFrame:
+    """A comparison table: the rows every study's table has (the same ``keys``), each study's
+    ``values`` as ``<label> <column>`` and, per other study, ``<label> - <baseline> <column>``
+    of each of ``differences`` [the column's unit].
+
+    Parameters
+    ----------
+    ctx : sfuq.analyses.base.CompareContext
+        The rows only some studies have go to its ``left_out`` (as ``what``).
+    tables : dict
+        Study label -> its own report's table, the baseline first.
+    keys, values, differences : list of str
+        Columns identifying a row, set side by side, and differenced.
+    what : str
+        What a row is, plural ("planets"), for the line left out.
+    """
+    labels = list(tables)
+    base = labels[0]
+    t = None
+    for lab, tab in tables.items():
+        part = tab[keys + values].rename(columns={v: f"{lab} {v}" for v in values})
+        t = part if t is None else t.merge(part, on=keys, how="inner")
+    for lab, tab in tables.items():
+        extra = len(tab) - len(tab.merge(t[keys], on=keys, how="inner"))
+        if extra:
+            ctx.left_out.append(f"{lab}: {extra} {what} (not in every study)")
+    for lab in labels[1:]:
+        for v in differences:
+            with np.errstate(invalid="ignore"):
+                t[f"{lab} - {base} {v}"] = t[f"{lab} {v}"] - t[f"{base} {v}"]
+    return t.reset_index(drop=True)

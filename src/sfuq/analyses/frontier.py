@@ -47,7 +47,7 @@ from .base import (
     grid_index,
     nonempty_parts,
 )
-from .common import ceiling_search, fmt, nearest_1_bar, run_pressures, sig
+from .common import ceiling_search, fmt, nearest_1_bar, run_pressures, side_by_side, sig
 from .registry import register
 
 __all__ = ["Frontier", "frontier_tables", "requirement", "plot_frontier", "summary_lines"]
@@ -68,9 +68,15 @@ class Frontier(Analysis):
     version = 1
     columns = {"ceilings": ("sample", "surface_pressure", "ceiling", "ceiling_binding")}
 
+    compares = True
+
     def summary_lines(self, summary: dict) -> list[str]:
         """See :meth:`Analysis.summary_lines`."""
         return summary_lines(summary)
+
+    def compare(self, ctx) -> bool:
+        """See :func:`compare_frontier`."""
+        return compare_frontier(ctx)
 
     def reduce(self, columns, info):
         if chunk_is_empty(columns):  # contributes nothing
@@ -460,6 +466,58 @@ def summary_lines(summary: dict) -> list[str]:
                      f"{fmt(level)} Earth masses needs " + "; ".join(parts) + "; both "
                      "moved together: table `frontier_tradeoff`.")
     return lines
+
+
+# ------------------------------------------------------------------------------------------
+# Comparison of studies (sfuq compare)
+
+
+def _grid_table(state, info) -> pd.DataFrame:
+    """The table ``frontier`` of a study's report with each row's grid point as ``x``, ``x
+    value``, ``y`` and ``y value`` (parameter names and values in their units)."""
+    table = frontier_tables(state, info)[0]
+    parts = []
+    for spec in info["frontiers"]:
+        sub = table[table["frontier"] == spec["name"]]
+        xn, yn = spec["x"]["parameter"], spec["y"]["parameter"]
+        parts.append(pd.DataFrame({"frontier": sub["frontier"], "x": xn, "x value": sub[xn],
+                                   "y": yn, "y value": sub[yn],
+                                   "surface_pressure": sub["surface_pressure"],
+                                   "ceiling": sub["ceiling"]}))
+    return pd.concat(parts, ignore_index=True)
+
+
+def compare_frontier(ctx) -> bool:
+    """The comparison of the technology frontiers (:meth:`Frontier.compare`): the ceiling at
+    every frontier grid point and pressure the studies share (the table ``frontier`` of each
+    study's own report) and its difference to the baseline."""
+    rep = ctx.rep
+    rep.heading("Technology frontiers")
+    have = ctx.comparable("frontier", "frontier", "the technology frontiers", "frontiers")
+    if have is None:
+        return False
+    tables = {s.label: _grid_table(s.states["frontier"], s.info("frontier")) for s in have}
+    keys = ["frontier", "x", "x value", "y", "y value", "surface_pressure"]
+    t = side_by_side(ctx, tables, keys, ["ceiling"], ["ceiling"], "frontier grid point(s)")
+    if t.empty:
+        rep.para("The studies share no frontier grid point.")
+        return False
+    base = have[0].label
+    rep.para(
+        "The ceiling [Earth masses] at every frontier grid point (parameters in their units) "
+        "and surface pressure [bar] the studies share, as in each study's own report (table "
+        "`frontier`: the median over the draws with `others = priors`), and its difference "
+        f"to {base} (inf = censored at the search bound; NaN difference where both are).")
+    rep.table("frontier_comparison", t, "Frontier ceilings side by side.",
+              shown=None if len(t) <= 60 else False)
+    for s in have[1:]:
+        d = t[f"{s.label} - {base} ceiling"]
+        fin = d[np.isfinite(d)]
+        if fin.size:
+            ctx.summary.append(
+                f"Frontier ceilings of {s.label} differ from {base} by {fmt(fin.min())} to "
+                f"{fmt(fin.max())} Earth masses over {fin.size} shared grid point(s).")
+    return True
 
 
 register(Frontier())

@@ -40,11 +40,12 @@ from ..figstyle import margins
 from ..massradius import ZENG2016_MASS_RANGE, earthlike_radius, silicate_radius
 from ..outputs import as_float
 from ..sampling import SaltelliDesign, spawn
+from ..stats.differences import mover_difference
 from ..stats.intervals import binomial_proportion, probability_interval
 from ..stats.sketch import HistogramSum, LogHistogram, PairSum, unique_pairs
 from ..stats.sobol import sobol_indices
 from .base import Analysis, ReportContext, binding_codes, chunk_is_empty, nonempty_parts
-from .common import fmt, pm
+from .common import fmt, pm, side_by_side
 from .maps import cell_edges, to_grid
 from .registry import register
 
@@ -87,9 +88,15 @@ class Planets(Analysis):
     version = 2
     columns = None  # the Sobol' output is a run setting; all columns are read
 
+    compares = True
+
     def summary_lines(self, summary: dict) -> list[str]:
         """See :meth:`Analysis.summary_lines`."""
         return summary_lines(summary)
+
+    def compare(self, ctx) -> bool:
+        """See :func:`compare_planets`."""
+        return compare_planets(ctx)
 
     def reduce(self, columns, info):
         if chunk_is_empty(columns):  # contributes nothing
@@ -1105,4 +1112,58 @@ def summary_lines(summary: dict) -> list[str]:
     return lines
 
 
-register(Planets())
+# --------------------------------------------------------------------------------------------
+# Comparison of studies (sfuq compare)
+
+
+def compare_planets(ctx) -> bool:
+    """The comparison of the known planets (:meth:`Planets.compare`): per planet every study
+    holds, P(spacefaring) with its limits in each study (the table ``planets`` of its own
+    report) and the difference to the baseline with the MOVER interval built from the two
+    studies' limits."""
+    rep = ctx.rep
+    rep.heading("Known planets")
+    have = ctx.comparable("planets", "planets", "the known planets", "planets")
+    if have is None:
+        return False
+    cl = float(ctx.opts["conf_level"])
+    tables = {s.label: PLANETS.planets_table(s.states["planets"], s.info("planets"), cl)
+              for s in have}
+    cols = ["p_spacefaring", "p_spacefaring_low", "p_spacefaring_high"]
+    t = side_by_side(ctx, tables, ["pl_name"], cols, ["p_spacefaring"], "planet(s)")
+    if t.empty:
+        rep.para("The studies share no planet.")
+        return False
+    base = have[0].label
+    shown = pd.DataFrame({"planet": t["pl_name"]})
+    for s in have:
+        k = s.label
+        shown[k] = [f"{fmt(p)} [{fmt(a)}, {fmt(b)}]" for p, a, b in
+                    zip(*(t[f"{k} {c}"] for c in cols), strict=True)]
+    for s in have[1:]:
+        k, d = s.label, f"{s.label} - {base}"
+        lims = [mover_difference(*r) for r in zip(*(t[f"{base} {c}"] for c in cols),
+                                                  *(t[f"{k} {c}"] for c in cols), strict=True)]
+        t[f"{d} p_spacefaring_low"] = [v[1] for v in lims]
+        t[f"{d} p_spacefaring_high"] = [v[2] for v in lims]
+        shown[d] = [f"{fmt(v)} [{fmt(a)}, {fmt(b)}]" for v, a, b in zip(
+            t[f"{d} p_spacefaring"], t[f"{d} p_spacefaring_low"], t[f"{d} p_spacefaring_high"],
+            strict=True)]
+    rep.para(
+        f"P(spacefaring) [-] of every planet the studies share, with its {100 * cl:g}% limits "
+        "as in each study's own report (table `planets`), and the difference to "
+        f"{base} with the MOVER interval built from the two studies' limits.")
+    rep.table("planets_comparison", t, "P(spacefaring) per planet side by side.", shown=shown)
+    for s in have[1:]:
+        d = t[f"{s.label} - {base} p_spacefaring"].abs()
+        if d.notna().any():
+            i = int(d.to_numpy().argmax())
+            ctx.summary.append(
+                f"P(spacefaring) changes most for {t['pl_name'].iloc[i]}: "
+                f"{fmt(t[f'{base} p_spacefaring'].iloc[i])} in {base}, "
+                f"{fmt(t[f'{s.label} p_spacefaring'].iloc[i])} in {s.label}.")
+    return True
+
+
+PLANETS = Planets()
+register(PLANETS)

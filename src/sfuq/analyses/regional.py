@@ -76,7 +76,16 @@ from ..params import PARAMETERS
 from ..stats.intervals import binomial_proportion, check_values
 from ..stats.sketch import unique_pairs
 from .base import Analysis, Option, ReportContext, chunk_is_empty, grid_index, nonempty_parts
-from .common import ceiling_clip, exact_run, fmt, nearest_1_bar, pm, run_pressures, sig
+from .common import (
+    ceiling_clip,
+    exact_run,
+    fmt,
+    nearest_1_bar,
+    pm,
+    run_pressures,
+    side_by_side,
+    sig,
+)
 from .registry import register
 
 __all__ = ["OPTIONS", "Regional", "check_options", "ks_from_histograms", "summary_lines"]
@@ -244,9 +253,15 @@ class Regional(Analysis):
     version = 1
     columns = None  # the sampled parameters, whatever they are
 
+    compares = True
+
     def summary_lines(self, summary: dict) -> list[str]:
         """See :meth:`Analysis.summary_lines`."""
         return summary_lines(summary)
+
+    def compare(self, ctx) -> bool:
+        """See :func:`compare_regional`."""
+        return compare_regional(ctx)
 
     def plan_info(self, study, run):
         grid = {n: list(_support(study.priors[n])) for n in study.priors.sampled}
@@ -1031,6 +1046,66 @@ def summary_lines(summary: dict) -> list[str]:
                      + ("the same order by every index." if same else
                         "the orders differ (see the moment-independent table)."))
     return lines
+
+
+# --------------------------------------------------------------------------------------------
+# Comparison of studies (sfuq compare)
+
+
+def _ks_table(study) -> pd.DataFrame:
+    """The table ``regional_ks`` of a study's own report."""
+    state = study.states["regional"]
+    targets = (targets_of(dict(study.manifest.get("analyses") or {})) if state["exact"]
+               else tuple(float(v) for v in state["targets"]))
+    return filtering(state, targets)[0]
+
+
+def compare_regional(ctx) -> bool:
+    """The comparison of the regional sensitivity (:meth:`Regional.compare`): the
+    Kolmogorov-Smirnov distance of every parameter, target and pressure the studies share (the
+    table ``regional_ks`` of each study's own report) and its difference to the baseline."""
+    rep = ctx.rep
+    rep.heading("Regional sensitivity of the ceiling")
+    have = ctx.comparable("regional", "ceiling", "the regional sensitivity",
+                          "regional sensitivities")
+    if have is None:
+        return False
+    tables = {s.label: _ks_table(s) for s in have}
+    if any(t.empty for t in tables.values()):
+        rep.para("A study samples no parameter: there is nothing to compare.")
+        return False
+    keys = ["surface_pressure", "target", "parameter"]
+    t = side_by_side(ctx, tables, keys, ["n_reach", "ks", "ks_upper", "p_value"], ["ks"],
+                     "regional (pressure, target, parameter) row(s)")
+    if t.empty:
+        rep.para("The studies share no pressure, target and parameter.")
+        return False
+    base = have[0].label
+    rep.para(
+        "Kolmogorov-Smirnov distance D [-] between each parameter's distributions in the "
+        "samples whose ceiling exceeds the target [Earth masses] and in the others, per "
+        "surface pressure [bar], for every row the studies share, as in each study's own "
+        f"report (table `regional_ks`, with `ks_upper` and the p-value), and its difference to "
+        f"{base} (NaN where a target is skipped in a study: fewer than {MIN_SIDE} samples on "
+        "one side; `n_reach` the samples that reach it). The moment-independent indices "
+        "(delta, PAWN) are not compared: see each study's report."
+        + ("" if np.isfinite(t[[f"{s.label} ks" for s in have]].to_numpy(float)).any() else
+           " Every target is skipped in every study: there is no distance to compare."))
+    ref = _reference(np.asarray(t["surface_pressure"], dtype=float))
+    shown = t[t["surface_pressure"] == ref]
+    cols = ["target", "parameter", *(c for c in shown.columns if c.endswith((" ks", "n_reach")))]
+    rep.table("regional_ks_comparison", t, f"KS distances side by side (shown at {fmt(ref)} "
+              "bar; the CSV has every pressure).", shown=shown[cols])
+    for s in have[1:]:
+        d = t[f"{s.label} - {base} ks"].abs()
+        if d.notna().any():
+            i = int(d.to_numpy().argmax())
+            r = t.iloc[i]
+            ctx.summary.append(
+                f"The KS distance changes most for {r['parameter']} (target "
+                f"{fmt(r['target'])} Earth masses, {fmt(r['surface_pressure'])} bar): "
+                f"{fmt(r[f'{base} ks'])} in {base}, {fmt(r[f'{s.label} ks'])} in {s.label}.")
+    return True
 
 
 register(Regional())

@@ -26,7 +26,7 @@ from ..outputs import QUANTITIES, as_float
 from ..sampling import group_names
 from ..stats.sobol import sobol_indices
 from .base import Analysis, ReportContext, chunk_is_empty, nonempty_parts
-from .common import fmt, out_of_range, sig
+from .common import fmt, out_of_range, side_by_side, sig
 from .maps import (
     cell_edges,
     cells,
@@ -71,9 +71,15 @@ class SensitivityMap(Analysis):
     tables = ("points",)
     version = 1
 
+    compares = True
+
     def summary_lines(self, summary: dict) -> list[str]:
         """See :meth:`Analysis.summary_lines`."""
         return summary_lines(summary)
+
+    def compare(self, ctx) -> bool:
+        """See :func:`compare_sensitivity_map`."""
+        return compare_sensitivity_map(ctx)
 
     @property
     def columns(self):
@@ -129,37 +135,15 @@ class SensitivityMap(Analysis):
         opts = ctx.opts
         rep.heading("Sensitivity map (run `sensitivity_map`)")
         column, log10, cap = _settings(ctx.info, ctx.manifest)
-
-        design, _ = design_of(ctx.manifest, "sensitivity_map")
-        problem = analysis_problem(design)
         what, unit = OUTPUT_LABELS.get(column, (column.replace("_", " "), "-"))
         label = f"log10 {what}" if log10 else what
-        m = np.asarray(state["planet_mass"], dtype=float)
-        p = np.asarray(state["surface_pressure"], dtype=float)
-        om, op = np.argsort(m), np.argsort(p)
-        raw = state["values"].reshape(-1, m.size, p.size)[:, om][:, :, op]
-        raw = as_float(column, raw)  # no vehicle: an infinite engine count like the demand
-        m, p = m[om], p[op]
+        smap, raw, m, p, design = _indices(state, ctx.info, ctx.manifest, opts, ctx.rng,
+                                           ctx.parallel)
         n_inf = int(np.isposinf(raw).sum())
-        if cap is None:
-            n_cap, y = 0, raw
-        else:
-            n_cap = int((np.isfinite(raw) & (raw > cap)).sum())
-            y = np.where(raw > cap, cap, raw)
+        n_cap = 0 if cap is None else int((np.isfinite(raw) & (raw > cap)).sum())
         finite = raw[np.isfinite(raw)]
         largest = float(finite.max()) if finite.size else float("nan")
-        if log10:
-            with np.errstate(divide="ignore", invalid="ignore"):
-                y = np.log10(y)
-        rows = y.shape[0]
-        design.check(rows, "sensitivity_map run: stored outputs per cell")
-        smap = sensitivity_map(
-            problem, y, m, p, n_base=design.n_base, num_resamples=opts["num_resamples"],
-            conf_level=opts["conf_level"], rng=ctx.rng, output_name=label.replace(" ", "_"),
-            on_error="nan", parallel=ctx.parallel,
-        )
-        smap["out_of_range"] = (out_of_range(smap["S1"], smap["S1_conf"])
-                                | out_of_range(smap["ST"], smap["ST_conf"]))
+        rows = raw.shape[0]
         dom = dominant_parameter(smap)
         # inf (no vehicle) and finite values above the cap
         share = ((raw > cap) if cap is not None else np.zeros(raw.shape, bool)).mean(axis=0)
@@ -243,6 +227,36 @@ class SensitivityMap(Analysis):
                                           "n_flagged": n_flag, "n_flagged_cells": n_flag_cells}
         ctx.summary.setdefault("rules", []).append(
             f"sensitivity map: {rule} ({n_inf + n_cap} of {raw.size} values)")
+
+
+def _indices(state, info, manifest, opts, rng, parallel):
+    """The table of :func:`sensitivity_map` of a merged state as the study's report computes
+    it (the output capped and in log10 as the run says, ``out_of_range`` flagged), with the
+    raw outputs (design rows x masses x pressures), the sorted masses [Earth masses] and
+    pressures [bar] and the Saltelli design."""
+    column, log10, cap = _settings(info, manifest)
+    design, _ = design_of(manifest, "sensitivity_map")
+    what, _ = OUTPUT_LABELS.get(column, (column.replace("_", " "), "-"))
+    label = f"log10 {what}" if log10 else what
+    m = np.asarray(state["planet_mass"], dtype=float)
+    p = np.asarray(state["surface_pressure"], dtype=float)
+    om, op = np.argsort(m), np.argsort(p)
+    raw = state["values"].reshape(-1, m.size, p.size)[:, om][:, :, op]
+    raw = as_float(column, raw)  # no vehicle: an infinite engine count like the demand
+    m, p = m[om], p[op]
+    y = raw if cap is None else np.where(raw > cap, cap, raw)
+    if log10:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            y = np.log10(y)
+    design.check(y.shape[0], "sensitivity_map run: stored outputs per cell")
+    smap = sensitivity_map(
+        analysis_problem(design), y, m, p, n_base=design.n_base,
+        num_resamples=opts["num_resamples"], conf_level=opts["conf_level"], rng=rng,
+        output_name=label.replace(" ", "_"), on_error="nan", parallel=parallel,
+    )
+    smap["out_of_range"] = (out_of_range(smap["S1"], smap["S1_conf"])
+                            | out_of_range(smap["ST"], smap["ST_conf"]))
+    return smap, raw, m, p, design
 
 
 def summary_lines(summary: dict) -> list[str]:
@@ -571,6 +585,60 @@ def plot_dominant_map(dom: pd.DataFrame, *, index: str = "ST",
     grid_axes_labels(ax, mlog, plog)
     ax.set_title(f"Parameter with the largest {index} for {output_label} (value in cell)")
     return fig
+
+
+# ------------------------------------------------------------------------------------------
+# Comparison of studies (sfuq compare)
+
+
+def compare_sensitivity_map(ctx) -> bool:
+    """The comparison of the sensitivity maps (:meth:`SensitivityMap.compare`): per grid cell
+    the studies share, the dominant parameter and its S_T in each study (the table
+    ``sensitivity_dominant`` of its own report) and the difference of that S_T to the
+    baseline; the CSV ``sensitivity_map_st_comparison`` has every parameter's S_T."""
+    rep, opts = ctx.rep, ctx.opts
+    rep.heading("Sensitivity maps")
+    have = ctx.comparable("sensitivity_map", "sensitivity_map", "the sensitivity maps",
+                          "sensitivity maps")
+    if have is None:
+        return False
+    gens = iter(ctx.rng.spawn(len(have)))
+    smaps = {s.label: _indices(s.states["sensitivity_map"], s.info("sensitivity_map"),
+                               s.manifest, opts, next(gens), ctx.parallel)[0] for s in have}
+    labels = {s.label: _settings(s.info("sensitivity_map"), s.manifest)[:2] for s in have}
+    cell = [_MASS, _PRESSURE]
+    t = side_by_side(ctx, {k: dominant_parameter(v) for k, v in smaps.items()}, cell,
+                     ["dominant", "dominant_index", "runner_up_index"], ["dominant_index"],
+                     "sensitivity-map cell(s)")
+    if t.empty:
+        rep.para("The studies share no sensitivity-map cell.")
+        return False
+    st = side_by_side(ctx, smaps, [*cell, "parameter"], ["ST", "ST_conf"], ["ST"],
+                      "sensitivity-map (cell, parameter) row(s)")
+    base = have[0].label
+    outs = sorted({f"{'log10 ' if lg else ''}{c}" for c, lg in labels.values()})
+    rep.para(
+        f"The parameter with the largest total-order index S_T [-] of {' / '.join(outs)} in "
+        "every grid cell (planet mass [Earth masses], surface pressure [bar]) the studies "
+        "share, with that S_T and the runner-up's, as in each study's own report (table "
+        f"`sensitivity_dominant`), and the difference of the dominant S_T to {base}. The "
+        "indices are recomputed from each study's merged reductions with the cap and log10 "
+        "of its own run."
+        + ("" if len(outs) == 1 else " The studies map different outputs."))
+    shown = t[cell].rename(columns={_MASS: "planet mass [M_E]", _PRESSURE: "pressure [bar]"})
+    for s in have:
+        k = s.label
+        shown[k] = [f"{d.replace('_', ' ')} ({v:.2f})" if np.isfinite(v) else "undefined"
+                    for d, v in zip(t[f"{k} dominant"], t[f"{k} dominant_index"], strict=True)]
+    rep.table("sensitivity_dominant_comparison", t, "Dominant parameter per cell side by side.",
+              shown=shown if len(t) <= 60 else False)
+    rep.table("sensitivity_map_st_comparison", st, "S_T per cell and parameter side by side.",
+              shown=False)
+    for s in have[1:]:
+        same = int((t[f"{s.label} dominant"] == t[f"{base} dominant"]).sum())
+        ctx.summary.append(f"Sensitivity map: the dominant parameter of {s.label} is that of "
+                           f"{base} in {same} of {len(t)} shared cell(s).")
+    return True
 
 
 register(SensitivityMap())

@@ -616,12 +616,14 @@ def compare_sensitivity_map(ctx) -> bool:
     st = side_by_side(ctx, smaps, [*cell, "parameter"], ["ST", "ST_conf"], ["ST"],
                       "sensitivity-map (cell, parameter) row(s)")
     base = have[0].label
-    outs = sorted({f"{'log10 ' if lg else ''}{c}" for c, lg in labels.values()})
+    outs = sorted({f"{'log10 ' if lg else ''}{OUTPUT_LABELS.get(c, (c,))[0]}"
+                   for c, lg in labels.values()})
     rep.para(
         f"The parameter with the largest total-order index S_T [-] of {' / '.join(outs)} in "
         "every grid cell (planet mass [Earth masses], surface pressure [bar]) the studies "
         "share, with that S_T and the runner-up's, as in each study's own report (table "
-        f"`sensitivity_dominant`), and the difference of the dominant S_T to {base}. The "
+        f"`sensitivity_dominant`), and the difference of the dominant S_T to {base} (of "
+        "another parameter where the dominant one changes). The "
         "indices are recomputed from each study's merged reductions with the cap and log10 "
         "of its own run."
         + ("" if len(outs) == 1 else " The studies map different outputs."))

@@ -24,7 +24,17 @@ order. The built-in hooks compare
   each report; :func:`sfuq.analyses.boundaries.compare_boundaries`), each difference with the
   MOVER interval built from the two studies' limits;
 * the Shapley effects of every output the studies share
-  (:func:`sfuq.analyses.shapley.compare_shapley`).
+  (:func:`sfuq.analyses.shapley.compare_shapley`);
+* the regional sensitivity's Kolmogorov-Smirnov distances per shared pressure, target and
+  parameter (the table ``regional_ks`` of each report;
+  :func:`sfuq.analyses.regional.compare_regional`);
+* the dominant parameter and its S_T per shared cell of the sensitivity maps (the table
+  ``sensitivity_dominant``; :func:`sfuq.analyses.sensitivity_map.compare_sensitivity_map`);
+* the frontier ceilings per shared grid point and pressure (the table ``frontier``;
+  :func:`sfuq.analyses.frontier.compare_frontier`);
+* P(spacefaring) of every shared planet with its limits (the table ``planets``), each
+  difference with the MOVER interval built from the two studies' limits
+  (:func:`sfuq.analyses.planets.compare_planets`).
 
 What the studies do not share (runs, pressures, outputs), and the analyses that define no
 comparison, are listed as left out.

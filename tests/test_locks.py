@@ -302,6 +302,10 @@ def test_a_fresh_run_does_not_replace_a_study_unless_asked(references, tmp_path,
     line = sfuq_cli.one_line(err)
     assert (f"{out}: already holds study 'smoke' (seed 777, status complete, created {created})"
             in line and "--resume" in line and "--overwrite" in line), line
+    # the two commands to paste: continue the stored study, or replace it with this one
+    stored = load_manifest(out)["study"]["path"]
+    assert f"`sfuq run {stored} --resume --out {out}" in line, line
+    assert f"`sfuq run {path} --overwrite --out {out}`" in line, line
     assert snapshot(out) == before
     status, _, err = sfuq_cli(run_args(path, out, "--resume", "--overwrite"))
     assert status == 2 and "exclude each other" in sfuq_cli.one_line(err)

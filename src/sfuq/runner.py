@@ -58,6 +58,7 @@ from __future__ import annotations
 import io
 import os
 import platform
+import shlex
 import shutil
 import subprocess
 import sys
@@ -81,6 +82,7 @@ from .columns import CEILING_OUTPUTS, POINT_OUTPUTS, UNITS, point_columns
 from .conventions import BINDING_NAMES, NO_VEHICLE_MASKED, check_jobs, resolve_jobs
 from .errors import SfuqError
 from .fingerprint import fingerprint_difference, model_fingerprint
+from .integrity import resume_command_of
 from .lock import exclusive
 from .plausibility import study_warnings
 from .runs import RunPlan, run_kind
@@ -658,20 +660,25 @@ def _load_for_resume(out: Path, study: Study, hashes: dict[str, str]) -> dict[st
     return manifest
 
 
-def _refuse_existing(out: Path) -> None:
-    """Refuse a fresh run into a directory that holds a study (readable manifest or not)."""
+def _refuse_existing(out: Path, study: Study) -> None:
+    """Refuse a fresh run into a directory that holds a study (readable manifest or not); the
+    message gives the commands that continue the stored study and that replace it, to paste
+    as they are."""
     path = out / MANIFEST_NAME
     if not (path.exists() or path.is_symlink()):
         return
+    replace = shlex.join(["sfuq", "run", str(study.path), "--overwrite", "--out", str(out)])
     try:
         m = read_manifest(out)
         what = (f"study {(m.get('study') or {}).get('name')!r} (seed {m.get('seed')}, status "
                 f"{m.get('status')}, created {m.get('created')})")
+        cont = f"continue it with --resume (`{resume_command_of(m, out)}`), "
     except (OSError, SfuqError) as exc:
         what = f"a manifest that cannot be read ({exc})"
+        cont = ""
     raise SfuqError(
-        f"{out}: already holds {what}; refusing to overwrite it: continue it with --resume, "
-        "replace it with --overwrite, or use --out for another directory"
+        f"{out}: already holds {what}; refusing to overwrite it: {cont}replace it with "
+        f"--overwrite (`{replace}`), or use --out for another directory"
     )
 
 
@@ -1008,7 +1015,7 @@ def _run_locked(study: Study, out: Path, hashes: dict[str, str], be: dict[str, A
         manifest.pop("error", None)
     else:
         if not overwrite:
-            _refuse_existing(out)
+            _refuse_existing(out, study)
         manifest = _fresh_manifest(study, hashes, be)
     session = {"started": _now(), "resume": bool(resume), "backend": be, "computed": 0,
                "reused": 0}

@@ -32,7 +32,7 @@ _PACKAGE = Path(__file__).resolve().parent
 _FIXED_MODULES = ("_kernel", "model", "envelope", "planet", "atmosphere", "staging", "engines",
                   "geophysics", "missions", "params", "constants", "sampling",
                   *sorted(f"priors/{p.stem}" for p in (_PACKAGE / "priors").glob("*.py")),
-                  "catalog", "measurements", "runs/base", "runs/common")
+                  "catalog", "measurements", "massradius", "runs/base", "runs/common")
 """The modules that decide stored numbers besides the run kinds' own (every module of the
 priors package: the families, the copula, the files)."""
 

@@ -95,6 +95,7 @@ from .storage import (
     RUNS_DIR,
     SAMPLES_NAME,
     chunk_file,
+    inside,
     load_npz,
     make_directory,
     merged_file,
@@ -993,7 +994,11 @@ class _Merger:
     def clean(self) -> None:
         """Remove the files the saved manifest no longer lists."""
         for name in self.stale:
-            path = self.run_dir / name
+            # only a reduction file of this run, confined to its directory (the names come
+            # from stored records): any other name is left alone
+            if not name.endswith(f".{REDUCTIONS}.npz"):
+                continue
+            path = inside(self.run_dir, name, key="reduction file")
             if not path.is_symlink():
                 path.unlink(missing_ok=True)
         self.stale = []

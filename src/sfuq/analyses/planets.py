@@ -1158,7 +1158,7 @@ def compare_planets(ctx) -> bool:
     for s in have[1:]:
         d = t[f"{s.label} - {base} p_spacefaring"].abs()
         if d.notna().any():
-            i = int(d.to_numpy().argmax())
+            i = int(np.nanargmax(d.to_numpy(dtype=float)))  # skipped rows are NaN
             ctx.summary.append(
                 f"P(spacefaring) changes most for {t['pl_name'].iloc[i]}: "
                 f"{fmt(t[f'{base} p_spacefaring'].iloc[i])} in {base}, "

@@ -1099,7 +1099,7 @@ def compare_regional(ctx) -> bool:
     for s in have[1:]:
         d = t[f"{s.label} - {base} ks"].abs()
         if d.notna().any():
-            i = int(d.to_numpy().argmax())
+            i = int(np.nanargmax(d.to_numpy(dtype=float)))  # skipped rows are NaN
             r = t.iloc[i]
             ctx.summary.append(
                 f"The KS distance changes most for {r['parameter']} (target "

@@ -455,6 +455,7 @@ def run_measured(args) -> int:
     (:func:`sfuq.runs.planets.nominal_verdict`, or with --priors
     :func:`sfuq.runs.planets.measured_planet`)."""
     from ..model import Params
+    from ..plausibility import print_warnings, prior_warnings, value_warnings
     from ..priors import load_priors
     from ..priors import parse_overrides as prior_overrides
     from ..runs.planets import format_measured, format_nominal, measured_planet, nominal_verdict
@@ -462,17 +463,24 @@ def run_measured(args) -> int:
     if args.all_stages:
         raise SfuqError("--all-stages lists one vehicle's stages; it does not apply with "
                         "--radius")
+    if args.ascent != "budget":
+        raise SfuqError("--ascent integrated flies one vehicle of the model's planet; it does "
+                        "not apply with --radius")
+    pressure_warnings = value_warnings({"surface_pressure": args.pressure}, "--pressure")
     if args.priors is None:
         if args.mass_err or args.radius_err:
             raise SfuqError("--mass-err and --radius-err need --priors (without priors the "
                             "nominal planet is solved once)")
-        params = Params(**parse_overrides(args.overrides))
+        overrides = parse_overrides(args.overrides)
+        params = Params(**overrides)  # the domains first: a value outside is an error
+        print_warnings([*value_warnings(overrides, "--set"), *pressure_warnings])
         d = nominal_verdict(args.mass, args.radius, args.pressure, params,
                             composition=args.composition, staging=args.staging)
         print(json.dumps(_finite(d), indent=2, allow_nan=False) if args.json
               else format_nominal(d))
         return 0
     priors = load_priors(args.priors, prior_overrides(args.overrides))
+    print_warnings([*prior_warnings(priors), *pressure_warnings])
     d = measured_planet(priors, args.mass, args.radius, args.pressure, mass_err=args.mass_err,
                         radius_err=args.radius_err, composition=args.composition,
                         samples=args.samples, seed=args.seed, staging=args.staging,

@@ -76,7 +76,7 @@ import pyarrow.parquet as pq
 
 from . import __version__
 from .analyses import for_run
-from .analyses.base import pack, prefixed, unpack, unprefixed
+from .analyses.base import pack, prefixed, unprefixed
 from .analyses.registry import ensure_registered, get
 from .columns import CEILING_OUTPUTS, POINT_OUTPUTS, UNITS, point_columns
 from .conventions import BINDING_NAMES, NO_VEHICLE_MASKED, check_jobs, resolve_jobs
@@ -932,13 +932,13 @@ class _Merger:
             return {k: v for k, v in arrays.items() if k.startswith(prefix)}
         # written by this engine, and checked against its record if by an earlier session
         path = self.run_dir / chunk_file(index, REDUCTIONS)
-        return unpack(read_bytes(path), prefix=prefix)
+        return load_npz(read_bytes(path), path, prefix=prefix)
 
     def _merged_arrays(self) -> dict[str, Any]:
         if self.arrays is None:
             m = self.rec[MERGED]
-            self.arrays = load_npz(read_bytes(self.run_dir / m["file"]),
-                                   self.run_dir / m["file"])
+            path = inside(self.run_dir, m["file"], key="merged reductions")
+            self.arrays = load_npz(read_bytes(path), path)
         return self.arrays
 
     def commit(self) -> bool:

@@ -71,6 +71,12 @@ def test_with_priors_closed_form_cases(capsys):
     (("--mass", "8", "--radius", "2", "--mass-err", "-1", "--priors",
       str(ROOT / "priors" / "paper.toml")), "--mass-err must be finite and >= 0"),
     (("--mass", "8", "--radius", "2", "--all-stages"), "does not apply with --radius"),
+    (("--mass", "8", "--radius", "2", "--sampler", "lhs", "--priors",
+      str(ROOT / "priors" / "paper.toml")), "--sampler does not apply with --radius"),
+    (("--mass", "8", "--radius", "2", "--replicates", "4", "--priors",
+      str(ROOT / "priors" / "paper.toml")), "--replicates does not apply with --radius"),
+    (("--mass", "8", "--radius", "2", "--sampler", "sobol", "--replicates", "8"),
+     "--sampler and --replicates do not apply with --radius"),
 ])
 def test_bad_options_are_one_line_errors(capsys, argv, words):
     status, out, err = run(capsys, *argv)

@@ -114,6 +114,13 @@ def test_a_value_outside_its_plausible_range_warns_with_the_likely_cause():
     assert plausibility_warning("surface_pressure", -1.0) is None  # the domain's error instead
     arr = plausibility_warning("surface_pressure", [1.0, 2e5, 3e5])
     assert "2 of 3 values" in arr and "200000, 300000 bar" in arr
+    # outliers on both sides: each side listed, each with its own likely cause
+    both = plausibility_warning("isp_lower", [5.0, 350.0, 3400.0, 4000.0], where="--set")
+    assert both.startswith("isp_lower = 5 s below and 3400, 4000 s above (--set; 3 of 4 values)")
+    assert "below: an exhaust speed in km/s?" in both and "above: an exhaust speed in m/s?" in both
+    assert "\n" not in both
+    axis = config_warnings({"frontier": {"parameter": "isp_lower", "values": [5.0, 350.0, 3400.0]}})
+    assert len(axis) == 1 and "5 s below and 3400 s above" in axis[0], axis
     # the domain stays the hard limit
     with pytest.raises(DomainError, match="pump_pressure_rise"):
         Params(pump_pressure_rise=-1.0)

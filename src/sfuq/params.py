@@ -273,11 +273,20 @@ def plausibility_warning(name: str, value: Any, *, where: str | None = None,
     low, high = low & inside, high & inside
     if not (low.any() or high.any()):
         return None
-    cause = spec.above if high.any() else spec.below
-    bad = arr[high if high.any() else low]
     unit = "" if spec.unit == "-" else f" {spec.unit}"
     nbad = int(low.sum() + high.sum())
-    shown = (", ".join(f"{v:g}" for v in bad) if nbad <= 3 else f"{bad[0]:g}, ...") + unit
+
+    def listed(bad):
+        return (", ".join(f"{v:g}" for v in bad) if bad.size <= 3 else f"{bad[0]:g}, ...") + unit
+
+    if low.any() and high.any():  # both sides: each listed with its own likely cause
+        shown = f"{listed(arr[low])} below and {listed(arr[high])} above"
+        causes = [f"{side}: {c}" for side, c in (("below", spec.below), ("above", spec.above))
+                  if c]
+        cause = "; ".join(causes)
+    else:
+        cause = spec.above if high.any() else spec.below
+        shown = listed(arr[high if high.any() else low])
     notes = [where] if where else []
     if arr.size > 1:
         notes.append(f"{nbad} of {arr.size} values")

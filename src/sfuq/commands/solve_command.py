@@ -75,8 +75,9 @@ def register(subparsers):
     q.add_argument("--seed", type=option_type("seed"), default=0,
                    help="seed; the sample is that of a [map] run of a study with this seed "
                         "(default: %(default)s)")
-    q.add_argument("--sampler", choices=("mc", "lhs", "sobol"), default="sobol",
-                   help="how the priors are sampled (default: %(default)s)")
+    q.add_argument("--sampler", choices=("mc", "lhs", "sobol"), default=None,
+                   help="how the priors are sampled (default: sobol; with --radius the draws "
+                        "are plain Monte Carlo, as in a [planets] run)")
     q.add_argument("--replicates", type=option_type("replicates"), default=None, metavar="R",
                    help="independent replicates of the sample, whose spread gives the "
                         "interval (default as for a [map] run: 8 for sobol and lhs when N is a "
@@ -444,7 +445,8 @@ def run_priors(args) -> int:
     print_warnings([*prior_warnings(priors),
                     *value_warnings({"surface_pressure": args.pressure}, "--pressure")])
     d = planet_probability(priors, args.mass, args.pressure, samples=args.samples,
-                           sampler=args.sampler, seed=args.seed, staging=args.staging,
+                           sampler=args.sampler or "sobol", seed=args.seed,
+                           staging=args.staging,
                            conf_level=args.conf_level, replicates=args.replicates)
     print(json.dumps(d, indent=2, allow_nan=False) if args.json else format_probability(d))
     return 0
@@ -466,6 +468,11 @@ def run_measured(args) -> int:
     if args.ascent != "budget":
         raise SfuqError("--ascent integrated flies one vehicle of the model's planet; it does "
                         "not apply with --radius")
+    given = [f"--{k}" for k in ("sampler", "replicates") if getattr(args, k) is not None]
+    if given:
+        raise SfuqError(f"{' and '.join(given)} {'does' if len(given) == 1 else 'do'} not apply "
+                        "with --radius: a measured planet's draws are plain Monte Carlo, as in "
+                        "a [planets] run")
     pressure_warnings = value_warnings({"surface_pressure": args.pressure}, "--pressure")
     if args.priors is None:
         if args.mass_err or args.radius_err:

@@ -10,6 +10,14 @@ not timed). Without it the figures are this version's alone.
 
 Targets: 0.3 s for the help and the argument error, 0.6 s for one vehicle with a warm compile
 cache (a warm-up run of each command comes first).
+
+One vehicle needs the compiled kernel, so ``sfuq solve`` cannot start faster than numba itself:
+a fresh interpreter importing numba and initializing its CPU target (``FLOOR``: the
+implementation registries, which import ``scipy.linalg``, and the entry points of numba
+extensions), which every cache load does first. That floor is timed in the same rounds as
+``sfuq solve`` (this version's, alternating), and the figure ``sfuq solve / numba floor`` says how
+much of the start-up is left to sfuq: its modules, the cache load of ``solve_flat`` and the
+vehicle itself.
 """
 
 from __future__ import annotations
@@ -38,6 +46,10 @@ COMMANDS: tuple[tuple[str, tuple[str, ...], int, float], ...] = (
 )
 """(figure name, arguments, expected exit status, target [s])."""
 
+FLOOR = ("import numba; from numba.core.registry import cpu_target; "
+         "cpu_target.target_context.refresh()")
+"""numba's own start-up before a compiled function can be loaded from the cache."""
+
 
 def _baseline(tmp: Path) -> Path | None:
     """The baseline's source directory (see the module docstring), or None."""
@@ -57,10 +69,10 @@ def _baseline(tmp: Path) -> Path | None:
     return tmp / "baseline" / "src"
 
 
-def _once(src: Path, argv: tuple[str, ...], status: int, cwd: Path) -> float:
+def _once(src: Path, argv: tuple[str, ...], status: int, cwd: Path, code: str = ENTRY) -> float:
     env = {**os.environ, "PYTHONPATH": str(src)}
     t0 = time.perf_counter()
-    res = subprocess.run([sys.executable, "-c", ENTRY, *argv], capture_output=True, text=True,
+    res = subprocess.run([sys.executable, "-c", code, *argv], capture_output=True, text=True,
                          env=env, cwd=cwd, check=False)
     wall = time.perf_counter() - t0
     if res.returncode != status:
@@ -80,18 +92,28 @@ def bench_commands(cfg: dict) -> tuple[list[Figure], dict]:
         trees = {"this": ROOT / "src", **({"baseline": base} if base is not None else {})}
         detail["baseline"] = os.environ.get("SFUQ_BENCH_BASELINE")
         for name, argv, status, target in COMMANDS:
+            floor = argv[0] == "solve"
             times: dict[str, list[float]] = {k: [] for k in trees}
+            if floor:
+                times["numba floor"] = []
             for src in trees.values():  # warm-up: bytecode and the compile cache
                 _once(src, argv, status, tmp)
             for _ in range(repeats):
                 for k, src in trees.items():
                     times[k].append(_once(src, argv, status, tmp))
+                if floor:
+                    times["numba floor"].append(_once(ROOT / "src", (), 0, tmp, FLOOR))
             med = {k: float(np.median(v)) for k, v in times.items()}
             detail[name] = {"seconds": times, "median_s": med}
             note = (f"baseline {med['baseline']:.2f} s ({med['this'] / med['baseline']:.2f}x)"
                     if "baseline" in med else "no baseline (SFUQ_BENCH_BASELINE unset)")
             figs.append(Figure(f"start-up: {name}", med["this"], "s", target, better="lower",
                                note=note))
+            if floor:
+                ratio = float(np.median(np.divide(times["this"], times["numba floor"])))
+                figs.append(Figure(f"start-up: {name} / numba floor", ratio, "x",
+                                   note=f"numba floor {med['numba floor']:.2f} s (import numba "
+                                        "and its CPU target, in the same rounds)"))
         if base is not None and base.is_relative_to(tmp):
             shutil.rmtree(base, ignore_errors=True)
     return figs, detail

@@ -54,7 +54,7 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     # and the columns a solution is stored as
     ("model", ("params", "atmosphere", "geophysics", "planet", "staging", "engines",
                "missions", "reference", "_kernel", "model", "envelope", "columns", "_ascent",
-               "ascent")),
+               "ascent", "_dvsplit", "dvsplit")),
     # distributions, their files and dependence; samplers and designs; measured planets
     ("data", ("priors", "priors.*", "copula", "sampling", "sampling.*", "catalog",
               "measurements", "massradius")),
@@ -82,7 +82,8 @@ package; the package itself is ``__init__``) of its modules. A module imports on
 and those below."""
 
 KERNEL = f"{PACKAGE}._kernel"
-KERNEL_USERS = (f"{PACKAGE}.model", f"{PACKAGE}.envelope")
+KERNEL_USERS = (f"{PACKAGE}.model", f"{PACKAGE}.envelope", f"{PACKAGE}._dvsplit",
+                f"{PACKAGE}.dvsplit")
 """The only modules that import the compiled kernel."""
 
 MAX_FUNCTION_LINES = 120

@@ -1,0 +1,203 @@
+"""The optimal delta-v split: the budget model with the stages sharing the budget so as to
+minimize the launch mass (docs/model.md, "The optimal delta-v split").
+
+The paper splits the budget equally across the stages (Eq. mwet, ``dv_split = "equal"``, the
+default of :func:`sfuq.model.solve`). Under ``dv_split = "optimal"`` every n-stage vehicle takes
+the split that minimizes its launch mass, found by Lagrange multipliers: every stage with a
+share of the budget has 1 - eps E_k = s / c_k for one s > 0 (c_k = Isp_k g0, E_k its mass
+ratio), so the upper (LH2/LOX) stages, with the higher specific impulse, burn more of it. With
+one specific impulse in every stage the optimal split is the equal one. Everything else (the
+budget, the drag fixed point, the stage-count rule, engines, constraints, the geophysical
+screen) is the budget model's; :func:`solve_optimal` and :func:`ceiling_optimal` return what
+:func:`sfuq.model.solve` and :func:`sfuq.envelope.ceiling` return.
+
+>>> from sfuq.dvsplit import solve_optimal
+>>> sol = solve_optimal(10.0, 1.0)
+>>> int(sol.stages) > 0
+True
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import _dvsplit, _kernel
+from .constants import G0
+from .envelope import CEILING_TOL, MASS_SEARCH_RANGE, Ceiling
+from .errors import DomainError
+from .geophysics import geophysics_plausible
+from .model import NO_VEHICLE_MASKED, Params, Solution, check_staging, prepare_inputs, run_parallel
+from .params import NOMINAL
+
+__all__ = ["DV_SPLITS", "check_dv_split", "optimal_split", "solve_optimal", "ceiling_optimal"]
+
+DV_SPLITS: tuple[str, ...] = ("equal", "optimal")
+"""How the stages share the delta-v budget: equally (the paper's Eq. mwet, the default) or so as
+to minimize the launch mass."""
+
+
+def check_dv_split(dv_split: str) -> bool:
+    """Whether a split is ``optimal`` (else ``equal``), refusing any other.
+
+    Raises
+    ------
+    sfuq.errors.DomainError
+        If ``dv_split`` is not in :data:`DV_SPLITS`.
+    """
+    if dv_split not in DV_SPLITS:
+        raise DomainError(f"dv_split must be one of {DV_SPLITS}, got {dv_split!r}")
+    return dv_split == "optimal"
+
+
+def optimal_split(delta_v, stages, structural_fraction=NOMINAL.structural_fraction,
+                  isp_upper=NOMINAL.isp_upper, isp_lower=NOMINAL.isp_lower,
+                  payload_mass=NOMINAL.payload_mass):
+    """The lightest n-stage vehicle for a fixed total delta-v, and its split.
+
+    Parameters
+    ----------
+    delta_v : array_like
+        Total delta-v [m s^-1].
+    stages : array_like of int
+        Stage count n >= 1.
+    structural_fraction : array_like
+        eps [-], in (0, 1).
+    isp_upper, isp_lower : array_like
+        Specific impulses of the top two stages and of stages 3..n [s]
+        (:func:`sfuq.staging.stage_isp`).
+    payload_mass : array_like
+        [kg].
+
+    Returns
+    -------
+    m0, m1 : ndarray
+        Launch mass and wet mass of the bottom stage with a share of the budget [kg]; ``inf``
+        where no split can be built.
+    dv_upper, dv_lower : ndarray
+        Delta-v of each upper and of each lower stage [m s^-1] (``dv_lower`` NaN for n <= 2);
+        2 dv_upper + (n - 2) dv_lower = delta_v. NaN where no split can be built.
+    """
+    arrays = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (
+        delta_v, stages, structural_fraction, isp_upper, isp_lower, payload_mass)))
+    shape = arrays[0].shape
+    flat = [a.ravel() for a in arrays]
+    out = np.full((4, flat[0].size), np.nan)
+    for j in range(flat[0].size):
+        dv, n, eps, isp_u, isp_l, pay = (float(a[j]) for a in flat)
+        if not (n >= 1 and float(n).is_integer() and 0.0 < eps < 1.0):
+            raise DomainError(f"optimal_split: need an integer stage count >= 1 and a structural "
+                              f"fraction in (0, 1), got stages={n!r}, structural_fraction={eps!r}")
+        cu, cl = isp_u * G0, isp_l * G0
+        ok, lm0, share, _s, yu, yl = _dvsplit.split_terms(dv, int(n), eps, cu, cl,
+                                                          float(np.log(pay)), 0.0)
+        if not ok:
+            out[0, j] = out[1, j] = np.inf
+            continue
+        m0 = float(np.exp(lm0))
+        out[:, j] = (m0, m0 * share, yu * cu, yl * cl)
+    return tuple(out[i].reshape(shape) for i in range(4))
+
+
+def _solution(fout, iout, bout, shape, planet_mass, surface_pressure, planet_radius, params,
+              staging) -> Solution:
+    out = {name: fout[i].reshape(shape) for i, name in enumerate(_kernel.FLOAT_OUTPUTS)}
+    for i, name in enumerate(_kernel.INT_OUTPUTS):
+        out[name] = iout[i].reshape(shape)
+    none = out["stages"] == 0
+    for name in NO_VEHICLE_MASKED:
+        out[name] = np.ma.MaskedArray(out[name], mask=none, copy=False)
+    out["binding_code"] = bout[0].reshape(shape)
+    out["drag_converged"] = bout[1].view(bool).reshape(shape)
+    mu = np.broadcast_to(np.asarray(planet_mass, dtype=float), shape)
+    beta = np.broadcast_to(np.asarray(params.mass_radius_exponent, dtype=float), shape)
+    out["spacefaring"] = (out["binding_code"] == _dvsplit.NONE) & geophysics_plausible(mu, beta)
+    return Solution(
+        planet_mass=np.broadcast_to(np.array(planet_mass, dtype=float), shape),
+        surface_pressure=np.broadcast_to(np.array(surface_pressure, dtype=float), shape),
+        planet_radius=(None if planet_radius is None
+                       else np.broadcast_to(np.array(planet_radius, dtype=float), shape)),
+        staging=staging, params=params, **out)
+
+
+def solve_optimal(planet_mass, surface_pressure, params: Params | None = None,
+                  staging: str = "reliability", planet_radius=None,
+                  workers: int | None = None) -> Solution:
+    """Optimize the launch vehicle, the delta-v split included, for every planet, pressure and
+    parameter set.
+
+    Parameters
+    ----------
+    planet_mass : array_like
+        Planet mass [Earth masses], > 0.
+    surface_pressure : array_like
+        Surface pressure [bar], >= 0.
+    params : Params, optional
+        Model parameters (scalars or arrays); the paper's nominal values by default.
+    staging : {"reliability", "idealized"}
+        Stage-count rule (:data:`sfuq.model.STAGING_RULES`).
+    planet_radius : array_like, optional
+        A measured planet radius [Earth radii] (None or NaN: R = R_E mu^beta), as in
+        :func:`sfuq.model.solve`.
+    workers : int, optional
+        Threads (default 1; -1: one per core); results do not depend on it.
+
+    Returns
+    -------
+    sfuq.model.Solution
+        The fields, shapes, units and masks of :func:`sfuq.model.solve`'s result; the launch
+        masses are those of the optimal split (never above the equal split's at the same
+        budget and stage count).
+
+    Raises
+    ------
+    sfuq.errors.DomainError
+        As :func:`sfuq.model.solve`.
+    """
+    params = Params() if params is None else params
+    reliability = check_staging(staging)
+    inputs, shape, kshape, strides = prepare_inputs(planet_mass, surface_pressure, params,
+                                                    planet_radius)
+    size = int(np.prod(kshape))
+    fout, iout, bout = _kernel.empty_outputs(size)
+    run_parallel(lambda a, b: _dvsplit.solve_flat(inputs, kshape, strides, reliability, a, b,
+                                                  fout[:, a:b], iout[:, a:b], bout[:, a:b]),
+                 size, workers)
+    return _solution(fout, iout, bout, shape, planet_mass, surface_pressure, planet_radius,
+                     params, staging)
+
+
+def ceiling_optimal(surface_pressure, params: Params | None = None, staging: str = "reliability",
+                    mass_range: tuple[float, float] = MASS_SEARCH_RANGE,
+                    tol: float = CEILING_TOL, workers: int | None = None) -> Ceiling:
+    """First planet mass at which the optimized vehicle with the optimal split is infeasible.
+
+    Parameters and result as :func:`sfuq.envelope.ceiling` (pressure [bar], ``mass_range`` and
+    ``tol`` [Earth masses]); the search follows one tooth of the engine count's sawtooth at a
+    time (:func:`sfuq._dvsplit._ceiling_one`).
+
+    Raises
+    ------
+    sfuq.errors.DomainError
+        For a pressure or parameter outside its domain, a bad ``mass_range``, ``tol``,
+        ``staging`` or ``workers``.
+    """
+    params = Params() if params is None else params
+    reliability = check_staging(staging)
+    lo, hi = float(mass_range[0]), float(mass_range[1])
+    if not (0.0 < lo < hi < np.inf):
+        raise DomainError(f"mass_range must satisfy 0 < low < high < inf [Earth masses], got "
+                          f"{mass_range!r}")
+    if not (0.0 < tol < hi - lo):
+        raise DomainError(f"tol must lie in (0, {hi - lo:g}) Earth masses, got {tol!r}")
+    inputs, shape, kshape, strides = prepare_inputs(lo, surface_pressure, params)
+    size = int(np.prod(kshape))
+    mass = np.empty(size)
+    code = np.empty(size, dtype=np.int64)
+    run_parallel(lambda a, b: _dvsplit.ceiling_flat(inputs, kshape, strides, reliability, lo, hi,
+                                                    float(tol), a, b, mass[a:b], code[a:b]),
+                 size, workers)
+    return Ceiling(mass=mass.reshape(shape), binding_code=code.astype(np.int8).reshape(shape),
+                   search_range=(lo, hi), tol=float(tol), staging=staging,
+                   surface_pressure=np.broadcast_to(np.array(surface_pressure, dtype=float),
+                                                    shape),
+                   params=params)

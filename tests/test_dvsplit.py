@@ -190,3 +190,79 @@ def test_choices_are_refused():
         solve_optimal(1.0, -1.0)
     with pytest.raises(DomainError, match="mass_range"):
         ceiling_optimal(1.0, mass_range=(2.0, 1.0))
+
+
+# ----------------------------------------------------------------------------------------------
+# The integrated ascent with the optimal split, and sfuq solve --dv-split
+
+
+def test_integrated_ascent_flies_the_optimal_split():
+    from sfuq.ascent import fly, solve_integrated
+
+    eq = solve_integrated(10.0, 1.0)
+    opt = solve_integrated(10.0, 1.0, dv_split="optimal")
+    assert opt.dv_split == "optimal" and eq.dv_split == "equal"
+    b, n = float(opt.delta_v), int(opt.stages)
+    r = fly(10.0, 1.0, b, n, dv_split="optimal")
+    assert r["outcome"] == "escaped"
+    assert r["required"] == pytest.approx(b, rel=1.1e-5)
+    # the vehicle flown is the optimal split's for that budget and count
+    assert r["launch_mass"] == pytest.approx(float(optimal_split(b, n)[0]), rel=1e-12)
+    assert float(opt.launch_mass) == pytest.approx(r["launch_mass"], rel=1e-12)
+    parts = float(opt.escape_velocity + opt.gravity_loss + opt.drag_loss + opt.steering_loss)
+    assert parts == pytest.approx(b, rel=1.1e-5)
+    # lighter vehicles: fewer engines than the equal split's at the paper's values
+    assert int(opt.engines) < int(eq.engines)
+    # at one specific impulse the two splits fly the same vehicle
+    p = Params(isp_upper=400.0, isp_lower=400.0)
+    a = solve_integrated(3.0, 1.0, p)
+    c = solve_integrated(3.0, 1.0, p, dv_split="optimal")
+    assert int(a.stages) == int(c.stages)
+    assert float(c.delta_v) == pytest.approx(float(a.delta_v), rel=1e-9)
+    with pytest.raises(DomainError, match="dv_split"):
+        solve_integrated(1.0, 1.0, dv_split="best")
+
+
+def _cli(capsys, *argv):
+    from sfuq.cli import main
+
+    status = main(["solve", *argv])
+    out, err = capsys.readouterr()
+    return status, out, err
+
+
+def test_cli_dv_split(capsys):
+    import json
+
+    from sfuq.commands.solve_command import DV_SPLIT_CHOICES
+
+    assert DV_SPLIT_CHOICES == DV_SPLITS
+    status, out, err = _cli(capsys, "--mass", "10", "--pressure", "1", "--dv-split", "optimal",
+                            "--json")
+    assert status == 0 and err == ""
+    d = json.loads(out)
+    sol = solve_optimal(10.0, 1.0)
+    assert d["dv_split"] == "optimal"
+    assert d["n_stages"] == int(sol.stages)
+    assert d["launch_mass_t"] == pytest.approx(float(sol.launch_mass) / 1e3, rel=1e-12)
+    assert d["engines"]["count"] == int(sol.engines)
+    dvs = [s["delta_v_kms"] for s in d["stages"]]
+    assert sum(dvs) == pytest.approx(float(sol.delta_v) / 1e3, rel=1e-12)
+    assert dvs[0] > dvs[-1]  # the upper stages take more of the budget
+    # the stage masses add up to the launch mass
+    total = d["payload_t"] + sum(s["wet_t"] for s in d["stages"])
+    assert total == pytest.approx(d["launch_mass_t"], rel=1e-12)
+    status, out, err = _cli(capsys, "--mass", "10", "--dv-split", "optimal", "--staging",
+                            "idealized")
+    assert status == 0 and "staging idealized, optimal delta-v split" in out
+    ide = solve_optimal(10.0, 1.0, staging="idealized")
+    assert f"Vehicle: {int(ide.stages)} stages" in out
+    status, out, err = _cli(capsys, "--mass", "1", "--dv-split", "optimal", "--ascent",
+                            "integrated")
+    assert status == 0 and "integrated" in out and "optimal delta-v split" in out
+
+
+def test_cli_dv_split_refusals(capsys):
+    for extra in (["--priors", "priors/default.toml"], ["--radius", "1.0"]):
+        status, out, err = _cli(capsys, "--mass", "1", "--dv-split", "optimal", *extra)
+        assert status == 2 and "--dv-split optimal" in err

@@ -131,6 +131,8 @@ DEFERRED: dict[tuple[str, str], str] = {
     ], "a command's --help and argument errors load no scientific stack"),
     ("commands.solve_command", "ascent"): "the integrated ascent's compiled code only for "
                                           "sfuq solve --ascent integrated",
+    ("commands.solve_command", "dvsplit"): "the optimal split's compiled code only for "
+                                           "sfuq solve --dv-split optimal",
 }
 """Imports of the package allowed inside a function: (importing module, imported module),
 names relative to the package, to the reason. The package docstring says the same."""

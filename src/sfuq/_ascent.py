@@ -26,6 +26,7 @@ import math
 import numba as nb
 import numpy as np
 
+from ._dvsplit import choose_split, split_terms
 from .constants import AIR_MOLAR_MASS, BAR, EARTH_MASS, EARTH_RADIUS, G0, GAS_CONSTANT, G
 
 _JIT = dict(cache=True, nogil=True, fastmath=False, error_model="numpy")
@@ -357,19 +358,32 @@ def _fly(stages, n, gm, radius, g_flat, rho_s, scale_height, cds, omega, kick_sp
 
 
 @nb.njit(**_JIT)
-def _size(budget, n, eps, isp_u, isp_l, pay, twr, g, stages):
-    """Size the n-stage vehicle for ``budget`` [m/s] (equal split, Eq. mwet) into ``stages``
-    (first stage first, see :func:`_fly`); returns (ok, m0, m1) [kg]."""
-    dvi = budget / n
+def _size(budget, n, eps, isp_u, isp_l, pay, twr, g, optimal, stages):
+    """Size the n-stage vehicle for ``budget`` [m/s] (Eq. mwet; the equal split, or with
+    ``optimal`` the split of least launch mass, :func:`sfuq._dvsplit.split_terms`) into
+    ``stages`` (first stage first, see :func:`_fly`); returns (ok, m0, m1) [kg]."""
+    dv_u = budget / n
+    dv_l = dv_u
+    if optimal and n >= 3:
+        ok, _lm0, _share, _s, yu, yl = split_terms(budget, n, eps, isp_u * G0, isp_l * G0,
+                                                   math.log(pay), 0.0)
+        if not ok:
+            return False, math.inf, math.inf
+        dv_u = yu * isp_u * G0
+        dv_l = yl * isp_l * G0
     above = pay
+    m1 = 0.0
     # top (k = 1) down; column n - k holds stage k
     for k in range(1, n + 1):
         isp = isp_u if k <= 2 else isp_l
+        dvi = dv_u if k <= 2 else dv_l
         c = isp * G0
         e = math.exp(dvi / c)
         if eps * e >= 1.0:
             return False, math.inf, math.inf
         wet = above * (e - 1.0) / (1.0 - eps * e)
+        if wet > 0.0:
+            m1 = wet  # the bottom stage with a share of the budget (an empty one has none)
         m_ign = above + wet
         j = n - k
         tau = c / (twr * g)
@@ -381,7 +395,7 @@ def _size(budget, n, eps, isp_u, isp_l, pay, twr, g, stages):
         above = m_ign
         if not above < math.exp(LOG_MASS_MAX):
             return False, math.inf, math.inf
-    return True, above, stages[ST_MASS, 0] - stages[ST_MASS, 1] if n > 1 else above - pay
+    return True, above, m1
 
 
 LOG_MASS_MAX = 709.0
@@ -400,7 +414,7 @@ def _log_growth(x, c, eps):
 
 
 @nb.njit(**_JIT)
-def _choose_n(budget, eps, isp_u, isp_l, pay, rs, reliability, nmax):
+def _choose_n(budget, eps, isp_u, isp_l, pay, rs, reliability, nmax, optimal):
     """Global argmin of phi(n) = log m0(n) + C n, C = -log R_s (C = 0 when not
     ``reliability``), over n = 1..nmax at total delta-v ``budget`` [m/s], ties to the smaller n;
     (0, inf) when none can be built.
@@ -410,12 +424,16 @@ def _choose_n(budget, eps, isp_u, isp_l, pay, rs, reliability, nmax):
     B = 2 D (1/c_u - 1/c_l) / (1 - eps): the scan stops once that bound reaches the best. With
     c_u >= c_l it also stops where phi is non-decreasing from n on, which holds when
     D (x g_l'(x) - g_l(x) - C) <= 2 delta x^2 at x = D / n, delta = (1/c_l - 1/c_u)/(1 - eps)
-    (the bound of the budget model's kernel, docs/checked.md).
+    (the bound of the budget model's kernel, docs/checked.md). With ``optimal``, the optimal
+    split's choice (:func:`sfuq._dvsplit.choose_split`).
     """
     cu = isp_u * G0
     cl = isp_l * G0
     log_pay = math.log(pay)
     c_rel = -math.log(rs) if reliability else 0.0
+    if optimal:
+        n_opt, lm0_opt, _share = choose_split(budget, eps, cu, cl, log_pay, c_rel, nmax)
+        return n_opt, lm0_opt + c_rel * n_opt
     inv1m = 1.0 / (1.0 - eps)
     a_lb = log_pay + budget / cl * inv1m
     b_lb = 2.0 * budget * (1.0 / cu - 1.0 / cl) * inv1m
@@ -449,12 +467,12 @@ def _choose_n(budget, eps, isp_u, isp_l, pay, rs, reliability, nmax):
 
 @nb.njit(**_JIT)
 def flight(budget, n, eps, isp_u, isp_l, pay, twr, g, gm, radius, g_flat, rho_s, h_scale,
-              cd, rho_f, ar, omega, kick_speed, kick_angle, steps, stages):
+           cd, rho_f, ar, omega, kick_speed, kick_angle, steps, optimal, stages):
     """F(B): the delta-v the n-stage vehicle sized for B burns up to escape [m/s], or, when it
     burns out first, B plus the impulsive burn that would still take it from burnout to escape
     (sqrt(2 G M / r) - v). Returns F, the :func:`_fly` tuple, m0 and m1 [kg]; code -1 where no
     stage can be built."""
-    ok, m0, m1 = _size(budget, n, eps, isp_u, isp_l, pay, twr, g, stages)
+    ok, m0, m1 = _size(budget, n, eps, isp_u, isp_l, pay, twr, g, optimal, stages)
     if not ok:
         return math.inf, -1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, m0, m1
     vt = m1 * (1.0 - eps) / rho_f
@@ -489,18 +507,18 @@ N_OUT = 17
 @nb.njit(**_JIT)
 def _residual(b, fixed_n, eps, isp_u, isp_l, pay, rs, reliability, nmax, twr, g, gm, radius,
               g_flat, rho_s, h_scale, cd, rho_f, ar, omega, kick_speed, kick_angle, steps,
-              stages):
+              optimal, stages):
     """(G(B) = F(B) - B [m/s], n): n = fixed_n, or n*(B) when fixed_n is 0; G = +inf when no
     vehicle can be built (more budget is then tried); n = FELL_BACK when the vehicle falls back
     to the ground."""
     n = fixed_n
     if n == 0:
-        n = _choose_n(b, eps, isp_u, isp_l, pay, rs, reliability, nmax)[0]
+        n = _choose_n(b, eps, isp_u, isp_l, pay, rs, reliability, nmax, optimal)[0]
         if n == 0:
             return math.inf, 0
     f, code, _b, _g, _d, _s, _v, _r, _t, _m0, _m1 = flight(
         b, n, eps, isp_u, isp_l, pay, twr, g, gm, radius, g_flat, rho_s, h_scale, cd, rho_f, ar,
-        omega, kick_speed, kick_angle, steps, stages)
+        omega, kick_speed, kick_angle, steps, optimal, stages)
     if code == CRASHED:
         return math.inf, FELL_BACK
     return f - b, n
@@ -509,7 +527,7 @@ def _residual(b, fixed_n, eps, isp_u, isp_l, pay, rs, reliability, nmax, twr, g,
 @nb.njit(**_JIT)
 def _root(seed, b_max, fixed_n, eps, isp_u, isp_l, pay, rs, reliability, nmax, twr, g, gm,
           radius, g_flat, rho_s, h_scale, cd, rho_f, ar, omega, kick_speed, kick_angle, steps,
-          stages):
+          optimal, stages):
     """The budget B with G(B) = F(B) - B = 0, G > 0 below it (the vehicle falls short) and
     G <= 0 above (it escapes with propellant left); the B returned has -tol <= G <= 0, so its
     vehicle reaches escape.
@@ -523,7 +541,7 @@ def _root(seed, b_max, fixed_n, eps, isp_u, isp_l, pay, rs, reliability, nmax, t
     b = seed
     gb, nb_ = _residual(b, fixed_n, eps, isp_u, isp_l, pay, rs, reliability, nmax, twr, g, gm,
                         radius, g_flat, rho_s, h_scale, cd, rho_f, ar, omega, kick_speed,
-                        kick_angle, steps, stages)
+                        kick_angle, steps, optimal, stages)
     if nb_ == FELL_BACK:
         return b, False, evals, FELL_BACK, FELL_BACK, b, b
     if gb == 0.0:
@@ -539,7 +557,7 @@ def _root(seed, b_max, fixed_n, eps, isp_u, isp_l, pay, rs, reliability, nmax, t
                 return lo, False, evals, n_lo, 0, lo, hi
             g_hi, n_hi = _residual(hi, fixed_n, eps, isp_u, isp_l, pay, rs, reliability, nmax,
                                    twr, g, gm, radius, g_flat, rho_s, h_scale, cd, rho_f, ar,
-                                   omega, kick_speed, kick_angle, steps, stages)
+                                   omega, kick_speed, kick_angle, steps, optimal, stages)
             evals += 1
             if n_hi == FELL_BACK:
                 return hi, False, evals, FELL_BACK, FELL_BACK, lo, hi
@@ -555,7 +573,7 @@ def _root(seed, b_max, fixed_n, eps, isp_u, isp_l, pay, rs, reliability, nmax, t
             lo = max(hi - max(step, tol), 0.5 * hi)
             g_lo, n_lo = _residual(lo, fixed_n, eps, isp_u, isp_l, pay, rs, reliability, nmax,
                                    twr, g, gm, radius, g_flat, rho_s, h_scale, cd, rho_f, ar,
-                                   omega, kick_speed, kick_angle, steps, stages)
+                                   omega, kick_speed, kick_angle, steps, optimal, stages)
             evals += 1
             if n_lo == FELL_BACK:
                 return lo, False, evals, FELL_BACK, FELL_BACK, lo, hi
@@ -577,7 +595,7 @@ def _root(seed, b_max, fixed_n, eps, isp_u, isp_l, pay, rs, reliability, nmax, t
             m = 0.5 * (lo + hi)
         gm_, nm = _residual(m, fixed_n, eps, isp_u, isp_l, pay, rs, reliability, nmax, twr, g,
                             gm, radius, g_flat, rho_s, h_scale, cd, rho_f, ar, omega,
-                            kick_speed, kick_angle, steps, stages)
+                            kick_speed, kick_angle, steps, optimal, stages)
         evals += 1
         if nm == FELL_BACK:
             return m, False, evals, FELL_BACK, FELL_BACK, lo, hi
@@ -602,8 +620,8 @@ def _root(seed, b_max, fixed_n, eps, isp_u, isp_l, pay, rs, reliability, nmax, t
 @nb.njit(**_JIT)
 def _integrated_vehicle(mu, radius_re, pbar, eps, isp_u, isp_l, cd, rs, twr, dp, beta, pay,
                         temp, rho_f, ar, mdot_f1, dp0, nmax_engines, m0_max, nmax, reliability,
-                        seed_budget, rotation_speed, kick_speed, kick_angle, steps, flat, stages,
-                        out):
+                        seed_budget, rotation_speed, kick_speed, kick_angle, steps, flat, optimal,
+                        stages, out):
     """One vehicle under the integrated ascent, written to ``out`` (N_OUT floats, order of
     :data:`sfuq.ascent.OUTPUTS`)."""
     mass = mu * EARTH_MASS
@@ -626,7 +644,8 @@ def _integrated_vehicle(mu, radius_re, pbar, eps, isp_u, isp_l, cd, rs, twr, dp,
             kick = 0.0
         b, converged, ev, n_lo, n_hi, b_lo, b_hi = _root(
             seed, b_max, 0, eps, isp_u, isp_l, pay, rs, reliability, nmax, twr, g, gm, radius,
-            g_flat, rho_s, h_scale, cd, rho_f, ar, omega, kick_speed, kick, steps, stages)
+            g_flat, rho_s, h_scale, cd, rho_f, ar, omega, kick_speed, kick, steps, optimal,
+            stages)
         evals += ev
         if n_lo != FELL_BACK or kick == 0.0:
             break
@@ -642,11 +661,11 @@ def _integrated_vehicle(mu, radius_re, pbar, eps, isp_u, isp_l, cd, rs, twr, dp,
             bc, ok, ev, _a, _b, _c, _d = _root(start, b_max, cand, eps, isp_u, isp_l, pay, rs,
                                                reliability, nmax, twr, g, gm, radius, g_flat,
                                                rho_s, h_scale, cd, rho_f, ar, omega, kick_speed,
-                                               kick_angle, steps, stages)
+                                               kick_angle, steps, optimal, stages)
             evals += ev
             if not ok:
                 continue
-            okm, m0c, _m1c = _size(bc, cand, eps, isp_u, isp_l, pay, twr, g, stages)
+            okm, m0c, _m1c = _size(bc, cand, eps, isp_u, isp_l, pay, twr, g, optimal, stages)
             if not okm:
                 continue
             obj = math.log(m0c) - (cand * math.log(rs) if reliability else 0.0)
@@ -669,7 +688,7 @@ def _integrated_vehicle(mu, radius_re, pbar, eps, isp_u, isp_l, cd, rs, twr, dp,
         return
     f, code, burned, lg, ld, ls, vf, _rf, tf, m0, m1 = flight(
         b, n, eps, isp_u, isp_l, pay, twr, g, gm, radius, g_flat, rho_s, h_scale, cd, rho_f, ar,
-        omega, kick_speed, kick_angle, steps, stages)
+        omega, kick_speed, kick_angle, steps, optimal, stages)
     out[3] = n
     out[4] = f - (v_esc - rotation_speed) - ld - ls  # gravity loss (the remainder)
     out[5] = ld
@@ -691,8 +710,8 @@ def _integrated_vehicle(mu, radius_re, pbar, eps, isp_u, isp_l, cd, rs, twr, dp,
 
 
 @nb.njit(nogil=True, cache=True)
-def solve_many(cols, reliability, rotation_speed, kick_speed, kick_angle, steps, flat, start,
-               stop, out):
+def solve_many(cols, reliability, rotation_speed, kick_speed, kick_angle, steps, flat, optimal,
+               start, stop, out):
     """Vehicles start..stop of the column table ``cols`` (rows: the inputs of
     :data:`sfuq.ascent.INPUTS`, one column per vehicle) into ``out[:, start:stop]``."""
     buf = np.empty(N_OUT)
@@ -706,6 +725,6 @@ def solve_many(cols, reliability, rotation_speed, kick_speed, kick_angle, steps,
                             cols[10, j], cols[11, j], cols[12, j], cols[13, j], cols[14, j],
                             cols[15, j], cols[16, j], cols[17, j], cols[18, j],
                             int(cols[19, j]), reliability, cols[20, j], rotation_speed,
-                            kick_speed, kick_angle, steps, flat, stages, buf)
+                            kick_speed, kick_angle, steps, flat, optimal, stages, buf)
         for i in range(N_OUT):
             out[i, j] = buf[i]

@@ -45,7 +45,7 @@ from .constants import AIR_MOLAR_MASS, BAR, EARTH_MASS, EARTH_RADIUS, G0, GAS_CO
 from .planet import gravity_loss
 from .reference import CYCLE_PASSES, DRAG_RTOL, DRAG_SEED_PER_BAR, MAX_DRAG_ITERATIONS, aitken
 
-__all__ = ["INPUT_NAMES", "split_terms", "solve_flat", "ceiling_flat"]
+__all__ = ["INPUT_NAMES", "split_terms", "choose_split", "solve_flat", "ceiling_flat"]
 
 _JIT = dict(cache=True, nogil=True, fastmath=False, error_model="numpy")
 _aitken = nb.njit(**_JIT)(aitken)
@@ -162,7 +162,7 @@ def _limit_bound(dv, eps, cu, cl):
 
 
 @nb.njit(**_JIT)
-def _choose(dv, eps, cu, cl, log_pay, c_rel, nmax):
+def choose_split(dv, eps, cu, cl, log_pay, c_rel, nmax):
     """(n*, log m0, m1/m0) at total delta-v dv [m/s]; n* = 0 when nothing can be built."""
     if c_rel <= 0.0:
         # no penalty: log m0 does not increase with n (module docstring)
@@ -210,7 +210,7 @@ def _terms(dv, eps, cu, cl, log_pay, c_rel, nmax, fixed_n):
         if ok:
             return fixed_n, lm0, share
         return 0, math.inf, math.nan
-    return _choose(dv, eps, cu, cl, log_pay, c_rel, nmax)
+    return choose_split(dv, eps, cu, cl, log_pay, c_rel, nmax)
 
 
 @nb.njit(**_JIT)

@@ -10,7 +10,8 @@ the vehicle the optimizer sized is flown instead, and its losses come from the f
 - the same isothermal atmosphere, rho = rho_s exp(-h / H), and drag law,
   F_d = rho w^2 S C_d / 2 on the air-relative speed w, with the first-stage tank's frontal area
   S of the budget model, on the vehicle's actual mass;
-- the stages the optimizer sized (equal delta-v split, Eq. mwet): stage k burns at constant
+- the stages the optimizer sized (equal delta-v split, Eq. mwet, or with ``dv_split =
+  "optimal"`` the split of least launch mass, :mod:`sfuq.dvsplit`): stage k burns at constant
   thrust TWR m_ign,k g (each stage lights at the thrust-to-weight ratio of the lift-off), with
   its own specific impulse, and drops its structure eps m_wet,k when its propellant is gone;
 - steering: a vertical rise until the air-relative speed reaches ``kick_speed``, a pitch-over
@@ -49,6 +50,7 @@ from . import _ascent
 from .atmosphere import scale_height, surface_density
 from .constants import EARTH_MASS, G
 from .conventions import BINDING_NAMES
+from .dvsplit import check_dv_split, solve_optimal
 from .errors import DomainError
 from .model import Params, check_staging, run_parallel, solve, validate_radius
 from .planet import radius as planet_radius_of
@@ -162,6 +164,8 @@ class IntegratedSolution:
         ground (up to :data:`sfuq._ascent.KICK_HALVINGS` times, then 0: a vertical ascent).
     staging : str
     options : AscentOptions
+    dv_split : str
+        How the stages share the budget (:data:`sfuq.dvsplit.DV_SPLITS`).
     """
 
     delta_v: np.ndarray
@@ -183,6 +187,7 @@ class IntegratedSolution:
     kick_angle: np.ndarray
     staging: str = "reliability"
     options: AscentOptions = AscentOptions()
+    dv_split: str = "equal"
 
     @property
     def feasible(self) -> np.ndarray:
@@ -197,7 +202,7 @@ class IntegratedSolution:
     def to_frame(self) -> pd.DataFrame:
         """One row per vehicle (C order), one column per output, in the attributes' units."""
         cols = {f.name: np.ravel(getattr(self, f.name)) for f in fields(self)
-                if f.name not in ("staging", "options")}
+                if f.name not in ("staging", "options", "dv_split")}
         cols["binding"] = np.ravel(self.binding)
         return pd.DataFrame(cols)
 
@@ -221,7 +226,8 @@ def _table(planet_mass, surface_pressure, params: Params, planet_radius, seed):
 def solve_integrated(planet_mass, surface_pressure, params: Params | None = None,
                      staging: str = "reliability", options: AscentOptions | None = None,
                      planet_radius=None, workers: int | None = None,
-                     _uniform_gravity: bool = False) -> IntegratedSolution:
+                     _uniform_gravity: bool = False, dv_split: str = "equal"
+                     ) -> IntegratedSolution:
     """Optimize the launch vehicle with the integrated ascent for every planet and parameter set.
 
     Parameters
@@ -231,6 +237,9 @@ def solve_integrated(planet_mass, surface_pressure, params: Params | None = None
     options : AscentOptions, optional
         The steering law, rotation and step count (defaults: :data:`KICK_SPEED`,
         :data:`KICK_ANGLE`, no rotation, :data:`STEPS`).
+    dv_split : {"equal", "optimal"}
+        How the stages share the budget: the paper's equal split (Eq. mwet) or the split of
+        least launch mass (:mod:`sfuq.dvsplit`), for the vehicle flown and the seed alike.
 
     Returns
     -------
@@ -239,19 +248,22 @@ def solve_integrated(planet_mass, surface_pressure, params: Params | None = None
     Raises
     ------
     sfuq.errors.DomainError
-        For an input outside its domain (as :func:`sfuq.model.solve`) or a bad option.
+        For an input outside its domain (as :func:`sfuq.model.solve`), a bad option or
+        ``dv_split``.
 
     Notes
     -----
-    The budget model's solution seeds the fixed point (its delta-v); where it has no vehicle
-    the seed is the escape speed. The budget model's parameter ``gravity_loss_earth`` is not
-    used: the gravity loss comes from the flight.
+    The budget model's solution (with the same split) seeds the fixed point (its delta-v);
+    where it has no vehicle the seed is the escape speed. The budget model's parameter
+    ``gravity_loss_earth`` is not used: the gravity loss comes from the flight.
     """
     params = Params() if params is None else params
     options = AscentOptions() if options is None else options
     reliability = check_staging(staging)
-    budget = solve(planet_mass, surface_pressure, params, staging=staging,
-                   planet_radius=planet_radius, workers=workers)
+    optimal = check_dv_split(dv_split)
+    seeder = solve_optimal if optimal else solve
+    budget = seeder(planet_mass, surface_pressure, params, staging=staging,
+                    planet_radius=planet_radius, workers=workers)
     seed = np.where(budget.buildable, np.ma.getdata(budget.delta_v), 0.0)
     cols, shape = _table(planet_mass, surface_pressure, params, planet_radius, seed)
     size = cols.shape[1]
@@ -259,19 +271,19 @@ def solve_integrated(planet_mass, surface_pressure, params: Params | None = None
     run_parallel(lambda a, b: _ascent.solve_many(
         cols, reliability, float(options.rotation_speed), float(options.kick_speed),
         math.radians(float(options.kick_angle)), int(options.steps), bool(_uniform_gravity),
-        a, b, out), size, workers)
+        optimal, a, b, out), size, workers)
     res = {name: out[i].reshape(shape) for i, name in enumerate(OUTPUTS)}
     for name in ("stages", "engines", "iterations"):
         res[name] = np.where(np.isfinite(res[name]), res[name], -1).astype(np.int64)
     res["binding_code"] = res["binding_code"].astype(np.int8)
     res["converged"] = res["converged"] > 0.5
     res["kick_angle"] = np.degrees(res["kick_angle"])
-    return IntegratedSolution(staging=staging, options=options, **res)
+    return IntegratedSolution(staging=staging, options=options, dv_split=dv_split, **res)
 
 
 def fly(planet_mass, surface_pressure, delta_v, stages, params: Params | None = None,
         options: AscentOptions | None = None, planet_radius=None,
-        uniform_gravity: bool = False) -> dict:
+        uniform_gravity: bool = False, dv_split: str = "equal") -> dict:
     """Fly one vehicle sized for a given budget and stage count, without the fixed point.
 
     Parameters
@@ -281,7 +293,7 @@ def fly(planet_mass, surface_pressure, delta_v, stages, params: Params | None = 
     surface_pressure : float
         [bar].
     delta_v : float
-        The budget the vehicle is sized for (equal split, Eq. mwet) [m s^-1].
+        The budget the vehicle is sized for (Eq. mwet, split by ``dv_split``) [m s^-1].
     stages : int
         Stage count.
     params : Params, optional
@@ -292,6 +304,8 @@ def fly(planet_mass, surface_pressure, delta_v, stages, params: Params | None = 
     uniform_gravity : bool
         Replace the inverse-square gravity by the surface gravity everywhere (for tests against
         the closed forms of a flat-Earth ascent).
+    dv_split : {"equal", "optimal"}
+        How the stages share ``delta_v``.
 
     Returns
     -------
@@ -305,6 +319,7 @@ def fly(planet_mass, surface_pressure, delta_v, stages, params: Params | None = 
     """
     params = Params() if params is None else params
     options = AscentOptions() if options is None else options
+    optimal = check_dv_split(dv_split)
     p = {name: float(np.asarray(getattr(params, name))) for name in Params.names()}
     mu = float(planet_mass)
     r = float(planet_radius_of(mu, p["mass_radius_exponent"], planet_radius))
@@ -318,7 +333,7 @@ def fly(planet_mass, surface_pressure, delta_v, stages, params: Params | None = 
         p["payload_mass"], p["thrust_to_weight"], g, gm, r, g if uniform_gravity else 0.0, rho_s,
         h, p["drag_coefficient"], p["propellant_density"], p["tank_aspect_ratio"],
         float(options.rotation_speed) / r, float(options.kick_speed),
-        math.radians(float(options.kick_angle)), int(options.steps), table)
+        math.radians(float(options.kick_angle)), int(options.steps), optimal, table)
     if code < 0:
         raise DomainError(f"a {int(stages)}-stage vehicle cannot be built for a delta-v of "
                           f"{float(delta_v):g} m/s")
@@ -332,7 +347,7 @@ def fly(planet_mass, surface_pressure, delta_v, stages, params: Params | None = 
 def ceiling_integrated(surface_pressure, params: Params | None = None,
                        staging: str = "reliability", options: AscentOptions | None = None,
                        mass_range=(0.1, 100.0), step: float = 0.05, tol: float = 1e-3,
-                       workers: int | None = None) -> float:
+                       workers: int | None = None, dv_split: str = "equal") -> float:
     """The first planet mass at which the integrated-ascent vehicle is infeasible [Earth masses].
 
     A scan of the mass range with ``step``, then bisection of the first infeasible step to
@@ -355,6 +370,8 @@ def ceiling_integrated(surface_pressure, params: Params | None = None,
         Scan step and final bracket width [Earth masses].
     workers : int, optional
         Threads.
+    dv_split : {"equal", "optimal"}
+        How the stages share the budget.
     """
     lo, hi = (float(v) for v in mass_range)
     if not (0.0 < lo < hi and step > 0.0 and tol > 0.0):
@@ -364,7 +381,7 @@ def ceiling_integrated(surface_pressure, params: Params | None = None,
 
     def feasible(m):
         return solve_integrated(m, surface_pressure, params, staging, options,
-                                workers=workers).feasible
+                                workers=workers, dv_split=dv_split).feasible
 
     ok = feasible(masses)
     bad = np.flatnonzero(~ok)

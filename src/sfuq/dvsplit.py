@@ -29,7 +29,8 @@ from .geophysics import geophysics_plausible
 from .model import NO_VEHICLE_MASKED, Params, Solution, check_staging, prepare_inputs, run_parallel
 from .params import NOMINAL
 
-__all__ = ["DV_SPLITS", "check_dv_split", "optimal_split", "solve_optimal", "ceiling_optimal"]
+__all__ = ["DV_SPLITS", "check_dv_split", "optimal_split", "stage_wet_masses", "solve_optimal",
+           "ceiling_optimal"]
 
 DV_SPLITS: tuple[str, ...] = ("equal", "optimal")
 """How the stages share the delta-v budget: equally (the paper's Eq. mwet, the default) or so as
@@ -96,6 +97,31 @@ def optimal_split(delta_v, stages, structural_fraction=NOMINAL.structural_fracti
         m0 = float(np.exp(lm0))
         out[:, j] = (m0, m0 * share, yu * cu, yl * cl)
     return tuple(out[i].reshape(shape) for i in range(4))
+
+
+def stage_wet_masses(delta_v, stages, structural_fraction=NOMINAL.structural_fraction,
+                     isp_upper=NOMINAL.isp_upper, isp_lower=NOMINAL.isp_lower,
+                     payload_mass=NOMINAL.payload_mass):
+    """Delta-v and wet mass of each stage of one vehicle with the optimal split, top (k = 1)
+    first: ([m s^-1], [kg]) lists, as :func:`sfuq.staging.stage_wet_masses` for the equal
+    split (Eq. mwet from the top down, m_above,1 = m_pay); scalars in, units as in
+    :func:`optimal_split`. Empty lists when no split can be built."""
+    n = int(stages)
+    m0, _m1, du, dl = (float(v) for v in optimal_split(delta_v, n, structural_fraction,
+                                                        isp_upper, isp_lower, payload_mass))
+    if not np.isfinite(m0):
+        return [], []
+    eps = float(structural_fraction)
+    above = float(payload_mass)
+    dvs, wets = [], []
+    for k in range(1, n + 1):
+        dvi, isp = (du, isp_upper) if k <= 2 else (dl, isp_lower)
+        e = float(np.exp(dvi / (float(isp) * G0)))
+        wet = above * (e - 1.0) / (1.0 - eps * e)  # Eq. (mwet)
+        dvs.append(dvi)
+        wets.append(wet)
+        above += wet
+    return dvs, wets
 
 
 def _solution(fout, iout, bout, shape, planet_mass, surface_pressure, planet_radius, params,

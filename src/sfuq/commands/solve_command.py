@@ -31,6 +31,8 @@ STAGES_SHOWN = 10
 """Stages listed at each end of a vehicle with more than twice as many (without --all-stages)."""
 ASCENT_CHOICES = ("budget", "integrated")
 """The ascent models of ``--ascent`` (:data:`sfuq.ascent.ASCENT_MODELS`)."""
+DV_SPLIT_CHOICES = ("equal", "optimal")
+"""The delta-v splits of ``--dv-split`` (:data:`sfuq.dvsplit.DV_SPLITS`)."""
 
 
 def register(subparsers):
@@ -54,6 +56,10 @@ def register(subparsers):
                         "change the priors (isp_lower.low=340)")
     p.add_argument("--staging", choices=STAGING_RULES, default="reliability",
                    help="stage-count rule (default: %(default)s)")
+    p.add_argument("--dv-split", choices=DV_SPLIT_CHOICES, default="equal",
+                   help="how the stages share the delta-v: 'equal' (the paper, Eq. mwet) or "
+                        "'optimal', the split of least launch mass (docs/model.md; default: "
+                        "%(default)s)")
     p.add_argument("--ascent", choices=ASCENT_CHOICES, default="budget",
                    help="also fly the vehicle: 'integrated' prints the integrated ascent's "
                         "gravity, drag and steering losses beside the budget's (docs/ascent.md; "
@@ -150,7 +156,7 @@ def _scaled(x, factor: float):
 
 
 def describe(planet_mass: float, surface_pressure: float, params: Params,
-             staging: str = "reliability") -> dict:
+             staging: str = "reliability", dv_split: str = "equal") -> dict:
     """Everything ``sfuq solve`` prints, as plain Python values.
 
     Parameters
@@ -162,6 +168,8 @@ def describe(planet_mass: float, surface_pressure: float, params: Params,
     params : Params
         Scalar parameters.
     staging : {"reliability", "idealized"}
+    dv_split : {"equal", "optimal"}
+        How the stages share the delta-v (:data:`sfuq.dvsplit.DV_SPLITS`).
 
     Returns
     -------
@@ -180,19 +188,29 @@ def describe(planet_mass: float, surface_pressure: float, params: Params,
     from ..params import PARAMETERS
     from ..staging import stage_isp, stage_wet_masses
 
-    sol = solve(planet_mass, surface_pressure, params, staging=staging)
     p = {name: float(np.asarray(getattr(params, name))) for name in Params.names()}
+    split = (p["structural_fraction"], p["isp_upper"], p["isp_lower"], p["payload_mass"])
+    if dv_split == "optimal":
+        from ..dvsplit import solve_optimal
+        from ..dvsplit import stage_wet_masses as optimal_wet_masses
+
+        sol = solve_optimal(planet_mass, surface_pressure, params, staging=staging)
+    else:
+        sol = solve(planet_mass, surface_pressure, params, staging=staging)
     built = bool(sol.buildable)
     n = int(sol.stages) if built else 0
     stages = []
     if built:
-        wet = stage_wet_masses(float(sol.delta_v), n, p["structural_fraction"], p["isp_upper"],
-                               p["isp_lower"], p["payload_mass"])
+        if dv_split == "optimal":
+            dvs, wet = optimal_wet_masses(float(sol.delta_v), n, *split)
+        else:
+            wet = stage_wet_masses(float(sol.delta_v), n, *split)
+            dvs = [float(sol.delta_v) / n] * n
         eps = p["structural_fraction"]
-        for k, m in enumerate(wet, start=1):
+        for k, (m, dvi) in enumerate(zip(wet, dvs, strict=True), start=1):
             stages.append(dict(
                 stage=k, isp_s=float(stage_isp(k, p["isp_upper"], p["isp_lower"])),
-                delta_v_kms=float(sol.delta_v) / n / 1e3, wet_t=m / TONNE,
+                delta_v_kms=dvi / 1e3, wet_t=m / TONNE,
                 propellant_t=(1.0 - eps) * m / TONNE, structure_t=eps * m / TONNE))
     ra = float(rayleigh_number(planet_mass, p["mass_radius_exponent"]))
     rm = float(magnetic_reynolds_number(planet_mass, p["mass_radius_exponent"]))
@@ -212,7 +230,7 @@ def describe(planet_mass: float, surface_pressure: float, params: Params,
     ]
     return dict(
         planet_mass=float(planet_mass), surface_pressure=float(surface_pressure),
-        staging=staging,
+        staging=staging, dv_split=dv_split,
         changed={k: v for k, v in p.items() if v != PARAMETERS[k].nominal},
         parameters=p,
         stages=stages, n_stages=n,
@@ -268,7 +286,8 @@ def format_text(d: dict, all_stages: bool = False) -> str:
     yes = {True: "yes", False: "no"}
     g = d["surface_gravity"]
     lines = [f"Planet {d['planet_mass']:g} M_E (g = {g:.2f} m/s^2), surface pressure "
-             f"{d['surface_pressure']:g} bar, staging {d['staging']}"]
+             f"{d['surface_pressure']:g} bar, staging {d['staging']}"
+             + (", optimal delta-v split" if d.get("dv_split") == "optimal" else "")]
     if not g < 1e6:  # an extreme mass: g in few digits, and inf said in words
         lines[0] = lines[0].replace(f"g = {g:.2f}", f"g = {g:.4g}")
     if not math.isfinite(g):
@@ -349,6 +368,9 @@ def run(args) -> int:
         raise SfuqError("--mass-err, --radius-err and --composition apply to a measured "
                         "planet: give its --radius")
     if args.priors is not None:
+        if args.dv_split != "equal":
+            raise SfuqError("--dv-split optimal solves one vehicle; it does not apply with "
+                            "--priors")
         if args.ascent != "budget":
             raise SfuqError("--ascent integrated flies one vehicle; it does not apply with "
                             "--priors")
@@ -360,9 +382,10 @@ def run(args) -> int:
     params = Params(**overrides)  # the domains first: a value outside is an error
     print_warnings([*value_warnings(overrides, "--set"),
                     *value_warnings({"surface_pressure": args.pressure}, "--pressure")])
-    d = describe(args.mass, args.pressure, params, staging=args.staging)
+    d = describe(args.mass, args.pressure, params, staging=args.staging, dv_split=args.dv_split)
     if args.ascent == "integrated":
-        d["integrated"] = describe_integrated(args.mass, args.pressure, params, args.staging)
+        d["integrated"] = describe_integrated(args.mass, args.pressure, params, args.staging,
+                                              dv_split=args.dv_split)
     if args.json:
         print(json.dumps(_finite(d), indent=2, allow_nan=False))
     else:
@@ -374,14 +397,15 @@ def run(args) -> int:
 
 
 def describe_integrated(planet_mass: float, surface_pressure: float, params: Params,
-                        staging: str = "reliability") -> dict:
+                        staging: str = "reliability", dv_split: str = "equal") -> dict:
     """The integrated ascent's vehicle (:func:`sfuq.ascent.solve_integrated`), for
     ``--ascent integrated``: speeds in km/s, masses in tonnes, None where no vehicle exists."""
     import numpy as np
 
     from ..ascent import KICK_ANGLE, KICK_SPEED, solve_integrated  # only for --ascent integrated
 
-    s = solve_integrated(planet_mass, surface_pressure, params, staging=staging)
+    s = solve_integrated(planet_mass, surface_pressure, params, staging=staging,
+                         dv_split=dv_split)
     built = int(s.stages) > 0
 
     def kms(x):
@@ -465,6 +489,9 @@ def run_measured(args) -> int:
                         "--radius")
     if args.ascent != "budget":
         raise SfuqError("--ascent integrated flies one vehicle of the model's planet; it does "
+                        "not apply with --radius")
+    if args.dv_split != "equal":
+        raise SfuqError("--dv-split optimal solves one vehicle of the model's planet; it does "
                         "not apply with --radius")
     pressure_warnings = value_warnings({"surface_pressure": args.pressure}, "--pressure")
     if args.priors is None:

@@ -32,7 +32,9 @@ from .constants import AIR_MOLAR_MASS, BAR, EARTH_MASS, EARTH_RADIUS, G0, GAS_CO
 _JIT = dict(cache=True, nogil=True, fastmath=False, error_model="numpy")
 
 UPPER_STEP_RATIO = 8
-"""The stages above the first take steps // UPPER_STEP_RATIO RK4 steps (at least 4): their flight,
+UPPER_MIN_STEPS = 6
+"""The stages above the first take steps // UPPER_STEP_RATIO RK4 steps (at least
+UPPER_MIN_STEPS): their flight,
 above the air and already turned, is smoother than the first stage's."""
 DENSITY_CUTOFF = 60.0
 """Above this many scale heights the air density (below exp(-60) = 9e-27 of the surface's) is
@@ -49,7 +51,11 @@ ESCAPED, BURNOUT, CRASHED = 0, 1, 2
 # rows of the stage table passed to _fly: one column per stage, the first stage (lit at
 # lift-off) first
 ST_TAU, ST_BURN, ST_MASS, ST_C, ST_DV = 0, 1, 2, 3, 4
-N_STAGE_ROWS = 5
+# and the last flight of :func:`flight`: its budget, stage count and kick, then its results
+ST_LAST = 5
+N_STAGE_ROWS = 6
+LAST_SIZE = 14
+"""Columns of row ST_LAST: a stage table has at least this many."""
 
 
 @nb.njit(inline='always', **_JIT)
@@ -64,14 +70,22 @@ def _deriv(x, y, vx, vy, t, tau, c, m_ign, gm, radius, g_flat, rho_s, inv_h, cds
     kick angle from it toward the direction of rotation (prograde), 2 along the velocity
     relative to the air (gravity turn).
     """
+    # unit vectors by division, not by a reciprocal: a vertical flight keeps thrust, position
+    # and velocity exactly parallel (no steering loss)
     r = math.sqrt(x * x + y * y)
     rx = x / r
     ry = y / r
     gmag = g_flat if g_flat > 0.0 else gm / (r * r)
+    v = math.sqrt(vx * vx + vy * vy)
     # velocity relative to the air, which turns with the planet at omega
-    wx = vx + omega * y
-    wy = vy - omega * x
-    w = math.sqrt(wx * wx + wy * wy)
+    if omega == 0.0:
+        wx = vx
+        wy = vy
+        w = v
+    else:
+        wx = vx + omega * y
+        wy = vy - omega * x
+        w = math.sqrt(wx * wx + wy * wy)
     alt = (r - radius) * inv_h
     kd = 0.0
     if cds > 0.0 and alt < DENSITY_CUTOFF:
@@ -94,7 +108,6 @@ def _deriv(x, y, vx, vy, t, tau, c, m_ign, gm, radius, g_flat, rho_s, inv_h, cds
             uy = ry
     ax = at * ux - gmag * rx - kd * w * wx
     ay = at * uy - gmag * ry - kd * w * wy
-    v = math.sqrt(vx * vx + vy * vy)
     if v > 0.0:
         ex = vx / v
         ey = vy / v
@@ -152,76 +165,59 @@ def _event(x, y, vx, vy, omega, phase, kick_speed, cos_k):
 
 
 @nb.njit(**_JIT)
-def _locate_event(s0, s1, s2, s3, s4, s5, s6, t, h, fh, tau, c, m_ign, gm, radius, g_flat,
-                  rho_s, inv_h, cds, omega, phase, sin_k, cos_k, kick_speed):
-    """The step length s in (0, h] [s] at which the event of ``phase`` crosses zero (Illinois
-    regula falsi on RK4 steps of length s; fh >= 0 is the event at s = h)."""
-    a = 0.0
-    fa = _event(s0, s1, s2, s3, omega, phase, kick_speed, cos_k)
-    b = h
-    fb = fh
-    side = 0
-    for _ in range(60):
-        if fb - fa <= 0.0:
-            break
-        sm = b - fb * (b - a) / (fb - fa)
-        if not (a < sm < b):
-            sm = 0.5 * (a + b)
-        q0, q1, q2, q3, _q4, _q5, _q6 = _rk4(s0, s1, s2, s3, s4, s5, s6, t, sm, tau, c, m_ign,
-                                             gm, radius, g_flat, rho_s, inv_h, cds, omega,
-                                             phase, sin_k, cos_k)
-        fm = _event(q0, q1, q2, q3, omega, phase, kick_speed, cos_k)
-        if fm >= 0.0:
-            b = sm
-            fb = fm
-            if side == 1:
-                fa *= 0.5
-            side = 1
-        else:
-            a = sm
-            fa = fm
-            if side == -1:
-                fb *= 0.5
-            side = -1
-        if b - a <= 1e-13 * h + 1e-300:
-            break
-    return b
+def _crossing_value(kind, x, y, vx, vy, gm, omega, phase, kick_speed, cos_k):
+    """The function whose zero :func:`_shorten` locates: the steering event of ``phase``
+    (:func:`_event`) for kind EVENT, the specific orbital energy v^2/2 - G M / r [m^2 s^-2] for
+    kind ESCAPE."""
+    if kind == ESCAPE:
+        return 0.5 * (vx * vx + vy * vy) - gm / math.sqrt(x * x + y * y)
+    return _event(x, y, vx, vy, omega, phase, kick_speed, cos_k)
+
+
+EVENT, ESCAPE = 0, 1
+"""Kinds of :func:`_crossing_value`."""
+EVENT_RTOL = 1.0e-10
+"""A steering event is located to this fraction of its step [-]."""
+ESCAPE_STEP_RTOL = 1.0e-10
+"""The escape point is located to this fraction of its step, or to |E| <= ESCAPE_RTOL G M / R."""
 
 
 @nb.njit(**_JIT)
-def _escape_point(s0, s1, s2, s3, s4, s5, s6, t, h_step, e_new, n0, n1, n2, n3, n4, n5, n6, tau,
-                  c, m_ign, gm, radius, g_flat, rho_s, inv_h, cds, omega, phase, sin_k, cos_k,
-                  limit):
-    """The step length sb in (0, h_step] at which E = v^2/2 - G M / r reaches 0, and the state
-    there: regula falsi (Illinois) on RK4 steps of length s from the step's start (state s*),
-    E(h_step) = e_new >= 0 with state n*."""
-    # escape inside this step: shorten it by regula falsi (Illinois) on E(s)
-    e_lo = 0.5 * (s2 * s2 + s3 * s3) - gm / math.sqrt(s0 * s0 + s1 * s1)
+def _shorten(kind, s0, s1, s2, s3, s4, s5, s6, t, h, fb, n0, n1, n2, n3, n4, n5, n6, tau, c,
+             m_ign, gm, radius, g_flat, rho_s, inv_h, cds, omega, phase, sin_k, cos_k,
+             kick_speed, limit, rtol):
+    """The step length sb in (0, h] [s] at which the function of ``kind`` (:func:`_crossing_value`)
+    crosses zero upward, and the RK4 state there: Illinois regula falsi on RK4 steps of length s
+    from the step's start (state s*), the function being fb >= 0 at s = h (state n*).
+
+    Stops when the bracket is narrower than rtol h or the function within ``limit`` of zero;
+    returns the end of the bracket where it is >= 0, or the last iterate when it is within
+    ``limit`` below zero.
+    """
     a = 0.0
-    fa = e_lo
-    b = h_step
-    fb = e_new
+    fa = _crossing_value(kind, s0, s1, s2, s3, gm, omega, phase, kick_speed, cos_k)
+    b = h
     side = 0
-    sb = h_step
-    m0_, m1_, m2_, m3_, m4_, m5_, m6_ = n0, n1, n2, n3, n4, n5, n6
+    sb = h
+    r0, r1, r2, r3, r4, r5, r6 = n0, n1, n2, n3, n4, n5, n6
     q0, q1, q2, q3, q4, q5, q6 = n0, n1, n2, n3, n4, n5, n6
-    sm = h_step
-    fm = e_new
+    sm = h
+    fm = fb
     for _ in range(60):
         if fb - fa <= 0.0:
             break
         sm = b - fb * (b - a) / (fb - fa)
         if not (a < sm < b):
             sm = 0.5 * (a + b)
-        q0, q1, q2, q3, q4, q5, q6 = _rk4(s0, s1, s2, s3, s4, s5, s6, t, sm, tau,
-                                          c, m_ign, gm, radius, g_flat, rho_s,
-                                          inv_h, cds, omega, phase, sin_k, cos_k)
-        fm = 0.5 * (q2 * q2 + q3 * q3) - gm / math.sqrt(q0 * q0 + q1 * q1)
+        q0, q1, q2, q3, q4, q5, q6 = _rk4(s0, s1, s2, s3, s4, s5, s6, t, sm, tau, c, m_ign, gm,
+                                          radius, g_flat, rho_s, inv_h, cds, omega, phase, sin_k,
+                                          cos_k)
+        fm = _crossing_value(kind, q0, q1, q2, q3, gm, omega, phase, kick_speed, cos_k)
         if fm >= 0.0:
             b = sm
             fb = fm
             sb = sm
-            m0_, m1_, m2_, m3_, m4_, m5_, m6_ = q0, q1, q2, q3, q4, q5, q6
+            r0, r1, r2, r3, r4, r5, r6 = q0, q1, q2, q3, q4, q5, q6
             if side == 1:
                 fa *= 0.5
             side = 1
@@ -231,13 +227,12 @@ def _escape_point(s0, s1, s2, s3, s4, s5, s6, t, h_step, e_new, n0, n1, n2, n3, 
             if side == -1:
                 fb *= 0.5
             side = -1
-        if abs(fm) <= limit or b - a <= 1e-12 * h_step:
+        if abs(fm) <= limit or b - a <= rtol * h + 1e-300:
             break
-    # the escape point: the last iterate at or past E = 0 (E >= 0 within limit)
     if abs(fm) <= limit and fm < 0.0:
         sb = sm
-        m0_, m1_, m2_, m3_, m4_, m5_, m6_ = q0, q1, q2, q3, q4, q5, q6
-    return sb, m0_, m1_, m2_, m3_, m4_, m5_, m6_
+        r0, r1, r2, r3, r4, r5, r6 = q0, q1, q2, q3, q4, q5, q6
+    return sb, r0, r1, r2, r3, r4, r5, r6
 
 
 @nb.njit(**_JIT)
@@ -293,7 +288,7 @@ def _fly(stages, n, gm, radius, g_flat, rho_s, scale_height, cds, omega, kick_sp
         burn = stages[ST_BURN, k]
         m_ign = stages[ST_MASS, k]
         c = stages[ST_C, k]
-        ns = steps if k == 0 else max(6, steps // UPPER_STEP_RATIO)
+        ns = steps if k == 0 else max(UPPER_MIN_STEPS, steps // UPPER_STEP_RATIO)
         h = burn / ns
         t = 0.0
         for i in range(ns):
@@ -319,12 +314,10 @@ def _fly(stages, n, gm, radius, g_flat, rho_s, scale_height, cds, omega, kick_sp
                 if fe < 0.0:
                     stepped = True
                     break
-                se = _locate_event(s0, s1, s2, s3, s4, s5, s6, t, hs, fe, tau, c, m_ign, gm,
-                                   radius, g_flat, rho_s, inv_h, cds, omega, phase, sin_k,
-                                   cos_k, kick_speed)
-                s0, s1, s2, s3, s4, s5, s6 = _rk4(s0, s1, s2, s3, s4, s5, s6, t, se, tau, c,
-                                                  m_ign, gm, radius, g_flat, rho_s, inv_h, cds,
-                                                  omega, phase, sin_k, cos_k)
+                se, s0, s1, s2, s3, s4, s5, s6 = _shorten(
+                    EVENT, s0, s1, s2, s3, s4, s5, s6, t, hs, fe, n0, n1, n2, n3, n4, n5, n6,
+                    tau, c, m_ign, gm, radius, g_flat, rho_s, inv_h, cds, omega, phase, sin_k,
+                    cos_k, kick_speed, 0.0, EVENT_RTOL)
                 t += se
                 hs -= se
                 phase += 1
@@ -336,10 +329,10 @@ def _fly(stages, n, gm, radius, g_flat, rho_s, scale_height, cds, omega, kick_sp
             r_new = math.sqrt(n0 * n0 + n1 * n1)
             e_new = 0.5 * (n2 * n2 + n3 * n3) - gm / r_new
             if e_new >= 0.0:
-                sb, m0_, m1_, m2_, m3_, m4_, m5_, m6_ = _escape_point(
-                    s0, s1, s2, s3, s4, s5, s6, t, h_step, e_new, n0, n1, n2, n3, n4, n5, n6,
-                    tau, c, m_ign, gm, radius, g_flat, rho_s, inv_h, cds, omega, phase, sin_k,
-                    cos_k, limit)
+                sb, m0_, m1_, m2_, m3_, m4_, m5_, m6_ = _shorten(
+                    ESCAPE, s0, s1, s2, s3, s4, s5, s6, t, h_step, e_new, n0, n1, n2, n3, n4, n5,
+                    n6, tau, c, m_ign, gm, radius, g_flat, rho_s, inv_h, cds, omega, phase, sin_k,
+                    cos_k, kick_speed, limit, ESCAPE_STEP_RTOL)
                 te = t + sb
                 burned += c * math.log(tau / (tau - te))
                 return (ESCAPED, burned, m4_, m5_, m6_, math.sqrt(m2_ * m2_ + m3_ * m3_),
@@ -486,6 +479,9 @@ def flight(budget, n, eps, isp_u, isp_l, pay, twr, g, gm, radius, g_flat, rho_s,
         f = budget + max(math.sqrt(2.0 * gm / rf) - vf, 0.0)
     else:
         f = math.inf
+    w = stages[ST_LAST]
+    w[0], w[1], w[2], w[3], w[4], w[5], w[6] = budget, n, kick_angle, f, code, burned, lg
+    w[7], w[8], w[9], w[10], w[11], w[12], w[13] = ld, ls, vf, rf, tf, m0, m1
     return f, code, burned, lg, ld, ls, vf, rf, tf, m0, m1
 
 
@@ -532,10 +528,14 @@ def _root(seed, b_max, fixed_n, eps, isp_u, isp_l, pay, rs, reliability, nmax, t
     G <= 0 above (it escapes with propellant left); the B returned has -tol <= G <= 0, so its
     vehicle reaches escape.
 
-    Bracketed from ``seed`` (steps of the residual itself, doubling), then Illinois regula
-    falsi. Returns (B, converged, evaluations, n at the low end, n at the high end, B low,
-    B high): converged is False where the bracket closed on a jump of G (the stage count
-    switches there) or no bracket was found below ``b_max``.
+    Bracketed from ``seed``: a first step of the residual itself (the plain fixed-point step,
+    B -> F(B), which stops short of the nearest root or just past it: F changes slowly with the
+    budget), then secant steps through the last two points, aimed
+    half a tolerance past their root toward the escaping side (doubling where the secant does
+    not apply), then Illinois regula falsi aimed the same way; any iterate with
+    -tol <= G <= 0 is the answer. Returns (B, converged, evaluations, n at the low end, n at
+    the high end, B low, B high): converged is False where the bracket closed on a jump of G
+    (the stage count switches there) or no bracket was found below ``b_max``.
     """
     evals = 1
     b = seed
@@ -544,9 +544,9 @@ def _root(seed, b_max, fixed_n, eps, isp_u, isp_l, pay, rs, reliability, nmax, t
                         kick_angle, steps, optimal, stages)
     if nb_ == FELL_BACK:
         return b, False, evals, FELL_BACK, FELL_BACK, b, b
-    if gb == 0.0:
-        return b, True, evals, nb_, nb_, b, b
     tol = BUDGET_RTOL * seed
+    if -tol <= gb <= 0.0:
+        return b, True, evals, nb_, nb_, b, b
     if gb > 0.0:
         lo, g_lo, n_lo = b, gb, nb_
         step = gb if gb < math.inf else 0.05 * b
@@ -561,10 +561,16 @@ def _root(seed, b_max, fixed_n, eps, isp_u, isp_l, pay, rs, reliability, nmax, t
             evals += 1
             if n_hi == FELL_BACK:
                 return hi, False, evals, FELL_BACK, FELL_BACK, lo, hi
+            if -tol <= g_hi <= 0.0:
+                return hi, True, evals, n_hi, n_hi, hi, hi
             if g_hi <= 0.0:
                 break
+            nxt = 2.0 * step
+            if g_lo < math.inf and g_lo > g_hi:
+                # the secant's root lies g_hi (hi - lo) / (g_lo - g_hi) above hi
+                nxt = min(g_hi * (hi - lo) / (g_lo - g_hi) + 0.5 * tol, 4.0 * step)
             lo, g_lo, n_lo = hi, g_hi, n_hi
-            step = 2.0 * step
+            step = nxt
     else:
         hi, g_hi, n_hi = b, gb, nb_
         step = -gb
@@ -577,10 +583,16 @@ def _root(seed, b_max, fixed_n, eps, isp_u, isp_l, pay, rs, reliability, nmax, t
             evals += 1
             if n_lo == FELL_BACK:
                 return lo, False, evals, FELL_BACK, FELL_BACK, lo, hi
+            if -tol <= g_lo <= 0.0:
+                return lo, True, evals, n_lo, n_lo, lo, lo
             if g_lo > 0.0:
                 break
+            nxt = 2.0 * step
+            if g_hi < g_lo:
+                # the secant's root lies g_lo (hi - lo) / (g_hi - g_lo) below lo
+                nxt = min(g_lo * (hi - lo) / (g_hi - g_lo) - 0.5 * tol, 4.0 * step)
             hi, g_hi, n_hi = lo, g_lo, n_lo
-            step = 2.0 * step
+            step = nxt
     if not (g_lo > 0.0 and g_hi <= 0.0):
         return hi, False, evals, n_lo, n_hi, lo, hi
     side = 0
@@ -588,7 +600,7 @@ def _root(seed, b_max, fixed_n, eps, isp_u, isp_l, pay, rs, reliability, nmax, t
         if hi - lo <= tol:
             break
         if g_lo < math.inf:
-            m = hi - g_hi * (hi - lo) / (g_hi - g_lo)
+            m = hi - g_hi * (hi - lo) / (g_hi - g_lo) + 0.5 * tol
             if not (lo < m < hi):
                 m = 0.5 * (lo + hi)
         else:
@@ -686,9 +698,16 @@ def _integrated_vehicle(mu, radius_re, pbar, eps, isp_u, isp_l, cd, rs, twr, dp,
         out[3] = 0.0
         out[11] = 3.0  # binding: staging (no vehicle)
         return
-    f, code, burned, lg, ld, ls, vf, _rf, tf, m0, m1 = flight(
-        b, n, eps, isp_u, isp_l, pay, twr, g, gm, radius, g_flat, rho_s, h_scale, cd, rho_f, ar,
-        omega, kick_speed, kick_angle, steps, optimal, stages)
+    if stages[ST_LAST, 0] == b and stages[ST_LAST, 1] == n and stages[ST_LAST, 2] == kick_angle:
+        # the root's last flight: the same vehicle, flown already
+        f, code, burned, lg, ld, ls, vf, _rf, tf, m0, m1 = (
+            stages[ST_LAST, 3], stages[ST_LAST, 4], stages[ST_LAST, 5], stages[ST_LAST, 6],
+            stages[ST_LAST, 7], stages[ST_LAST, 8], stages[ST_LAST, 9], stages[ST_LAST, 10],
+            stages[ST_LAST, 11], stages[ST_LAST, 12], stages[ST_LAST, 13])
+    else:
+        f, code, burned, lg, ld, ls, vf, _rf, tf, m0, m1 = flight(
+            b, n, eps, isp_u, isp_l, pay, twr, g, gm, radius, g_flat, rho_s, h_scale, cd, rho_f,
+            ar, omega, kick_speed, kick_angle, steps, optimal, stages)
     out[3] = n
     out[4] = f - (v_esc - rotation_speed) - ld - ls  # gravity loss (the remainder)
     out[5] = ld
@@ -718,7 +737,8 @@ def solve_many(cols, reliability, rotation_speed, kick_speed, kick_angle, steps,
     nmax = 1
     for j in range(start, stop):
         nmax = max(nmax, int(cols[19, j]))
-    stages = np.empty((N_STAGE_ROWS, nmax))
+    stages = np.empty((N_STAGE_ROWS, max(nmax, LAST_SIZE)))
+    stages[ST_LAST, 0] = math.nan
     for j in range(start, stop):
         _integrated_vehicle(cols[0, j], cols[1, j], cols[2, j], cols[3, j], cols[4, j],
                             cols[5, j], cols[6, j], cols[7, j], cols[8, j], cols[9, j],

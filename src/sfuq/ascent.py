@@ -327,7 +327,7 @@ def fly(planet_mass, surface_pressure, delta_v, stages, params: Params | None = 
     g = gm / r**2
     h = float(scale_height(g, p["surface_temperature"]))
     rho_s = float(surface_density(surface_pressure, p["surface_temperature"]))
-    table = np.empty((_ascent.N_STAGE_ROWS, int(stages)))
+    table = np.empty((_ascent.N_STAGE_ROWS, max(int(stages), _ascent.LAST_SIZE)))
     f, code, burned, lg, ld, ls, vf, rf, tf, m0, m1 = _ascent.flight(
         float(delta_v), int(stages), p["structural_fraction"], p["isp_upper"], p["isp_lower"],
         p["payload_mass"], p["thrust_to_weight"], g, gm, r, g if uniform_gravity else 0.0, rho_s,

@@ -266,3 +266,28 @@ def test_cli_dv_split_refusals(capsys):
     for extra in (["--priors", "priors/default.toml"], ["--radius", "1.0"]):
         status, out, err = _cli(capsys, "--mass", "1", "--dv-split", "optimal", *extra)
         assert status == 2 and "--dv-split optimal" in err
+
+
+@pytest.mark.parametrize("pressure", [1.0, 10.0])
+def test_ceilings_of_prior_draws_against_a_grid(pressure):
+    """Draws of the default priors: every grid mass below the ceiling is feasible, the ceiling
+    is not, and the optimal split's ceiling is never below the equal split's by more than tol."""
+    from pathlib import Path
+
+    from sfuq.priors import load_priors
+    from sfuq.sampling import sample
+
+    pr = load_priors(Path(__file__).resolve().parents[1] / "priors" / "default.toml")
+    x = sample(pr, 6, "mc", rng=np.random.default_rng(11))
+    params = pr.params(x)
+    c = ceiling_optimal(pressure, params, mass_range=(0.1, 40.0))
+    eq = ceiling(pressure, params, mass_range=(0.1, 40.0))
+    assert (c.mass >= eq.mass - c.tol).all()
+    for j in range(6):
+        pj = pr.params(x[j:j + 1])
+        m = float(c.mass[j])
+        if not np.isfinite(m) or m == 0.1:
+            continue
+        grid = np.arange(0.1, m - c.tol, 0.01)
+        assert solve_optimal(grid, pressure, pj).feasible.all()
+        assert not bool(np.ravel(solve_optimal(m, pressure, pj).feasible)[0])

@@ -454,23 +454,25 @@ def _margin(v, mu, reliability, fixed_n, work):
 
 
 @nb.njit(**_JIT)
-def _crossing(v, reliability, mu, n, m_hi, tol, work):
-    """Where V_n (n stages held) turns infeasible above mu (where it is feasible): steps of
-    factor 1.5 to the last feasible one, then Illinois regula falsi on the margin to a bracket
-    narrower than tol. Returns (a, b): V_n feasible at a, infeasible at b (b - a <= tol), or
-    (m_hi, inf) when feasible up to m_hi."""
-    a = mu
-    fa = _margin(v, a, reliability, n, work)[0]
-    b = a
-    fb = fa
-    while True:
-        if a >= m_hi:
-            return m_hi, math.inf
-        b = min(a * 1.5, m_hi)
+def _bracket(v, reliability, mu, n, m_hi, work):
+    """Steps of factor 1.5 from mu, where V_n (n stages held) is feasible: (g, f_g, b, f_b), the
+    last step where V_n is feasible and the next one, with V_n's margins; b = inf when V_n is
+    feasible up to m_hi (g = m_hi then)."""
+    g = mu
+    fg = _margin(v, g, reliability, n, work)[0]
+    while g < m_hi:
+        b = min(g * 1.5, m_hi)
         fb = _margin(v, b, reliability, n, work)[0]
         if fb < 0.0:
-            break
-        a, fa = b, fb
+            return g, fg, b, fb
+        g, fg = b, fb
+    return g, fg, math.inf, fg
+
+
+@nb.njit(**_JIT)
+def _refine(v, reliability, a, fa, b, fb, n, tol, work):
+    """V_n's crossing between a (feasible, margin fa) and b (infeasible, fb) to a bracket
+    narrower than tol: Illinois regula falsi, bisection where a margin is infinite."""
     side = 0
     while b - a > tol:
         if fb == -math.inf or fa == math.inf:
@@ -493,65 +495,91 @@ def _crossing(v, reliability, mu, n, m_hi, tol, work):
 
 
 @nb.njit(**_JIT)
+def _check(v, reliability, mu, x, n, tol, work):
+    """The optimized vehicle at x > mu, where V_n is feasible from mu on. Returns (action,
+    mass, n, code): action 0, n* = n and feasible at x (go on); 1, the next tooth starts at
+    ``mass`` with ``n``; 2, ``mass`` is the ceiling with binding ``code``."""
+    fx, nx, cx = _margin(v, x, reliability, 0, work)
+    if fx >= 0.0 and nx > n:
+        # more stages: lighter than V_n where V_n is feasible (m0 R_s^-n* <= m0_n R_s^-n)
+        return 1, x, nx, cx
+    if nx != n and nx > 0:
+        # fewer stages somewhere in (mu, x]: where n* leaves n, bisected
+        lo = mu
+        hi = x
+        while hi - lo > tol:
+            mid = 0.5 * (lo + hi)
+            if _margin(v, mid, reliability, 0, work)[1] != n:
+                hi = mid
+            else:
+                lo = mid
+        ft, nt, ct = _margin(v, hi, reliability, 0, work)
+        if ft < 0.0:
+            return 2, hi, nt, ct
+        return 1, hi, nt, ct
+    if fx < 0.0:
+        # infeasible where V_n is not (the two drag iterations straddle the edge)
+        lo = mu
+        hi = x
+        code = cx
+        while hi - lo > tol:
+            mid = 0.5 * (lo + hi)
+            fm, nm, cm = _margin(v, mid, reliability, 0, work)
+            if fm < 0.0:
+                hi, code = mid, cm
+            else:
+                lo = mid
+        return 2, hi, nx, code
+    return 0, x, n, cx
+
+
+@nb.njit(**_JIT)
 def _ceiling_one(v, reliability, m_lo, m_hi, tol, work):
     """Ceiling [Earth masses] and binding code for one parameter set and pressure.
 
-    One tooth of the sawtooth at a time, from m_lo up. At a feasible mass mu with n* = n the
-    n-stage vehicle V_n is followed to its crossing [a, b] (:func:`_crossing`). Where n* stays
-    n, the optimized vehicle is V_n; where n* > n it is lighter (m0 R_s^-n* <= m0_n R_s^-n), so
-    it is feasible wherever V_n is. Then:
+    One tooth of the sawtooth at a time, from m_lo up (as :func:`sfuq._kernel._ceiling_one`).
+    At a feasible mass mu with n* = n, the n-stage vehicle V_n is followed by steps of factor
+    1.5 to the last feasible step g and then, by regula falsi, to its crossing [a, b] (width
+    tol). Where n* = n the optimized vehicle is V_n; where n* > n it is lighter
+    (m0 R_s^-n* <= m0_n R_s^-n), so feasible wherever V_n is. The optimized vehicle is solved at
+    g, at a and at b (:func:`_check`):
 
-    - n*(a) != n: the mass t where n* leaves n is bisected in (mu, a] to tol; infeasible at t,
-      t is the ceiling; else the next tooth starts at t with n*(t);
-    - infeasible at a (the two drag iterations straddle the edge): the first infeasible mass in
-      [mu, a] is bisected;
+    - more stages and feasible at g or a: the next tooth starts there;
+    - fewer stages: the mass t where n* leaves n is bisected to tol; infeasible at t, t is the
+      ceiling, else the next tooth starts at t;
+    - infeasible at g or a with n stages: the first infeasible mass above mu is bisected;
     - infeasible at b: b is the ceiling;
-    - feasible at b with n*(b) > n: n* stepped up inside the bracket, which is bisected for a
+    - feasible at b with more stages: n* stepped up inside the bracket, which is bisected for a
       mass where the n-stage optimum is infeasible (a tooth narrower than tol), else the next
       tooth starts at b.
 
-    Assumes (as :func:`sfuq._kernel._ceiling_one`) that V_n's margin falls with mass and that n*
-    does not leave n and return between two masses where it is n, checked against brute-force
-    grids in the tests. Returns (inf, 0) when feasible up to m_hi, (m_lo, code) when infeasible
-    at m_lo.
+    Assumes that V_n's margin falls with mass and that n* does not leave n and return between
+    two masses where it is n, checked against brute-force grids in the tests. Returns (inf, 0)
+    when feasible up to m_hi, (m_lo, code) when infeasible at m_lo.
     """
     f0, n, code = _margin(v, m_lo, reliability, 0, work)
     if f0 < 0.0:
         return m_lo, code
     mu = m_lo
     for _ in range(10000):
-        a, b = _crossing(v, reliability, mu, n, m_hi, tol, work)
-        fa, na, ca = _margin(v, a, reliability, 0, work)
-        if na != n:
-            lo = mu
-            hi = a
-            while hi - lo > tol:
-                mid = 0.5 * (lo + hi)
-                if _margin(v, mid, reliability, 0, work)[1] != n:
-                    hi = mid
-                else:
-                    lo = mid
-            ft, nt, ct = _margin(v, hi, reliability, 0, work)
-            if ft < 0.0:
-                return hi, ct
-            if hi <= mu:
-                return math.nan, STAGING
-            mu, n = hi, nt
-            continue
-        if fa < 0.0:
-            lo = mu
-            hi = a
-            code = ca
-            while hi - lo > tol:
-                mid = 0.5 * (lo + hi)
-                fm, nm, cm = _margin(v, mid, reliability, 0, work)
-                if fm < 0.0:
-                    hi, code = mid, cm
-                else:
-                    lo = mid
-            return hi, code
+        g, fg, b, fb = _bracket(v, reliability, mu, n, m_hi, work)
+        if g > mu:
+            act, mass, n2, c2 = _check(v, reliability, mu, g, n, tol, work)
+            if act == 2:
+                return mass, c2
+            if act == 1:
+                mu, n = mass, n2
+                continue
         if b == math.inf:
             return math.inf, NONE
+        a, b = _refine(v, reliability, g, fg, b, fb, n, tol, work)
+        if a > g:
+            act, mass, n2, c2 = _check(v, reliability, mu, a, n, tol, work)
+            if act == 2:
+                return mass, c2
+            if act == 1:
+                mu, n = mass, n2
+                continue
         fb, nb_, cb = _margin(v, b, reliability, 0, work)
         if fb < 0.0:
             return b, cb
@@ -574,6 +602,8 @@ def _ceiling_one(v, reliability, m_lo, m_hi, tol, work):
             fb, nb_, cb = _margin(v, b, reliability, 0, work)
             if fb < 0.0:
                 return b, cb
+        if nb_ <= 0:
+            return math.nan, STAGING
         mu = b
         n = nb_
     return math.nan, STAGING

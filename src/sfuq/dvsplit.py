@@ -10,11 +10,8 @@ one specific impulse in every stage the optimal split is the equal one. Everythi
 budget, the drag fixed point, the stage-count rule, engines, constraints, the geophysical
 screen) is the budget model's; :func:`solve_optimal` and :func:`ceiling_optimal` return what
 :func:`sfuq.model.solve` and :func:`sfuq.envelope.ceiling` return.
-
->>> from sfuq.dvsplit import solve_optimal
->>> sol = solve_optimal(10.0, 1.0)
->>> int(sol.stages) > 0
-True
+At the paper's values the ceiling moves from 11.58 to 12.61 Earth masses at 1 bar (the
+examples of docs/model.md run as tests).
 """
 
 from __future__ import annotations

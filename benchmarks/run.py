@@ -776,14 +776,21 @@ def bench_ascent(cfg: dict) -> tuple[list[Figure], dict]:
     sol = keep["sol"]
     rate = n / timing.median
     built = sol.stages > 0
+    # the same vehicles sized with the optimal delta-v split (sfuq.dvsplit)
+    solve_integrated(mass[:16], 1.0, pr.params(x[:16]), dv_split="optimal")
+    cpu_opt = time.process_time()
+    solve_integrated(mass, 1.0, params, dv_split="optimal")
+    cpu_opt = time.process_time() - cpu_opt
     figs = [Figure("ascent: integrated vehicles/s, 1 core", rate, "1/s", 1.0e4,
                    applies=not cfg["quick"],
                    note=f"{n} vehicles of the default priors, masses U(0.5, 20), 1 bar"),
             Figure("ascent: integrated vehicles per CPU second", n / cpu, "1/s",
-                   note="the same calls by process time: what a shared machine leaves out")]
+                   note="the same calls by process time: what a shared machine leaves out"),
+            Figure("ascent: integrated vehicles per CPU second, optimal split", n / cpu_opt,
+                   "1/s", note="the same vehicles with dv_split='optimal', one call")]
     detail = {
         "vehicles": n, "solve_integrated": timing.record(), "rate_per_s": rate,
-        "rate_per_cpu_s": n / cpu,
+        "rate_per_cpu_s": n / cpu, "optimal_split_rate_per_cpu_s": n / cpu_opt,
         "built_share": float(np.mean(built)), "converged_share": float(np.mean(sol.converged)),
         "mean_fixed_point_evaluations": float(np.mean(sol.iterations)),
         "mean_stages": float(np.mean(sol.stages[built])) if built.any() else None,

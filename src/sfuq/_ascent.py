@@ -26,6 +26,8 @@ import math
 import numba as nb
 import numpy as np
 
+# (numba's on-disk cache of this module does not notice an edit of these two functions: after
+# changing them, touch this file or remove its __pycache__ entries)
 from ._dvsplit import choose_split, split_terms
 from .constants import AIR_MOLAR_MASS, BAR, EARTH_MASS, EARTH_RADIUS, G0, GAS_CONSTANT, G
 

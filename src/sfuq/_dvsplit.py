@@ -129,10 +129,16 @@ def split_terms(dv, n, eps, cu, cl, log_pay, s_guess):
         else:
             break
         fp = -2.0 * cu / (cu - s) - nl * cl / (cl - s)
-        s_new = s - f / fp
+        step = f / fp
+        s_new = s - step
+        if abs(step) <= 1e-9 * s:
+            # Newton's error after a step d is about d^2 / (2 (c_l - s)): far below the
+            # rounding of s
+            s = s_new
+            break
         if not (lo < s_new < hi):
             s_new = 0.5 * (lo + hi)
-        if abs(s_new - s) <= 1e-15 * s or hi - lo <= 1e-15 * hi:
+        if hi - lo <= 1e-15 * hi:
             s = s_new
             break
         s = s_new
@@ -181,9 +187,13 @@ def choose_split(dv, eps, cu, cl, log_pay, c_rel, nmax):
     best_lm0 = math.inf
     best_share = math.nan
     s_prev = 0.0
+    s_prev2 = 0.0
     for n in range(1, nmax + 1):
-        ok, lm0, share, s, yu, yl = split_terms(dv, n, eps, cu, cl, log_pay, s_prev)
+        # s grows with n: the Newton iteration starts from the last two counts' s, extrapolated
+        guess = 2.0 * s_prev - s_prev2 if s_prev2 > 0.0 else s_prev
+        ok, lm0, share, s, yu, yl = split_terms(dv, n, eps, cu, cl, log_pay, guess)
         if s == s:
+            s_prev2 = s_prev
             s_prev = s
         if ok:
             phi = lm0 + c_rel * n

@@ -26,12 +26,17 @@ import math
 import numba as nb
 import numpy as np
 
+# (numba's on-disk cache of this module does not notice an edit of these two functions: after
+# changing them, touch this file or remove its __pycache__ entries)
+from ._dvsplit import choose_split, split_terms
 from .constants import AIR_MOLAR_MASS, BAR, EARTH_MASS, EARTH_RADIUS, G0, GAS_CONSTANT, G
 
 _JIT = dict(cache=True, nogil=True, fastmath=False, error_model="numpy")
 
 UPPER_STEP_RATIO = 8
-"""The stages above the first take steps // UPPER_STEP_RATIO RK4 steps (at least 4): their flight,
+UPPER_MIN_STEPS = 6
+"""The stages above the first take steps // UPPER_STEP_RATIO RK4 steps (at least
+UPPER_MIN_STEPS): their flight,
 above the air and already turned, is smoother than the first stage's."""
 DENSITY_CUTOFF = 60.0
 """Above this many scale heights the air density (below exp(-60) = 9e-27 of the surface's) is
@@ -48,7 +53,11 @@ ESCAPED, BURNOUT, CRASHED = 0, 1, 2
 # rows of the stage table passed to _fly: one column per stage, the first stage (lit at
 # lift-off) first
 ST_TAU, ST_BURN, ST_MASS, ST_C, ST_DV = 0, 1, 2, 3, 4
-N_STAGE_ROWS = 5
+# and the last flight of :func:`flight`: its budget, stage count and kick, then its results
+ST_LAST = 5
+N_STAGE_ROWS = 6
+LAST_SIZE = 14
+"""Columns of row ST_LAST: a stage table has at least this many."""
 
 
 @nb.njit(inline='always', **_JIT)
@@ -63,14 +72,22 @@ def _deriv(x, y, vx, vy, t, tau, c, m_ign, gm, radius, g_flat, rho_s, inv_h, cds
     kick angle from it toward the direction of rotation (prograde), 2 along the velocity
     relative to the air (gravity turn).
     """
+    # unit vectors by division, not by a reciprocal: a vertical flight keeps thrust, position
+    # and velocity exactly parallel (no steering loss)
     r = math.sqrt(x * x + y * y)
     rx = x / r
     ry = y / r
     gmag = g_flat if g_flat > 0.0 else gm / (r * r)
+    v = math.sqrt(vx * vx + vy * vy)
     # velocity relative to the air, which turns with the planet at omega
-    wx = vx + omega * y
-    wy = vy - omega * x
-    w = math.sqrt(wx * wx + wy * wy)
+    if omega == 0.0:
+        wx = vx
+        wy = vy
+        w = v
+    else:
+        wx = vx + omega * y
+        wy = vy - omega * x
+        w = math.sqrt(wx * wx + wy * wy)
     alt = (r - radius) * inv_h
     kd = 0.0
     if cds > 0.0 and alt < DENSITY_CUTOFF:
@@ -93,7 +110,6 @@ def _deriv(x, y, vx, vy, t, tau, c, m_ign, gm, radius, g_flat, rho_s, inv_h, cds
             uy = ry
     ax = at * ux - gmag * rx - kd * w * wx
     ay = at * uy - gmag * ry - kd * w * wy
-    v = math.sqrt(vx * vx + vy * vy)
     if v > 0.0:
         ex = vx / v
         ey = vy / v
@@ -151,76 +167,59 @@ def _event(x, y, vx, vy, omega, phase, kick_speed, cos_k):
 
 
 @nb.njit(**_JIT)
-def _locate_event(s0, s1, s2, s3, s4, s5, s6, t, h, fh, tau, c, m_ign, gm, radius, g_flat,
-                  rho_s, inv_h, cds, omega, phase, sin_k, cos_k, kick_speed):
-    """The step length s in (0, h] [s] at which the event of ``phase`` crosses zero (Illinois
-    regula falsi on RK4 steps of length s; fh >= 0 is the event at s = h)."""
-    a = 0.0
-    fa = _event(s0, s1, s2, s3, omega, phase, kick_speed, cos_k)
-    b = h
-    fb = fh
-    side = 0
-    for _ in range(60):
-        if fb - fa <= 0.0:
-            break
-        sm = b - fb * (b - a) / (fb - fa)
-        if not (a < sm < b):
-            sm = 0.5 * (a + b)
-        q0, q1, q2, q3, _q4, _q5, _q6 = _rk4(s0, s1, s2, s3, s4, s5, s6, t, sm, tau, c, m_ign,
-                                             gm, radius, g_flat, rho_s, inv_h, cds, omega,
-                                             phase, sin_k, cos_k)
-        fm = _event(q0, q1, q2, q3, omega, phase, kick_speed, cos_k)
-        if fm >= 0.0:
-            b = sm
-            fb = fm
-            if side == 1:
-                fa *= 0.5
-            side = 1
-        else:
-            a = sm
-            fa = fm
-            if side == -1:
-                fb *= 0.5
-            side = -1
-        if b - a <= 1e-13 * h + 1e-300:
-            break
-    return b
+def _crossing_value(kind, x, y, vx, vy, gm, omega, phase, kick_speed, cos_k):
+    """The function whose zero :func:`_shorten` locates: the steering event of ``phase``
+    (:func:`_event`) for kind EVENT, the specific orbital energy v^2/2 - G M / r [m^2 s^-2] for
+    kind ESCAPE."""
+    if kind == ESCAPE:
+        return 0.5 * (vx * vx + vy * vy) - gm / math.sqrt(x * x + y * y)
+    return _event(x, y, vx, vy, omega, phase, kick_speed, cos_k)
+
+
+EVENT, ESCAPE = 0, 1
+"""Kinds of :func:`_crossing_value`."""
+EVENT_RTOL = 1.0e-10
+"""A steering event is located to this fraction of its step [-]."""
+ESCAPE_STEP_RTOL = 1.0e-10
+"""The escape point is located to this fraction of its step, or to |E| <= ESCAPE_RTOL G M / R."""
 
 
 @nb.njit(**_JIT)
-def _escape_point(s0, s1, s2, s3, s4, s5, s6, t, h_step, e_new, n0, n1, n2, n3, n4, n5, n6, tau,
-                  c, m_ign, gm, radius, g_flat, rho_s, inv_h, cds, omega, phase, sin_k, cos_k,
-                  limit):
-    """The step length sb in (0, h_step] at which E = v^2/2 - G M / r reaches 0, and the state
-    there: regula falsi (Illinois) on RK4 steps of length s from the step's start (state s*),
-    E(h_step) = e_new >= 0 with state n*."""
-    # escape inside this step: shorten it by regula falsi (Illinois) on E(s)
-    e_lo = 0.5 * (s2 * s2 + s3 * s3) - gm / math.sqrt(s0 * s0 + s1 * s1)
+def _shorten(kind, s0, s1, s2, s3, s4, s5, s6, t, h, fb, n0, n1, n2, n3, n4, n5, n6, tau, c,
+             m_ign, gm, radius, g_flat, rho_s, inv_h, cds, omega, phase, sin_k, cos_k,
+             kick_speed, limit, rtol):
+    """The step length sb in (0, h] [s] at which the function of ``kind`` (:func:`_crossing_value`)
+    crosses zero upward, and the RK4 state there: Illinois regula falsi on RK4 steps of length s
+    from the step's start (state s*), the function being fb >= 0 at s = h (state n*).
+
+    Stops when the bracket is narrower than rtol h or the function within ``limit`` of zero;
+    returns the end of the bracket where it is >= 0, or the last iterate when it is within
+    ``limit`` below zero.
+    """
     a = 0.0
-    fa = e_lo
-    b = h_step
-    fb = e_new
+    fa = _crossing_value(kind, s0, s1, s2, s3, gm, omega, phase, kick_speed, cos_k)
+    b = h
     side = 0
-    sb = h_step
-    m0_, m1_, m2_, m3_, m4_, m5_, m6_ = n0, n1, n2, n3, n4, n5, n6
+    sb = h
+    r0, r1, r2, r3, r4, r5, r6 = n0, n1, n2, n3, n4, n5, n6
     q0, q1, q2, q3, q4, q5, q6 = n0, n1, n2, n3, n4, n5, n6
-    sm = h_step
-    fm = e_new
+    sm = h
+    fm = fb
     for _ in range(60):
         if fb - fa <= 0.0:
             break
         sm = b - fb * (b - a) / (fb - fa)
         if not (a < sm < b):
             sm = 0.5 * (a + b)
-        q0, q1, q2, q3, q4, q5, q6 = _rk4(s0, s1, s2, s3, s4, s5, s6, t, sm, tau,
-                                          c, m_ign, gm, radius, g_flat, rho_s,
-                                          inv_h, cds, omega, phase, sin_k, cos_k)
-        fm = 0.5 * (q2 * q2 + q3 * q3) - gm / math.sqrt(q0 * q0 + q1 * q1)
+        q0, q1, q2, q3, q4, q5, q6 = _rk4(s0, s1, s2, s3, s4, s5, s6, t, sm, tau, c, m_ign, gm,
+                                          radius, g_flat, rho_s, inv_h, cds, omega, phase, sin_k,
+                                          cos_k)
+        fm = _crossing_value(kind, q0, q1, q2, q3, gm, omega, phase, kick_speed, cos_k)
         if fm >= 0.0:
             b = sm
             fb = fm
             sb = sm
-            m0_, m1_, m2_, m3_, m4_, m5_, m6_ = q0, q1, q2, q3, q4, q5, q6
+            r0, r1, r2, r3, r4, r5, r6 = q0, q1, q2, q3, q4, q5, q6
             if side == 1:
                 fa *= 0.5
             side = 1
@@ -230,13 +229,12 @@ def _escape_point(s0, s1, s2, s3, s4, s5, s6, t, h_step, e_new, n0, n1, n2, n3, 
             if side == -1:
                 fb *= 0.5
             side = -1
-        if abs(fm) <= limit or b - a <= 1e-12 * h_step:
+        if abs(fm) <= limit or b - a <= rtol * h + 1e-300:
             break
-    # the escape point: the last iterate at or past E = 0 (E >= 0 within limit)
     if abs(fm) <= limit and fm < 0.0:
         sb = sm
-        m0_, m1_, m2_, m3_, m4_, m5_, m6_ = q0, q1, q2, q3, q4, q5, q6
-    return sb, m0_, m1_, m2_, m3_, m4_, m5_, m6_
+        r0, r1, r2, r3, r4, r5, r6 = q0, q1, q2, q3, q4, q5, q6
+    return sb, r0, r1, r2, r3, r4, r5, r6
 
 
 @nb.njit(**_JIT)
@@ -292,7 +290,7 @@ def _fly(stages, n, gm, radius, g_flat, rho_s, scale_height, cds, omega, kick_sp
         burn = stages[ST_BURN, k]
         m_ign = stages[ST_MASS, k]
         c = stages[ST_C, k]
-        ns = steps if k == 0 else max(6, steps // UPPER_STEP_RATIO)
+        ns = steps if k == 0 else max(UPPER_MIN_STEPS, steps // UPPER_STEP_RATIO)
         h = burn / ns
         t = 0.0
         for i in range(ns):
@@ -318,12 +316,10 @@ def _fly(stages, n, gm, radius, g_flat, rho_s, scale_height, cds, omega, kick_sp
                 if fe < 0.0:
                     stepped = True
                     break
-                se = _locate_event(s0, s1, s2, s3, s4, s5, s6, t, hs, fe, tau, c, m_ign, gm,
-                                   radius, g_flat, rho_s, inv_h, cds, omega, phase, sin_k,
-                                   cos_k, kick_speed)
-                s0, s1, s2, s3, s4, s5, s6 = _rk4(s0, s1, s2, s3, s4, s5, s6, t, se, tau, c,
-                                                  m_ign, gm, radius, g_flat, rho_s, inv_h, cds,
-                                                  omega, phase, sin_k, cos_k)
+                se, s0, s1, s2, s3, s4, s5, s6 = _shorten(
+                    EVENT, s0, s1, s2, s3, s4, s5, s6, t, hs, fe, n0, n1, n2, n3, n4, n5, n6,
+                    tau, c, m_ign, gm, radius, g_flat, rho_s, inv_h, cds, omega, phase, sin_k,
+                    cos_k, kick_speed, 0.0, EVENT_RTOL)
                 t += se
                 hs -= se
                 phase += 1
@@ -335,10 +331,10 @@ def _fly(stages, n, gm, radius, g_flat, rho_s, scale_height, cds, omega, kick_sp
             r_new = math.sqrt(n0 * n0 + n1 * n1)
             e_new = 0.5 * (n2 * n2 + n3 * n3) - gm / r_new
             if e_new >= 0.0:
-                sb, m0_, m1_, m2_, m3_, m4_, m5_, m6_ = _escape_point(
-                    s0, s1, s2, s3, s4, s5, s6, t, h_step, e_new, n0, n1, n2, n3, n4, n5, n6,
-                    tau, c, m_ign, gm, radius, g_flat, rho_s, inv_h, cds, omega, phase, sin_k,
-                    cos_k, limit)
+                sb, m0_, m1_, m2_, m3_, m4_, m5_, m6_ = _shorten(
+                    ESCAPE, s0, s1, s2, s3, s4, s5, s6, t, h_step, e_new, n0, n1, n2, n3, n4, n5,
+                    n6, tau, c, m_ign, gm, radius, g_flat, rho_s, inv_h, cds, omega, phase, sin_k,
+                    cos_k, kick_speed, limit, ESCAPE_STEP_RTOL)
                 te = t + sb
                 burned += c * math.log(tau / (tau - te))
                 return (ESCAPED, burned, m4_, m5_, m6_, math.sqrt(m2_ * m2_ + m3_ * m3_),
@@ -357,19 +353,32 @@ def _fly(stages, n, gm, radius, g_flat, rho_s, scale_height, cds, omega, kick_sp
 
 
 @nb.njit(**_JIT)
-def _size(budget, n, eps, isp_u, isp_l, pay, twr, g, stages):
-    """Size the n-stage vehicle for ``budget`` [m/s] (equal split, Eq. mwet) into ``stages``
-    (first stage first, see :func:`_fly`); returns (ok, m0, m1) [kg]."""
-    dvi = budget / n
+def _size(budget, n, eps, isp_u, isp_l, pay, twr, g, optimal, stages):
+    """Size the n-stage vehicle for ``budget`` [m/s] (Eq. mwet; the equal split, or with
+    ``optimal`` the split of least launch mass, :func:`sfuq._dvsplit.split_terms`) into
+    ``stages`` (first stage first, see :func:`_fly`); returns (ok, m0, m1) [kg]."""
+    dv_u = budget / n
+    dv_l = dv_u
+    if optimal and n >= 3:
+        ok, _lm0, _share, _s, yu, yl = split_terms(budget, n, eps, isp_u * G0, isp_l * G0,
+                                                   math.log(pay), 0.0)
+        if not ok:
+            return False, math.inf, math.inf
+        dv_u = yu * isp_u * G0
+        dv_l = yl * isp_l * G0
     above = pay
+    m1 = 0.0
     # top (k = 1) down; column n - k holds stage k
     for k in range(1, n + 1):
         isp = isp_u if k <= 2 else isp_l
+        dvi = dv_u if k <= 2 else dv_l
         c = isp * G0
         e = math.exp(dvi / c)
         if eps * e >= 1.0:
             return False, math.inf, math.inf
         wet = above * (e - 1.0) / (1.0 - eps * e)
+        if wet > 0.0:
+            m1 = wet  # the bottom stage with a share of the budget (an empty one has none)
         m_ign = above + wet
         j = n - k
         tau = c / (twr * g)
@@ -381,7 +390,7 @@ def _size(budget, n, eps, isp_u, isp_l, pay, twr, g, stages):
         above = m_ign
         if not above < math.exp(LOG_MASS_MAX):
             return False, math.inf, math.inf
-    return True, above, stages[ST_MASS, 0] - stages[ST_MASS, 1] if n > 1 else above - pay
+    return True, above, m1
 
 
 LOG_MASS_MAX = 709.0
@@ -400,7 +409,7 @@ def _log_growth(x, c, eps):
 
 
 @nb.njit(**_JIT)
-def _choose_n(budget, eps, isp_u, isp_l, pay, rs, reliability, nmax):
+def _choose_n(budget, eps, isp_u, isp_l, pay, rs, reliability, nmax, optimal):
     """Global argmin of phi(n) = log m0(n) + C n, C = -log R_s (C = 0 when not
     ``reliability``), over n = 1..nmax at total delta-v ``budget`` [m/s], ties to the smaller n;
     (0, inf) when none can be built.
@@ -410,12 +419,16 @@ def _choose_n(budget, eps, isp_u, isp_l, pay, rs, reliability, nmax):
     B = 2 D (1/c_u - 1/c_l) / (1 - eps): the scan stops once that bound reaches the best. With
     c_u >= c_l it also stops where phi is non-decreasing from n on, which holds when
     D (x g_l'(x) - g_l(x) - C) <= 2 delta x^2 at x = D / n, delta = (1/c_l - 1/c_u)/(1 - eps)
-    (the bound of the budget model's kernel, docs/checked.md).
+    (the bound of the budget model's kernel, docs/checked.md). With ``optimal``, the optimal
+    split's choice (:func:`sfuq._dvsplit.choose_split`).
     """
     cu = isp_u * G0
     cl = isp_l * G0
     log_pay = math.log(pay)
     c_rel = -math.log(rs) if reliability else 0.0
+    if optimal:
+        n_opt, lm0_opt, _share = choose_split(budget, eps, cu, cl, log_pay, c_rel, nmax)
+        return n_opt, lm0_opt + c_rel * n_opt
     inv1m = 1.0 / (1.0 - eps)
     a_lb = log_pay + budget / cl * inv1m
     b_lb = 2.0 * budget * (1.0 / cu - 1.0 / cl) * inv1m
@@ -449,12 +462,12 @@ def _choose_n(budget, eps, isp_u, isp_l, pay, rs, reliability, nmax):
 
 @nb.njit(**_JIT)
 def flight(budget, n, eps, isp_u, isp_l, pay, twr, g, gm, radius, g_flat, rho_s, h_scale,
-              cd, rho_f, ar, omega, kick_speed, kick_angle, steps, stages):
+           cd, rho_f, ar, omega, kick_speed, kick_angle, steps, optimal, stages):
     """F(B): the delta-v the n-stage vehicle sized for B burns up to escape [m/s], or, when it
     burns out first, B plus the impulsive burn that would still take it from burnout to escape
     (sqrt(2 G M / r) - v). Returns F, the :func:`_fly` tuple, m0 and m1 [kg]; code -1 where no
     stage can be built."""
-    ok, m0, m1 = _size(budget, n, eps, isp_u, isp_l, pay, twr, g, stages)
+    ok, m0, m1 = _size(budget, n, eps, isp_u, isp_l, pay, twr, g, optimal, stages)
     if not ok:
         return math.inf, -1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, m0, m1
     vt = m1 * (1.0 - eps) / rho_f
@@ -468,6 +481,9 @@ def flight(budget, n, eps, isp_u, isp_l, pay, twr, g, gm, radius, g_flat, rho_s,
         f = budget + max(math.sqrt(2.0 * gm / rf) - vf, 0.0)
     else:
         f = math.inf
+    w = stages[ST_LAST]
+    w[0], w[1], w[2], w[3], w[4], w[5], w[6] = budget, n, kick_angle, f, code, burned, lg
+    w[7], w[8], w[9], w[10], w[11], w[12], w[13] = ld, ls, vf, rf, tf, m0, m1
     return f, code, burned, lg, ld, ls, vf, rf, tf, m0, m1
 
 
@@ -489,18 +505,18 @@ N_OUT = 17
 @nb.njit(**_JIT)
 def _residual(b, fixed_n, eps, isp_u, isp_l, pay, rs, reliability, nmax, twr, g, gm, radius,
               g_flat, rho_s, h_scale, cd, rho_f, ar, omega, kick_speed, kick_angle, steps,
-              stages):
+              optimal, stages):
     """(G(B) = F(B) - B [m/s], n): n = fixed_n, or n*(B) when fixed_n is 0; G = +inf when no
     vehicle can be built (more budget is then tried); n = FELL_BACK when the vehicle falls back
     to the ground."""
     n = fixed_n
     if n == 0:
-        n = _choose_n(b, eps, isp_u, isp_l, pay, rs, reliability, nmax)[0]
+        n = _choose_n(b, eps, isp_u, isp_l, pay, rs, reliability, nmax, optimal)[0]
         if n == 0:
             return math.inf, 0
     f, code, _b, _g, _d, _s, _v, _r, _t, _m0, _m1 = flight(
         b, n, eps, isp_u, isp_l, pay, twr, g, gm, radius, g_flat, rho_s, h_scale, cd, rho_f, ar,
-        omega, kick_speed, kick_angle, steps, stages)
+        omega, kick_speed, kick_angle, steps, optimal, stages)
     if code == CRASHED:
         return math.inf, FELL_BACK
     return f - b, n
@@ -509,26 +525,30 @@ def _residual(b, fixed_n, eps, isp_u, isp_l, pay, rs, reliability, nmax, twr, g,
 @nb.njit(**_JIT)
 def _root(seed, b_max, fixed_n, eps, isp_u, isp_l, pay, rs, reliability, nmax, twr, g, gm,
           radius, g_flat, rho_s, h_scale, cd, rho_f, ar, omega, kick_speed, kick_angle, steps,
-          stages):
+          optimal, stages):
     """The budget B with G(B) = F(B) - B = 0, G > 0 below it (the vehicle falls short) and
     G <= 0 above (it escapes with propellant left); the B returned has -tol <= G <= 0, so its
     vehicle reaches escape.
 
-    Bracketed from ``seed`` (steps of the residual itself, doubling), then Illinois regula
-    falsi. Returns (B, converged, evaluations, n at the low end, n at the high end, B low,
-    B high): converged is False where the bracket closed on a jump of G (the stage count
-    switches there) or no bracket was found below ``b_max``.
+    Bracketed from ``seed``: a first step of the residual itself (the plain fixed-point step,
+    B -> F(B), which stops short of the nearest root or just past it: F changes slowly with the
+    budget), then secant steps through the last two points, aimed
+    half a tolerance past their root toward the escaping side (doubling where the secant does
+    not apply), then Illinois regula falsi aimed the same way; any iterate with
+    -tol <= G <= 0 is the answer. Returns (B, converged, evaluations, n at the low end, n at
+    the high end, B low, B high): converged is False where the bracket closed on a jump of G
+    (the stage count switches there) or no bracket was found below ``b_max``.
     """
     evals = 1
     b = seed
     gb, nb_ = _residual(b, fixed_n, eps, isp_u, isp_l, pay, rs, reliability, nmax, twr, g, gm,
                         radius, g_flat, rho_s, h_scale, cd, rho_f, ar, omega, kick_speed,
-                        kick_angle, steps, stages)
+                        kick_angle, steps, optimal, stages)
     if nb_ == FELL_BACK:
         return b, False, evals, FELL_BACK, FELL_BACK, b, b
-    if gb == 0.0:
-        return b, True, evals, nb_, nb_, b, b
     tol = BUDGET_RTOL * seed
+    if -tol <= gb <= 0.0:
+        return b, True, evals, nb_, nb_, b, b
     if gb > 0.0:
         lo, g_lo, n_lo = b, gb, nb_
         step = gb if gb < math.inf else 0.05 * b
@@ -539,14 +559,20 @@ def _root(seed, b_max, fixed_n, eps, isp_u, isp_l, pay, rs, reliability, nmax, t
                 return lo, False, evals, n_lo, 0, lo, hi
             g_hi, n_hi = _residual(hi, fixed_n, eps, isp_u, isp_l, pay, rs, reliability, nmax,
                                    twr, g, gm, radius, g_flat, rho_s, h_scale, cd, rho_f, ar,
-                                   omega, kick_speed, kick_angle, steps, stages)
+                                   omega, kick_speed, kick_angle, steps, optimal, stages)
             evals += 1
             if n_hi == FELL_BACK:
                 return hi, False, evals, FELL_BACK, FELL_BACK, lo, hi
+            if -tol <= g_hi <= 0.0:
+                return hi, True, evals, n_hi, n_hi, hi, hi
             if g_hi <= 0.0:
                 break
+            nxt = 2.0 * step
+            if g_lo < math.inf and g_lo > g_hi:
+                # the secant's root lies g_hi (hi - lo) / (g_lo - g_hi) above hi
+                nxt = min(g_hi * (hi - lo) / (g_lo - g_hi) + 0.5 * tol, 4.0 * step)
             lo, g_lo, n_lo = hi, g_hi, n_hi
-            step = 2.0 * step
+            step = nxt
     else:
         hi, g_hi, n_hi = b, gb, nb_
         step = -gb
@@ -555,14 +581,20 @@ def _root(seed, b_max, fixed_n, eps, isp_u, isp_l, pay, rs, reliability, nmax, t
             lo = max(hi - max(step, tol), 0.5 * hi)
             g_lo, n_lo = _residual(lo, fixed_n, eps, isp_u, isp_l, pay, rs, reliability, nmax,
                                    twr, g, gm, radius, g_flat, rho_s, h_scale, cd, rho_f, ar,
-                                   omega, kick_speed, kick_angle, steps, stages)
+                                   omega, kick_speed, kick_angle, steps, optimal, stages)
             evals += 1
             if n_lo == FELL_BACK:
                 return lo, False, evals, FELL_BACK, FELL_BACK, lo, hi
+            if -tol <= g_lo <= 0.0:
+                return lo, True, evals, n_lo, n_lo, lo, lo
             if g_lo > 0.0:
                 break
+            nxt = 2.0 * step
+            if g_hi < g_lo:
+                # the secant's root lies g_lo (hi - lo) / (g_hi - g_lo) below lo
+                nxt = min(g_lo * (hi - lo) / (g_hi - g_lo) - 0.5 * tol, 4.0 * step)
             hi, g_hi, n_hi = lo, g_lo, n_lo
-            step = 2.0 * step
+            step = nxt
     if not (g_lo > 0.0 and g_hi <= 0.0):
         return hi, False, evals, n_lo, n_hi, lo, hi
     side = 0
@@ -570,14 +602,14 @@ def _root(seed, b_max, fixed_n, eps, isp_u, isp_l, pay, rs, reliability, nmax, t
         if hi - lo <= tol:
             break
         if g_lo < math.inf:
-            m = hi - g_hi * (hi - lo) / (g_hi - g_lo)
+            m = hi - g_hi * (hi - lo) / (g_hi - g_lo) + 0.5 * tol
             if not (lo < m < hi):
                 m = 0.5 * (lo + hi)
         else:
             m = 0.5 * (lo + hi)
         gm_, nm = _residual(m, fixed_n, eps, isp_u, isp_l, pay, rs, reliability, nmax, twr, g,
                             gm, radius, g_flat, rho_s, h_scale, cd, rho_f, ar, omega,
-                            kick_speed, kick_angle, steps, stages)
+                            kick_speed, kick_angle, steps, optimal, stages)
         evals += 1
         if nm == FELL_BACK:
             return m, False, evals, FELL_BACK, FELL_BACK, lo, hi
@@ -602,8 +634,8 @@ def _root(seed, b_max, fixed_n, eps, isp_u, isp_l, pay, rs, reliability, nmax, t
 @nb.njit(**_JIT)
 def _integrated_vehicle(mu, radius_re, pbar, eps, isp_u, isp_l, cd, rs, twr, dp, beta, pay,
                         temp, rho_f, ar, mdot_f1, dp0, nmax_engines, m0_max, nmax, reliability,
-                        seed_budget, rotation_speed, kick_speed, kick_angle, steps, flat, stages,
-                        out):
+                        seed_budget, rotation_speed, kick_speed, kick_angle, steps, flat, optimal,
+                        stages, out):
     """One vehicle under the integrated ascent, written to ``out`` (N_OUT floats, order of
     :data:`sfuq.ascent.OUTPUTS`)."""
     mass = mu * EARTH_MASS
@@ -626,7 +658,8 @@ def _integrated_vehicle(mu, radius_re, pbar, eps, isp_u, isp_l, cd, rs, twr, dp,
             kick = 0.0
         b, converged, ev, n_lo, n_hi, b_lo, b_hi = _root(
             seed, b_max, 0, eps, isp_u, isp_l, pay, rs, reliability, nmax, twr, g, gm, radius,
-            g_flat, rho_s, h_scale, cd, rho_f, ar, omega, kick_speed, kick, steps, stages)
+            g_flat, rho_s, h_scale, cd, rho_f, ar, omega, kick_speed, kick, steps, optimal,
+            stages)
         evals += ev
         if n_lo != FELL_BACK or kick == 0.0:
             break
@@ -642,11 +675,11 @@ def _integrated_vehicle(mu, radius_re, pbar, eps, isp_u, isp_l, cd, rs, twr, dp,
             bc, ok, ev, _a, _b, _c, _d = _root(start, b_max, cand, eps, isp_u, isp_l, pay, rs,
                                                reliability, nmax, twr, g, gm, radius, g_flat,
                                                rho_s, h_scale, cd, rho_f, ar, omega, kick_speed,
-                                               kick_angle, steps, stages)
+                                               kick_angle, steps, optimal, stages)
             evals += ev
             if not ok:
                 continue
-            okm, m0c, _m1c = _size(bc, cand, eps, isp_u, isp_l, pay, twr, g, stages)
+            okm, m0c, _m1c = _size(bc, cand, eps, isp_u, isp_l, pay, twr, g, optimal, stages)
             if not okm:
                 continue
             obj = math.log(m0c) - (cand * math.log(rs) if reliability else 0.0)
@@ -667,9 +700,16 @@ def _integrated_vehicle(mu, radius_re, pbar, eps, isp_u, isp_l, cd, rs, twr, dp,
         out[3] = 0.0
         out[11] = 3.0  # binding: staging (no vehicle)
         return
-    f, code, burned, lg, ld, ls, vf, _rf, tf, m0, m1 = flight(
-        b, n, eps, isp_u, isp_l, pay, twr, g, gm, radius, g_flat, rho_s, h_scale, cd, rho_f, ar,
-        omega, kick_speed, kick_angle, steps, stages)
+    if stages[ST_LAST, 0] == b and stages[ST_LAST, 1] == n and stages[ST_LAST, 2] == kick_angle:
+        # the root's last flight: the same vehicle, flown already
+        f, code, burned, lg, ld, ls, vf, _rf, tf, m0, m1 = (
+            stages[ST_LAST, 3], stages[ST_LAST, 4], stages[ST_LAST, 5], stages[ST_LAST, 6],
+            stages[ST_LAST, 7], stages[ST_LAST, 8], stages[ST_LAST, 9], stages[ST_LAST, 10],
+            stages[ST_LAST, 11], stages[ST_LAST, 12], stages[ST_LAST, 13])
+    else:
+        f, code, burned, lg, ld, ls, vf, _rf, tf, m0, m1 = flight(
+            b, n, eps, isp_u, isp_l, pay, twr, g, gm, radius, g_flat, rho_s, h_scale, cd, rho_f,
+            ar, omega, kick_speed, kick_angle, steps, optimal, stages)
     out[3] = n
     out[4] = f - (v_esc - rotation_speed) - ld - ls  # gravity loss (the remainder)
     out[5] = ld
@@ -691,21 +731,22 @@ def _integrated_vehicle(mu, radius_re, pbar, eps, isp_u, isp_l, cd, rs, twr, dp,
 
 
 @nb.njit(nogil=True, cache=True)
-def solve_many(cols, reliability, rotation_speed, kick_speed, kick_angle, steps, flat, start,
-               stop, out):
+def solve_many(cols, reliability, rotation_speed, kick_speed, kick_angle, steps, flat, optimal,
+               start, stop, out):
     """Vehicles start..stop of the column table ``cols`` (rows: the inputs of
     :data:`sfuq.ascent.INPUTS`, one column per vehicle) into ``out[:, start:stop]``."""
     buf = np.empty(N_OUT)
     nmax = 1
     for j in range(start, stop):
         nmax = max(nmax, int(cols[19, j]))
-    stages = np.empty((N_STAGE_ROWS, nmax))
+    stages = np.empty((N_STAGE_ROWS, max(nmax, LAST_SIZE)))
+    stages[ST_LAST, 0] = math.nan
     for j in range(start, stop):
         _integrated_vehicle(cols[0, j], cols[1, j], cols[2, j], cols[3, j], cols[4, j],
                             cols[5, j], cols[6, j], cols[7, j], cols[8, j], cols[9, j],
                             cols[10, j], cols[11, j], cols[12, j], cols[13, j], cols[14, j],
                             cols[15, j], cols[16, j], cols[17, j], cols[18, j],
                             int(cols[19, j]), reliability, cols[20, j], rotation_speed,
-                            kick_speed, kick_angle, steps, flat, stages, buf)
+                            kick_speed, kick_angle, steps, flat, optimal, stages, buf)
         for i in range(N_OUT):
             out[i, j] = buf[i]

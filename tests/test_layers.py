@@ -54,7 +54,7 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     # and the columns a solution is stored as
     ("model", ("params", "atmosphere", "geophysics", "planet", "staging", "engines",
                "missions", "reference", "_kernel", "model", "envelope", "columns", "_ascent",
-               "ascent")),
+               "ascent", "forms")),
     # distributions, their files and dependence; samplers and designs; measured planets
     ("data", ("priors", "priors.*", "copula", "sampling", "sampling.*", "catalog",
               "measurements", "massradius")),
@@ -90,6 +90,7 @@ MAX_FUNCTION_LINES = 120
 DEFERRED: dict[tuple[str, str], str] = {
     ("runner", "envelope"): "the compiled kernel stays out of the report (results imports runner)",
     ("runner", "model"): "the compiled kernel stays out of the report (results imports runner)",
+    ("runner", "forms"): "the compiled kernel stays out of the report (results imports runner)",
     ("runs.planets", "model"): "the compiled kernel stays out of the study parser (it imports "
                                "every run kind)",
     ("study", "analyses"): "the analyses (and matplotlib) stay out of the study parser",

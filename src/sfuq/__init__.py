@@ -14,8 +14,9 @@ them, each for one of these reasons, and only these:
 
 * the compiled kernel (``sfuq._kernel``, through ``sfuq.model`` and ``sfuq.envelope``: numba)
   stays out of the study parser and of the report: ``sfuq.runs.planets.evaluate_rows`` imports
-  the model, ``sfuq.runner`` (which ``sfuq.results`` imports) imports the model and the
-  envelope in ``ceiling_search`` and ``evaluate_chunk``, and the analyses that check stored
+  the model, ``sfuq.runner`` (which ``sfuq.results`` imports) imports the model, the
+  envelope and the model forms (``sfuq.forms``) in ``ceiling_search`` and ``evaluate_chunk``,
+  and the analyses that check stored
   results against the model (``sfuq.analyses.base``, ``sfuq.analyses.common``,
   ``sfuq.analyses.frontier``, ``sfuq.analyses.maps``, ``sfuq.analyses.planets``) import it in
   the function that needs it;

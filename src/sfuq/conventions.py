@@ -18,7 +18,8 @@ from dataclasses import dataclass
 
 from .errors import DomainError
 
-__all__ = ["STAGING_RULES", "BINDING_NAMES", "NO_VEHICLE_MASKED", "BACKENDS", "JOBS_RULE",
+__all__ = ["STAGING_RULES", "ASCENT_RULES", "DV_SPLIT_RULES", "MODEL_CHOICES", "WEIGHT_TOL",
+           "BINDING_NAMES", "NO_VEHICLE_MASKED", "BACKENDS", "JOBS_RULE",
            "KeySpec", "jobs_problem", "check_jobs", "resolve_jobs", "cpu_count", "Rule", "RULES",
            "option_type", "MAX_SAMPLE_BYTES", "human_bytes"]
 
@@ -26,6 +27,23 @@ STAGING_RULES: tuple[str, ...] = ("reliability", "idealized")
 """Stage-count rules. ``reliability``: n* minimizes m0 R_s^-n and both constraints apply (the
 paper's full model, Eq. nstar); ``idealized``: n* minimizes m0 and only the launch-mass limit
 applies (the paper's Table 3)."""
+
+ASCENT_RULES: tuple[str, ...] = ("budget", "integrated")
+"""Ascent models: ``budget``, the paper's loss budget (:func:`sfuq.model.solve`), the default;
+``integrated``, the sized vehicle flown to escape (:func:`sfuq.ascent.solve_integrated`)."""
+
+DV_SPLIT_RULES: tuple[str, ...] = ("equal", "optimal")
+"""Splits of the delta-v budget across the stages: ``equal`` (the paper's Eq. mwet), the
+default; ``optimal``, the split that minimizes the launch mass given each stage's specific
+impulse and structural fraction (Lagrange multipliers, :mod:`sfuq.dvsplit`)."""
+
+MODEL_CHOICES: dict[str, tuple[str, ...]] = {"ascent": ASCENT_RULES, "staging": STAGING_RULES,
+                                             "dv_split": DV_SPLIT_RULES}
+"""The model's structural choices (the keys of a study's ``[model]`` table) and their allowed
+values, the default first (staging's default is the study's top-level ``staging``)."""
+
+WEIGHT_TOL = 1e-9
+"""How far the weights of an uncertain model choice may sum from 1 [-]."""
 
 BINDING_NAMES: tuple[str, ...] = ("none", "engines", "launch_mass", "staging")
 """Binding constraint by code (the index in this tuple): 0 none (feasible), 1 engines

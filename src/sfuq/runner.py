@@ -272,13 +272,19 @@ def evaluate_chunk(task: ChunkTask) -> dict[str, Any]:
     params = Params(**task.fixed, **{p: x[:, j].reshape(-1, 1) for j, p in enumerate(task.names)})
     sample_ids = np.arange(task.start, task.start + n, dtype=np.int64)
 
+    model = (task.info or {}).get("model")  # the rows' model forms (sfuq.forms)
+    if model:
+        from .forms import ceiling_rows, code_columns, solve_rows
+
     raw: dict[str, dict[str, np.ndarray]] = {}
     if task.row_inputs:  # a planets run: every row its own planet
         raw["planets"] = evaluate_rows(x, task.names, task.fixed, task.staging, task.start)
     if task.points is not None and len(task.points):
         pts = np.asarray(task.points, dtype=float)
         m = pts.shape[0]
-        sol = solve(pts[None, :, 0], pts[None, :, 1], params, staging=task.staging)
+        sol = (solve_rows(pts[None, :, 0], pts[None, :, 1], params, x, model, task.staging)
+               if model else solve(pts[None, :, 0], pts[None, :, 1], params,
+                                   staging=task.staging))
 
         def flat(a):
             return np.ascontiguousarray(np.broadcast_to(a, (n, m))).reshape(-1)
@@ -290,6 +296,7 @@ def evaluate_chunk(task: ChunkTask) -> dict[str, Any]:
         }
         for j, p in enumerate(task.names):
             cols[p] = np.repeat(x[:, j], m)
+        cols.update(code_columns(x, model, m) if model else {})
         cols.update(point_columns(sol, flat, np.int32))
         raw["points"] = cols
 
@@ -301,10 +308,12 @@ def evaluate_chunk(task: ChunkTask) -> dict[str, Any]:
             search["mass_range"] = tuple(task.mass_range)
         if task.tol is not None:
             search["tol"] = task.tol
-        c = ceiling(pr[None, :], params, staging=task.staging, **search)
+        c = (ceiling_rows(pr, params, x, model, task.staging, task.mass_range, task.tol)
+             if model else ceiling(pr[None, :], params, staging=task.staging, **search))
         cols = {"sample": np.repeat(sample_ids, k), "surface_pressure": np.tile(pr, n)}
         for j, p in enumerate(task.names):
             cols[p] = np.repeat(x[:, j], k)
+        cols.update(code_columns(x, model, k) if model else {})
         cols["floor"] = np.ascontiguousarray(
             np.broadcast_to(floor(params), (n, k))).reshape(-1).astype(np.float64)
         cols["ceiling"] = np.ascontiguousarray(np.broadcast_to(c.mass, (n, k))).reshape(-1)
@@ -398,6 +407,8 @@ def _samples_bytes(plan: RunPlan, names: tuple[str, ...]) -> bytes:
     cols: dict[str, Any] = {"sample": np.arange(plan.values.shape[0], dtype=np.int64)}
     for j, p in enumerate(plan.columns or names):
         cols[p] = plan.values[:, j]
+        if p.startswith("model_"):  # a model choice's code (sfuq.forms)
+            cols[p] = cols[p].astype(np.int8)
     return _parquet_bytes(cols)
 
 

@@ -51,15 +51,18 @@ from scipy.stats import qmc
 
 from .errors import DomainError, SfuqError
 from .priors import PriorSet
-from .priors.copula import iman_conover
+from .priors.copula import GaussianCopula, iman_conover
 
 __all__ = [
+    "FactorPriors",
     "QMC_SAMPLERS",
     "SAMPLERS",
     "SaltelliDesign",
     "SobolSizeWarning",
     "UNIT_SAMPLERS",
+    "choice_codes",
     "group_names",
+    "with_factors",
     "default_replicates",
     "is_power_of_two",
     "saltelli_rows",
@@ -357,6 +360,103 @@ def _through_copula(priors: PriorSet, unit: np.ndarray) -> np.ndarray:
     if not priors.correlated:
         return unit
     return priors.copula().unit_to_unit(unit)
+
+
+def choice_codes(u, weights) -> np.ndarray:
+    """Map uniform points to the codes of a discrete factor: code j where
+    c_(j-1) <= u < c_j, c the cumulative sums of the weights normalized to end at 1, so that a
+    uniform u gives code j with probability w_j [-].
+
+    Parameters
+    ----------
+    u : array_like
+        Points of [0, 1] [-].
+    weights : sequence of float
+        Positive weights of the codes 0, 1, ... [-].
+
+    Returns
+    -------
+    numpy.ndarray of float
+        The codes (0.0, 1.0, ...), the shape of ``u`` (float, as a column of a sample matrix).
+    """
+    w = np.asarray(weights, dtype=float)
+    if w.ndim != 1 or w.size < 1 or not np.all(np.isfinite(w) & (w > 0)):
+        raise DomainError(f"weights must be positive numbers, got {list(weights)!r}")
+    edges = np.cumsum(w) / w.sum()
+    edges[-1] = 1.0
+    codes = np.searchsorted(edges[:-1], np.asarray(u, dtype=float), side="right")
+    return codes.astype(float)
+
+
+class FactorPriors:
+    """Priors with discrete factors after the sampled parameters: a sampler draws one more
+    uniform column per factor, mapped to its codes by :func:`choice_codes`, so that the
+    factor is sampled like a parameter by every sampler (a dimension of a Sobol' or Latin
+    design, a factor of a Saltelli design).
+
+    It behaves as a :class:`sfuq.priors.PriorSet` for the samplers of this module
+    (``dimension``, ``sampled``, ``ppf``, ``correlated``, ``copula``, ``correlation_matrix``,
+    ``path``); the factors are independent of every parameter.
+
+    Parameters
+    ----------
+    priors : PriorSet
+    factors : sequence of (str, sequence of float)
+        Column name and weights of each factor.
+    """
+
+    def __init__(self, priors: PriorSet, factors: Sequence[tuple[str, Sequence[float]]]):
+        self.priors = priors
+        self.factors = tuple((str(c), tuple(float(x) for x in w)) for c, w in factors)
+        self.path = priors.path
+
+    @property
+    def sampled(self) -> tuple[str, ...]:
+        """The sampled parameters, then the factors' columns."""
+        return tuple(self.priors.sampled) + tuple(c for c, _ in self.factors)
+
+    @property
+    def dimension(self) -> int:
+        """Columns of a sample matrix."""
+        return self.priors.dimension + len(self.factors)
+
+    @property
+    def correlated(self) -> bool:
+        """Whether the parameters are dependent (the factors never are)."""
+        return self.priors.correlated
+
+    @property
+    def correlation_matrix(self) -> np.ndarray:
+        """The parameters' copula matrix with the identity for the factors."""
+        d, k = self.priors.dimension, len(self.factors)
+        r = np.eye(d + k)
+        r[:d, :d] = self.priors.correlation_matrix
+        r.setflags(write=False)
+        return r
+
+    def copula(self):
+        """The parameters' Gaussian copula extended by independent factors."""
+        return GaussianCopula(self.correlation_matrix, names=self.sampled)
+
+    def ppf(self, unit: np.ndarray) -> np.ndarray:
+        """Parameter values and factor codes from points of the unit hypercube, shape
+        (n, dimension)."""
+        unit = np.asarray(unit, dtype=float)
+        d = self.priors.dimension
+        if unit.ndim != 2 or unit.shape[1] != self.dimension:
+            raise DomainError(f"unit: expected an array of shape (n, {self.dimension}) (columns "
+                              f"{', '.join(self.sampled)}), got {unit.shape}")
+        out = np.empty_like(unit)
+        out[:, :d] = self.priors.ppf(unit[:, :d])
+        for j, (_, w) in enumerate(self.factors):
+            out[:, d + j] = choice_codes(unit[:, d + j], w)
+        return out
+
+
+def with_factors(priors: PriorSet, factors: Sequence[tuple[str, Sequence[float]]]):
+    """``priors`` with discrete factors (:class:`FactorPriors`), or ``priors`` itself when
+    there is none (so that a study without one samples exactly as before)."""
+    return FactorPriors(priors, factors) if factors else priors
 
 
 def sample_mc(priors: PriorSet, n: int, rng=None) -> np.ndarray:

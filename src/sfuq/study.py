@@ -114,6 +114,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import math
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -122,7 +123,9 @@ from typing import Any
 from .conventions import (
     BACKENDS,
     MAX_SAMPLE_BYTES,
+    MODEL_CHOICES,
     STAGING_RULES,
+    WEIGHT_TOL,
     KeySpec,
     human_bytes,
     jobs_problem,
@@ -139,6 +142,8 @@ __all__ = [
     "analysis_options",
     "Execution",
     "KeySpec",
+    "ModelChoice",
+    "ModelForm",
     "RUN_NAMES",
     "SECTION_KEYS",
     "SENSITIVITY_OUTPUTS",
@@ -194,7 +199,29 @@ _EXECUTION_KEYS = {
 }
 """The keys of ``[execution]``."""
 
+_CHOICE_ALLOWED = ("a string ({values}), or a table {{choices = [...], weights = [...]}}: "
+                   "two or more distinct values with positive weights summing to 1 (within "
+                   f"{WEIGHT_TOL:g})")
+
+_MODEL_KEYS = {
+    "ascent": KeySpec("string or table", '"budget"',
+                      _CHOICE_ALLOWED.format(values=", ".join(MODEL_CHOICES["ascent"])),
+                      "ascent model: the paper's loss budget, or the sized vehicle flown to "
+                      "escape (integrated); uncertain: a discrete factor of every run"),
+    "staging": KeySpec("string or table", "the top-level staging",
+                       _CHOICE_ALLOWED.format(values=", ".join(MODEL_CHOICES["staging"])),
+                       "stage-count rule (as the top-level staging, which it must not "
+                       "contradict); uncertain: a discrete factor of every run"),
+    "dv_split": KeySpec("string or table", '"equal"',
+                        _CHOICE_ALLOWED.format(values=", ".join(MODEL_CHOICES["dv_split"])),
+                        "split of the delta-v across the stages: equal, or optimal "
+                        "(Lagrange multipliers); uncertain: a discrete factor of every run"),
+}
+"""The keys of ``[model]``: the model's structural choices, each fixed or uncertain."""
+
 _AFTER_RUNS = {
+    "model": KeySpec("table", "all defaults (budget, the top-level staging, equal)",
+                     "see [model]", "the model's structural choices, fixed or uncertain"),
     "execution": KeySpec("table", "all defaults", "see [execution]",
                          "parallelism and chunking (never changes the results)"),
     "analyses": KeySpec("table", "{}", "see [analyses]", "options of the report's analyses"),
@@ -210,6 +237,7 @@ def section_keys() -> dict[str, dict[str, KeySpec]]:
         "": {**_TOP_KEYS, **{k.name: k.table_spec for k in kinds}, **_AFTER_RUNS}}
     for k in kinds:
         out.update(k.keys)
+    out["model"] = _MODEL_KEYS
     out["execution"] = _EXECUTION_KEYS
     out["grid"] = GRID_KEYS
     return out
@@ -336,6 +364,92 @@ class Execution:
 
 
 @dataclass(frozen=True)
+class ModelChoice:
+    """One structural choice of the model (a key of ``[model]``): fixed, or uncertain.
+
+    Attributes
+    ----------
+    key : str
+        ``ascent``, ``staging`` or ``dv_split`` (:data:`sfuq.conventions.MODEL_CHOICES`).
+    choices : tuple of str
+        The values it may take: one (fixed) or several (uncertain).
+    weights : tuple of float
+        Their probabilities [-], positive, summing to 1 within
+        :data:`sfuq.conventions.WEIGHT_TOL` (as given in the file: not renormalized).
+    """
+
+    key: str
+    choices: tuple[str, ...]
+    weights: tuple[float, ...] = (1.0,)
+
+    @property
+    def uncertain(self) -> bool:
+        """Whether the choice is a discrete factor (two or more values)."""
+        return len(self.choices) > 1
+
+    @property
+    def value(self) -> str:
+        """The fixed value (the first choice of an uncertain one)."""
+        return self.choices[0]
+
+    @property
+    def column(self) -> str:
+        """Its column in the sample matrix and the tables: ``model_<key>``, the integer code
+        of the choice (the index in :attr:`choices`)."""
+        return f"model_{self.key}"
+
+    def config(self) -> Any:
+        """JSON-ready: the value, or ``{choices, weights}``."""
+        if not self.uncertain:
+            return self.value
+        return {"choices": list(self.choices), "weights": list(self.weights)}
+
+
+@dataclass(frozen=True)
+class ModelForm:
+    """The model's structural choices (``[model]``), each fixed or uncertain.
+
+    Attributes
+    ----------
+    ascent, staging, dv_split : ModelChoice
+        The ascent model, the stage-count rule and the split of delta-v across the stages.
+    """
+
+    ascent: ModelChoice = ModelChoice("ascent", ("budget",))
+    staging: ModelChoice = ModelChoice("staging", ("reliability",))
+    dv_split: ModelChoice = ModelChoice("dv_split", ("equal",))
+
+    @property
+    def choices(self) -> tuple[ModelChoice, ...]:
+        """The three choices, in the order of :data:`sfuq.conventions.MODEL_CHOICES`."""
+        return tuple(getattr(self, k) for k in MODEL_CHOICES)
+
+    @property
+    def uncertain(self) -> tuple[ModelChoice, ...]:
+        """The uncertain choices, in that order: the discrete factors of every run, whose code
+        columns follow the sampled parameters."""
+        return tuple(c for c in self.choices if c.uncertain)
+
+    @property
+    def default(self) -> bool:
+        """Whether the model is the paper's: the budget ascent and the equal split, fixed, and
+        a fixed staging rule (the engine then solves as it always did)."""
+        return (not self.uncertain and self.ascent.value == "budget"
+                and self.dv_split.value == "equal")
+
+    def config(self) -> dict[str, Any]:
+        """JSON-ready: key to value or ``{choices, weights}``."""
+        return {c.key: c.config() for c in self.choices}
+
+    def record(self) -> dict[str, Any]:
+        """What a run's record (and every chunk task) carries: per choice its ``choices`` and
+        ``weights`` and, for an uncertain one, its ``column`` (``model_<key>``)."""
+        return {c.key: {"choices": list(c.choices), "weights": list(c.weights),
+                        **({"column": c.column} if c.uncertain else {})}
+                for c in self.choices}
+
+
+@dataclass(frozen=True)
 class Study:
     """A parsed and checked study file.
 
@@ -352,7 +466,8 @@ class Study:
     seed : int
         Seed of the study's :class:`numpy.random.SeedSequence`.
     staging : str
-        ``reliability`` or ``idealized``.
+        ``reliability`` or ``idealized`` (with an uncertain staging in ``[model]``, its first
+        choice; the rows' own rule is their ``model_staging`` code).
     runs : dict
         The runs present: name to the configuration its run kind read
         (:meth:`sfuq.runs.base.RunKind.parse`), in seed order. Each is also an attribute:
@@ -364,6 +479,8 @@ class Study:
     samples_option : int or None
         The sample size :meth:`with_samples` set (``sfuq run --samples``), recorded in
         :meth:`config` so that the command finishing an interrupted run can repeat it.
+    model : ModelForm
+        The model's structural choices (``[model]``; the paper's model by default).
     """
 
     path: Path
@@ -376,6 +493,7 @@ class Study:
     execution: Execution = field(default_factory=Execution)
     analyses: dict[str, Any] = field(default_factory=dict)
     samples_option: int | None = None
+    model: ModelForm = field(default_factory=ModelForm)
 
     def __getattr__(self, name: str) -> Any:
         """A run by its kind's name (None when the study has none)."""
@@ -430,6 +548,8 @@ class Study:
             "sampled": list(self.priors.sampled),
             "runs": {k: r.config() for k, r in self.runs.items()},
         }
+        if not self.model.default:  # [model]: a choice other than the paper's, or uncertain
+            cfg["model"] = self.model.config()
         if self.priors.overrides:  # sfuq run --set
             cfg["prior_overrides"] = list(self.priors.overrides)
         if self.samples_option is not None:  # sfuq run --samples
@@ -461,6 +581,54 @@ def _parse_analyses(path: Path, table: Any, runs: Mapping[str, Any]) -> dict[str
                                                             for k, o in declared.items()))
     r = TableReader(path, table, "analyses", tuple(declared))
     return {k: declared[k].read(r, dict(runs)) for k in table}
+
+
+def _parse_choice(path: Path, r: TableReader, key: str, default: str) -> ModelChoice:
+    """One key of ``[model]``: a value, or ``{choices, weights}``."""
+    allowed = MODEL_CHOICES[key]
+    raw = r.get(key, default)
+    if isinstance(raw, str):
+        if raw not in allowed:
+            r.fail(key, f"unknown value {raw!r}; allowed: {', '.join(allowed)}")
+        return ModelChoice(key, (raw,))
+    if not isinstance(raw, Mapping):
+        r.fail(key, f"expected one of {', '.join(allowed)}, or a table {{choices = [...], "
+               f"weights = [...]}}, got {raw!r}")
+    t = TableReader(path, raw, r.key(key), ("choices", "weights"))
+    choices = t.get("choices")
+    if (not isinstance(choices, list) or len(choices) < 2
+            or not all(isinstance(c, str) and c in allowed for c in choices)
+            or len(set(choices)) != len(choices)):
+        t.fail("choices", f"expected two or more distinct values of {', '.join(allowed)}, "
+               f"got {choices!r}")
+    weights = t.get("weights")
+    if (not isinstance(weights, list) or len(weights) != len(choices) or not all(
+            isinstance(w, (int, float)) and not isinstance(w, bool) for w in weights)):
+        t.fail("weights", f"expected {len(choices)} numbers, one per choice, got {weights!r}")
+    if not all(math.isfinite(w) and w > 0 for w in weights):
+        t.fail("weights", f"each weight must be a finite number > 0, got {weights!r}")
+    if abs(math.fsum(weights) - 1.0) > WEIGHT_TOL:
+        t.fail("weights", f"the weights must sum to 1 (within {WEIGHT_TOL:g}), they sum to "
+               f"{math.fsum(weights)!r}")
+    return ModelChoice(key, tuple(choices), tuple(float(w) for w in weights))
+
+
+def _parse_model(path: Path, table: Any, staging: str | None) -> ModelForm:
+    """``[model]``; ``staging``: the top-level key's value (None when absent), which a fixed
+    or uncertain staging of ``[model]`` must not contradict."""
+    r = TableReader(path, table, "model", tuple(_MODEL_KEYS))
+    model = ModelForm(
+        ascent=_parse_choice(path, r, "ascent", "budget"),
+        staging=_parse_choice(path, r, "staging", staging or "reliability"),
+        dv_split=_parse_choice(path, r, "dv_split", "equal"),
+    )
+    if staging is not None and r.has("staging") and model.staging.choices != (staging,):
+        r.fail("staging", f"{model.staging.config()!r} contradicts the top-level staging = "
+               f"{staging!r}: give the staging rule in one place")
+    if "integrated" in model.ascent.choices and "optimal" in model.dv_split.choices:
+        r.fail("dv_split", "the integrated ascent flies the equal split only: dv_split = "
+               "\"optimal\" needs ascent = \"budget\" (or drop \"integrated\" from its choices)")
+    return model
 
 
 def _parse_execution(path: Path, table: Any) -> Execution:
@@ -503,6 +671,8 @@ def parse_study(data: Mapping[str, Any], path: str | Path,
         r.fail("name", f"{name!r} is not usable as a directory name (letters, digits, _ . -)")
     seed = r.ruled("seed")
     staging = r.string("staging", "reliability", choices=STAGING_RULES)
+    model = _parse_model(path, r.get("model", {}), staging if r.has("staging") else None)
+    staging = model.staging.value
     priors_rel = r.string("priors")
     priors_path = resolve_input(path.parent / priors_rel, "prior file",
                                 named_by=(path, "priors", priors_rel))
@@ -525,6 +695,7 @@ def parse_study(data: Mapping[str, Any], path: str | Path,
         runs=runs,
         execution=_parse_execution(path, data.get("execution", {})),
         analyses=dict(analyses),
+        model=model,
     )
     check_size(study)
     return study

@@ -37,8 +37,8 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = ["RESERVED_NAMES", "RunKind", "RunPlan", "register", "run_kind", "run_kinds",
            "run_names", "unregister"]
 
-RESERVED_NAMES = ("name", "priors", "seed", "staging", "execution", "analyses", "runs", "path",
-                  "priors_path")
+RESERVED_NAMES = ("name", "priors", "seed", "staging", "model", "execution", "analyses", "runs",
+                  "path", "priors_path")
 """Names no run kind may take: the study file's own top-level keys and the attributes of
 :class:`sfuq.study.Study` that a run would hide."""
 

@@ -27,10 +27,13 @@ from .common import (
     SAMPLER,
     SAMPLES,
     check_replicates,
+    factor_priors,
     keep,
+    model_columns,
     replicates,
     sampled_info,
     samples,
+    with_model,
 )
 
 __all__ = ["CeilingKind", "CeilingRun", "KEYS"]
@@ -109,11 +112,14 @@ class CeilingKind(RunKind):
 
     def plan(self, study, config: CeilingRun, rng: np.random.Generator) -> RunPlan:
         info = sampled_info(config, iid_replicates=True)
-        values = sample(study.priors, config.samples, config.sampler, rng=rng,
+        priors = factor_priors(study)  # the uncertain model choices are factors too
+        values = sample(priors, config.samples, config.sampler, rng=rng,
                         replicates=config.n_replicates)
         pressures = np.array(config.pressures, dtype=float)
         info["pressures"] = [float(v) for v in pressures]
-        return RunPlan(self.name, values, None, pressures, info)
+        with_model(study, info, study.priors.dimension)
+        return RunPlan(self.name, values, None, pressures, info,
+                       columns=list(priors.sampled) if model_columns(study) else None)
 
 
 register(CeilingKind())

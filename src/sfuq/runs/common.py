@@ -19,11 +19,12 @@ from ..errors import InputFileError
 from ..outputs import QUANTITIES
 from ..priors import PriorSet
 from ..reader import TableReader, check_values
-from ..sampling import SAMPLERS, default_replicates
+from ..sampling import SAMPLERS, default_replicates, with_factors
 
 __all__ = ["BAR", "GRID", "GRID_KEYS", "GRID_SAMPLERS", "KEEP_POINTS", "MASSES", "MASS_GRID",
            "NAME_RE", "OUTPUT_CAP", "PRESSURE_GRID", "REPLICATES", "SENSITIVITY_OUTPUTS",
-           "check_replicates", "evaluations", "grid", "grid_config", "keep", "points",
+           "check_replicates", "evaluations", "factor_priors", "model_columns", "model_factors",
+           "model_record", "with_model", "grid", "grid_config", "keep", "points",
            "refuse_correlated", "replicates", "sampled_info", "samples"]
 
 SENSITIVITY_OUTPUTS = tuple(k for k, q in QUANTITIES.items() if q.table == "points")
@@ -214,3 +215,47 @@ def sampled_info(run, iid_replicates: bool = False) -> dict[str, Any]:
         info["replicates"] = run.n_replicates
         info["iid"] = run.sampler == "mc"
     return info
+
+
+def model_factors(study) -> list[tuple[str, tuple[float, ...]]]:
+    """The study's uncertain model choices as discrete factors: (column ``model_<choice>``,
+    weights), in the order of :data:`sfuq.conventions.MODEL_CHOICES`; empty for a study
+    whose model choices are all fixed."""
+    model = getattr(study, "model", None)
+    return [] if model is None else [(c.column, c.weights) for c in model.uncertain]
+
+
+def factor_priors(study):
+    """What a run samples: the priors, with the uncertain model choices as discrete factors
+    after the sampled parameters (:class:`sfuq.sampling.FactorPriors`); the priors themselves
+    when every choice is fixed, so that such a study samples exactly as before."""
+    return with_factors(study.priors, model_factors(study))
+
+
+def model_record(study, first: int) -> dict[str, Any] | None:
+    """The model record of a run (:mod:`sfuq.forms`), whose uncertain choices are the
+    columns ``first``, ``first + 1``, ... of its sample matrix; None for the paper's model
+    (the engine then solves as it always did)."""
+    model = getattr(study, "model", None)
+    if model is None or model.default:
+        return None
+    rec = model.record()
+    k = first
+    for c in model.uncertain:
+        rec[c.key]["index"] = k
+        k += 1
+    return rec
+
+
+def with_model(study, info: dict[str, Any], first: int) -> dict[str, Any]:
+    """``info`` with the run's model record under ``model`` (:func:`model_record`), when the
+    model is not the paper's."""
+    rec = model_record(study, first)
+    if rec is not None:
+        info["model"] = rec
+    return info
+
+
+def model_columns(study) -> list[str]:
+    """The ``model_<choice>`` columns of the uncertain choices."""
+    return [c for c, _ in model_factors(study)]

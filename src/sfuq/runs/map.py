@@ -32,11 +32,14 @@ from .common import (
     SAMPLES,
     check_cells,
     check_replicates,
+    factor_priors,
     grid,
     grid_config,
+    model_columns,
     replicates,
     sampled_info,
     samples,
+    with_model,
 )
 
 __all__ = ["KEYS", "MapKind", "MapRun"]
@@ -131,7 +134,8 @@ class MapKind(RunKind):
 
     def plan(self, study, config: MapRun, rng: np.random.Generator) -> RunPlan:
         info = sampled_info(config, iid_replicates=True)
-        values = sample(study.priors, config.samples, config.sampler, rng=rng,
+        priors = factor_priors(study)  # the uncertain model choices are factors too
+        values = sample(priors, config.samples, config.sampler, rng=rng,
                         replicates=config.n_replicates)
         mm, pp = np.meshgrid(np.array(config.planet_mass), np.array(config.surface_pressure),
                              indexing="ij")
@@ -142,7 +146,9 @@ class MapKind(RunKind):
                      else None)
         info.update(planet_mass=list(config.planet_mass),
                     surface_pressure=list(config.surface_pressure))
-        return RunPlan(self.name, values, pts, pressures, info)
+        with_model(study, info, study.priors.dimension)
+        return RunPlan(self.name, values, pts, pressures, info,
+                       columns=list(priors.sampled) if model_columns(study) else None)
 
 
 register(MapKind())

@@ -36,11 +36,14 @@ from .common import (
     PRESSURE_GRID,
     SENSITIVITY_OUTPUTS,
     check_cells,
+    factor_priors,
     grid,
     grid_config,
+    model_columns,
     refuse_correlated,
     sampled_info,
     samples,
+    with_model,
 )
 
 __all__ = ["KEYS", "SensitivityMapKind", "SensitivityMapRun"]
@@ -166,7 +169,7 @@ class SensitivityMapKind(RunKind):
                                  keep_points=keep_points)
 
     def plan(self, study, config: SensitivityMapRun, rng: np.random.Generator) -> RunPlan:
-        priors = study.priors
+        priors = factor_priors(study)  # the uncertain model choices are factors too
         info = sampled_info(config)
         design = SaltelliDesign(tuple(priors.sampled), config.samples, False)
         values = sample(priors, config.samples, "saltelli", rng=rng, second_order=False)
@@ -180,7 +183,9 @@ class SensitivityMapKind(RunKind):
             surface_pressure=list(config.surface_pressure), output=config.output,
             log10=config.log10, cap=config.cap,
         )
-        return RunPlan(self.name, values, pts, None, info)
+        with_model(study, info, study.priors.dimension)
+        return RunPlan(self.name, values, pts, None, info,
+                       columns=list(priors.sampled) if model_columns(study) else None)
 
 
 register(SensitivityMapKind())

@@ -22,9 +22,25 @@ from ..priors import PriorSet
 from ..reader import TableReader
 from ..sampling import SaltelliDesign, sample
 from .base import RunKind, RunPlan, register
-from .common import BAR, KEEP_POINTS, MASSES, keep, points, refuse_correlated, sampled_info
+from .common import (
+    BAR,
+    KEEP_POINTS,
+    MASSES,
+    factor_priors,
+    keep,
+    model_columns,
+    points,
+    refuse_correlated,
+    sampled_info,
+    with_model,
+)
 
-__all__ = ["KEYS", "SobolKind", "SobolRun"]
+__all__ = ["KEYS", "MODEL_GROUP", "SobolKind", "SobolRun"]
+
+MODEL_GROUP = "model_form"
+"""The factor of a Saltelli design that holds every uncertain model choice (the
+``model_<choice>`` columns), against the parameters: its indices are the share of an
+output's variance that is model form."""
 
 KEYS = {
     "samples": KeySpec("integer", "required", ">= 1 (a power of two)",
@@ -130,24 +146,29 @@ class SobolKind(RunKind):
                         outputs=outputs)
 
     def plan(self, study, config: SobolRun, rng: np.random.Generator) -> RunPlan:
-        priors = study.priors
-        info = sampled_info(config)
+        priors = factor_priors(study)  # the uncertain model choices are factors too
+        groups = dict(config.groups)
+        if model_columns(study):  # one factor: the model form, against the parameters
+            groups[MODEL_GROUP] = tuple(model_columns(study))
         design = SaltelliDesign(tuple(priors.sampled), config.samples, config.second_order,
-                                dict(config.groups))
+                                groups)
+        info = sampled_info(config)
         values = sample(priors, config.samples, "saltelli", rng=rng,
-                        second_order=config.second_order, groups=config.groups or None)
+                        second_order=config.second_order, groups=groups or None)
         design.check(values.shape[0], "sobol run: sample matrix")
         pts = np.array(config.points, dtype=float).reshape(-1, 2)
         pressures = np.array(config.ceiling_pressures, dtype=float)
         info.update(
             second_order=config.second_order,
-            groups={k: list(v) for k, v in config.groups.items()},
+            groups={k: list(v) for k, v in groups.items()},
             factors=design.factors,
             design=design.record(),
             problem=design.salib_problem(),  # exactly what SALib's sampler was given
             outputs=config.config()["outputs"],
         )
-        return RunPlan(self.name, values, pts, pressures, info)
+        with_model(study, info, study.priors.dimension)
+        return RunPlan(self.name, values, pts, pressures, info,
+                       columns=list(priors.sampled) if model_columns(study) else None)
 
 
 def _groups(r: TableReader, priors: PriorSet) -> dict[str, tuple[str, ...]]:

@@ -434,9 +434,13 @@ class FactorPriors:
         r.setflags(write=False)
         return r
 
-    def copula(self):
-        """The parameters' Gaussian copula extended by independent factors."""
-        return GaussianCopula(self.correlation_matrix, names=self.sampled)
+    def copula(self) -> GaussianCopula:
+        """The parameters' Gaussian copula extended by independent factors, with each
+        parameter's inverse CDF and each factor's :func:`choice_codes` as marginals."""
+        ppfs = [self.priors[n].ppf for n in self.priors.sampled]
+        ppfs += [_codes_of(w) for _, w in self.factors]
+        return GaussianCopula(self.correlation_matrix, ppfs=ppfs, names=self.sampled)
+
 
     def ppf(self, unit: np.ndarray) -> np.ndarray:
         """Parameter values and factor codes from points of the unit hypercube, shape
@@ -451,6 +455,14 @@ class FactorPriors:
         for j, (_, w) in enumerate(self.factors):
             out[:, d + j] = choice_codes(unit[:, d + j], w)
         return out
+
+
+def _codes_of(weights):
+    """The inverse CDF of a discrete factor: u -> its code (:func:`choice_codes`)."""
+    def ppf(u):
+        return choice_codes(u, weights)
+
+    return ppf
 
 
 def with_factors(priors: PriorSet, factors: Sequence[tuple[str, Sequence[float]]]):

@@ -683,6 +683,9 @@ def parse_study(data: Mapping[str, Any], path: str | Path,
             path, None, "no runs: give at least one of the tables "
             + ", ".join(f"[{k.name}]" for k in kinds))
     runs = {k.name: k.parse(path, data[k.name], priors) for k in kinds if k.name in data}
+    if "planets" in runs and not model.default:
+        r.fail("model", "a [planets] run solves the paper's model only (budget ascent, equal "
+               "split, a fixed staging rule): give it a study of its own without [model]")
     # [analyses] may override the non-finite rules of the Sobol' outputs
     analyses = _parse_analyses(path, r.get("analyses", {}), runs)
     study = Study(

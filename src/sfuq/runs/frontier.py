@@ -47,9 +47,9 @@ from ..errors import InputFileError
 from ..params import PARAMETERS
 from ..priors import PriorSet
 from ..reader import TableReader
-from ..sampling import sample
+from ..sampling import sample, with_factors
 from .base import RunKind, RunPlan, register
-from .common import BAR, GRID_SAMPLERS, MASSES, NAME_RE
+from .common import BAR, GRID_SAMPLERS, MASSES, NAME_RE, model_factors, with_model
 
 __all__ = ["AXIS_KEYS", "FRONTIER_LEVELS", "FRONTIER_OTHERS", "Frontier", "FrontierAxis",
            "FrontierKind", "FrontierRun", "KEYS", "design", "frontier_columns", "layout"]
@@ -392,12 +392,15 @@ class FrontierKind(RunKind):
     def plan(self, study, config: FrontierRun, rng: np.random.Generator) -> RunPlan:
 
         info: dict[str, Any] = {"sampler": config.sampler, "samples": config.samples}
-        values, names = design(config, study.priors, rng=rng)
+        factors = model_factors(study)
+        values, names = design(config, study.priors, rng=rng, factors=factors)
         pressures = np.array(config.pressures, dtype=float)
         info.update(pressures=[float(v) for v in pressures], names=list(names),
                     frontiers=layout(config, study.priors))
+        with_model(study, info, len(names))
         # every parameter a row sets is a column; the others are nominal
-        return RunPlan(self.name, values, None, pressures, info, names=names, fixed={})
+        return RunPlan(self.name, values, None, pressures, info, names=names, fixed={},
+                       columns=[*names, *(c for c, _ in factors)] if factors else None)
 
     def with_samples(self, config: FrontierRun, n: int) -> FrontierRun:
         """The run as it is: its size is its grids'."""
@@ -469,12 +472,13 @@ def layout(run: FrontierRun, priors: PriorSet) -> list[dict[str, Any]]:
     return out
 
 
-def _draws(f: Frontier, priors: PriorSet, rng: np.random.Generator) -> np.ndarray:
+def _draws(f: Frontier, priors, rng: np.random.Generator) -> np.ndarray:
     """The frontier's draws of the priors, shape (samples_per_point, priors.dimension)."""
     return sample(priors, f.samples_per_point, f.sampler, rng=rng)
 
 
-def design(run: FrontierRun, priors: PriorSet, rng=None) -> tuple[np.ndarray, tuple[str, ...]]:
+def design(run: FrontierRun, priors: PriorSet, rng=None, factors=()
+           ) -> tuple[np.ndarray, tuple[str, ...]]:
     """The frontier run's sample matrix (see the module docstring for its layout).
 
     Parameters
@@ -485,28 +489,36 @@ def design(run: FrontierRun, priors: PriorSet, rng=None) -> tuple[np.ndarray, tu
     rng : None, int, SeedSequence or Generator
         The run's randomness (SPEC 7); frontier ``f`` draws from its child ``f``.
 
+    factors : sequence of (str, weights)
+        The uncertain model choices (:func:`sfuq.runs.common.model_factors`): columns after
+        the parameters, drawn with the other parameters by an ``others = "priors"`` frontier
+        and held at code 0 (each choice's first value) by an ``others = "nominal"`` one.
+
     Returns
     -------
-    values : numpy.ndarray, shape (run.samples, len(names))
-        Parameter values [units of the parameters].
+    values : numpy.ndarray, shape (run.samples, len(names) + len(factors))
+        Parameter values [units of the parameters], then the factors' codes.
     names : tuple of str
-        The columns (:func:`frontier_columns`).
+        The parameters' columns (:func:`frontier_columns`).
     """
     names = frontier_columns(run, priors)
     col = {n: j for j, n in enumerate(names)}
     children = np.random.default_rng(rng).spawn(len(run.frontiers))
-    values = np.empty((run.samples, len(names)))
+    values = np.zeros((run.samples, len(names) + len(factors)))
+    drawn = with_factors(priors, list(factors))
     offset = 0
     for f, child in zip(run.frontiers, children, strict=True):
         block = values[offset:offset + f.rows]
-        block[:] = [PARAMETERS[n].nominal for n in names]
+        block[:, :len(names)] = [PARAMETERS[n].nominal for n in names]
         k = f.samples_per_point
         if f.others == "priors":
             for n, v in priors.fixed.items():
                 block[:, col[n]] = v
-            draws = _draws(f, priors, child)
+            draws = _draws(f, drawn, child)
             for j, n in enumerate(priors.sampled):
                 block[:, col[n]] = np.tile(draws[:, j], f.points)
+            for j in range(len(factors)):
+                block[:, len(names) + j] = np.tile(draws[:, priors.dimension + j], f.points)
         xx, yy = np.meshgrid(np.asarray(f.x.values), np.asarray(f.y.values), indexing="ij")
         block[:, col[f.x.parameter]] = np.repeat(xx.ravel(), k)
         block[:, col[f.y.parameter]] = np.repeat(yy.ravel(), k)

@@ -28,7 +28,16 @@ from ..stats.shapley import (
     shapley_rows,
 )
 from .base import RunKind, RunPlan, register
-from .common import BAR, KEEP_POINTS, MASSES, evaluations, keep, sampled_info
+from .common import (
+    BAR,
+    KEEP_POINTS,
+    MASSES,
+    evaluations,
+    factor_priors,
+    keep,
+    sampled_info,
+    with_model,
+)
 
 __all__ = ["KEYS", "ShapleyKind", "ShapleyRun", "design_layout", "draw_design"]
 
@@ -157,7 +166,9 @@ class ShapleyKind(RunKind):
     def plan(self, study, config: ShapleyRun, rng: np.random.Generator) -> RunPlan:
         priors = study.priors
         info = sampled_info(config)
-        values, design = draw_design(priors, config, rng)
+        # the uncertain model choices are players too (independent of the parameters)
+        dist = factor_priors(study)
+        values, design = draw_design(dist if dist is priors else dist.copula(), config, rng)
         pts = np.array(config.points, dtype=float).reshape(-1, 2)
         pressures = np.array(config.ceiling_pressures, dtype=float)
         info.update(
@@ -165,7 +176,9 @@ class ShapleyKind(RunKind):
             points=[[float(m), float(p)] for m, p in pts], correlated=priors.correlated,
             correlation=priors.correlation.config() if priors.correlated else None,
         )
-        return RunPlan(self.name, values, pts, pressures, info)
+        with_model(study, info, priors.dimension)
+        return RunPlan(self.name, values, pts, pressures, info,
+                       columns=list(dist.sampled) if dist is not priors else None)
 
     def with_samples(self, config: ShapleyRun, n: int) -> ShapleyRun:
         """See :meth:`ShapleyRun.with_samples`."""
@@ -193,7 +206,7 @@ def draw_design(priors, run, rng: np.random.Generator) -> tuple[np.ndarray, dict
 
     Parameters
     ----------
-    priors : sfuq.priors.PriorSet
+    priors : sfuq.priors.PriorSet or sfuq.priors.copula.GaussianCopula
         The study's priors (their sampled parameters, coupled by their copula).
     run : sfuq.runs.shapley.ShapleyRun
         The run.

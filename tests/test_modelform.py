@@ -1,0 +1,415 @@
+"""The model's structural choices as data: the ``[model]`` table, the discrete factors it
+samples, the dispatch of rows to their vehicle model (:mod:`sfuq.forms`), and the share of
+variance a model-form group carries (against closed forms)."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from sfuq.errors import InputFileError
+from sfuq.priors import load_priors, parse_priors
+from sfuq.sampling import (
+    FactorPriors,
+    SaltelliDesign,
+    choice_codes,
+    sample,
+    with_factors,
+)
+from sfuq.study import load_study, parse_study
+
+ROOT = Path(__file__).resolve().parents[1]
+DEFAULT_PRIORS = ROOT / "priors" / "default.toml"
+HAVE_DVSPLIT = importlib.util.find_spec("sfuq.dvsplit") is not None
+
+
+def _study(model=None, **top):
+    data = {"priors": str(DEFAULT_PRIORS), "seed": 3,
+            "ceiling": {"samples": 8, "pressures": [1.0]}, **top}
+    if model is not None:
+        data["model"] = model
+    return data
+
+
+# ---------------------------------------------------------------------------------------------
+# The [model] table
+
+BAD = [
+    ({"ascent": {"choices": ["budget", "integrated"], "weights": [0.5, 0.4]}},
+     "model.ascent.weights", "sum to 1"),
+    ({"ascent": {"choices": ["budget", "integrated"], "weights": [1.5, -0.5]}},
+     "model.ascent.weights", "> 0"),
+    ({"ascent": {"choices": ["budget", "integrated"], "weights": [1.0]}},
+     "model.ascent.weights", "one per choice"),
+    ({"ascent": {"choices": ["budget", "rk4"], "weights": [0.5, 0.5]}},
+     "model.ascent.choices", "budget, integrated"),
+    ({"ascent": {"choices": ["budget", "budget"], "weights": [0.5, 0.5]}},
+     "model.ascent.choices", "distinct"),
+    ({"ascent": {"choices": ["budget"], "weights": [1.0]}},
+     "model.ascent.choices", "two or more"),
+    ({"ascent": "rk4"}, "model.ascent", "budget, integrated"),
+    ({"ascent": 3}, "model.ascent", "budget, integrated"),
+    ({"staging": "greedy"}, "model.staging", "reliability, idealized"),
+    ({"dv_split": {"choices": ["equal", "optimal"], "weights": [0.5, 0.5], "x": 1}},
+     "model.dv_split.x", "unknown key"),
+    ({"ascent": "integrated", "dv_split": "optimal"}, "model.dv_split", "equal split only"),
+    ({"nope": 1}, "model.nope", "unknown key"),
+]
+
+
+@pytest.mark.parametrize(("model", "key", "words"), BAD)
+def test_a_bad_model_table_names_the_file_the_key_and_the_allowed_values(model, key, words,
+                                                                         tmp_path):
+    path = tmp_path / "bad.toml"
+    with pytest.raises(InputFileError, match=words) as err:
+        parse_study(_study(model), path)
+    assert err.value.key == key
+    assert err.value.path == str(path)
+
+
+def test_the_top_level_staging_and_the_model_table_must_agree(tmp_path):
+    path = tmp_path / "s.toml"
+    with pytest.raises(InputFileError, match="contradicts") as err:
+        parse_study(_study({"staging": "reliability"}, staging="idealized"), path)
+    assert err.value.key == "model.staging"
+    same = parse_study(_study({"staging": "idealized"}, staging="idealized"), path)
+    assert same.staging == "idealized" and same.model.staging.value == "idealized"
+    assert parse_study(_study({}, staging="idealized"), path).staging == "idealized"
+    assert parse_study(_study({"staging": "idealized"}), path).staging == "idealized"
+
+
+def test_the_paper_model_leaves_the_configuration_as_it_was(tmp_path):
+    path = tmp_path / "s.toml"
+    plain = parse_study(_study(), path)
+    explicit = parse_study(_study({"ascent": "budget", "dv_split": "equal",
+                                   "staging": "reliability"}), path)
+    assert plain.model.default and explicit.model.default
+    assert "model" not in plain.config() and plain.config() == explicit.config()
+    for name in ("default", "smoke", "paper", "correlated"):
+        assert load_study(ROOT / "studies" / f"{name}.toml").model.default
+
+
+def test_an_uncertain_choice_is_recorded_in_the_configuration(tmp_path):
+    s = parse_study(_study({"ascent": {"choices": ["budget", "integrated"],
+                                       "weights": [0.25, 0.75]}}), tmp_path / "s.toml")
+    assert [c.column for c in s.model.uncertain] == ["model_ascent"]
+    assert s.config()["model"] == {"ascent": {"choices": ["budget", "integrated"],
+                                              "weights": [0.25, 0.75]},
+                                   "staging": "reliability", "dv_split": "equal"}
+
+
+def test_a_planets_run_refuses_another_model(tmp_path):
+    data = _study({"ascent": "integrated"})
+    data["planets"] = {"catalog": str(ROOT / "planets" / "known.csv"), "samples": 4}
+    with pytest.raises(InputFileError, match="planets") as err:
+        parse_study(data, tmp_path / "s.toml")
+    assert err.value.key == "model"
+
+
+# ---------------------------------------------------------------------------------------------
+# Sampling the choices
+
+
+def test_choice_codes_follow_the_cumulative_weights():
+    w = (0.2, 0.5, 0.3)
+    u = np.array([0.0, 0.1999, 0.2, 0.6999, 0.7, 0.99999, 1.0])
+    assert choice_codes(u, w).tolist() == [0, 0, 1, 1, 2, 2, 2]
+
+
+@pytest.mark.parametrize("sampler", ["mc", "lhs", "sobol"])
+def test_the_sampled_choice_frequencies_match_the_weights(sampler):
+    priors = load_priors(DEFAULT_PRIORS)
+    w = (0.3, 0.7)
+    fp = FactorPriors(priors, [("model_ascent", w)])
+    n = 4096
+    x = sample(fp, n, sampler, rng=11)
+    assert x.shape == (n, priors.dimension + 1)
+    share = np.mean(x[:, -1] == 1.0)
+    se = math.sqrt(w[1] * w[0] / n)  # binomial; the QMC samplers stratify, and do better
+    assert abs(share - w[1]) < 4 * se
+    assert set(np.unique(x[:, -1])) == {0.0, 1.0}
+    # the parameters keep their priors' marginals: every value inside its prior's support
+    ref = sample(priors, n, sampler, rng=11)
+    assert np.all(x[:, :-1].min(axis=0) >= ref.min(axis=0) - 0.05 * np.ptp(ref, axis=0))
+
+
+def test_no_uncertain_choice_samples_exactly_as_before():
+    priors = load_priors(DEFAULT_PRIORS)
+    assert with_factors(priors, []) is priors
+
+
+# ---------------------------------------------------------------------------------------------
+# The dispatch: every row gets what its own model gives
+
+
+def _rows(n=6, seed=4):
+    from sfuq.model import Params
+
+    priors = load_priors(DEFAULT_PRIORS)
+    x = sample(priors, n, "mc", rng=seed)
+    params = Params(**priors.fixed, **{p: x[:, j].reshape(-1, 1)
+                                       for j, p in enumerate(priors.sampled)})
+    return priors, x, params
+
+
+def _record(d, ascent=("budget", "integrated"), staging=None):
+    rec = {"ascent": {"choices": list(ascent), "weights": [0.5, 0.5], "column": "model_ascent",
+                      "index": d},
+           "staging": {"choices": ["reliability"], "weights": [1.0]},
+           "dv_split": {"choices": ["equal"], "weights": [1.0]}}
+    if staging is not None:
+        rec["staging"] = {"choices": list(staging), "weights": [0.5, 0.5],
+                          "column": "model_staging", "index": d + 1}
+    return rec
+
+
+def _one(params, i):
+    from sfuq.model import Params
+
+    return Params(**{k: (v[i, 0] if isinstance(v, np.ndarray) else v)
+                     for k, v in ((k, getattr(params, k)) for k in Params.names())})
+
+
+def test_solve_rows_gives_each_row_its_own_models_vehicle_bit_for_bit():
+    from sfuq.ascent import solve_integrated
+    from sfuq.forms import solve_rows
+    from sfuq.model import solve
+
+    priors, x, params = _rows()
+    d = priors.dimension
+    codes = np.array([0, 1, 1, 0, 1, 0], dtype=float)
+    xx = np.column_stack([x, codes])
+    masses, pressures = np.array([[1.0, 4.0]]), np.array([[1.0, 1.0]])
+    sol = solve_rows(masses, pressures, params, xx, _record(d), "reliability")
+    budget = solve(masses, pressures, params, staging="reliability")
+    flown = solve_integrated(masses, pressures, params, staging="reliability")
+    b, i = codes == 0, codes == 1
+    for name in ("launch_mass", "engine_demand", "delta_v", "gravity_loss", "drag_loss",
+                 "stages", "engines", "binding_code", "spacefaring", "mission_reliability",
+                 "expected_mass", "first_stage_mass", "surface_gravity", "drag_fraction"):
+        got = np.ma.getdata(getattr(sol, name))
+        np.testing.assert_array_equal(got[b], np.ma.getdata(getattr(budget, name))[b], name)
+    for name in ("launch_mass", "engine_demand", "delta_v", "gravity_loss", "drag_loss",
+                 "stages", "engines", "binding_code", "first_stage_mass", "escape_velocity"):
+        got = np.ma.getdata(getattr(sol, name))
+        np.testing.assert_array_equal(got[i], np.asarray(getattr(flown, name))[i], name)
+    rs = np.broadcast_to(params.stage_reliability, (6, 2))
+    np.testing.assert_array_equal(np.ma.getdata(sol.mission_reliability)[i],
+                                  (rs ** flown.stages)[i])
+    np.testing.assert_array_equal(np.ma.getdata(sol.surface_gravity), budget.surface_gravity)
+
+
+def test_ceiling_rows_equal_the_direct_ceilings_per_form():
+    from sfuq.envelope import ceiling
+    from sfuq.forms import ceiling_rows, reference_ceiling
+
+    priors, x, params = _rows(n=5, seed=8)
+    d = priors.dimension
+    ascent = np.array([0, 1, 0, 1, 0], dtype=float)
+    staging = np.array([0, 0, 1, 1, 1], dtype=float)
+    xx = np.column_stack([x, ascent, staging])
+    rec = _record(d, staging=("reliability", "idealized"))
+    pr = np.array([1.0])
+    c = ceiling_rows(pr, params, xx, rec, "reliability")
+    assert c.mass.shape == (5, 1) and c.binding_code.dtype == np.int8
+    for s, rule in enumerate(("reliability", "idealized")):
+        direct = ceiling(pr[None, :], params, staging=rule)
+        rows = (ascent == 0) & (staging == s)
+        np.testing.assert_array_equal(c.mass[rows], direct.mass[rows])
+        np.testing.assert_array_equal(c.binding_code[rows], direct.binding_code[rows])
+    for row in np.flatnonzero(ascent == 1):
+        rule = ("reliability", "idealized")[int(staging[row])]
+        ref = reference_ceiling(1.0, _one(params, row), {"ascent": "integrated",
+                                                         "staging": rule, "dv_split": "equal"})
+        assert c.mass[row, 0] == ref  # bit for bit: the same scan and bisection
+
+
+def test_the_integrated_ceiling_of_every_row_equals_the_scalar_search():
+    from sfuq.ascent import ceiling_integrated, solve_integrated
+    from sfuq.forms import integrated_ceilings
+
+    _, _, params = _rows(n=3, seed=21)
+    mass, code = integrated_ceilings(10.0, params, "reliability")
+    for row in range(3):
+        p = _one(params, row)
+        assert mass[row] == ceiling_integrated(10.0, p, "reliability")
+        want = solve_integrated(mass[row], 10.0, p).binding_code if math.isfinite(
+            mass[row]) else 0
+        assert code[row] == want and code[row] > 0
+
+
+@pytest.mark.skipif(not HAVE_DVSPLIT, reason="sfuq.dvsplit (the optimal split) not present")
+def test_the_optimal_split_rows_equal_the_direct_calls():
+    from sfuq import dvsplit
+    from sfuq.forms import ceiling_rows, solve_rows
+
+    priors, x, params = _rows()
+    d = priors.dimension
+    codes = np.array([0, 1, 1, 0, 1, 0], dtype=float)
+    xx = np.column_stack([x, codes])
+    rec = {"ascent": {"choices": ["budget"], "weights": [1.0]},
+           "staging": {"choices": ["reliability"], "weights": [1.0]},
+           "dv_split": {"choices": ["equal", "optimal"], "weights": [0.5, 0.5],
+                        "column": "model_dv_split", "index": d}}
+    masses, pressures = np.array([[1.0, 4.0]]), np.array([[1.0, 1.0]])
+    sol = solve_rows(masses, pressures, params, xx, rec, "reliability")
+    opt = dvsplit.solve_optimal(masses, pressures, params, staging="reliability")
+    rows = codes == 1
+    np.testing.assert_array_equal(np.asarray(sol.launch_mass)[rows],
+                                  np.asarray(opt.launch_mass)[rows])
+    c = ceiling_rows(np.array([1.0]), params, xx, rec, "reliability")
+    direct = dvsplit.ceiling_optimal(np.array([[1.0]]), params, staging="reliability")
+    np.testing.assert_array_equal(c.mass[rows], np.broadcast_to(direct.mass, c.mass.shape)[rows])
+
+
+# ---------------------------------------------------------------------------------------------
+# The model-form share of variance: closed forms
+
+
+def _toy():
+    """Y = a D + X: X ~ U(300, 400) (isp_upper), D ~ Bernoulli(w) (a model choice, code 1 with
+    probability w). D and X independent and additive: S_D = a^2 w (1 - w) / Var Y, no
+    interactions (first order = total order = Shapley effect)."""
+    priors = parse_priors({"isp_upper": {"dist": "uniform", "low": 300.0, "high": 400.0,
+                                         "unit": "s", "source": "test"}})
+    a, w = 100.0, 0.3
+    var_d, var_x = a * a * w * (1 - w), 100.0 ** 2 / 12
+    fp = FactorPriors(priors, [("model_d", (1 - w, w))])
+    return fp, (lambda x: a * x[:, 1] + x[:, 0]), var_d / (var_d + var_x)
+
+
+def test_the_sobol_indices_of_a_model_form_group_match_the_closed_form():
+    from sfuq.stats.sobol import sobol_indices
+
+    fp, f, share = _toy()
+    n = 4096
+    design = SaltelliDesign(fp.sampled, n, False, {"model_form": ("model_d",)})
+    x = sample(fp, n, "saltelli", rng=5, groups=design.groups)
+    assert design.factors == ["isp_upper", "model_form"]
+    res = sobol_indices(design.salib_problem(), f(x), n_base=n, second_order=False,
+                        num_resamples=200, rng=6)
+    t = res.indices.set_index("parameter")
+    for name, exact in (("model_form", share), ("isp_upper", 1 - share)):
+        for idx in ("S1", "ST"):
+            # the bootstrap half-width (95%) is the sampling error; 2 of them: about 4 sigma
+            assert abs(t.loc[name, idx] - exact) < 2 * t.loc[name, f"{idx}_conf"], (name, idx)
+
+
+def test_the_shapley_effect_of_a_model_choice_matches_the_closed_form():
+    from sfuq.stats.shapley import shapley_design, shapley_effects
+
+    fp, f, share = _toy()
+    x, layout = shapley_design(fp.copula(), "exact", 64, 3, n_var=20000, rng=7)
+    assert layout["names"] == ["isp_upper", "model_d"]
+    assert set(np.unique(x[:, 1])) == {0.0, 1.0}
+    res = shapley_effects(f(x), layout, n_boot=300, rng=8)
+    t = res.table.set_index("parameter")
+    for name, exact in (("model_d", share), ("isp_upper", 1 - share)):
+        half = (t.loc[name, "Sh_high"] - t.loc[name, "Sh_low"]) / 2
+        assert abs(t.loc[name, "Sh"] - exact) < 2 * half, name
+
+
+# ---------------------------------------------------------------------------------------------
+# Through the engine
+
+
+TINY = """
+name = "tiny"
+priors = "{priors}"
+seed = 5
+[model]
+ascent = {{choices = ["budget", "integrated"], weights = [0.5, 0.5]}}
+[ceiling]
+sampler = "sobol"
+samples = 16
+pressures = [1.0]
+[sobol]
+samples = 2
+[[sobol.outputs]]
+quantity = "ceiling"
+surface_pressure = 1.0
+[map]
+sampler = "sobol"
+samples = 8
+planet_mass = [1.0, 6.0]
+surface_pressure = [1.0]
+crossings = false
+[execution]
+chunk_size = 120
+"""
+
+
+def _tables(out: Path, run: str, table: str) -> pd.DataFrame:
+    files = sorted((out / "runs" / run).glob(f"chunk-*.{table}.parquet"))
+    return pd.concat([pd.read_parquet(f) for f in files], ignore_index=True)
+
+
+@pytest.fixture(scope="module")
+def tiny_runs(tmp_path_factory):
+    from sfuq.runner import run_study
+
+    base = tmp_path_factory.mktemp("modelform")
+    path = base / "tiny.toml"
+    path.write_text(TINY.format(priors=DEFAULT_PRIORS))
+    study = load_study(path)
+    outs = {}
+    for jobs in (1, 2):
+        outs[jobs] = base / f"jobs{jobs}"
+        run_study(study, outs[jobs], n_jobs=jobs, quiet=True)
+    return study, outs
+
+
+def test_every_run_stores_the_choice_per_row_and_names_it_in_its_record(tiny_runs):
+    study, outs = tiny_runs
+    out = outs[1]
+    manifest = json.loads((out / "manifest.json").read_text())
+    d = study.priors.dimension
+    for run, table in (("ceiling", "ceilings"), ("sobol", "ceilings"), ("map", "points")):
+        rec = manifest["runs"][run]["model"]["ascent"]
+        assert rec == {"choices": ["budget", "integrated"], "weights": [0.5, 0.5],
+                       "column": "model_ascent", "index": d}
+        samples = pd.read_parquet(out / "runs" / run / "samples.parquet")
+        assert samples["model_ascent"].dtype == np.int8
+        t = _tables(out, run, table)
+        assert t["model_ascent"].dtype == np.int8
+        by_sample = t.groupby("sample")["model_ascent"].first()
+        np.testing.assert_array_equal(by_sample.to_numpy(),
+                                      samples.set_index("sample").loc[by_sample.index,
+                                                                      "model_ascent"])
+    assert manifest["runs"]["sobol"]["factors"][-1] == "model_form"
+    assert manifest["runs"]["sobol"]["groups"] == {"model_form": ["model_ascent"]}
+    assert manifest["config"]["model"]["ascent"]["weights"] == [0.5, 0.5]
+
+
+def test_the_stored_ceilings_are_those_of_each_rows_model(tiny_runs):
+    from sfuq.forms import reference_ceiling
+    from sfuq.model import Params
+
+    study, outs = tiny_runs
+    t = _tables(outs[1], "ceiling", "ceilings")
+    names = study.priors.sampled
+    for code in (0, 1):
+        row = t[t["model_ascent"] == code].iloc[0]
+        p = Params(**study.priors.fixed, **{n: float(row[n]) for n in names})
+        form = {"ascent": ("budget", "integrated")[code], "staging": "reliability",
+                "dv_split": "equal"}
+        assert row["ceiling"] == reference_ceiling(1.0, p, form)
+
+
+def test_the_results_do_not_depend_on_the_workers(tiny_runs):
+    _, outs = tiny_runs
+    m1, m2 = (json.loads((outs[j] / "manifest.json").read_text()) for j in (1, 2))
+    for run in m1["runs"]:
+        r1, r2 = m1["runs"][run], m2["runs"][run]
+        assert r1["samples_file"]["sha256"] == r2["samples_file"]["sha256"]
+        files1 = {k: {t: f["sha256"] for t, f in c["files"].items()}
+                  for k, c in r1["chunks"].items()}
+        files2 = {k: {t: f["sha256"] for t, f in c["files"].items()}
+                  for k, c in r2["chunks"].items()}
+        assert files1 == files2, run

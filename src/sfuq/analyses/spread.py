@@ -218,13 +218,20 @@ class Spread(Analysis):
             out["binding_codes"] = b.astype(np.int8)
             if reps > 1:
                 out["replicate"] = rep.astype(np.int32)
+            for col in model_columns(info):  # each row's model choice, for the split by form
+                if col in columns:
+                    out[f"model.{col}"] = np.asarray(columns[col]).astype(np.int8)
         return out
 
     def merge(self, parts, info):
         parts = nonempty_parts(parts)
         state: dict[str, Any] | None = None
         values, groups, codes, replicates = [], [], [], []
+        forms: dict[str, list] = {}
         for p in parts:
+            for k in p:
+                if k.startswith("model."):
+                    forms.setdefault(k, []).append(p[k])
             hist = LogHistogram.from_arrays(p, "hist")
             mom = {"count": p["moments.count"], "mean": p["moments.mean"],
                    "m2": p["moments.m2"]}
@@ -278,6 +285,9 @@ class Spread(Analysis):
             state["binding_codes"] = np.concatenate(codes)
             if replicates:
                 state["replicate"] = np.concatenate(replicates)
+            for k, v in forms.items():
+                if len(v) == len(values):
+                    state[k] = np.concatenate(v)
         return state
 
     # ------------------------------------------------------------------------------------
@@ -295,6 +305,9 @@ class Spread(Analysis):
         })
         if "replicate" in state:
             t["replicate"] = state["replicate"]
+        for k in state:
+            if k.startswith("model."):
+                t[k[len("model."):]] = state[k]
         return t
 
     def spread_table(self, state, opts, rng, parallel=None) -> pd.DataFrame:
@@ -372,6 +385,8 @@ class Spread(Analysis):
         rep.table("ceiling_spread", s, "Ceiling distribution per surface pressure (full columns "
                   "in the CSV: all quantiles with intervals, Wilson limits).", shown=shown)
         data = self.table_of(state)
+        if data is not None and model_columns(ctx.info):
+            _by_model(rep, ctx, data, state, opts, cl)
         if data is None:
             data = histogram_frame(state["hist"], state["pressures"])
         rep.figure("ceiling_distribution", plot_ceiling_distribution, (data,),
@@ -394,6 +409,73 @@ class Spread(Analysis):
             "ceiling spread: a ceiling above the search bound"
             + (f" ({fmt(hi)} Earth masses)" if hi else "")
             + " is kept as inf in the quantiles and left out of mean and std")
+
+
+def model_columns(info: dict[str, Any]) -> list[str]:
+    """The ``model_<choice>`` columns of a run's uncertain model choices (its record's
+    ``model``, :mod:`sfuq.forms`), in the record's order."""
+    rec = (info or {}).get("model") or {}
+    return [c["column"] for c in rec.values() if isinstance(c, dict) and "column" in c]
+
+
+def spread_by_model(data: pd.DataFrame, info: dict[str, Any], *, n_boot: int,
+                    conf_level: float, rng=None, lower_bound=None) -> pd.DataFrame:
+    """:func:`ceiling_spread` of the rows of each value of each uncertain model choice: one
+    row per (choice, value, pressure), with ``choice`` (the key), ``model_code`` and
+    ``model_value`` first.
+
+    Parameters
+    ----------
+    data : pandas.DataFrame
+        The ceilings (``surface_pressure``, ``ceiling``, ``ceiling_binding``, the
+        ``model_<choice>`` codes, optionally ``replicate``).
+    info : dict
+        The run's record (its ``model``).
+    """
+    rec = info.get("model") or {}
+    gen = np.random.default_rng(rng)
+    out = []
+    for key, c in rec.items():
+        if not isinstance(c, dict) or "column" not in c or c["column"] not in data:
+            continue
+        for code, value in enumerate(c["choices"]):
+            part = data[data[c["column"]] == code].drop(columns=model_columns(info),
+                                                        errors="ignore")
+            if part.empty:
+                continue
+            s = ceiling_spread(part.reset_index(drop=True), n_boot=n_boot,
+                               conf_level=conf_level, rng=gen, lower_bound=lower_bound)
+            s.insert(0, "model_value", value)
+            s.insert(0, "model_code", code)
+            s.insert(0, "choice", key)
+            out.append(s)
+    return pd.concat(out, ignore_index=True) if out else pd.DataFrame()
+
+
+def _by_model(rep, ctx: ReportContext, data: pd.DataFrame, state, opts, cl: str) -> None:
+    """The spread table split by the uncertain model choices."""
+    s = spread_by_model(data, ctx.info, n_boot=opts["n_boot"], conf_level=opts["conf_level"],
+                        rng=ctx.rng, lower_bound=state.get("lower_bound"))
+    if s.empty:
+        return
+    shown = pd.DataFrame({"choice": s["choice"], "value": s["model_value"],
+                          "pressure [bar]": s["surface_pressure"], "n": s["n"],
+                          "censored": s["censored_share"], "mean [M_E]": s["mean_uncensored"],
+                          "std [M_E]": s["std_uncensored"]})
+    for q in ("q05", "q50", "q95"):
+        if q in s:
+            shown[f"{q} [M_E]"] = s[q]
+            shown[f"{q} {cl} CI"] = [f"{fmt(a)} - {fmt(b)}" for a, b in
+                                     zip(s[f"{q}_low"], s[f"{q}_high"], strict=True)]
+    rep.para("The model's form is uncertain in this study: every sample drew its "
+             + ", ".join(f"{k} ({' or '.join(c['choices'])})" for k, c in
+                         (ctx.info.get("model") or {}).items() if "column" in c)
+             + " with the study's weights, and the table below gives the spread of the "
+               "ceiling among the samples of each choice (one row per choice and pressure; "
+               "the table above mixes them by their weights).")
+    rep.table("ceiling_spread_by_model", s, "Ceiling distribution per model choice and "
+              "surface pressure (full columns in the CSV).", shown=shown)
+    ctx.summary["spread_by_model"] = s
 
 
 # --------------------------------------------------------------------------------------------

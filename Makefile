@@ -28,7 +28,9 @@ report: $(STAMP)
 	$(VENV)/bin/sfuq report reports/planets
 	$(VENV)/bin/sfuq run studies/correlated.toml --overwrite
 	$(VENV)/bin/sfuq report reports/correlated
-	@echo "reports/default/report.html, reports/planets/report.html, reports/correlated/report.html and reports/paper/README.md are ready"
+	$(VENV)/bin/sfuq run studies/model-form.toml --overwrite
+	$(VENV)/bin/sfuq report reports/model-form
+	@echo "reports/default/report.html, reports/planets/report.html, reports/correlated/report.html, reports/model-form/report.html and reports/paper/README.md are ready"
 
 reproduce: $(STAMP)
 	$(VENV)/bin/sfuq reproduce --out reports/paper

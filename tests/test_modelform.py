@@ -340,6 +340,24 @@ samples = 8
 planet_mass = [1.0, 6.0]
 surface_pressure = [1.0]
 crossings = false
+[sensitivity_map]
+samples = 2
+planet_mass = [1.0, 4.0]
+surface_pressure = [1.0]
+output = "launch_mass"
+[[frontier]]
+name = "f"
+x = {{parameter = "isp_lower", values = [300.0, 350.0]}}
+y = {{parameter = "structural_fraction", values = [0.1, 0.12]}}
+pressures = [1.0]
+others = "priors"
+samples_per_point = 2
+sampler = "mc"
+[shapley]
+permutations = 2
+n_var = 8
+ceiling_pressures = []
+points = [[1.0, 1.0]]
 [execution]
 chunk_size = 120
 """
@@ -369,11 +387,13 @@ def test_every_run_stores_the_choice_per_row_and_names_it_in_its_record(tiny_run
     study, outs = tiny_runs
     out = outs[1]
     manifest = json.loads((out / "manifest.json").read_text())
-    d = study.priors.dimension
-    for run, table in (("ceiling", "ceilings"), ("sobol", "ceilings"), ("map", "points")):
+    for run, table in (("ceiling", "ceilings"), ("sobol", "ceilings"), ("map", "points"),
+                       ("sensitivity_map", "points"), ("frontier", "ceilings"),
+                       ("shapley", "points")):
         rec = manifest["runs"][run]["model"]["ascent"]
+        d = len(manifest["runs"][run].get("names") or study.priors.sampled)
         assert rec == {"choices": ["budget", "integrated"], "weights": [0.5, 0.5],
-                       "column": "model_ascent", "index": d}
+                       "column": "model_ascent", "index": d}, run
         samples = pd.read_parquet(out / "runs" / run / "samples.parquet")
         assert samples["model_ascent"].dtype == np.int8
         t = _tables(out, run, table)
@@ -382,6 +402,8 @@ def test_every_run_stores_the_choice_per_row_and_names_it_in_its_record(tiny_run
         np.testing.assert_array_equal(by_sample.to_numpy(),
                                       samples.set_index("sample").loc[by_sample.index,
                                                                       "model_ascent"])
+    assert manifest["runs"]["shapley"]["design"]["names"][-1] == "model_ascent"
+    assert manifest["runs"]["sensitivity_map"]["factors"][-1] == "model_ascent"
     assert manifest["runs"]["sobol"]["factors"][-1] == "model_form"
     assert manifest["runs"]["sobol"]["groups"] == {"model_form": ["model_ascent"]}
     assert manifest["config"]["model"]["ascent"]["weights"] == [0.5, 0.5]
@@ -413,3 +435,50 @@ def test_the_results_do_not_depend_on_the_workers(tiny_runs):
         files2 = {k: {t: f["sha256"] for t, f in c["files"].items()}
                   for k, c in r2["chunks"].items()}
         assert files1 == files2, run
+
+
+# ---------------------------------------------------------------------------------------------
+# The report's split of the ceiling spread by choice
+
+
+def _ceilings(n=40, seed=2):
+    rng = np.random.default_rng(seed)
+    code = rng.integers(0, 2, n).astype(np.int8)
+    c = np.where(code == 1, 7.0, 9.0) + rng.random(n)
+    return pd.DataFrame({"sample": np.arange(n), "surface_pressure": 1.0, "ceiling": c,
+                         "ceiling_binding": np.ones(n, dtype=np.int8), "model_ascent": code})
+
+
+def test_the_spread_reduction_keeps_each_ceilings_choice():
+    from sfuq.analyses.registry import get
+
+    t = _ceilings()
+    info = {"samples": len(t), "pressures": [1.0], "model": _record(8)}
+    cols = {k: t[k].to_numpy() for k in t}
+    spread = get("spread")
+    state = spread.merge(iter([spread.reduce({"ceilings": {k: v[:25] for k, v in cols.items()}},
+                                             info),
+                               spread.reduce({"ceilings": {k: v[25:] for k, v in cols.items()}},
+                                             info)]), info)
+    table = spread.table_of(state)
+    np.testing.assert_array_equal(table["model_ascent"], t["model_ascent"])
+    np.testing.assert_array_equal(table["ceiling"], t["ceiling"])
+    plain = spread.reduce({"ceilings": {k: v for k, v in cols.items() if k != "model_ascent"}},
+                          {"samples": len(t), "pressures": [1.0]})
+    assert not any(k.startswith("model.") for k in plain)
+
+
+def test_the_spread_by_model_has_a_row_per_choice_equal_to_its_rows_spread():
+    from sfuq.analyses.spread import ceiling_spread, spread_by_model
+
+    t = _ceilings().drop(columns="sample")
+    info = {"model": _record(8)}
+    s = spread_by_model(t, info, n_boot=50, conf_level=0.9, rng=1)
+    assert list(s["model_value"]) == ["budget", "integrated"]
+    for code in (0, 1):
+        part = t[t["model_ascent"] == code].drop(columns="model_ascent").reset_index(drop=True)
+        ref = ceiling_spread(part, n_boot=50, conf_level=0.9, rng=1)
+        row = s[s["model_code"] == code].iloc[0]
+        assert row["n"] == len(part)
+        for col in ("mean_uncensored", "std_uncensored", "q05", "q50", "q95"):
+            assert row[col] == ref[col].iloc[0], col

@@ -7,12 +7,12 @@ chunks by another would not be one study.
 
 The fingerprint is the SHA-256 of the sfuq version and of the source of every module that
 decides a stored number (:data:`MODEL_MODULES`: the compiled kernel, the solver and ceiling
-search, the physics, the parameters and constants, the samplers and the priors, the catalog
-reader, the measurement sampling, the grids of the technology frontiers, and the run kinds,
-whose modules draw every run's sample matrix), each module's text with its line endings
-normalized to ``\\n``, so that the same release checked out on another system gives the same
-fingerprint. The digest of each module is recorded too, so that a refusal can name the modules
-that changed.
+search, the physics, the parameters and constants, the model forms and the integrated ascent,
+the samplers and the priors, the catalog reader, the measurement sampling, the grids of the
+technology frontiers, and the run kinds, whose modules draw every run's sample matrix), each
+module's text with its line endings normalized to ``\\n``, so that the same release checked
+out on another system gives the same fingerprint. The digest of each module is recorded too,
+so that a refusal can name the modules that changed.
 """
 
 from __future__ import annotations
@@ -32,9 +32,11 @@ _PACKAGE = Path(__file__).resolve().parent
 _FIXED_MODULES = ("_kernel", "model", "envelope", "planet", "atmosphere", "staging", "engines",
                   "geophysics", "missions", "params", "constants", "sampling",
                   *sorted(f"priors/{p.stem}" for p in (_PACKAGE / "priors").glob("*.py")),
-                  "catalog", "measurements", "massradius", "runs/base", "runs/common")
+                  "catalog", "measurements", "massradius", "runs/base", "runs/common",
+                  "forms", "ascent", "_ascent")
 """The modules that decide stored numbers besides the run kinds' own (every module of the
-priors package: the families, the copula, the files)."""
+priors package: the families, the copula, the files; the model forms and the integrated
+ascent, which solve the rows of a study with a ``[model]`` table)."""
 
 
 def model_modules() -> tuple[str, ...]:

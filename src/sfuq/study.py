@@ -7,6 +7,22 @@ A study names a prior file (relative to the study file), a seed and one or more 
     seed = 20261214
     staging = "reliability"            # or "idealized"
 
+    [model]                            # optional: the model's structural choices
+    ascent = "budget"                  # or "integrated" (sfuq.ascent), or uncertain:
+    # ascent = {choices = ["budget", "integrated"], weights = [0.5, 0.5]}
+    staging = "reliability"            # as the top-level key (both given: they must agree)
+    dv_split = "equal"                 # or "optimal" (sfuq.dvsplit; not with "integrated")
+
+    An uncertain choice (``{choices, weights}``: two or more distinct values, weights > 0
+    summing to 1 within 1e-9) is a discrete factor of every run: the run's own sampler draws
+    one more uniform column, mapped to the choice by the weights' cumulative sums (so a Sobol'
+    or Latin design stratifies it and a Saltelli design treats it as a factor), and the
+    sample matrix and the stored tables hold its integer code as ``model_<choice>`` (the index
+    in ``choices``, named in the run's record). In a Saltelli design the uncertain choices
+    form one group, ``model_form``, against the parameters; a frontier with ``others =
+    "nominal"`` holds each choice at its first value. A ``[planets]`` run takes the paper's
+    model only. Every row is solved with its own form's model (:mod:`sfuq.forms`).
+
     [ceiling]                          # per-sample ceiling (first infeasible planet mass)
     sampler = "sobol"
     samples = 1024

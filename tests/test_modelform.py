@@ -393,7 +393,7 @@ def test_every_run_stores_the_choice_per_row_and_names_it_in_its_record(tiny_run
         rec = manifest["runs"][run]["model"]["ascent"]
         d = len(manifest["runs"][run].get("names") or study.priors.sampled)
         assert rec == {"choices": ["budget", "integrated"], "weights": [0.5, 0.5],
-                       "column": "model_ascent", "index": d}, run
+                       "column": "model_ascent", "index": d, "ceiling_step": 0.05}, run
         samples = pd.read_parquet(out / "runs" / run / "samples.parquet")
         assert samples["model_ascent"].dtype == np.int8
         t = _tables(out, run, table)

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from .errors import DomainError
 
 __all__ = ["STAGING_RULES", "ASCENT_RULES", "DV_SPLIT_RULES", "MODEL_CHOICES", "WEIGHT_TOL",
+           "INTEGRATED_CEILING_STEP",
            "BINDING_NAMES", "NO_VEHICLE_MASKED", "BACKENDS", "JOBS_RULE",
            "KeySpec", "jobs_problem", "check_jobs", "resolve_jobs", "cpu_count", "Rule", "RULES",
            "option_type", "MAX_SAMPLE_BYTES", "human_bytes"]
@@ -41,6 +42,10 @@ MODEL_CHOICES: dict[str, tuple[str, ...]] = {"ascent": ASCENT_RULES, "staging": 
                                              "dv_split": DV_SPLIT_RULES}
 """The model's structural choices (the keys of a study's ``[model]`` table) and their allowed
 values, the default first (staging's default is the study's top-level ``staging``)."""
+
+INTEGRATED_CEILING_STEP = 0.05
+"""Scan step of the integrated ascent's ceiling search [Earth masses] (that of
+:func:`sfuq.ascent.ceiling_integrated`), recorded in a run's model record."""
 
 WEIGHT_TOL = 1e-9
 """How far the weights of an uncertain model choice may sum from 1 [-]."""

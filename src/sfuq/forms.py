@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from .ascent import ceiling_integrated, solve_integrated
-from .conventions import MODEL_CHOICES, NO_VEHICLE_MASKED
+from .conventions import INTEGRATED_CEILING_STEP, MODEL_CHOICES, NO_VEHICLE_MASKED
 from .envelope import CEILING_TOL, MASS_SEARCH_RANGE, Ceiling, ceiling
 from .geophysics import geophysics_plausible
 from .model import Params, solve
@@ -36,9 +36,9 @@ from .model import Params, solve
 __all__ = ["INTEGRATED_STEP", "FormSolution", "ceiling_rows", "code_columns", "codes",
            "forms_of", "integrated_ceilings", "solve_rows"]
 
-INTEGRATED_STEP = 0.05
+INTEGRATED_STEP = INTEGRATED_CEILING_STEP
 """Scan step of the integrated ceiling search [Earth masses] (that of
-:func:`sfuq.ascent.ceiling_integrated`)."""
+:func:`sfuq.ascent.ceiling_integrated`; a run's record gives its own, ``ascent.ceiling_step``)."""
 
 _SCAN_BLOCK = 64
 """Masses of the integrated ceiling's scan solved at once (the scan stops at the first block
@@ -322,7 +322,7 @@ def _column(flat: Params, rows: np.ndarray, n: int) -> Params:
 
 
 def ceiling_rows(surface_pressures, params: Params, x: np.ndarray, record: Mapping[str, Any],
-                 staging: str, mass_range=None, tol=None, step: float = INTEGRATED_STEP
+                 staging: str, mass_range=None, tol=None, step: float | None = None
                  ) -> Ceiling:
     """The ceiling of n rows at k pressures, each row under its own form.
 
@@ -336,8 +336,9 @@ def ceiling_rows(surface_pressures, params: Params, x: np.ndarray, record: Mappi
         As in :func:`solve_rows`.
     mass_range, tol : optional
         The search range and bracket width [Earth masses] (None: the envelope's defaults).
-    step : float
-        Scan step of the integrated ceiling [Earth masses].
+    step : float, optional
+        Scan step of the integrated ceiling [Earth masses] (None: the record's
+        ``ascent.ceiling_step``, else :data:`INTEGRATED_STEP`).
 
     Returns
     -------
@@ -347,6 +348,8 @@ def ceiling_rows(surface_pressures, params: Params, x: np.ndarray, record: Mappi
     """
     mass_range = MASS_SEARCH_RANGE if mass_range is None else tuple(mass_range)
     tol = CEILING_TOL if tol is None else float(tol)
+    if step is None:
+        step = float((record.get("ascent") or {}).get("ceiling_step", INTEGRATED_STEP))
     pr = np.asarray(surface_pressures, dtype=float).reshape(-1)
     n = np.shape(x)[0]
     mass = np.empty((n, pr.size))

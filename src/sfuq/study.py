@@ -138,6 +138,7 @@ from typing import Any
 
 from .conventions import (
     BACKENDS,
+    INTEGRATED_CEILING_STEP,
     MAX_SAMPLE_BYTES,
     MODEL_CHOICES,
     STAGING_RULES,
@@ -459,10 +460,15 @@ class ModelForm:
 
     def record(self) -> dict[str, Any]:
         """What a run's record (and every chunk task) carries: per choice its ``choices`` and
-        ``weights`` and, for an uncertain one, its ``column`` (``model_<key>``)."""
-        return {c.key: {"choices": list(c.choices), "weights": list(c.weights),
-                        **({"column": c.column} if c.uncertain else {})}
-                for c in self.choices}
+        ``weights`` and, for an uncertain one, its ``column`` (``model_<key>``); with the
+        integrated ascent among the choices, its ceiling search's scan step
+        (``ascent.ceiling_step`` [Earth masses])."""
+        rec = {c.key: {"choices": list(c.choices), "weights": list(c.weights),
+                       **({"column": c.column} if c.uncertain else {})}
+               for c in self.choices}
+        if "integrated" in self.ascent.choices:  # the scan step of its ceiling search
+            rec["ascent"]["ceiling_step"] = INTEGRATED_CEILING_STEP
+        return rec
 
 
 @dataclass(frozen=True)

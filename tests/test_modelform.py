@@ -482,3 +482,33 @@ def test_the_spread_by_model_has_a_row_per_choice_equal_to_its_rows_spread():
         assert row["n"] == len(part)
         for col in ("mean_uncensored", "std_uncensored", "q05", "q50", "q95"):
             assert row[col] == ref[col].iloc[0], col
+
+
+def test_the_map_counts_each_cell_per_choice_and_sums_them_across_chunks():
+    from sfuq.analyses.maps import map_by_model
+    from sfuq.analyses.registry import get
+
+    rng = np.random.default_rng(3)
+    n, masses = 30, np.array([1.0, 5.0])
+    code = rng.integers(0, 2, n).astype(np.int8)
+    sf = rng.random((n, 2)) < np.where(code[:, None] == 1, 0.3, 0.8)
+    cols = {"sample": np.repeat(np.arange(n), 2), "planet_mass": np.tile(masses, n),
+            "surface_pressure": np.ones(2 * n), "model_ascent": np.repeat(code, 2),
+            "spacefaring": sf.ravel(), "feasible": sf.ravel(),
+            "launch_mass": np.full(2 * n, 1e5), "engines": np.ones(2 * n, dtype=np.int64)}
+    info = {"samples": n, "planet_mass": list(masses), "surface_pressure": [1.0],
+            "model": _record(8)}
+    maps = get("map")
+    half = {k: v[:20] for k, v in cols.items()}, {k: v[20:] for k, v in cols.items()}
+    state = maps.merge(iter([maps.reduce({"points": h}, info) for h in half]), info)
+    table = map_by_model(state, info)
+    for c in (0, 1):
+        for j, m in enumerate(masses):
+            row = table[(table["model_code"] == c) & (table["planet_mass"] == m)].iloc[0]
+            assert row["n"] == np.sum(code == c)
+            assert row["p_spacefaring"] == np.mean(sf[code == c, j])
+    combined = maps.combine(iter([maps.reduce({"points": h}, info) for h in half]), info)
+    assert np.array_equal(combined["model.model_ascent.n"], state["model.model_ascent.n"])
+    plain = maps.reduce({"points": {k: v for k, v in cols.items() if k != "model_ascent"}},
+                        {k: v for k, v in info.items() if k != "model"})
+    assert not any(k.startswith("model.") for k in plain)

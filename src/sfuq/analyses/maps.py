@@ -205,6 +205,7 @@ class Map(Analysis):
             "engines.group": g, "engines.value": v, "engines.count": k,
             **hist.to_arrays("launch_mass"),
         }
+        out.update(_model_counts(columns, info, c, sf, n_cells))
         if ceilings is not None and "floor" in ceilings:
 
             j = grid_index(ceilings["surface_pressure"], pressures,
@@ -226,6 +227,7 @@ class Map(Analysis):
         crossings = CrossingFold("crossings.")
         counts, examples, checked = None, {f: [] for f in EXAMPLE_FIELDS}, []
         params: dict[str, list] = {}
+        by_model: dict[str, Any] = {}
         for p in parts:
             checked.append("consistency.counts" in p)
             if checked[-1]:
@@ -239,6 +241,9 @@ class Map(Analysis):
                         params.setdefault(k[len(EXAMPLE_PARAM):], []).append(np.asarray(p[k]))
             hist = LogHistogram.from_arrays(p, "launch_mass")
             eng = (p["engines.group"], p["engines.value"], p["engines.count"])
+            for k in p:
+                if k.startswith("model."):  # per model choice: summed like the counts
+                    by_model[k] = np.asarray(p[k], dtype=np.int64) + by_model.get(k, 0)
             if state is None:
                 state = {k: np.asarray(p[k]) for k in ("planet_mass", "surface_pressure", "n",
                                                        "spacefaring", "feasible")}
@@ -262,6 +267,7 @@ class Map(Analysis):
         if state is None:
             raise SfuqError("map run: no chunk to merge")
         state["hist"], state["engines"] = state["hist"].result(), state["engines"].result()
+        state.update(by_model)
         if all(checked):  # the check and the contours need every chunk's crossings
             state["consistency"] = counts
             state["examples"] = {f: np.concatenate(v) for f, v in examples.items()}
@@ -283,6 +289,7 @@ class Map(Analysis):
         state = self.merge(_chain(first, parts), info)
         out = {k: state[k] for k in ("planet_mass", "surface_pressure", "n", "spacefaring",
                                      "feasible", *_REP_KEYS) if k in state}
+        out.update({k: v for k, v in state.items() if k.startswith("model.")})
         g, v, k = state["engines"]
         out.update({"engines.group": g, "engines.value": v, "engines.count": k,
                     **state["hist"].to_arrays("launch_mass")})
@@ -382,6 +389,16 @@ class Map(Analysis):
                       "[bar] from the map samples' ceilings and floors [Earth masses], with "
                       f"limits ({exact_b.attrs.get('interval', '')}; the contours of the map).",
                       shown=False)
+        by_model = map_by_model(state, ctx.info, ctx.opts.get("conf_level", 0.95))
+        if by_model is not None:
+            rep.para("The model's form is uncertain in this study: the map above averages the "
+                     "choices by their weights (every sample drew its own); the table "
+                     "`map_cells_by_model` gives each cell's probabilities among the samples "
+                     "of each choice (binomial standard errors and Wilson limits).")
+            rep.table("map_cells_by_model", by_model, "Per-cell probabilities per model "
+                      "choice (planet mass [Earth masses], pressure [bar], probabilities [-]).",
+                      shown=False)
+            ctx.summary["map_by_model"] = by_model
         rep.table("map_cells", t, "Per-cell statistics (planet mass [Earth masses], pressure "
                   "[bar], probabilities with standard errors and "
                   f"{100 * ctx.opts.get('conf_level', 0.95):g}% limits [-], median launch mass "
@@ -1130,3 +1147,50 @@ def _compare_grid_boundaries(ctx, have) -> bool:
 
 
 register(Map())
+
+
+def _model_columns(info: dict[str, Any]) -> list[tuple[str, str, list]]:
+    """(key, column, choices) of a run's uncertain model choices (its record's ``model``)."""
+    rec = (info or {}).get("model") or {}
+    return [(k, c["column"], list(c["choices"])) for k, c in rec.items()
+            if isinstance(c, dict) and "column" in c]
+
+
+def _model_counts(columns, info, cells_of, sf, n_cells: int) -> dict[str, np.ndarray]:
+    """Per uncertain model choice, the samples and the spacefaring ones of each (code, cell),
+    shape (codes * cells,): ``model.<column>.n`` and ``model.<column>.spacefaring``."""
+    out = {}
+    for _, col, choices in _model_columns(info):
+        if col not in columns:
+            continue
+        k = len(choices)
+        g = np.asarray(columns[col], dtype=np.int64) * n_cells + cells_of
+        out[f"model.{col}.n"] = np.bincount(g, minlength=k * n_cells).astype(np.int64)
+        out[f"model.{col}.spacefaring"] = np.bincount(g[sf], minlength=k * n_cells
+                                                      ).astype(np.int64)
+    return out
+
+
+def map_by_model(state, info, conf_level: float = 0.95) -> pd.DataFrame | None:
+    """P(spacefaring) per cell and model choice: one row per (choice, value, cell), with the
+    standard error and limits of :func:`sfuq.stats.intervals.probability_interval` on the
+    pooled count [-] (binomial, Wilson); None when the run has no uncertain choice (or kept
+    no codes)."""
+    masses, pressures = np.asarray(state["planet_mass"]), np.asarray(state["surface_pressure"])
+    n_cells = masses.size * pressures.size
+    mm, pp = np.meshgrid(masses, pressures, indexing="ij")
+    rows = []
+    for key, col, choices in _model_columns(info):
+        if f"model.{col}.n" not in state:
+            continue
+        n = np.asarray(state[f"model.{col}.n"]).reshape(len(choices), n_cells)
+        hits = np.asarray(state[f"model.{col}.spacefaring"]).reshape(len(choices), n_cells)
+        for code, value in enumerate(choices):
+            ok = n[code] > 0
+            iv = probability_interval(hits[code][ok][None, :], n[code][ok][None, :], conf_level)
+            rows.append(pd.DataFrame({
+                "choice": key, "model_code": code, "model_value": value,
+                "planet_mass": mm.ravel()[ok], "surface_pressure": pp.ravel()[ok],
+                "n": n[code][ok], "p_spacefaring": iv["p"], "p_spacefaring_se": iv["se"],
+                "p_spacefaring_low": iv["low"], "p_spacefaring_high": iv["high"]}))
+    return pd.concat(rows, ignore_index=True) if rows else None

@@ -320,13 +320,14 @@ def check_size(study: Study, option: str | None = None) -> None:
         Naming the file, the run's ``samples`` key (or ``option``), the size and the memory it
         would need.
     """
-    d = max(1, study.priors.dimension)
+    k = len(study.model.uncertain)  # the model choices' columns (one factor of a design each)
+    d = max(1, study.priors.dimension + k)
     for name, run in study.runs.items():
         size_check = getattr(run, "check_size", None)
         if size_check is not None:  # a run whose rows its own keys set (the frontiers' grids)
             size_check(study.path, d)
             continue
-        rows = design_rows(run, study.priors.dimension)
+        rows = design_rows(run, study.priors.dimension + k)
         need = rows * (d + getattr(run, "extra_columns", 0)) * 8
         if need > MAX_SAMPLE_BYTES:
             keys = run_kind(name).size_keys

@@ -448,3 +448,69 @@ def test_studies_with_ceiling_runs_have_a_regional_section(tmp_path):
         np.testing.assert_allclose(m[f"{label} ks"], m["ks"], rtol=1e-12, equal_nan=True)
     assert np.isfinite(t["a ks"]).any()
     np.testing.assert_allclose(t["b - a ks"], t["b ks"] - t["a ks"], equal_nan=True)
+
+
+# --- the largest change is named among the rows both studies analysed ---------------------------
+
+
+class _Study:
+    """A study as a comparison hook sees it, holding the state of one analysis."""
+
+    def __init__(self, label: str, analysis: str):
+        self.label, self.states, self.manifest = label, {analysis: {}}, {}
+
+    def info(self, run):
+        return {}
+
+
+def _hook_context(tmp_path, analysis: str):
+    from sfuq.analyses.base import CompareContext
+    from sfuq.report import Report
+
+    studies = [_Study("a", analysis), _Study("b", analysis)]
+    return CompareContext(rep=Report(tmp_path, figures=False), studies=studies,
+                          opts={"conf_level": 0.95, "n_boot": 10, "num_resamples": 10},
+                          rng=np.random.default_rng(0), parallel=lambda fn, ts: [fn(t) for t in ts],
+                          left_out=[], summary=[])
+
+
+def test_regional_comparison_names_the_largest_change_among_rows_both_analysed(tmp_path,
+                                                                               monkeypatch):
+    """A target skipped in one study (KS distance NaN) comes first in the table: the sentence
+    still names the largest change of the rows both studies analysed (numpy's argmax alone
+    would pick the NaN row)."""
+    from sfuq.analyses import regional
+
+    rows = {"surface_pressure": [1.0] * 3, "target": [15.0, 10.0, 10.0],
+            "parameter": ["isp_lower", "isp_lower", "structural_fraction"],
+            "n_reach": [3, 900, 900], "ks_upper": [np.nan, 0.3, 0.2], "p_value": [np.nan] * 3}
+    tables = {"a": pd.DataFrame({**rows, "ks": [np.nan, 0.10, 0.20]}),
+              "b": pd.DataFrame({**rows, "ks": [np.nan, 0.15, 0.05]})}
+    tables["a"].loc[0, "ks"] = 0.9  # analysed in a, skipped in b
+    monkeypatch.setattr(regional, "_ks_table", lambda s: tables[s.label])
+    ctx = _hook_context(tmp_path, "regional")
+    assert regional.compare_regional(ctx)
+    (line,) = [x for x in ctx.summary if x.startswith("The KS distance changes most")]
+    assert line.startswith("The KS distance changes most for structural_fraction (target 10 ")
+    assert "0.2 in a, 0.05 in b" in line and "nan" not in line.lower()
+
+
+def test_planets_comparison_names_the_largest_change_among_rows_both_analysed(tmp_path,
+                                                                              monkeypatch):
+    """A planet without a probability in one study (NaN) does not win the largest change."""
+    from sfuq.analyses import planets
+
+    def table(p):
+        p = np.asarray(p, dtype=float)
+        return pd.DataFrame({"pl_name": ["Skipped c", "Inner b", "Big d"], "p_spacefaring": p,
+                             "p_spacefaring_low": p - 0.05, "p_spacefaring_high": p + 0.05})
+
+    tables = {"a": table([0.5, 0.9, 0.4]), "b": table([np.nan, 0.8, 0.1])}
+    monkeypatch.setattr(planets.PLANETS, "planets_table",
+                        lambda state, info, cl: tables[state["label"]])
+    ctx = _hook_context(tmp_path, "planets")
+    for s in ctx.studies:
+        s.states["planets"] = {"label": s.label}
+    assert planets.compare_planets(ctx)
+    (line,) = [x for x in ctx.summary if x.startswith("P(spacefaring) changes most")]
+    assert line == "P(spacefaring) changes most for Big d: 0.4 in a, 0.1 in b."

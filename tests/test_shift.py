@@ -237,7 +237,7 @@ def test_report_places_the_paper_ceiling_among_the_sampled_ones(tmp_path):
     shift = pd.read_csv(out / "tables" / "ceiling_shift.csv")
     assert sorted(shift["surface_pressure"].unique()) == [1.0, 10.0]
     assert "## Warnings" not in md  # a study inside every plausible range
-    assert "<details><summary>Further results (" in html
+    assert "Further results" not in md and "<details>" not in html  # no fold: in the sections
     # HTML: no literal backticks in headings; numbers right-aligned, text left-aligned
     heads = re.findall(r"<h(\d)>(.*?)</h\1>", html)
     assert heads and not any("`" in h for _, h in heads)
@@ -272,7 +272,7 @@ def test_html_table_aligns_numbers_right_and_text_left():
     assert "<td class='num'>-</td>" in h and "<td class='num'>0.5 ± 0.1</td>" in h
 
 
-def test_findings_link_their_figures_and_tables_and_the_rest_folds_away(tmp_path):
+def test_findings_link_their_figures_and_tables(tmp_path):
     from sfuq.report import Report
 
     rep = Report(tmp_path, figures=False)
@@ -280,13 +280,10 @@ def test_findings_link_their_figures_and_tables_and_the_rest_folds_away(tmp_path
     rep.tables["ceiling_spread"] = tmp_path / "tables" / "ceiling_spread.csv"
     rep.findings([("The ceiling lies between 6.8 and 12.2.",
                    ("ceiling_ecdf", "ceiling_spread", "not_drawn"))])
-    rep.more("Further results (1)", ["Another sentence with `code`."])
     md = rep.markdown()
     assert ("1. The ceiling lies between 6.8 and 12.2. ([Figure ceiling_ecdf]"
             "(figures/ceiling_ecdf.png); [Table ceiling_spread](tables/ceiling_spread.csv))") in md
-    assert "not_drawn" not in md and "### Further results (1)\n\n- Another" in md
+    assert "not_drawn" not in md
     html = rep.html("t")
     assert ("<a href='#figure-ceiling_ecdf'>Figure ceiling_ecdf</a>; "
             "<a href='#table-ceiling_spread'>Table ceiling_spread</a>") in html
-    assert ("<details><summary>Further results (1)</summary><ul><li>Another sentence with "
-            "<code>code</code>.</li></ul></details>") in html

@@ -103,12 +103,6 @@ class Report:
         if items:
             self.blocks.append(("bullets", list(items)))
 
-    def more(self, title: str, items: list[str]) -> None:
-        """A titled list of further bullets: a level-3 heading and bullets in Markdown, a
-        disclosure (``<details>``, closed) in HTML."""
-        if items:
-            self.blocks.append(("more", title, list(items)))
-
     def findings(self, items: list[tuple[str, tuple[str, ...]]]) -> None:
         """A numbered list of findings, each ``(sentence, refs)`` with the names of the
         figures and tables that show it (linked in both renderings; a name that is neither a
@@ -184,8 +178,6 @@ class Report:
                 lines += [b[1], ""]
             elif kind == "bullets":
                 lines += [f"- {item}" for item in b[1]] + [""]
-            elif kind == "more":
-                lines += [f"### {b[1]}", ""] + [f"- {item}" for item in b[2]] + [""]
             elif kind == "findings":
                 for i, (text, refs) in enumerate(b[1], 1):
                     links = [f"[{k.capitalize()} {n}]"
@@ -217,10 +209,6 @@ class Report:
             elif kind == "bullets":
                 body.append("<ul>" + "".join(f"<li>{_inline_html(i)}</li>" for i in b[1])
                             + "</ul>")
-            elif kind == "more":
-                body.append(f"<details><summary>{_inline_html(b[1])}</summary><ul>"
-                            + "".join(f"<li>{_inline_html(i)}</li>" for i in b[2])
-                            + "</ul></details>")
             elif kind == "findings":
                 items = []
                 for text, refs in b[1]:
@@ -261,8 +249,7 @@ class Report:
             "div.scroll{overflow-x:auto;max-width:100%}"
             "pre{background:#f6f6f6;padding:0.6rem;"
             "overflow-x:auto;font-size:0.8rem}figcaption{font-size:0.9rem;color:#444}"
-            "ol.findings li{margin:0.35rem 0}details{margin:0.6rem 0}"
-            "details summary{cursor:pointer;font-weight:600}"
+            "ol.findings li{margin:0.35rem 0}"
             "h1 code,h2 code,h3 code{font-size:0.9em}"
         )
         return (
@@ -720,7 +707,8 @@ def _report_options(analyses: dict, **given) -> dict[str, Any]:
 
 
 def _collect(present, results, notes, failures, summary, body, sources) -> int:
-    """Append the sections' results in report order; return how many were computed."""
+    """Append the sections' results in report order, each section led by its summary
+    sentences (:func:`section_lines`); return how many were computed."""
     computed = 0
     for analysis, res in zip(present, results, strict=True):
         notes += res.notes
@@ -730,11 +718,34 @@ def _collect(present, results, notes, failures, summary, body, sources) -> int:
                 summary.setdefault(k, []).extend(v)
             else:
                 summary[k] = v
-        body.extend(res.body)
         computed += res.computed
         if res.source is not None:
             sources[analysis.run] = res.source
+    for analysis, res in zip(present, results, strict=True):  # once every entry is in
+        _lead(res.body, section_lines(analysis, summary, res.summary))
+        body.extend(res.body)
     return computed
+
+
+def section_lines(analysis, summary: dict, own: dict) -> list[str]:
+    """The sentences a section opens with: the analysis's summary sentences
+    (:meth:`~sfuq.analyses.base.Analysis.summary_lines`, from the whole report's ``summary``)
+    and the non-finite rules its own entries (``own``) record."""
+    lines = list(analysis.summary_lines(summary))
+    rules = [*rules_lines(own), *own.get("rules", [])]
+    if rules:
+        lines.append("Non-finite rules applied: " + "; ".join(rules) + ".")
+    return lines
+
+
+def _lead(rep: Report, lines: list[str]) -> None:
+    """Put ``lines`` as one paragraph right after the section's heading (its first block)."""
+    if not lines:
+        return
+    text = " ".join(x if x.rstrip().endswith((".", "!", "?")) else x.rstrip() + "."
+                    for x in lines)
+    at = next((i + 1 for i, b in enumerate(rep.blocks) if b[0] == "heading"), 0)
+    rep.blocks.insert(at, ("para", text))
 
 
 def _diagnostics(body: Report, summary: dict) -> None:
@@ -774,22 +785,21 @@ def _warnings_block(rep: Report, manifest: dict | None) -> None:
 
 
 def _summary_block(rep: Report, summary: dict) -> None:
-    """The summary: the main findings (:func:`main_findings`), each with its figure or table,
-    then every other summary sentence under "Further results"."""
+    """The summary: the main findings (:func:`main_findings`), each with its numbers and the
+    figure or table that shows it; every summary sentence opens its own section
+    (:func:`section_lines`). A study whose analyses give no finding lists every sentence."""
     rep.heading("Summary")
-    lines = [line for build in summary_builders() for line in build(summary)]
-    rules = [*rules_lines(summary), *summary.get("rules", [])]
-    if rules:
-        lines.append("Non-finite rules applied: " + "; ".join(rules) + ".")
     found = main_findings(summary)
     if not found:
+        lines = [line for build in summary_builders() for line in build(summary)]
+        rules = [*rules_lines(summary), *summary.get("rules", [])]
+        if rules:
+            lines.append("Non-finite rules applied: " + "; ".join(rules) + ".")
         rep.bullets(lines or ["No analysis could be computed; see the notes below."])
         return
-    covered = {c for _, _, covers in found for c in covers}
     rep.para("Main findings:")
     rep.findings([(text, refs) for text, refs, _ in found])
-    rest = [x for x in lines if x not in covered]
-    rep.more(f"Further results ({len(rest)})", rest)
+    rep.para("Each section below opens with its results in full.")
 
 
 def _front_matter(rep: Report, body: Report, *, banner, name, study_dir, recorded, summary,

@@ -166,6 +166,13 @@ class Map(Analysis):
         """See :meth:`Analysis.summary_lines`."""
         return summary_lines(summary)
 
+    def findings(self, summary: dict):
+        """See :meth:`Analysis.findings`: the envelope's boundaries on the map when the study
+        has no ceiling run to give them."""
+        lead = [x for x in summary_lines(summary) if x.startswith("On the map, the probability")]
+        return [(x, ("map_transition", "map_probability", "map_boundaries"), (x,))
+                for x in lead[:1]]
+
     def compare(self, ctx) -> bool:
         """See :func:`compare_map`."""
         return compare_map(ctx)

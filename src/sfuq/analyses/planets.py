@@ -94,6 +94,15 @@ class Planets(Analysis):
         """See :meth:`Analysis.summary_lines`."""
         return summary_lines(summary)
 
+    def findings(self, summary: dict):
+        """See :meth:`Analysis.findings`: how many catalog planets are likely spacefaring, and
+        which group of assumptions decides most of them."""
+        lines = summary_lines(summary)
+        count = [x for x in lines if x.startswith("Known planets (")][:1]
+        group = [x for x in lines if x.startswith("The group with the largest")][:1]
+        return ([(x, ("planets_forest", "planets"), (x,)) for x in count]
+                + [(x, ("planets_sobol",), (x,)) for x in group])
+
     def compare(self, ctx) -> bool:
         """See :func:`compare_planets`."""
         return compare_planets(ctx)

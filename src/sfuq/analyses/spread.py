@@ -382,7 +382,7 @@ class Spread(Analysis):
                    "samples.")
         p = s["surface_pressure"].to_numpy()
         i = nearest_1_bar(p)
-        shift_section(rep, ctx, data, p)
+        shift_section(rep, ctx, data, p, spread=s)
         ctx.summary["spread"] = s.iloc[i].to_dict()
         ctx.summary["spread_all"] = s
         ctx.summary["ceiling_search"] = (lo, hi)
@@ -479,10 +479,13 @@ def share_below(data: pd.DataFrame, p: float, value: float) -> float:
     return float(w[x < value].sum() / w.sum()) if w.sum() else math.nan
 
 
-def shift_section(rep, ctx: ReportContext, data: pd.DataFrame, pressures) -> None:
+def shift_section(rep, ctx: ReportContext, data: pd.DataFrame, pressures,
+                  spread: pd.DataFrame | None = None) -> None:
     """The subsection on where the priors sit: the ceiling at the paper's values and at the
-    priors' medians, the share of the sampled ceilings below the paper's, and the table of
-    one-at-a-time moves (``ceiling_shift``); entries ``shift`` of the summary."""
+    priors' medians, the share of the sampled ceilings below the paper's, the table of
+    one-at-a-time moves (``ceiling_shift``) and its figure beside the sampled ceilings' 5, 50
+    and 95% quantiles (rows of ``spread``, the table ``ceiling_spread``); entries ``shift`` of
+    the summary."""
     priors = manifest_priors(ctx.manifest)
     if priors is None:
         return
@@ -514,6 +517,19 @@ def shift_section(rep, ctx: ReportContext, data: pd.DataFrame, pressures) -> Non
                   "ceiling, moved alone [M_E]": shown["ceiling_moved_alone"],
                   "ceiling after the moves [M_E]": shown["ceiling_after_moves"],
                   "change [M_E]": shown["change"]}))
+    p_shown = float(shown["surface_pressure"].iloc[0]) if len(shown) else math.nan
+    band = None
+    if spread is not None and len(shown):
+        row = spread[spread["surface_pressure"] == p_shown]
+        if len(row):
+            band = tuple(float(row[q].iloc[0]) for q in ("q05", "q50", "q95"))
+    if len(shown):
+        rep.figure("ceiling_shift", plot_ceiling_shift, (shown.copy(), p_shown, band),
+                   f"The ceiling at {fmt(p_shown)} bar as the parameters move one at a time "
+                   "from the paper's values (top) to their priors' medians (bottom), each "
+                   "row with the moves above it made (filled) and alone (open), against the "
+                   "sampled ceilings' median and 90% range (shaded): the shift of the priors "
+                   "beside their spread.")
     ctx.summary["shift"] = {"table": t, "quantile": quant}
 
 
@@ -795,13 +811,13 @@ def findings(summary: dict) -> list[tuple[str, tuple[str, ...], tuple[str, ...]]
     out = []
     cens = censoring_sentence(summary)
     if cens:
-        out.append((cens, ("ceiling_spread",), (cens,)))
+        out.append((cens, ("ceiling_ecdf", "ceiling_spread"), (cens,)))
     bounds = summary.get("ceiling_search")
     first = spread_sentence(s, first=True, bounds=bounds) + paper_clause(summary)
     shift = shift_sentence(summary)
     out.append((first, ("ceiling_ecdf", "ceiling_spread"), (first,)))
     if shift:
-        out.append((shift, ("ceiling_shift",), (shift,)))
+        out.append((shift, ("ceiling_shift",), (shift,)))  # figure and table
     return out
 
 
@@ -1219,6 +1235,38 @@ def plot_ceiling_distribution(
         ax.set_ylabel("probability density [1 / Earth mass]")
     ax.set_title("Spread of the spacefaring ceiling (uncensored samples)")
     ax.legend(fontsize="small", title="surface pressure")
+    return fig
+
+
+def plot_ceiling_shift(rows: pd.DataFrame, pressure: float,
+                       band: tuple[float, float, float] | None = None) -> Figure:
+    """The one-at-a-time moves from the paper's values to the priors' medians (rows of the
+    ``ceiling_shift`` table at one pressure [bar]): per step the ceiling after the moves so far
+    (filled, joined) and with that parameter moved alone (open) [Earth masses], and the sampled
+    ceilings' 5, 50 and 95% quantiles ``band`` (the 90% range shaded, the median dashed)."""
+    rows = rows.reset_index(drop=True)
+    labels = ["paper's values" if not isinstance(n, str) or not n else
+              f"{n}: {fmt(a)} to {fmt(b)}" + ("" if u in ("-", "") else f" {u}")
+              for n, a, b, u in zip(rows["parameter"], rows["paper_value"],
+                                    rows["prior_median"], rows["unit"].fillna(""),
+                                    strict=True)]
+    y = np.arange(len(rows))
+    fig = Figure(figsize=(7.5, 1.4 + 0.42 * len(rows)))
+    margins(fig, left=2.9, right=0.2, bottom=0.6, top=0.4)
+    ax = fig.subplots()
+    if band is not None and all(math.isfinite(v) for v in band):
+        ax.axvspan(band[0], band[2], color="tab:blue", alpha=0.12,
+                   label="sampled ceilings: 90% range")
+        ax.axvline(band[1], color="tab:blue", ls="--", lw=1.2, label="sampled median")
+    after = rows["ceiling_after_moves"].to_numpy(dtype=float)
+    alone = rows["ceiling_moved_alone"].to_numpy(dtype=float)
+    ax.plot(after, y, "-o", color="black", lw=1.2, ms=6, label="after the moves so far")
+    ax.plot(alone[1:], y[1:], "o", mfc="none", color="tab:red", ms=7, label="moved alone")
+    ax.set_yticks(y, labels, fontsize="small")
+    ax.invert_yaxis()
+    ax.set_xlabel("ceiling [Earth masses]")
+    ax.set_title(f"Where the priors sit, {fmt(pressure)} bar")
+    ax.legend(fontsize="x-small", loc="lower left")
     return fig
 
 

@@ -181,58 +181,26 @@ def test_a_lost_merged_file_is_computed_again_on_resume(study, reference, tmp_pa
 
 
 
-def _forged_resume(study, tmp_path, monkeypatch, name_of):
-    """A run cut short after 10 chunks (groups of 3: chunks 0-8 merged, chunk 9 waiting),
-    whose manifest then names as the merged file of no chunk the file ``name_of(out)`` returns
-    (with its size and SHA-256, so the resume takes the record as intact; chunks 0-8, which
-    the real merged file held, leave the record), resumed: the first merge retires the
-    recorded merged file. Returns the results directory and the error the resume raised (or
-    None)."""
-    import hashlib
 
-    from sfuq.errors import SfuqError
+def test_a_merge_removes_only_reduction_files_inside_the_run_directory(tmp_path):
+    """The files a merge retires are named by stored records: only a reduction file inside the
+    run's directory is removed; any other name is left alone and a name leading out of the
+    directory is refused."""
+    from sfuq.errors import InputFileError
 
-    out = tmp_path / "forged"
-    monkeypatch.setattr(runner, "MERGE_MIN_GROUP", 1)
-    _cut_after(monkeypatch, 10)
-    with pytest.raises(KeyboardInterrupt):
-        run_study(study, out, n_jobs=1, quiet=True)
-    monkeypatch.undo()
-    m = json.loads((out / "manifest.json").read_text())
-    run = m["runs"]["map"]
-    assert run[storage.MERGED]["chunks"] == 9  # the premise
-    for i in range(9):
-        del run["chunks"][str(i)]
-    target = name_of(out)
-    data = (out / "runs" / "map" / target).read_bytes()
-    run[storage.MERGED] = {"file": target, "rows": 0, "chunks": 0, "bytes": len(data),
-                           "sha256": hashlib.sha256(data).hexdigest()}
-    (out / "manifest.json").write_text(json.dumps(m))
-    monkeypatch.setattr(runner, "MERGE_MIN_GROUP", 1)
-    try:
-        run_study(study, out, n_jobs=1, resume=True, quiet=True)
-    except SfuqError as exc:
-        return out, exc
-    return out, None
-
-
-def test_a_merge_never_removes_a_file_that_is_not_a_reduction_file(study, reference, tmp_path,
-                                                                   monkeypatch):
-    """The recorded merged file is chunk 9's points table: the table stays (only reduction
-    files are removed), the study verifies and its merged reductions are the reference's."""
-    out, err = _forged_resume(study, tmp_path, monkeypatch,
-                              lambda out: storage.chunk_file(9, "points"))
-    assert err is None
-    assert (out / "runs" / "map" / storage.chunk_file(9, "points")).is_file()
-    verify_study(out)
-    assert _merged_bytes(out)[1] == _merged_bytes(reference)[1]
-
-
-def test_a_merge_never_removes_a_file_outside_the_run_directory(study, tmp_path, monkeypatch):
-    """The recorded merged file lies outside the run's directory: it stays where it is."""
-    def outside(out):
-        (out / "runs" / "victim.reductions.npz").write_bytes(b"a file of another run")
-        return "../victim.reductions.npz"
-
-    out, _ = _forged_resume(study, tmp_path, monkeypatch, outside)
-    assert (out / "runs" / "victim.reductions.npz").read_bytes() == b"a file of another run"
+    run_dir = tmp_path / "out" / "runs" / "map"
+    run_dir.mkdir(parents=True)
+    (run_dir / storage.chunk_file(3, "points")).write_bytes(b"a points table")
+    (run_dir / storage.merged_file(9)).write_bytes(b"retired")
+    merger = object.__new__(runner._Merger)  # only the directory and the names to retire
+    merger.run_dir = run_dir
+    merger.stale = [storage.chunk_file(3, "points"), storage.merged_file(9)]
+    merger.clean()
+    assert [p.name for p in run_dir.iterdir()] == [storage.chunk_file(3, "points")]
+    assert merger.stale == []
+    victim = run_dir.parent / "victim.reductions.npz"
+    victim.write_bytes(b"a file of another run")
+    merger.stale = ["../victim.reductions.npz"]
+    with pytest.raises(InputFileError, match="reduction file"):
+        merger.clean()
+    assert victim.read_bytes() == b"a file of another run"

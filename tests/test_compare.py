@@ -448,6 +448,29 @@ def test_studies_with_ceiling_runs_have_a_regional_section(tmp_path):
         np.testing.assert_allclose(m[f"{label} ks"], m["ks"], rtol=1e-12, equal_nan=True)
     assert np.isfinite(t["a ks"]).any()
     np.testing.assert_allclose(t["b - a ks"], t["b ks"] - t["a ks"], equal_nan=True)
+    # the requirements and the moment-independent indices, as in each study's own report
+    # (delta is random: the same seed as the report's gives the same numbers)
+    assert "### Moment-independent indices of the ceiling" in md
+    req = pd.read_csv(tmp_path / "cmp" / "tables" / "regional_requirements_comparison.csv")
+    mi = pd.read_csv(tmp_path / "cmp" / "tables" / "moment_independent_comparison.csv")
+    assert list(mi["parameter"])[-1] == "dummy" and len(mi) == 9  # eight and the null row
+    for d, label in ((a, "a"), (b, "b")):
+        own = own_table(tmp_path, d, label, "regional_requirements")
+        m = req.merge(own, on=keys)
+        assert len(m) == len(req) == len(own)
+        for col in ("p_reach", "p_reach_low", "p_reach_high", "q50", "q50_all"):
+            np.testing.assert_allclose(m[f"{label} {col}"], m[col], rtol=1e-12, equal_nan=True)
+        own = own_table(tmp_path, d, label, "moment_independent")
+        m = mi.merge(own, on="parameter")
+        assert len(m) == len(mi) == len(own)
+        for col in ("delta", "delta_low", "delta_high", "pawn_median", "pawn_min", "pawn_max"):
+            np.testing.assert_allclose(m[f"{label} {col}"], m[col], rtol=1e-12)
+        assert (m[f"{label} above_null"].fillna(-1) == m["above_null"].fillna(-1)).all()
+    np.testing.assert_allclose(mi["b - a delta"], mi["b delta"] - mi["a delta"], atol=1e-15)
+    assert (mi["b - a delta_low"] <= mi["b - a delta"]).all()
+    assert (mi["b - a delta"] <= mi["b - a delta_high"]).all()
+    summary = md.split("## Summary")[1].split("\n## ")[0]
+    assert "\n- Delta of the ceiling changes most for " in summary
 
 
 # --- the largest change is named among the rows both studies analysed ---------------------------
@@ -488,6 +511,8 @@ def test_regional_comparison_names_the_largest_change_among_rows_both_analysed(t
               "b": pd.DataFrame({**rows, "ks": [np.nan, 0.15, 0.05]})}
     tables["a"].loc[0, "ks"] = 0.9  # analysed in a, skipped in b
     monkeypatch.setattr(regional, "_ks_table", lambda s: tables[s.label])
+    for part in ("_compare_requirements", "_compare_moments"):  # (they read real states)
+        monkeypatch.setattr(regional, part, lambda ctx, have: None)
     ctx = _hook_context(tmp_path, "regional")
     assert regional.compare_regional(ctx)
     (line,) = [x for x in ctx.summary if x.startswith("The KS distance changes most")]

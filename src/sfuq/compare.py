@@ -26,8 +26,11 @@ order. The built-in hooks compare
 * the Shapley effects of every output the studies share
   (:func:`sfuq.analyses.shapley.compare_shapley`);
 * the regional sensitivity's Kolmogorov-Smirnov distances per shared pressure, target and
-  parameter (the table ``regional_ks`` of each report;
-  :func:`sfuq.analyses.regional.compare_regional`);
+  parameter (the table ``regional_ks`` of each report), its requirements (P(ceiling > target)
+  and the parameters' medians among the samples that reach it, ``regional_requirements``) and
+  the moment-independent indices, delta with its limits and PAWN per parameter with the null
+  baseline (``moment_independent``, computed with each study's own samples, options and seed:
+  the numbers of its report; :func:`sfuq.analyses.regional.compare_regional`);
 * the dominant parameter and its S_T per shared cell of the sensitivity maps (the table
   ``sensitivity_dominant``; :func:`sfuq.analyses.sensitivity_map.compare_sensitivity_map`);
 * the frontier ceilings per shared grid point and pressure (the table ``frontier``;
@@ -61,7 +64,7 @@ from .analyses.spread import plot_ecdf_overlay
 from .conventions import ANALYSIS_DEFAULTS
 from .errors import SfuqError
 from .integrity import verified_studies
-from .report import Report, make_parallel, merged_state, run_info
+from .report import Report, make_parallel, merged_state, run_info, study_seed
 from .runs import run_kind, run_names
 from .scenario import prior_differences, priors_of
 from .stats.differences import PROBS, mover_difference, proportion_difference, quantile_difference
@@ -89,6 +92,13 @@ class StudyView:
     def info(self, run: str) -> dict:
         """The run's record (:func:`sfuq.report.run_info`)."""
         return run_info(self.manifest, run)
+
+    def report_rng(self, analysis) -> np.random.Generator:
+        """The generator the study's own report gives ``analysis`` (child ``seed_index`` of
+        the study's seed), so that a comparison repeats a random estimate of the report with
+        the report's numbers."""
+        return np.random.default_rng(study_seed(self.manifest)).spawn(
+            analysis.seed_index + 1)[analysis.seed_index]
 
 
 def _labels(studies: list[StudyView], given: list[str] | None) -> None:

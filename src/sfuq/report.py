@@ -686,7 +686,7 @@ def _output_directory(study_dir: Path, out) -> Path:
     return out
 
 
-def _study_seed(manifest: dict) -> int:
+def study_seed(manifest: dict) -> int:
     """The report's default seed: the study's (0 when it has none)."""
     seed = manifest.get("seed", (manifest.get("config") or {}).get("seed", 0))
     return seed if isinstance(seed, int) and seed >= 0 else 0
@@ -850,7 +850,7 @@ def _build_report(study_dir: Path, out, banner: str | None, *, verified: bool, l
     opts = _report_options(analyses, n_boot=n_boot, num_resamples=num_resamples,
                            conf_level=conf_level, convergence_target=convergence_target)
     opts["strict"] = bool(strict)  # fail on a model edge case instead of warning
-    rng = _study_seed(manifest) if rng is None else rng
+    rng = study_seed(manifest) if rng is None else rng
     # one child per analysis at a fixed index, so that adding one changes no other's numbers
     every = registered()
     children = np.random.default_rng(rng).spawn(max(a.seed_index for a in every) + 1)

@@ -415,7 +415,8 @@ class CompareContext:
         The studies, the baseline first. Each has ``label``, ``dir``, ``manifest``,
         ``states`` (analysis name -> merged state, for the analyses that compare and whose run
         the study holds complete), ``errors`` (analysis name -> why its state could not be
-        read) and ``info(run)`` (the run's record, :func:`sfuq.report.run_info`).
+        read), ``info(run)`` (the run's record, :func:`sfuq.report.run_info`) and
+        ``report_rng(analysis)`` (the generator the study's own report gives that analysis).
     opts : dict
         ``n_boot``, ``num_resamples``, ``conf_level``.
     rng : numpy.random.Generator

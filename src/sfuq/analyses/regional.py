@@ -73,6 +73,7 @@ from scipy.stats import t as student_t
 from ..errors import InputFileError, SfuqError
 from ..figstyle import margins
 from ..params import PARAMETERS
+from ..stats.differences import mover_difference
 from ..stats.intervals import binomial_proportion, check_values
 from ..stats.sketch import unique_pairs
 from .base import Analysis, Option, ReportContext, chunk_is_empty, grid_index, nonempty_parts
@@ -1060,10 +1061,103 @@ def _ks_table(study) -> pd.DataFrame:
     return filtering(state, targets)[0]
 
 
+def _moments_of(study, conf_level: float, parallel) -> tuple[pd.DataFrame, float]:
+    """The table ``moment_independent`` of a study's own report, computed as its section does
+    (the same samples, options and generator: :meth:`sfuq.compare.StudyView.report_rng`),
+    without the Sobol' columns (the Sobol' comparison has them), and its pressure [bar]."""
+    state = study.states["regional"]
+    names = state["names"]
+    analyses = dict(study.manifest.get("analyses") or {})
+    pressures = state["pressures"]
+    ref = _reference(pressures)
+    clip = ceiling_clip(analyses, study.manifest)
+    y = np.minimum(state["ceiling"][:, int(np.flatnonzero(pressures == ref)[0])], clip)
+    x = state["x"]
+    info = study.info(REGIONAL.run)
+    n_delta = min(_option(analyses, "delta_samples"), y.size)
+    n_pawn = min(_option(analyses, "pawn_samples"), y.size)
+    slides = _option(analyses, "pawn_slides")
+    (pawn,), deltas, null = delta_and_pawn(
+        names, x, y, n_delta, n_pawn, _option(analyses, "delta_resamples"), slides,
+        conf_level, study.report_rng(REGIONAL), parallel,
+        replicates=int(info.get("replicates") or 1), samples=int(info.get("samples") or y.size),
+        first=[("pawn", names, x[:n_pawn], y[:n_pawn], slides)])
+    return _moment_table(names, deltas, pawn, None, ref, null, conf_level), ref
+
+
+def _compare_moments(ctx, have) -> bool:
+    """The moment-independent part of :func:`compare_regional`: delta with its limits, PAWN
+    and ``above_null`` per parameter (and the null baseline row), as in each study's own
+    report (table ``moment_independent``), each difference of delta with the MOVER interval
+    built from the two studies' limits."""
+    rep = ctx.rep
+    rep.heading("Moment-independent indices of the ceiling", 3)
+    cl = float(ctx.opts["conf_level"])
+    got = {s.label: _moments_of(s, cl, ctx.parallel) for s in have}
+    refs = {r for _, r in got.values()}
+    if len(refs) > 1:
+        rep.para("The studies compute their moment-independent indices at different "
+                 "pressures (" + ", ".join(f"{k} {fmt(r)} bar" for k, (_, r) in got.items())
+                 + "): they are not compared.")
+        ctx.left_out.append("the moment-independent indices (computed at different pressures)")
+        return False
+    cols = ["delta", "delta_low", "delta_high", "pawn_median", "pawn_min", "pawn_max",
+            "above_null", "rank_delta", "rank_pawn"]
+    t = side_by_side(ctx, {k: m for k, (m, _) in got.items()}, ["parameter"], cols,
+                     ["delta", "pawn_median"], "moment-independent parameter row(s)")
+    if t.empty:
+        rep.para("The studies share no parameter.")
+        return False
+    base = have[0].label
+    lims = ["delta", "delta_low", "delta_high"]
+    shown = pd.DataFrame({"parameter": t["parameter"]})
+    for s in have:
+        k = s.label
+        shown[f"{k} delta"] = [f"{fmt(v)} [{fmt(a)}, {fmt(b)}]"
+                               for v, a, b in zip(*(t[f"{k} {c}"] for c in lims), strict=True)]
+        shown[f"{k} PAWN"] = t[f"{k} pawn_median"]
+        shown[f"{k} above_null"] = ["-" if pd.isna(v) else ("yes" if v else "no")
+                                    for v in t[f"{k} above_null"]]
+    for s in have[1:]:
+        k, d = s.label, f"{s.label} - {base}"
+        mv = [mover_difference(*r) for r in zip(*(t[f"{base} {c}"] for c in lims),
+                                                 *(t[f"{k} {c}"] for c in lims), strict=True)]
+        t[f"{d} delta_low"] = [v[1] for v in mv]
+        t[f"{d} delta_high"] = [v[2] for v in mv]
+        shown[f"{d} delta"] = [f"{fmt(v)} [{fmt(a)}, {fmt(b)}]" for v, a, b in zip(
+            t[f"{d} delta"], t[f"{d} delta_low"], t[f"{d} delta_high"], strict=True)]
+        shown[f"{d} PAWN"] = t[f"{d} pawn_median"]
+    rep.para(
+        f"Borgonovo's delta [-] of the ceiling at {fmt(next(iter(refs)))} bar with its "
+        f"{100 * cl:g}% limits, PAWN (median KS distance over the slides [-]) and `above_null` "
+        "(delta above what a parameter without effect may score) of every parameter the "
+        "studies share, and the null baseline row `" + DUMMY + "`, as in each study's own "
+        "report (table `moment_independent`: the same samples, options and random seeds), "
+        f"with the difference to {base}; delta's difference with the MOVER interval built from "
+        "the two studies' limits.")
+    rep.table("moment_independent_comparison", t, "Delta and PAWN of the ceiling side by "
+              "side.", shown=shown)
+    real = t["parameter"] != DUMMY
+    for s in have[1:]:
+        d = t[f"{s.label} - {base} delta"].where(real).abs()
+        if d.notna().any():
+            i = int(np.nanargmax(d.to_numpy(dtype=float)))  # skipped rows are NaN
+            r = t.iloc[i]
+            ctx.summary.append(
+                f"Delta of the ceiling changes most for {r['parameter']}: "
+                f"{fmt(r[f'{base} delta'])} in {base}, {fmt(r[f'{s.label} delta'])} in "
+                f"{s.label} (difference {fmt(r[f'{s.label} - {base} delta'])}, "
+                f"{100 * cl:g}% interval {fmt(r[f'{s.label} - {base} delta_low'])} to "
+                f"{fmt(r[f'{s.label} - {base} delta_high'])}).")
+    return True
+
+
 def compare_regional(ctx) -> bool:
     """The comparison of the regional sensitivity (:meth:`Regional.compare`): the
     Kolmogorov-Smirnov distance of every parameter, target and pressure the studies share (the
-    table ``regional_ks`` of each study's own report) and its difference to the baseline."""
+    table ``regional_ks`` of each study's own report) and its difference to the baseline, the
+    requirements (the probability of reaching each target, table ``regional_requirements``)
+    and the moment-independent indices (:func:`_compare_moments`)."""
     rep = ctx.rep
     rep.heading("Regional sensitivity of the ceiling")
     have = ctx.comparable("regional", "ceiling", "the regional sensitivity",
@@ -1087,8 +1181,7 @@ def compare_regional(ctx) -> bool:
         "surface pressure [bar], for every row the studies share, as in each study's own "
         f"report (table `regional_ks`, with `ks_upper` and the p-value), and its difference to "
         f"{base} (NaN where a target is skipped in a study: fewer than {MIN_SIDE} samples on "
-        "one side; `n_reach` the samples that reach it). The moment-independent indices "
-        "(delta, PAWN) are not compared: see each study's report."
+        "one side; `n_reach` the samples that reach it)."
         + ("" if np.isfinite(t[[f"{s.label} ks" for s in have]].to_numpy(float)).any() else
            " Every target is skipped in every study: there is no distance to compare."))
     ref = _reference(np.asarray(t["surface_pressure"], dtype=float))
@@ -1105,7 +1198,53 @@ def compare_regional(ctx) -> bool:
                 f"The KS distance changes most for {r['parameter']} (target "
                 f"{fmt(r['target'])} Earth masses, {fmt(r['surface_pressure'])} bar): "
                 f"{fmt(r[f'{base} ks'])} in {base}, {fmt(r[f'{s.label} ks'])} in {s.label}.")
+    _compare_requirements(ctx, have)
+    _compare_moments(ctx, have)
     return True
 
 
-register(Regional())
+def _requirements_table(study) -> pd.DataFrame:
+    """The table ``regional_requirements`` of a study's own report."""
+    state = study.states["regional"]
+    targets = (targets_of(dict(study.manifest.get("analyses") or {})) if state["exact"]
+               else tuple(float(v) for v in state["targets"]))
+    return filtering(state, targets)[1]
+
+
+def _compare_requirements(ctx, have) -> None:
+    """The requirements part of :func:`compare_regional`: P(ceiling > target) with its limits
+    and the median of each parameter among the samples that reach the target, per shared
+    pressure, target and parameter (table ``regional_requirements`` of each report)."""
+    rep = ctx.rep
+    tables = {s.label: _requirements_table(s) for s in have}
+    keys = ["surface_pressure", "target", "parameter"]
+    t = side_by_side(ctx, tables, keys, ["p_reach", "p_reach_low", "p_reach_high", "q50",
+                                         "q50_all"], ["p_reach", "q50"],
+                     "regional requirement row(s)")
+    if t.empty:
+        return
+    base = have[0].label
+    lims = ["p_reach", "p_reach_low", "p_reach_high"]
+    for s in have[1:]:
+        d = f"{s.label} - {base}"
+        mv = [mover_difference(*r) for r in zip(*(t[f"{base} {c}"] for c in lims),
+                                                 *(t[f"{s.label} {c}"] for c in lims),
+                                                 strict=True)]
+        t[f"{d} p_reach_low"] = [v[1] for v in mv]
+        t[f"{d} p_reach_high"] = [v[2] for v in mv]
+    ref = _reference(np.asarray(t["surface_pressure"], dtype=float))
+    shown = t[t["surface_pressure"] == ref]
+    cols = ["target", "parameter", *(c for c in shown.columns
+                                     if c.endswith((" p_reach", " q50", " q50_all")))]
+    rep.para(
+        "Requirements side by side: per target [Earth masses], P(ceiling > target) [-] with "
+        "its limits and the median of each parameter [its unit] among the samples that reach "
+        "the target (`q50`; `q50_all` over every sample), as in each study's own report (table "
+        f"`regional_requirements`), with the difference to {base} (P's with the MOVER "
+        "interval built from the two studies' limits).")
+    rep.table("regional_requirements_comparison", t, f"Requirements side by side (shown at "
+              f"{fmt(ref)} bar; the CSV has every pressure).", shown=shown[cols])
+
+
+REGIONAL = Regional()
+register(REGIONAL)

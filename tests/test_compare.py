@@ -539,3 +539,42 @@ def test_planets_comparison_names_the_largest_change_among_rows_both_analysed(tm
     assert planets.compare_planets(ctx)
     (line,) = [x for x in ctx.summary if x.startswith("P(spacefaring) changes most")]
     assert line == "P(spacefaring) changes most for Big d: 0.4 in a, 0.1 in b."
+
+
+MAPS = f"""
+    name = "mp"
+    priors = "{ROOT / 'priors' / 'default.toml'}"
+    seed = 17
+    [map]
+    sampler = "sobol"
+    samples = 64
+    planet_mass = [4.0, 8.0, 16.0]
+    surface_pressure = [1.0, 10.0]
+    """
+
+
+def test_studies_with_maps_compare_every_shared_cell(tmp_path):
+    """P(spacefaring) per shared cell with its limits, as in each study's own report (the
+    table ``map_cells``: replicate limits of a QMC map), and the difference with its
+    interval; the cell only one map has is left out."""
+    a = run(tmp_path, "a", MAPS)
+    b = run(tmp_path, "b", MAPS.replace("[4.0, 8.0, 16.0]", "[4.0, 8.0, 12.0, 16.0]"),
+            "--set", "isp_lower.low=340")
+    res = compare_studies([a, b], tmp_path / "cmp", labels=["a", "b"], figures=False, n_jobs=1,
+                          n_boot=40, rng=2)
+    assert not res["failures"]
+    md = res["markdown"].read_text()
+    t = pd.read_csv(tmp_path / "cmp" / "tables" / "map_cells_comparison.csv")
+    keys = ["planet_mass", "surface_pressure"]
+    for d, label in ((a, "a"), (b, "b")):
+        own = own_table(tmp_path, d, label, "map_cells")
+        m = t.merge(own, on=keys)
+        assert len(m) == len(t) == 6  # 3 shared masses x 2 pressures
+        for col in ("n", "probability", "probability_low", "probability_high"):
+            np.testing.assert_allclose(m[f"{label} {col}"], m[col], rtol=1e-12)
+    assert "b: 2 map cell(s) (not in every study)" in res["left_out"]
+    np.testing.assert_allclose(t["b - a probability"], t["b probability"] - t["a probability"],
+                               atol=1e-15)
+    assert (t["b - a probability_low"] <= t["b - a probability"]).all()
+    assert (t["b - a probability"] <= t["b - a probability_high"]).all()
+    assert "### Cells of the map" in md and "P(spacefaring) changes most at" in md

@@ -19,7 +19,8 @@ order. The built-in hooks compare
 * the envelope boundaries of the maps at every shared pressure: the exact quantiles of the
   samples' crossing masses with each study's own limits, the table ``map_boundaries`` of its
   report (:func:`sfuq.analyses.maps.compare_map`; the grid interpolation for maps that stored
-  no crossing masses);
+  no crossing masses), and P(spacefaring) of every shared cell with its limits (the table
+  ``map_cells``), each difference with the MOVER interval built from the two studies' limits;
 * the envelope boundaries of the ceiling runs, likewise (the table ``envelope_boundaries`` of
   each report; :func:`sfuq.analyses.boundaries.compare_boundaries`), each difference with the
   MOVER interval built from the two studies' limits;

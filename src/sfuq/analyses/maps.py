@@ -39,6 +39,7 @@ from ..constants import TONNE
 from ..errors import SfuqError
 from ..figstyle import margins
 from ..params import PARAMETERS
+from ..stats.differences import mover_difference
 from ..stats.intervals import probability_interval
 from ..stats.sketch import (
     HistogramSum,
@@ -62,7 +63,7 @@ from .boundaries import (
     replicates_of,
     write_boundary_comparison,
 )
-from .common import exact_run, fmt, nearest_1_bar, shared_values, sig
+from .common import exact_run, fmt, nearest_1_bar, shared_values, side_by_side, sig
 from .registry import register
 from .spread import replicate_of
 
@@ -1080,9 +1081,71 @@ def compare_map(ctx) -> bool:
         exact = {s.label: crossing_table(s.states["map"]["crossings"],
                                          s.states["map"]["surface_pressure"], conf_level=cl)
                  for s in have}
-        return write_boundary_comparison(ctx, have, exact, name="map_boundaries",
+        done = write_boundary_comparison(ctx, have, exact, name="map_boundaries",
                                          source="the map runs' crossing masses")
-    return _compare_grid_boundaries(ctx, have)
+    else:
+        done = _compare_grid_boundaries(ctx, have)
+    return _compare_cells(ctx, have) or done
+
+
+def _compare_cells(ctx, have) -> bool:
+    """The cells of the maps (part of :func:`compare_map`): P(spacefaring) of every cell the
+    maps share, with its limits, as in each study's own report (table ``map_cells``), and the
+    difference to the baseline with the MOVER interval built from the two studies' limits."""
+    rep = ctx.rep
+    rep.heading("Cells of the map", 3)
+    cl = float(ctx.opts["conf_level"])
+    tables = {s.label: Map().map_table(s.states["map"], cl, s.info("map").get("iid", True))
+              for s in have}
+    cols = ["probability", "probability_low", "probability_high"]
+    t = side_by_side(ctx, tables, [_MASS, _PRESSURE], ["n", *cols], ["probability"],
+                     "map cell(s)")
+    if t.empty:
+        rep.para("The maps share no cell (planet mass and surface pressure).")
+        return False
+    base = have[0].label
+    order = None
+    for s in have[1:]:
+        d = f"{s.label} - {base}"
+        mv = [mover_difference(*r) for r in zip(*(t[f"{base} {c}"] for c in cols),
+                                                 *(t[f"{s.label} {c}"] for c in cols),
+                                                 strict=True)]
+        t[f"{d} probability_low"] = [v[1] for v in mv]
+        t[f"{d} probability_high"] = [v[2] for v in mv]
+        if order is None:
+            order = t[f"{d} probability"].abs().to_numpy(dtype=float)
+    top = t.iloc[np.argsort(-np.nan_to_num(order, nan=-1.0), kind="stable")[:10]]
+    shown = pd.DataFrame({"planet mass [M_E]": top[_MASS], "pressure [bar]": top[_PRESSURE]})
+    for s in have:
+        shown[s.label] = [f"{fmt(v)} [{fmt(a)}, {fmt(b)}]"
+                          for v, a, b in zip(*(top[f"{s.label} {c}"] for c in cols),
+                                             strict=True)]
+    for s in have[1:]:
+        d = f"{s.label} - {base}"
+        shown[d] = [f"{fmt(v)} [{fmt(a)}, {fmt(b)}]" for v, a, b in zip(
+            top[f"{d} probability"], top[f"{d} probability_low"], top[f"{d} probability_high"],
+            strict=True)]
+    rep.para(
+        f"P(spacefaring) [-] of every cell the maps share (planet mass [Earth masses], surface "
+        f"pressure [bar]) with its {100 * cl:g}% limits, as in each study's own report (table "
+        f"`map_cells`), and the difference to {base} with the MOVER interval built from the "
+        f"two studies' limits. Shown: the {len(top)} cells where it changes most (against "
+        f"{have[1].label}); the CSV has all {len(t)}.")
+    rep.table("map_cells_comparison", t, "P(spacefaring) per map cell side by side.",
+              shown=shown)
+    for s in have[1:]:
+        d = t[f"{s.label} - {base} probability"].abs()
+        if d.notna().any():
+            i = int(np.nanargmax(d.to_numpy(dtype=float)))
+            r = t.iloc[i]
+            ctx.summary.append(
+                f"On the map, P(spacefaring) changes most at {fmt(r[_MASS])} Earth masses and "
+                f"{fmt(r[_PRESSURE])} bar: {fmt(r[f'{base} probability'])} in {base}, "
+                f"{fmt(r[f'{s.label} probability'])} in {s.label} (difference "
+                f"{fmt(r[f'{s.label} - {base} probability'])}, {100 * cl:g}% interval "
+                f"{fmt(r[f'{s.label} - {base} probability_low'])} to "
+                f"{fmt(r[f'{s.label} - {base} probability_high'])}).")
+    return True
 
 
 def _compare_grid_boundaries(ctx, have) -> bool:

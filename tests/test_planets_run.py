@@ -567,9 +567,11 @@ def test_report_section_tables_figures_and_summary(default_run):
         assert (out / "figures" / f"{name}.png").stat().st_size > 10_000, name
     md = res["markdown"].read_text()
     summary = md.split("## Summary")[1].split("## Study settings")[0]
-    assert "Known planets (5 of catalog `cat.csv`" in summary
-    assert "Nomass f" in summary
-    assert "Composition screen `rocky` (radius rule `relation`)" in summary
+    assert "Known planets (5 of catalog `cat.csv`" in summary  # a main finding
+    # the section opens with every summary sentence of the planets
+    lead = md.split("## Known planets (run `planets`)")[1].strip().split("\n\n")[0]
+    assert "Known planets (5 of catalog `cat.csv`" in lead and "Nomass f" in lead
+    assert "Composition screen `rocky` (radius rule `relation`)" in lead
     assert "The probability-of-spacefaring map of the study's `map` run (above)" in md
     assert "The catalog on a mass-radius diagram" in md
 

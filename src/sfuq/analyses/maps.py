@@ -168,11 +168,15 @@ class Map(Analysis):
         return summary_lines(summary)
 
     def findings(self, summary: dict):
-        """See :meth:`Analysis.findings`: the envelope's boundaries on the map when the study
-        has no ceiling run to give them."""
-        lead = [x for x in summary_lines(summary) if x.startswith("On the map, the probability")]
-        return [(x, ("map_transition", "map_probability", "map_boundaries"), (x,))
-                for x in lead[:1]]
+        """See :meth:`Analysis.findings`: the probability of the map's one planet mass, when
+        it has one, and the envelope's boundaries on the map when the study has no ceiling run
+        to give them."""
+        lines = summary_lines(summary)
+        one = [x for x in lines if x.startswith("On the map's one planet mass")][:1]
+        lead = [x for x in lines if x.startswith("On the map, the probability")][:1]
+        return ([(x, ("map_cells",), (x,)) for x in one]
+                + [(x, ("map_transition", "map_probability", "map_boundaries"), (x,))
+                   for x in lead])
 
     def compare(self, ctx) -> bool:
         """See :func:`compare_map`."""

@@ -448,3 +448,133 @@ def test_studies_with_ceiling_runs_have_a_regional_section(tmp_path):
         np.testing.assert_allclose(m[f"{label} ks"], m["ks"], rtol=1e-12, equal_nan=True)
     assert np.isfinite(t["a ks"]).any()
     np.testing.assert_allclose(t["b - a ks"], t["b ks"] - t["a ks"], equal_nan=True)
+    # the requirements and the moment-independent indices, as in each study's own report
+    # (delta is random: the same seed as the report's gives the same numbers)
+    assert "### Moment-independent indices of the ceiling" in md
+    req = pd.read_csv(tmp_path / "cmp" / "tables" / "regional_requirements_comparison.csv")
+    mi = pd.read_csv(tmp_path / "cmp" / "tables" / "moment_independent_comparison.csv")
+    assert list(mi["parameter"])[-1] == "dummy" and len(mi) == 9  # eight and the null row
+    for d, label in ((a, "a"), (b, "b")):
+        own = own_table(tmp_path, d, label, "regional_requirements")
+        m = req.merge(own, on=keys)
+        assert len(m) == len(req) == len(own)
+        for col in ("p_reach", "p_reach_low", "p_reach_high", "q50", "q50_all"):
+            np.testing.assert_allclose(m[f"{label} {col}"], m[col], rtol=1e-12, equal_nan=True)
+        own = own_table(tmp_path, d, label, "moment_independent")
+        m = mi.merge(own, on="parameter")
+        assert len(m) == len(mi) == len(own)
+        for col in ("delta", "delta_low", "delta_high", "pawn_median", "pawn_min", "pawn_max"):
+            np.testing.assert_allclose(m[f"{label} {col}"], m[col], rtol=1e-12)
+        assert (m[f"{label} above_null"].fillna(-1) == m["above_null"].fillna(-1)).all()
+    np.testing.assert_allclose(mi["b - a delta"], mi["b delta"] - mi["a delta"], atol=1e-15)
+    assert (mi["b - a delta_low"] <= mi["b - a delta"]).all()
+    assert (mi["b - a delta"] <= mi["b - a delta_high"]).all()
+    summary = md.split("## Summary")[1].split("\n## ")[0]
+    assert "\n- Delta of the ceiling changes most for " in summary
+
+
+# --- the largest change is named among the rows both studies analysed ---------------------------
+
+
+class _Study:
+    """A study as a comparison hook sees it, holding the state of one analysis."""
+
+    def __init__(self, label: str, analysis: str):
+        self.label, self.states, self.manifest = label, {analysis: {}}, {}
+
+    def info(self, run):
+        return {}
+
+
+def _hook_context(tmp_path, analysis: str):
+    from sfuq.analyses.base import CompareContext
+    from sfuq.report import Report
+
+    studies = [_Study("a", analysis), _Study("b", analysis)]
+    return CompareContext(rep=Report(tmp_path, figures=False), studies=studies,
+                          opts={"conf_level": 0.95, "n_boot": 10, "num_resamples": 10},
+                          rng=np.random.default_rng(0), parallel=lambda fn, ts: [fn(t) for t in ts],
+                          left_out=[], summary=[])
+
+
+def test_regional_comparison_names_the_largest_change_among_rows_both_analysed(tmp_path,
+                                                                               monkeypatch):
+    """A target skipped in one study (KS distance NaN) comes first in the table: the sentence
+    still names the largest change of the rows both studies analysed (numpy's argmax alone
+    would pick the NaN row)."""
+    from sfuq.analyses import regional
+
+    rows = {"surface_pressure": [1.0] * 3, "target": [15.0, 10.0, 10.0],
+            "parameter": ["isp_lower", "isp_lower", "structural_fraction"],
+            "n_reach": [3, 900, 900], "ks_upper": [np.nan, 0.3, 0.2], "p_value": [np.nan] * 3}
+    tables = {"a": pd.DataFrame({**rows, "ks": [np.nan, 0.10, 0.20]}),
+              "b": pd.DataFrame({**rows, "ks": [np.nan, 0.15, 0.05]})}
+    tables["a"].loc[0, "ks"] = 0.9  # analysed in a, skipped in b
+    monkeypatch.setattr(regional, "_ks_table", lambda s: tables[s.label])
+    for part in ("_compare_requirements", "_compare_moments"):  # (they read real states)
+        monkeypatch.setattr(regional, part, lambda ctx, have: None)
+    ctx = _hook_context(tmp_path, "regional")
+    assert regional.compare_regional(ctx)
+    (line,) = [x for x in ctx.summary if x.startswith("The KS distance changes most")]
+    assert line.startswith("The KS distance changes most for structural_fraction (target 10 ")
+    assert "0.2 in a, 0.05 in b" in line and "nan" not in line.lower()
+
+
+def test_planets_comparison_names_the_largest_change_among_rows_both_analysed(tmp_path,
+                                                                              monkeypatch):
+    """A planet without a probability in one study (NaN) does not win the largest change."""
+    from sfuq.analyses import planets
+
+    def table(p):
+        p = np.asarray(p, dtype=float)
+        return pd.DataFrame({"pl_name": ["Skipped c", "Inner b", "Big d"], "p_spacefaring": p,
+                             "p_spacefaring_low": p - 0.05, "p_spacefaring_high": p + 0.05})
+
+    tables = {"a": table([0.5, 0.9, 0.4]), "b": table([np.nan, 0.8, 0.1])}
+    monkeypatch.setattr(planets.PLANETS, "planets_table",
+                        lambda state, info, cl: tables[state["label"]])
+    ctx = _hook_context(tmp_path, "planets")
+    for s in ctx.studies:
+        s.states["planets"] = {"label": s.label}
+    assert planets.compare_planets(ctx)
+    (line,) = [x for x in ctx.summary if x.startswith("P(spacefaring) changes most")]
+    assert line == "P(spacefaring) changes most for Big d: 0.4 in a, 0.1 in b."
+
+
+MAPS = f"""
+    name = "mp"
+    priors = "{ROOT / 'priors' / 'default.toml'}"
+    seed = 17
+    [map]
+    sampler = "sobol"
+    samples = 64
+    planet_mass = [4.0, 8.0, 16.0]
+    surface_pressure = [1.0, 10.0]
+    """
+
+
+def test_studies_with_maps_compare_every_shared_cell(tmp_path):
+    """P(spacefaring) per shared cell with its limits, as in each study's own report (the
+    table ``map_cells``: replicate limits of a QMC map), and the difference with its
+    interval; the cell only one map has is left out."""
+    a = run(tmp_path, "a", MAPS)
+    b = run(tmp_path, "b", MAPS.replace("[4.0, 8.0, 16.0]", "[4.0, 8.0, 12.0, 16.0]"),
+            "--set", "isp_lower.low=340")
+    res = compare_studies([a, b], tmp_path / "cmp", labels=["a", "b"], figures=False, n_jobs=1,
+                          n_boot=40, rng=2)
+    assert not res["failures"]
+    md = res["markdown"].read_text()
+    t = pd.read_csv(tmp_path / "cmp" / "tables" / "map_cells_comparison.csv")
+    keys = ["planet_mass", "surface_pressure"]
+    for d, label in ((a, "a"), (b, "b")):
+        own = own_table(tmp_path, d, label, "map_cells")
+        m = t.merge(own, on=keys)
+        assert len(m) == len(t) == 6  # 3 shared masses x 2 pressures
+        for col in ("n", "probability", "probability_low", "probability_high"):
+            np.testing.assert_allclose(m[f"{label} {col}"], m[col], rtol=1e-12)
+    assert "b: 2 map cell(s) (not in every study)" in res["left_out"]
+    np.testing.assert_allclose(t["b - a probability"], t["b probability"] - t["a probability"],
+                               atol=1e-15)
+    assert (t["b - a probability_low"] <= t["b - a probability"]).all()
+    assert (t["b - a probability"] <= t["b - a probability_high"]).all()
+    assert "### Cells of the map" in md and "P(spacefaring) changes most at" in md

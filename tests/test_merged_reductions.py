@@ -178,3 +178,29 @@ def test_a_lost_merged_file_is_computed_again_on_resume(study, reference, tmp_pa
     assert _merged_bytes(out)[1] == _merged_bytes(reference)[1]
     assert sorted(p.name for p in (out / "runs" / "map").glob("*.npz")) == [
         storage.merged_file(22)]
+
+
+
+
+def test_a_merge_removes_only_reduction_files_inside_the_run_directory(tmp_path):
+    """The files a merge retires are named by stored records: only a reduction file inside the
+    run's directory is removed; any other name is left alone and a name leading out of the
+    directory is refused."""
+    from sfuq.errors import InputFileError
+
+    run_dir = tmp_path / "out" / "runs" / "map"
+    run_dir.mkdir(parents=True)
+    (run_dir / storage.chunk_file(3, "points")).write_bytes(b"a points table")
+    (run_dir / storage.merged_file(9)).write_bytes(b"retired")
+    merger = object.__new__(runner._Merger)  # only the directory and the names to retire
+    merger.run_dir = run_dir
+    merger.stale = [storage.chunk_file(3, "points"), storage.merged_file(9)]
+    merger.clean()
+    assert [p.name for p in run_dir.iterdir()] == [storage.chunk_file(3, "points")]
+    assert merger.stale == []
+    victim = run_dir.parent / "victim.reductions.npz"
+    victim.write_bytes(b"a file of another run")
+    merger.stale = ["../victim.reductions.npz"]
+    with pytest.raises(InputFileError, match="reduction file"):
+        merger.clean()
+    assert victim.read_bytes() == b"a file of another run"

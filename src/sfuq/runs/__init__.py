@@ -16,6 +16,7 @@ The built-in kinds, imported here (each registers itself), with their seed indic
 ``planets``               4     :mod:`sfuq.runs.planets`
 ``frontier``              5     :mod:`sfuq.runs.frontier`
 ``shapley``               6     :mod:`sfuq.runs.shapley`
+``model_form``            7     :mod:`sfuq.runs.model_form`
 ========================  ====  =========================================================
 
 A new kind is one more module that calls :func:`sfuq.runs.base.register`, listed here (or
@@ -29,6 +30,7 @@ from . import (  # noqa: F401
     ceiling,
     frontier,
     map,
+    model_form,
     planets,
     sensitivity_map,
     shapley,

@@ -10,7 +10,7 @@ comparison loop over :func:`run_kinds` and never name a kind.
 Every kind has a fixed **seed index**: its sample matrix is drawn from child ``seed_index`` of
 the study's ``SeedSequence(seed)`` (:meth:`RunKind.generator`), so a run's sample depends on
 neither which other runs the study holds nor which kinds exist. A new kind takes an index no
-other uses; the built-in ones hold 0 to 6 (see :mod:`sfuq.runs`).
+other uses; the built-in ones hold 0 to 7 (see :mod:`sfuq.runs`).
 
 To add a kind, see "Adding a run kind" in the documentation's Python page: subclass
 :class:`RunKind`, give ``name``, ``seed_index``, ``table_spec`` and ``keys``, write ``parse``

@@ -98,6 +98,7 @@ DEFERRED: dict[tuple[str, str], str] = {
     ("analyses.common", "envelope"): "the compiled kernel stays out of the report",
     ("analyses.frontier", "model"): "the compiled kernel stays out of the report",
     ("analyses.maps", "envelope"): "the compiled kernel stays out of the report",
+    ("analyses.model_form", "forms"): "the compiled kernel stays out of the report",
     ("analyses.planets", "model"): "the compiled kernel stays out of the report",
     ("storage", "analyses.base"): "the analyses (and matplotlib) stay out of the readers that "
                                   "unpack no reduction (sfuq verify)",

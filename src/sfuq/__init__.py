@@ -18,7 +18,8 @@ them, each for one of these reasons, and only these:
   envelope and the model forms (``sfuq.forms``) in ``ceiling_search`` and ``evaluate_chunk``,
   and the analyses that check stored
   results against the model (``sfuq.analyses.base``, ``sfuq.analyses.common``,
-  ``sfuq.analyses.frontier``, ``sfuq.analyses.maps``, ``sfuq.analyses.planets``) import it in
+  ``sfuq.analyses.frontier``, ``sfuq.analyses.maps``, ``sfuq.analyses.model_form``,
+  ``sfuq.analyses.planets``) import it in
   the function that needs it;
 * the analyses package (and matplotlib, which its figures use) stays out of the study parser
   and of the readers that need no reduction: ``sfuq.study`` imports the analyses' options in

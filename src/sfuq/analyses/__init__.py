@@ -25,6 +25,7 @@ from . import (  # the built-in analyses: importing a module registers its analy
     boundaries,
     frontier,
     maps,
+    model_form,
     planets,
     regional,
     sensitivity_map,
@@ -35,7 +36,8 @@ from . import (  # the built-in analyses: importing a module registers its analy
 from .base import Analysis
 from .registry import analyses, get, options, register, unregister
 
-BUILTIN = (spread, sobol, maps, sensitivity_map, boundaries, planets, frontier, regional, shapley)
+BUILTIN = (spread, sobol, maps, sensitivity_map, boundaries, planets, frontier, regional, shapley,
+           model_form)
 """The modules of the built-in analyses."""
 
 

@@ -9,6 +9,8 @@ plain arrays and tables, each with its statistical reference in the docstring.
 * :mod:`sfuq.stats.nonfinite` - the one reader of the non-finite rule ("error", "clip:<v>");
 * :mod:`sfuq.stats.sobol` - Sobol' indices and their convergence (a SALib wrapper);
 * :mod:`sfuq.stats.shapley` - Shapley effects under dependent priors (design and estimator).
+* :mod:`sfuq.stats.modelform` - the share of the variance a discrete model choice explains
+  (paired design, law of total variance, bootstrap interval).
 
 These modules import numpy, scipy, pandas, SALib and, where an estimator needs a distribution
 or a design, :mod:`sfuq.priors`, :mod:`sfuq.priors.copula` and :mod:`sfuq.sampling`; never a module

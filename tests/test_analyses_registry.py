@@ -27,15 +27,16 @@ from sfuq.study import analysis_options, load_study
 ROOT = Path(__file__).resolve().parents[1]
 
 SEEDS = {"spread": 0, "sobol": 1, "sensitivity_map": 2, "map": 3, "boundaries": 4,
-         "planets": 5, "frontier": 6, "regional": 7, "shapley": 8}
+         "planets": 5, "frontier": 6, "regional": 7, "shapley": 8,
+         "model_form": 9}
 """The children of the report's SeedSequence the built-in analyses always drew from."""
 
 REPORT_ORDER = ("spread", "sobol", "map", "sensitivity_map", "boundaries", "planets",
-                "frontier", "regional", "shapley")
+                "frontier", "regional", "shapley", "model_form")
 SUMMARY_ORDER = ("spread", "sobol", "boundaries", "map", "sensitivity_map", "planets",
-                 "frontier", "regional", "shapley")
+                 "frontier", "regional", "shapley", "model_form")
 START_ORDER = ("sobol", "regional", "sensitivity_map", "map", "spread", "boundaries",
-               "planets", "shapley", "frontier")
+               "planets", "shapley", "frontier", "model_form")
 
 
 # --- the registry ------------------------------------------------------------------------------

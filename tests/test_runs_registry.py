@@ -25,7 +25,7 @@ from sfuq.study import RUN_NAMES, SECTION_KEYS, load_study
 ROOT = Path(__file__).resolve().parents[1]
 
 BUILTIN = {"ceiling": 0, "sobol": 1, "map": 2, "sensitivity_map": 3, "planets": 4,
-           "frontier": 5, "shapley": 6}
+           "frontier": 5, "shapley": 6, "model_form": 7}
 """The built-in kinds and the seed indices their results were always drawn with."""
 
 

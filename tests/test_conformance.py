@@ -233,6 +233,13 @@ samples = 400
 sampler = "mc"
 sobol = {samples = 8}
 
+[model_form]
+samples = 32
+pressures = [1.0, 10.0]
+forms = [{staging = "reliability"}, {staging = "idealized"}]
+planet_mass = [1.0, 4.0, 10.0]
+surface_pressure = [1.0]
+
 [analyses]
 n_boot = 40
 num_resamples = 20

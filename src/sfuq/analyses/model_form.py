@@ -41,6 +41,7 @@ from ..stats.modelform import form_variance_share
 from .base import Analysis, ReportContext, chunk_is_empty, grid_index, nonempty_parts
 from .common import ceiling_clip, ceiling_search, fmt, nearest_1_bar, side_by_side, sig
 from .registry import register
+from .spread import REFERENCE_MASSES
 
 __all__ = ["ModelFormAnalysis", "paper_ceilings", "plot_form_maps", "shift_table",
            "spread_table", "variance_share_table"]
@@ -193,7 +194,7 @@ def plot_form_maps(t: pd.DataFrame, labels: list[str]) -> Figure:
     """P(spacefaring) against planet mass, one panel per grid pressure: a line per form (with
     its interval) and the weighted average (black, dashed)."""
     pressures = sorted(set(t["surface_pressure [bar]"]))
-    fig = Figure(figsize=(4.4 * len(pressures), 3.9), layout="constrained")
+    fig = Figure(figsize=(max(6.4, 4.4 * len(pressures)), 4.0), layout="constrained")
     axes = np.atleast_1d(fig.subplots(1, len(pressures), squeeze=False)).ravel()
     for ax, p in zip(axes, pressures, strict=True):
         g = t[t["surface_pressure [bar]"] == p]
@@ -210,8 +211,35 @@ def plot_form_maps(t: pd.DataFrame, labels: list[str]) -> Figure:
         ax.set_ylabel("P(spacefaring) [-]")
         ax.set_title(f"{p:g} bar", fontsize="medium")
         ax.legend(fontsize="small")
-    fig.suptitle("P(spacefaring) under each model form, and averaged with the forms' weights")
+    fig.suptitle("P(spacefaring) per model form, and averaged with the forms' weights",
+                 fontsize="medium")
     return fig
+
+
+def _verdict(med: float, q05: float, q95: float, width: float) -> str:
+    """The plain answer: does the paired shift move the ceiling by more than the priors'
+    5-95% spread, and is it systematic (90% of the draws on one side of zero)?"""
+    ratio = abs(med) / width if width > 0 and math.isfinite(width) else math.nan
+    side = ("lower" if q95 < 0 else "higher" if q05 > 0 else "")
+    systematic = (f"the shift is systematic (at least 95% of the draws give a {side} "
+                  "ceiling)" if side else "the shift changes sign between draws")
+    if abs(med) > width:
+        return (f"the model form moves the envelope's ceiling by MORE than the priors' spread "
+                f"({fmt(ratio)} times it) and {systematic}: the claim does not hold")
+    return (f"the model form moves the envelope's ceiling by less than the priors' spread "
+            f"(its median shift is {fmt(ratio)} of it) and {systematic}: the claim holds in "
+            "that sense, though the shift is not zero")
+
+
+def _crossed(a: float, b: float) -> str:
+    """The published ceilings (:data:`sfuq.analyses.spread.REFERENCE_MASSES`) that lie between
+    two ceilings [Earth masses], as a clause."""
+    lo, hi = sorted((a, b))
+    crossed = [m for m in sorted(REFERENCE_MASSES) if lo < m < hi]
+    if not crossed:
+        return ""
+    return (", across the published ceiling" + ("s " if len(crossed) > 1 else " ")
+            + " and ".join(f"{m:g}" for m in crossed) + " Earth masses")
 
 
 def claim_sentence(shift: pd.DataFrame, paper: np.ndarray, labels: list[str],
@@ -227,22 +255,19 @@ def claim_sentence(shift: pd.DataFrame, paper: np.ndarray, labels: list[str],
     for f, (_, r) in enumerate(g.iterrows(), start=1):
         med, width = r["shift median [Earth masses]"], r[
             "priors' 5-95% width of the baseline [Earth masses]"]
-        moves = abs(med) > width
+        q05, q95 = r["shift q05 [Earth masses]"], r["shift q95 [Earth masses]"]
         at_paper = fmt(r["shift at the paper's values [Earth masses]"])
         parts.append(
             f"under the {labels[f]} form the ceiling at {p:g} bar is {sig(paper[f, k])} Earth "
             f"masses at the paper's values (against {sig(paper[0, k])}, a shift of "
-            f"{at_paper}, {fmt(100 * (paper[f, k] / paper[0, k] - 1))}%); over the priors the "
-            f"paired shift has median {fmt(med)} Earth masses ({100 * conf_level:g}% interval "
+            f"{at_paper}, {fmt(100 * (paper[f, k] / paper[0, k] - 1))}%"
+            f"{_crossed(paper[0, k], paper[f, k])}); over the priors the paired shift has "
+            f"median {fmt(med)} Earth masses ({100 * conf_level:g}% interval "
             f"{fmt(r['shift median low [Earth masses]'])} to "
             f"{fmt(r['shift median high [Earth masses]'])}), 90% of the draws between "
-            f"{fmt(r['shift q05 [Earth masses]'])} and {fmt(r['shift q95 [Earth masses]'])}, "
-            f"the largest {fmt(r['largest shift [Earth masses]'])}, against a 5-95% spread of "
-            f"{fmt(width)} Earth masses of the {labels[0]} ceiling under the priors alone: "
-            + ("the model form moves the envelope's ceiling by MORE than the priors' spread, "
-               "and the claim does not hold" if moves else
-               "the model form moves the envelope's ceiling by less than the priors' spread, "
-               "and in that sense the claim holds"))
+            f"{fmt(q05)} and {fmt(q95)}, the largest {fmt(r['largest shift [Earth masses]'])}, "
+            f"against a 5-95% spread of {fmt(width)} Earth masses of the {labels[0]} ceiling "
+            f"under the priors alone: {_verdict(med, q05, q95, width)}")
     return ("The paper's Conclusion expects that \"refinements to the ascent trajectory would "
             "not be expected to revise the super-Earth envelope\": " + "; ".join(parts) + ".")
 
@@ -370,6 +395,8 @@ class ModelFormAnalysis(Analysis):
                 f"({100 * opts['conf_level']:g}% interval {fmt(r['low [-]'])} to "
                 f"{fmt(r['high [-]'])}), the parameters the rest.")
         sob = t[t["source"].str.startswith("Sobol")]
+        sob = sob[sob["output"].str.startswith("ceiling")] if (
+            sob["output"].str.startswith("ceiling").any()) else sob
         if len(sob):
             s = sob.iloc[0]
             text += (f" The Sobol' run's model_form group has S1 = {fmt(s['share [-]'])} "

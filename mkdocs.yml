@@ -53,6 +53,7 @@ nav:
   - The model: model.md
   - "Known planets: composition and radius": planets.md
   - The integrated ascent: ascent.md
+  - "The paper's claims tested: model form": model-form.md
   - How it is fast, and how it is checked: checked.md
   - How sfuq is built: architecture.md
   - Tutorial:

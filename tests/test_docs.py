@@ -75,6 +75,8 @@ PROBES = {
     "frontier.axis": lambda bogus: _study_with("frontier", {"x": bogus}),
     "sobol.outputs": lambda bogus: _study_with("sobol", {"samples": 4, "outputs": [
         {"quantity": "ceiling", "surface_pressure": 1.0, **bogus}]}),
+    "model_form.forms": lambda bogus: _study_with("model_form", {
+        "samples": 1, "forms": [{"ascent": "budget", **bogus}, {"ascent": "integrated"}]}),
     "sensitivity_map.output": lambda bogus: _study_with("sensitivity_map", {
         "samples": 4, "planet_mass": [1.0], "surface_pressure": [1.0],
         "output": {"quantity": "launch_mass", **bogus}}),

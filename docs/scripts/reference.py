@@ -398,6 +398,11 @@ RUN_RECORD_KEYS = {
                   "are replicate r); their spread gives the error bars",
     "iid": "[ceiling], [map]: whether the rows are independent draws (mc), so that the iid "
            "formulas describe them",
+    "forms": "[model_form]: the model forms, each with ascent, staging and dv_split named",
+    "form_weights": "[model_form]: the weight of each form in the averages over forms",
+    "weights_source": "[model_form]: where the weights came from (model_form.weights, the "
+                      "study's [model] weights, or equal weights)",
+    "row_layout": "[model_form]: the rows of the sample matrix: sample = draw * forms + form",
     "ceiling_search": "the ceiling search of this run",
     "rows": "rows of the sample matrix",
     "chunk_samples": "samples per chunk",

@@ -77,6 +77,11 @@ A study names a prior file (relative to the study file), a seed and one or more 
     ceiling_pressures = [1.0]          # [bar]
     points = [[1.0, 1.0]]              # (planet mass [Earth masses], pressure [bar])
 
+    [model_form]                       # every sample under every model form (paired)
+    samples = 64
+    pressures = [1.0]                  # [bar]
+    forms = [{ascent = "budget"}, {ascent = "integrated"}]
+
     [execution]                        # optional
     n_jobs = 1
     backend = "loky"                   # or "dask"
@@ -105,7 +110,7 @@ then says its error bars are iid formulas).
 ``[analyses]`` and loops over the registered kinds for the rest.
 
 At least one of [ceiling], [sobol], [map], [sensitivity_map], [planets], [frontier],
-[shapley] is required. Loading is strict: an unknown key, a value of the wrong type or outside
+[shapley], [model_form] is required. Loading is strict: an unknown key, a value of the wrong type or outside
 its range raises :class:`sfuq.errors.InputFileError` naming the file, the key and the problem.
 Planet masses are in Earth masses and pressures in bar, as everywhere at the edges of sfuq.
 """

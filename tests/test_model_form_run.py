@@ -267,3 +267,28 @@ def test_the_section_states_the_claims_with_their_numbers(small_run, tmp_path):
     assert "the priors' spread" in text
     assert "model form explains" in text
     assert load_manifest(out)["runs"]["model_form"]["forms"][1]["ascent"] == "integrated"
+
+
+def test_the_share_is_read_from_the_sobol_model_form_group(tmp_path):
+    """A study whose Sobol' run has the model_form group (an uncertain staging rule): the
+    section lists that group's S1 of the 1-bar ceiling, as the Sobol' table gives it, beside
+    the paired estimate."""
+    path = write(tmp_path, 'samples = 32\npressures = [1.0]\n'
+                 'forms = [{staging = "reliability"}, {staging = "idealized"}]\n',
+                 '[model]\nstaging = {choices = ["reliability", "idealized"], '
+                 'weights = [0.5, 0.5]}\n\n[sobol]\nsamples = 16\nsecond_order = false\n'
+                 'groups = {}\n[[sobol.outputs]]\nquantity = "ceiling"\n'
+                 'surface_pressure = 1.0\n')
+    out = tmp_path / "out"
+    run_study(load_study(path), out, n_jobs=1, quiet=True)
+    res = build_report(out, tmp_path / "r", figures=False, n_jobs=1, n_boot=40)
+    assert not res.get("failures")
+    tables = tmp_path / "r" / "tables"
+    sobol = pd.read_csv(tables / "sobol_indices.csv")
+    want = sobol[sobol["parameter"] == "model_form"].iloc[0]
+    share = pd.read_csv(tables / "model_form_variance_share.csv")
+    got = share[share["source"].str.startswith("Sobol")]
+    assert len(got) == 1 and got.iloc[0]["output"] == want["output"]
+    assert got.iloc[0]["share [-]"] == want["S1"]
+    assert got.iloc[0]["low [-]"] == pytest.approx(want["S1"] - want["S1_conf"], rel=1e-12)
+    assert "Sobol' run's model_form group" in (tmp_path / "r" / "report.md").read_text()

@@ -210,7 +210,7 @@ def test_a_plugin_without_its_module_is_refused_by_the_workers(tmp_path):
 
 def test_the_report_draws_each_analysis_from_its_own_seed_child():
     # a plug-in with a later seed index changes no built-in analysis's generator
-    old = np.random.default_rng(7).spawn(9)
+    old = np.random.default_rng(7).spawn(max(SEEDS.values()) + 1)
     new = np.random.default_rng(7).spawn(91)
     for name, i in SEEDS.items():
         assert np.array_equal(old[i].random(3), new[i].random(3)), name

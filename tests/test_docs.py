@@ -45,6 +45,9 @@ def _load_reference():
 
 
 reference = _load_reference()
+
+MODEL_FORM_RECORD_KEYS = ("forms", "form_weights", "weights_source", "row_layout")
+"""Run-record keys only a [model_form] run writes."""
 PAGES = reference.pages()
 FILES_PAGE = PAGES["reference/files.md"]
 RESULTS_PAGE = PAGES["reference/results.md"]
@@ -295,7 +298,9 @@ def test_results_page_documents_every_manifest_key_of_a_run(smoke_results):
         seen |= set(rec)
         for chunk in rec["chunks"].values():
             assert set(chunk) == set(reference.CHUNK_KEYS)
-    assert set(reference.RUN_RECORD_KEYS) - seen <= {"keep_points"}  # recorded only when false
+    # keep_points is recorded only when false; the smoke study has no [model_form] run, whose
+    # record keys tests/test_model_form_run.py checks against this page
+    assert set(reference.RUN_RECORD_KEYS) - seen <= {"keep_points", *MODEL_FORM_RECORD_KEYS}
     for key in (*reference.MANIFEST_KEYS, *reference.RUN_RECORD_KEYS, *reference.CHUNK_KEYS):
         assert f"| `{key}` |" in RESULTS_PAGE
     assert manifest["units"] == UNITS

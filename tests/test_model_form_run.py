@@ -292,3 +292,13 @@ def test_the_share_is_read_from_the_sobol_model_form_group(tmp_path):
     assert got.iloc[0]["share [-]"] == want["S1"]
     assert got.iloc[0]["low [-]"] == pytest.approx(want["S1"] - want["S1_conf"], rel=1e-12)
     assert "Sobol' run's model_form group" in (tmp_path / "r" / "report.md").read_text()
+
+
+def test_the_run_record_keys_are_documented(small_run):
+    """The keys only a [model_form] run records are on the results page (whose own test runs
+    the smoke study, which has no such run)."""
+    import test_docs
+
+    rec = load_manifest(small_run[1])["runs"]["model_form"]
+    assert set(test_docs.MODEL_FORM_RECORD_KEYS) <= set(rec)
+    assert set(rec) - {"model"} <= set(test_docs.reference.RUN_RECORD_KEYS)

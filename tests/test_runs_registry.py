@@ -42,8 +42,10 @@ def test_the_registry_lists_the_builtin_kinds_in_seed_order():
 
 @pytest.mark.parametrize("name", list(BUILTIN))
 def test_each_kind_draws_from_the_child_it_always_drew_from(name):
-    # before the registry, run i drew from child i of SeedSequence(seed).spawn(7)
-    old = np.random.default_rng(np.random.SeedSequence(42).spawn(7)[BUILTIN[name]])
+    # before the registry, run i drew from child i of SeedSequence(seed).spawn(7) (a child
+    # does not depend on how many are spawned: a later kind takes child 7 and on)
+    old = np.random.default_rng(
+        np.random.SeedSequence(42).spawn(max(7, BUILTIN[name] + 1))[BUILTIN[name]])
     new = run_kind(name).generator(42)
     assert np.array_equal(old.random(5), new.random(5))
 

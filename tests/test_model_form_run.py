@@ -302,3 +302,20 @@ def test_the_run_record_keys_are_documented(small_run):
     rec = load_manifest(small_run[1])["runs"]["model_form"]
     assert set(test_docs.MODEL_FORM_RECORD_KEYS) <= set(rec)
     assert set(rec) - {"model"} <= set(test_docs.reference.RUN_RECORD_KEYS)
+
+
+def test_the_optimal_split_form_equals_its_own_ceiling(tmp_path):
+    """A form with the optimal split of delta-v: its ceilings are sfuq.dvsplit's."""
+    dvsplit = pytest.importorskip("sfuq.dvsplit")
+    path = write(tmp_path, 'samples = 4\nsampler = "mc"\npressures = [1.0]\n'
+                 'forms = [{dv_split = "equal"}, {dv_split = "optimal"}]\n')
+    out = tmp_path / "out"
+    run_study(load_study(path), out, n_jobs=1, quiet=True)
+    names = load_study(path).priors.sampled
+    c = load_run(out, "model_form", "ceilings")
+    assert (c["sample"] % 2 == c["model_dv_split"]).all()
+    for _, r in c.iterrows():
+        fn = dvsplit.ceiling_optimal if r["model_dv_split"] == 1 else ceiling
+        want = float(fn(1.0, _row_params(r, names), staging="reliability",
+                        mass_range=MASS_SEARCH_RANGE, tol=CEILING_TOL).mass)
+        assert r["ceiling"] == want or (math.isinf(want) and math.isinf(r["ceiling"]))

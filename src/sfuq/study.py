@@ -110,8 +110,9 @@ then says its error bars are iid formulas).
 ``[analyses]`` and loops over the registered kinds for the rest.
 
 At least one of [ceiling], [sobol], [map], [sensitivity_map], [planets], [frontier],
-[shapley], [model_form] is required. Loading is strict: an unknown key, a value of the wrong type or outside
-its range raises :class:`sfuq.errors.InputFileError` naming the file, the key and the problem.
+[shapley], [model_form] is required. Loading is strict: an unknown key, a value of the wrong
+type or outside its range raises :class:`sfuq.errors.InputFileError` naming the file, the key
+and the problem.
 Planet masses are in Earth masses and pressures in bar, as everywhere at the edges of sfuq.
 """
 

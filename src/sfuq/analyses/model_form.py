@@ -413,11 +413,14 @@ class ModelFormAnalysis(Analysis):
         rep.heading("Model form")
         if have is None:
             return False
-        spreads, shifts = {}, {}
+        spreads, shifts, shares = {}, {}, {}
         for s in have:
             info = s.info(self.run)
             spreads[s.label] = spread_table(s.states[self.name], info, ctx.opts, ctx.rng)
             shifts[s.label] = shift_table(s.states[self.name], info, None, ctx.opts, ctx.rng)
+            shares[s.label] = variance_share_table(
+                s.states[self.name], info, ceiling_clip(s.manifest.get("analyses") or {},
+                                                        s.manifest), ctx.opts, ctx.rng, None)
         keys = ["form", "surface_pressure [bar]"]
         vals = ["median [Earth masses]", "q05 [Earth masses]", "q95 [Earth masses]"]
         rep.table("compare_model_form_spread",
@@ -431,6 +434,12 @@ class ModelFormAnalysis(Analysis):
                       side_by_side(ctx, shifts, keys, sv, sv, "shift rows"),
                       "The paired shift of the ceiling from the first form in every study "
                       "[Earth masses].")
+        rep.table("compare_model_form_variance_share",
+                  side_by_side(ctx, shares, ["surface_pressure [bar]"],
+                               ["share [-]", "low [-]", "high [-]"], ["share [-]"],
+                               "variance-share rows"),
+                  "The share of the ceiling's variance that is model form (paired estimate) in "
+                  "every study, with its interval [-].")
         return True
 
 

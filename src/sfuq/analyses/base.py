@@ -117,12 +117,12 @@ class Analysis(ABC):
         Analyses whose summary entries this one's section reads (``ctx.summary``): the report
         writes this section once theirs are written. Sections run two at a time otherwise.
     order : int
-        Place of the section in the report (increasing; the built-in ones hold 10 to 90).
+        Place of the section in the report (increasing; the built-in ones hold 10 to 95).
     summary_order : int
         Place of its sentences in the report's summary (increasing).
     seed_index : int
         Child of the report's ``SeedSequence`` its bootstrap draws from: one no other analysis
-        uses (the built-in ones hold 0 to 8), so that adding an analysis changes no other's
+        uses (the built-in ones hold 0 to 9), so that adding an analysis changes no other's
         numbers. ``register`` refuses a taken one.
     cost_rank : int or None
         When the report starts the section (increasing: the sections that keep the workers

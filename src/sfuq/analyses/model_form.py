@@ -36,7 +36,7 @@ from matplotlib.figure import Figure
 
 from ..errors import SfuqError
 from ..params import Params
-from ..stats.intervals import bootstrap_quantiles, probability_interval
+from ..stats.intervals import bootstrap_quantiles, censored_quantile, probability_interval
 from ..stats.modelform import form_variance_share
 from .base import Analysis, ReportContext, chunk_is_empty, grid_index, nonempty_parts
 from .common import ceiling_clip, ceiling_search, fmt, nearest_1_bar, side_by_side, sig
@@ -113,8 +113,9 @@ def shift_table(state: dict[str, Any], info: dict[str, Any], paper: np.ndarray |
             ok = np.isfinite(a) & np.isfinite(b)
             d = b[ok] - a[ok]
             base = a[~np.isnan(a)]
-            width = float(np.diff(np.quantile(base, [0.05, 0.95]))[0]) if (
-                np.isfinite(base).all() and base.size) else math.inf
+            # the priors' own 5-95% width (inf when more than 5% of the ceilings are censored)
+            q = censored_quantile(base, [0.05, 0.95]) if base.size else [math.nan] * 2
+            width = float(q[1] - q[0]) if np.isfinite(q).all() else math.inf
             row: dict[str, Any] = {"form": labels[f], "baseline": labels[0],
                                    "surface_pressure [bar]": float(p), "n paired": int(d.size),
                                    "n censored": int((~ok & ~(np.isnan(a) | np.isnan(b))

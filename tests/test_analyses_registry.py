@@ -27,15 +27,16 @@ from sfuq.study import analysis_options, load_study
 ROOT = Path(__file__).resolve().parents[1]
 
 SEEDS = {"spread": 0, "sobol": 1, "sensitivity_map": 2, "map": 3, "boundaries": 4,
-         "planets": 5, "frontier": 6, "regional": 7, "shapley": 8}
+         "planets": 5, "frontier": 6, "regional": 7, "shapley": 8,
+         "model_form": 9}
 """The children of the report's SeedSequence the built-in analyses always drew from."""
 
 REPORT_ORDER = ("spread", "sobol", "map", "sensitivity_map", "boundaries", "planets",
-                "frontier", "regional", "shapley")
+                "frontier", "regional", "shapley", "model_form")
 SUMMARY_ORDER = ("spread", "sobol", "boundaries", "map", "sensitivity_map", "planets",
-                 "frontier", "regional", "shapley")
+                 "frontier", "regional", "shapley", "model_form")
 START_ORDER = ("sobol", "regional", "sensitivity_map", "map", "spread", "boundaries",
-               "planets", "shapley", "frontier")
+               "planets", "shapley", "frontier", "model_form")
 
 
 # --- the registry ------------------------------------------------------------------------------
@@ -209,7 +210,7 @@ def test_a_plugin_without_its_module_is_refused_by_the_workers(tmp_path):
 
 def test_the_report_draws_each_analysis_from_its_own_seed_child():
     # a plug-in with a later seed index changes no built-in analysis's generator
-    old = np.random.default_rng(7).spawn(9)
+    old = np.random.default_rng(7).spawn(max(SEEDS.values()) + 1)
     new = np.random.default_rng(7).spawn(91)
     for name, i in SEEDS.items():
         assert np.array_equal(old[i].random(3), new[i].random(3)), name

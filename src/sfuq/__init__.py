@@ -19,7 +19,8 @@ them, each for one of these reasons, and only these:
   ``sfuq.forms`` imports the optimal delta-v split (``sfuq.dvsplit``, compiled) only for the
   rows that use it; and the analyses that check stored
   results against the model (``sfuq.analyses.base``, ``sfuq.analyses.common``,
-  ``sfuq.analyses.frontier``, ``sfuq.analyses.maps``, ``sfuq.analyses.planets``) import it in
+  ``sfuq.analyses.frontier``, ``sfuq.analyses.maps``, ``sfuq.analyses.model_form``,
+  ``sfuq.analyses.planets``) import it in
   the function that needs it;
 * the analyses package (and matplotlib, which its figures use) stays out of the study parser
   and of the readers that need no reduction: ``sfuq.study`` imports the analyses' options in

@@ -370,7 +370,7 @@ def choice_codes(u, weights) -> np.ndarray:
     Parameters
     ----------
     u : array_like
-        Points of [0, 1] [-].
+        Points of the unit interval [-].
     weights : sequence of float
         Positive weights of the codes 0, 1, ... [-].
 

@@ -1,5 +1,6 @@
 """Determinism: one study and seed give bit-identical stored results and identical report tables
-with 1 job, 2 loky jobs, a Dask cluster, and across a crash and ``--resume``.
+with 1 job, 2 loky jobs, 2 threads, a Dask cluster, and across a crash and ``--resume`` (a
+crash in a worker thread, the resume by threads).
 
 test_runner.py already compares chunk hashes for 2 loky jobs and Dask; here the comparison goes
 on to every stored byte (samples and chunks), the DataFrames, and the tables of the report built
@@ -109,6 +110,22 @@ def runs(tmp_path_factory):
     run_study(study, outs["one_job"], n_jobs=1, quiet=True)
     outs["two_jobs"] = base / "two"
     run_study(study, outs["two_jobs"], n_jobs=2, quiet=True)
+    outs["threads"] = base / "threads"
+    m = run_study(study, outs["threads"], n_jobs=2, backend="threads", quiet=True)
+    assert m["backend"]["name"] == "threads"
+    outs["threads_resumed"] = base / "threads_resumed"
+    mp = pytest.MonkeyPatch()
+    mp.setattr(runner, "evaluate_chunk", CrashAfter(5))
+    with pytest.raises(RuntimeError, match="simulated crash"):
+        run_study(study, outs["threads_resumed"], n_jobs=2, backend="threads", quiet=True)
+    mp.undo()
+    m = load_manifest(outs["threads_resumed"])
+    assert m["status"] == "failed"
+    done = sum(len(r["chunks"]) for r in m["runs"].values())
+    assert 0 < done <= 5  # every chunk finished before the crash is kept
+    m = run_study(study, outs["threads_resumed"], n_jobs=2, backend="threads", resume=True,
+                  quiet=True)
+    assert m["sessions"][-1]["reused"] == done and m["status"] == "complete"
     outs["dask"] = base / "dask"
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
                       dashboard_address=None) as cluster:
@@ -128,7 +145,7 @@ def runs(tmp_path_factory):
     return outs
 
 
-VARIANTS = ["two_jobs", "dask", "resumed"]
+VARIANTS = ["two_jobs", "threads", "threads_resumed", "dask", "resumed"]
 
 
 @pytest.mark.parametrize("variant", VARIANTS)

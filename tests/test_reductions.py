@@ -563,3 +563,88 @@ def test_ceilings_at_the_lower_search_bound_are_counted_as_censored_below():
     s = spread.ceiling_spread(t, n_boot=10, rng=0, lower_bound=0.1)
     assert s["n_censored_below"].iloc[0] == 2 and s["censored_below_share"].iloc[0] == 0.4
     assert s["n_censored"].iloc[0] == 1
+
+
+def _design_columns(rng, rows, points):
+    """A design chunk's points and ceilings as the engine hands them to a reduction: every
+    row solved at ``points`` (planet mass [Earth masses], pressure [bar]), engine counts
+    missing (pandas' NA) where no vehicle exists, rows shuffled."""
+    n = rows.size * len(points)
+    order = rng.permutation(n)
+    sample = np.repeat(rows, len(points))[order]
+    mass = np.tile([m for m, _ in points], rows.size)[order]
+    pressure = np.tile([p for _, p in points], rows.size)[order]
+    launch = rng.lognormal(12.0, 2.0, n)
+    launch[rng.random(n) < 0.1] = np.inf  # no vehicle
+    launch[:3] = 0.0  # log10 gives -inf
+    missing = ~np.isfinite(launch)
+    engines = pd.arrays.IntegerArray(rng.integers(1, 50, n).astype(np.int32), missing)
+    k = rows.size
+    cei = {"sample": rows[::-1].copy(), "surface_pressure": np.ones(k),
+           "ceiling": rng.uniform(1.0, 20.0, k), "floor": rng.uniform(0.0, 0.5, k)}
+    return {"points": {"sample": sample, "planet_mass": mass, "surface_pressure": pressure,
+                       "launch_mass": launch, "engines": engines,
+                       "engine_demand": rng.uniform(0.0, 100.0, n)},
+            "ceilings": cei}
+
+
+def test_design_outputs_from_columns_equal_the_table_path():
+    """reduce_outputs reads a chunk's columns without building tables: the same samples,
+    values (NaN, +-inf, a missing engine count as +inf), names, skipped outputs and errors as
+    sobol_outputs on the same rows as DataFrames."""
+    from sfuq.analyses.common import reduce_outputs, sobol_outputs
+    from sfuq.outputs import OutputSpec
+
+    rng = np.random.default_rng(5)
+    cols = _design_columns(rng, np.arange(40, 140), [(1.0, 1.0), (10.0, 1.0), (0.5, 10.0)])
+    specs = [OutputSpec("ceiling_1bar", "ceilings", "ceiling", 1.0),
+             OutputSpec("log10_m0", "points", "launch_mass", 1.0, 1.0, True),
+             OutputSpec("engines_10", "points", "engines", 1.0, 10.0),
+             OutputSpec("demand_half_10bar", "points", "engine_demand", 10.0, 0.5),
+             OutputSpec("absent_point", "points", "launch_mass", 3.0, 4.0)]
+    frames = {t: pd.DataFrame(c) for t, c in cols.items()}
+    for skip, use in ((True, specs), (False, specs[:4])):
+        got = reduce_outputs(cols, use, skip_missing=skip)
+        want = sobol_outputs(frames["points"], frames["ceilings"], outputs=use,
+                             skip_missing=skip)
+        assert np.array_equal(got["sample"], want.index.to_numpy(np.int64))
+        assert got["values"].shape == want.shape == (100, 4)
+        assert np.array_equal(got["values"], want.to_numpy(float), equal_nan=True)
+        assert list(got["names"]) == list(want.columns)
+        assert dict(zip(got["skipped_names"], got["skipped_why"], strict=True)) == \
+            want.attrs["skipped"]
+    v = got["values"]
+    assert np.isinf(v[:, 2]).any() and np.isneginf(v[:, 1]).any()  # the cases are exercised
+    with pytest.raises(SfuqError) as a:
+        reduce_outputs(cols, specs, skip_missing=False)
+    with pytest.raises(SfuqError) as b:
+        sobol_outputs(frames["points"], frames["ceilings"], outputs=specs)
+    assert str(a.value) == str(b.value) and "no rows" in str(a.value)
+    twice = {t: {k: np.concatenate([np.asarray(v), np.asarray(v)[:2]]) for k, v in c.items()}
+             for t, c in cols.items()}
+    with pytest.raises(SfuqError) as a:
+        reduce_outputs(twice, specs[:1], skip_missing=False)
+    with pytest.raises(SfuqError) as b:
+        sobol_outputs(None, pd.DataFrame(twice["ceilings"]), outputs=specs[:1])
+    assert str(a.value) == str(b.value) and "more than once" in str(a.value)
+    with pytest.raises(SfuqError, match="the ceilings table is needed"):
+        reduce_outputs({"points": cols["points"]}, specs[:1], skip_missing=False)
+
+
+def test_sensitivity_map_reduction_does_not_depend_on_the_row_order():
+    """The engine's rows (samples increasing) and the same rows shuffled reduce alike; a
+    (design row, cell) given twice is refused either way."""
+    a = for_run("sensitivity_map")[0]
+    info = {"planet_mass": [1.0, 10.0], "surface_pressure": [1.0], "output": "launch_mass"}
+    rng = np.random.default_rng(9)
+    cols = _design_columns(rng, np.arange(7, 30), [(1.0, 1.0), (10.0, 1.0)])["points"]
+    order = np.lexsort((cols["planet_mass"], cols["sample"]))
+    ordered = {k: np.asarray(v)[order] for k, v in cols.items()}
+    got, want = a.reduce({"points": ordered}, info), a.reduce({"points": cols}, info)
+    assert np.array_equal(got["sample"], np.arange(7, 30))
+    for k in want:
+        assert np.array_equal(got[k], want[k], equal_nan=True), k
+    for c in (ordered, cols):
+        twice = {k: np.concatenate([np.asarray(v), np.asarray(v)[-1:]]) for k, v in c.items()}
+        with pytest.raises(SfuqError, match="appears twice"):
+            a.reduce({"points": twice}, info)

@@ -40,8 +40,10 @@ and in the stored tables (NaN, or pandas' NA for the counts). The masses and the
 are ``inf`` there instead (the vehicle's mass diverges), which no mean or quantile takes for a
 finite number."""
 
-BACKENDS: tuple[str, ...] = ("loky", "dask")
-"""Execution backends of a study (``[execution] backend``)."""
+BACKENDS: tuple[str, ...] = ("loky", "dask", "threads")
+"""Execution backends of a study (``[execution] backend``): ``loky`` worker processes on this
+machine, a ``dask`` cluster, or ``threads`` of this process (no worker to start: the compiled
+kernel, the Parquet encoder and the hashing release the GIL)."""
 
 JOBS_RULE = "a positive integer or -1 (all cores)"
 """What a worker count may be, for threads (``workers``) and processes (``n_jobs``) alike:

@@ -511,7 +511,7 @@ def _resolve_backend(study: Study, n_jobs: int | None, scheduler: str | None,
         raise SfuqError(f"backend must be one of {BACKENDS}, got {backend!r}")
     if scheduler:
         backend = "dask"
-    if backend == "loky" and n_jobs == 1:
+    if backend in ("loky", "threads") and n_jobs == 1:
         backend = "sequential"
     return {"name": backend, "n_jobs": n_jobs, "scheduler": scheduler or ""}
 
@@ -524,6 +524,9 @@ def _execute(tasks: list[ChunkTask], backend: dict[str, Any]) -> Iterator[dict[s
     if backend["name"] == "sequential":
         for t in tasks:
             yield fn(t)
+        return
+    if backend["name"] == "threads":
+        yield from _execute_threads(fn, tasks, resolve_jobs(backend["n_jobs"]))
         return
     from joblib import Parallel, delayed, parallel_config
 
@@ -550,6 +553,39 @@ def _execute(tasks: list[ChunkTask], backend: dict[str, Any]) -> Iterator[dict[s
         client.close()
         if cluster is not None:
             cluster.close()
+
+
+def _execute_threads(fn: Callable[[ChunkTask], dict[str, Any]], tasks: list[ChunkTask],
+                     workers: int) -> Iterator[dict[str, Any]]:
+    """Yield ``fn(task)`` for every task as they complete, from ``workers`` threads of this
+    process, with at most ``2 workers`` chunks submitted ahead of the caller (bounded memory).
+
+    A chunk is a pure function of its task, so the results do not depend on the threads; the
+    compiled kernel (``nogil``), pyarrow's Parquet writer and :mod:`hashlib` release the GIL,
+    so the threads share the cores without the start-up of worker processes. If the caller
+    stops early (an error, a kill), the chunks not yet started are cancelled."""
+    from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
+
+    pending: set = set()
+    queue = iter(tasks)
+    pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="sfuq-chunk")
+    try:
+        for t in queue:
+            pending.add(pool.submit(fn, t))
+            if len(pending) >= 2 * workers:
+                break
+        while pending:
+            done, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for t in queue:  # keep the threads fed before handing results back
+                pending.add(pool.submit(fn, t))
+                if len(pending) >= 2 * workers:
+                    break
+            for f in done:
+                yield f.result()
+    finally:
+        for f in pending:
+            f.cancel()
+        pool.shutdown(wait=True)
 
 
 def _progress(total: int, desc: str, quiet: bool):

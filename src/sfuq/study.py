@@ -79,7 +79,7 @@ A study names a prior file (relative to the study file), a seed and one or more 
 
     [execution]                        # optional
     n_jobs = 1
-    backend = "loky"                   # or "dask"
+    backend = "loky"                   # or "dask", "threads"
     chunk_size = 65536                 # model evaluations per chunk
     scheduler = ""                     # tcp://host:port of a Dask scheduler
 
@@ -183,10 +183,10 @@ _TOP_KEYS = {
 """The top-level keys of a study file before its run tables."""
 
 _EXECUTION_KEYS = {
-    "n_jobs": KeySpec("integer", "1", ">= 1, or -1 (all cores)", "parallel workers (loky)",
-                      "-"),
+    "n_jobs": KeySpec("integer", "1", ">= 1, or -1 (all cores)",
+                      "parallel workers (loky processes or threads)", "-"),
     "backend": KeySpec("string", '"loky"', ", ".join(BACKENDS),
-                       "local processes or a Dask cluster"),
+                       "local processes, a Dask cluster, or threads of the running process"),
     "chunk_size": KeySpec("integer", "65536", ">= 1",
                           "model evaluations per chunk (bounds a worker's memory)", "-"),
     "scheduler": KeySpec("string", '""', "empty, or tcp://host:port",
@@ -318,11 +318,11 @@ class Execution:
     Attributes
     ----------
     n_jobs : int
-        Parallel workers (processes) for the loky backend: k >= 1, or -1 for all cores (the
-        convention of :data:`sfuq.conventions.JOBS_RULE`, shared with ``workers`` of
-        :func:`sfuq.model.solve`).
+        Parallel workers (processes, or threads) for the loky (threads) backend: k >= 1, or -1
+        for all cores (the convention of :data:`sfuq.conventions.JOBS_RULE`, shared with
+        ``workers`` of :func:`sfuq.model.solve`).
     backend : str
-        ``loky`` or ``dask``.
+        ``loky``, ``dask`` or ``threads``.
     chunk_size : int
         Model evaluations (rows of output) per chunk; bounds the memory of a worker.
     scheduler : str

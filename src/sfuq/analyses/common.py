@@ -271,25 +271,70 @@ def sobol_outputs(
     return out
 
 
+def _select_columns(columns: dict | None, spec: OutputSpec, table_name: str
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_select` on a chunk's column dict: (samples, increasing; the output's values at
+    them [its unit]), the same values and errors, without building a table."""
+    if columns is None:
+        raise SfuqError(f"{spec.name}: the {table_name} table is needed")
+    need = ["sample", spec.column, "surface_pressure"]
+    if spec.planet_mass is not None:
+        need.append("planet_mass")
+    missing = [c for c in need if c not in columns]
+    if missing:
+        raise SfuqError(f"{table_name} table: column(s) {missing} missing for {spec.name}")
+    mask = np.isclose(np.asarray(columns["surface_pressure"], dtype=float),
+                      spec.surface_pressure, rtol=1e-9, atol=0.0)
+    if spec.planet_mass is not None:
+        mask &= np.isclose(np.asarray(columns["planet_mass"], dtype=float), spec.planet_mass,
+                           rtol=1e-9, atol=0.0)
+    rows = np.flatnonzero(mask)
+    sample = np.asarray(columns["sample"])[rows]
+    order = np.argsort(sample, kind="stable")
+    sample = sample[order]
+    if rows.size == 0 or (sample.size > 1 and (sample[1:] == sample[:-1]).any()):
+        # the error of the table path, word for word
+        _select(pd.DataFrame({c: columns[c] for c in need}), spec, table_name)
+    y = as_float(spec.column, columns[spec.column][rows[order]])
+    if spec.log10:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            y = np.log10(y)
+    return sample.astype(np.int64), y
+
+
 def reduce_outputs(columns: dict, specs, *, skip_missing: bool) -> dict[str, np.ndarray]:
     """The scalar outputs a design's analysis reads, for the design rows of one chunk.
 
     ``columns``: the chunk's tables (``points``, ``ceilings``) as column dicts; ``specs``: the
-    run's output specifications (:class:`sfuq.outputs.OutputSpec`; see :func:`sobol_outputs`).
+    run's output specifications (:class:`sfuq.outputs.OutputSpec`; see :func:`sobol_outputs`,
+    whose values and errors these are, read from the columns without building tables).
     Returns ``sample``, ``values`` (rows x outputs, each in its own unit), ``names`` and the
     outputs skipped with why (``skipped_names``, ``skipped_why``).
     """
-    def frame(table):
-        c = columns.get(table)
-        return None if c is None else pd.DataFrame(c)
-
-    outs = sobol_outputs(frame("points"), frame("ceilings"), outputs=specs,
-                         skip_missing=skip_missing)
-    skipped = outs.attrs.get("skipped", {})
+    names: list[str] = []
+    samples: list[np.ndarray] = []
+    values: list[np.ndarray] = []
+    skipped: dict[str, str] = {}
+    for spec in specs:
+        try:
+            s, y = _select_columns(columns.get(spec.table), spec, spec.table)
+        except SfuqError as exc:
+            if not skip_missing:
+                raise
+            skipped[spec.name] = str(exc)
+            continue
+        names.append(spec.name)
+        samples.append(s)
+        values.append(y)
+    if samples and not all(np.array_equal(s, samples[0]) for s in samples):
+        raise SfuqError("Sobol outputs: the tables do not cover the same samples")
+    sample = samples[0] if samples else np.zeros(0, dtype=np.int64)
+    table = (np.column_stack(values).astype(float) if values
+             else np.zeros((0, 0), dtype=float))
     return {
-        "sample": outs.index.to_numpy(dtype=np.int64),
-        "values": outs.to_numpy(dtype=float).reshape(len(outs), outs.shape[1]),
-        "names": np.array(list(outs.columns), dtype=str),
+        "sample": sample,
+        "values": table.reshape(len(sample), len(names)),
+        "names": np.array(names, dtype=str),
         "skipped_names": np.array(list(skipped), dtype=str),
         "skipped_why": np.array(list(skipped.values()), dtype=str),
     }

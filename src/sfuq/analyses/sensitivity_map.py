@@ -95,15 +95,22 @@ class SensitivityMap(Analysis):
         masses, pressures = grids(columns, info)
         c = cells(columns, masses, pressures)
         sample = np.asarray(columns["sample"], dtype=np.int64)
-        rows = np.unique(sample)
-        r = np.searchsorted(rows, sample)
+        if sample.size and (sample[1:] >= sample[:-1]).all():  # the engine's order: no sort
+            first = np.empty(sample.size, dtype=bool)
+            first[0] = True
+            np.not_equal(sample[1:], sample[:-1], out=first[1:])
+            rows = sample[first]
+            r = np.cumsum(first) - 1
+        else:
+            rows = np.unique(sample)
+            r = np.searchsorted(rows, sample)
         n_cells = masses.size * pressures.size
         y = np.full((rows.size, n_cells), np.nan)
         seen = np.zeros((rows.size, n_cells), dtype=bool)
-        if seen[r, c].any() or np.unique(r * n_cells + c).size != r.size:
+        seen[r, c] = True
+        if np.count_nonzero(seen) != r.size:
             raise SfuqError("sensitivity_map run: a (design row, cell) appears twice")
         y[r, c] = np.asarray(columns[column], dtype=float)
-        seen[r, c] = True
         if not seen.all():
             raise SfuqError(f"sensitivity_map run: {int((~seen).sum())} (design row, cell) "
                             "pair(s) missing from the points table")

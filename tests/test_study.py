@@ -309,7 +309,7 @@ def test_sobol_needs_sampled_parameters(folder):
 
 @pytest.mark.parametrize(("line", "key", "frag"), [
     ("n_jobs = 0", "execution.n_jobs", "-1"),
-    ('backend = "threads"', "execution.backend", "loky, dask"),
+    ('backend = "ray"', "execution.backend", "loky, dask, threads"),
     ("chunk_size = 0", "execution.chunk_size", ">= 1"),
     ("scheduler = 5", "execution.scheduler", "a string"),
 ])

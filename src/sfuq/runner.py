@@ -413,20 +413,37 @@ def _atomic_write(path: Path, data: bytes) -> None:
     write_file(path, data, fsync=False)
 
 
+FLUSH_THREADS = 8
+"""Threads that flush a completed run's files to disk (:func:`_flush`)."""
+
+
 def _flush(run_dir: Path, rec: dict[str, Any]) -> None:
     """Flush every file a run's record lists to disk (the chunks' files, the merged reductions,
     the sample table): once, when the run completes, instead of after every chunk."""
     names = [f["file"] for c in rec["chunks"].values() for f in c["files"].values()]
     names += [r["file"] for r in (rec.get(MERGED), rec.get("samples_file")) if r]
-    for name in names:
+
+    def flush(name: str) -> None:
         try:
             fd = os.open(run_dir / name, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0))
         except OSError:
-            continue  # (checked against its record when read)
+            return  # (checked against its record when read)
         try:
             os.fsync(fd)
         finally:
             os.close(fd)
+
+    if len(names) < 2 * FLUSH_THREADS:
+        for name in names:
+            flush(name)
+        return
+    from concurrent.futures import ThreadPoolExecutor
+
+    # several fsyncs in flight: the file system commits them together (about half the time
+    # of one after the other for a run of a few hundred files)
+    with ThreadPoolExecutor(max_workers=FLUSH_THREADS) as pool:
+        for f in [pool.submit(flush, name) for name in names]:
+            f.result()
 
 
 def _sha256(data: bytes) -> str:
@@ -1068,11 +1085,10 @@ def _run_locked(study: Study, out: Path, hashes: dict[str, str], be: dict[str, A
 
     names = study.priors.sampled
     fixed = study.priors.fixed
+    plans = _plans(study, ahead=be["name"] != "sequential")
     try:
         for name in study.runs:  # in seed order; each run draws from its own generator
-            t0 = time.perf_counter()
-            plan = _plan(study, name, run_kind(name).generator(study.seed))
-            t_sample = time.perf_counter() - t0
+            plan, t_sample = next(plans)
             run_dir = make_directory(out / RUNS_DIR / name, root=out)
             pnames = names if plan.names is None else plan.names
             pfixed = fixed if plan.fixed is None else plan.fixed
@@ -1126,7 +1142,9 @@ def _run_locked(study: Study, out: Path, hashes: dict[str, str], be: dict[str, A
             _flush(run_dir, rec)
             rec["status"] = "complete"
             _save_manifest(out, manifest)
+        plans.close()
     except BaseException as exc:
+        plans.close()
         manifest["status"] = "interrupted" if isinstance(exc, KeyboardInterrupt) else "failed"
         manifest["error"] = f"{type(exc).__name__}: {exc}"
         session["finished"] = _now()
@@ -1144,6 +1162,37 @@ def _run_locked(study: Study, out: Path, hashes: dict[str, str], be: dict[str, A
     }
     _save_manifest(out, manifest, final=True)
     return manifest
+
+
+def _timed_plan(study: Study, name: str) -> tuple[RunPlan, float]:
+    t0 = time.perf_counter()
+    plan = _plan(study, name, run_kind(name).generator(study.seed))
+    return plan, time.perf_counter() - t0
+
+
+def _plans(study: Study, ahead: bool) -> Iterator[tuple[RunPlan, float]]:
+    """The plans of a study's runs in order, with the seconds each took to draw. ``ahead``:
+    each next run is planned in a thread while the current one is evaluated (its workers
+    would otherwise wait for the sampling); a plan is a function of the study and the run's
+    own generator only, so it does not depend on when or where it is drawn. At most one plan
+    is drawn ahead (a run's sample matrix may be large)."""
+    names = list(study.runs)
+    if not ahead or len(names) < 2:
+        for name in names:
+            yield _timed_plan(study, name)
+        return
+    from concurrent.futures import ThreadPoolExecutor
+
+    pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="sfuq-plan")
+    try:
+        nxt = pool.submit(_timed_plan, study, names[0])
+        for k in range(len(names)):
+            current = nxt.result()
+            if k + 1 < len(names):
+                nxt = pool.submit(_timed_plan, study, names[k + 1])
+            yield current
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
 def iter_chunk_tasks(study: Study) -> Iterable[ChunkTask]:

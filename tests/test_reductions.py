@@ -610,6 +610,11 @@ def test_design_outputs_from_columns_equal_the_table_path():
         assert np.array_equal(got["sample"], want.index.to_numpy(np.int64))
         assert got["values"].shape == want.shape == (100, 4)
         assert np.array_equal(got["values"], want.to_numpy(float), equal_nan=True)
+        assert pack(got) == pack({  # the same stored bytes
+            "sample": want.index.to_numpy(np.int64), "values": want.to_numpy(float),
+            "names": np.array(list(want.columns), dtype=str),
+            "skipped_names": np.array(list(want.attrs["skipped"]), dtype=str),
+            "skipped_why": np.array(list(want.attrs["skipped"].values()), dtype=str)})
         assert list(got["names"]) == list(want.columns)
         assert dict(zip(got["skipped_names"], got["skipped_why"], strict=True)) == \
             want.attrs["skipped"]

@@ -329,7 +329,9 @@ def reduce_outputs(columns: dict, specs, *, skip_missing: bool) -> dict[str, np.
     if samples and not all(np.array_equal(s, samples[0]) for s in samples):
         raise SfuqError("Sobol outputs: the tables do not cover the same samples")
     sample = samples[0] if samples else np.zeros(0, dtype=np.int64)
-    table = (np.column_stack(values).astype(float) if values
+    # column by column in memory, as a table's values are: the stored reductions keep their
+    # bytes (np.save records the memory order)
+    table = (np.asfortranarray(np.column_stack(values), dtype=float) if values
              else np.zeros((0, 0), dtype=float))
     return {
         "sample": sample,

@@ -424,20 +424,37 @@ def _atomic_write(path: Path, data: bytes) -> None:
     write_file(path, data, fsync=False)
 
 
+FLUSH_THREADS = 8
+"""Threads that flush a completed run's files to disk (:func:`_flush`)."""
+
+
 def _flush(run_dir: Path, rec: dict[str, Any]) -> None:
     """Flush every file a run's record lists to disk (the chunks' files, the merged reductions,
     the sample table): once, when the run completes, instead of after every chunk."""
     names = [f["file"] for c in rec["chunks"].values() for f in c["files"].values()]
     names += [r["file"] for r in (rec.get(MERGED), rec.get("samples_file")) if r]
-    for name in names:
+
+    def flush(name: str) -> None:
         try:
             fd = os.open(run_dir / name, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0))
         except OSError:
-            continue  # (checked against its record when read)
+            return  # (checked against its record when read)
         try:
             os.fsync(fd)
         finally:
             os.close(fd)
+
+    if len(names) < 2 * FLUSH_THREADS:
+        for name in names:
+            flush(name)
+        return
+    from concurrent.futures import ThreadPoolExecutor
+
+    # several fsyncs in flight: the file system commits them together (about half the time
+    # of one after the other for a run of a few hundred files)
+    with ThreadPoolExecutor(max_workers=FLUSH_THREADS) as pool:
+        for f in [pool.submit(flush, name) for name in names]:
+            f.result()
 
 
 def _sha256(data: bytes) -> str:
@@ -522,7 +539,7 @@ def _resolve_backend(study: Study, n_jobs: int | None, scheduler: str | None,
         raise SfuqError(f"backend must be one of {BACKENDS}, got {backend!r}")
     if scheduler:
         backend = "dask"
-    if backend == "loky" and n_jobs == 1:
+    if backend in ("loky", "threads") and n_jobs == 1:
         backend = "sequential"
     return {"name": backend, "n_jobs": n_jobs, "scheduler": scheduler or ""}
 
@@ -535,6 +552,9 @@ def _execute(tasks: list[ChunkTask], backend: dict[str, Any]) -> Iterator[dict[s
     if backend["name"] == "sequential":
         for t in tasks:
             yield fn(t)
+        return
+    if backend["name"] == "threads":
+        yield from _execute_threads(fn, tasks, resolve_jobs(backend["n_jobs"]))
         return
     from joblib import Parallel, delayed, parallel_config
 
@@ -561,6 +581,39 @@ def _execute(tasks: list[ChunkTask], backend: dict[str, Any]) -> Iterator[dict[s
         client.close()
         if cluster is not None:
             cluster.close()
+
+
+def _execute_threads(fn: Callable[[ChunkTask], dict[str, Any]], tasks: list[ChunkTask],
+                     workers: int) -> Iterator[dict[str, Any]]:
+    """Yield ``fn(task)`` for every task as they complete, from ``workers`` threads of this
+    process, with at most ``2 workers`` chunks submitted ahead of the caller (bounded memory).
+
+    A chunk is a pure function of its task, so the results do not depend on the threads; the
+    compiled kernel (``nogil``), pyarrow's Parquet writer and :mod:`hashlib` release the GIL,
+    so the threads share the cores without the start-up of worker processes. If the caller
+    stops early (an error, a kill), the chunks not yet started are cancelled."""
+    from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
+
+    pending: set = set()
+    queue = iter(tasks)
+    pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="sfuq-chunk")
+    try:
+        for t in queue:
+            pending.add(pool.submit(fn, t))
+            if len(pending) >= 2 * workers:
+                break
+        while pending:
+            done, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for t in queue:  # keep the threads fed before handing results back
+                pending.add(pool.submit(fn, t))
+                if len(pending) >= 2 * workers:
+                    break
+            for f in done:
+                yield f.result()
+    finally:
+        for f in pending:
+            f.cancel()
+        pool.shutdown(wait=True)
 
 
 def _progress(total: int, desc: str, quiet: bool):
@@ -1043,11 +1096,10 @@ def _run_locked(study: Study, out: Path, hashes: dict[str, str], be: dict[str, A
 
     names = study.priors.sampled
     fixed = study.priors.fixed
+    plans = _plans(study, ahead=be["name"] != "sequential")
     try:
         for name in study.runs:  # in seed order; each run draws from its own generator
-            t0 = time.perf_counter()
-            plan = _plan(study, name, run_kind(name).generator(study.seed))
-            t_sample = time.perf_counter() - t0
+            plan, t_sample = next(plans)
             run_dir = make_directory(out / RUNS_DIR / name, root=out)
             pnames = names if plan.names is None else plan.names
             pfixed = fixed if plan.fixed is None else plan.fixed
@@ -1101,7 +1153,9 @@ def _run_locked(study: Study, out: Path, hashes: dict[str, str], be: dict[str, A
             _flush(run_dir, rec)
             rec["status"] = "complete"
             _save_manifest(out, manifest)
+        plans.close()
     except BaseException as exc:
+        plans.close()
         manifest["status"] = "interrupted" if isinstance(exc, KeyboardInterrupt) else "failed"
         manifest["error"] = f"{type(exc).__name__}: {exc}"
         session["finished"] = _now()
@@ -1119,6 +1173,37 @@ def _run_locked(study: Study, out: Path, hashes: dict[str, str], be: dict[str, A
     }
     _save_manifest(out, manifest, final=True)
     return manifest
+
+
+def _timed_plan(study: Study, name: str) -> tuple[RunPlan, float]:
+    t0 = time.perf_counter()
+    plan = _plan(study, name, run_kind(name).generator(study.seed))
+    return plan, time.perf_counter() - t0
+
+
+def _plans(study: Study, ahead: bool) -> Iterator[tuple[RunPlan, float]]:
+    """The plans of a study's runs in order, with the seconds each took to draw. ``ahead``:
+    each next run is planned in a thread while the current one is evaluated (its workers
+    would otherwise wait for the sampling); a plan is a function of the study and the run's
+    own generator only, so it does not depend on when or where it is drawn. At most one plan
+    is drawn ahead (a run's sample matrix may be large)."""
+    names = list(study.runs)
+    if not ahead or len(names) < 2:
+        for name in names:
+            yield _timed_plan(study, name)
+        return
+    from concurrent.futures import ThreadPoolExecutor
+
+    pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="sfuq-plan")
+    try:
+        nxt = pool.submit(_timed_plan, study, names[0])
+        for k in range(len(names)):
+            current = nxt.result()
+            if k + 1 < len(names):
+                nxt = pool.submit(_timed_plan, study, names[k + 1])
+            yield current
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
 def iter_chunk_tasks(study: Study) -> Iterable[ChunkTask]:

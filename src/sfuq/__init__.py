@@ -18,7 +18,8 @@ them, each for one of these reasons, and only these:
   envelope in ``ceiling_search`` and ``evaluate_chunk``, and the analyses that check stored
   results against the model (``sfuq.analyses.base``, ``sfuq.analyses.common``,
   ``sfuq.analyses.frontier``, ``sfuq.analyses.maps``, ``sfuq.analyses.planets``) import it in
-  the function that needs it;
+  the function that needs it, and ``sfuq.analyses.regional`` imports the compiled delta
+  estimator (``sfuq.stats.delta``, numba) in the tasks that run it;
 * the analyses package (and matplotlib, which its figures use) stays out of the study parser
   and of the readers that need no reduction: ``sfuq.study`` imports the analyses' options in
   ``analysis_options`` and ``_parse_analyses``, ``sfuq.storage`` the reductions' unpacking in

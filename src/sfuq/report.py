@@ -48,6 +48,7 @@ from .analyses import analyses as registered
 from .analyses import summary_builders
 from .analyses.base import ReportContext, unprefixed
 from .analyses.common import fmt
+from .analyses.regional import warm_delta
 from .analyses.sobol import convergence_blocks, rules_lines
 from .conventions import ANALYSIS_DEFAULTS as _DEFAULTS
 from .conventions import resolve_jobs
@@ -482,6 +483,8 @@ def _warm_worker() -> None:
     import scipy.stats  # noqa: F401
     import seaborn  # noqa: F401
     from SALib.analyze import delta, pawn, rsa  # noqa: F401
+
+    warm_delta()  # its compiled code and its check against SALib
 
 
 

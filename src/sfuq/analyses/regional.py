@@ -663,10 +663,17 @@ def _salib_task(task):
                                                                       "maximum")}
             from SALib.analyze import delta
 
+            from ..stats import delta as fast
+
             resamples, conf, seed = opt
+            # SALib's numbers, bit for bit, without its per-class overhead where the faster
+            # path is known to give them in this process (else SALib itself)
+            res = (fast.delta_analyze(x, y, resamples, conf, seed, names[0])
+                   if fast.fast_path_holds() else None)
             try:
-                res = delta.analyze(problem, x, y, num_resamples=resamples, conf_level=conf,
-                                    seed=seed, method="delta")
+                if res is None:
+                    res = delta.analyze(problem, x, y, num_resamples=resamples,
+                                        conf_level=conf, seed=seed, method="delta")
             except (ValueError, RuntimeError) as exc:
                 return {"delta": math.nan, "delta_conf": math.nan, "note": str(exc)}
             # the notes of SALib's "step" variant (X <= 0 against X > 0) do not apply here
@@ -677,6 +684,17 @@ def _salib_task(task):
     finally:
         warnings.formatwarning = fmt_before
         np.random.set_state(state)  # noqa: NPY002
+
+
+def warm_delta() -> None:
+    """Load the compiled delta estimator and check it against SALib in this process (a
+    report's worker processes forked afterwards inherit both)."""
+    from threadpoolctl import threadpool_limits
+
+    from ..stats import delta as fast
+
+    with threadpool_limits(limits=1):
+        fast.fast_path_holds()
 
 
 def correlated_pairs(manifest: dict) -> list[tuple[str, str, float]]:

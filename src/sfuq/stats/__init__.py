@@ -8,9 +8,10 @@ plain arrays and tables, each with its statistical reference in the docstring.
 * :mod:`sfuq.stats.sketch` - mergeable log-bucket histograms and pair sums;
 * :mod:`sfuq.stats.nonfinite` - the one reader of the non-finite rule ("error", "clip:<v>");
 * :mod:`sfuq.stats.sobol` - Sobol' indices and their convergence (a SALib wrapper);
-* :mod:`sfuq.stats.shapley` - Shapley effects under dependent priors (design and estimator).
+* :mod:`sfuq.stats.shapley` - Shapley effects under dependent priors (design and estimator);
+* :mod:`sfuq.stats.delta` - SALib's delta of one parameter, bit for bit, compiled.
 
-These modules import numpy, scipy, pandas, SALib and, where an estimator needs a distribution
-or a design, :mod:`sfuq.priors`, :mod:`sfuq.priors.copula` and :mod:`sfuq.sampling`; never a module
+These modules import numpy, scipy, pandas, SALib (numba: :mod:`sfuq.stats.delta`) and, where
+an estimator needs a distribution or a design, :mod:`sfuq.priors`, :mod:`sfuq.priors.copula` and :mod:`sfuq.sampling`; never a module
 that reads a study, a run or a report. Units are those of the values passed in.
 """

@@ -13,5 +13,6 @@ plain arrays and tables, each with its statistical reference in the docstring.
 
 These modules import numpy, scipy, pandas, SALib (numba: :mod:`sfuq.stats.delta`) and, where
 an estimator needs a distribution or a design, :mod:`sfuq.priors`, :mod:`sfuq.priors.copula`
-and :mod:`sfuq.sampling`; never a module that reads a study, a run or a report. Units are those of the values passed in.
+and :mod:`sfuq.sampling`; never a module that reads a study, a run or a report. Units are those
+of the values passed in.
 """

@@ -266,6 +266,14 @@ def test_the_section_states_the_claims_with_their_numbers(small_run, tmp_path):
     assert "refinements to the ascent trajectory" in text
     assert "the priors' spread" in text
     assert "model form explains" in text
+    assert text.count("refinements to the ascent trajectory") == 1  # the section's lead
+    summary = text.split("## Summary", 1)[1].split("\n## ", 1)[0]
+    finding = [line for line in summary.splitlines() if "Model form explains" in line]
+    assert len(finding) == 1  # a main finding: both forms' ceilings and the share
+    p1 = paper[paper["surface_pressure [bar]"] == 1.0]
+    for c in p1["ceiling at the paper's values [Earth masses]"]:
+        assert f"{c:#.4g} Earth masses under the" in finding[0]
+    assert f"interval {s1['low [-]']:.4g} to {s1['high [-]']:.4g}" in finding[0]
     assert load_manifest(out)["runs"]["model_form"]["forms"][1]["ascent"] == "integrated"
 
 

@@ -293,6 +293,25 @@ class ModelFormAnalysis(Analysis):
         line = summary.get("model_form_claim")
         return [line] if line else []
 
+    def findings(self, summary: dict):
+        """See :meth:`Analysis.findings`: the ceiling at the paper's values under each form
+        and the model form's share of the ceiling's variance, with its interval."""
+        paper, share = summary.get("model_form_paper"), summary.get("model_form_share")
+        if not paper:
+            return []
+        p = paper[0][1]
+        text = (f"At the paper's values the ceiling at {p:g} bar is "
+                + ", ".join(f"{sig(c, 4)} Earth masses under the {lab} form"
+                            for lab, _, c in paper) + ".")
+        if share is not None and len(share):
+            r = share[share["surface_pressure [bar]"] == p]
+            r = r.iloc[0] if len(r) else share.iloc[0]
+            text += (f" Model form explains {fmt(r['share [-]'])} of the ceiling's variance "
+                     f"there (paired run; interval {fmt(r['low [-]'])} to "
+                     f"{fmt(r['high [-]'])}).")
+        return [(text, ("model_form_map", "model_form_paper_values",
+                        "model_form_variance_share"), ())]
+
     def reduce(self, columns, info):
         if chunk_is_empty(columns):
             return {}
@@ -367,9 +386,12 @@ class ModelFormAnalysis(Analysis):
                   "draw under each form) [Earth masses], with the priors' own 5-95% width of "
                   f"the {labels[0]} ceiling.")
         claim = claim_sentence(shift, paper, labels, info["pressures"], opts["conf_level"])
-        if claim:
-            rep.para(claim)
+        if claim:  # the section's lead paragraph (summary_lines)
             ctx.summary["model_form_claim"] = claim
+        k = nearest_1_bar(info["pressures"])
+        ctx.summary["model_form_paper"] = [
+            (lab, float(info["pressures"][k]), float(paper[f, k]))
+            for f, lab in enumerate(labels)]
         if "hits" in state:
             t = map_table(state, info, opts["conf_level"])
             rep.table("model_form_map", t, "(d) P(spacefaring) per form on the grid, with "

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import json
 import shutil
 from pathlib import Path
@@ -151,29 +152,57 @@ def texts_inside():
     return check
 
 
+def _checked_report(study_dir, out=None, *, save: bool = False, **options):
+    """Build the report of ``study_dir`` (into ``out``, default the results directory) with
+    every figure drawn in this process and checked by :func:`_texts_outside`; with ``save``
+    the figures are written too and the report is complete (its HTML embeds them), otherwise
+    they are only drawn and no HTML is written. Returns (the result of ``build_report``, the
+    names of the figures drawn, the figures cut with what cuts them)."""
+    import sfuq.report as report
+    from sfuq import storage
+
+    drawn, cut = [], []
+
+    def draw(job):
+        path, fn, args, kwargs, dpi = job
+        drawn.append(Path(path).name)
+        fig = fn(*args, **kwargs)
+        outside = _texts_outside(fig)
+        if outside:
+            cut.append(f"{Path(path).name}: the figure cuts what is drawn past its edges: "
+                       f"{outside}")
+        if save:
+            buf = io.BytesIO()
+            fig.savefig(buf, dpi=dpi, format="png")
+            storage.write_file(path, buf.getvalue(), fsync=False)  # as the report's _draw
+        return path
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(report, "_draw", draw)
+        if not save:
+            mp.setattr(report.Report, "html", lambda self, title: "")
+        result = report.build_report(study_dir, out, n_jobs=1, **options)
+    return result, drawn, cut
+
+
+@pytest.fixture(scope="session")
+def checked_report():
+    """``checked_report(study_dir, out=None, *, save=False, **build_report_options) ->
+    (result, drawn, cut)``: a report whose figures are drawn in this process, each checked
+    for text cut by its edges (see :func:`_checked_report`); session-scoped, so that a
+    module-scoped fixture can build one report that several tests read (the figures are
+    the costliest part of a report)."""
+    return _checked_report
+
+
 @pytest.fixture
-def report_figures_inside(monkeypatch, texts_inside):
+def report_figures_inside():
     """``report_figures_inside(study_dir, out, **build_report_options) -> names``: build the
     report with every figure drawn in this process and checked by ``texts_inside``; asserts
     that none is cut and returns the names of the figures drawn."""
-    import sfuq.report as report
 
     def build(study_dir, out, **options):
-        drawn, cut = [], []
-
-        def draw(job):
-            path, fn, args, kwargs, dpi = job
-            drawn.append(Path(path).name)
-            try:
-                texts_inside(fn(*args, **kwargs))
-            except AssertionError as exc:
-                cut.append(f"{Path(path).name}: {exc}")
-            return path
-
-        monkeypatch.setattr(report, "_draw", draw)
-        monkeypatch.setattr(report.Report, "html", lambda self, title: "")
-        report.build_report(study_dir, out, n_jobs=1, **options)
-        monkeypatch.undo()
+        _, drawn, cut = _checked_report(study_dir, out, **options)
         assert not cut, cut
         return drawn
 

@@ -257,6 +257,18 @@ def smoke(tmp_path_factory):
     return out
 
 
+@pytest.fixture(scope="module")
+def smoke_report(smoke, tmp_path_factory, checked_report):
+    """The smoke study's report with its figures (n_boot 50), built once on a copy of the
+    module's run (a report writes into the results directory), every figure drawn in this
+    process and checked for text cut by its edges: (results directory, build_report's
+    result, names of the figures drawn, figures cut)."""
+    full = tmp_path_factory.mktemp("smoke_report") / "full"
+    shutil.copytree(smoke, full)
+    result, drawn, cut = checked_report(full, save=True, n_boot=50)
+    return full, result, drawn, cut
+
+
 def _parts(out, analysis):
     return [unprefixed(analysis.name, a) for a in iter_reductions(out, analysis.run)]
 
@@ -364,11 +376,12 @@ def test_the_report_does_not_depend_on_its_workers(smoke, tmp_path):
             (tmp_path / "two" / "tables" / name).read_bytes(), name
 
 
-def test_no_report_figure_is_cut_by_its_edges(smoke, tmp_path, report_figures_inside):
+def test_no_report_figure_is_cut_by_its_edges(smoke_report):
     """The report's figures are laid out with fixed margins (no layout engine): every label,
     tick label, title, legend and colour bar of every figure of the smoke study's report lies
     inside it."""
-    drawn = report_figures_inside(smoke, tmp_path / "r", n_boot=20)
+    _, result, drawn, cut = smoke_report
+    assert not result["failures"] and not cut, cut
     assert {"sobol_indices.png", "map_probability.png", "ceiling_distribution.png",
             "moment_independent.png", "shapley_effects.png", "sensitivity_map_ST.png",
             "regional_ecdf_10.png"} <= set(drawn), drawn
@@ -393,7 +406,7 @@ def test_sections_start_after_the_sections_they_read():
         execution_order([first, late])
 
 
-def test_reductions_only_report_has_every_table_and_figure(smoke, tmp_path):
+def test_reductions_only_report_has_every_table_and_figure(smoke_report, tmp_path):
     text = open(SMOKE).read()
     for section in ("[ceiling]", "[sobol]", "[map]", "[sensitivity_map]", "[shapley]"):
         text = text.replace(section, f"{section}\nkeep_points = false")
@@ -406,15 +419,14 @@ def test_reductions_only_report_has_every_table_and_figure(smoke, tmp_path):
     # a frontier run is small and always keeps its ceilings
     assert not [f for f in (tmp_path / "only").glob("runs/*/chunk-*.parquet")
                 if f.parent.name != "frontier"]
-    # the same study with its points kept: the module's run, copied since the report writes there
-    shutil.copytree(smoke, tmp_path / "full")
     ra = build_report(tmp_path / "only", figures=True, n_jobs=2, n_boot=50)
-    build_report(tmp_path / "full", figures=True, n_jobs=2, n_boot=50)
-    assert not ra["failures"]
+    # the same study with its points kept: the module's run and its report
+    full, rb, _, _ = smoke_report
+    assert not ra["failures"] and not rb["failures"]
     names = {p.name for p in (tmp_path / "only" / "figures").glob("*.png")}
-    assert names == {p.name for p in (tmp_path / "full" / "figures").glob("*.png")}
+    assert names == {p.name for p in (full / "figures").glob("*.png")}
     assert len(names) >= 10
-    for f in (tmp_path / "full" / "tables").glob("*.csv"):
+    for f in (full / "tables").glob("*.csv"):
         other = tmp_path / "only" / "tables" / f.name
         assert other.is_file(), f.name
         if f.name != "settings.csv":

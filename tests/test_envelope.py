@@ -291,14 +291,16 @@ def test_ceiling_rejects_bad_search_settings():
 
 
 def test_threads_do_not_change_results():
-    kw = sample_box(3000, 9)
+    # 2100 samples: two slices of more than the 1024 samples a thread takes at least
+    # (sfuq.model.run_parallel), so that two threads share the work
+    kw = sample_box(2100, 9)
     p = Params(**kw)
     one = ceiling(1.0, p, workers=1)
     for workers in (2, -1):  # -1: one thread per core, the convention of n_jobs
         other = ceiling(1.0, p, workers=workers)
         np.testing.assert_array_equal(one.mass, other.mass)
         np.testing.assert_array_equal(one.binding_code, other.binding_code)
-    masses = np.linspace(0.5, 20.0, 3000)
+    masses = np.linspace(0.5, 20.0, 2100)
     s1 = solve(masses, 1.0, p, workers=1)
     for workers in (2, -1):
         s2 = solve(masses, 1.0, p, workers=workers)

@@ -349,40 +349,84 @@ def _copy_package(tmp_path: Path) -> Path:
     return dst
 
 
-def _fingerprint_of(pkg: Path) -> dict:
-    """The fingerprint computed by another copy of sfuq (in a fresh interpreter)."""
-    env = {**os.environ, "PYTHONPATH": str(pkg)}
-    res = subprocess.run([sys.executable, "-c", "import json; from sfuq.fingerprint import "
-                          "model_fingerprint; print(json.dumps(model_fingerprint()))"],
-                         capture_output=True, text=True, env=env, check=True)
-    return json.loads(res.stdout)
+FINGERPRINTS = r"""
+import importlib, json, sys
+sys.dont_write_bytecode = True
+for line in sys.stdin:
+    pkg = line.rstrip("\n")
+    for name in [m for m in sys.modules if m == "sfuq" or m.startswith("sfuq.")]:
+        del sys.modules[name]
+    sys.path.insert(0, pkg)
+    importlib.invalidate_caches()
+    try:
+        from sfuq import fingerprint
+        print(json.dumps([fingerprint.__file__, fingerprint.model_fingerprint()]), flush=True)
+    finally:
+        sys.path.remove(pkg)
+"""
 
 
-def test_the_fingerprint_covers_the_model_code_and_the_version(tmp_path):
+class Fingerprints:
+    """The fingerprint computed by another copy of sfuq: one interpreter (not this one) that
+    imports every sfuq module afresh from the copy at each request, so that the third-party
+    modules are imported once for all the copies a test asks about."""
+
+    def __init__(self):
+        env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+        self.proc = subprocess.Popen([sys.executable, "-c", FINGERPRINTS], env=env, text=True,
+                                     stdin=subprocess.PIPE, stdout=subprocess.PIPE)
+
+    def __call__(self, pkg: Path) -> dict:
+        self.proc.stdin.write(f"{pkg}\n")
+        self.proc.stdin.flush()
+        line = self.proc.stdout.readline()
+        assert line, f"the fingerprint of {pkg} failed (status {self.proc.wait()})"
+        file, fingerprint = json.loads(line)
+        assert Path(file).is_relative_to(pkg), file  # the copy's code, not this sfuq's
+        return fingerprint
+
+    def close(self) -> None:
+        self.proc.stdin.close()
+        assert self.proc.wait(timeout=60) == 0
+
+
+@pytest.fixture
+def fingerprint_of():
+    """``fingerprint_of(pkg) -> dict``: :class:`Fingerprints` for one test."""
+    f = Fingerprints()
+    try:
+        yield f
+    finally:
+        if f.proc.poll() is None:
+            f.close()
+
+
+def test_the_fingerprint_covers_the_model_code_and_the_version(tmp_path, fingerprint_of):
     here = model_fingerprint()
     assert sorted(here["modules"]) == sorted(f"{m}.py" for m in MODEL_MODULES)
     pkg = _copy_package(tmp_path)
-    assert _fingerprint_of(pkg) == here  # (the copy is the same code)
+    assert fingerprint_of(pkg) == here  # (the copy is the same code)
     kernel = pkg / "sfuq" / "_kernel.py"
     kernel.write_bytes(kernel.read_bytes().replace(b"\n", b"\r\n"))  # another checkout's EOLs
-    assert _fingerprint_of(pkg) == here
+    assert fingerprint_of(pkg) == here
     for module in ("_kernel", "staging", "priors/families"):
         src = pkg / "sfuq" / f"{module}.py"
         src.write_text(src.read_text() + "# an edit\n")
-        other = _fingerprint_of(pkg)
+        other = fingerprint_of(pkg)
         assert other["sha256"] != here["sha256"]
         assert f"{module}.py" in fingerprint_difference(other)
     shutil.rmtree(pkg)
     pkg = _copy_package(tmp_path)
     init = pkg / "sfuq" / "__init__.py"
     init.write_text(init.read_text().replace(f'"{here["sfuq_version"]}"', '"9.9.9"'))
-    other = _fingerprint_of(pkg)
+    other = fingerprint_of(pkg)
     assert other["sfuq_version"] == "9.9.9" and other["modules"] == here["modules"]
     assert f"version 9.9.9 -> {here['sfuq_version']}" in fingerprint_difference(other)
     assert fingerprint_difference(here) is None
 
 
-def test_resume_refuses_results_of_another_model(references, tmp_path, sfuq_cli):
+def test_resume_refuses_results_of_another_model(references, tmp_path, sfuq_cli,
+                                                  fingerprint_of):
     ref = references[20261214]
     assert load_manifest(ref)["fingerprint"] == model_fingerprint()
     path = smoke_folder(tmp_path)
@@ -394,7 +438,7 @@ def test_resume_refuses_results_of_another_model(references, tmp_path, sfuq_cli)
     pkg = _copy_package(tmp_path)
     kernel = pkg / "sfuq" / "_kernel.py"
     kernel.write_text(kernel.read_text() + "# a kernel change\n")
-    m["fingerprint"] = _fingerprint_of(pkg)
+    m["fingerprint"] = fingerprint_of(pkg)
     mpath.write_text(json.dumps(m))
     before = snapshot(out)
     status, _, err = sfuq_cli(run_args(path, out, "--resume"))

@@ -125,7 +125,7 @@ def _texts_outside(fig) -> list[str]:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
     canvas = FigureCanvasAgg(fig)
-    canvas.draw()
+    fig.draw_without_rendering()  # the layout of a draw (text sizes, ticks), no pixels
     tight = fig.get_tightbbox(canvas.get_renderer())  # inches, drawn artists only
     w, h = fig.get_size_inches()
     px = 1.0 / fig.dpi

@@ -269,6 +269,14 @@ def smoke_report(smoke, tmp_path_factory, checked_report):
     return full, result, drawn, cut
 
 
+@pytest.fixture(scope="module")
+def smoke_tables(smoke, tmp_path_factory):
+    """The smoke study's report without figures, by one process (n_jobs 1), built once:
+    (build_report's result, its directory)."""
+    out = tmp_path_factory.mktemp("smoke_tables") / "one"
+    return build_report(smoke, out, figures=False, n_jobs=1), out
+
+
 def _parts(out, analysis):
     return [unprefixed(analysis.name, a) for a in iter_reductions(out, analysis.run)]
 
@@ -336,26 +344,27 @@ def test_sobol_and_sensitivity_map_reductions_against_the_points(smoke):
     assert np.array_equal(st["values"].reshape(y.shape), y, equal_nan=True)
 
 
-def test_report_from_points_equals_report_from_reductions(smoke, tmp_path, without_reductions):
+def test_report_from_points_equals_report_from_reductions(smoke, smoke_tables, tmp_path,
+                                                          without_reductions):
     """Stored reductions of another version of an analysis are recomputed from the points,
     giving the tables the stored reductions give."""
-    a = build_report(smoke, tmp_path / "a", figures=False, n_jobs=1)
+    a, a_dir = smoke_tables
     other = without_reductions(smoke, tmp_path / "other")
     m = json.loads((other / "manifest.json").read_text())
     assert all(set(rec["reductions"].values()) == {0} for rec in m["runs"].values())
     b = build_report(other, tmp_path / "b", figures=False, n_jobs=2)
     assert not a["failures"] and not b["failures"]
-    for f in sorted((tmp_path / "a" / "tables").glob("*.csv")):
+    for f in sorted((a_dir / "tables").glob("*.csv")):
         if f.name == "settings.csv":
             continue
         pd.testing.assert_frame_equal(pd.read_csv(f), pd.read_csv(tmp_path / "b" / "tables" /
                                                                   f.name), obj=f.name)
 
 
-def test_the_report_does_not_depend_on_its_workers(smoke, tmp_path):
+def test_the_report_does_not_depend_on_its_workers(smoke, smoke_tables, tmp_path):
     """Sections run two at a time with workers and one after the other without: the same
     report, table for table and line for line (the build time aside)."""
-    a = build_report(smoke, tmp_path / "one", figures=False, n_jobs=1)
+    a, one = smoke_tables
     b = build_report(smoke, tmp_path / "two", figures=False, n_jobs=2)
     assert not a["failures"] and not b["failures"]
 
@@ -369,10 +378,10 @@ def test_the_report_does_not_depend_on_its_workers(smoke, tmp_path):
     # regional sensitivity and Shapley effects after Sobol')
     for h in ("## Envelope boundaries", "## Regional sensitivity", "## Shapley effects"):
         assert any(x.startswith(h) for x in headings), (h, headings)
-    names = sorted(f.name for f in (tmp_path / "one" / "tables").glob("*.csv"))
+    names = sorted(f.name for f in (one / "tables").glob("*.csv"))
     assert names == sorted(f.name for f in (tmp_path / "two" / "tables").glob("*.csv"))
     for name in names:
-        assert (tmp_path / "one" / "tables" / name).read_bytes() == \
+        assert (one / "tables" / name).read_bytes() == \
             (tmp_path / "two" / "tables" / name).read_bytes(), name
 
 

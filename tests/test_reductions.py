@@ -257,6 +257,26 @@ def smoke(tmp_path_factory):
     return out
 
 
+@pytest.fixture(scope="module")
+def smoke_report(smoke, tmp_path_factory, checked_report):
+    """The smoke study's report with its figures (n_boot 50), built once on a copy of the
+    module's run (a report writes into the results directory), every figure drawn in this
+    process and checked for text cut by its edges: (results directory, build_report's
+    result, names of the figures drawn, figures cut)."""
+    full = tmp_path_factory.mktemp("smoke_report") / "full"
+    shutil.copytree(smoke, full)
+    result, drawn, cut = checked_report(full, save=True, n_boot=50)
+    return full, result, drawn, cut
+
+
+@pytest.fixture(scope="module")
+def smoke_tables(smoke, tmp_path_factory):
+    """The smoke study's report without figures, by one process (n_jobs 1), built once:
+    (build_report's result, its directory)."""
+    out = tmp_path_factory.mktemp("smoke_tables") / "one"
+    return build_report(smoke, out, figures=False, n_jobs=1), out
+
+
 def _parts(out, analysis):
     return [unprefixed(analysis.name, a) for a in iter_reductions(out, analysis.run)]
 
@@ -324,26 +344,27 @@ def test_sobol_and_sensitivity_map_reductions_against_the_points(smoke):
     assert np.array_equal(st["values"].reshape(y.shape), y, equal_nan=True)
 
 
-def test_report_from_points_equals_report_from_reductions(smoke, tmp_path, without_reductions):
+def test_report_from_points_equals_report_from_reductions(smoke, smoke_tables, tmp_path,
+                                                          without_reductions):
     """Stored reductions of another version of an analysis are recomputed from the points,
     giving the tables the stored reductions give."""
-    a = build_report(smoke, tmp_path / "a", figures=False, n_jobs=1)
+    a, a_dir = smoke_tables
     other = without_reductions(smoke, tmp_path / "other")
     m = json.loads((other / "manifest.json").read_text())
     assert all(set(rec["reductions"].values()) == {0} for rec in m["runs"].values())
     b = build_report(other, tmp_path / "b", figures=False, n_jobs=2)
     assert not a["failures"] and not b["failures"]
-    for f in sorted((tmp_path / "a" / "tables").glob("*.csv")):
+    for f in sorted((a_dir / "tables").glob("*.csv")):
         if f.name == "settings.csv":
             continue
         pd.testing.assert_frame_equal(pd.read_csv(f), pd.read_csv(tmp_path / "b" / "tables" /
                                                                   f.name), obj=f.name)
 
 
-def test_the_report_does_not_depend_on_its_workers(smoke, tmp_path):
+def test_the_report_does_not_depend_on_its_workers(smoke, smoke_tables, tmp_path):
     """Sections run two at a time with workers and one after the other without: the same
     report, table for table and line for line (the build time aside)."""
-    a = build_report(smoke, tmp_path / "one", figures=False, n_jobs=1)
+    a, one = smoke_tables
     b = build_report(smoke, tmp_path / "two", figures=False, n_jobs=2)
     assert not a["failures"] and not b["failures"]
 
@@ -357,18 +378,19 @@ def test_the_report_does_not_depend_on_its_workers(smoke, tmp_path):
     # regional sensitivity and Shapley effects after Sobol')
     for h in ("## Envelope boundaries", "## Regional sensitivity", "## Shapley effects"):
         assert any(x.startswith(h) for x in headings), (h, headings)
-    names = sorted(f.name for f in (tmp_path / "one" / "tables").glob("*.csv"))
+    names = sorted(f.name for f in (one / "tables").glob("*.csv"))
     assert names == sorted(f.name for f in (tmp_path / "two" / "tables").glob("*.csv"))
     for name in names:
-        assert (tmp_path / "one" / "tables" / name).read_bytes() == \
+        assert (one / "tables" / name).read_bytes() == \
             (tmp_path / "two" / "tables" / name).read_bytes(), name
 
 
-def test_no_report_figure_is_cut_by_its_edges(smoke, tmp_path, report_figures_inside):
+def test_no_report_figure_is_cut_by_its_edges(smoke_report):
     """The report's figures are laid out with fixed margins (no layout engine): every label,
     tick label, title, legend and colour bar of every figure of the smoke study's report lies
     inside it."""
-    drawn = report_figures_inside(smoke, tmp_path / "r", n_boot=20)
+    _, result, drawn, cut = smoke_report
+    assert not result["failures"] and not cut, cut
     assert {"sobol_indices.png", "map_probability.png", "ceiling_distribution.png",
             "moment_independent.png", "shapley_effects.png", "sensitivity_map_ST.png",
             "regional_ecdf_10.png"} <= set(drawn), drawn
@@ -393,7 +415,7 @@ def test_sections_start_after_the_sections_they_read():
         execution_order([first, late])
 
 
-def test_reductions_only_report_has_every_table_and_figure(smoke, tmp_path):
+def test_reductions_only_report_has_every_table_and_figure(smoke_report, tmp_path):
     text = open(SMOKE).read()
     for section in ("[ceiling]", "[sobol]", "[map]", "[sensitivity_map]", "[shapley]"):
         text = text.replace(section, f"{section}\nkeep_points = false")
@@ -406,15 +428,14 @@ def test_reductions_only_report_has_every_table_and_figure(smoke, tmp_path):
     # a frontier run is small and always keeps its ceilings
     assert not [f for f in (tmp_path / "only").glob("runs/*/chunk-*.parquet")
                 if f.parent.name != "frontier"]
-    # the same study with its points kept: the module's run, copied since the report writes there
-    shutil.copytree(smoke, tmp_path / "full")
     ra = build_report(tmp_path / "only", figures=True, n_jobs=2, n_boot=50)
-    build_report(tmp_path / "full", figures=True, n_jobs=2, n_boot=50)
-    assert not ra["failures"]
+    # the same study with its points kept: the module's run and its report
+    full, rb, _, _ = smoke_report
+    assert not ra["failures"] and not rb["failures"]
     names = {p.name for p in (tmp_path / "only" / "figures").glob("*.png")}
-    assert names == {p.name for p in (tmp_path / "full" / "figures").glob("*.png")}
+    assert names == {p.name for p in (full / "figures").glob("*.png")}
     assert len(names) >= 10
-    for f in (tmp_path / "full" / "tables").glob("*.csv"):
+    for f in (full / "tables").glob("*.csv"):
         other = tmp_path / "only" / "tables" / f.name
         assert other.is_file(), f.name
         if f.name != "settings.csv":

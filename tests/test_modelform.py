@@ -538,3 +538,57 @@ def test_the_map_counts_each_cell_per_choice_and_sums_them_across_chunks():
     plain = maps.reduce({"points": {k: v for k, v in cols.items() if k != "model_ascent"}},
                         {k: v for k, v in info.items() if k != "model"})
     assert not any(k.startswith("model.") for k in plain)
+
+
+# ---------------------------------------------------------------------------------------------
+# Shapley with several uncertain choices: one player, the model form
+
+
+def test_two_uncertain_choices_are_one_shapley_player(tmp_path):
+    from sfuq.analyses.common import sobol_outputs
+    from sfuq.analyses.shapley import output_specs
+    from sfuq.report import build_report
+    from sfuq.results import load_run
+    from sfuq.runner import run_study
+    from sfuq.runs.shapley import design_layout
+    from sfuq.stats.shapley import shapley_effects
+
+    path = tmp_path / "s.toml"
+    path.write_text(f"""priors = "{DEFAULT_PRIORS}"
+seed = 3
+[model]
+staging = {{choices = ["reliability", "idealized"], weights = [0.5, 0.5]}}
+dv_split = {{choices = ["equal", "optimal"], weights = [0.7, 0.3]}}
+[shapley]
+permutations = 3
+n_var = 16
+ceiling_pressures = [1.0]
+points = []
+""")
+    study = load_study(path)
+    out = tmp_path / "out"
+    run_study(study, out, n_jobs=1, quiet=True)
+    info = json.loads((out / "manifest.json").read_text())["runs"]["shapley"]
+    design = info["design"]
+    d = study.priors.dimension
+    assert design["names"] == [*study.priors.sampled, "model_form"]
+    assert design["dimension"] == d + 1
+    assert design["columns"][-2:] == ["model_staging", "model_dv_split"]
+    assert design["players"][-1] == [d, d + 1]
+    assert info["rows"] == 16 + 3 * d * 3  # n_var + orderings (players - 1) n_inner
+    # in every block the two choices are resampled together or both kept
+    layout = design_layout(design)
+    t = _tables(out, "shapley", "ceilings").sort_values("sample")
+    x = t[["model_staging", "model_dv_split"]].to_numpy()[16:]
+    for mask, blk in zip(layout["subsets"], x.reshape(layout["n_blocks"], 3, 2), strict=True):
+        if not mask >> d & 1:
+            assert np.ptp(blk, axis=0).max() == 0
+    res = build_report(out, tmp_path / "r", figures=False, n_jobs=1, n_boot=20)
+    assert not res["failures"]
+    eff = pd.read_csv(tmp_path / "r" / "tables" / "shapley_effects.csv")
+    assert list(eff["parameter"]) == list(design["names"])
+    y = sobol_outputs(None, load_run(out, "shapley", "ceilings"),
+                      outputs=output_specs(info))["ceiling_1bar"].to_numpy()
+    ref = shapley_effects(y, layout, n_boot=2, rng=0, nonfinite="clip:100")
+    np.testing.assert_allclose(eff["Sh"], ref.table["Sh"], rtol=1e-12, atol=1e-14)
+    assert "are one player, `model_form`" in res["markdown"].read_text()

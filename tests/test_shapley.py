@@ -338,3 +338,42 @@ def test_bad_outputs_and_options():
         shapley_design(GaussianCopula(np.eye(13)), "exact", rng=0)
     with pytest.raises(TypeError, match="PriorSet or a GaussianCopula"):
         shapley_design(R3, 4)
+
+
+def bernoulli(w):
+    """Inverse CDF of a 0/1 variable that is 1 with probability w."""
+    return lambda u: (np.asarray(u) >= 1.0 - w).astype(float)
+
+
+@pytest.mark.parametrize(("n_perm", "n_outer"), VARIANTS, ids=IDS)
+def test_grouped_discrete_players(n_perm, n_outer):
+    # Y = a D1 + b D2 + X, D1 ~ Bernoulli(w1), D2 ~ Bernoulli(w2), X ~ N(0, s^2), independent:
+    # the group {D1, D2} carries Var(a D1 + b D2) = a^2 w1 (1 - w1) + b^2 w2 (1 - w2) of Var Y
+    a, b, w1, w2, s = 2.0, -1.5, 0.3, 0.6, 0.8
+    cop = GaussianCopula(np.eye(3), [stats.norm(0.0, s).ppf, bernoulli(w1), bernoulli(w2)],
+                         names=["x", "d1", "d2"])
+    group = a**2 * w1 * (1 - w1) + b**2 * w2 * (1 - w2)
+    truth = np.array([s**2, group]) / (s**2 + group)
+    r = shapley(lambda x: x[:, 0] + a * x[:, 1] + b * x[:, 2], cop, n_perm, n_outer,
+                n_var=20_000, n_boot=300, rng=4, groups={"model_form": ["d1", "d2"]})
+    assert list(r.table["parameter"]) == ["x", "model_form"]
+    assert_within(r, truth)
+    assert r.rows == shapley_rows(2, n_perm, n_outer, 3, 20_000)
+
+
+def test_groups_of_one_keep_the_design():
+    cop = gaussian(np.array([1.0, 2.0, 0.5]), np.eye(3))
+    x0, lay0 = shapley_design(cop, 5, n_var=50, rng=9)
+    x1, lay1 = shapley_design(cop, 5, n_var=50, rng=9, groups={"g": ["x1"]})
+    np.testing.assert_array_equal(x0, x1)
+    assert lay1["names"] == ["x0", "g", "x2"] and lay1["players"] == [[0], [1], [2]]
+    assert lay1["columns"] == ["x0", "x1", "x2"] and "columns" not in lay0
+    # a group's members move together in the inner loop, the others stay put
+    x, lay = shapley_design(cop, 4, n_var=10, rng=3, groups={"g": ["x0", "x2"]})
+    blocks = x[10:].reshape(lay["n_blocks"], 1, 3, 3)
+    for mask, blk in zip(lay["subsets"], blocks[:, 0], strict=True):
+        varied = np.ptp(blk, axis=0) > 0
+        assert varied[0] == varied[2] == bool(mask & 1) and varied[1] == bool(mask & 2)
+    for bad in ({"g": ["x9"]}, {"g": ["x0"], "h": ["x0"]}, {"g": []}, {"x1": ["x0"]}):
+        with pytest.raises(ValueError):
+            shapley_design(cop, 4, n_var=10, rng=3, groups=bad)

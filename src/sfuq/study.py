@@ -333,7 +333,9 @@ def check_size(study: Study, option: str | None = None) -> None:
         if size_check is not None:  # a run whose rows its own keys set (the frontiers' grids)
             size_check(study.path, d)
             continue
-        rows = design_rows(run, study.priors.dimension + k)
+        # a shapley run makes two or more model choices one player
+        players = 1 if k >= 2 and getattr(run, "sampler", None) == "shapley" else k
+        rows = design_rows(run, study.priors.dimension + players)
         need = rows * (d + getattr(run, "extra_columns", 0)) * 8
         if need > MAX_SAMPLE_BYTES:
             keys = run_kind(name).size_keys

@@ -188,7 +188,7 @@ class Shapley(Analysis):
         if not isinstance(design, dict):
             raise SfuqError("shapley run: the run's record holds no design")
         out = reduce_outputs(columns, output_specs(info), skip_missing=True)
-        names = list(design["names"])
+        names = list(design.get("columns") or design["names"])  # the stored columns
         src = columns.get("ceilings") or columns.get("points")
         if src is None:
             raise SfuqError("shapley run: a chunk holds neither points nor ceilings")
@@ -207,7 +207,7 @@ class Shapley(Analysis):
         design = info.get("design")
         if not isinstance(design, dict):
             raise SfuqError("shapley run: the run's record holds no design")
-        params = list(design["names"])
+        params = list(design.get("columns") or design["names"])
         fold, dsamples, draws = OutputFold("shapley", int(design["rows"])), [], []
         for p in parts:
             fold.add(p)
@@ -370,6 +370,12 @@ def _design_text(rep, layout: dict, conf: float, n_boot: int) -> None:
         "estimate and every bootstrap replicate sums to one up to rounding, and the sums "
         "below check the arithmetic, not the convergence."
     )
+    grouped = [(n, [layout["columns"][j] for j in p]) for n, p in
+               zip(names, layout.get("players") or [], strict=False) if len(p) > 1]
+    for name, members in grouped:
+        rep.para(f"The uncertain model choices ({', '.join(members)}) are one player, "
+                 f"`{name}`: they are resampled together, so its effect is the share of each "
+                 "output's variance that is model form, against the parameters.")
 
 
 def _dependence_block(rep, state: ShapleyState, ctx: ReportContext, layout: dict,
@@ -377,7 +383,7 @@ def _dependence_block(rep, state: ShapleyState, ctx: ReportContext, layout: dict
     """The dependence of the priors: the copula's correlation used by the design and the rank
     correlations its independent draws realize."""
     info = ctx.info
-    names = list(layout["names"])
+    names = list(layout.get("columns") or layout["names"])  # the copula's variables
     correlation = info.get("correlation")
     correlated = bool(info.get("correlated"))
     rep.heading("Dependence of the priors", 3)

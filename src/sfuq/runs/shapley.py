@@ -35,9 +35,11 @@ from .common import (
     evaluations,
     factor_priors,
     keep,
+    model_columns,
     sampled_info,
     with_model,
 )
+from .sobol import MODEL_GROUP
 
 __all__ = ["KEYS", "ShapleyKind", "ShapleyRun", "design_layout", "draw_design"]
 
@@ -166,9 +168,13 @@ class ShapleyKind(RunKind):
     def plan(self, study, config: ShapleyRun, rng: np.random.Generator) -> RunPlan:
         priors = study.priors
         info = sampled_info(config)
-        # the uncertain model choices are players too (independent of the parameters)
+        # the uncertain model choices are players too (independent of the parameters); two or
+        # more of them make one player, the model form, against the parameters
         dist = factor_priors(study)
-        values, design = draw_design(dist if dist is priors else dist.copula(), config, rng)
+        model = model_columns(study)
+        groups = {MODEL_GROUP: model} if len(model) >= 2 else None
+        values, design = draw_design(dist if dist is priors else dist.copula(), config, rng,
+                                     groups=groups)
         pts = np.array(config.points, dtype=float).reshape(-1, 2)
         pressures = np.array(config.ceiling_pressures, dtype=float)
         info.update(
@@ -201,7 +207,8 @@ def _child(seq: np.random.SeedSequence, k: int) -> np.random.SeedSequence:
     return np.random.SeedSequence(seq.entropy, spawn_key=(*seq.spawn_key, k))
 
 
-def draw_design(priors, run, rng: np.random.Generator) -> tuple[np.ndarray, dict[str, Any]]:
+def draw_design(priors, run, rng: np.random.Generator, groups: dict[str, list[str]] | None = None
+                ) -> tuple[np.ndarray, dict[str, Any]]:
     """The sample matrix of a ``shapley`` run and the design record for the manifest.
 
     Parameters
@@ -213,6 +220,9 @@ def draw_design(priors, run, rng: np.random.Generator) -> tuple[np.ndarray, dict
     rng : numpy.random.Generator
         The run's generator, made from a SeedSequence: child 0 of that sequence draws the
         random orderings, child 1 the rest of the design.
+    groups : dict of str to list of str, optional
+        Players made of several columns (:func:`sfuq.stats.shapley.shapley_design`); the
+        run groups two or more uncertain model choices into :data:`MODEL_GROUP`.
 
     Returns
     -------
@@ -227,13 +237,13 @@ def draw_design(priors, run, rng: np.random.Generator) -> tuple[np.ndarray, dict
     if not isinstance(seq, np.random.SeedSequence):
         raise SfuqError("shapley run: the run's generator must come from a SeedSequence")
     order_seq, design_seq = _child(seq, 0), _child(seq, 1)
-    d = priors.dimension
+    d = priors.dimension - sum(len(v) - 1 for v in (groups or {}).values())  # players
     orderings = None
     if run.permutations != "exact":
         orderings = random_orderings(d, run.permutations, np.random.default_rng(order_seq))
     values, layout = shapley_design(priors, run.permutations, run.n_outer, run.n_inner,
                                     n_var=run.n_var, rng=np.random.default_rng(design_seq),
-                                    orderings=orderings)
+                                    orderings=orderings, groups=groups)
     record = {k: v for k, v in layout.items() if k not in ("subsets", "permutations")}
     record["orderings"] = None if orderings is None else {
         "entropy": int(order_seq.entropy), "spawn_key": [int(k) for k in order_seq.spawn_key],

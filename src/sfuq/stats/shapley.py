@@ -208,6 +208,7 @@ def shapley_design(
     n_var: int = 10_000,
     rng=None,
     orderings=None,
+    groups: dict[str, Sequence[str]] | None = None,
 ) -> tuple[np.ndarray, dict[str, Any]]:
     """The rows on which to evaluate the model for Shapley effects.
 
@@ -231,6 +232,12 @@ def shapley_design(
         Random variant only: the orderings to use (e.g. from :func:`random_orderings` with a
         generator of their own, so that they can be drawn again without the design) instead of
         drawing them from ``rng`` first.
+    groups : dict of str to sequence of str, optional
+        Players made of several parameters: name -> the parameters (columns) it holds, each in
+        at most one group. A group is resampled as a whole in the inner loop, so its effect is
+        the Shapley effect of the group (the share of Var(Y) its members carry together, not
+        the sum of their separate effects). Every other parameter is a player of its own; a
+        group takes the place of its first member in the order of the players.
 
     Returns
     -------
@@ -239,11 +246,14 @@ def shapley_design(
         for a prior set), rows in the order below.
     layout : dict
         JSON-ready record of the design, what :func:`shapley_effects` needs: ``variant``
-        (``random`` or ``exact``), ``names``, ``dimension``, ``n_perm`` (d! for exact),
+        (``random`` or ``exact``), ``names`` (the players), ``dimension`` (their number d,
+        which replaces the parameters' in what follows), ``n_perm`` (d! for exact),
         ``n_outer``, ``n_inner``, ``n_var``, ``n_blocks``, ``rows``, ``subsets`` (one bit mask
         per block: bit j set when parameter j is in J, i.e. resampled in the inner loop),
         ``permutations`` (random variant: the orderings, one list of parameter indices each;
-        exact: None), ``cost`` and ``correlation`` (the copula's matrix).
+        exact: None), ``cost`` and ``correlation`` (the copula's matrix); with ``groups``
+        also ``columns`` (the parameters, one per column of X) and ``players`` (the column
+        indices of each player).
 
     Notes
     -----
@@ -254,10 +264,12 @@ def shapley_design(
     in increasing bit-mask order 1 .. 2^d - 2.
     """
     cop = _as_copula(dist)
-    d = cop.dimension
-    if d < 1:
+    n_cols = cop.dimension
+    if n_cols < 1:
         raise DomainError("dist: Shapley effects need at least one parameter; the copula has "
                           "none")
+    players, player_names = _players(list(cop.names), groups)
+    d = len(players)
     variant = _variant(n_perm)
     if orderings is not None and variant != "random":
         raise DomainError("orderings are given only with a number of random orderings "
@@ -271,30 +283,21 @@ def shapley_design(
             f"(at most d = {EXACT_MAX_DIMENSION}); give a number of random orderings instead"
         )
     rng = np.random.default_rng(rng)
-    full = (1 << d) - 1
-    if variant == "exact":
-        perms = None
-        masks = np.arange(1, full, dtype=np.int64)
-        n_perm_record = math.factorial(d)
-    else:
-        m = int(n_perm)
-        perms = (random_orderings(d, m, rng) if orderings is None
-                 else _given_orderings(orderings, d, n_perm))
-        bits = (1 << perms[:, : d - 1]).astype(np.int64)
-        masks = np.cumsum(bits, axis=1).ravel()
-        n_perm_record = m
+    perms, masks, n_perm_record = _subsets(d, variant, n_perm, orderings, rng)
     n_blocks = masks.size
     rows = n_var + n_blocks * n_outer * n_inner
-    z = np.empty((rows, d))
-    z[:n_var] = cop.correlate(rng.standard_normal((n_var, d)))
-    outer = rng.standard_normal((n_blocks, n_outer, d))
-    inner = rng.standard_normal((n_blocks, n_outer, n_inner, d))
-    _fill_blocks(cop, masks, outer, inner, z[n_var:].reshape(n_blocks, n_outer, n_inner, d))
+    col_masks = masks if groups is None else _column_masks(masks, players)
+    z = np.empty((rows, n_cols))
+    z[:n_var] = cop.correlate(rng.standard_normal((n_var, n_cols)))
+    outer = rng.standard_normal((n_blocks, n_outer, n_cols))
+    inner = rng.standard_normal((n_blocks, n_outer, n_inner, n_cols))
+    _fill_blocks(cop, col_masks, outer, inner,
+                 z[n_var:].reshape(n_blocks, n_outer, n_inner, n_cols))
     x = cop.values(z)
     layout = {
         "method": "shapley",
         "variant": variant,
-        "names": list(cop.names),
+        "names": player_names,
         "dimension": d,
         "n_perm": n_perm_record,
         "n_outer": n_outer,
@@ -307,7 +310,62 @@ def shapley_design(
         "cost": COST,
         "correlation": cop.corr.tolist(),
     }
+    if groups is not None:
+        layout["columns"] = list(cop.names)
+        layout["players"] = [list(p) for p in players]
     return x, layout
+
+
+def _subsets(d: int, variant: str, n_perm, orderings, rng: np.random.Generator):
+    """The orderings (random variant; None for exact), the subset of every block as a bit
+    mask over the d players, and the number of orderings averaged (d! for exact)."""
+    if variant == "exact":
+        return None, np.arange(1, (1 << d) - 1, dtype=np.int64), math.factorial(d)
+    perms = (random_orderings(d, int(n_perm), rng) if orderings is None
+             else _given_orderings(orderings, d, n_perm))
+    bits = (1 << perms[:, : d - 1]).astype(np.int64)
+    return perms, np.cumsum(bits, axis=1).ravel(), int(n_perm)
+
+
+def _players(columns: list[str], groups: dict[str, Sequence[str]] | None
+             ) -> tuple[list[tuple[int, ...]], list[str]]:
+    """The players of a design: the column indices and the name of each (see
+    :func:`shapley_design`'s ``groups``)."""
+    if groups is None:
+        return [(j,) for j in range(len(columns))], list(columns)
+    owner: dict[str, str] = {}
+    for name, members in groups.items():
+        if isinstance(members, str) or not members:
+            raise DomainError(f"groups: {name!r} must hold a non-empty list of parameters, "
+                              f"got {members!r}")
+        for m in members:
+            if m not in columns:
+                raise DomainError(f"groups: {name!r} holds {m!r}, which is none of the "
+                                  f"parameters ({', '.join(columns)})")
+            if m in owner:
+                raise DomainError(f"groups: {m!r} is in both {owner[m]!r} and {name!r}")
+            owner[m] = name
+        if name in columns and name not in members:
+            raise DomainError(f"groups: the name {name!r} is already a parameter's")
+    players: list[tuple[int, ...]] = []
+    names: list[str] = []
+    for j, c in enumerate(columns):
+        if c not in owner:
+            players.append((j,))
+            names.append(c)
+        elif owner[c] not in names:
+            names.append(owner[c])
+            players.append(tuple(columns.index(m) for m in groups[owner[c]]))
+    return players, names
+
+
+def _column_masks(masks: np.ndarray, players: list[tuple[int, ...]]) -> np.ndarray:
+    """Bit masks over the players turned into bit masks over the columns."""
+    bits = np.array([sum(1 << j for j in p) for p in players], dtype=np.int64)
+    out = np.zeros_like(masks)
+    for i, b in enumerate(bits):
+        out |= np.where((masks >> i) & 1 == 1, b, 0)
+    return out
 
 
 # ---------------------------------------------------------------------------------------------
@@ -632,6 +690,7 @@ def shapley(
     n_boot: int = 1000,
     rng=None,
     output_name: str = "output",
+    groups: dict[str, Sequence[str]] | None = None,
 ) -> ShapleyResult:
     """Shapley effects of a Python model: :func:`shapley_design`, evaluate, :func:`shapley_effects`.
 
@@ -640,7 +699,7 @@ def shapley(
     model : callable
         ``model(X) -> Y``, X of shape (rows, d) [units of the parameters], Y of shape (rows,)
         [unit of the output].
-    dist, n_perm, n_outer, n_inner, n_var
+    dist, n_perm, n_outer, n_inner, n_var, groups
         As for :func:`shapley_design`.
     conf_level, n_boot, output_name
         As for :func:`shapley_effects`.
@@ -648,7 +707,8 @@ def shapley(
         Randomness (SPEC 7): two children spawned from it drive the design and the bootstrap.
     """
     design_rng, boot_rng = spawn(rng, 2)
-    x, layout = shapley_design(dist, n_perm, n_outer, n_inner, n_var=n_var, rng=design_rng)
+    x, layout = shapley_design(dist, n_perm, n_outer, n_inner, n_var=n_var, rng=design_rng,
+                               groups=groups)
     y = np.asarray(model(x), dtype=float).ravel()
     return shapley_effects(y, layout, conf_level=conf_level, n_boot=n_boot, rng=boot_rng,
                            output_name=output_name)

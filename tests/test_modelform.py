@@ -99,12 +99,24 @@ def test_an_uncertain_choice_is_recorded_in_the_configuration(tmp_path):
                                    "staging": "reliability", "dv_split": "equal"}
 
 
-def test_a_planets_run_refuses_another_model(tmp_path):
-    data = _study({"ascent": "integrated"})
+@pytest.mark.parametrize(("model", "key", "words"), [
+    ({"ascent": "integrated"}, "model.ascent", "'integrated', allowed with [planets]: "
+     '"budget" (fixed)'),
+    ({"dv_split": "optimal"}, "model.dv_split", '"equal" (fixed)'),
+    ({"staging": {"choices": ["reliability", "idealized"], "weights": [0.5, 0.5]}},
+     "model.staging", "uncertain (reliability, idealized)"),
+])
+def test_a_planets_run_refuses_another_model(tmp_path, model, key, words):
+    data = _study(model)
     data["planets"] = {"catalog": str(ROOT / "planets" / "known.csv"), "samples": 4}
     with pytest.raises(InputFileError, match="planets") as err:
         parse_study(data, tmp_path / "s.toml")
-    assert err.value.key == "model"
+    assert err.value.key == key
+    assert words in str(err.value) and "s.toml" in str(err.value)
+    # a fixed staging rule is the paper's model: accepted
+    data = _study({"staging": "idealized"})
+    data["planets"] = {"catalog": str(ROOT / "planets" / "known.csv"), "samples": 4}
+    assert parse_study(data, tmp_path / "s.toml").model.default
 
 
 # ---------------------------------------------------------------------------------------------

@@ -522,6 +522,36 @@ def test_the_spread_by_model_has_a_row_per_choice_equal_to_its_rows_spread():
             assert row[col] == ref[col].iloc[0], col
 
 
+def test_the_ceiling_ecdf_draws_one_curve_per_choice_beside_the_pooled_one():
+    from sfuq.analyses.spread import ecdf_splits, plot_ceiling_ecdf
+
+    one = _ceilings(60, seed=5)
+    one.loc[one.index[:6], "ceiling"] = np.inf  # censored: the curves end below 1
+    t = pd.concat([one, one.assign(surface_pressure=10.0, ceiling=one["ceiling"] + 1)],
+                  ignore_index=True)
+    splits = ecdf_splits(t, {"model": _record(8)})
+    assert splits == [("ascent = budget", "model_ascent", 0),
+                      ("ascent = integrated", "model_ascent", 1)]
+    assert ecdf_splits(t.drop(columns="model_ascent"), {"model": _record(8)}) == []
+    assert ecdf_splits(t, {}) == []
+    plain = plot_ceiling_ecdf(t).axes[0].get_lines()
+    lines = plot_ceiling_ecdf(t, splits=splits).axes[0].get_lines()
+    steps = [ln for ln in lines if ln.get_drawstyle() == "steps-post"]
+    assert len([ln for ln in plain if ln.get_drawstyle() == "steps-post"]) == 2
+    assert len(steps) == 2 * 3  # per pressure: all samples, then each choice
+    for k, (_, g) in enumerate(t.groupby("surface_pressure")):
+        pooled, *parts = steps[3 * k: 3 * k + 3]
+        np.testing.assert_array_equal(pooled.get_xydata(), plain[k].get_xydata())
+        assert pooled.get_linewidth() > parts[0].get_linewidth()
+        for code, ln in enumerate(parts):
+            sub = g[g["model_ascent"] == code]["ceiling"].to_numpy()
+            x, y = ln.get_xdata(), ln.get_ydata()
+            np.testing.assert_array_equal(x[1:], np.sort(sub[np.isfinite(sub)]))
+            assert y[-1] == pytest.approx(np.isfinite(sub).mean(), abs=1e-15)
+            assert ln.get_color() == pooled.get_color()
+        assert parts[0].get_linestyle() != parts[1].get_linestyle()
+
+
 def test_the_map_counts_each_cell_per_choice_and_sums_them_across_chunks():
     from sfuq.analyses.maps import map_by_model
     from sfuq.analyses.registry import get

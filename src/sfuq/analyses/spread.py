@@ -392,9 +392,14 @@ class Spread(Analysis):
         rep.figure("ceiling_distribution", plot_ceiling_distribution, (data,),
                    "Histogram and kernel density of the ceiling per pressure (uncensored "
                    "samples), with Hippke's 10 and the paper's 11.5 Earth masses marked.")
+        splits = ecdf_splits(data, ctx.info)
         rep.figure("ceiling_ecdf", plot_ceiling_ecdf, (data,),
                    "Empirical distribution of the ceiling; a line ending below 1 has censored "
-                   "samples.")
+                   "samples."
+                   + (" Thick lines: all samples (the choices mixed by their weights); thin "
+                      "lines of the same colour: the samples of each model choice, one line "
+                      "style per choice." if splits else ""),
+                   **({"splits": splits} if splits else {}))
         p = s["surface_pressure"].to_numpy()
         i = nearest_1_bar(p)
         shift_section(rep, ctx, data, p, spread=s)
@@ -416,6 +421,17 @@ def model_columns(info: dict[str, Any]) -> list[str]:
     ``model``, :mod:`sfuq.forms`), in the record's order."""
     rec = (info or {}).get("model") or {}
     return [c["column"] for c in rec.values() if isinstance(c, dict) and "column" in c]
+
+
+def ecdf_splits(data: pd.DataFrame, info: dict[str, Any]) -> list[tuple[str, str, int]]:
+    """The curves of each model choice for :func:`plot_ceiling_ecdf`: ``(label, column,
+    code)`` per value of each uncertain choice whose column ``data`` holds (e.g.
+    ``("ascent = integrated", "model_ascent", 1)``); empty without one."""
+    out = []
+    for key, c in ((info or {}).get("model") or {}).items():
+        if isinstance(c, dict) and c.get("column") in data:
+            out += [(f"{key} = {v}", c["column"], j) for j, v in enumerate(c["choices"])]
+    return out
 
 
 def spread_by_model(data: pd.DataFrame, info: dict[str, Any], *, n_boot: int,
@@ -1358,12 +1374,15 @@ def plot_ceiling_ecdf(
     marks: dict[float, str] | None = None,
     pressure_col: str = "surface_pressure",
     ceiling_col: str = "ceiling",
+    splits: list[tuple[str, str, int]] | None = None,
 ) -> Figure:
     """Empirical distribution function of the ceiling, one line per surface pressure.
 
     Censored samples count in the denominator but never step the curve, so each line ends at
     1 - censored share: the gap to 1 is the probability that the ceiling lies above the search
-    bound.
+    bound. With ``splits`` each pressure also gets a thinner line per model choice, the ECDF of
+    the samples that drew it (its own censored share in its own denominator), in the
+    pressure's colour with one line style per choice.
 
     Parameters
     ----------
@@ -1373,6 +1392,8 @@ def plot_ceiling_ecdf(
         Reference masses [Earth masses] to mark; default :data:`REFERENCE_MASSES`.
     pressure_col, ceiling_col : str
         Column names.
+    splits : list of (str, str, int), optional
+        ``(label, code column, code)`` of each model choice (:func:`ecdf_splits`).
 
     Returns
     -------
@@ -1385,22 +1406,44 @@ def plot_ceiling_ecdf(
     groups = list(_groups(ceilings, pressure_col, ceiling_col))
     colours = _pressure_colours([p for p, _ in groups])
     for p, g in groups:
-        order = np.argsort(g[ceiling_col].to_numpy(dtype=float), kind="stable")
-        x = g[ceiling_col].to_numpy(dtype=float)[order]
-        w = (g["weight"].to_numpy(dtype=float)[order] if "weight" in g else np.ones(x.size))
-        finite = np.isfinite(x)
-        fin = x[finite]
-        y = np.cumsum(w[finite]) / w.sum()
-        ax.step(np.r_[fin[:1], fin], np.r_[0.0, y], where="post", color=colours[p], lw=2,
-                label=f"{p:g} bar")
+        _ecdf_step(ax, g, ceiling_col, color=colours[p], lw=2, label=f"{p:g} bar")
+        for j, (_, column, code) in enumerate(splits or ()):
+            part = g[g[column] == code]
+            if len(part):
+                _ecdf_step(ax, part, ceiling_col, color=colours[p], lw=1.1,
+                           ls=_SPLIT_STYLES[j % len(_SPLIT_STYLES)])
     _mark_references(ax, marks)
     ax.axhline(0.5, color="0.7", lw=0.8)
     ax.set_ylim(0, 1.02)
     ax.set_xlabel("planet mass M [Earth masses]")
     ax.set_ylabel("P(ceiling ≤ M) [-]")
     ax.set_title("Cumulative distribution of the ceiling")
-    ax.legend(fontsize="small", title="surface pressure")
+    legend = ax.legend(fontsize="small", title="surface pressure")
+    if splits:
+        from matplotlib.lines import Line2D
+
+        ax.add_artist(legend)
+        proxies = [Line2D([], [], color="k", lw=2, label="all samples")]
+        proxies += [Line2D([], [], color="k", lw=1.1, ls=_SPLIT_STYLES[j % len(_SPLIT_STYLES)],
+                           label=label) for j, (label, _, _) in enumerate(splits)]
+        ax.legend(handles=proxies, fontsize="small", title="model form", loc="upper left")
     return fig
+
+
+_SPLIT_STYLES = ["--", ":", "-.", (0, (6, 2, 1, 2, 1, 2))]
+"""Line styles of the model choices' curves in :func:`plot_ceiling_ecdf`."""
+
+
+def _ecdf_step(ax, g: pd.DataFrame, ceiling_col: str, **style) -> None:
+    """One ECDF of the ceilings of ``g`` (weighted by its ``weight`` column when present;
+    censored values count in the denominator only)."""
+    order = np.argsort(g[ceiling_col].to_numpy(dtype=float), kind="stable")
+    x = g[ceiling_col].to_numpy(dtype=float)[order]
+    w = (g["weight"].to_numpy(dtype=float)[order] if "weight" in g else np.ones(x.size))
+    finite = np.isfinite(x)
+    fin = x[finite]
+    y = np.cumsum(w[finite]) / w.sum()
+    ax.step(np.r_[fin[:1], fin], np.r_[0.0, y], where="post", **style)
 
 
 # --------------------------------------------------------------------------------------------

@@ -1400,8 +1400,9 @@ def plot_ceiling_ecdf(
     matplotlib.figure.Figure
     """
     marks = REFERENCE_MASSES if marks is None else marks
-    fig = Figure(figsize=(7.5, 4.5))
-    margins(fig, left=0.8, right=0.2, bottom=0.6, top=0.4)
+    # the choices' legend goes right of the axes, which keep their size
+    fig = Figure(figsize=(7.5 + 2.0 * bool(splits), 4.5))
+    margins(fig, left=0.8, right=0.2 + 2.0 * bool(splits), bottom=0.6, top=0.4)
     ax = fig.subplots()
     groups = list(_groups(ceilings, pressure_col, ceiling_col))
     colours = _pressure_colours([p for p, _ in groups])
@@ -1426,7 +1427,8 @@ def plot_ceiling_ecdf(
         proxies = [Line2D([], [], color="k", lw=2, label="all samples")]
         proxies += [Line2D([], [], color="k", lw=1.1, ls=_SPLIT_STYLES[j % len(_SPLIT_STYLES)],
                            label=label) for j, (label, _, _) in enumerate(splits)]
-        ax.legend(handles=proxies, fontsize="small", title="model form", loc="upper left")
+        ax.legend(handles=proxies, fontsize="small", title="model form", loc="upper left",
+                  bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
     return fig
 
 

@@ -95,6 +95,8 @@ DEFERRED: dict[tuple[str, str], str] = {
     ("forms", "dvsplit"): "the optimal split's compiled code only for the rows that use it",
     ("runs.planets", "model"): "the compiled kernel stays out of the study parser (it imports "
                                "every run kind)",
+    ("runs.planets", "forms"): "the compiled kernel stays out of the study parser (it imports "
+                               "every run kind)",
     ("study", "analyses"): "the analyses (and matplotlib) stay out of the study parser",
     ("analyses.base", "model"): "the compiled kernel stays out of the report",
     ("analyses.common", "envelope"): "the compiled kernel stays out of the report",

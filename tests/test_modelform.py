@@ -99,26 +99,6 @@ def test_an_uncertain_choice_is_recorded_in_the_configuration(tmp_path):
                                    "staging": "reliability", "dv_split": "equal"}
 
 
-@pytest.mark.parametrize(("model", "key", "words"), [
-    ({"ascent": "integrated"}, "model.ascent", "'integrated', allowed with [planets]: "
-     '"budget" (fixed)'),
-    ({"dv_split": "optimal"}, "model.dv_split", '"equal" (fixed)'),
-    ({"staging": {"choices": ["reliability", "idealized"], "weights": [0.5, 0.5]}},
-     "model.staging", "uncertain (reliability, idealized)"),
-])
-def test_a_planets_run_refuses_another_model(tmp_path, model, key, words):
-    data = _study(model)
-    data["planets"] = {"catalog": str(ROOT / "planets" / "known.csv"), "samples": 4}
-    with pytest.raises(InputFileError, match="planets") as err:
-        parse_study(data, tmp_path / "s.toml")
-    assert err.value.key == key
-    assert words in str(err.value) and "s.toml" in str(err.value)
-    # a fixed staging rule is the paper's model: accepted
-    data = _study({"staging": "idealized"})
-    data["planets"] = {"catalog": str(ROOT / "planets" / "known.csv"), "samples": 4}
-    assert parse_study(data, tmp_path / "s.toml").model.default
-
-
 # ---------------------------------------------------------------------------------------------
 # Sampling the choices
 
@@ -634,3 +614,116 @@ points = []
     ref = shapley_effects(y, layout, n_boot=2, rng=0, nonfinite="clip:100")
     np.testing.assert_allclose(eff["Sh"], ref.table["Sh"], rtol=1e-12, atol=1e-14)
     assert "are one player, `model_form`" in res["markdown"].read_text()
+
+
+# ---------------------------------------------------------------------------------------------
+# A planets run with uncertain choices
+
+PLANETS = """priors = "{priors}"
+seed = 11
+[model]
+ascent = {{choices = ["budget", "integrated"], weights = [0.5, 0.5]}}
+staging = {{choices = ["reliability", "idealized"], weights = [0.3, 0.7]}}
+[planets]
+catalog = "{catalog}"
+samples = 64
+sampler = "{sampler}"
+sobol = {{samples = 4, output = "engine_demand", log10 = true, cap = 1.0e6}}
+[execution]
+chunk_size = 400
+"""
+
+
+@pytest.fixture(scope="module", params=["mc", "sobol"])
+def planets_run(request, tmp_path_factory):
+    from sfuq.runner import run_study
+
+    base = tmp_path_factory.mktemp("planets")
+    path = base / "p.toml"
+    path.write_text(PLANETS.format(priors=DEFAULT_PRIORS, catalog=ROOT / "planets" / "known.csv",
+                                   sampler=request.param))
+    study = load_study(path)
+    run_study(study, base / "out", n_jobs=1, quiet=True)
+    return study, base / "out"
+
+
+def test_a_planets_run_solves_each_row_under_its_own_form(planets_run):
+    from sfuq.ascent import solve_integrated
+    from sfuq.model import Params, solve
+
+    study, out = planets_run
+    info = json.loads((out / "manifest.json").read_text())["runs"]["planets"]
+    d = study.priors.dimension
+    assert info["model"]["ascent"]["index"] == d + 5
+    assert info["model"]["staging"]["index"] == d + 6
+    samples = pd.read_parquet(out / "runs" / "planets" / "samples.parquet")
+    assert list(samples.columns[-2:]) == ["model_ascent", "model_staging"]
+    t = _tables(out, "planets", "planets").sort_values("sample").reset_index(drop=True)
+    assert t["model_ascent"].dtype == np.int8
+    np.testing.assert_array_equal(t["model_ascent"], samples["model_ascent"])
+    main = t[t["design"] == 0]
+    # both choices drawn about as often as their weights say, within 5 binomial sds
+    for col, w in (("model_ascent", 0.5), ("model_staging", 0.7)):
+        k, n = int((main[col] == 1).sum()), len(main)
+        assert abs(k - n * w) < 5 * math.sqrt(n * w * (1 - w)), col
+    # a few rows of every form against the direct calls with the row's planet radius
+    rng = np.random.default_rng(0)
+    for (a, st), g in main.groupby(["model_ascent", "model_staging"]):
+        rows = g.iloc[rng.choice(len(g), min(3, len(g)), replace=False)]
+        params = Params(**study.priors.fixed, **{p: rows[p].to_numpy()
+                                                 for p in study.priors.sampled})
+        radius = np.where(rows["radius_measured"], rows["planet_radius"], np.nan)
+        staging = ["reliability", "idealized"][st]
+        args = (rows["planet_mass"].to_numpy(), rows["surface_pressure"].to_numpy(), params)
+        ref = (solve(*args, staging=staging, planet_radius=radius) if a == 0 else
+               solve_integrated(*args, staging=staging, planet_radius=radius))
+        np.testing.assert_array_equal(rows["delta_v"].to_numpy(),
+                                      np.ma.getdata(np.asarray(ref.delta_v, dtype=float)))
+        np.testing.assert_array_equal(rows["feasible"].to_numpy(),
+                                      np.asarray(ref.binding_code) == 0)
+
+
+def test_planets_by_model_splits_each_planets_probability_by_choice(planets_run, tmp_path):
+    from sfuq.report import build_report
+    from sfuq.stats.intervals import probability_interval
+
+    study, out = planets_run
+    res = build_report(out, tmp_path / "r", figures=False, n_jobs=1, n_boot=20)
+    assert not res["failures"]
+    info = json.loads((out / "manifest.json").read_text())["runs"]["planets"]
+    by = pd.read_csv(tmp_path / "r" / "tables" / "planets_by_model.csv")
+    pooled = pd.read_csv(tmp_path / "r" / "tables" / "planets.csv")
+    names = list(pooled["pl_name"])
+    assert len(by) == len(names) * 4  # two choices of two values each
+    t = _tables(out, "planets", "planets")
+    main = t[t["design"] == 0].sort_values("sample")
+    reps = int(info.get("replicates") or 1)
+    assert (reps == 1) == (info["sampler"] == "mc")  # both error rules are checked
+    for (pl, key), g in by.groupby(["pl_name", "choice"], sort=False):
+        # the draws of a planet split between the values of each choice
+        row = pooled[pooled["pl_name"] == pl].iloc[0]
+        assert g["n"].sum() == row["n"]
+        sub = main[main["pl_name"] == pl]
+        for r in g.itertuples():
+            part = sub[sub[f"model_{key}"] == r.model_code]
+            assert r.n == len(part)
+            sf = part["spacefaring"] & part["rocky"]
+            if reps > 1:
+                m = study.runs["planets"].samples // reps
+                rep = (part["sample"].to_numpy() - sub["sample"].min()) // m
+                hits = np.bincount(rep[sf.to_numpy()], minlength=reps)
+                n = np.bincount(rep, minlength=reps)
+            else:
+                hits, n = np.array([sf.sum()]), np.array([len(part)])
+            ref = probability_interval(hits, n, 0.95, iid=bool(info.get("iid", True)))
+            assert r.p_spacefaring == pytest.approx(ref["p"], abs=1e-15)
+            assert r.p_spacefaring_low == pytest.approx(max(0.0, ref["low"]), abs=1e-12)
+            assert r.p_spacefaring_high == pytest.approx(min(1.0, ref["high"]), abs=1e-12)
+            assert r.p_spacefaring_low <= r.p_spacefaring <= r.p_spacefaring_high
+    # the pooled probability is the choices' counts together
+    g = by[by["choice"] == "ascent"]
+    hits = (g["p_spacefaring"] * g["n"]).groupby(g["pl_name"], sort=False).sum()
+    np.testing.assert_allclose(hits.to_numpy() / pooled.set_index("pl_name").loc[
+        hits.index, "n"].to_numpy(), pooled.set_index("pl_name").loc[hits.index,
+                                                                     "p_spacefaring"],
+        atol=1e-12)

@@ -14,8 +14,9 @@ them, each for one of these reasons, and only these:
 
 * the compiled kernel (``sfuq._kernel``, through ``sfuq.model`` and ``sfuq.envelope``: numba)
   stays out of the study parser and of the report: ``sfuq.runs.planets.evaluate_rows`` imports
-  the model, ``sfuq.runner`` (which ``sfuq.results`` imports) imports the model, the
-  envelope and the model forms (``sfuq.forms``) in ``ceiling_search`` and ``evaluate_chunk``;
+  the model and the model forms (``sfuq.forms``), ``sfuq.runner`` (which ``sfuq.results``
+  imports) imports the model, the envelope and the model forms in ``ceiling_search`` and
+  ``evaluate_chunk``;
   ``sfuq.forms`` imports the optimal delta-v split (``sfuq.dvsplit``, compiled) only for the
   rows that use it; and the analyses that check stored
   results against the model (``sfuq.analyses.base``, ``sfuq.analyses.common``,

@@ -33,7 +33,7 @@ from .geophysics import geophysics_plausible
 from .model import Params, solve
 
 __all__ = ["INTEGRATED_STEP", "FormSolution", "ceiling_rows", "code_columns", "codes",
-           "forms_of", "integrated_ceilings", "solve_rows"]
+           "forms_of", "integrated_ceilings", "solve_each", "solve_rows"]
 
 INTEGRATED_STEP = INTEGRATED_CEILING_STEP
 """Scan step of the integrated ceiling search [Earth masses] (that of
@@ -153,11 +153,12 @@ def _budget_fields(sol) -> dict[str, np.ndarray]:
 
 
 def _integrated_fields(masses, pressures, params: Params, staging: str,
-                       dv_split: str = "equal") -> dict[str, Any]:
+                       dv_split: str = "equal", planet_radius=None) -> dict[str, Any]:
     """The point outputs of the integrated ascent: its vehicle, with the surface gravity of
     the budget model's planet, reliability R_s^n, expected mass m0 R_s^-n and the
     geophysical screen of :func:`sfuq.model.solve`."""
-    s = solve_integrated(masses, pressures, params, staging=staging, dv_split=dv_split)
+    s = solve_integrated(masses, pressures, params, staging=staging, dv_split=dv_split,
+                         planet_radius=planet_radius)
     shape = np.shape(s.delta_v)
     none = np.asarray(s.stages) <= 0
     rs = np.broadcast_to(np.asarray(params.stage_reliability, dtype=float), shape)
@@ -187,19 +188,23 @@ def _integrated_fields(masses, pressures, params: Params, staging: str,
     beta = np.asarray(params.mass_radius_exponent, dtype=float)
     out["spacefaring"] = out["feasible"] & np.broadcast_to(
         geophysics_plausible(np.asarray(masses, dtype=float), beta), shape)
-    g = solve(masses, pressures, params, staging=staging).surface_gravity
+    g = solve(masses, pressures, params, staging=staging,
+              planet_radius=planet_radius).surface_gravity
     out["surface_gravity"] = np.broadcast_to(g, shape)
     return out
 
 
-def _form_fields(form: dict[str, str], masses, pressures, params: Params) -> dict[str, Any]:
+def _form_fields(form: dict[str, str], masses, pressures, params: Params,
+                 planet_radius=None) -> dict[str, Any]:
     if form["ascent"] == "integrated":
         return _integrated_fields(masses, pressures, params, form["staging"],
-                                  form["dv_split"])
+                                  form["dv_split"], planet_radius)
     if form["dv_split"] == "optimal":
         return _budget_fields(_dvsplit().solve_optimal(masses, pressures, params,
-                                                       staging=form["staging"]))
-    return _budget_fields(solve(masses, pressures, params, staging=form["staging"]))
+                                                       staging=form["staging"],
+                                                       planet_radius=planet_radius))
+    return _budget_fields(solve(masses, pressures, params, staging=form["staging"],
+                                planet_radius=planet_radius))
 
 
 def solve_rows(planet_mass, surface_pressure, params: Params, x: np.ndarray,
@@ -240,6 +245,49 @@ def solve_rows(planet_mass, surface_pressure, params: Params, x: np.ndarray,
             out[name][rows] = data
             if name in masks:
                 masks[name][rows] = np.broadcast_to(np.ma.getmaskarray(value), (rows.size, m))
+    for name, mask in masks.items():
+        out[name] = np.ma.MaskedArray(out[name], mask=mask)
+    return FormSolution(out)
+
+
+def solve_each(planet_mass, surface_pressure, planet_radius, params: Params, x: np.ndarray,
+               record: Mapping[str, Any], staging: str) -> FormSolution:
+    """Solve one vehicle per row, each under its own form and on its own planet (the rows of
+    a ``[planets]`` run).
+
+    Parameters
+    ----------
+    planet_mass, surface_pressure, planet_radius : numpy.ndarray, shape (n,)
+        Each row's planet mass [Earth masses], surface pressure [bar] and measured radius
+        [Earth radii; NaN: R = R_E mu^beta].
+    params : Params
+        Fields of shape (n,) (the rows) or scalars.
+    x, record, staging
+        As for :func:`solve_rows`.
+
+    Returns
+    -------
+    FormSolution
+        Arrays of shape (n,).
+    """
+    n = np.shape(x)[0]
+    mass, pressure, radius = (np.asarray(a, dtype=float) for a in
+                              (planet_mass, surface_pressure, planet_radius))
+    out: dict[str, Any] = {}
+    masks: dict[str, np.ndarray] = {}
+    for form, rows in forms_of(x, record, staging):
+        part = _form_fields(form, mass[rows], pressure[rows], _rows(params, rows, n),
+                            planet_radius=radius[rows])
+        for name, value in part.items():
+            data = np.broadcast_to(np.ma.getdata(value), (rows.size,))
+            if name not in out:
+                dtype = np.int64 if name in ("stages", "engines") else data.dtype
+                out[name] = np.zeros(n, dtype=dtype)
+                if name in NO_VEHICLE_MASKED:
+                    masks[name] = np.zeros(n, dtype=bool)
+            out[name][rows] = data
+            if name in masks:
+                masks[name][rows] = np.broadcast_to(np.ma.getmaskarray(value), (rows.size,))
     for name, mask in masks.items():
         out[name] = np.ma.MaskedArray(out[name], mask=mask)
     return FormSolution(out)

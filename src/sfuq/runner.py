@@ -278,7 +278,8 @@ def evaluate_chunk(task: ChunkTask) -> dict[str, Any]:
 
     raw: dict[str, dict[str, np.ndarray]] = {}
     if task.row_inputs:  # a planets run: every row its own planet
-        raw["planets"] = evaluate_rows(x, task.names, task.fixed, task.staging, task.start)
+        raw["planets"] = evaluate_rows(x, task.names, task.fixed, task.staging, task.start,
+                                       model)
     if task.points is not None and len(task.points):
         pts = np.asarray(task.points, dtype=float)
         m = pts.shape[0]

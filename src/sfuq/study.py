@@ -673,25 +673,6 @@ def _parse_execution(path: Path, table: Any) -> Execution:
     )
 
 
-_PAPER_FORM = {"ascent": "budget", "dv_split": "equal"}
-"""The choices a ``[planets]`` run solves (its staging may be either rule, fixed)."""
-
-
-def _refuse_planets_model(r, model: ModelForm) -> None:
-    """The error of a study whose ``[planets]`` run would need another model: it names the
-    first choice the run cannot solve (``model.<choice>``) and what the run supports."""
-    for c in model.choices:
-        if c.uncertain or c.value != _PAPER_FORM.get(c.key, c.value):
-            got = (f"uncertain ({', '.join(c.choices)})" if c.uncertain else f"{c.value!r}")
-            allowed = (f'"{_PAPER_FORM[c.key]}" (fixed)' if c.key in _PAPER_FORM else
-                       '"reliability" or "idealized", fixed (one rule, not uncertain)')
-            r.fail(f"model.{c.key}",
-                   f"the [planets] run solves the paper's model only (ascent = \"budget\", "
-                   f"dv_split = \"equal\", a fixed staging rule); model.{c.key} is {got}, "
-                   f"allowed with [planets]: {allowed}. Put the planets in a study of their "
-                   "own without this choice")
-
-
 def parse_study(data: Mapping[str, Any], path: str | Path,
                 prior_overrides: Mapping[str, Any] | None = None) -> Study:
     """Build and check a :class:`Study` from the parsed contents of a study file.
@@ -730,8 +711,6 @@ def parse_study(data: Mapping[str, Any], path: str | Path,
             path, None, "no runs: give at least one of the tables "
             + ", ".join(f"[{k.name}]" for k in kinds))
     runs = {k.name: k.parse(path, data[k.name], priors) for k in kinds if k.name in data}
-    if "planets" in runs and not model.default:
-        _refuse_planets_model(r, model)
     # [analyses] may override the non-finite rules of the Sobol' outputs
     analyses = _parse_analyses(path, r.get("analyses", {}), runs)
     study = Study(

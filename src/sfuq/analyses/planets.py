@@ -165,6 +165,7 @@ class Planets(Analysis):
                 flag = flags[key][main]
                 out[f"rep.{key}"] = np.bincount(rg[flag], minlength=reps * k).astype(np.int64)
             out["rep.n"] = np.bincount(rg, minlength=reps * k).astype(np.int64)
+        out.update(_by_model_counts(c, info, flags, g, main, k, reps))
         s = design == 1
         column = _output(info)
         if column is not None and column not in c:
@@ -195,9 +196,14 @@ class Planets(Analysis):
                 state["engines"].add(*eng)
                 state["n_planets"] = int(p["n_planets"])
                 state.update({key: np.asarray(p[key]) for key in _REP_KEYS if key in p})
+                state.update({key: np.asarray(p[key]) for key in p
+                              if key.startswith(_BY_MODEL)})
                 continue
             for key in _REP_KEYS:
                 if key in p:
+                    state[key] = state[key] + p[key]
+            for key in p:
+                if key.startswith(_BY_MODEL):
                     state[key] = state[key] + p[key]
             if int(p["n_planets"]) != state["n_planets"]:
                 raise SfuqError("planets reductions of different catalogs cannot merge")
@@ -454,6 +460,7 @@ class Planets(Analysis):
                   "used (relation: Chen & Kipping 2017; model: R = R_E mu^beta), provenance and "
                   "flags (CSV: every column, standard errors and Wilson limits included).",
                   shown=shown)
+        _by_model_block(rep, state, ctx, interval)
         flags = sorted({f for p in planets for f in p["flags"]})
         if flags:
             rep.bullets([f"`{f}`: {FLAGS.get(f, f)}" for f in flags])
@@ -555,6 +562,108 @@ _COUNTED = ("spacefaring", "feasible", "geophysics", "rocky", "spacefaring_any",
             "spacefaring_rocky")
 """The per-planet counts of the probability sample (and of each replicate)."""
 _REP_KEYS = ("rep.n", *(f"rep.{k}" for k in _COUNTED))
+
+
+_BY_MODEL = "bymodel."
+"""Prefix of the reduction's counts per model choice."""
+
+
+def _by_model_block(rep, state, ctx: ReportContext, interval: str) -> None:
+    """The table of each planet's probabilities per model choice, when the run has an
+    uncertain choice."""
+    info = ctx.info
+    by_model = planets_by_model(state, info, float(ctx.opts["conf_level"]))
+    if by_model is None:
+        return
+    rep.para("The model's form is uncertain in this study: every draw also drew "
+             + ", ".join(f"{k} ({' or '.join(c['choices'])})" for k, c in _model_choices(info))
+             + " with the study's weights, and the table below splits each planet's "
+               "P(spacefaring) by choice (the table above mixes them by their weights).")
+    rep.table("planets_by_model", by_model,
+              "Per planet and model choice: the draws of that choice (n) and their "
+              f"P(spacefaring) and P(feasible vehicle) [-], each with its {interval}.")
+    ctx.summary["planets_by_model"] = by_model
+
+
+def _model_choices(info: dict[str, Any] | None) -> list[tuple[str, dict[str, Any]]]:
+    """(key, record) of each uncertain model choice of a run record (:mod:`sfuq.forms`)."""
+    rec = (info or {}).get("model") or {}
+    return [(k, c) for k, c in rec.items() if isinstance(c, dict) and "column" in c]
+
+
+def _by_model_counts(c, info, flags, g, main, k: int, reps: int) -> dict[str, np.ndarray]:
+    """Counts of the probability sample per planet and code of each uncertain model choice:
+    ``bymodel.<column>.<n|spacefaring|feasible>``, shape (k * codes,) (planet major), and
+    with R > 1 replicates ``bymodel.<column>.rep.<...>``, shape (R * k * codes,)."""
+    out: dict[str, np.ndarray] = {}
+    for _, rec in _model_choices(info):
+        col = rec["column"]
+        if col not in c:
+            raise SfuqError(f"planets run: the model choice column {col!r} is missing")
+        m = len(rec["choices"])
+        code = np.asarray(c[col], dtype=np.int64)[main]
+        if code.size and (code.min() < 0 or code.max() >= m):
+            raise SfuqError(f"planets run: {col} outside 0..{m - 1}")
+        cell = g * m + code
+        r = (_replicate_of(np.asarray(c["sample"], dtype=np.int64)[main], g, info)
+             if reps > 1 else None)
+        for key in ("n", "spacefaring", "feasible"):
+            hit = np.ones(cell.size, bool) if key == "n" else flags[key][main]
+            out[f"{_BY_MODEL}{col}.{key}"] = np.bincount(cell[hit], minlength=k * m
+                                                         ).astype(np.int64)
+            if r is not None:
+                out[f"{_BY_MODEL}{col}.rep.{key}"] = np.bincount(
+                    (r * k * m + cell)[hit], minlength=reps * k * m).astype(np.int64)
+    return out
+
+
+def planets_by_model(state, info: dict[str, Any], conf_level: float = 0.95
+                     ) -> pd.DataFrame | None:
+    """P(spacefaring) and P(feasible) of each planet per value of each uncertain model choice
+    (``planets_by_model.csv``); None when the run has no uncertain choice.
+
+    Columns: ``pl_name``, ``choice`` (the key, e.g. ascent), ``model_code``, ``model_value``,
+    ``n`` (draws of the probability sample with that value), ``p_spacefaring`` and
+    ``p_feasible`` [-] with ``_se``, ``_low``, ``_high`` at ``conf_level``
+    (:func:`sfuq.stats.intervals.probability_interval`: Wilson on the count for plain Monte
+    Carlo draws and one replicate, the replicates' spread otherwise). One row per planet
+    (catalog order) and value; a value no draw of a planet took has n = 0 and NaN.
+    """
+    choices = [(k, c) for k, c in _model_choices(info)
+               if f"{_BY_MODEL}{c['column']}.n" in state]
+    if not choices:
+        return None
+    planets = _planets(info)
+    k = len(planets)
+    iid = bool(info.get("iid", True))
+    rows = []
+    for key, rec in choices:
+        col, m = rec["column"], len(rec["choices"])
+        base = f"{_BY_MODEL}{col}"
+        reps = (state[f"{base}.rep.n"].size // (k * m)) if f"{base}.rep.n" in state else 1
+
+        def per(name, i, j, base=base, m=m, reps=reps):
+            if reps > 1:
+                return state[f"{base}.rep.{name}"].reshape(reps, k, m)[:, i, j]
+            return state[f"{base}.{name}"].reshape(k, m)[i, j].reshape(1)
+
+        for i, planet in enumerate(planets):
+            for j, value in enumerate(rec["choices"]):
+                n = per("n", i, j)
+                row = {"pl_name": planet["name"], "choice": key, "model_code": j,
+                       "model_value": value, "n": int(n.sum())}
+                for name in ("spacefaring", "feasible"):
+                    col_name = f"p_{name}"
+                    if n.sum() == 0:
+                        r = {"p": math.nan, "se": math.nan, "low": math.nan, "high": math.nan}
+                    else:
+                        with np.errstate(invalid="ignore", divide="ignore"):
+                            r = probability_interval(per(name, i, j), n, conf_level, iid=iid)
+                    row[col_name], row[f"{col_name}_se"] = float(r["p"]), float(r["se"])
+                    row[f"{col_name}_low"] = float(np.clip(r["low"], 0.0, 1.0))
+                    row[f"{col_name}_high"] = float(np.clip(r["high"], 0.0, 1.0))
+                rows.append(row)
+    return pd.DataFrame(rows)
 
 
 def composition_of(info: dict[str, Any] | None) -> tuple[str, str]:

@@ -88,7 +88,14 @@ from ..measurements import (
 from ..priors import DISTRIBUTIONS, check_args, freeze, support
 from ..priors.copula import iman_conover
 from ..reader import TableReader
-from ..sampling import UNIT_SAMPLERS, SaltelliDesign, spawn, unit_mc, unit_saltelli
+from ..sampling import (
+    UNIT_SAMPLERS,
+    SaltelliDesign,
+    choice_codes,
+    spawn,
+    unit_mc,
+    unit_saltelli,
+)
 from ..stats.intervals import probability_interval
 from .base import RunKind, RunPlan, register
 from .common import (
@@ -99,9 +106,11 @@ from .common import (
     SENSITIVITY_OUTPUTS,
     check_replicates,
     keep,
+    model_factors,
     replicates,
     sampled_info,
     samples,
+    with_model,
 )
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -269,7 +278,8 @@ def sobol_groups(planet: Planet, sampled: tuple[str, ...], pressure_sampled: boo
         the radius of a planet without one under ``radius_rule = "relation"``, whose draw is
         the relation's scatter);
         ``pressure``: ``("surface_pressure",)`` when it is drawn; ``technology``: the sampled
-        model parameters. Empty groups are left out.
+        model parameters (``sampled``, which for a run with uncertain model choices also holds
+        their ``model_<choice>`` columns). Empty groups are left out.
     """
     groups = {"planet": tuple(uncertain_columns(planet, radius_rule)),
               "pressure": ("surface_pressure",) if pressure_sampled else (),
@@ -306,15 +316,18 @@ def _unit_params(priors: PriorSet, unit: np.ndarray, sampler: str, rng) -> np.nd
 
 
 def _values(priors: PriorSet, planet: Planet, pressure: SurfacePressure, index: int, design: int,
-            u_params: np.ndarray, u_planet: np.ndarray, radius_rule: str = "model"
-            ) -> np.ndarray:
-    """Rows of the sample matrix from unit-cube points: parameters, then :data:`ROW_COLUMNS`."""
+            u_params: np.ndarray, u_planet: np.ndarray, radius_rule: str = "model",
+            u_factors: np.ndarray | None = None, factors=()) -> np.ndarray:
+    """Rows of the sample matrix from unit-cube points: parameters, then :data:`ROW_COLUMNS`,
+    then the codes of the uncertain model choices (``factors``: (column, weights) each, drawn
+    from the columns of ``u_factors``)."""
     n = u_planet.shape[0]
     params = priors.ppf(u_params) if priors.dimension else np.empty((n, 0))
     mass, radius = sample_planet(planet, u_planet[:, :len(MEASUREMENT_COLUMNS)], radius_rule)
     p = pressure.ppf(u_planet[:, len(MEASUREMENT_COLUMNS)])
+    codes = [choice_codes(u_factors[:, j], w).astype(float) for j, (_, w) in enumerate(factors)]
     return np.column_stack([params, np.full(n, float(index)), np.full(n, float(design)), mass,
-                            radius, p])
+                            radius, p, *codes])
 
 
 def _measurement(m) -> list[float] | None:
@@ -346,7 +359,8 @@ def planet_record(planet: Planet, index: int, radius_rule: str = "model") -> dic
     }
 
 
-def plan(priors: PriorSet, run, rng: np.random.Generator) -> tuple[np.ndarray, list[str], dict]:
+def plan(priors: PriorSet, run, rng: np.random.Generator, factors=()
+         ) -> tuple[np.ndarray, list[str], dict]:
     """Draw the whole sample matrix of a ``[planets]`` run.
 
     Parameters
@@ -357,10 +371,15 @@ def plan(priors: PriorSet, run, rng: np.random.Generator) -> tuple[np.ndarray, l
         The run.
     rng : numpy.random.Generator
         The run's generator (its child of the study's SeedSequence).
+    factors : sequence of (str, sequence of float)
+        The uncertain model choices (column ``model_<choice>``, weights): each one more
+        unit-cube column of the probability samples, after the planet's; in the Sobol'
+        designs, members of the ``technology`` group. None: the matrix is as without a
+        ``[model]`` table.
 
     Returns
     -------
-    values : numpy.ndarray, shape (rows, priors.dimension + 5)
+    values : numpy.ndarray, shape (rows, priors.dimension + 5 + len(factors))
         The sample matrix (see the module docstring).
     columns : list of str
         Its column names.
@@ -384,16 +403,20 @@ def plan(priors: PriorSet, run, rng: np.random.Generator) -> tuple[np.ndarray, l
     start = 0
     for k, planet in enumerate(planets):
         for gen in (spawn(sample_gens[k], reps) if reps > 1 else [sample_gens[k]]):
-            unit = UNIT_SAMPLERS[run.sampler](m, d + len(_UNIT_COLUMNS), rng=gen)
+            unit = UNIT_SAMPLERS[run.sampler](m, d + len(_UNIT_COLUMNS) + len(factors),
+                                              rng=gen)
             u_params = _unit_params(priors, unit[:, :d], run.sampler, gen)
-            blocks.append(_values(priors, planet, pressure, k, 0, u_params, unit[:, d:],
-                                  run.radius_rule))
+            e = d + len(_UNIT_COLUMNS)
+            blocks.append(_values(priors, planet, pressure, k, 0, u_params, unit[:, d:e],
+                                  run.radius_rule, unit[:, e:], factors))
         rec = planet_record(planet, k, run.radius_rule)
         rec["rows"] = [start, start + run.samples]
         start += run.samples
         records.append(rec)
     for k, planet in enumerate(planets):
-        groups = sobol_groups(planet, priors.sampled, pressure.sampled, run.radius_rule)
+        model_cols = tuple(c for c, _ in factors)
+        groups = sobol_groups(planet, (*priors.sampled, *model_cols), pressure.sampled,
+                              run.radius_rule)
         rec = records[k]
         if run.sobol is None:
             rec["sobol"] = {"rows": None, "factors": list(groups), "why": "not asked for "
@@ -415,8 +438,9 @@ def plan(priors: PriorSet, run, rng: np.random.Generator) -> tuple[np.ndarray, l
             if c in _UNIT_COLUMNS:
                 u_planet[:, _UNIT_COLUMNS.index(c)] = unit[:, j]
         u_params = unit[:, [names.index(p) for p in priors.sampled]] if d else np.empty((n, 0))
+        u_factors = unit[:, [names.index(c) for c in model_cols]]
         blocks.append(_values(priors, planet, pressure, k, 1, u_params, u_planet,
-                              run.radius_rule))
+                              run.radius_rule, u_factors, factors))
         rec["sobol"] = {"rows": [start, start + n], "factors": design.factors,
                         "design": design.record()}
         start += n
@@ -436,7 +460,7 @@ def plan(priors: PriorSet, run, rng: np.random.Generator) -> tuple[np.ndarray, l
         "designs": {str(k): v for k, v in DESIGNS.items()},
         "planets": records,
     }
-    return values, [*priors.sampled, *ROW_COLUMNS], info
+    return values, [*priors.sampled, *ROW_COLUMNS, *(c for c, _ in factors)], info
 
 
 # ---------------------------------------------------------------------------------------------
@@ -444,7 +468,8 @@ def plan(priors: PriorSet, run, rng: np.random.Generator) -> tuple[np.ndarray, l
 
 
 def evaluate_rows(values: np.ndarray, names: tuple[str, ...], fixed: dict[str, float],
-                  staging: str, start: int) -> dict[str, np.ndarray]:
+                  staging: str, start: int, model: Mapping[str, Any] | None = None
+                  ) -> dict[str, np.ndarray]:
     """Solve every row of a chunk of a planets run's sample matrix.
 
     Parameters
@@ -459,6 +484,10 @@ def evaluate_rows(values: np.ndarray, names: tuple[str, ...], fixed: dict[str, f
         Stage-count rule.
     start : int
         Row index of the chunk's first row.
+    model : mapping, optional
+        The run's model record (:mod:`sfuq.forms`): each row is solved under its own form
+        (the code columns after :data:`ROW_COLUMNS`), and the table gets the
+        ``model_<choice>`` code columns after the sampled parameters.
 
     Returns
     -------
@@ -473,7 +502,12 @@ def evaluate_rows(values: np.ndarray, names: tuple[str, ...], fixed: dict[str, f
     params = Params(**fixed, **{p: x[:, j] for j, p in enumerate(names)})
     mass, radius, pressure = (extra["planet_mass"], extra["measured_radius"],
                               extra["surface_pressure"])
-    sol = solve(mass, pressure, params, staging=staging, planet_radius=radius)
+    if model:
+        from ..forms import solve_each
+
+        sol = solve_each(mass, pressure, radius, params, x, model, staging)
+    else:
+        sol = solve(mass, pressure, params, staging=staging, planet_radius=radius)
     beta = np.broadcast_to(np.asarray(params.mass_radius_exponent, dtype=float), (n,))
     measured = ~np.isnan(radius)
     cols: dict[str, Any] = {
@@ -487,6 +521,10 @@ def evaluate_rows(values: np.ndarray, names: tuple[str, ...], fixed: dict[str, f
     }
     for j, p in enumerate(names):
         cols[p] = x[:, j].copy()
+    if model:
+        from ..forms import code_columns
+
+        cols.update(code_columns(x, model))
     # counts int64 as solved: a true mass drawn far out in the m sin i tail (sin i -> 0) can
     # need more engines than an int32 holds
     cols.update(point_columns(sol, np.ascontiguousarray, np.int64))
@@ -855,8 +893,10 @@ class PlanetsKind(RunKind):
 
     def plan(self, study, config: PlanetsRun, rng: np.random.Generator) -> RunPlan:
         info = sampled_info(config)
-        values, columns, extra = plan(study.priors, config, rng)
+        factors = model_factors(study)  # after the row columns (sfuq.forms reads the index)
+        values, columns, extra = plan(study.priors, config, rng, factors)
         info.update(extra)
+        with_model(study, info, study.priors.dimension + len(ROW_COLUMNS))
         return RunPlan(self.name, values, None, None, info, columns=columns,
                        table_names=("planets",), row_inputs=ROW_COLUMNS)
 

@@ -579,9 +579,18 @@ def _by_model_block(rep, state, ctx: ReportContext, interval: str) -> None:
              + ", ".join(f"{k} ({' or '.join(c['choices'])})" for k, c in _model_choices(info))
              + " with the study's weights, and the table below splits each planet's "
                "P(spacefaring) by choice (the table above mixes them by their weights).")
+    cells = by_model.assign(
+        column=by_model["choice"] + " = " + by_model["model_value"],
+        cell=[f"{fmt(p)} [{fmt(lo)}, {fmt(hi)}] (n {n})" for p, lo, hi, n in zip(
+            by_model["p_spacefaring"], by_model["p_spacefaring_low"],
+            by_model["p_spacefaring_high"], by_model["n"], strict=True)])
+    shown = cells.pivot(index="pl_name", columns="column", values="cell").reindex(
+        list(dict.fromkeys(by_model["pl_name"])))[list(dict.fromkeys(cells["column"]))]
     rep.table("planets_by_model", by_model,
               "Per planet and model choice: the draws of that choice (n) and their "
-              f"P(spacefaring) and P(feasible vehicle) [-], each with its {interval}.")
+              f"P(spacefaring) and P(feasible vehicle) [-], each with its {interval} "
+              "(shown: P(spacefaring) [interval] (n) per choice; every column in the CSV).",
+              shown=shown.reset_index().rename(columns={"pl_name": "planet"}))
     ctx.summary["planets_by_model"] = by_model
 
 

@@ -333,7 +333,9 @@ def check_size(study: Study, option: str | None = None) -> None:
         if size_check is not None:  # a run whose rows its own keys set (the frontiers' grids)
             size_check(study.path, d)
             continue
-        rows = design_rows(run, study.priors.dimension + k)
+        # a shapley run makes two or more model choices one player
+        players = 1 if k >= 2 and getattr(run, "sampler", None) == "shapley" else k
+        rows = design_rows(run, study.priors.dimension + players)
         need = rows * (d + getattr(run, "extra_columns", 0)) * 8
         if need > MAX_SAMPLE_BYTES:
             keys = run_kind(name).size_keys
@@ -709,9 +711,6 @@ def parse_study(data: Mapping[str, Any], path: str | Path,
             path, None, "no runs: give at least one of the tables "
             + ", ".join(f"[{k.name}]" for k in kinds))
     runs = {k.name: k.parse(path, data[k.name], priors) for k in kinds if k.name in data}
-    if "planets" in runs and not model.default:
-        r.fail("model", "a [planets] run solves the paper's model only (budget ascent, equal "
-               "split, a fixed staging rule): give it a study of its own without [model]")
     # [analyses] may override the non-finite rules of the Sobol' outputs
     analyses = _parse_analyses(path, r.get("analyses", {}), runs)
     study = Study(

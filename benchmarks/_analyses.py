@@ -271,7 +271,8 @@ def bench_reductions(cfg: dict, jobs: int) -> tuple[list[Figure], dict]:
 def bench_flagship_vs_baseline(cfg: dict, jobs: int) -> tuple[list[Figure], dict]:
     """studies/default.toml run and reported by this tree and by the baseline
     (:data:`BASELINE_ENV`), each in fresh processes, interleaved (this run, baseline run, this
-    report, baseline report), ``repeats`` rounds; medians of the wall times."""
+    report, baseline report), ``repeats`` rounds; medians of the wall times. The baseline runs
+    the study on loky where it names the threads backend, which the baseline does not have."""
     base = baseline_src()
     study = ROOT / "studies" / "default.toml"
     rounds = 1 if cfg["quick"] else 2
@@ -286,11 +287,18 @@ def bench_flagship_vs_baseline(cfg: dict, jobs: int) -> tuple[list[Figure], dict
                                 f'priors = "{ROOT / "priors" / "default.toml"}"')
             study = tmp / "default.toml"
             study.write_text(text)
+        # the baseline knows only the loky and dask backends: its copy of the study runs on
+        # loky, the baseline's default (the study is otherwise the same file)
+        text = study.read_text().replace('priors = "../priors/default.toml"',
+                                         f'priors = "{ROOT / "priors" / "default.toml"}"')
+        studies = {"this": study, "baseline": tmp / "default-baseline.toml"}
+        studies["baseline"].write_text(text.replace('backend = "threads"', 'backend = "loky"'))
         for r in range(rounds):
             for side, src in sides.items():
                 out = tmp / f"{side}{r}"
-                walls[side]["run"].append(_child("_study_child.py", str(study), str(out),
-                                                 "--n-jobs", str(jobs), src=src)["wall_s"])
+                walls[side]["run"].append(_child("_study_child.py", str(studies[side]),
+                                                 str(out), "--n-jobs", str(jobs),
+                                                 src=src)["wall_s"])
             for side, src in sides.items():
                 out = tmp / f"{side}{r}"
                 rep = _child("_report_child.py", str(out), "--n-jobs", str(jobs), src=src)

@@ -169,8 +169,8 @@ def bench_kernel(cfg: dict) -> tuple[list[Figure], dict]:
 
     figs = [
         Figure("kernel: solve evaluations/s, 1 core", rate, "1/s", 2.0e6,
-               note="issue 5 target; 10^6 random vehicles at 1 bar"),
-        Figure("kernel: solve evaluations/s vs kernel-issue target", rate, "1/s", 1.0e6),
+               note="engine target; 10^6 random vehicles at 1 bar"),
+        Figure("kernel: solve evaluations/s vs the kernel target", rate, "1/s", 1.0e6),
         Figure("kernel: speed-up over scalar reference", ratio, "x", 1000.0),
         Figure("kernel: compiled loop, outputs already paged in, 1 core", n / warm_median, "1/s",
                note="solve_flat alone into reused arrays (no first-touch page faults)"),
@@ -252,8 +252,8 @@ def bench_ceiling(cfg: dict) -> tuple[list[Figure], dict]:
 
     figs = [
         Figure("ceiling: ceilings/s, 2 cores (threads)", r2, "1/s", 5.0e4,
-               note="issue 5 target"),
-        Figure("ceiling: ceilings/s, 2 cores vs kernel-issue target", r2, "1/s", 2.0e4),
+               note="engine target"),
+        Figure("ceiling: ceilings/s, 2 cores vs the kernel target", r2, "1/s", 2.0e4),
         Figure("ceiling: ceilings/s, 1 core", r1, "1/s"),
         Figure("ceiling: speed-up 1 -> 2 threads", r2 / r1, "x", 1.7,
                applies=CORES >= 2, note=f"machine 2-thread capacity {cap0['speed_up']:.2f}x "

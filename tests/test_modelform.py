@@ -40,7 +40,9 @@ BAD = [
     ({"ascent": {"choices": ["budget", "integrated"], "weights": [0.5, 0.4]}},
      "model.ascent.weights", "sum to 1"),
     ({"ascent": {"choices": ["budget", "integrated"], "weights": [1.5, -0.5]}},
-     "model.ascent.weights", "> 0"),
+     "model.ascent.weights", r"in \(0, 1\]"),
+    ({"ascent": {"choices": ["budget", "integrated"], "weights": [1e308, 1e308]}},
+     "model.ascent.weights", r"in \(0, 1\]"),
     ({"ascent": {"choices": ["budget", "integrated"], "weights": [1.0]}},
      "model.ascent.weights", "one per choice"),
     ({"ascent": {"choices": ["budget", "rk4"], "weights": [0.5, 0.5]}},
@@ -66,6 +68,18 @@ def test_a_bad_model_table_names_the_file_the_key_and_the_allowed_values(model, 
         parse_study(_study(model), path)
     assert err.value.key == key
     assert err.value.path == str(path)
+
+
+def test_a_sobol_group_may_not_take_the_model_forms_name(tmp_path):
+    path = tmp_path / "s.toml"
+    data = _study({"ascent": {"choices": ["budget", "integrated"], "weights": [0.5, 0.5]}})
+    data["sobol"] = {"samples": 8, "groups": {"model_form": ["isp_upper", "isp_lower"]},
+                     "outputs": [{"quantity": "ceiling", "surface_pressure": 1.0}]}
+    with pytest.raises(InputFileError, match="model form") as err:
+        parse_study(data, path)
+    assert err.value.key == "sobol.groups.model_form"
+    data["sobol"]["groups"] = {"isp": ["isp_upper", "isp_lower"]}
+    assert parse_study(data, path).runs["sobol"].groups == {"isp": ("isp_upper", "isp_lower")}
 
 
 def test_the_top_level_staging_and_the_model_table_must_agree(tmp_path):

@@ -281,7 +281,7 @@ def test_out_of_range_rule():
 
 
 def test_a_wrong_cap_is_flagged(tmp_path):
-    """The issue's case: launch mass capped at 1e6 kg clips most finite values."""
+    """A cap below most values: launch mass capped at 1e6 kg clips most finite values."""
     path = study_file(tmp_path, "[sensitivity_map]" + GRID + """
         [sensitivity_map.output]
         quantity = "launch_mass"

@@ -357,7 +357,7 @@ MANIFEST_KEYS = {
               "chunk_size, sampled, runs",
     "analyses": "the study's [analyses] table",
     "units": "column -> unit of the Parquet tables",
-    "backend": "name (sequential, loky or dask), n_jobs, scheduler",
+    "backend": "name (sequential, threads, loky or dask), n_jobs, scheduler",
     "machine": "platform, machine, node, python, cpu_count, versions of the libraries",
     "created": "when the run started (ISO 8601, UTC)",
     "updated": "when the manifest was last written",

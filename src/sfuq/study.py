@@ -636,8 +636,8 @@ def _parse_choice(path: Path, r: TableReader, key: str, default: str) -> ModelCh
     if (not isinstance(weights, list) or len(weights) != len(choices) or not all(
             isinstance(w, (int, float)) and not isinstance(w, bool) for w in weights)):
         t.fail("weights", f"expected {len(choices)} numbers, one per choice, got {weights!r}")
-    if not all(math.isfinite(w) and w > 0 for w in weights):
-        t.fail("weights", f"each weight must be a finite number > 0, got {weights!r}")
+    if not all(math.isfinite(w) and 0 < w <= 1 for w in weights):
+        t.fail("weights", f"each weight must be a number in (0, 1], got {weights!r}")
     if abs(math.fsum(weights) - 1.0) > WEIGHT_TOL:
         t.fail("weights", f"the weights must sum to 1 (within {WEIGHT_TOL:g}), they sum to "
                f"{math.fsum(weights)!r}")

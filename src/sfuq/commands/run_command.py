@@ -20,9 +20,9 @@ def register(subparsers) -> None:
             "[planets], [frontier], [shapley]) "
             "in chunks and write them as Parquet to reports/<name>/runs/<run>/ with a "
             "manifest.json. Results are "
-            "bit-identical for any --n-jobs and for the Dask backend. The directory is locked "
-            "while the run writes (a second run into it is refused), and a directory that "
-            "already holds a study is refused unless --resume or --overwrite is given. "
+            "bit-identical for any --n-jobs and backend (threads, loky, dask). The directory "
+            "is locked while the run writes (a second run into it is refused), and a directory "
+            "that already holds a study is refused unless --resume or --overwrite is given. "
             "Example of a scenario without a prior file of its own: sfuq run "
             "studies/default.toml --set isp_lower.low=340 --out reports/isp340"
         ),

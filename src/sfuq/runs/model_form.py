@@ -158,10 +158,6 @@ def _parse_forms(r: TableReader) -> tuple[tuple[tuple[str, str], ...], ...]:
                 pairs.append((key, t.string(key, choices=allowed)))
         if not pairs:
             t.fail("ascent", "an empty form: name at least one of " + ", ".join(MODEL_CHOICES))
-        value = dict(pairs)
-        if value.get("ascent") == "integrated" and value.get("dv_split") == "optimal":
-            t.fail("dv_split", "the integrated ascent flies the equal split only: dv_split = "
-                   "\"optimal\" needs ascent = \"budget\"")
         out.append(tuple(pairs))
     if len(set(out)) != len(out):
         r.fail("forms", "the same form is listed twice: each form must differ from the others")
@@ -175,8 +171,8 @@ def _parse_weights(r: TableReader, n: int) -> tuple[float, ...]:
     if (not isinstance(w, list) or len(w) != n
             or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in w)):
         r.fail("weights", f"expected {n} numbers, one per form, got {w!r}")
-    if not all(math.isfinite(x) and x > 0 for x in w):
-        r.fail("weights", f"each weight must be a finite number > 0, got {w!r}")
+    if not all(math.isfinite(x) and 0 < x <= 1 for x in w):
+        r.fail("weights", f"each weight must be a number in (0, 1], got {w!r}")
     if abs(math.fsum(w) - 1.0) > WEIGHT_TOL:
         r.fail("weights", f"the weights must sum to 1 (within {WEIGHT_TOL:g}), they sum to "
                f"{math.fsum(w)!r}")

@@ -180,6 +180,9 @@ def _groups(r: TableReader, priors: PriorSet) -> dict[str, tuple[str, ...]]:
     seen: dict[str, str] = {}
     for g, members in raw_groups.items():
         key = f"groups.{g}"
+        if g.startswith("model_"):
+            r.fail(key, f"{g!r}: names starting with model_ are the model form's (the group "
+                   "of a study's uncertain [model] choices and their columns); choose another")
         if not isinstance(members, list) or not members or not all(
             isinstance(m, str) for m in members
         ):

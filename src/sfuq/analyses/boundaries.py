@@ -21,6 +21,10 @@ upper boundaries ``mass_at_<p>`` and the lower ones ``lower_mass_at_<p>`` with t
 ``_high`` limits [Earth masses], and, as a cross-check, the map grid's linear interpolation
 ``mass_at_<p>_grid`` and its difference from the exact value ``mass_at_<p>_grid_diff``
 (grid - exact) at the pressures the map grid shares.
+When the ceiling run has an uncertain model choice (its record's ``model``) and keeps its
+values, ``tables/envelope_boundaries_by_model.csv`` holds the same columns from the samples of
+each value of each uncertain choice alone, after ``choice``, ``model_code`` and ``model_value``
+(:func:`boundaries_by_model`).
 
 The in-memory boundaries of a stored table (:func:`exact_boundaries`) and of merged
 histograms (:func:`exact_boundaries_from_histograms`), and the check of the envelope on a map
@@ -91,7 +95,7 @@ from ..stats.sketch import HistogramSum, LogHistogram
 from .base import Analysis, ReportContext, chunk_is_empty, grid_index, nonempty_parts
 from .common import exact_run, fmt, nearest_1_bar, run_pressures, shared_values, sig
 from .registry import register
-from .spread import replicate_of
+from .spread import model_columns, replicate_of
 
 DEFAULT_LEVELS: tuple[float, ...] = (0.95, 0.5, 0.05)
 """Probability levels of the boundaries and of the map's contours [-]."""
@@ -483,15 +487,25 @@ class Boundaries(Analysis):
         floor = columns.get("floor")
         c = np.asarray(columns["ceiling"], dtype=float)
         rep, n_rep = replicates_of(columns, info)
-        return {"pressures": pressures,
-                **crossing_reduction(c, floor, g, pressures.size, exact_run(info, c.size),
-                                     replicate=rep, n_replicates=n_rep)}
+        exact = exact_run(info, c.size)
+        out = {"pressures": pressures,
+               **crossing_reduction(c, floor, g, pressures.size, exact,
+                                    replicate=rep, n_replicates=n_rep)}
+        if exact:
+            for col in model_columns(info):  # each row's model choice, for the split by form
+                if col in columns:
+                    out[f"model.{col}"] = np.asarray(columns[col]).astype(np.int8)
+        return out
 
     def merge(self, parts, info):
         parts = nonempty_parts(parts)
         fold = CrossingFold()
         pressures = None
+        forms: dict[str, list] = {}
         for p in parts:
+            for k in p:
+                if k.startswith("model."):
+                    forms.setdefault(k, []).append(np.asarray(p[k]))
             if pressures is None:
                 pressures = np.asarray(p["pressures"], dtype=float)
             elif not np.array_equal(pressures, p["pressures"]):
@@ -501,6 +515,10 @@ class Boundaries(Analysis):
         if state is None:
             raise SfuqError("ceiling run: no chunk to merge")
         state["pressures"] = pressures
+        if "values" in state:
+            for k, v in forms.items():
+                if len(v) == fold.parts:
+                    state[k] = np.concatenate(v)
         return state
 
     def section(self, rep, state, ctx: ReportContext) -> None:
@@ -552,6 +570,17 @@ class Boundaries(Analysis):
         sep = _separation(b, levels)
         if sep is not None:
             rep.para(sep["text"])
+        split = boundaries_by_model(state, ctx.info, levels, conf_level=cl)
+        if not split.empty:
+            rep.para("The model's form is uncertain in this study: the table below gives the "
+                     "same boundaries from the samples of each model choice alone (one block "
+                     "per value of each uncertain choice; the table above mixes them by "
+                     "their weights).")
+            rep.table("envelope_boundaries_by_model", split, "Envelope boundaries [Earth "
+                      "masses] per model choice and surface pressure [bar] (full columns in "
+                      "the CSV).", shown=split[["choice", "model_value", "surface_pressure",
+                                                "n"] + [f"mass_at_{p:g}" for p in levels]])
+            ctx.summary["boundaries_by_model"] = split
         p_all = b["surface_pressure"].to_numpy(dtype=float)
         i = nearest_1_bar(p_all) if len(b) else 0
         ctx.summary["boundaries"] = {"table": b, "row": b.iloc[i].to_dict() if len(b) else None,
@@ -567,6 +596,55 @@ class Boundaries(Analysis):
                 f"Envelope boundaries: {int(r['n'])} samples per pressure; at "
                 f"{fmt(r['surface_pressure'])} bar the {cls} intervals of the upper boundaries "
                 f"at {', '.join(f'{p:g}' for p in levels)} are {widths} Earth masses wide.")
+
+
+def boundaries_by_model(state: dict[str, Any], info: dict[str, Any], levels=DEFAULT_LEVELS, *,
+                        conf_level: float = 0.95) -> pd.DataFrame:
+    """:func:`crossing_table` of the samples of each value of each uncertain model choice.
+
+    Parameters
+    ----------
+    state : dict
+        A merged boundaries state that kept the values and the ``model.<column>`` codes (a run
+        of at most ``EXACT_LIMIT`` samples).
+    info : dict
+        The run's record (its ``model``: the choices of each ``model_<choice>`` column).
+    levels : sequence of float
+        Probability levels p in (0, 1).
+    conf_level : float
+        Coverage of the intervals.
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``choice`` (the key, e.g. ``staging``), ``model_code``, ``model_value``, then the
+        columns of :func:`exact_boundaries` [bar, Earth masses], one row per (choice, value,
+        pressure); empty when the state holds no codes.
+    """
+    if "values" not in state:
+        return pd.DataFrame()
+    c, f, g = state["values"]
+    reps = state.get("replicate")
+    out = []
+    for key, rec in ((info or {}).get("model") or {}).items():
+        if not isinstance(rec, dict) or f"model.{rec.get('column')}" not in state:
+            continue
+        codes = np.asarray(state[f"model.{rec['column']}"])
+        if codes.size != c.size:
+            raise SfuqError(f"boundaries: {codes.size} codes of {rec['column']!r} for "
+                            f"{c.size} ceilings")
+        for code, value in enumerate(rec["choices"]):
+            keep = codes == code
+            if not keep.any():
+                continue
+            sub = {"values": (c[keep], None if f is None else f[keep], g[keep]),
+                   "replicate": None if reps is None else reps[keep]}
+            b = crossing_table(sub, state["pressures"], levels, conf_level=conf_level)
+            b.insert(0, "model_value", value)
+            b.insert(0, "model_code", code)
+            b.insert(0, "choice", key)
+            out.append(b)
+    return pd.concat(out, ignore_index=True) if out else pd.DataFrame()
 
 
 def _interval_text(b: pd.DataFrame, info) -> str:

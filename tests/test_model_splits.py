@@ -1,0 +1,89 @@
+"""Report tables and figures split by an uncertain model choice: envelope boundaries and the
+probability map, against the pooled estimators applied to the rows of each choice."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from sfuq.study import load_study
+
+ROOT = Path(__file__).resolve().parents[1]
+DEFAULT_PRIORS = ROOT / "priors" / "default.toml"
+
+STUDY = """priors = "{priors}"
+seed = 7
+{model}
+[ceiling]
+sampler = "mc"
+samples = 48
+pressures = [0.5, 2.0]
+[map]
+sampler = "mc"
+samples = 24
+planet_mass = [1.0, 4.0, 9.0]
+surface_pressure = [0.5, 2.0]
+[execution]
+chunk_size = 40
+"""
+
+MODEL = """[model]
+staging = {choices = ["reliability", "idealized"], weights = [0.5, 0.5]}"""
+
+
+@pytest.fixture(scope="module", params=["model", "none"])
+def run(request, tmp_path_factory):
+    from sfuq.runner import run_study
+
+    base = tmp_path_factory.mktemp("splits")
+    path = base / "s.toml"
+    path.write_text(STUDY.format(priors=DEFAULT_PRIORS,
+                                 model=MODEL if request.param == "model" else ""))
+    study = load_study(path)
+    run_study(study, base / "out", n_jobs=1, quiet=True)
+    return request.param == "model", base / "out"
+
+
+@pytest.fixture(scope="module")
+def report(run, tmp_path_factory):
+    from sfuq.report import build_report
+
+    model, out = run
+    r = tmp_path_factory.mktemp("report")
+    res = build_report(out, r, figures=False, n_jobs=1, n_boot=20)
+    assert not res["failures"]
+    return model, out, r
+
+
+def test_envelope_boundaries_by_model_are_the_pooled_estimator_on_each_choices_rows(report):
+    from sfuq.analyses.boundaries import exact_boundaries
+    from sfuq.results import load_run
+
+    model, out, r = report
+    path = r / "tables" / "envelope_boundaries_by_model.csv"
+    if not model:
+        assert not path.exists()
+        return
+    info = json.loads((out / "manifest.json").read_text())["runs"]["ceiling"]
+    assert info["model"]["staging"]["column"] == "model_staging"
+    by = pd.read_csv(path)
+    pooled = pd.read_csv(r / "tables" / "envelope_boundaries.csv")
+    t = load_run(out, "ceiling", "ceilings")
+    assert set(by["model_value"]) == {"reliability", "idealized"}
+    assert len(by) == 2 * len(pooled)
+    cols = [c for c in pooled.columns if c in by.columns]
+    assert "mass_at_0.5" in cols and "lower_mass_at_0.5_high" in cols
+    for code, value in enumerate(["reliability", "idealized"]):
+        part = t[t["model_staging"] == code].reset_index(drop=True)
+        assert 0 < len(part) < len(t)
+        ref = exact_boundaries(part[["surface_pressure", "ceiling", "floor"]])
+        got = by[by["model_code"] == code].reset_index(drop=True)
+        assert (got["choice"] == "staging").all() and (got["model_value"] == value).all()
+        pd.testing.assert_frame_equal(got[list(ref.columns)], ref, check_dtype=False)
+    # the blocks hold every sample once
+    np.testing.assert_array_equal(by.groupby("surface_pressure")["n"].sum().to_numpy(),
+                                  pooled["n"].to_numpy())

@@ -87,3 +87,16 @@ def test_envelope_boundaries_by_model_are_the_pooled_estimator_on_each_choices_r
     # the blocks hold every sample once
     np.testing.assert_array_equal(by.groupby("surface_pressure")["n"].sum().to_numpy(),
                                   pooled["n"].to_numpy())
+
+
+def test_the_probability_map_by_model_is_drawn_only_with_an_uncertain_choice(run, tmp_path):
+    from sfuq.report import build_report
+
+    model, out = run
+    res = build_report(out, tmp_path / "r", figures=True, n_jobs=1, n_boot=20)
+    assert not res["failures"]
+    text = res["markdown"].read_text()
+    png = tmp_path / "r" / "figures" / "map_probability_by_model.png"
+    assert ("map_probability_by_model" in text) == model
+    assert png.exists() == model
+    assert (tmp_path / "r" / "figures" / "map_probability.png").exists()

@@ -421,6 +421,13 @@ class Map(Analysis):
             rep.para("One grid cell: no map is drawn (it would be a single square).")
         else:
             self._figures(rep, t, exact_b)
+            if by_model is not None:
+                key = str(by_model["choice"].iloc[0])
+                rep.figure("map_probability_by_model", plot_probability_map_by_model,
+                           (t, by_model), f"Probability of being spacefaring among the samples "
+                           f"of each {key} choice (one panel per choice, the same colour scale "
+                           "as the map above), with its 0.05, 0.5 and 0.95 contours "
+                           "interpolated on the grid.")
             self._transition(rep, state, ctx)
         if "sensitivity_map" not in ctx.extras.get("runs_present", ()):
             rep.para(
@@ -914,6 +921,59 @@ def plot_probability_map(
         ax.clabel(cs, fmt=lambda v: f"{v:g}", fontsize="small")
     grid_axes_labels(ax, mlog, plog)
     ax.set_title(title)
+    return fig
+
+
+def plot_probability_map_by_model(table: pd.DataFrame, by_model: pd.DataFrame, *,
+                                  levels=DEFAULT_LEVELS) -> Figure:
+    """P(spacefaring) per cell among the samples of each value of the first uncertain model
+    choice: one panel per value, the colour scale and contour style of
+    :func:`plot_probability_map` (contours interpolated on the grid).
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        From :func:`map_table` (its cells: ``planet_mass`` [Earth masses] and
+        ``surface_pressure`` [bar]).
+    by_model : pandas.DataFrame
+        From :func:`map_by_model` (``choice``, ``model_code``, ``model_value``, the cell and
+        ``p_spacefaring`` [-]); a cell no sample of a value reached is left blank.
+    levels : sequence of float
+        Contour levels [-].
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    key = by_model["choice"].iloc[0]
+    first = by_model[by_model["choice"] == key]
+    values = first.drop_duplicates("model_code").sort_values("model_code")
+    cells = table[[_MASS, _PRESSURE]].drop_duplicates()
+    lv = sorted(float(v) for v in levels)
+    styles = [("--", "-", ":")[k % 3] for k in range(len(lv))]
+    colours = ["k" if v > 0.7 else "w" for v in lv]
+    k = len(values)
+    fig = Figure(figsize=(4.2 * k + 1.2, 4.6))
+    margins(fig, left=1.0, right=0.3, bottom=0.6, top=0.4, wspace=0.08)
+    axes = np.atleast_1d(fig.subplots(1, k, sharey=True))
+    mesh = None
+    for ax, (code, value) in zip(axes, zip(values["model_code"], values["model_value"],
+                                           strict=True), strict=True):
+        sub = first[first["model_code"] == code][[_MASS, _PRESSURE, "p_spacefaring"]]
+        m, p, z = to_grid(cells.merge(sub, how="left", on=[_MASS, _PRESSURE]),
+                          "p_spacefaring")
+        mlog, plog = log_spaced(m), log_spaced(p)
+        mesh = ax.pcolormesh(cell_edges(m, mlog), cell_edges(p, plog), z, cmap="viridis",
+                             vmin=0, vmax=1, shading="flat")
+        if m.size > 1 and p.size > 1 and np.isfinite(z).any():
+            cs = ax.contour(m, p, np.ma.masked_invalid(z), levels=lv, colors=colours,
+                            linewidths=1.6, linestyles=styles)
+            ax.clabel(cs, fmt=lambda v: f"{v:g}", fontsize="small")
+        grid_axes_labels(ax, mlog, plog)
+        if ax is not axes[0]:
+            ax.set_ylabel("")
+        ax.set_title(f"{key} = {value}")
+    fig.colorbar(mesh, ax=list(axes), label="P(spacefaring) [-]")
     return fig
 
 

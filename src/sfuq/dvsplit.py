@@ -18,12 +18,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import _dvsplit, _kernel
+from . import _dvsplit
 from .constants import G0
-from .envelope import CEILING_TOL, MASS_SEARCH_RANGE, Ceiling
+from .envelope import CEILING_TOL, MASS_SEARCH_RANGE, Ceiling, ceiling_with
 from .errors import DomainError
 from .geophysics import geophysics_plausible
-from .model import NO_VEHICLE_MASKED, Params, Solution, check_staging, prepare_inputs, run_parallel
+from .model import Params, Solution, solve_with
 from .params import NOMINAL
 
 __all__ = ["DV_SPLITS", "check_dv_split", "optimal_split", "stage_wet_masses", "solve_optimal",
@@ -121,25 +121,10 @@ def stage_wet_masses(delta_v, stages, structural_fraction=NOMINAL.structural_fra
     return dvs, wets
 
 
-def _solution(fout, iout, bout, shape, planet_mass, surface_pressure, planet_radius, params,
-              staging) -> Solution:
-    out = {name: fout[i].reshape(shape) for i, name in enumerate(_kernel.FLOAT_OUTPUTS)}
-    for i, name in enumerate(_kernel.INT_OUTPUTS):
-        out[name] = iout[i].reshape(shape)
-    none = out["stages"] == 0
-    for name in NO_VEHICLE_MASKED:
-        out[name] = np.ma.MaskedArray(out[name], mask=none, copy=False)
-    out["binding_code"] = bout[0].reshape(shape)
-    out["drag_converged"] = bout[1].view(bool).reshape(shape)
-    mu = np.broadcast_to(np.asarray(planet_mass, dtype=float), shape)
-    beta = np.broadcast_to(np.asarray(params.mass_radius_exponent, dtype=float), shape)
-    out["spacefaring"] = (out["binding_code"] == _dvsplit.NONE) & geophysics_plausible(mu, beta)
-    return Solution(
-        planet_mass=np.broadcast_to(np.array(planet_mass, dtype=float), shape),
-        surface_pressure=np.broadcast_to(np.array(surface_pressure, dtype=float), shape),
-        planet_radius=(None if planet_radius is None
-                       else np.broadcast_to(np.array(planet_radius, dtype=float), shape)),
-        staging=staging, params=params, **out)
+def _spacefaring(binding_code, planet_mass, beta):
+    """Binding "none" and the geophysical screen (the budget kernel decides it in its compiled
+    loop; the optimal split's leaves it here): planet mass [Earth masses], beta [-]."""
+    return (binding_code == _dvsplit.NONE) & geophysics_plausible(planet_mass, beta)
 
 
 def solve_optimal(planet_mass, surface_pressure, params: Params | None = None,
@@ -176,17 +161,8 @@ def solve_optimal(planet_mass, surface_pressure, params: Params | None = None,
     sfuq.errors.DomainError
         As :func:`sfuq.model.solve`.
     """
-    params = Params() if params is None else params
-    reliability = check_staging(staging)
-    inputs, shape, kshape, strides = prepare_inputs(planet_mass, surface_pressure, params,
-                                                    planet_radius)
-    size = int(np.prod(kshape))
-    fout, iout, bout = _kernel.empty_outputs(size)
-    run_parallel(lambda a, b: _dvsplit.solve_flat(inputs, kshape, strides, reliability, a, b,
-                                                  fout[:, a:b], iout[:, a:b], bout[:, a:b]),
-                 size, workers)
-    return _solution(fout, iout, bout, shape, planet_mass, surface_pressure, planet_radius,
-                     params, staging)
+    return solve_with(_dvsplit.solve_flat, planet_mass, surface_pressure, params, staging,
+                      workers, planet_radius, spacefaring=_spacefaring)
 
 
 def ceiling_optimal(surface_pressure, params: Params | None = None, staging: str = "reliability",
@@ -204,23 +180,5 @@ def ceiling_optimal(surface_pressure, params: Params | None = None, staging: str
         For a pressure or parameter outside its domain, a bad ``mass_range``, ``tol``,
         ``staging`` or ``workers``.
     """
-    params = Params() if params is None else params
-    reliability = check_staging(staging)
-    lo, hi = float(mass_range[0]), float(mass_range[1])
-    if not (0.0 < lo < hi < np.inf):
-        raise DomainError(f"mass_range must satisfy 0 < low < high < inf [Earth masses], got "
-                          f"{mass_range!r}")
-    if not (0.0 < tol < hi - lo):
-        raise DomainError(f"tol must lie in (0, {hi - lo:g}) Earth masses, got {tol!r}")
-    inputs, shape, kshape, strides = prepare_inputs(lo, surface_pressure, params)
-    size = int(np.prod(kshape))
-    mass = np.empty(size)
-    code = np.empty(size, dtype=np.int64)
-    run_parallel(lambda a, b: _dvsplit.ceiling_flat(inputs, kshape, strides, reliability, lo, hi,
-                                                    float(tol), a, b, mass[a:b], code[a:b]),
-                 size, workers)
-    return Ceiling(mass=mass.reshape(shape), binding_code=code.astype(np.int8).reshape(shape),
-                   search_range=(lo, hi), tol=float(tol), staging=staging,
-                   surface_pressure=np.broadcast_to(np.array(surface_pressure, dtype=float),
-                                                    shape),
-                   params=params)
+    return ceiling_with(_dvsplit.ceiling_flat, surface_pressure, params, staging, mass_range,
+                        tol, workers)

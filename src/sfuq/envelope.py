@@ -44,7 +44,7 @@ from .errors import DomainError
 from .geophysics import geophysical_floor
 from .model import Params, check_staging, prepare_inputs, run_parallel
 
-__all__ = ["Ceiling", "ceiling", "floor", "MASS_SEARCH_RANGE", "CEILING_TOL"]
+__all__ = ["Ceiling", "ceiling", "ceiling_with", "floor", "MASS_SEARCH_RANGE", "CEILING_TOL"]
 
 MASS_SEARCH_RANGE = (0.1, 100.0)
 """Default planet-mass search range of the ceiling [Earth masses]."""
@@ -165,6 +165,16 @@ def ceiling(surface_pressure, params: Params | None = None, staging: str = "reli
         (a ValueError) for a pressure or parameter outside its domain, a bad ``mass_range``,
         ``tol``, ``staging`` or ``workers``.
     """
+    return ceiling_with(_kernel.ceiling_flat, surface_pressure, params, staging, mass_range,
+                        tol, workers)
+
+
+def ceiling_with(ceiling_flat, surface_pressure, params: Params | None, staging: str,
+                 mass_range: tuple[float, float], tol: float, workers: int | None) -> Ceiling:
+    """:func:`ceiling` with another compiled vehicle model: ``ceiling_flat`` takes the
+    arguments of :func:`sfuq._kernel.ceiling_flat` (the optimal delta-v split's,
+    :func:`sfuq.dvsplit.ceiling_optimal`, is the other). Units and the result as in
+    :func:`ceiling`."""
     params = Params() if params is None else params
     reliability = check_staging(staging)
     lo, hi = float(mass_range[0]), float(mass_range[1])
@@ -177,8 +187,8 @@ def ceiling(surface_pressure, params: Params | None = None, staging: str = "reli
     size = int(np.prod(kshape))
     mass = np.empty(size)
     code = np.empty(size, dtype=np.int64)
-    run_parallel(lambda a, b: _kernel.ceiling_flat(inputs, kshape, strides, reliability, lo, hi,
-                                                   float(tol), a, b, mass[a:b], code[a:b]),
+    run_parallel(lambda a, b: ceiling_flat(inputs, kshape, strides, reliability, lo, hi,
+                                           float(tol), a, b, mass[a:b], code[a:b]),
                  size, workers)
     return Ceiling(mass=mass.reshape(shape), binding_code=code.astype(np.int8).reshape(shape),
                    search_range=(lo, hi), tol=float(tol), staging=staging,

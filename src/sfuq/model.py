@@ -27,8 +27,9 @@ from .params import Params, ParamSpec, validate_array
 if TYPE_CHECKING:
     import pandas as pd
 
-__all__ = ["Params", "Solution", "solve", "STAGING_RULES", "BINDING_NAMES", "NO_VEHICLE_MASKED",
-           "check_staging", "prepare_inputs", "run_parallel", "validate_radius"]
+__all__ = ["Params", "Solution", "solve", "solve_with", "STAGING_RULES", "BINDING_NAMES",
+           "NO_VEHICLE_MASKED", "check_staging", "prepare_inputs", "run_parallel",
+           "validate_radius"]
 
 _MASS_SPEC = ParamSpec("planet_mass", 1.0, "Earth masses", 0.0, np.inf, True, True, False,
                        "planet mass")
@@ -376,14 +377,27 @@ def solve(planet_mass, surface_pressure, params: Params | None = None,
     Som, S. M., "Multistage Rocket Optimization, Geophysics, and the Spacefaring Envelope of
     Habitable Super-Earths", Proc. IAU Symp. 404 (2024).
     """
+    return solve_with(_kernel.solve_flat, planet_mass, surface_pressure, params, staging,
+                      workers, planet_radius)
+
+
+def solve_with(solve_flat, planet_mass, surface_pressure, params: Params | None,
+               staging: str, workers: int | None, planet_radius, spacefaring=None) -> Solution:
+    """:func:`solve` with another compiled vehicle model: ``solve_flat`` takes the arguments
+    and fills the output layout of :func:`sfuq._kernel.solve_flat` (the optimal delta-v
+    split, :func:`sfuq.dvsplit.solve_optimal`, is the other). ``spacefaring``: None when the
+    compiled model decides the geophysical screen itself (row 2 of its flag outputs), else a
+    function of (binding codes, planet masses [Earth masses], mass-radius exponents [-]), all
+    of the broadcast shape, giving ``spacefaring``. Units and the result as in :func:`solve`.
+    """
     params = Params() if params is None else params
     reliability = check_staging(staging)
     inputs, shape, kshape, strides = prepare_inputs(planet_mass, surface_pressure, params,
                                                     planet_radius)
     size = int(np.prod(kshape))
     fout, iout, bout = _kernel.empty_outputs(size)
-    run_parallel(lambda a, b: _kernel.solve_flat(inputs, kshape, strides, reliability, a, b,
-                                                 fout[:, a:b], iout[:, a:b], bout[:, a:b]),
+    run_parallel(lambda a, b: solve_flat(inputs, kshape, strides, reliability, a, b,
+                                         fout[:, a:b], iout[:, a:b], bout[:, a:b]),
                  size, workers)
     out = {name: fout[i].reshape(shape) for i, name in enumerate(_kernel.FLOAT_OUTPUTS)}
     for i, name in enumerate(_kernel.INT_OUTPUTS):
@@ -393,9 +407,13 @@ def solve(planet_mass, surface_pressure, params: Params | None = None,
     for name in NO_VEHICLE_MASKED:
         out[name] = np.ma.MaskedArray(out[name], mask=none, copy=False)
     out["binding_code"] = bout[0].reshape(shape)
-    # spacefaring: binding "none" and geophysics_plausible, decided in the kernel
     out["drag_converged"] = bout[1].view(bool).reshape(shape)
-    out["spacefaring"] = bout[2].view(bool).reshape(shape)
+    if spacefaring is None:  # binding "none" and geophysics_plausible, decided in the kernel
+        out["spacefaring"] = bout[2].view(bool).reshape(shape)
+    else:
+        out["spacefaring"] = spacefaring(
+            out["binding_code"], np.broadcast_to(np.asarray(planet_mass, dtype=float), shape),
+            np.broadcast_to(np.asarray(params.mass_radius_exponent, dtype=float), shape))
     # the inputs as read-only broadcast views of private copies: not materialized on the grid
     # (a scalar pressure costs nothing), and not tied to the caller's arrays
     return Solution(

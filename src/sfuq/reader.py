@@ -16,7 +16,7 @@ from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any, NoReturn
 
-from .conventions import RULES
+from .conventions import RULES, WEIGHT_TOL
 from .errors import InputFileError
 
 __all__ = ["TableReader", "check_values"]
@@ -112,6 +112,21 @@ class TableReader:
         if choices is not None and v not in choices:
             self.fail(k, f"{v!r} is not one of: {', '.join(choices)}")
         return v
+
+    def weights(self, k: str, n: int, per: str) -> tuple[float, ...]:
+        """Weights of ``n`` alternatives (one ``per`` choice or form) [-]: numbers in (0, 1]
+        that sum to 1 within :data:`sfuq.conventions.WEIGHT_TOL` (as given: not
+        renormalized)."""
+        w = self.get(k)
+        if (not isinstance(w, list) or len(w) != n
+                or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in w)):
+            self.fail(k, f"expected {n} numbers, one per {per}, got {w!r}")
+        if not all(math.isfinite(x) and 0 < x <= 1 for x in w):
+            self.fail(k, f"each weight must be a number in (0, 1], got {w!r}")
+        if abs(math.fsum(w) - 1.0) > WEIGHT_TOL:
+            self.fail(k, f"the weights must sum to 1 (within {WEIGHT_TOL:g}), they sum to "
+                      f"{math.fsum(w)!r}")
+        return tuple(float(x) for x in w)
 
     def number(self, k: str, v: Any) -> float:
         """``v`` (a value of key ``k``) as a finite float."""

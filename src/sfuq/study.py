@@ -136,7 +136,6 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
-import math
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -632,16 +631,8 @@ def _parse_choice(path: Path, r: TableReader, key: str, default: str) -> ModelCh
             or len(set(choices)) != len(choices)):
         t.fail("choices", f"expected two or more distinct values of {', '.join(allowed)}, "
                f"got {choices!r}")
-    weights = t.get("weights")
-    if (not isinstance(weights, list) or len(weights) != len(choices) or not all(
-            isinstance(w, (int, float)) and not isinstance(w, bool) for w in weights)):
-        t.fail("weights", f"expected {len(choices)} numbers, one per choice, got {weights!r}")
-    if not all(math.isfinite(w) and 0 < w <= 1 for w in weights):
-        t.fail("weights", f"each weight must be a number in (0, 1], got {weights!r}")
-    if abs(math.fsum(weights) - 1.0) > WEIGHT_TOL:
-        t.fail("weights", f"the weights must sum to 1 (within {WEIGHT_TOL:g}), they sum to "
-               f"{math.fsum(weights)!r}")
-    return ModelChoice(key, tuple(choices), tuple(float(w) for w in weights))
+    weights = t.weights("weights", len(choices), "choice")
+    return ModelChoice(key, tuple(choices), weights)
 
 
 def _parse_model(path: Path, table: Any, staging: str | None) -> ModelForm:

@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from ..conventions import MODEL_CHOICES, WEIGHT_TOL, KeySpec
+from ..conventions import MODEL_CHOICES, KeySpec
 from ..errors import InputFileError
 from ..priors import PriorSet
 from ..reader import TableReader
@@ -167,16 +167,7 @@ def _parse_forms(r: TableReader) -> tuple[tuple[tuple[str, str], ...], ...]:
 def _parse_weights(r: TableReader, n: int) -> tuple[float, ...]:
     if not r.has("weights"):
         return ()
-    w = r.get("weights")
-    if (not isinstance(w, list) or len(w) != n
-            or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in w)):
-        r.fail("weights", f"expected {n} numbers, one per form, got {w!r}")
-    if not all(math.isfinite(x) and 0 < x <= 1 for x in w):
-        r.fail("weights", f"each weight must be a number in (0, 1], got {w!r}")
-    if abs(math.fsum(w) - 1.0) > WEIGHT_TOL:
-        r.fail("weights", f"the weights must sum to 1 (within {WEIGHT_TOL:g}), they sum to "
-               f"{math.fsum(w)!r}")
-    return tuple(float(x) for x in w)
+    return r.weights("weights", n, "form")
 
 
 def resolve_forms(study, config: ModelFormRun) -> tuple[list[dict[str, str]], list[float], str]:

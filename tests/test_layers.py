@@ -53,8 +53,8 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     # the model: parameters, the physics modules, the readable reference, the compiled kernel,
     # and the columns a solution is stored as
     ("model", ("params", "atmosphere", "geophysics", "planet", "staging", "engines",
-               "missions", "reference", "_kernel", "model", "envelope", "columns", "_ascent",
-               "ascent", "_dvsplit", "dvsplit", "forms")),
+               "missions", "reference", "_jit", "_kernel", "model", "envelope", "columns",
+               "_ascent", "ascent", "_dvsplit", "dvsplit", "forms")),
     # distributions, their files and dependence; samplers and designs; measured planets
     ("data", ("priors", "priors.*", "copula", "sampling", "sampling.*", "catalog",
               "measurements", "massradius")),
@@ -89,6 +89,7 @@ KERNEL_USERS = (f"{PACKAGE}.model", f"{PACKAGE}.envelope", f"{PACKAGE}._dvsplit"
 MAX_FUNCTION_LINES = 120
 
 DEFERRED: dict[tuple[str, str], str] = {
+    ("model", "_kernel"): "one vehicle of sfuq solve runs the kernel interpreted, without numba",
     ("runner", "envelope"): "the compiled kernel stays out of the report (results imports runner)",
     ("runner", "model"): "the compiled kernel stays out of the report (results imports runner)",
     ("runner", "forms"): "the compiled kernel stays out of the report (results imports runner)",

@@ -24,6 +24,10 @@ them, each for one of these reasons, and only these:
   ``sfuq.analyses.planets``) import it in the function that needs it, and
   ``sfuq.analyses.regional`` imports the compiled delta estimator (``sfuq.stats.delta``,
   numba) in the tasks that run it;
+* one vehicle of ``sfuq solve`` runs the compiled kernel's own source in the interpreter
+  (``sfuq._jit.interpreted``), without numba, whose import and start-up take far longer than
+  that vehicle: ``sfuq.model`` imports the compiled kernel in ``kernel_module`` only, when
+  the compiled code is asked for;
 * the analyses package (and matplotlib, which its figures use) stays out of the study parser
   and of the readers that need no reduction: ``sfuq.study`` imports the analyses' options in
   ``analysis_options`` and ``_parse_analyses``, ``sfuq.storage`` the reductions' unpacking in
@@ -35,7 +39,8 @@ them, each for one of these reasons, and only these:
   top only what builds its parser (``sfuq.conventions``, ``sfuq.errors``, ``sfuq.constants``),
   and what runs the command in the functions that run it: ``sfuq.commands.run_command`` the
   study parser, the priors, the plausibility warnings, the resume hint and the engine;
-  ``sfuq.commands.solve_command`` the model (and with it the compiled kernel), the parameters,
+  ``sfuq.commands.solve_command`` the model (and, but for one vehicle of the budget model,
+  the compiled kernel), the parameters,
   the geophysics, the staging, the plausibility warnings, and with ``--priors``
   the priors and the probabilities, the known-planets rules (``sfuq.runs.planets``) for
   ``--radius`` and the integrated ascent (``sfuq.ascent``) only for ``--ascent integrated``;
@@ -47,9 +52,10 @@ them, each for one of these reasons, and only these:
   anything heavier at its top would fail ``tests/test_layers.py``, which builds every parser
   in a fresh process and looks at what it loaded.
 
-Of the third-party packages, one is deferred for the same reason: ``sfuq.model`` imports pandas
-in ``Solution.to_frame`` only, so that one vehicle of ``sfuq solve`` loads the model, numpy and
-numba and no pandas (and the model's constants need no scipy).
+Of the third-party packages, numba and pandas are deferred for the same reason: ``sfuq.model``
+imports numba with the compiled kernel (above) and pandas in ``Solution.to_frame`` only, so
+that one vehicle of ``sfuq solve`` loads the model and numpy, and neither numba (nor the scipy
+that numba's start-up imports) nor pandas.
 """
 
 __version__ = "0.1.0"

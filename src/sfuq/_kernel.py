@@ -62,17 +62,18 @@ from __future__ import annotations
 
 import math
 
-import numba as nb
 import numpy as np
-from numba.core import types
-from numba.extending import intrinsic
 
+from ._jit import compiler
 from .atmosphere import DRAG_INTEGRAL_PAPER
 from .constants import AIR_MOLAR_MASS, BAR, EARTH_MASS, EARTH_RADIUS, G0, GAS_CONSTANT, G
 from .conventions import BINDING_NAMES
 from .geophysics import LOG_RA_THRESHOLD, LOG_RM_THRESHOLD
 from .planet import gravity_loss
 from .reference import CYCLE_PASSES, DRAG_RTOL, DRAG_SEED_PER_BAR, MAX_DRAG_ITERATIONS, aitken
+
+# numba's decorators, or the interpreter's when this source runs as sfuq._jit.interpreted()
+nb, intrinsic, types = compiler(__name__)
 
 # Input order of the kernel: planet mass, surface pressure, the Params fields in table order,
 # then the measured planet radius (NaN: R = R_E mu^beta, Eq. radius).

@@ -19,7 +19,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from . import _kernel
+from ._jit import OverBudget
+from ._jit import budget as interpreter_budget
+from ._jit import interpreted as run_interpreted
 from .conventions import BINDING_NAMES, NO_VEHICLE_MASKED, STAGING_RULES, resolve_jobs
 from .errors import DomainError
 from .params import Params, ParamSpec, validate_array
@@ -242,11 +244,13 @@ def validate_radius(planet_radius) -> np.ndarray:
     return arr
 
 
-def prepare_inputs(planet_mass, surface_pressure, params: Params, planet_radius=None):
+def prepare_inputs(planet_mass, surface_pressure, params: Params, planet_radius=None,
+                   interpreted: bool = False):
     """Validate and lay out the kernel inputs without copies.
 
     ``planet_radius`` [Earth radii] is optional: None or NaN elements mean R = R_E mu^beta
-    (see :func:`solve`).
+    (see :func:`solve`). ``interpreted``: the layout of the interpreted kernel
+    (:func:`kernel_module`, the same), without loading numba.
 
     Returns
     -------
@@ -263,7 +267,7 @@ def prepare_inputs(planet_mass, surface_pressure, params: Params, planet_radius=
         raise TypeError(f"params must be a sfuq.model.Params, got {type(params).__name__}")
     arrays = [validate_array("planet_mass", planet_mass, _MASS_SPEC),
               validate_array("surface_pressure", surface_pressure, _PRESSURE_SPEC)]
-    for name in _kernel.PARAM_INPUTS:
+    for name in kernel_module(interpreted).PARAM_INPUTS:
         arrays.append(np.asarray(getattr(params, name), dtype=float))
     arrays.append(validate_radius(planet_radius))
     shape = np.broadcast_shapes(*(a.shape for a in arrays))
@@ -317,9 +321,28 @@ def run_parallel(work, size: int, workers: int | None) -> None:
             f.result()
 
 
+INTERPRETED_STEPS = 100_000
+"""Most calls of the interpreted kernel's functions in one :func:`solve` (about 0.5 s at 4-5 us
+a call, half of what importing numba and loading the compiled kernel take): a nominal vehicle
+makes about 70, a vehicle settled by the drag fallback about 40 000; beyond this the vehicles
+are solved compiled (:func:`sfuq._jit.budget`)."""
+
+
+def kernel_module(interpreted: bool = False):
+    """The compiled kernel :mod:`sfuq._kernel` (numba), or with ``interpreted`` the same source
+    run in the interpreter (:func:`sfuq._jit.interpreted`: no numba imported; the same
+    functions, constants and output layout, about 10^4 times slower per vehicle, so for a few
+    vehicles only)."""
+    if interpreted:
+        return run_interpreted("sfuq._kernel")
+    from . import _kernel  # (deferred: one vehicle of ``sfuq solve`` runs it interpreted)
+
+    return _kernel
+
+
 def solve(planet_mass, surface_pressure, params: Params | None = None,
           staging: str = "reliability", workers: int | None = None,
-          planet_radius=None) -> Solution:
+          planet_radius=None, interpreted: bool = False) -> Solution:
     """Optimize the launch vehicle for every planet, pressure and parameter set.
 
     Parameters
@@ -338,6 +361,13 @@ def solve(planet_mass, surface_pressure, params: Params | None = None,
     planet_radius : array_like, optional
         A measured planet radius [Earth radii], > 0, broadcast like ``planet_mass``; None (the
         default) or NaN elements mean the model's R = R_E mu^beta (Eq. radius). See Notes.
+    interpreted : bool
+        Run the kernel's own source in the interpreter instead of compiled
+        (:func:`kernel_module`): the same numbers, without the second or so that importing
+        numba and loading the compiled code take, at about 10 ms per vehicle; for a handful of
+        vehicles (``sfuq solve``). Where the interpreter cannot follow the compiled code (an
+        operation that overflows or divides by zero, on which Python raises) or would take
+        longer than loading it (:data:`INTERPRETED_STEPS`), the vehicles are solved compiled.
 
     Returns
     -------
@@ -377,30 +407,47 @@ def solve(planet_mass, surface_pressure, params: Params | None = None,
     Som, S. M., "Multistage Rocket Optimization, Geophysics, and the Spacefaring Envelope of
     Habitable Super-Earths", Proc. IAU Symp. 404 (2024).
     """
-    return solve_with(_kernel.solve_flat, planet_mass, surface_pressure, params, staging,
+    if interpreted:
+        kernel = kernel_module(True)
+        try:
+            with (np.errstate(divide="raise", over="raise", invalid="raise"),
+                  interpreter_budget(INTERPRETED_STEPS)):
+                return solve_with(kernel.solve_flat, planet_mass, surface_pressure, params,
+                                  staging, 1, planet_radius, interpreted=True)
+        except DomainError:
+            raise
+        except (ArithmeticError, ValueError, OverBudget):
+            # numba's inf, NaN or wrapped integer where Python raises, or more work than
+            # loading the compiled kernel: compiled, below
+            pass
+    return solve_with(kernel_module().solve_flat, planet_mass, surface_pressure, params, staging,
                       workers, planet_radius)
 
 
 def solve_with(solve_flat, planet_mass, surface_pressure, params: Params | None,
-               staging: str, workers: int | None, planet_radius, spacefaring=None) -> Solution:
+               staging: str, workers: int | None, planet_radius, spacefaring=None,
+               interpreted: bool = False) -> Solution:
     """:func:`solve` with another compiled vehicle model: ``solve_flat`` takes the arguments
     and fills the output layout of :func:`sfuq._kernel.solve_flat` (the optimal delta-v
     split, :func:`sfuq.dvsplit.solve_optimal`, is the other). ``spacefaring``: None when the
     compiled model decides the geophysical screen itself (row 2 of its flag outputs), else a
     function of (binding codes, planet masses [Earth masses], mass-radius exponents [-]), all
-    of the broadcast shape, giving ``spacefaring``. Units and the result as in :func:`solve`.
+    of the broadcast shape, giving ``spacefaring``. ``interpreted``: ``solve_flat`` is the
+    interpreted kernel's (:func:`kernel_module`), and numba is not loaded for the layout.
+    Units and the result as in :func:`solve`.
     """
     params = Params() if params is None else params
     reliability = check_staging(staging)
     inputs, shape, kshape, strides = prepare_inputs(planet_mass, surface_pressure, params,
-                                                    planet_radius)
+                                                    planet_radius, interpreted)
     size = int(np.prod(kshape))
-    fout, iout, bout = _kernel.empty_outputs(size)
+    layout = kernel_module(interpreted)
+    fout, iout, bout = layout.empty_outputs(size)
     run_parallel(lambda a, b: solve_flat(inputs, kshape, strides, reliability, a, b,
                                          fout[:, a:b], iout[:, a:b], bout[:, a:b]),
                  size, workers)
-    out = {name: fout[i].reshape(shape) for i, name in enumerate(_kernel.FLOAT_OUTPUTS)}
-    for i, name in enumerate(_kernel.INT_OUTPUTS):
+    out = {name: fout[i].reshape(shape) for i, name in enumerate(layout.FLOAT_OUTPUTS)}
+    for i, name in enumerate(layout.INT_OUTPUTS):
         out[name] = iout[i].reshape(shape)
     # no vehicle (0 stages): mask the outputs that have no value there, over the kernel's arrays
     none = out["stages"] == 0

@@ -157,7 +157,8 @@ def _scaled(x, factor: float):
 
 
 def describe(planet_mass: float, surface_pressure: float, params: Params,
-             staging: str = "reliability", dv_split: str = "equal") -> dict:
+             staging: str = "reliability", dv_split: str = "equal",
+             interpreted: bool = False) -> dict:
     """Everything ``sfuq solve`` prints, as plain Python values.
 
     Parameters
@@ -171,6 +172,10 @@ def describe(planet_mass: float, surface_pressure: float, params: Params,
     staging : {"reliability", "idealized"}
     dv_split : {"equal", "optimal"}
         How the stages share the delta-v (:data:`sfuq.dvsplit.DV_SPLITS`).
+    interpreted : bool
+        Solve the equal split's vehicle with the kernel's source run in the interpreter
+        (:func:`sfuq.model.solve`, the same numbers): one vehicle takes milliseconds that way,
+        against most of a second to import numba and load the compiled kernel.
 
     Returns
     -------
@@ -197,7 +202,8 @@ def describe(planet_mass: float, surface_pressure: float, params: Params,
 
         sol = solve_optimal(planet_mass, surface_pressure, params, staging=staging)
     else:
-        sol = solve(planet_mass, surface_pressure, params, staging=staging)
+        sol = solve(planet_mass, surface_pressure, params, staging=staging,
+                    interpreted=interpreted)
     built = bool(sol.buildable)
     n = int(sol.stages) if built else 0
     stages = []
@@ -383,7 +389,10 @@ def run(args) -> int:
     params = Params(**overrides)  # the domains first: a value outside is an error
     print_warnings([*value_warnings(overrides, "--set"),
                     *value_warnings({"surface_pressure": args.pressure}, "--pressure")])
-    d = describe(args.mass, args.pressure, params, staging=args.staging, dv_split=args.dv_split)
+    # one vehicle of the budget model runs interpreted, without numba; the optimal split and
+    # the integrated ascent load the compiled code anyway
+    d = describe(args.mass, args.pressure, params, staging=args.staging, dv_split=args.dv_split,
+                 interpreted=args.ascent == "budget" and args.dv_split == "equal")
     if args.ascent == "integrated":
         d["integrated"] = describe_integrated(args.mass, args.pressure, params, args.staging,
                                               dv_split=args.dv_split)

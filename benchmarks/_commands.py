@@ -11,13 +11,14 @@ not timed). Without it the figures are this version's alone.
 Targets: 0.3 s for the help and the argument error, 0.6 s for one vehicle with a warm compile
 cache (a warm-up run of each command comes first).
 
-One vehicle needs the compiled kernel, so ``sfuq solve`` cannot start faster than numba itself:
-a fresh interpreter importing numba and initializing its CPU target (``FLOOR``: the
-implementation registries, which import ``scipy.linalg``, and the entry points of numba
-extensions), which every cache load does first. That floor is timed in the same rounds as
-``sfuq solve`` (this version's, alternating), and the figure ``sfuq solve / numba floor`` says how
-much of the start-up is left to sfuq: its modules, the cache load of ``solve_flat`` and the
-vehicle itself.
+A cache load of the compiled kernel cannot be faster than numba itself: a fresh interpreter
+importing numba and initializing its CPU target (``FLOOR``: the implementation registries, which
+import ``scipy.linalg``, and the entry points of numba extensions). One vehicle of the budget
+model therefore runs the kernel's own source interpreted (:mod:`sfuq._jit`), without numba, in
+milliseconds. The floor is still timed in the same rounds as ``sfuq solve`` (this version's,
+alternating): the figure ``sfuq solve / numba floor`` is below 1 when the command no longer
+waits for numba, and a baseline that loads the compiled kernel sits above it (its modules, the
+cache load of ``solve_flat`` and the vehicle on top of the floor).
 """
 
 from __future__ import annotations

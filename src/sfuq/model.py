@@ -13,7 +13,6 @@ follows the readable reference path (:mod:`sfuq.reference`) and is tested agains
 
 from __future__ import annotations
 
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, fields
 from typing import TYPE_CHECKING
 
@@ -315,6 +314,10 @@ def run_parallel(work, size: int, workers: int | None) -> None:
     if workers == 1:
         work(0, size)
         return
+    # (deferred: concurrent.futures imports logging, which one vehicle of sfuq solve does not
+    # need)
+    from concurrent.futures import ThreadPoolExecutor
+
     bounds = np.linspace(0, size, workers + 1).astype(np.int64)
     with ThreadPoolExecutor(max_workers=workers) as pool:
         for f in [pool.submit(work, int(bounds[k]), int(bounds[k + 1])) for k in range(workers)]:

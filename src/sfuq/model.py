@@ -8,7 +8,9 @@
 Inside, everything is SI; ``planet_mass`` is in Earth masses, ``surface_pressure`` in bar and
 the optional measured ``planet_radius`` in Earth radii at this edge. The drag fixed point, the
 stage choice and the constraints run in the compiled kernel (:mod:`sfuq._kernel`), which
-follows the readable reference path (:mod:`sfuq.reference`) and is tested against it.
+follows the readable reference path (:mod:`sfuq.reference`) and is tested against it. For a
+handful of vehicles, ``solve(..., interpreted=True)`` runs that kernel's own source in the
+interpreter instead (:func:`kernel_module`), without importing numba: the same bits.
 """
 
 from __future__ import annotations

@@ -18,7 +18,9 @@ model therefore runs the kernel's own source interpreted (:mod:`sfuq._jit`), wit
 milliseconds. The floor is still timed in the same rounds as ``sfuq solve`` (this version's,
 alternating): the figure ``sfuq solve / numba floor`` is below 1 when the command no longer
 waits for numba, and a baseline that loads the compiled kernel sits above it (its modules, the
-cache load of ``solve_flat`` and the vehicle on top of the floor).
+cache load of ``solve_flat`` and the vehicle on top of the floor). The figure ``sfuq solve /
+numpy floor``, against a fresh interpreter importing numpy alone (``NUMPY_FLOOR``), says how
+much is left to sfuq now: its modules, the kernel's source and the vehicle.
 """
 
 from __future__ import annotations
@@ -50,6 +52,9 @@ COMMANDS: tuple[tuple[str, tuple[str, ...], int, float], ...] = (
 FLOOR = ("import numba; from numba.core.registry import cpu_target; "
          "cpu_target.target_context.refresh()")
 """numba's own start-up before a compiled function can be loaded from the cache."""
+NUMPY_FLOOR = "import numpy, numpy.ma"
+"""What one interpreted vehicle cannot start without: numpy (and its masked arrays, in which
+a solution's missing values are kept)."""
 
 
 def _baseline(tmp: Path) -> Path | None:
@@ -97,6 +102,7 @@ def bench_commands(cfg: dict) -> tuple[list[Figure], dict]:
             times: dict[str, list[float]] = {k: [] for k in trees}
             if floor:
                 times["numba floor"] = []
+                times["numpy floor"] = []
             for src in trees.values():  # warm-up: bytecode and the compile cache
                 _once(src, argv, status, tmp)
             for _ in range(repeats):
@@ -104,6 +110,7 @@ def bench_commands(cfg: dict) -> tuple[list[Figure], dict]:
                     times[k].append(_once(src, argv, status, tmp))
                 if floor:
                     times["numba floor"].append(_once(ROOT / "src", (), 0, tmp, FLOOR))
+                    times["numpy floor"].append(_once(ROOT / "src", (), 0, tmp, NUMPY_FLOOR))
             med = {k: float(np.median(v)) for k, v in times.items()}
             detail[name] = {"seconds": times, "median_s": med}
             note = (f"baseline {med['baseline']:.2f} s ({med['this'] / med['baseline']:.2f}x)"
@@ -115,6 +122,10 @@ def bench_commands(cfg: dict) -> tuple[list[Figure], dict]:
                 figs.append(Figure(f"start-up: {name} / numba floor", ratio, "x",
                                    note=f"numba floor {med['numba floor']:.2f} s (import numba "
                                         "and its CPU target, in the same rounds)"))
+                ratio = float(np.median(np.divide(times["this"], times["numpy floor"])))
+                figs.append(Figure(f"start-up: {name} / numpy floor", ratio, "x",
+                                   note=f"numpy floor {med['numpy floor']:.2f} s (import numpy "
+                                        "and numpy.ma, in the same rounds)"))
         if base is not None and base.is_relative_to(tmp):
             shutil.rmtree(base, ignore_errors=True)
     return figs, detail

@@ -120,10 +120,13 @@ def interpreted(name: str = "sfuq._kernel") -> ModuleType:
     A separate module object (``name + SUFFIX`` in ``sys.modules``), made once per process;
     the compiled module, if imported, is untouched. The same statements run on float64 scalars
     of numpy arrays and Python floats instead of machine doubles, so every +, -, *, / and every
-    ``math`` function gives the same bits, except:
+    ``math`` function (the C library's in both) gives the same bits, except:
 
     - where the compiled code fuses a multiply and an add (``fastmath={"contract"}``), which
-      rounds once instead of twice (an ulp of a lower bound or of a Taylor step);
+      rounds once instead of twice: in the kernel only the lower bounds of the stage search
+      (which decide with a margin of 1e-10) and the increments of its Taylor step (far below an
+      ulp of the objective they are added to), so the outputs came out the same bits in every
+      case tested (``tests/test_interpreted.py``), though a CPU could round one differently;
     - where numba returns inf, NaN or a wrapped integer and Python raises (``math.exp``
       overflow, ``math.log(0)``, a division of Python floats by zero, ``int(inf)``):
       :class:`ArithmeticError` or :class:`ValueError`, for the caller to run the compiled

@@ -88,8 +88,10 @@ from .common import (
     sig,
 )
 from .registry import register
+from .spread import model_columns
 
-__all__ = ["OPTIONS", "Regional", "check_options", "ks_from_histograms", "summary_lines"]
+__all__ = ["OPTIONS", "Regional", "check_options", "ks_from_histograms", "moments_by_model",
+           "regional_by_model", "summary_lines"]
 
 TARGETS = (8.0, 10.0, 11.5, 15.0)
 """Default target planet masses [Earth masses]."""
@@ -218,9 +220,11 @@ def _edges(lo: float, hi: float, bins: int) -> np.ndarray:
     return np.concatenate([[-np.inf], np.linspace(lo, hi, bins + 1), [np.inf]])
 
 
-def _by_sample(c: dict[str, np.ndarray], names: list[str], pressures: np.ndarray):
-    """(sample ids, values (n, d), ceilings (n, k)) of a ceilings table whose rows are one per
-    (sample, pressure)."""
+def _by_sample(c: dict[str, np.ndarray], names: list[str], pressures: np.ndarray,
+               codes: tuple[str, ...] = ()):
+    """(sample ids, values (n, d), ceilings (n, k), model codes (n, len(codes)) int8) of a
+    ceilings table whose rows are one per (sample, pressure); ``codes``: the table's
+    ``model_<choice>`` columns to keep."""
 
     s = np.asarray(c["sample"], dtype=np.int64)
     g = grid_index(c["surface_pressure"], pressures, "ceilings table surface_pressure")
@@ -235,7 +239,10 @@ def _by_sample(c: dict[str, np.ndarray], names: list[str], pressures: np.ndarray
     first = order.reshape(n, k)[:, 0]
     x = np.column_stack([np.asarray(c[m], dtype=float)[first] for m in names]) if names else (
         np.zeros((n, 0)))
-    return s.reshape(n, k)[:, 0], x, ceil[order].reshape(n, k)
+    m = np.zeros((n, len(codes)), dtype=np.int8)
+    for j, col in enumerate(codes):
+        m[:, j] = np.asarray(c[col])[first]
+    return s.reshape(n, k)[:, 0], x, ceil[order].reshape(n, k), m
 
 
 class Regional(Analysis):
@@ -251,7 +258,7 @@ class Regional(Analysis):
     options = tuple(Option(k, allowed, meaning, _parse_option(k))
                     for k, allowed, meaning in OPTIONS)
     tables = ("ceilings",)
-    version = 1
+    version = 2
     columns = None  # the sampled parameters, whatever they are
 
     compares = True
@@ -276,14 +283,21 @@ class Regional(Analysis):
         c = columns["ceilings"]
         names = [n for n in PARAMETERS if n in c]
         pressures = run_pressures(c, info)
-        s, x, ceil = _by_sample(c, names, pressures)
+        codes = tuple(col for col in model_columns(info) if col in c)
+        s, x, ceil, m = _by_sample(c, names, pressures, codes)
         out: dict[str, Any] = {"names": np.array(names, dtype=str), "pressures": pressures,
                                "n": np.array(s.size, dtype=np.int64)}
+        if codes:  # each sample's model choices, for the tables per choice
+            out["model_columns"] = np.array(codes, dtype=str)
         if exact_run(info, s.size):
             out.update(sample=s, x=x, ceiling=ceil)
+            if codes:
+                out["model"] = m
             return out
         keep = s < SUBSAMPLE
         out.update(sample=s[keep], x=x[keep], ceiling=ceil[keep])
+        if codes:
+            out["model"] = m[keep]
         reg = info.get("regional") or {}
         if not reg.get("grid") or any(n not in reg["grid"] for n in names):
             raise SfuqError("ceiling run: above the exact limit the regional sensitivity needs "
@@ -310,11 +324,15 @@ class Regional(Analysis):
         state: dict[str, Any] | None = None
         kept: dict[str, list] = {"sample": [], "x": [], "ceiling": []}
         hist: list[tuple] = []
+        codes: list[np.ndarray] = []
         for p in parts:
             names = [str(v) for v in p["names"]]
+            cols = [str(v) for v in p.get("model_columns", ())]
             if state is None:
                 state = {"names": names, "pressures": np.asarray(p["pressures"], dtype=float),
-                         "n": 0}
+                         "n": 0, "model_columns": cols}
+            elif cols != state["model_columns"]:
+                raise SfuqError("regional reductions of different model choices cannot merge")
                 for k in ("targets", "bins", "lo", "hi"):
                     if k in p:
                         state[k] = np.asarray(p[k])
@@ -325,6 +343,8 @@ class Regional(Analysis):
             state["n"] += int(p["n"])
             for k in kept:
                 kept[k].append(np.asarray(p[k]))
+            if cols:
+                codes.append(np.asarray(p["model"]).reshape(-1, len(cols)))
             if "hist.group" in p:
                 hist.append((p["hist.group"], p["hist.bin"], p["hist.count"]))
         if state is None:
@@ -338,6 +358,8 @@ class Regional(Analysis):
                                                                       strict=True)])[order]
         state["ceiling"] = np.concatenate([v.reshape(m, k) for v, m in
                                            zip(kept["ceiling"], sizes, strict=True)])[order]
+        if state["model_columns"]:
+            state["model"] = np.concatenate(codes)[order]
         state["exact"] = state["sample"].size == state["n"]
         if not state["exact"]:
             if not hist:
@@ -458,10 +480,189 @@ class Regional(Analysis):
                    "without effect may score on delta (dotted).",
                    null_upper=mi.attrs.get("null_upper"))
         ctx.summary["moment_independent"] = mi
+        _by_model_section(rep, state, ctx, targets, y, ref)
         ctx.summary.setdefault("diagnostics", []).append(
             f"Regional sensitivity: {state['n']} samples"
             + ("" if state["exact"] else " (histograms; KS bracketed by ks and ks_upper)")
             + f"; delta on {n_delta} samples, PAWN on {n_pawn}.")
+
+
+# --------------------------------------------------------------------------------------------
+# Per model choice
+
+
+MIN_CHOICE = 64
+"""Fewest samples of a model choice for its moment-independent indices (the smallest
+``delta_samples``); a choice with fewer is left out of ``moment_independent_by_model``."""
+
+
+def choice_parts(state: dict[str, Any], info: dict[str, Any]):
+    """``(key, code, value, mask)`` per value of each uncertain model choice whose codes the
+    state holds, ``mask`` selecting that value's samples among the state's (kept) samples, in
+    the record's order; empty without an uncertain choice."""
+    cols = list(state.get("model_columns") or ())
+    out = []
+    for key, rec in ((info or {}).get("model") or {}).items():
+        if not isinstance(rec, dict) or rec.get("column") not in cols:
+            continue
+        codes = np.asarray(state["model"])[:, cols.index(rec["column"])]
+        for code, value in enumerate(rec["choices"]):
+            mask = codes == code
+            if mask.any():
+                out.append((str(key), code, str(value), mask))
+    return out
+
+
+def subset_state(state: dict[str, Any], mask: np.ndarray) -> dict[str, Any]:
+    """The merged state of the samples ``mask`` selects alone, as :meth:`Regional.merge` gives
+    it for a run of those samples (exact: every statistic is computed from them)."""
+    return {"names": state["names"], "pressures": state["pressures"],
+            "n": int(np.count_nonzero(mask)), "sample": state["sample"][mask],
+            "x": state["x"][mask], "ceiling": state["ceiling"][mask], "exact": True,
+            "model_columns": []}
+
+
+def _with_choice(t: pd.DataFrame, key: str, code: int, value: str) -> pd.DataFrame:
+    t = t.copy()
+    t.insert(0, "model_value", value)
+    t.insert(0, "model_code", code)
+    t.insert(0, "choice", key)
+    return t
+
+
+def regional_by_model(state: dict[str, Any], info: dict[str, Any], targets,
+                      conf_level: float = 0.95) -> tuple[pd.DataFrame, pd.DataFrame] | None:
+    """The tables ``regional_ks`` and ``regional_requirements`` (:func:`filtering`) of the
+    samples of each value of each uncertain model choice, each with ``choice`` (the key),
+    ``model_code`` and ``model_value`` first: one block per (choice, value).
+
+    None when the run has no uncertain choice or did not keep every sample (a run above
+    :data:`sfuq.analyses.common.EXACT_LIMIT` samples keeps histograms of all of them, not per
+    choice).
+    """
+    parts = choice_parts(state, info)
+    if not parts or not state["exact"]:
+        return None
+    ks, reqs = [], []
+    for key, code, value, mask in parts:
+        k, r, _ = filtering(subset_state(state, mask), targets, conf_level)
+        ks.append(_with_choice(k, key, code, value))
+        reqs.append(_with_choice(r, key, code, value))
+    return pd.concat(ks, ignore_index=True), pd.concat(reqs, ignore_index=True)
+
+
+def moments_by_model(state: dict[str, Any], info: dict[str, Any], analyses: dict[str, Any],
+                     y: np.ndarray, ref: float, conf_level: float, rng, parallel
+                     ) -> tuple[pd.DataFrame, pd.DataFrame, list[str]] | None:
+    """SALib's output-space RSA and the moment-independent table (delta with its limits,
+    PAWN, the null baseline row and ``above_null``) of the samples of each value of each
+    uncertain model choice, computed as the pooled tables are (:func:`delta_and_pawn`,
+    :func:`_moment_table`) on that value's samples alone, in sample order.
+
+    Parameters
+    ----------
+    state : dict
+        From :meth:`Regional.merge` (its kept samples and their codes).
+    info : dict
+        The run's record (its ``model``).
+    analyses : dict
+        The study's ``[analyses]`` (delta and PAWN options).
+    y : numpy.ndarray
+        The clipped ceiling of the kept samples at the reference pressure [Earth masses].
+    ref : float
+        The reference pressure [bar].
+    rng : numpy.random.Generator
+        Spawns one child per (choice, value), in order, each seeding that part as the
+        section's generator seeds the pooled table.
+    parallel : callable
+        ``parallel(fn, tasks)``.
+
+    Returns
+    -------
+    (pandas.DataFrame, pandas.DataFrame, list of str) or None
+        The RSA and moment tables with ``choice``, ``model_code``, ``model_value`` first, and
+        the parts left out (fewer than :data:`MIN_CHOICE` samples); None without an uncertain
+        choice.
+    """
+    parts = choice_parts(state, info)
+    if not parts:
+        return None
+    names = state["names"]
+    children = np.random.default_rng(rng).spawn(len(parts))
+    slides = _option(analyses, "pawn_slides")
+    rsa_out, mi_out, skipped = [], [], []
+    for (key, code, value, mask), child in zip(parts, children, strict=True):
+        xs, ys = state["x"][mask], y[mask]
+        if ys.size < MIN_CHOICE:
+            skipped.append(f"{key} = {value} ({ys.size} samples)")
+            continue
+        n_delta = min(_option(analyses, "delta_samples"), ys.size)
+        n_pawn = min(_option(analyses, "pawn_samples"), ys.size)
+        tasks = [("rsa", names, xs[:SUBSAMPLE], ys[:SUBSAMPLE], RSA_BINS),
+                 ("pawn", names, xs[:n_pawn], ys[:n_pawn], slides)]
+        (rsa, pawn), deltas, null = delta_and_pawn(
+            names, xs, ys, n_delta, n_pawn, _option(analyses, "delta_resamples"), slides,
+            conf_level, child, parallel, replicates=1, samples=ys.size, first=tasks)
+        mi = _moment_table(names, deltas, pawn, None, ref, null, conf_level)
+        mi = _with_choice(mi, key, code, value).assign(n_delta=n_delta, n_pawn=n_pawn)
+        rsa_out.append(_with_choice(rsa, key, code, value))
+        mi_out.append(mi)
+    if not mi_out:
+        return pd.DataFrame(), pd.DataFrame(), skipped
+    return pd.concat(rsa_out, ignore_index=True), pd.concat(mi_out, ignore_index=True), skipped
+
+
+def _by_model_section(rep, state, ctx: ReportContext, targets, y: np.ndarray, ref: float
+                      ) -> None:
+    """The regional tables per model choice (:func:`regional_by_model`,
+    :func:`moments_by_model`), when the run has an uncertain choice."""
+    if not choice_parts(state, ctx.info):
+        return
+    cl = ctx.opts["conf_level"]
+    filt = regional_by_model(state, ctx.info, targets, cl)
+    mom = moments_by_model(state, ctx.info, ctx.analyses, y, ref, cl, ctx.rng, ctx.parallel)
+    choices = ", ".join(f"{k} ({' or '.join(c['choices'])})" for k, c in
+                        (ctx.info.get("model") or {}).items() if "column" in c)
+    rep.para(
+        f"The model's form is uncertain in this study ({choices}): the tables above mix the "
+        "choices by their weights. The tables `regional_ks_by_model` and "
+        "`regional_requirements_by_model` repeat the filtering on the samples of each choice "
+        "alone (one block per choice: the distances, P(ceiling > target) and the parameter's "
+        "points among that choice's samples), `regional_rsa_salib_by_model` and "
+        "`moment_independent_by_model` SALib's RSA, delta, PAWN and the null baseline on them "
+        f"(delta on the first {_option(ctx.analyses, 'delta_samples')} of each choice's "
+        "samples at most, `n_delta` and `n_pawn` per block; no Sobol' column: the Sobol' "
+        "indices are not split here)."
+        + ("" if filt is not None else " The run holds too many samples to keep every one, "
+           "so the filtering is not split by choice (only the moment-independent indices, on "
+           "the kept first samples).")
+        + (f" Left out (fewer than {MIN_CHOICE} samples): " + "; ".join(mom[2]) + "."
+           if mom and mom[2] else ""))
+    if filt is not None:
+        rep.table("regional_ks_by_model", filt[0], "Kolmogorov-Smirnov distances per model "
+                  "choice, target [Earth masses], parameter and surface pressure [bar].",
+                  shown=False)
+        rep.table("regional_requirements_by_model", filt[1], "Requirements per model choice: "
+                  "P(ceiling > target) with its limits and the parameter's 5/50/95% points "
+                  "[its unit] among that choice's samples that reach the target.", shown=False)
+        ctx.summary["regional_by_model"] = {"ks": filt[0], "requirements": filt[1]}
+    if mom is not None and len(mom[1]):
+        rep.table("regional_rsa_salib_by_model", mom[0], "SALib rsa per model choice: "
+                  "Cramer-von Mises statistic per ceiling quantile bin and parameter.",
+                  shown=False)
+        mi = mom[1]
+        shown = pd.DataFrame({
+            "choice": mi["choice"], "value": mi["model_value"], "parameter": mi["parameter"],
+            "delta": mi["delta"],
+            "delta limits": [f"{fmt(a)} - {fmt(b)}" for a, b in
+                             zip(mi["delta_low"], mi["delta_high"], strict=True)],
+            "PAWN": mi["pawn_median"],
+            "above_null": ["-" if pd.isna(v) else ("yes" if v else "no")
+                           for v in mi["above_null"]]})
+        rep.table("moment_independent_by_model", mi, f"Delta and PAWN of the ceiling at "
+                  f"{fmt(ref)} bar per model choice, with the null baseline row `{DUMMY}` of "
+                  "each choice and `above_null` against it.", shown=shown)
+        ctx.summary["moment_independent_by_model"] = mi
 
 
 def _reference(pressures: np.ndarray) -> float:

@@ -1382,7 +1382,9 @@ def plot_ceiling_ecdf(
     1 - censored share: the gap to 1 is the probability that the ceiling lies above the search
     bound. With ``splits`` each pressure also gets a thinner line per model choice, the ECDF of
     the samples that drew it (its own censored share in its own denominator), in the
-    pressure's colour with one line style per choice.
+    pressure's colour with one line style per choice; the published ceilings are then solid
+    vertical lines in colours of their own, and three legends say which line is which
+    (pressures, model choices, published ceilings).
 
     Parameters
     ----------
@@ -1413,27 +1415,49 @@ def plot_ceiling_ecdf(
             if len(part):
                 _ecdf_step(ax, part, ceiling_col, color=colours[p], lw=1.1,
                            ls=_SPLIT_STYLES[j % len(_SPLIT_STYLES)])
-    _mark_references(ax, marks)
+    if not splits:
+        _mark_references(ax, marks)
+    else:  # the published ceilings in their own colours, apart from the choices' styles
+        for i, (m, label) in enumerate(sorted(marks.items())):
+            ax.axvline(m, color=_REFERENCE_COLOURS[i % len(_REFERENCE_COLOURS)], ls="-",
+                       lw=1.0, alpha=0.85, label=label)
     ax.axhline(0.5, color="0.7", lw=0.8)
     ax.set_ylim(0, 1.02)
     ax.set_xlabel("planet mass M [Earth masses]")
     ax.set_ylabel("P(ceiling ≤ M) [-]")
     ax.set_title("Cumulative distribution of the ceiling")
-    legend = ax.legend(fontsize="small", title="surface pressure")
-    if splits:
-        from matplotlib.lines import Line2D
+    if not splits:
+        ax.legend(fontsize="small", title="surface pressure")
+        return fig
+    from matplotlib.lines import Line2D
 
-        ax.add_artist(legend)
-        proxies = [Line2D([], [], color="k", lw=2, label="all samples")]
-        proxies += [Line2D([], [], color="k", lw=1.1, ls=_SPLIT_STYLES[j % len(_SPLIT_STYLES)],
-                           label=label) for j, (label, _, _) in enumerate(splits)]
-        ax.legend(handles=proxies, fontsize="small", title="model form", loc="upper left",
-                  bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
+    handles, labels = ax.get_legend_handles_labels()
+    refs = {label for label in marks.values()}
+    curves = [(h, lb) for h, lb in zip(handles, labels, strict=True) if lb not in refs]
+    marked = [(h, lb) for h, lb in zip(handles, labels, strict=True) if lb in refs]
+    first = ax.legend(*zip(*curves, strict=True), fontsize="small", loc="upper left",
+                      title="surface pressure\n(thick: all samples)", title_fontsize="small",
+                      bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
+    ax.add_artist(first)
+    proxies = [Line2D([], [], color="0.35", lw=1.1, ls=_SPLIT_STYLES[j % len(_SPLIT_STYLES)],
+                      label=label) for j, (label, _, _) in enumerate(splits)]
+    second = ax.legend(handles=proxies, fontsize="small", loc="center left",
+                       title="model choice (thin lines,\nin each pressure's colour)",
+                       title_fontsize="small", bbox_to_anchor=(1.01, 0.5), borderaxespad=0.0)
+    ax.add_artist(second)
+    ax.legend(*zip(*marked, strict=True), fontsize="small", loc="lower left",
+              title="published ceilings\n(vertical lines)", title_fontsize="small",
+              bbox_to_anchor=(1.01, 0.0), borderaxespad=0.0)
     return fig
 
 
 _SPLIT_STYLES = ["--", ":", "-.", (0, (6, 2, 1, 2, 1, 2))]
-"""Line styles of the model choices' curves in :func:`plot_ceiling_ecdf`."""
+"""Line styles of the model choices' curves in :func:`plot_ceiling_ecdf` (the published
+ceilings are then solid vertical lines in :data:`_REFERENCE_COLOURS`)."""
+
+_REFERENCE_COLOURS = ["tab:red", "tab:orange", "tab:pink"]
+"""Colours of the published ceilings' vertical lines in :func:`plot_ceiling_ecdf` when it
+draws the model choices' curves (the pressures use viridis, the choices their styles)."""
 
 
 def _ecdf_step(ax, g: pd.DataFrame, ceiling_col: str, **style) -> None:

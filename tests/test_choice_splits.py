@@ -57,3 +57,61 @@ def test_the_ecdf_tells_the_choices_curves_from_the_published_ceilings():
     plain = plot_ceiling_ecdf(t.drop(columns="model_ascent")).axes[0]
     assert [a for a in plain.get_children() if type(a).__name__ == "Legend"][0].get_title(
         ).get_text() == "surface pressure"
+
+
+# --- the ceiling shift under each choice ----------------------------------------------------
+
+STAGING = {"staging": {"choices": ["reliability", "idealized"], "weights": [0.5, 0.5],
+                       "column": "model_staging", "index": 8}}
+
+
+def test_the_shift_under_each_choice_is_the_shift_table_of_that_form():
+    """With the staging rule uncertain, each block is the pooled table of a study whose
+    staging rule is that choice (the budget ascent: the paper's model)."""
+    from sfuq.analyses.spread import shift_by_model, shift_table
+    from sfuq.priors import load_priors
+
+    priors = load_priors("priors/default.toml")
+    manifest = {"staging": "reliability"}
+    t = shift_by_model(priors, [1.0, 10.0], manifest, {"model": STAGING})
+    assert list(dict.fromkeys(t["model_value"])) == ["reliability", "idealized"]
+    for code, value in enumerate(["reliability", "idealized"]):
+        ref = shift_table(priors, [1.0, 10.0], {"staging": value})
+        part = t[t["model_code"] == code].reset_index(drop=True)
+        assert (part["choice"] == "staging").all() and (part["model_value"] == value).all()
+        pd.testing.assert_frame_equal(part.drop(columns=["choice", "model_code",
+                                                         "model_value"]), ref)
+    # the forms differ: idealized staging moves the paper's ceiling
+    c = t[(t["step"] == 0) & (t["surface_pressure"] == 1.0)]["ceiling_after_moves"]
+    assert c.iloc[0] != c.iloc[1]
+    assert shift_by_model(priors, [1.0], manifest, {}).empty
+
+
+def test_the_shift_under_the_integrated_ascent_is_the_forms_own_ceiling():
+    """Every row of the integrated block is the integrated ascent's reference ceiling of its
+    parameters (:func:`sfuq.forms.reference_ceiling`), the budget block the pooled table."""
+    from sfuq.analyses.spread import prior_medians, shift_by_model, shift_table
+    from sfuq.forms import reference_ceiling
+    from sfuq.params import PARAMETERS, Params
+    from sfuq.priors import load_priors
+
+    priors = load_priors("priors/default.toml")
+    t = shift_by_model(priors, [1.0], {}, {"model": RECORD})
+    budget = t[t["model_code"] == 0].drop(columns=["choice", "model_code", "model_value"])
+    pd.testing.assert_frame_equal(budget.reset_index(drop=True), shift_table(priors, [1.0], {}))
+    med = prior_medians(priors)
+    integ = t[t["model_code"] == 1].reset_index(drop=True)
+    moves = [n for n in integ["parameter"] if n]
+    form = {"ascent": "integrated", "staging": "reliability", "dv_split": "equal"}
+    for i in (0, 1, len(moves)):  # the paper's values, the first alone, all moved
+        if i == 0:
+            p = Params()
+            want = integ["ceiling_after_moves"].iloc[0]
+        else:
+            p = Params(**{m: med[m] for m in moves[:i]}) if i == len(moves) else Params(
+                **{moves[0]: med[moves[0]]})
+            want = (integ["ceiling_after_moves"].iloc[i] if i == len(moves)
+                    else integ["ceiling_moved_alone"].iloc[1])
+        assert want == reference_ceiling(1.0, p, form), i
+    assert integ["ceiling_after_moves"].iloc[0] < budget["ceiling_after_moves"].iloc[0]
+    assert all(n in PARAMETERS for n in moves)

@@ -516,7 +516,8 @@ def prior_medians(priors) -> dict[str, float]:
             for n, p in priors.priors.items()}
 
 
-def shift_table(priors, pressures, manifest: dict[str, Any]) -> pd.DataFrame:
+def shift_table(priors, pressures, manifest: dict[str, Any], form: dict[str, str] | None = None
+                ) -> pd.DataFrame:
     """The ceiling as the parameters move one at a time from the paper's values to their
     priors' medians.
 
@@ -532,6 +533,10 @@ def shift_table(priors, pressures, manifest: dict[str, Any]) -> pd.DataFrame:
         Surface pressures [bar].
     manifest : dict
         The study's manifest (staging rule and ceiling search).
+    form : dict, optional
+        A model form (``ascent``, ``staging``, ``dv_split``, :mod:`sfuq.forms`): the ceilings
+        under it, by :func:`sfuq.forms.ceiling_rows`; default the study's staging rule with
+        the paper's budget ascent.
 
     Returns
     -------
@@ -550,7 +555,8 @@ def shift_table(priors, pressures, manifest: dict[str, Any]) -> pd.DataFrame:
         for m in moves[:i + 1]:
             values[m][1 + len(moves) + i] = med[m]  # after the moves so far
     pressures = np.asarray(pressures, dtype=float)
-    c = deterministic_ceilings(values, pressures, manifest)
+    c = (deterministic_ceilings(values, pressures, manifest) if form is None else
+         form_ceilings(values, k, pressures, manifest, form))
     rows = []
     for j, p in enumerate(pressures):
         rows.append({"surface_pressure": float(p), "step": 0, "parameter": "", "unit": "",
@@ -566,6 +572,62 @@ def shift_table(priors, pressures, manifest: dict[str, Any]) -> pd.DataFrame:
                          "ceiling_after_moves": after,
                          "change": after - before if np.isfinite(after - before) else math.nan})
     return pd.DataFrame(rows)
+
+
+def form_ceilings(values: dict[str, np.ndarray], k: int, pressures, manifest: dict[str, Any],
+                  form: dict[str, Any]) -> np.ndarray:
+    """The ceilings of ``k`` parameter sets under one model form, shape (P, k) [Earth masses]
+    (``inf`` above the search bound): :func:`sfuq.forms.ceiling_rows` with the study's ceiling
+    search, every choice fixed at the form's value (``ceiling_step``: the integrated
+    ascent's scan step, when given)."""
+    from ..forms import ceiling_rows
+    from ..model import Params
+
+    (lo, hi), tol, _ = ceiling_search(manifest)
+    record = {key: {"choices": [form[key]]} for key in ("ascent", "staging", "dv_split")}
+    if form.get("ceiling_step") is not None:
+        record["ascent"]["ceiling_step"] = float(form["ceiling_step"])
+    params = Params(**{n: np.asarray(v, dtype=float)[:, None] for n, v in values.items()})
+    c = ceiling_rows(np.asarray(pressures, dtype=float), params, np.zeros((k, 0)), record,
+                     form["staging"], mass_range=(lo, hi), tol=tol or None)
+    return c.mass.T
+
+
+def choice_forms(info: dict[str, Any], manifest: dict[str, Any]):
+    """``(key, code, value, form)`` per value of each uncertain model choice of a run (its
+    record's ``model``): the form with that choice at that value and every other choice at
+    its fixed value, or at its first value where it is uncertain too."""
+    rec = (info or {}).get("model") or {}
+    base = {}
+    for key in ("ascent", "staging", "dv_split"):
+        c = rec.get(key) or {}
+        choices = c.get("choices") or ([manifest.get("staging") or "reliability"]
+                                       if key == "staging" else
+                                       ["budget"] if key == "ascent" else ["equal"])
+        base[key] = str(choices[0])
+    step = (rec.get("ascent") or {}).get("ceiling_step")
+    out = []
+    for key, c in rec.items():
+        if isinstance(c, dict) and "column" in c:
+            for code, value in enumerate(c["choices"]):
+                out.append((key, code, str(value),
+                            {**base, key: str(value), "ceiling_step": step}))
+    return out
+
+
+def shift_by_model(priors, pressures, manifest: dict[str, Any], info: dict[str, Any]
+                   ) -> pd.DataFrame:
+    """:func:`shift_table` under each value of each uncertain model choice
+    (:func:`choice_forms`), one block per (choice, value) with ``choice``, ``model_code`` and
+    ``model_value`` first; empty without an uncertain choice."""
+    out = []
+    for key, code, value, form in choice_forms(info, manifest):
+        t = shift_table(priors, pressures, manifest, form=form)
+        t.insert(0, "model_value", value)
+        t.insert(0, "model_code", code)
+        t.insert(0, "choice", key)
+        out.append(t)
+    return pd.concat(out, ignore_index=True) if out else pd.DataFrame()
 
 
 def share_below(data: pd.DataFrame, p: float, value: float) -> float:
@@ -629,6 +691,62 @@ def shift_section(rep, ctx: ReportContext, data: pd.DataFrame, pressures,
                    "sampled ceilings' median and 90% range (shaded): the shift of the priors "
                    "beside their spread.")
     ctx.summary["shift"] = {"table": t, "quantile": quant}
+    if choice_forms(ctx.info, ctx.manifest):
+        _shift_by_model(rep, ctx, priors, shown_p, data, pressures)
+
+
+def _shift_by_model(rep, ctx: ReportContext, priors, shown_p, data: pd.DataFrame,
+                    pressures) -> None:
+    """The shift table under each model choice (``ceiling_shift_by_model``) and its figure,
+    against each choice's sampled quantiles (the summary's ``spread_by_model``)."""
+    t = shift_by_model(priors, shown_p, ctx.manifest, ctx.info)
+    if t.empty:
+        return
+    ran = set(map(float, pressures))
+    parts = []
+    for (key, code, value), g in t.groupby(["choice", "model_code", "model_value"],
+                                           sort=False):
+        col = (ctx.info["model"][key] or {}).get("column")
+        sub = data[data[col] == code] if col in data else data.iloc[:0]
+        for p, gp in g.groupby("surface_pressure"):
+            if float(p) in ran and len(sub):
+                q = share_below(sub, float(p), float(gp["ceiling_after_moves"].iloc[0]))
+                if math.isfinite(q):
+                    parts.append(f"{key} = {value}: {_percent(q)} at {fmt(float(p))} bar")
+    rep.para(
+        "The model's form is uncertain in this study: the table above is computed with the "
+        "paper's model form (its staging rule, the budget ascent). The table "
+        "`ceiling_shift_by_model` repeats the one-at-a-time moves under each model choice "
+        "(every other choice at its fixed value, or at its first value where it is uncertain "
+        "too), so that the shift of the priors can be read under every form. "
+        + ("The paper's values under each form lie above this share of that form's sampled "
+           "ceilings: " + "; ".join(parts) + "." if parts else ""))
+    p0 = shown_p[nearest_1_bar(np.array(shown_p))]
+    shown = t[t["surface_pressure"] == p0]
+    rep.table("ceiling_shift_by_model", t, "The ceiling as the parameters move one at a time "
+              "from the paper's values to their priors' medians, under each model choice "
+              "[Earth masses] (one block per choice and pressure in the CSV; shown at the "
+              "pressure nearest 1 bar).",
+              shown=pd.DataFrame({
+                  "choice": shown["choice"], "value": shown["model_value"],
+                  "step": shown["step"],
+                  "moved": ["(paper's values)" if not n else n for n in shown["parameter"]],
+                  "ceiling, moved alone [M_E]": shown["ceiling_moved_alone"],
+                  "ceiling after the moves [M_E]": shown["ceiling_after_moves"],
+                  "change [M_E]": shown["change"]}))
+    bands = {}
+    by = ctx.summary.get("spread_by_model")
+    if by is not None and len(by):
+        for r in by[by["surface_pressure"] == p0].to_dict("records"):
+            bands[(r["choice"], int(r["model_code"]))] = (r["q05"], r["q50"], r["q95"])
+    if len(shown):
+        rep.figure("ceiling_shift_by_model", plot_ceiling_shift_by_model,
+                   (shown.copy(), float(p0), bands),
+                   f"The ceiling at {fmt(float(p0))} bar as the parameters move one at a time "
+                   "from the paper's values (top) to their priors' medians (bottom), a line "
+                   "per model choice (filled: after the moves so far; open: moved alone), "
+                   "with each choice's sampled median (dashed) and 90% range (tick marks at "
+                   "the top) in its colour.")
 
 
 def _percentile_text(quant: dict[float, float]) -> str:
@@ -1365,6 +1483,46 @@ def plot_ceiling_shift(rows: pd.DataFrame, pressure: float,
     ax.set_xlabel("ceiling [Earth masses]")
     ax.set_title(f"Where the priors sit, {fmt(pressure)} bar")
     ax.legend(fontsize="x-small", loc="lower left")
+    return fig
+
+
+def plot_ceiling_shift_by_model(rows: pd.DataFrame, pressure: float,
+                                bands: dict | None = None) -> Figure:
+    """The one-at-a-time moves under each model choice (rows of ``ceiling_shift_by_model`` at
+    one pressure [bar]): per choice, the ceiling after the moves so far (filled, joined) and
+    moved alone (open) [Earth masses] in the choice's colour, and its sampled ceilings' median
+    (dashed) and 5-95% range (a bar above the steps) from ``bands`` ({(choice, code): (q05,
+    q50, q95)})."""
+    groups = list(rows.groupby(["choice", "model_code", "model_value"], sort=False))
+    first = groups[0][1].reset_index(drop=True)
+    labels = ["paper's values" if not isinstance(n, str) or not n else
+              f"{n}: {fmt(a)} to {fmt(b)}" + ("" if u in ("-", "") else f" {u}")
+              for n, a, b, u in zip(first["parameter"], first["paper_value"],
+                                    first["prior_median"], first["unit"].fillna(""),
+                                    strict=True)]
+    y = np.arange(len(first))
+    fig = Figure(figsize=(7.5, 1.8 + 0.42 * len(first)))
+    margins(fig, left=2.9, right=0.2, bottom=0.6, top=0.4)
+    ax = fig.subplots()
+    colours = ["tab:blue", "tab:red", "tab:green", "tab:purple", "tab:brown"]
+    for i, ((key, code, value), g) in enumerate(groups):
+        col = colours[i % len(colours)]
+        g = g.reset_index(drop=True)
+        after = g["ceiling_after_moves"].to_numpy(dtype=float)
+        alone = g["ceiling_moved_alone"].to_numpy(dtype=float)
+        ax.plot(after, y, "-o", color=col, lw=1.2, ms=5, label=f"{key} = {value}")
+        ax.plot(alone[1:], y[1:], "o", mfc="none", color=col, ms=7)
+        band = (bands or {}).get((key, int(code)))
+        if band is not None and all(math.isfinite(float(v)) for v in band):
+            ax.axvline(float(band[1]), color=col, ls="--", lw=1.0)
+            ax.plot([band[0], band[2]], [-0.8 - 0.25 * i] * 2, color=col, lw=4, alpha=0.5,
+                    solid_capstyle="butt")
+    ax.set_yticks(y, labels, fontsize="small")
+    ax.set_ylim(len(first) - 0.5, -1.0 - 0.25 * len(groups))
+    ax.set_xlabel("ceiling [Earth masses]")
+    ax.set_title(f"Where the priors sit under each model choice, {fmt(pressure)} bar")
+    ax.legend(fontsize="x-small", loc="lower left", title="model choice",
+              title_fontsize="x-small")
     return fig
 
 

@@ -100,3 +100,35 @@ def test_the_probability_map_by_model_is_drawn_only_with_an_uncertain_choice(run
     assert ("map_probability_by_model" in text) == model
     assert png.exists() == model
     assert (tmp_path / "r" / "figures" / "map_probability.png").exists()
+
+
+def test_the_transition_by_model_is_the_transition_of_each_choices_samples(report):
+    """Each row: the share of that choice's samples with floor <= M < ceiling at the row's
+    pressure, from the stored ceilings of the map run (the pooled rows likewise)."""
+    from sfuq.results import load_run
+    from sfuq.stats.intervals import probability_interval
+
+    model, out, r = report
+    path = r / "tables" / "map_transition_by_model.csv"
+    pooled = pd.read_csv(r / "tables" / "map_transition.csv")
+    if not model:
+        assert not path.exists()
+        return
+    by = pd.read_csv(path)
+    t = load_run(out, "map", "ceilings")
+    assert set(by["model_value"]) == {"reliability", "idealized"}
+    for (code, p), g in by.groupby(["model_code", "surface_pressure"]):
+        sub = t[(t["model_staging"] == code) & (t["surface_pressure"] == p)]
+        assert 0 < len(sub) < len(t[t["surface_pressure"] == p])
+        m = g["planet_mass"].to_numpy()
+        np.testing.assert_array_equal(
+            m, np.unique(pooled[pooled["surface_pressure"] == p]["planet_mass"]))
+        inside = ((sub["floor"].to_numpy()[None, :] <= m[:, None])
+                  & (m[:, None] < sub["ceiling"].to_numpy()[None, :]))
+        hits = inside.sum(axis=1)
+        np.testing.assert_array_equal(g["probability"], hits / len(sub))
+        assert (g["n"] == len(sub)).all()
+        iv = probability_interval(hits[None, :], np.full((1, m.size), len(sub)), 0.95,
+                                  iid=True)
+        np.testing.assert_allclose(g["low"], np.ravel(iv["low"]), rtol=0, atol=1e-15)
+        np.testing.assert_allclose(g["high"], np.ravel(iv["high"]), rtol=0, atol=1e-15)

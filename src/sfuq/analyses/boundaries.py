@@ -95,7 +95,7 @@ from ..stats.sketch import HistogramSum, LogHistogram
 from .base import Analysis, ReportContext, chunk_is_empty, grid_index, nonempty_parts
 from .common import exact_run, fmt, nearest_1_bar, run_pressures, shared_values, sig
 from .registry import register
-from .spread import model_columns, replicate_of
+from .spread import MODEL_CODE_COLUMNS, model_columns, replicate_of
 
 DEFAULT_LEVELS: tuple[float, ...] = (0.95, 0.5, 0.05)
 """Probability levels of the boundaries and of the map's contours [-]."""
@@ -461,7 +461,8 @@ class Boundaries(Analysis):
     cost_rank = 5
     tables = ("ceilings",)
     version = 1
-    columns = {"ceilings": ("sample", "surface_pressure", "ceiling", "floor")}
+    columns = {"ceilings": ("sample", "surface_pressure", "ceiling", "floor",
+                            *MODEL_CODE_COLUMNS)}
 
     def summary_lines(self, summary: dict) -> list[str]:
         """See :meth:`Analysis.summary_lines`."""

@@ -65,7 +65,7 @@ from .boundaries import (
 )
 from .common import exact_run, fmt, nearest_1_bar, shared_values, side_by_side, sig
 from .registry import register
-from .spread import replicate_of
+from .spread import MODEL_CODE_COLUMNS, replicate_of
 
 ALPHA = 5.0e-3
 """Relative accuracy of the per-cell median launch mass (0.5%)."""
@@ -156,10 +156,11 @@ class Map(Analysis):
     tables = ("points", "ceilings")
     version = 3
     columns = {"points": ("sample", "planet_mass", "surface_pressure", "spacefaring", "feasible",
-                          "launch_mass", "engines"),
+                          "launch_mass", "engines", *MODEL_CODE_COLUMNS),
                # the parameters, which the check keeps for its unexplained examples (those
                # the table holds: the columns a run's file lacks are skipped)
-               "ceilings": ("sample", "surface_pressure", "ceiling", "floor", *PARAMETERS)}
+               "ceilings": ("sample", "surface_pressure", "ceiling", "floor", *PARAMETERS,
+                            *MODEL_CODE_COLUMNS)}
 
     compares = True
 
@@ -224,10 +225,15 @@ class Map(Analysis):
                            "ceilings table surface_pressure")
             cei = np.asarray(ceilings["ceiling"], dtype=float)
             rep, n_rep = replicates_of(ceilings, info)
-            out.update(crossing_reduction(cei, ceilings["floor"], j, pressures.size,
-                                          exact_run(info, cei.size // max(pressures.size, 1)),
+            exact = exact_run(info, cei.size // max(pressures.size, 1))
+            out.update(crossing_reduction(cei, ceilings["floor"], j, pressures.size, exact,
                                           prefix="crossings.", replicate=rep,
                                           n_replicates=n_rep))
+            if exact:  # each crossing's model choice, for the transition per choice
+                for _, col, _ in _model_columns(info):
+                    if col in ceilings:
+                        out[f"{CROSSING_CODES}{col}"] = np.asarray(ceilings[col]).astype(
+                            np.int8)
             out.update(consistency_reduction(columns, ceilings, masses, pressures,
                                              _tol(info), c))
         return out
@@ -240,10 +246,15 @@ class Map(Analysis):
         counts, examples, checked = None, {f: [] for f in EXAMPLE_FIELDS}, []
         params: dict[str, list] = {}
         by_model: dict[str, Any] = {}
+        crossing_codes: dict[str, list] = {}
         for p in parts:
             checked.append("consistency.counts" in p)
             if checked[-1]:
                 crossings.add(p)
+                for k in p:
+                    if k.startswith(CROSSING_CODES):
+                        crossing_codes.setdefault(k[len(CROSSING_CODES):], []).append(
+                            np.asarray(p[k]))
                 c = np.asarray(p["consistency.counts"], dtype=np.int64)
                 counts = c if counts is None else counts + c
                 for f in EXAMPLE_FIELDS:
@@ -287,6 +298,12 @@ class Map(Analysis):
             state["example_params"] = {k: np.concatenate(v) for k, v in params.items()
                                        if len(v) == len(examples["sample"])}
             state["crossings"] = crossings.state()
+            cross = state["crossings"]
+            if cross is not None and "values" in cross:  # the codes where every chunk kept them
+                n = cross["values"][0].size
+                codes = {k: np.concatenate(v) for k, v in crossing_codes.items()
+                         if len(v) == len(checked)}
+                cross["model"] = {k: v for k, v in codes.items() if v.size == n}
         return state
 
     combines = True
@@ -311,6 +328,8 @@ class Map(Analysis):
             out.update({f"{EXAMPLE_PARAM}{k}": x
                         for k, x in state.get("example_params", {}).items()})
             out.update(crossing_part(state["crossings"], "crossings."))
+            for k, v in ((state["crossings"] or {}).get("model") or {}).items():
+                out[f"{CROSSING_CODES}{k}"] = v
         return out
 
 
@@ -557,6 +576,25 @@ class Map(Analysis):
                    "against planet mass at "
                    f"{curves['surface_pressure'].nunique()} of the map's pressures, from the "
                    f"samples' crossing masses (no grid{step}), with pointwise "
+                   f"{100 * cl:g}% bands; dotted: the levels of the boundaries.",
+                   conf_level=cl)
+
+        by_model = transition_by_model(state.get("crossings"), state["surface_pressure"],
+                                       ctx.info, conf_level=cl,
+                                       iid=bool(ctx.info.get("iid", True)))
+        if by_model is None:
+            return
+        key = str(by_model["choice"].iloc[0])
+        rep.para("The model's form is uncertain in this study: the transition above mixes the "
+                 "choices by their weights. The table `map_transition_by_model` gives it among "
+                 "the samples of each choice alone (same masses and pressures, same "
+                 f"intervals), and the figure draws it per {key} choice, a panel each.")
+        rep.table("map_transition_by_model", by_model, "P(spacefaring) against planet mass "
+                  "[Earth masses] per model choice and pressure [bar], from the samples' floors "
+                  f"and ceilings, with pointwise {100 * cl:g}% limits.", shown=False)
+        rep.figure("map_transition_by_model", plot_transition_by_model, (by_model,),
+                   f"The transition among the samples of each {key} choice (a panel each, "
+                   "the pressures of the figure above), with pointwise "
                    f"{100 * cl:g}% bands; dotted: the levels of the boundaries.",
                    conf_level=cl)
 
@@ -1088,6 +1126,130 @@ def transition_curves(state: dict[str, Any], pressures, *, conf_level: float = 0
     out = pd.DataFrame(rows)
     out.attrs["method"] = pi["method"]
     return out
+
+
+CROSSING_CODES = "crossings.model."
+"""Prefix of the reduction keys holding each kept crossing's model code (per code column)."""
+
+
+def transition_by_model(state: dict[str, Any] | None, pressures, info: dict[str, Any], *,
+                        conf_level: float = 0.95, n_masses: int = 241, iid: bool = True
+                        ) -> pd.DataFrame | None:
+    """:func:`transition_curves` of the samples of each value of each uncertain model choice,
+    on the pooled curves' masses (so that the curves can be set side by side), one block per
+    (choice, value) with ``choice``, ``model_code`` and ``model_value`` first.
+
+    Parameters
+    ----------
+    state : dict
+        A merged crossing state that kept the values and their codes (``model``: column ->
+        codes, :meth:`Map.merge`).
+    pressures : array_like
+        The map's pressures [bar].
+    info : dict
+        The run's record (its ``model``).
+
+    Returns
+    -------
+    pandas.DataFrame or None
+        None without an uncertain choice, kept codes or a pooled transition.
+    """
+    pooled = transition_curves(state, pressures, conf_level=conf_level, n_masses=n_masses,
+                               iid=iid)
+    codes = (state or {}).get("model") or {}
+    if pooled is None or not codes:
+        return None
+    c, f, g = state["values"]
+    rep = state.get("replicate")
+    masses = np.unique(pooled["planet_mass"].to_numpy(dtype=float))
+    pressures = np.asarray(pressures, dtype=float)
+    pick = [int(np.flatnonzero(pressures == p)[0])
+            for p in dict.fromkeys(pooled["surface_pressure"])]
+    out = []
+    for key, col, choices in _model_columns(info):
+        if col not in codes:
+            continue
+        for code, value in enumerate(choices):
+            keep = codes[col] == code
+            if not keep.any():
+                continue
+            sub = {"values": (c[keep], None if f is None else f[keep], g[keep]),
+                   "replicate": None if rep is None else rep[keep]}
+            t = _curves_at(sub, pressures, pick, masses, conf_level, iid)
+            t.insert(0, "model_value", value)
+            t.insert(0, "model_code", code)
+            t.insert(0, "choice", key)
+            out.append(t)
+    return pd.concat(out, ignore_index=True) if out else None
+
+
+def _curves_at(state, pressures, pick, masses, conf_level: float, iid: bool) -> pd.DataFrame:
+    """P(floor <= M < ceiling) of the samples of ``state`` at the pressures ``pick`` and the
+    planet masses ``masses``, as :func:`transition_curves` computes it."""
+    c, f, g = state["values"]
+    rep = state.get("replicate")
+    rows = []
+    for j in pick:
+        at = g == j
+        cj, fj = c[at], (np.zeros(at.sum()) if f is None else f[at])
+        rj = None if rep is None else rep[at]
+        inside = (fj[None, :] <= masses[:, None]) & (masses[:, None] < cj[None, :])
+        for i, m in enumerate(masses):
+            if rj is None or np.unique(rj).size < 2:
+                hits, n = int(inside[i].sum()), int(cj.size)
+            else:
+                r = np.unique(rj)
+                hits = np.array([inside[i, rj == x].sum() for x in r])
+                n = np.array([(rj == x).sum() for x in r])
+            if np.all(np.asarray(n) == 0):
+                continue
+            pi = probability_interval(hits, n, conf_level, iid=iid)
+            rows.append({"surface_pressure": float(pressures[j]), "planet_mass": float(m),
+                         "n": int(np.sum(n)), "probability": pi["p"], "low": pi["low"],
+                         "high": pi["high"]})
+    return pd.DataFrame(rows)
+
+
+def plot_transition_by_model(curves: pd.DataFrame, *, levels=DEFAULT_LEVELS,
+                             conf_level: float = 0.95) -> Figure:
+    """The transition per value of the first uncertain choice of ``curves``
+    (:func:`transition_by_model`), a panel each with a line and band per pressure, the same
+    axes throughout.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    from matplotlib import colormaps
+
+    key = curves["choice"].iloc[0]
+    first = curves[curves["choice"] == key]
+    values = list(dict.fromkeys(first["model_value"]))
+    fig = Figure(figsize=(5.0 * len(values) + 0.5, 4.2))
+    margins(fig, left=0.8, right=0.25, bottom=0.6, top=0.4, wspace=0.25)
+    axes = np.atleast_1d(fig.subplots(1, len(values), squeeze=False, sharey=True)[0])
+    ps = sorted(first["surface_pressure"].unique())
+    cmap = colormaps["viridis"]
+    for ax, value in zip(axes, values, strict=True):
+        part = first[first["model_value"] == value]
+        for k, p in enumerate(ps):
+            d = part[part["surface_pressure"] == p]
+            col = cmap(0.9 * k / max(len(ps) - 1, 1))
+            ax.fill_between(d["planet_mass"], d["low"], d["high"], color=col, alpha=0.3, lw=0)
+            ax.plot(d["planet_mass"], d["probability"], color=col, lw=1.0,
+                    label=f"{fmt(p)} bar")
+        for v in levels:
+            ax.axhline(v, color="0.5", lw=0.8, ls=":")
+        ax.set_ylim(-0.02, 1.02)
+        ax.set_xlim(first["planet_mass"].min(), first["planet_mass"].max())
+        ax.set_xlabel("planet mass [Earth masses]")
+        ax.set_title(f"{key} = {value}", fontsize="medium")
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("P(spacefaring) [-]")
+    axes[0].legend(fontsize="small", loc="lower left", title="surface pressure",
+                   title_fontsize="small")
+    fig.suptitle(f"The transition per {key} choice ({100 * conf_level:g}% bands)")
+    return fig
 
 
 def plot_transition(curves: pd.DataFrame, *, levels=DEFAULT_LEVELS,

@@ -258,7 +258,7 @@ class Regional(Analysis):
     options = tuple(Option(k, allowed, meaning, _parse_option(k))
                     for k, allowed, meaning in OPTIONS)
     tables = ("ceilings",)
-    version = 2
+    version = 1  # the model codes are optional keys: a reduction without them has no split
     columns = None  # the sampled parameters, whatever they are
 
     compares = True

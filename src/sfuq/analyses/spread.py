@@ -37,7 +37,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from ..conventions import BINDING_NAMES
+from ..conventions import BINDING_NAMES, MODEL_CHOICES
 from ..errors import SfuqError
 from ..figstyle import margins
 from ..params import PARAMETERS
@@ -107,6 +107,12 @@ goes with a censored (infinite) ceiling."""
 # cost does not grow with n.
 
 
+MODEL_CODE_COLUMNS = tuple(f"model_{key}" for key in MODEL_CHOICES)
+"""The code columns an uncertain model choice may give a table (:mod:`sfuq.forms`): read with
+a run's tables so that a report recomputed from them splits by choice too (a table without
+them is read without them)."""
+
+
 def quantile_column(p: float) -> str:
     """The column of the p-quantile in the spread tables: ``q05`` for 0.05, ``q2.5`` for
     0.025."""
@@ -152,7 +158,8 @@ class Spread(Analysis):
                ("rep", "moments", "m2"))  # Chan's update: exact to rounding only
     tables = ("ceilings",)
     version = 1
-    columns = {"ceilings": ("sample", "surface_pressure", "ceiling", "ceiling_binding")}
+    columns = {"ceilings": ("sample", "surface_pressure", "ceiling", "ceiling_binding",
+                            *MODEL_CODE_COLUMNS)}
 
     compares = True
 

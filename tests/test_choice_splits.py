@@ -5,9 +5,13 @@ pooled computation applied to that choice alone."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pandas as pd
 from matplotlib.colors import to_rgba
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def _ceilings(n=60, seed=5):
@@ -115,3 +119,123 @@ def test_the_shift_under_the_integrated_ascent_is_the_forms_own_ceiling():
         assert want == reference_ceiling(1.0, p, form), i
     assert integ["ceiling_after_moves"].iloc[0] < budget["ceiling_after_moves"].iloc[0]
     assert all(n in PARAMETERS for n in moves)
+
+
+# --- the frontiers per choice ---------------------------------------------------------------
+
+FRONTIER_STUDY = """priors = "{priors}"
+seed = 11
+{model}
+[[frontier]]
+name = "nom"
+x = {{parameter = "isp_lower", values = [300.0, 380.0, 460.0]}}
+y = {{parameter = "structural_fraction", values = [0.06, 0.1]}}
+pressures = [1.0]
+levels = [9.0, 12.0]
+
+[[frontier]]
+name = "pri"
+x = {{parameter = "isp_lower", values = [300.0, 460.0]}}
+y = {{parameter = "structural_fraction", values = [0.06, 0.1]}}
+pressures = [1.0, 10.0]
+others = "priors"
+samples_per_point = 12
+sampler = "mc"
+"""
+
+STAGING_MODEL = '[model]\nstaging = {choices = ["reliability", "idealized"], weights = [0.5, 0.5]}'
+
+
+def test_a_nominal_frontier_solves_every_form_at_every_grid_point():
+    from sfuq.priors import load_priors
+    from sfuq.runs.frontier import (
+        Frontier,
+        FrontierAxis,
+        FrontierRun,
+        design,
+        layout,
+        nominal_forms,
+        with_forms,
+    )
+
+    factors = [("model_ascent", (0.5, 0.5)), ("model_staging", (0.3, 0.7))]
+    assert nominal_forms(factors) == [(0, 0), (1, 0), (0, 1)]
+    assert nominal_forms([("model_ascent", (0.2, 0.3, 0.5))]) == [(0,), (1,), (2,)]
+    assert nominal_forms([]) == [()]
+    priors = load_priors("priors/default.toml")
+    f = Frontier("f", FrontierAxis("isp_lower", (300.0, 400.0)),
+                 FrontierAxis("structural_fraction", (0.05, 0.1, 0.15)), (1.0,))
+    run = FrontierRun((f,))
+    assert with_forms(run, []) is run
+    plain, names = design(run, priors, rng=1)
+    formed = with_forms(run, factors)
+    x, names2 = design(formed, priors, rng=1, factors=factors)
+    assert names == names2 and formed.samples == 3 * run.samples == x.shape[0]
+    d = len(names)
+    # each grid point's three rows: its parameters, under each form in turn
+    np.testing.assert_array_equal(x[:, :d], np.repeat(plain, 3, axis=0))
+    np.testing.assert_array_equal(x[:, d:], np.tile([[0, 0], [1, 0], [0, 1]], (6, 1)))
+    rec = layout(formed, priors, factors)[0]
+    assert rec["forms"] == [[0, 0], [1, 0], [0, 1]] and rec["rows"] == 18
+    assert "forms" not in layout(run, priors)[0]
+
+
+def _frontier_report(tmp_path, model):
+    from sfuq.report import build_report
+    from sfuq.runner import run_study
+    from sfuq.study import load_study
+
+    path = tmp_path / "f.toml"
+    path.write_text(FRONTIER_STUDY.format(priors=ROOT / "priors" / "default.toml",
+                                          model=model))
+    run_study(load_study(path), tmp_path / "out", n_jobs=1, quiet=True)
+    res = build_report(tmp_path / "out", tmp_path / "r", figures=True, n_jobs=1, n_boot=20)
+    assert not res["failures"]
+    return tmp_path / "out", tmp_path / "r", res
+
+
+def test_the_frontiers_per_choice_are_each_choices_own_ceilings(tmp_path):
+    """The nominal frontier under each staging rule is that rule's ceiling of the grid point
+    (and its pooled table the first rule's); the priors frontier's per-choice median is the
+    median over the draws of that choice, from the stored ceilings."""
+    from sfuq.envelope import ceiling
+    from sfuq.params import Params
+    from sfuq.results import load_run
+    from sfuq.stats.intervals import censored_quantile
+
+    out, r, res = _frontier_report(tmp_path, STAGING_MODEL)
+    by = pd.read_csv(r / "tables" / "frontier_by_model.csv")
+    pooled = pd.read_csv(r / "tables" / "frontier.csv")
+    assert set(by["model_value"]) == {"reliability", "idealized"}
+    nom = by[by["frontier"] == "nom"]
+    for row in nom.itertuples():
+        p = Params(isp_lower=row.isp_lower, structural_fraction=row.structural_fraction)
+        want = float(ceiling(row.surface_pressure, p, staging=row.model_value).mass)
+        assert row.ceiling == want and row.n == 1
+    first = nom[nom["model_code"] == 0].drop(columns=["choice", "model_code", "model_value"])
+    pd.testing.assert_frame_equal(
+        first.reset_index(drop=True)[list(pooled.columns)],
+        pooled[pooled["frontier"] == "nom"].reset_index(drop=True), check_dtype=False)
+    t = load_run(out, "frontier", "ceilings")
+    rows = t[t["sample"] >= 12]  # the priors frontier: 4 points x 12 draws after nom's 6 x 2
+    assert len(rows) == 4 * 12 * 2
+    pri = by[by["frontier"] == "pri"]
+    for (code, x, y, p), g in pri.groupby(["model_code", "isp_lower", "structural_fraction",
+                                           "surface_pressure"]):
+        sub = rows[(rows["model_staging"] == code) & (rows["isp_lower"] == x)
+                   & (rows["structural_fraction"] == y) & (rows["surface_pressure"] == p)]
+        q = censored_quantile(sub["ceiling"].to_numpy(), (0.05, 0.5, 0.95))
+        assert 0 < len(sub) < 12 and g["n"].iloc[0] == len(sub)
+        assert g["ceiling"].iloc[0] == q[1] and g["ceiling_q95"].iloc[0] == q[2]
+    reqs = pd.read_csv(r / "tables" / "frontier_requirements_by_model.csv")
+    assert set(reqs["model_value"]) == {"reliability", "idealized"}
+    figs = {p.name for p in (r / "figures").glob("frontier_*.png")}
+    assert {"frontier_nom_staging_idealized.png", "frontier_pri_staging_reliability.png"} <= figs
+    assert "frontier_by_model" in res["markdown"].read_text()
+
+
+def test_a_study_with_every_choice_fixed_has_no_frontier_split(tmp_path):
+    out, r, _ = _frontier_report(tmp_path, '[model]\nstaging = "idealized"')
+    assert not list((r / "tables").glob("*_by_model.csv"))
+    t = pd.read_csv(r / "tables" / "frontier.csv")
+    assert len(t[t["frontier"] == "nom"]) == 6

@@ -49,8 +49,10 @@ from .base import (
 )
 from .common import ceiling_search, fmt, nearest_1_bar, run_pressures, side_by_side, sig
 from .registry import register
+from .spread import MODEL_CODE_COLUMNS, model_columns
 
-__all__ = ["Frontier", "frontier_tables", "requirement", "plot_frontier", "summary_lines"]
+__all__ = ["Frontier", "frontier_by_model", "frontier_tables", "requirement", "plot_frontier",
+           "summary_lines"]
 
 _PROBS = (0.05, 0.5, 0.95)
 
@@ -66,7 +68,8 @@ class Frontier(Analysis):
     cost_rank = 8
     tables = ("ceilings",)
     version = 1
-    columns = {"ceilings": ("sample", "surface_pressure", "ceiling", "ceiling_binding")}
+    columns = {"ceilings": ("sample", "surface_pressure", "ceiling", "ceiling_binding",
+                            *MODEL_CODE_COLUMNS)}
 
     compares = True
 
@@ -84,7 +87,7 @@ class Frontier(Analysis):
 
         c = columns["ceilings"]
         pressures = run_pressures(c, info)
-        return {
+        out = {
             "pressures": pressures,
             "sample": np.asarray(c["sample"], dtype=np.int64),
             "pressure": grid_index(c["surface_pressure"], pressures,
@@ -92,12 +95,18 @@ class Frontier(Analysis):
             "ceiling": check_values(c["ceiling"], "frontier ceiling"),
             "binding": binding_codes(c["ceiling_binding"]),
         }
+        for col in model_columns(info):  # each row's model choice, for the split by choice
+            if col in c:
+                out[f"model.{col}"] = np.asarray(c[col]).astype(np.int8)
+        return out
 
     def merge(self, parts, info):
         parts = nonempty_parts(parts)
         keys = ("sample", "pressure", "ceiling", "binding")
         got: dict[str, list] = {k: [] for k in keys}
+        codes: dict[str, list] = {}
         pressures = None
+        n_parts = 0
         for p in parts:
             if pressures is None:
                 pressures = np.asarray(p["pressures"], dtype=float)
@@ -105,6 +114,10 @@ class Frontier(Analysis):
                 raise SfuqError("frontier reductions of different pressure grids cannot merge")
             for k in keys:
                 got[k].append(np.asarray(p[k]))
+            for k in p:
+                if k.startswith("model."):
+                    codes.setdefault(k, []).append(np.asarray(p[k]))
+            n_parts += 1
         if pressures is None:
             raise SfuqError("frontier run: no chunk to merge")
         a = {k: np.concatenate(v) for k, v in got.items()}
@@ -116,9 +129,13 @@ class Frontier(Analysis):
                 or not np.array_equal(g, np.tile(np.arange(k), rows))):
             raise SfuqError(f"frontier run: expected one ceiling per row and pressure ({rows} "
                             f"rows x {k} pressures), got {s.size} ceilings")
-        return {"pressures": pressures,
-                "ceiling": a["ceiling"][order].reshape(rows, k),
-                "binding": a["binding"][order].reshape(rows, k)}
+        state = {"pressures": pressures,
+                 "ceiling": a["ceiling"][order].reshape(rows, k),
+                 "binding": a["binding"][order].reshape(rows, k)}
+        for key, v in codes.items():  # one code per row of the sample matrix
+            if len(v) == n_parts:
+                state[key] = np.concatenate(v)[order].reshape(rows, k)[:, 0]
+        return state
 
     def section(self, rep, state, ctx: ReportContext) -> None:
         specs = ctx.info.get("frontiers")
@@ -161,6 +178,47 @@ class Frontier(Analysis):
                        "Earth masses; star: the paper's nominal point; dashed: the priors' "
                        "5%-95% box.")
         ctx.summary["frontier"] = {"requirements": reqs, "specs": specs}
+        _by_model_section(rep, state, ctx, specs, float(hi))
+
+
+def _by_model_section(rep, state, ctx: ReportContext, specs, hi: float) -> None:
+    """The frontier tables per model choice (:func:`frontier_by_model`) and a figure per
+    frontier and choice, when the run has an uncertain choice."""
+    got = frontier_by_model(state, ctx.info)
+    if got is None:
+        return
+    table, reqs, tradeoff = got
+    nominal = any(s["others"] == "nominal" for s in specs)
+    rep.para(
+        "The model's form is uncertain in this study. "
+        + ("A nominal frontier solves every grid point under each model form (every choice at "
+           "its first value, then each other value of each choice); the tables above give its "
+           "first form. " if nominal else "")
+        + ("A frontier with `others = priors` draws the choices with the other parameters; "
+           "the tables above mix them by their weights. "
+           if any(s["others"] == "priors" for s in specs) else "")
+        + "The tables `frontier_by_model`, `frontier_requirements_by_model` and "
+          "`frontier_tradeoff_by_model` give each frontier under each choice (with `others = "
+          "priors`: the median over the draws of that choice, `n` of them), and a figure per "
+          "frontier and choice draws it.")
+    rep.table("frontier_by_model", table, "Ceiling per model choice, frontier, grid point and "
+              "surface pressure [bar] (parameters in their units, ceiling [Earth masses]).",
+              shown=False)
+    rep.table("frontier_requirements_by_model", reqs, "What each frontier parameter must be "
+              "for the ceiling to exceed each level [Earth masses] under each model choice, "
+              "the other parameter held at its nominal value.")
+    rep.table("frontier_tradeoff_by_model", tradeoff, "The contours per model choice as a "
+              "table: per frontier, level [Earth masses] and x grid value, what y must be.",
+              shown=False)
+    for spec in specs:
+        sub = table[table["frontier"] == spec["name"]]
+        for (key, value), g in sub.groupby(["choice", "model_value"], sort=False):
+            rep.figure(f"frontier_{spec['name']}_{key}_{value}", plot_frontier,
+                       (g.drop(columns=["choice", "model_code", "model_value"]),
+                        {**spec, "name": f"{spec['name']}, {key} = {value}"}, hi),
+                       f"Ceiling over {spec['x']['parameter']} and {spec['y']['parameter']} "
+                       f"under {key} = {value} (contours, star and box as above).")
+    ctx.summary["frontier_by_model"] = reqs
 
 
 # ------------------------------------------------------------------------------------------
@@ -182,7 +240,55 @@ def _mode(codes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return best.astype(np.int8), counts[np.arange(codes.shape[0]), best] / codes.shape[1]
 
 
-def frontier_tables(state: dict[str, Any], info: dict[str, Any]
+def _slots(spec: dict[str, Any], state: dict[str, Any], k: int,
+           choice: tuple[str, int] | None) -> np.ndarray | None:
+    """The rows of each grid point a frontier table reads, as indices in [0, k) (k rows per
+    point): every draw of an ``others = priors`` frontier, the first form of a nominal one;
+    with ``choice`` (code column, code) the draws or the form of that choice (a nominal
+    form's other choices at their first value). None when no row has that choice."""
+    if choice is None:
+        return np.arange(k) if spec["others"] == "priors" else np.arange(1)
+    col, code = choice
+    if f"model.{col}" not in state:
+        return None
+    lo = int(spec["offset"])
+    first = {k_: np.asarray(v)[lo:lo + k] for k_, v in state.items()
+             if k_.startswith("model.")}  # the codes of the first grid point's rows
+    keep = first[f"model.{col}"] == code
+    if spec["others"] == "nominal":
+        for k_, v in first.items():
+            if k_ != f"model.{col}":
+                keep &= v == 0
+    sel = np.flatnonzero(keep)
+    return sel if sel.size else None
+
+
+def frontier_by_model(state: dict[str, Any], info: dict[str, Any]
+                      ) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame] | None:
+    """:func:`frontier_tables` under each value of each uncertain model choice, one block per
+    (choice, value) with ``choice``, ``model_code`` and ``model_value`` first: the draws of
+    that choice of an ``others = priors`` frontier, the form of that choice of a nominal one;
+    None when the run has no uncertain choice (or kept no codes)."""
+    out: list[list[pd.DataFrame]] = [[], [], []]
+    for key, rec in ((info or {}).get("model") or {}).items():
+        if not isinstance(rec, dict) or f"model.{rec.get('column')}" not in state:
+            continue
+        for code, value in enumerate(rec["choices"]):
+            got = frontier_tables(state, info, choice=(rec["column"], code))
+            for i, t in enumerate(got):
+                if len(t):
+                    t = t.copy()
+                    t.insert(0, "model_value", value)
+                    t.insert(0, "model_code", code)
+                    t.insert(0, "choice", key)
+                    out[i].append(t)
+    if not out[0]:
+        return None
+    return tuple(pd.concat(o, ignore_index=True) if o else pd.DataFrame() for o in out)
+
+
+def frontier_tables(state: dict[str, Any], info: dict[str, Any],
+                    choice: tuple[str, int] | None = None
                     ) -> tuple[pd.DataFrame, pd.DataFrame]:
     """The frontier table and the requirements table (see the module docstring).
 
@@ -194,6 +300,9 @@ def frontier_tables(state: dict[str, Any], info: dict[str, Any]
     info : dict
         The run's record (``frontiers``: the layout of :func:`sfuq.runs.frontier.layout`,
         ``names``: the columns of the sample matrix, ``ceiling_search``: the search range).
+    choice : (str, int), optional
+        A model choice's code column and code: the tables of its rows alone (:func:`_slots`;
+        a frontier without them is left out).
 
     Returns
     -------
@@ -211,11 +320,17 @@ def frontier_tables(state: dict[str, Any], info: dict[str, Any]
     for spec in info["frontiers"]:
         xn, yn = spec["x"]["parameter"], spec["y"]["parameter"]
         xv, yv = np.asarray(spec["x"]["values"]), np.asarray(spec["y"]["values"])
-        k = int(spec["samples_per_point"])
         lo, n_rows = int(spec["offset"]), int(spec["rows"])
+        k = n_rows // (xv.size * yv.size)  # rows per grid point: draws, or model forms
+        sel = _slots(spec, state, k, choice)
+        if sel is None:
+            continue
         pidx = grid_index(spec["pressures"], pressures, f"frontier {spec['name']} pressures")
-        c = state["ceiling"][lo:lo + n_rows].reshape(xv.size * yv.size, k, pressures.size)
-        b = state["binding"][lo:lo + n_rows].reshape(xv.size * yv.size, k, pressures.size)
+        c = state["ceiling"][lo:lo + n_rows].reshape(xv.size * yv.size, k,
+                                                     pressures.size)[:, sel]
+        b = state["binding"][lo:lo + n_rows].reshape(xv.size * yv.size, k,
+                                                     pressures.size)[:, sel]
+        k = sel.size
         xx, yy = np.meshgrid(xv, yv, indexing="ij")
         held = _held(spec, names)
         for p, j in zip(spec["pressures"], pidx, strict=True):
@@ -240,7 +355,7 @@ def frontier_tables(state: dict[str, Any], info: dict[str, Any]
             grid = q[:, 1].reshape(xv.size, yv.size)
             reqs += _requirements(spec, float(p), grid, hi)
             curves += _tradeoff(spec, float(p), grid, hi)
-    table = pd.concat(frames, ignore_index=True)
+    table = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
     return table, pd.DataFrame(reqs), pd.DataFrame(curves)
 
 

@@ -13,7 +13,9 @@ pressures, and the report draws its contours (:mod:`sfuq.analyses.frontier`).
 The parameters off the grid are held at
 
 * ``others = "nominal"``: the paper's values (the defaults of :class:`sfuq.params.Params`), one
-  row per grid point;
+  row per grid point - with uncertain ``[model]`` choices, one row per grid point and model
+  form (:func:`nominal_forms`: every choice at its first value, then each other value of each
+  choice), so that the report can draw the frontier under each choice;
 * ``others = "priors"``: ``samples_per_point`` draws of the study's priors (with the sampler the
   frontier names), drawn once and used at every grid point, so that neighbouring points differ
   by x and y only and the contours of the median stay smooth. The grid parameters' own priors
@@ -36,7 +38,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -52,7 +54,8 @@ from .base import RunKind, RunPlan, register
 from .common import BAR, GRID_SAMPLERS, MASSES, NAME_RE, model_factors, with_model
 
 __all__ = ["AXIS_KEYS", "FRONTIER_LEVELS", "FRONTIER_OTHERS", "Frontier", "FrontierAxis",
-           "FrontierKind", "FrontierRun", "KEYS", "design", "frontier_columns", "layout"]
+           "FrontierKind", "FrontierRun", "KEYS", "design", "frontier_columns", "layout",
+           "nominal_forms", "with_forms"]
 
 FRONTIER_OTHERS = ("nominal", "priors")
 """What a frontier holds the parameters off its grid at: the paper's nominal values, or a
@@ -157,6 +160,7 @@ class Frontier:
     sampler: str = "sobol"
     levels: tuple[float, ...] = FRONTIER_LEVELS
     key: str = field(default="frontier", compare=False)
+    forms: int = 1
 
     @property
     def points(self) -> int:
@@ -165,8 +169,9 @@ class Frontier:
 
     @property
     def rows(self) -> int:
-        """Rows of the sample matrix: grid points times samples per point."""
-        return self.points * self.samples_per_point
+        """Rows of the sample matrix: grid points times samples per point (times the model
+        forms of a nominal frontier, :func:`nominal_forms`)."""
+        return self.points * self.samples_per_point * self.forms
 
     def config(self) -> dict[str, Any]:
         cfg = {"name": self.name, "x": self.x.config(), "y": self.y.config(),
@@ -391,12 +396,13 @@ class FrontierKind(RunKind):
 
     def plan(self, study, config: FrontierRun, rng: np.random.Generator) -> RunPlan:
 
-        info: dict[str, Any] = {"sampler": config.sampler, "samples": config.samples}
         factors = model_factors(study)
+        config = with_forms(config, factors)
+        info: dict[str, Any] = {"sampler": config.sampler, "samples": config.samples}
         values, names = design(config, study.priors, rng=rng, factors=factors)
         pressures = np.array(config.pressures, dtype=float)
         info.update(pressures=[float(v) for v in pressures], names=list(names),
-                    frontiers=layout(config, study.priors))
+                    frontiers=layout(config, study.priors, factors))
         with_model(study, info, len(names))
         # every parameter a row sets is a column; the others are nominal
         return RunPlan(self.name, values, None, pressures, info, names=names, fixed={},
@@ -413,6 +419,28 @@ register(FrontierKind())
 # ---------------------------------------------------------------------------------------------
 # The design: every frontier's grid as one sample matrix
 
+
+
+def nominal_forms(factors) -> list[tuple[int, ...]]:
+    """The model forms a nominal frontier solves at every grid point, as codes of the
+    uncertain choices (``factors``: (column, weights) each): first every choice at its first
+    value (code 0), then each other value of each choice with the other choices at their
+    first; ``[()]`` without an uncertain choice."""
+    forms = [tuple(0 for _ in factors)]
+    for j, (_, weights) in enumerate(factors):
+        for code in range(1, len(weights)):
+            forms.append(tuple(code if i == j else 0 for i in range(len(factors))))
+    return forms
+
+
+def with_forms(run: FrontierRun, factors) -> FrontierRun:
+    """The run with each nominal frontier solving every form of :func:`nominal_forms` (the run
+    itself without an uncertain choice)."""
+    if not factors:
+        return run
+    n = len(nominal_forms(factors))
+    return replace(run, frontiers=tuple(replace(f, forms=n) if f.others == "nominal" else f
+                                        for f in run.frontiers))
 
 
 def frontier_columns(run: FrontierRun, priors: PriorSet) -> tuple[str, ...]:
@@ -436,7 +464,7 @@ def _prior_box(priors: PriorSet, name: str) -> dict[str, Any]:
     return {"q05": v, "q95": v, "sampled": False}
 
 
-def layout(run: FrontierRun, priors: PriorSet) -> list[dict[str, Any]]:
+def layout(run: FrontierRun, priors: PriorSet, factors=()) -> list[dict[str, Any]]:
     """Where each frontier sits in the sample matrix, JSON-ready (stored in the run's record).
 
     Returns
@@ -444,6 +472,8 @@ def layout(run: FrontierRun, priors: PriorSet) -> list[dict[str, Any]]:
     list of dict
         Per frontier: its configuration (``name``, ``x``, ``y``, ``pressures``, ``others``,
         ``levels``, ...), ``offset`` and ``rows`` in the matrix, ``samples_per_point``,
+        ``forms`` (a nominal frontier of a study with uncertain model choices: the codes of
+        the choices of each row of a grid point, :func:`nominal_forms`),
         ``nominal`` (the paper's value of x and y [their units]), ``prior_box`` (per axis,
         the 5% and 95% points of the prior and whether the priors sample it) and ``held``
         (every other column of the matrix: the value it is held at, None where drawn).
@@ -462,6 +492,8 @@ def layout(run: FrontierRun, priors: PriorSet) -> list[dict[str, Any]]:
                 held[n] = float(priors.fixed[n])
             else:
                 held[n] = float(PARAMETERS[n].nominal)
+        if f.forms > 1:
+            rec["forms"] = [list(c) for c in nominal_forms(factors)]
         rec.update(offset=offset, rows=f.rows, samples_per_point=f.samples_per_point, held=held,
                    nominal={"x": PARAMETERS[f.x.parameter].nominal,
                             "y": PARAMETERS[f.y.parameter].nominal},
@@ -491,8 +523,10 @@ def design(run: FrontierRun, priors: PriorSet, rng=None, factors=()
 
     factors : sequence of (str, weights)
         The uncertain model choices (:func:`sfuq.runs.common.model_factors`): columns after
-        the parameters, drawn with the other parameters by an ``others = "priors"`` frontier
-        and held at code 0 (each choice's first value) by an ``others = "nominal"`` one.
+        the parameters, drawn with the other parameters by an ``others = "priors"`` frontier;
+        a nominal frontier (``forms`` set by :func:`with_forms`) solves every grid point
+        under each form of :func:`nominal_forms`, consecutive rows (row ``(i * ny + j) * F +
+        r`` is form ``r`` of F).
 
     Returns
     -------
@@ -510,7 +544,10 @@ def design(run: FrontierRun, priors: PriorSet, rng=None, factors=()
     for f, child in zip(run.frontiers, children, strict=True):
         block = values[offset:offset + f.rows]
         block[:, :len(names)] = [PARAMETERS[n].nominal for n in names]
-        k = f.samples_per_point
+        k = f.samples_per_point * f.forms
+        if f.forms > 1:  # every form at every grid point
+            codes = np.asarray(nominal_forms(factors), dtype=float)
+            block[:, len(names):] = np.tile(codes, (f.points, 1))
         if f.others == "priors":
             for n, v in priors.fixed.items():
                 block[:, col[n]] = v

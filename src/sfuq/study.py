@@ -20,7 +20,8 @@ A study names a prior file (relative to the study file), a seed and one or more 
     sample matrix and the stored tables hold its integer code as ``model_<choice>`` (the index
     in ``choices``, named in the run's record). In a Saltelli design the uncertain choices
     form one group, ``model_form``, against the parameters; a frontier with ``others =
-    "nominal"`` holds each choice at its first value. A ``[planets]`` run takes the paper's
+    "nominal"`` solves every grid point under each form (every choice at its first value, then
+    each other value of each choice). A ``[planets]`` run takes the paper's
     model only. Every row is solved with its own form's model (:mod:`sfuq.forms`).
 
     [ceiling]                          # per-sample ceiling (first infeasible planet mass)

@@ -22,6 +22,13 @@ Per frontier (:mod:`sfuq.runs.frontier` gives the layout of the rows) and pressu
 * a figure per frontier: the ceiling over (x, y) with its contours labelled at the frontier's
   levels, the paper's nominal point, and the box of the priors' 5% and 95% points.
 
+With an uncertain model choice (the run's record ``model``), ``frontier_by_model.csv``,
+``frontier_requirements_by_model.csv`` and ``frontier_tradeoff_by_model.csv`` hold the same
+tables under each value of each choice (:func:`frontier_by_model`: the draws of that choice of
+an ``others = "priors"`` frontier, the form of that choice of a nominal one, which solves every
+grid point under each form, :func:`sfuq.runs.frontier.nominal_forms`; its pooled table is the
+first form), with a figure per frontier and choice.
+
 A censored ceiling (feasible up to the search bound) is +inf in the table; figures and crossings
 use the bound instead, which lies above every level below it.
 """

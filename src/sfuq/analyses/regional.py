@@ -56,6 +56,12 @@ lies between its values at the two edges); the p-value is Smirnov's asymptotic o
 (:data:`scipy.stats.kstwo`, as ``ks_2samp`` uses for large samples) at ``ks``, the conservative
 end. Quantiles of a parameter come from its bins, within one bin width; delta, PAWN and SALib's
 RSA use the first :data:`SUBSAMPLE` samples.
+
+**Per model choice.** With an uncertain ``[model]`` choice the reduction keeps each sample's
+code, and the report repeats every table on the samples of each choice alone
+(:func:`regional_by_model`: the filtering, only while every sample is kept;
+:func:`moments_by_model`: SALib's RSA, delta, PAWN and the null baseline), in
+``*_by_model.csv`` tables with ``choice``, ``model_code`` and ``model_value`` first.
 """
 
 from __future__ import annotations

@@ -103,6 +103,8 @@ DEFERRED: dict[tuple[str, str], str] = {
     ("analyses.frontier", "model"): "the compiled kernel stays out of the report",
     ("analyses.maps", "envelope"): "the compiled kernel stays out of the report",
     ("analyses.model_form", "forms"): "the compiled kernel stays out of the report",
+    ("analyses.spread", "forms"): "the compiled kernel stays out of the report",
+    ("analyses.spread", "model"): "the compiled kernel stays out of the report",
     ("analyses.planets", "model"): "the compiled kernel stays out of the report",
     ("analyses.regional", "stats.delta"): "the compiled delta estimator (numba) stays out of "
                                            "the report's imports",

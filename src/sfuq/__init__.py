@@ -21,7 +21,8 @@ them, each for one of these reasons, and only these:
   rows that use it; and the analyses that check stored
   results against the model (``sfuq.analyses.base``, ``sfuq.analyses.common``,
   ``sfuq.analyses.frontier``, ``sfuq.analyses.maps``, ``sfuq.analyses.model_form``,
-  ``sfuq.analyses.planets``) import it in the function that needs it, and
+  ``sfuq.analyses.planets``, ``sfuq.analyses.spread``) import it in the function that needs
+  it, and
   ``sfuq.analyses.regional`` imports the compiled delta estimator (``sfuq.stats.delta``,
   numba) in the tasks that run it;
 * the analyses package (and matplotlib, which its figures use) stays out of the study parser

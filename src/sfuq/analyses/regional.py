@@ -337,8 +337,6 @@ class Regional(Analysis):
             if state is None:
                 state = {"names": names, "pressures": np.asarray(p["pressures"], dtype=float),
                          "n": 0, "model_columns": cols}
-            elif cols != state["model_columns"]:
-                raise SfuqError("regional reductions of different model choices cannot merge")
                 for k in ("targets", "bins", "lo", "hi"):
                     if k in p:
                         state[k] = np.asarray(p[k])
@@ -346,6 +344,8 @@ class Regional(Analysis):
                                                                p["pressures"]):
                 raise SfuqError("regional reductions of different parameters or pressures "
                                 "cannot merge")
+            elif cols != state["model_columns"]:
+                raise SfuqError("regional reductions of different model choices cannot merge")
             state["n"] += int(p["n"])
             for k in kept:
                 kept[k].append(np.asarray(p[k]))

@@ -132,3 +132,35 @@ def test_the_transition_by_model_is_the_transition_of_each_choices_samples(repor
                                   iid=True)
         np.testing.assert_allclose(g["low"], np.ravel(iv["low"]), rtol=0, atol=1e-15)
         np.testing.assert_allclose(g["high"], np.ravel(iv["high"]), rtol=0, atol=1e-15)
+
+
+def test_the_maps_merged_reductions_keep_each_crossings_choice(run):
+    """The map's reductions of chunks of its tables keep each crossing's code in the order of
+    the crossings, and the merged reduction (its combine) merges into the same state."""
+    from sfuq.analyses.registry import get
+    from sfuq.results import load_run, numpy_columns
+
+    model, out = run
+    info = json.loads((out / "manifest.json").read_text())["runs"]["map"]
+    a = get("map")
+    points, ceilings = load_run(out, "map", "points"), load_run(out, "map", "ceilings")
+    parts = []
+    for rows in np.array_split(np.arange(info["samples"]), 3):
+        chunk = {"points": numpy_columns(points[points["sample"].isin(rows)]),
+                 "ceilings": numpy_columns(ceilings[ceilings["sample"].isin(rows)])}
+        parts.append(a.reduce(chunk, info))
+    direct = a.merge(iter(parts), info)["crossings"]
+    again = a.merge(iter([a.combine(iter(parts[:2]), info), parts[2]]), info)["crossings"]
+    if not model:
+        assert not direct.get("model") and not again.get("model")
+        return
+    codes = direct["model"]["model_staging"]
+    c = np.concatenate([ceilings[ceilings["sample"].isin(r)]["ceiling"].to_numpy()
+                        for r in np.array_split(np.arange(info["samples"]), 3)])
+    np.testing.assert_array_equal(direct["values"][0], c)
+    want = np.concatenate([ceilings[ceilings["sample"].isin(r)]["model_staging"].to_numpy()
+                           for r in np.array_split(np.arange(info["samples"]), 3)])
+    np.testing.assert_array_equal(codes, want)
+    np.testing.assert_array_equal(again["model"]["model_staging"], codes)
+    for x, y in zip(direct["values"], again["values"], strict=True):
+        np.testing.assert_array_equal(x, y)

@@ -164,3 +164,24 @@ def test_the_maps_merged_reductions_keep_each_crossings_choice(run):
     np.testing.assert_array_equal(again["model"]["model_staging"], codes)
     for x, y in zip(direct["values"], again["values"], strict=True):
         np.testing.assert_array_equal(x, y)
+
+
+def test_the_shift_table_by_model_is_written_only_with_an_uncertain_choice(report):
+    from sfuq.analyses.spread import shift_table
+    from sfuq.priors import load_priors
+
+    model, out, r = report
+    path = r / "tables" / "ceiling_shift_by_model.csv"
+    assert path.exists() == model
+    if not model:
+        return
+    by = pd.read_csv(path)
+    manifest = json.loads((out / "manifest.json").read_text())
+    priors = load_priors(DEFAULT_PRIORS)
+    for code, value in enumerate(["reliability", "idealized"]):
+        ref = shift_table(priors, [0.5, 1.0, 2.0], {**manifest, "staging": value})
+        got = by[by["model_code"] == code].drop(columns=["choice", "model_code",
+                                                        "model_value"])
+        pd.testing.assert_frame_equal(got.reset_index(drop=True), pd.read_csv(
+            pd.io.common.StringIO(ref.to_csv(index=False))), check_dtype=False)
+    assert "ceiling_shift_by_model" in (r / "report.md").read_text()

@@ -715,19 +715,20 @@ def _shift_by_model(rep, ctx: ReportContext, priors, shown_p, data: pd.DataFrame
                                            sort=False):
         col = (ctx.info["model"][key] or {}).get("column")
         sub = data[data[col] == code] if col in data else data.iloc[:0]
-        for p, gp in g.groupby("surface_pressure"):
-            if float(p) in ran and len(sub):
-                q = share_below(sub, float(p), float(gp["ceiling_after_moves"].iloc[0]))
-                if math.isfinite(q):
-                    parts.append(f"{key} = {value}: {_percent(q)} at {fmt(float(p))} bar")
+        quant = {float(p): share_below(sub, float(p), float(gp["ceiling_after_moves"].iloc[0]))
+                 for p, gp in g.groupby("surface_pressure") if float(p) in ran and len(sub)}
+        text = _percentile_text(quant)
+        if text:
+            parts.append(f"{key} = {value}: "
+                         + text.replace("The paper's ceiling lies above ", "").rstrip("."))
     rep.para(
         "The model's form is uncertain in this study: the table above is computed with the "
         "paper's model form (its staging rule, the budget ascent). The table "
         "`ceiling_shift_by_model` repeats the one-at-a-time moves under each model choice "
         "(every other choice at its fixed value, or at its first value where it is uncertain "
         "too), so that the shift of the priors can be read under every form. "
-        + ("The paper's values under each form lie above this share of that form's sampled "
-           "ceilings: " + "; ".join(parts) + "." if parts else ""))
+        + ("The paper's values under each form give a ceiling above this share of that "
+           "form's sampled ceilings: " + "; ".join(parts) + "." if parts else ""))
     p0 = shown_p[nearest_1_bar(np.array(shown_p))]
     shown = t[t["surface_pressure"] == p0]
     rep.table("ceiling_shift_by_model", t, "The ceiling as the parameters move one at a time "
@@ -1508,8 +1509,8 @@ def plot_ceiling_shift_by_model(rows: pd.DataFrame, pressure: float,
                                     first["prior_median"], first["unit"].fillna(""),
                                     strict=True)]
     y = np.arange(len(first))
-    fig = Figure(figsize=(7.5, 1.8 + 0.42 * len(first)))
-    margins(fig, left=2.9, right=0.2, bottom=0.6, top=0.4)
+    fig = Figure(figsize=(7.5, 2.4 + 0.42 * len(first)))
+    margins(fig, left=2.9, right=0.2, bottom=1.2, top=0.4)
     ax = fig.subplots()
     colours = ["tab:blue", "tab:red", "tab:green", "tab:purple", "tab:brown"]
     for i, ((key, code, value), g) in enumerate(groups):
@@ -1528,8 +1529,15 @@ def plot_ceiling_shift_by_model(rows: pd.DataFrame, pressure: float,
     ax.set_ylim(len(first) - 0.5, -1.0 - 0.25 * len(groups))
     ax.set_xlabel("ceiling [Earth masses]")
     ax.set_title(f"Where the priors sit under each model choice, {fmt(pressure)} bar")
-    ax.legend(fontsize="x-small", loc="lower left", title="model choice",
-              title_fontsize="x-small")
+    from matplotlib.lines import Line2D
+
+    handles = ax.get_legend_handles_labels()[0]
+    handles += [Line2D([], [], color="0.4", ls="none", marker="o", mfc="none", ms=7,
+                       label="moved alone"),
+                Line2D([], [], color="0.4", ls="--", lw=1.0, label="sampled median"),
+                Line2D([], [], color="0.4", lw=4, alpha=0.5, label="sampled 5-95% (top)")]
+    ax.legend(handles=handles, fontsize="x-small", loc="upper center", ncol=3,
+              bbox_to_anchor=(0.5, -0.6 / (2.4 + 0.42 * len(first))), borderaxespad=0.0)
     return fig
 
 

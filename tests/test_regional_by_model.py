@@ -43,7 +43,9 @@ def columns(x, code, c, rows, with_code=True):
 
 
 def info(samples: int, model: bool = True) -> dict:
-    out = {"pressures": [1.0, 10.0], "samples": samples}
+    out = {"pressures": [1.0, 10.0], "samples": samples,
+           "regional": {"targets": [12.0, 15.0], "bins": rg.BINS,
+                        "grid": {n: [0.0, 1.0] for n in NAMES}}}
     if model:
         out["model"] = {"ascent": {"value": "budget"},
                         "staging": {"choices": CHOICES, "weights": [0.6, 0.4],
@@ -51,11 +53,11 @@ def info(samples: int, model: bool = True) -> dict:
     return out
 
 
-def merged(x, code, c, rows, model=True, chunks=4):
+def merged(x, code, c, rows, model=True, chunks=4, samples=None):
     a = rg.Regional()
-    parts = [a.reduce(columns(x, code, c, r, model), info(rows.size, model))
-             for r in np.array_split(rows, chunks)]
-    return a.merge(iter(parts[::-1]), info(rows.size, model))
+    i = info(samples or rows.size, model)
+    parts = [a.reduce(columns(x, code, c, r, model), i) for r in np.array_split(rows, chunks)]
+    return a.merge(iter(parts[::-1]), i)
 
 
 def _serial(fn, tasks):
@@ -90,6 +92,38 @@ def test_the_filtering_per_choice_is_the_filtering_of_that_choices_samples(case)
         assert reqs[reqs["model_code"] == k]["n"].iloc[0] == rows.size
     # the pooled table mixes both: its leading parameter at 1 bar is one of the two
     assert set(ks["model_value"]) == set(CHOICES)
+
+
+def test_above_the_exact_limit_the_filtering_per_choice_is_that_of_its_histograms(
+        monkeypatch):
+    """A run recorded with 10^9 samples keeps histograms: those of each choice equal the
+    histograms of a run of that choice's samples alone, and so do the tables."""
+    monkeypatch.setattr(rg, "SUBSAMPLE", 300)  # fewer than each choice's samples
+    n = 1500
+    x, code, c = synthetic(n, seed=8)
+    big = 10**9
+    state = merged(x, code, c, np.arange(n), samples=big)
+    assert not state["exact"] and state["sample"].size == 300
+    ks, reqs = rg.regional_by_model(state, info(big), (12.0, 15.0))
+    for k in (0, 1):
+        rows = np.flatnonzero(code == k)
+        # the samples of one choice alone, renumbered so that the kept first ones are theirs
+        alone = rg.Regional().merge(iter([rg.Regional().reduce(
+            columns(x[rows], code[rows], c[rows], np.arange(rows.size), False),
+            info(big, False))]), info(big, False))
+        assert not alone["exact"]
+        sub = rg.histogram_subset(state, "model_staging", k)
+        np.testing.assert_array_equal(sub["hist_all"], alone["hist_all"])
+        np.testing.assert_array_equal(sub["hist_reach"], alone["hist_reach"])
+        ref_ks, ref_req, _ = rg.filtering(alone, (12.0, 15.0))
+        for got_t, ref in ((ks, ref_ks), (reqs, ref_req)):
+            part = got_t[got_t["model_code"] == k].reset_index(drop=True)
+            pd.testing.assert_frame_equal(part.drop(columns=["choice", "model_code",
+                                                             "model_value"]), ref)
+    # the pooled histograms are those of a run without the choice's blocks
+    plain = merged(x, code, c, np.arange(n), model=False, samples=big)
+    np.testing.assert_array_equal(state["hist_all"], plain["hist_all"])
+    np.testing.assert_array_equal(state["hist_reach"], plain["hist_reach"])
 
 
 def test_the_moment_tables_per_choice_are_the_pooled_estimators_on_each_choice(case):

@@ -59,7 +59,7 @@ RSA use the first :data:`SUBSAMPLE` samples.
 
 **Per model choice.** With an uncertain ``[model]`` choice the reduction keeps each sample's
 code, and the report repeats every table on the samples of each choice alone
-(:func:`regional_by_model`: the filtering, only while every sample is kept;
+(:func:`regional_by_model`: the filtering, from histograms per choice above the exact limit;
 :func:`moments_by_model`: SALib's RSA, delta, PAWN and the null baseline), in
 ``*_by_model.csv`` tables with ``choice``, ``model_code`` and ``model_value`` first.
 """
@@ -251,6 +251,26 @@ def _by_sample(c: dict[str, np.ndarray], names: list[str], pressures: np.ndarray
     return s.reshape(n, k)[:, 0], x, ceil[order].reshape(n, k), m
 
 
+def _hist_groups(b: np.ndarray, reach: np.ndarray, d: int, t: int, offset: int):
+    """(group, bin) of every count of the histograms of samples with bins ``b`` (n, d) and
+    ``reach`` (n, k, t): group ``offset + j`` for parameter j among all the samples,
+    ``offset + d + (p t + q) d + j`` among those reaching target q at pressure p."""
+    i, p, q = np.nonzero(reach)
+    groups = np.concatenate([np.tile(np.arange(d), b.shape[0]),
+                             (d + ((p * t + q) * d)[:, None] + np.arange(d)).ravel()])
+    return groups + offset, np.concatenate([b.ravel(), b[i].ravel()])
+
+
+def _model_blocks(info: dict[str, Any], codes) -> list[tuple[str, int]]:
+    """(code column, code) of each value of each uncertain model choice whose column the
+    table holds (``codes``), in the record's order: the blocks of histograms per choice."""
+    out = []
+    for rec in ((info or {}).get("model") or {}).values():
+        if isinstance(rec, dict) and rec.get("column") in codes:
+            out += [(rec["column"], code) for code in range(len(rec["choices"]))]
+    return out
+
+
 class Regional(Analysis):
     """Monte Carlo filtering of the ceiling and moment-independent indices."""
 
@@ -314,10 +334,16 @@ class Regional(Analysis):
         d, t = len(names), targets.size
         b = np.column_stack([_bin(x[:, j], *reg["grid"][n], bins) for j, n in enumerate(names)])
         reach = ceil[:, :, None] > targets[None, None, :]  # (n, k, t)
-        i, p, q = np.nonzero(reach)
-        groups = np.concatenate([np.tile(np.arange(d), s.size),
-                                 (d + ((p * t + q) * d)[:, None] + np.arange(d)).ravel()])
-        bucket = np.concatenate([b.ravel(), b[i].ravel()])
+        groups, bucket = _hist_groups(b, reach, d, t, 0)
+        # the same histograms of each model choice's samples, a block of groups each
+        blocks = _model_blocks(info, codes)
+        size = d * (1 + pressures.size * t)
+        for j, (col, code) in enumerate(blocks):
+            rows = m[:, codes.index(col)] == code
+            gb, bk = _hist_groups(b[rows], reach[rows], d, t, size * (1 + j))
+            groups, bucket = np.concatenate([groups, gb]), np.concatenate([bucket, bk])
+        if blocks:
+            out["hist.model_blocks"] = np.array([f"{col}={code}" for col, code in blocks])
         g, bb, cnt = unique_pairs(groups.astype(np.int64), bucket,
                                    np.ones(bucket.size, dtype=np.int64))
         out.update({"hist.group": g, "hist.bin": bb, "hist.count": cnt, "targets": targets,
@@ -353,6 +379,10 @@ class Regional(Analysis):
                 codes.append(np.asarray(p["model"]).reshape(-1, len(cols)))
             if "hist.group" in p:
                 hist.append((p["hist.group"], p["hist.bin"], p["hist.count"]))
+                blocks = [str(v) for v in p.get("hist.model_blocks", ())]
+                if state.setdefault("model_blocks", blocks) != blocks:
+                    raise SfuqError("regional reductions of different model choices cannot "
+                                    "merge")
         if state is None:
             raise SfuqError("ceiling run: no chunk to merge")
         d, k = len(state["names"]), state["pressures"].size
@@ -374,10 +404,16 @@ class Regional(Analysis):
             g, b, c = unique_pairs(*(np.concatenate(a) for a in zip(*hist, strict=True)))
             t = state["targets"].size
             bins = int(state["bins"])
-            dense = np.zeros((d * (1 + k * t), bins + 2), dtype=np.int64)
+            size = d * (1 + k * t)
+            blocks = state.get("model_blocks") or []
+            dense = np.zeros((size * (1 + len(blocks)), bins + 2), dtype=np.int64)
             dense[g, b] = c
             state["hist_all"] = dense[:d]                                   # (d, B + 2)
-            state["hist_reach"] = dense[d:].reshape(k, t, d, bins + 2)      # (k, t, d, B + 2)
+            state["hist_reach"] = dense[d:size].reshape(k, t, d, bins + 2)  # (k, t, d, B + 2)
+            state["hist_model"] = {  # the same per model choice: "column=code" -> (all, reach)
+                name: (dense[size * (1 + j):size * (1 + j) + d],
+                       dense[size * (1 + j) + d:size * (2 + j)].reshape(k, t, d, bins + 2))
+                for j, name in enumerate(blocks)}
         return state
 
     # ------------------------------------------------------------------------------------
@@ -542,19 +578,41 @@ def regional_by_model(state: dict[str, Any], info: dict[str, Any], targets,
     samples of each value of each uncertain model choice, each with ``choice`` (the key),
     ``model_code`` and ``model_value`` first: one block per (choice, value).
 
-    None when the run has no uncertain choice or did not keep every sample (a run above
-    :data:`sfuq.analyses.common.EXACT_LIMIT` samples keeps histograms of all of them, not per
-    choice).
+    Above :data:`sfuq.analyses.common.EXACT_LIMIT` samples they come from the histograms of
+    each choice's samples (:func:`histogram_subset`), bracketing the distances as the pooled
+    tables do. None when the run has no uncertain choice (or its reductions hold no codes).
     """
-    parts = choice_parts(state, info)
-    if not parts or not state["exact"]:
-        return None
     ks, reqs = [], []
-    for key, code, value, mask in parts:
-        k, r, _ = filtering(subset_state(state, mask), targets, conf_level)
+    if state["exact"]:
+        parts = [(key, code, value, subset_state(state, mask))
+                 for key, code, value, mask in choice_parts(state, info)]
+    else:
+        parts = [(key, code, value, histogram_subset(state, rec["column"], code))
+                 for key, rec in ((info or {}).get("model") or {}).items()
+                 if isinstance(rec, dict) and "column" in rec
+                 for code, value in enumerate(rec["choices"])]
+        parts = [p for p in parts if p[3] is not None]
+    for key, code, value, sub in parts:
+        k, r, _ = filtering(sub, targets, conf_level)
         ks.append(_with_choice(k, key, code, value))
         reqs.append(_with_choice(r, key, code, value))
+    if not ks:
+        return None
     return pd.concat(ks, ignore_index=True), pd.concat(reqs, ignore_index=True)
+
+
+def histogram_subset(state: dict[str, Any], column: str, code: int) -> dict[str, Any] | None:
+    """The merged histogram state (a run above the exact limit) of the samples of one model
+    choice, as :meth:`Regional.merge` gives it for a run of those samples alone; None when the
+    reductions hold no histograms of that choice (or it has no sample)."""
+    got = (state.get("hist_model") or {}).get(f"{column}={code}")
+    if got is None or not got[0][:1].sum():
+        return None
+    sub = {k: state[k] for k in ("names", "pressures", "targets", "bins", "lo", "hi")}
+    sub.update(exact=False, n=int(got[0][0].sum()), hist_all=got[0], hist_reach=got[1],
+               x=state["x"][:0], ceiling=state["ceiling"][:0], sample=state["sample"][:0],
+               model_columns=[])
+    return sub
 
 
 def moments_by_model(state: dict[str, Any], info: dict[str, Any], analyses: dict[str, Any],
@@ -639,9 +697,12 @@ def _by_model_section(rep, state, ctx: ReportContext, targets, y: np.ndarray, re
         f"(delta on the first {_option(ctx.analyses, 'delta_samples')} of each choice's "
         "samples at most, `n_delta` and `n_pawn` per block; no Sobol' column: the Sobol' "
         "indices are not split here)."
-        + ("" if filt is not None else " The run holds too many samples to keep every one, "
-           "so the filtering is not split by choice (only the moment-independent indices, on "
-           "the kept first samples).")
+        + ("" if state["exact"] else " The run holds too many samples to keep every one: "
+           "the filtering per choice comes from the histograms of each choice's samples "
+           "(`ks` and `ks_upper` bracket the distance), the moment-independent indices from "
+           "the kept first samples of each choice.")
+        + ("" if filt is not None else " Its reductions hold no histograms per choice, so "
+           "the filtering is not split.")
         + (f" Left out (fewer than {MIN_CHOICE} samples): " + "; ".join(mom[2]) + "."
            if mom and mom[2] else ""))
     if filt is not None:

@@ -1225,8 +1225,8 @@ def plot_transition_by_model(curves: pd.DataFrame, *, levels=DEFAULT_LEVELS,
     key = curves["choice"].iloc[0]
     first = curves[curves["choice"] == key]
     values = list(dict.fromkeys(first["model_value"]))
-    fig = Figure(figsize=(5.0 * len(values) + 0.5, 4.2))
-    margins(fig, left=0.8, right=0.25, bottom=0.6, top=0.4, wspace=0.25)
+    fig = Figure(figsize=(5.0 * len(values) + 0.5, 4.5))
+    margins(fig, left=0.8, right=0.25, bottom=0.6, top=0.75, wspace=0.25)
     axes = np.atleast_1d(fig.subplots(1, len(values), squeeze=False, sharey=True)[0])
     ps = sorted(first["surface_pressure"].unique())
     cmap = colormaps["viridis"]

@@ -100,3 +100,88 @@ def test_the_probability_map_by_model_is_drawn_only_with_an_uncertain_choice(run
     assert ("map_probability_by_model" in text) == model
     assert png.exists() == model
     assert (tmp_path / "r" / "figures" / "map_probability.png").exists()
+
+
+def test_the_transition_by_model_is_the_transition_of_each_choices_samples(report):
+    """Each row: the share of that choice's samples with floor <= M < ceiling at the row's
+    pressure, from the stored ceilings of the map run (the pooled rows likewise)."""
+    from sfuq.results import load_run
+    from sfuq.stats.intervals import probability_interval
+
+    model, out, r = report
+    path = r / "tables" / "map_transition_by_model.csv"
+    pooled = pd.read_csv(r / "tables" / "map_transition.csv")
+    if not model:
+        assert not path.exists()
+        return
+    by = pd.read_csv(path)
+    t = load_run(out, "map", "ceilings")
+    assert set(by["model_value"]) == {"reliability", "idealized"}
+    for (code, p), g in by.groupby(["model_code", "surface_pressure"]):
+        sub = t[(t["model_staging"] == code) & (t["surface_pressure"] == p)]
+        assert 0 < len(sub) < len(t[t["surface_pressure"] == p])
+        m = g["planet_mass"].to_numpy()
+        np.testing.assert_array_equal(
+            m, np.unique(pooled[pooled["surface_pressure"] == p]["planet_mass"]))
+        inside = ((sub["floor"].to_numpy()[None, :] <= m[:, None])
+                  & (m[:, None] < sub["ceiling"].to_numpy()[None, :]))
+        hits = inside.sum(axis=1)
+        np.testing.assert_array_equal(g["probability"], hits / len(sub))
+        assert (g["n"] == len(sub)).all()
+        iv = probability_interval(hits[None, :], np.full((1, m.size), len(sub)), 0.95,
+                                  iid=True)
+        np.testing.assert_allclose(g["low"], np.ravel(iv["low"]), rtol=0, atol=1e-15)
+        np.testing.assert_allclose(g["high"], np.ravel(iv["high"]), rtol=0, atol=1e-15)
+
+
+def test_the_maps_merged_reductions_keep_each_crossings_choice(run):
+    """The map's reductions of chunks of its tables keep each crossing's code in the order of
+    the crossings, and the merged reduction (its combine) merges into the same state."""
+    from sfuq.analyses.registry import get
+    from sfuq.results import load_run, numpy_columns
+
+    model, out = run
+    info = json.loads((out / "manifest.json").read_text())["runs"]["map"]
+    a = get("map")
+    points, ceilings = load_run(out, "map", "points"), load_run(out, "map", "ceilings")
+    parts = []
+    for rows in np.array_split(np.arange(info["samples"]), 3):
+        chunk = {"points": numpy_columns(points[points["sample"].isin(rows)]),
+                 "ceilings": numpy_columns(ceilings[ceilings["sample"].isin(rows)])}
+        parts.append(a.reduce(chunk, info))
+    direct = a.merge(iter(parts), info)["crossings"]
+    again = a.merge(iter([a.combine(iter(parts[:2]), info), parts[2]]), info)["crossings"]
+    if not model:
+        assert not direct.get("model") and not again.get("model")
+        return
+    codes = direct["model"]["model_staging"]
+    c = np.concatenate([ceilings[ceilings["sample"].isin(r)]["ceiling"].to_numpy()
+                        for r in np.array_split(np.arange(info["samples"]), 3)])
+    np.testing.assert_array_equal(direct["values"][0], c)
+    want = np.concatenate([ceilings[ceilings["sample"].isin(r)]["model_staging"].to_numpy()
+                           for r in np.array_split(np.arange(info["samples"]), 3)])
+    np.testing.assert_array_equal(codes, want)
+    np.testing.assert_array_equal(again["model"]["model_staging"], codes)
+    for x, y in zip(direct["values"], again["values"], strict=True):
+        np.testing.assert_array_equal(x, y)
+
+
+def test_the_shift_table_by_model_is_written_only_with_an_uncertain_choice(report):
+    from sfuq.analyses.spread import shift_table
+    from sfuq.priors import load_priors
+
+    model, out, r = report
+    path = r / "tables" / "ceiling_shift_by_model.csv"
+    assert path.exists() == model
+    if not model:
+        return
+    by = pd.read_csv(path)
+    manifest = json.loads((out / "manifest.json").read_text())
+    priors = load_priors(DEFAULT_PRIORS)
+    for code, value in enumerate(["reliability", "idealized"]):
+        ref = shift_table(priors, [0.5, 1.0, 2.0], {**manifest, "staging": value})
+        got = by[by["model_code"] == code].drop(columns=["choice", "model_code",
+                                                        "model_value"])
+        pd.testing.assert_frame_equal(got.reset_index(drop=True), pd.read_csv(
+            pd.io.common.StringIO(ref.to_csv(index=False))), check_dtype=False)
+    assert "ceiling_shift_by_model" in (r / "report.md").read_text()

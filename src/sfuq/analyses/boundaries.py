@@ -21,10 +21,12 @@ upper boundaries ``mass_at_<p>`` and the lower ones ``lower_mass_at_<p>`` with t
 ``_high`` limits [Earth masses], and, as a cross-check, the map grid's linear interpolation
 ``mass_at_<p>_grid`` and its difference from the exact value ``mass_at_<p>_grid_diff``
 (grid - exact) at the pressures the map grid shares.
-When the ceiling run has an uncertain model choice (its record's ``model``) and keeps its
-values, ``tables/envelope_boundaries_by_model.csv`` holds the same columns from the samples of
-each value of each uncertain choice alone, after ``choice``, ``model_code`` and ``model_value``
-(:func:`boundaries_by_model`).
+When the ceiling run has an uncertain model choice (its record's ``model``),
+``tables/envelope_boundaries_by_model.csv`` holds the same columns from the samples of each value
+of each uncertain choice alone, after ``choice``, ``model_code`` and ``model_value``
+(:func:`boundaries_by_model`): exact from the values the run keeps, or, for a run too large to
+keep them, from crossing summaries the reduction keeps per value of each choice
+(``by_model.<column>.<code>.*``, histograms of the same accuracy :data:`ALPHA`).
 
 The in-memory boundaries of a stored table (:func:`exact_boundaries`) and of merged
 histograms (:func:`exact_boundaries_from_histograms`), and the check of the envelope on a map
@@ -95,7 +97,7 @@ from ..stats.sketch import HistogramSum, LogHistogram
 from .base import Analysis, ReportContext, chunk_is_empty, grid_index, nonempty_parts
 from .common import exact_run, fmt, nearest_1_bar, run_pressures, shared_values, sig
 from .registry import register
-from .spread import model_columns, replicate_of
+from .spread import BY_MODEL, MODEL_COLUMNS, model_columns, replicate_of
 
 DEFAULT_LEVELS: tuple[float, ...] = (0.95, 0.5, 0.05)
 """Probability levels of the boundaries and of the map's contours [-]."""
@@ -461,7 +463,7 @@ class Boundaries(Analysis):
     cost_rank = 5
     tables = ("ceilings",)
     version = 1
-    columns = {"ceilings": ("sample", "surface_pressure", "ceiling", "floor")}
+    columns = {"ceilings": ("sample", "surface_pressure", "ceiling", "floor", *MODEL_COLUMNS)}
 
     def summary_lines(self, summary: dict) -> list[str]:
         """See :meth:`Analysis.summary_lines`."""
@@ -495,6 +497,21 @@ class Boundaries(Analysis):
             for col in model_columns(info):  # each row's model choice, for the split by form
                 if col in columns:
                     out[f"model.{col}"] = np.asarray(columns[col]).astype(np.int8)
+        else:  # the values are not kept: the crossing summaries of each model choice's rows
+            for col, n_codes in _model_codes(info):
+                if col not in columns:
+                    continue
+                codes = np.asarray(columns[col], dtype=np.int64)
+                for code in range(n_codes):
+                    m = codes == code
+                    if not m.any():  # no row of this choice in the chunk: zero counts
+                        out.update(_empty_crossings(pressures.size, floor is not None, n_rep,
+                                                    f"{BY_MODEL}{col}.{code}."))
+                        continue
+                    out.update(crossing_reduction(
+                        c[m], None if floor is None else np.asarray(floor)[m], g[m],
+                        pressures.size, False, prefix=f"{BY_MODEL}{col}.{code}.",
+                        replicate=None if rep is None else rep[m], n_replicates=n_rep))
         return out
 
     def merge(self, parts, info):
@@ -502,10 +519,15 @@ class Boundaries(Analysis):
         fold = CrossingFold()
         pressures = None
         forms: dict[str, list] = {}
+        split = {f"{col}.{code}": CrossingFold(f"{BY_MODEL}{col}.{code}.")
+                 for col, n_codes in _model_codes(info) for code in range(n_codes)}
         for p in parts:
             for k in p:
                 if k.startswith("model."):
                     forms.setdefault(k, []).append(np.asarray(p[k]))
+            for f in split.values():
+                if f"{f.prefix}n" in p:
+                    f.add(p)
             if pressures is None:
                 pressures = np.asarray(p["pressures"], dtype=float)
             elif not np.array_equal(pressures, p["pressures"]):
@@ -519,6 +541,10 @@ class Boundaries(Analysis):
             for k, v in forms.items():
                 if len(v) == fold.parts:
                     state[k] = np.concatenate(v)
+        # a model choice's summaries count only if every chunk kept them
+        by_model = {k: f.state() for k, f in split.items() if f.parts == fold.parts}
+        if by_model:
+            state["by_model"] = by_model
         return state
 
     def section(self, rep, state, ctx: ReportContext) -> None:
@@ -622,7 +648,7 @@ def boundaries_by_model(state: dict[str, Any], info: dict[str, Any], levels=DEFA
         pressure); empty when the state holds no codes.
     """
     if "values" not in state:
-        return pd.DataFrame()
+        return _by_model_from_summaries(state, info, levels, conf_level)
     c, f, g = state["values"]
     reps = state.get("replicate")
     out = []
@@ -639,6 +665,48 @@ def boundaries_by_model(state: dict[str, Any], info: dict[str, Any], levels=DEFA
                 continue
             sub = {"values": (c[keep], None if f is None else f[keep], g[keep]),
                    "replicate": None if reps is None else reps[keep]}
+            b = crossing_table(sub, state["pressures"], levels, conf_level=conf_level)
+            b.insert(0, "model_value", value)
+            b.insert(0, "model_code", code)
+            b.insert(0, "choice", key)
+            out.append(b)
+    return pd.concat(out, ignore_index=True) if out else pd.DataFrame()
+
+
+def _empty_crossings(n_groups: int, floors: bool, n_replicates: int, prefix: str
+                     ) -> dict[str, Any]:
+    """The :func:`crossing_reduction` of no value (not exact): zero counts, empty
+    histograms."""
+    out: dict[str, Any] = {"n": np.zeros(n_groups, dtype=np.int64)}
+    names = ["ceiling_hist"] + (["floor_hist"] if floors else [])
+    for name in names:
+        out.update(LogHistogram.empty(n_groups, ALPHA).to_arrays(name))
+        if n_replicates > 1:
+            out.update(LogHistogram.empty(n_replicates * n_groups, ALPHA).to_arrays(
+                f"rep.{name}"))
+    return {f"{prefix}{k}": v for k, v in out.items()}
+
+
+def _model_codes(info: dict[str, Any]) -> list[tuple[str, int]]:
+    """(column, number of codes) of each uncertain model choice of a run's record."""
+    return [(c["column"], len(c["choices"])) for c in ((info or {}).get("model") or {}).values()
+            if isinstance(c, dict) and "column" in c]
+
+
+def _by_model_from_summaries(state: dict[str, Any], info: dict[str, Any], levels,
+                             conf_level: float) -> pd.DataFrame:
+    """:func:`boundaries_by_model` of a run too large to keep its values: the boundaries of
+    each choice's merged histograms (``state["by_model"]``), within a relative :data:`ALPHA`
+    of the exact quantiles of that choice's rows."""
+    split = state.get("by_model") or {}
+    out = []
+    for key, rec in ((info or {}).get("model") or {}).items():
+        if not isinstance(rec, dict) or "column" not in rec:
+            continue
+        for code, value in enumerate(rec["choices"]):
+            sub = split.get(f"{rec['column']}.{code}")
+            if sub is None or not int(np.sum(sub["n"])):
+                continue
             b = crossing_table(sub, state["pressures"], levels, conf_level=conf_level)
             b.insert(0, "model_value", value)
             b.insert(0, "model_code", code)

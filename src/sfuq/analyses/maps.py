@@ -65,7 +65,7 @@ from .boundaries import (
 )
 from .common import exact_run, fmt, nearest_1_bar, shared_values, side_by_side, sig
 from .registry import register
-from .spread import replicate_of
+from .spread import MODEL_COLUMNS, replicate_of
 
 ALPHA = 5.0e-3
 """Relative accuracy of the per-cell median launch mass (0.5%)."""
@@ -156,7 +156,7 @@ class Map(Analysis):
     tables = ("points", "ceilings")
     version = 3
     columns = {"points": ("sample", "planet_mass", "surface_pressure", "spacefaring", "feasible",
-                          "launch_mass", "engines"),
+                          "launch_mass", "engines", *MODEL_COLUMNS),
                # the parameters, which the check keeps for its unexplained examples (those
                # the table holds: the columns a run's file lacks are skipped)
                "ceilings": ("sample", "surface_pressure", "ceiling", "floor", *PARAMETERS)}

@@ -38,6 +38,7 @@ from .maps import (
 )
 from .registry import register
 from .sobol import analysis_problem, design_of
+from .spread import model_columns
 
 _MASS = "planet_mass"
 _PRESSURE = "surface_pressure"
@@ -101,8 +102,9 @@ class SensitivityMap(Analysis):
             np.not_equal(sample[1:], sample[:-1], out=first[1:])
             rows = sample[first]
             r = np.cumsum(first) - 1
+            at = np.flatnonzero(first)
         else:
-            rows = np.unique(sample)
+            rows, at = np.unique(sample, return_index=True)
             r = np.searchsorted(rows, sample)
         n_cells = masses.size * pressures.size
         y = np.full((rows.size, n_cells), np.nan)
@@ -114,13 +116,21 @@ class SensitivityMap(Analysis):
         if not seen.all():
             raise SfuqError(f"sensitivity_map run: {int((~seen).sum())} (design row, cell) "
                             "pair(s) missing from the points table")
-        return {"planet_mass": masses, "surface_pressure": pressures, "sample": rows,
-                "values": y}
+        out = {"planet_mass": masses, "surface_pressure": pressures, "sample": rows,
+               "values": y}
+        for col in model_columns(info):  # each design row's model choice
+            if col in columns:
+                out[f"model.{col}"] = np.asarray(columns[col])[at].astype(np.int8)
+        return out
 
     def merge(self, parts, info):
         parts = nonempty_parts(parts)
         samples, values, grid = [], [], None
+        codes: dict[str, list] = {}
         for p in parts:
+            for k in p:
+                if k.startswith("model."):
+                    codes.setdefault(k, []).append(np.asarray(p[k]))
             g = (np.asarray(p["planet_mass"]), np.asarray(p["surface_pressure"]))
             if grid is None:
                 grid = g
@@ -135,7 +145,11 @@ class SensitivityMap(Analysis):
         if not np.array_equal(s[order], np.arange(s.size)):
             raise SfuqError("sensitivity_map run: the design rows are not 0..N-1")
         y = np.concatenate(values)[order]
-        return {"planet_mass": grid[0], "surface_pressure": grid[1], "values": y}
+        state = {"planet_mass": grid[0], "surface_pressure": grid[1], "values": y}
+        for k, v in codes.items():  # kept where every chunk kept them
+            if len(v) == len(samples):
+                state[k] = np.concatenate(v)[order]
+        return state
 
     def section(self, rep, state, ctx: ReportContext) -> None:
 
@@ -225,6 +239,20 @@ class SensitivityMap(Analysis):
         rep.figure("sensitivity_dominant", plot_dominant_map, (dom,),
                    f"Parameter with the largest S_T of {label} in each cell (value printed).",
                    output_label=label)
+        by_model = sensitivity_by_model(state, ctx.info, ctx.manifest, opts, ctx.rng,
+                                        ctx.parallel)
+        if by_model is not None and len(by_model):
+            rep.para("The model's form is uncertain in this study, and each uncertain choice is "
+                     "a factor of the design above. Conditional on each of its values, the "
+                     "blocks of the design whose A and B rows both drew it form a Saltelli "
+                     "design of the model under that choice: `sensitivity_map_by_model` gives "
+                     "each cell's dominant parameter under each choice from those blocks alone "
+                     "(`n_base` of them; the choice itself is then not a factor).")
+            rep.table("sensitivity_map_by_model", by_model, "Dominant parameter per cell "
+                      f"(largest ST of {label}) under each value of each uncertain model "
+                      "choice, with the runner-up index and the conditional design's base "
+                      "size.", shown=False)
+            ctx.summary["sensitivity_map_by_model"] = by_model
         counts = dom["dominant"].value_counts()
         ctx.summary["sensitivity_map"] = {"dominant": dom, "counts": counts, "label": label,
                                           "rule": rule, "n_clipped": n_inf + n_cap,
@@ -251,10 +279,7 @@ def _indices(state, info, manifest, opts, rng, parallel):
     raw = state["values"].reshape(-1, m.size, p.size)[:, om][:, :, op]
     raw = as_float(column, raw)  # no vehicle: an infinite engine count like the demand
     m, p = m[om], p[op]
-    y = raw if cap is None else np.where(raw > cap, cap, raw)
-    if log10:
-        with np.errstate(divide="ignore", invalid="ignore"):
-            y = np.log10(y)
+    y = _analysed(raw, cap, log10)
     design.check(y.shape[0], "sensitivity_map run: stored outputs per cell")
     smap = sensitivity_map(
         analysis_problem(design), y, m, p, n_base=design.n_base,
@@ -452,6 +477,82 @@ def sensitivity_map(
         t.insert(0, _MASS, mass)
         parts.append(t)
     return pd.concat(parts, ignore_index=True)
+
+
+def _analysed(raw: np.ndarray, cap: float | None, log10: bool) -> np.ndarray:
+    """The output the indices are of: ``raw`` capped at ``cap`` and, with ``log10``, its
+    log10."""
+    y = raw if cap is None else np.where(raw > cap, cap, raw)
+    if log10:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            y = np.log10(y)
+    return y
+
+
+MIN_CONDITIONAL_BASE = 4
+"""Fewest base samples of a conditional design whose indices are computed."""
+
+
+def sensitivity_by_model(state, info, manifest, opts, rng, parallel=None
+                         ) -> pd.DataFrame | None:
+    """The dominant parameter of each cell conditional on each value of each uncertain model
+    choice: :func:`sensitivity_map` of the design's blocks whose A and B rows both drew that
+    value (:func:`sfuq.stats.sobol.conditional_design`, the choice's column no longer a
+    factor), then :func:`dominant_parameter`.
+
+    Returns
+    -------
+    pandas.DataFrame or None
+        ``choice``, ``model_code``, ``model_value``, the columns of
+        :func:`dominant_parameter` (planet mass [Earth masses], pressure [bar], dominant,
+        its index and the runner-up's [-]), ``out_of_range`` (an index of the cell outside
+        [-CI, 1 + CI]) and ``n_base``; None when the state holds no codes.
+    """
+    from ..stats.sobol import conditional_design
+
+    keys = [(k, c) for k, c in ((info or {}).get("model") or {}).items()
+            if isinstance(c, dict) and f"model.{c.get('column')}" in state]
+    if not keys:
+        return None
+    column, log10, cap = _settings(info, manifest)
+    design, _ = design_of(manifest, "sensitivity_map")
+    what, _ = OUTPUT_LABELS.get(column, (column.replace("_", " "), "-"))
+    label = f"log10 {what}" if log10 else what
+    m = np.asarray(state["planet_mass"], dtype=float)
+    p = np.asarray(state["surface_pressure"], dtype=float)
+    om, op = np.argsort(m), np.argsort(p)
+    raw = as_float(column, state["values"].reshape(-1, m.size, p.size)[:, om][:, :, op])
+    y = _analysed(raw, cap, log10)
+    m, p = m[om], p[op]
+    problem = analysis_problem(design)
+    todo = []
+    for key, c in keys:
+        for code, value in enumerate(c["choices"]):
+            rows, sub, n = conditional_design(
+                state[f"model.{c['column']}"], code, problem=problem, n_base=design.n_base,
+                second_order=design.second_order, factor=c["column"])
+            if n >= MIN_CONDITIONAL_BASE:
+                todo.append((key, code, value, rows, sub, n))
+    children = np.random.default_rng(rng).spawn(len(todo)) if todo else []
+    out = []
+    for (key, code, value, rows, sub, n), child in zip(todo, children, strict=True):
+        smap = sensitivity_map(
+            sub, y[rows], m, p, n_base=n, num_resamples=opts["num_resamples"],
+            conf_level=opts["conf_level"], rng=child,
+            output_name=f"{label.replace(' ', '_')} ({key} = {value})", on_error="nan",
+            parallel=parallel)
+        smap["out_of_range"] = (out_of_range(smap["S1"], smap["S1_conf"])
+                                | out_of_range(smap["ST"], smap["ST_conf"]))
+        dom = dominant_parameter(smap)
+        flagged = smap.groupby([_MASS, _PRESSURE], sort=False)["out_of_range"].any(
+            ).rename("out_of_range").reset_index()
+        dom = dom.merge(flagged, on=[_MASS, _PRESSURE], how="left")
+        dom["n_base"] = n
+        dom.insert(0, "model_value", value)
+        dom.insert(0, "model_code", code)
+        dom.insert(0, "choice", key)
+        out.append(dom)
+    return pd.concat(out, ignore_index=True) if out else pd.DataFrame()
 
 
 def _cell_task(kw):

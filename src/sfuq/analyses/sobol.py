@@ -26,7 +26,13 @@ from ..errors import SfuqError
 from ..figstyle import per_output_panels, two_panels
 from ..outputs import QUANTITIES, sobol_rule, spec_from_config
 from ..sampling import SaltelliDesign
-from ..stats.sobol import SobolConvergence, SobolResult, sobol_convergence, sobol_indices
+from ..stats.sobol import (
+    SobolConvergence,
+    SobolResult,
+    conditional_design,
+    sobol_convergence,
+    sobol_indices,
+)
 from .base import Analysis, ReportContext, chunk_is_empty, nonempty_parts
 from .common import (
     OutputFold,
@@ -41,6 +47,7 @@ from .common import (
     slug,
 )
 from .registry import register
+from .spread import MODEL_COLUMNS, model_columns
 
 
 def specs_of(info: dict[str, Any]) -> tuple:
@@ -88,22 +95,45 @@ class Sobol(Analysis):
                                 "ceilings": {"sample", "surface_pressure"}}
         for q in QUANTITIES.values():
             cols[q.table].add(q.name)
+        for v in cols.values():  # each row's model choice (where the tables hold it)
+            v.update(MODEL_COLUMNS)
         return {k: tuple(sorted(v)) for k, v in cols.items()}
 
     def reduce(self, columns, info):
         if chunk_is_empty(columns):  # contributes nothing
             return {}
-        return reduce_outputs(columns, specs_of(info), skip_missing=False)
+        out = reduce_outputs(columns, specs_of(info), skip_missing=False)
+        out.update(row_codes(columns, out["sample"], info))
+        return out
 
     def merge(self, parts, info):
         parts = nonempty_parts(parts)
 
         design = info.get("design")
         rows = design.get("rows") if isinstance(design, dict) else None
-        fold = OutputFold("sobol", rows if isinstance(rows, int) else None)
+        rows = rows if isinstance(rows, int) else None
+        fold = OutputFold("sobol", rows)
+        cols = model_columns(info)
+        codes = OutputFold("sobol", rows) if cols else None
         for p in parts:
             fold.add(p)
-        return fold.frame()
+            if codes is not None:
+                if all(f"model.{c}" in p for c in cols):
+                    codes.add({"sample": p["sample"], "names": np.array(cols),
+                               "values": np.column_stack([np.asarray(p[f"model.{c}"], float)
+                                                          for c in cols]),
+                               "skipped_names": np.array([], dtype=str),
+                               "skipped_why": np.array([], dtype=str)})
+                else:  # a chunk without its codes: no split by choice
+                    codes = None
+        outs = fold.frame()
+        if codes is not None and codes.names is not None:
+            c = codes.frame()
+            if c.index.equals(outs.index):
+                # the design rows' codes, as bytes (attrs are copied and compared as values)
+                outs.attrs["model_codes"] = {k: c[k].to_numpy().astype(np.int8).tobytes()
+                                             for k in cols}
+        return outs
 
     def section(self, rep, outs: pd.DataFrame, ctx: ReportContext) -> None:
 
@@ -184,6 +214,10 @@ class Sobol(Analysis):
                            f"Second-order indices of {labels.get(r.output, r.output)}.")
         conv_rows = [c.summary() for _, c in convs]
         flag = (out_of_range(ind["S1"], ind["S1_conf"]) | out_of_range(ind["ST"], ind["ST_conf"]))
+        by_model = sobol_by_model(design, outs, ctx.info, rules, opts, ctx.rng, ctx.parallel)
+        if by_model is not None and len(by_model):
+            _by_model_section(rep, by_model, labels, ctx.info)
+            ctx.summary["sobol_by_model"] = by_model
         ctx.summary["sobol_out_of_range"] = ind[flag]
         ctx.summary["sobol"] = ind
         ctx.summary["sobol_rules"] = pd.DataFrame(rule_rows)
@@ -191,6 +225,138 @@ class Sobol(Analysis):
         ctx.summary["sobol_clip"] = clip
         ctx.summary["convergence"] = pd.DataFrame(conv_rows)
         ctx.summary["sobol_convergence"] = convs
+
+
+def row_codes(columns: dict, sample, info: dict[str, Any]) -> dict[str, np.ndarray]:
+    """Each design row's code of each uncertain model choice (``model.<column>``, int8, in the
+    order of ``sample``), read from the chunk's ceilings or points table; empty for a run with
+    no uncertain choice or tables without the codes."""
+    out: dict[str, np.ndarray] = {}
+    sample = np.asarray(sample, dtype=np.int64)
+    for col in model_columns(info):
+        for t in ("ceilings", "points"):
+            tab = columns.get(t)
+            if not tab or col not in tab or "sample" not in tab:
+                continue
+            s = np.asarray(tab["sample"], dtype=np.int64)
+            order = np.argsort(s, kind="stable")
+            pos = np.minimum(np.searchsorted(s[order], sample), max(s.size - 1, 0))
+            if s.size and np.array_equal(s[order][pos], sample):
+                out[f"model.{col}"] = np.asarray(tab[col])[order][pos].astype(np.int8)
+                break
+    return out
+
+
+def design_codes(outs: pd.DataFrame) -> dict[str, np.ndarray]:
+    """The design rows' model codes a merged Sobol' state carries (column -> int8 array in
+    design order); empty when the run has no uncertain choice or kept no codes."""
+    return {k: np.frombuffer(v, dtype=np.int8)
+            for k, v in (outs.attrs.get("model_codes") or {}).items()}
+
+
+def _conditional_task(task):
+    try:
+        return sobol_indices(**task).indices
+    except SfuqError as exc:
+        return exc
+
+
+MIN_CONDITIONAL_BASE = 4
+"""Fewest base samples of a conditional design (blocks whose A and B rows share the choice)
+whose indices are computed; below it the choice's rows are left out."""
+
+
+def sobol_by_model(design, outs: pd.DataFrame, info: dict[str, Any], rules: dict[str, str],
+                   opts: dict, rng, parallel=None) -> pd.DataFrame | None:
+    """Sobol' indices of the parameters conditional on each value of each uncertain model
+    choice: S1, ST and their confidence half-widths from the design's blocks whose A and B rows
+    both drew that value (:func:`sfuq.stats.sobol.conditional_design`), SALib's estimators on
+    those rows.
+
+    Parameters
+    ----------
+    design : sfuq.sampling.SaltelliDesign
+        The run's design (its ``model_form`` group holding the choices' columns).
+    outs : pandas.DataFrame
+        The merged outputs, carrying the rows' codes (:func:`design_codes`).
+    info : dict
+        The run's record (its ``model``).
+    rules : dict
+        Non-finite rule per output.
+    opts : dict
+        ``num_resamples`` and ``conf_level``.
+    rng : numpy.random.Generator
+        One child per (choice, value, output), spawned in that order.
+
+    Returns
+    -------
+    pandas.DataFrame or None
+        ``choice``, ``model_code``, ``model_value``, then the columns of
+        :attr:`sfuq.stats.sobol.SobolResult.indices` (``output``, ``parameter``, ``S1``,
+        ``S1_conf``, ``ST``, ``ST_conf``, ``n_base``: the conditional design's base size);
+        None without codes. A factor ``model_form`` remains only when the study has other
+        uncertain choices, which it then stands for.
+    """
+    from ..runs.sobol import MODEL_GROUP
+
+    codes = design_codes(outs)
+    if not codes or MODEL_GROUP not in design.factors:
+        return None
+    problem = analysis_problem(design)
+    keys = [(k, c) for k, c in ((info or {}).get("model") or {}).items()
+            if isinstance(c, dict) and c.get("column") in codes]
+    tasks, heads = [], []
+    for key, c in keys:
+        for code, value in enumerate(c["choices"]):
+            rows, sub, n = conditional_design(
+                codes[c["column"]], code, problem=problem, n_base=design.n_base,
+                second_order=design.second_order, factor=MODEL_GROUP, others=len(keys) > 1)
+            if n < MIN_CONDITIONAL_BASE:
+                continue
+            for name in outs.columns:
+                tasks.append(dict(problem=sub, Y=outs[name].to_numpy()[rows], n_base=n,
+                                  second_order=False, num_resamples=opts["num_resamples"],
+                                  conf_level=opts["conf_level"], output_name=name,
+                                  nonfinite=rules.get(name, "error"),
+                                  labels=outs.index.to_numpy()[rows]))
+                heads.append((key, code, value))
+    children = np.random.default_rng(rng).spawn(len(tasks)) if tasks else []
+    for t, child in zip(tasks, children, strict=True):
+        t["rng"] = child
+    done = (parallel or _serial)(_conditional_task, tasks)
+    out = []
+    for (key, code, value), res in zip(heads, done, strict=True):
+        if isinstance(res, SfuqError):
+            continue
+        res = res.copy()
+        res.insert(0, "model_value", value)
+        res.insert(0, "model_code", code)
+        res.insert(0, "choice", key)
+        out.append(res)
+    return pd.concat(out, ignore_index=True) if out else pd.DataFrame()
+
+
+def _by_model_section(rep, by: pd.DataFrame, labels: dict[str, str], info) -> None:
+    """The conditional indices' table and figure."""
+    rep.para("The model's form is uncertain in this study. Conditional on each model choice, "
+             "the blocks of the design whose A and B rows both drew it form a Saltelli design "
+             "of the model under that choice (every row of such a block has it): the table "
+             "below gives the parameters' S1 and ST under each choice from those blocks alone "
+             "(`n_base` of them), with SALib's estimators and bootstrap half-widths. They "
+             "answer which parameter matters once the model is known; the `model_form` row "
+             "above is the share of the choice itself.")
+    rep.table("sobol_indices_by_model", by, "First- and total-order Sobol' indices of the "
+              "parameters conditional on each value of each uncertain model choice, with "
+              "confidence half-widths (n_base: base samples of the conditional design).")
+    fig_ind = by.assign(output=[f"{o} | {k} = {v}" for o, k, v in
+                                zip(by["output"], by["choice"], by["model_value"],
+                                    strict=True)])
+    titles = {o: f"{labels.get(o.split(' | ')[0], o.split(' | ')[0])}, "
+                 f"{o.split(' | ')[1]}" for o in fig_ind["output"].unique()}
+    rep.figure("sobol_indices_by_model", plot_sobol_bars,
+               (fig_ind[["output", "parameter", "S1", "S1_conf", "ST", "ST_conf"]],),
+               "S1 and ST of the parameters under each model choice (one panel per output "
+               "and choice) with confidence half-widths.", titles=titles)
 
 
 def design_of(manifest: dict[str, Any], run: str = "sobol"):

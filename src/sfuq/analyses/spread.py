@@ -9,6 +9,11 @@ the report is then exactly :func:`ceiling_spread` of the stored table (percentil
 :data:`BOOTSTRAP_LIMIT` samples per pressure, order-statistic intervals above).
 Above that limit the quantiles come from the histogram (within a relative
 :data:`ALPHA`) with order-statistic intervals, in bounded memory whatever the number of samples.
+A run with uncertain model choices (its record's ``model``) then also keeps the same summaries
+of the rows of each value of each choice (keys ``by_model.<column>.<code>.<name>``), from which
+``ceiling_spread_by_model`` is built as the pooled table is; a run that keeps its ceilings
+splits them by the stored codes instead, and a run without uncertain choices stores nothing
+more.
 
 The in-memory functions on a "ceilings" table (:func:`ceiling_spread`, :func:`ceiling_quantiles`)
 and the figures (:func:`plot_ceiling_distribution`, :func:`plot_ceiling_ecdf`) live here too; the
@@ -37,7 +42,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from ..conventions import BINDING_NAMES
+from ..conventions import BINDING_NAMES, MODEL_CHOICES
 from ..errors import SfuqError
 from ..figstyle import margins
 from ..params import PARAMETERS
@@ -82,6 +87,10 @@ from .common import (
     sig,
 )
 from .registry import register
+
+MODEL_COLUMNS = tuple(f"model_{k}" for k in MODEL_CHOICES)
+"""The columns of the uncertain model choices' codes a stored table may hold (those it holds
+are read when the reductions are computed from the stored points)."""
 
 ALPHA = 1.0e-4
 """Relative accuracy of the sketched ceiling quantiles (0.001 Earth masses at 10 Earth masses,
@@ -149,10 +158,12 @@ class Spread(Analysis):
     seed_index = 0
     cost_rank = 4
     rounded = (("moments", "mean"), ("moments", "m2"), ("rep", "moments", "mean"),
-               ("rep", "moments", "m2"))  # Chan's update: exact to rounding only
+               ("rep", "moments", "m2"),  # Chan's update: exact to rounding only
+               ("by_model",))  # the same per model choice (with their counts)
     tables = ("ceilings",)
     version = 1
-    columns = {"ceilings": ("sample", "surface_pressure", "ceiling", "ceiling_binding")}
+    columns = {"ceilings": ("sample", "surface_pressure", "ceiling", "ceiling_binding",
+                            *MODEL_COLUMNS)}
 
     compares = True
 
@@ -182,37 +193,17 @@ class Spread(Analysis):
         c = check_values(np.asarray(columns["ceiling"], dtype=float), "ceiling")
         g = grid_index(columns["surface_pressure"], pressures, "ceilings table surface_pressure")
         b = binding_codes(columns["ceiling_binding"]).astype(np.int64)
-        nb = len(BINDING_NAMES)
-        fin = np.isfinite(c)
-        mom = group_moments(c[fin], g[fin], k)
-        hist = LogHistogram.from_values(c, g, k, ALPHA, what="ceiling")
-        out: dict[str, Any] = {
-            "pressures": pressures,
-            "n": np.bincount(g, minlength=k).astype(np.int64),
-            "binding": np.bincount(g * nb + b, minlength=k * nb).reshape(k, nb).astype(np.int64),
-            "moments.count": mom["count"], "moments.mean": mom["mean"], "moments.m2": mom["m2"],
-            "thresholds": thresholds,
-            "below": np.stack([np.bincount(g[c < t], minlength=k) for t in thresholds],
-                              axis=1).astype(np.int64),
-            "lower_bound": np.array(lower),
-            "censored_below": np.bincount(g[c <= lower], minlength=k).astype(np.int64),
-            **hist.to_arrays("hist"),
-        }
         reps = int(info.get("replicates") or 1)
-        if reps > 1:  # independent replicates: their spread gives the error bars
-            rep = replicate_of(columns["sample"], info)
-            rg = rep * k + g
-            rmom = group_moments(c[fin], rg[fin], reps * k)
-            out.update({
-                "rep.n": np.bincount(rg, minlength=reps * k).astype(np.int64),
-                "rep.below": np.stack([np.bincount(rg[c < t], minlength=reps * k)
-                                       for t in thresholds], axis=1).astype(np.int64),
-                "rep.moments.count": rmom["count"], "rep.moments.mean": rmom["mean"],
-                "rep.moments.m2": rmom["m2"],
-                **LogHistogram.from_values(c, rg, reps * k, ALPHA, what="ceiling"
-                                           ).to_arrays("rep.hist"),
-            })
-        if exact_run(info, c.size):
+        rep = replicate_of(columns["sample"], info) if reps > 1 else None
+        out: dict[str, Any] = {
+            "pressures": pressures, "thresholds": thresholds, "lower_bound": np.array(lower),
+            **_group_summary(c, g, b, rep, k, reps, thresholds, lower),
+        }
+        exact = exact_run(info, c.size)
+        if not exact:  # the values are not kept: a summary per value of each model choice
+            out.update(_summaries_by_model(columns, info, c, g, b, rep, k, reps, thresholds,
+                                           lower))
+        if exact:
             out["values"] = c
             out["groups"] = g.astype(np.int32)
             out["binding_codes"] = b.astype(np.int8)
@@ -224,70 +215,21 @@ class Spread(Analysis):
         return out
 
     def merge(self, parts, info):
-        parts = nonempty_parts(parts)
-        state: dict[str, Any] | None = None
-        values, groups, codes, replicates = [], [], [], []
-        forms: dict[str, list] = {}
-        for p in parts:
-            for k in p:
-                if k.startswith("model."):
-                    forms.setdefault(k, []).append(p[k])
-            hist = LogHistogram.from_arrays(p, "hist")
-            mom = {"count": p["moments.count"], "mean": p["moments.mean"],
-                   "m2": p["moments.m2"]}
-            if "values" in p:
-                values.append(p["values"])
-                groups.append(p["groups"])
-                codes.append(p["binding_codes"])
-                if "replicate" in p:
-                    replicates.append(p["replicate"])
-            rep = None
-            if "rep.n" in p:
-                rep = {"n": p["rep.n"], "below": p["rep.below"],
-                       "moments": {"count": p["rep.moments.count"],
-                                   "mean": p["rep.moments.mean"], "m2": p["rep.moments.m2"]},
-                       "hist": LogHistogram.from_arrays(p, "rep.hist")}
-            if rep is not None:
-                rep_hist, rep["hist"] = rep["hist"], None
-            if state is None:
-                state = {"pressures": np.asarray(p["pressures"], dtype=float), "n": p["n"],
-                         "binding": p["binding"], "moments": mom, "hist": HistogramSum(),
-                         "thresholds": np.asarray(p["thresholds"]), "below": p["below"],
-                         "rep": rep, "lower_bound": float(p["lower_bound"]),
-                         "censored_below": p["censored_below"]}
-                state["hist"].add(hist)
-                if rep is not None:
-                    rep["hist"] = HistogramSum()
-                    rep["hist"].add(rep_hist)
-                continue
-            state["below"] = state["below"] + p["below"]
-            state["censored_below"] = state["censored_below"] + p["censored_below"]
-            if rep is not None:
-                r0 = state["rep"]
-                r0["hist"].add(rep_hist)
-                state["rep"] = {"n": r0["n"] + rep["n"], "below": r0["below"] + rep["below"],
-                                "moments": chan_merge(r0["moments"], rep["moments"]),
-                                "hist": r0["hist"]}
-            if not np.array_equal(state["pressures"], p["pressures"]):
-                raise SfuqError("ceiling reductions of different pressure grids cannot merge")
-            state["n"] = state["n"] + p["n"]
-            state["binding"] = state["binding"] + p["binding"]
-            state["moments"] = chan_merge(state["moments"], mom)
-            state["hist"].add(hist)
-        if state is None:
-            raise SfuqError("ceiling run: no chunk to merge")
-        state["hist"] = state["hist"].result()
-        if state["rep"] is not None:
-            state["rep"]["hist"] = state["rep"]["hist"].result()
-        if values and sum(v.size for v in values) == int(state["n"].sum()):
-            state["values"] = np.concatenate(values)
-            state["groups"] = np.concatenate(groups)
-            state["binding_codes"] = np.concatenate(codes)
-            if replicates:
-                state["replicate"] = np.concatenate(replicates)
-            for k, v in forms.items():
-                if len(v) == len(values):
-                    state[k] = np.concatenate(v)
+        split: dict[str, list] = {}
+        count = [0]
+
+        def pooled():
+            for p in nonempty_parts(parts):
+                count[0] += 1
+                for key, sub in _model_parts(p).items():
+                    split.setdefault(key, []).append(sub)
+                yield p
+
+        state = _merge_summaries(pooled())
+        # a model choice's summary counts only if every chunk kept one
+        split = {k: v for k, v in split.items() if len(v) == count[0]}
+        if split:
+            state["by_model"] = {k: _merge_summaries(iter(v)) for k, v in split.items()}
         return state
 
     # ------------------------------------------------------------------------------------
@@ -326,6 +268,26 @@ class Spread(Analysis):
         if state.get("rep") is not None:
             _replicate_errors(s, state, opts["conf_level"])
         return s
+
+    def spread_by_model(self, state, info, conf_level: float) -> pd.DataFrame:
+        """:meth:`spread_table` of the merged summaries of each value of each uncertain model
+        choice (a run too large to keep its ceilings: quantiles from each choice's
+        histogram), the columns of :func:`spread_by_model`; empty when the state holds
+        none."""
+        out = []
+        for key, c in ((info or {}).get("model") or {}).items():
+            if not isinstance(c, dict) or "column" not in c:
+                continue
+            for code, value in enumerate(c["choices"]):
+                sub = (state.get("by_model") or {}).get(f"{c['column']}.{code}")
+                if sub is None or not int(np.sum(sub["n"])):
+                    continue
+                t = self.spread_table(sub, {"conf_level": conf_level, "n_boot": 0}, None)
+                t.insert(0, "model_value", value)
+                t.insert(0, "model_code", code)
+                t.insert(0, "choice", key)
+                out.append(t)
+        return pd.concat(out, ignore_index=True) if out else pd.DataFrame()
 
     def section(self, rep, state, ctx: ReportContext) -> None:
 
@@ -386,7 +348,11 @@ class Spread(Analysis):
                   "in the CSV: all quantiles with intervals, Wilson limits).", shown=shown)
         data = self.table_of(state)
         if data is not None and model_columns(ctx.info):
-            _by_model(rep, ctx, data, state, opts, cl)
+            _by_model(rep, ctx, spread_by_model(
+                data, ctx.info, n_boot=opts["n_boot"], conf_level=opts["conf_level"],
+                rng=ctx.rng, lower_bound=state.get("lower_bound")))
+        elif data is None and state.get("by_model"):
+            _by_model(rep, ctx, self.spread_by_model(state, ctx.info, opts["conf_level"]))
         if data is None:
             data = histogram_frame(state["hist"], state["pressures"])
         rep.figure("ceiling_distribution", plot_ceiling_distribution, (data,),
@@ -414,6 +380,147 @@ class Spread(Analysis):
             "ceiling spread: a ceiling above the search bound"
             + (f" ({fmt(hi)} Earth masses)" if hi else "")
             + " is kept as inf in the quantiles and left out of mean and std")
+
+
+def _group_summary(c, g, b, rep, k: int, reps: int, thresholds, lower: float
+                   ) -> dict[str, Any]:
+    """The summaries of one chunk's ceilings ``c`` [Earth masses] per pressure ``g`` (of
+    ``k``), binding code ``b`` and, with ``reps`` > 1, replicate ``rep``: counts, moments of
+    the uncensored ceilings, counts below each threshold and at the search's ``lower`` bound,
+    and the log-bucket histograms (per pressure, and per replicate and pressure)."""
+    nb = len(BINDING_NAMES)
+    fin = np.isfinite(c)
+    mom = group_moments(c[fin], g[fin], k)
+    out: dict[str, Any] = {
+        "n": np.bincount(g, minlength=k).astype(np.int64),
+        "binding": np.bincount(g * nb + b, minlength=k * nb).reshape(k, nb).astype(np.int64),
+        "moments.count": mom["count"], "moments.mean": mom["mean"], "moments.m2": mom["m2"],
+        "below": np.stack([np.bincount(g[c < t], minlength=k) for t in thresholds],
+                          axis=1).astype(np.int64),
+        "censored_below": np.bincount(g[c <= lower], minlength=k).astype(np.int64),
+        **LogHistogram.from_values(c, g, k, ALPHA, what="ceiling").to_arrays("hist"),
+    }
+    if reps > 1:  # independent replicates: their spread gives the error bars
+        rg = rep * k + g
+        rmom = group_moments(c[fin], rg[fin], reps * k)
+        out.update({
+            "rep.n": np.bincount(rg, minlength=reps * k).astype(np.int64),
+            "rep.below": np.stack([np.bincount(rg[c < t], minlength=reps * k)
+                                   for t in thresholds], axis=1).astype(np.int64),
+            "rep.moments.count": rmom["count"], "rep.moments.mean": rmom["mean"],
+            "rep.moments.m2": rmom["m2"],
+            **LogHistogram.from_values(c, rg, reps * k, ALPHA, what="ceiling"
+                                       ).to_arrays("rep.hist"),
+        })
+    return out
+
+
+BY_MODEL = "by_model."
+"""Prefix of the reductions of the rows of one value of one uncertain model choice:
+``by_model.<column>.<code>.<name>``, ``<name>`` one of the pooled reduction's."""
+
+
+def _summaries_by_model(columns, info, c, g, b, rep, k: int, reps: int, thresholds,
+                        lower: float) -> dict[str, Any]:
+    """:func:`_group_summary` of the rows of each value (code) of each uncertain model choice
+    of the run's record whose column the chunk holds, under ``by_model.<column>.<code>.``;
+    every code of the record gets its summary (zero counts where the chunk has no row of it),
+    so every chunk stores the same keys."""
+    out: dict[str, Any] = {}
+    rec = (info or {}).get("model") or {}
+    for c_rec in rec.values():
+        if not isinstance(c_rec, dict) or c_rec.get("column") not in columns:
+            continue
+        codes = np.asarray(columns[c_rec["column"]], dtype=np.int64)
+        for code in range(len(c_rec["choices"])):
+            m = codes == code
+            sub = _group_summary(c[m], g[m], b[m], None if rep is None else rep[m], k, reps,
+                                 thresholds, lower)
+            out.update({f"{BY_MODEL}{c_rec['column']}.{code}.{key}": v
+                        for key, v in sub.items()})
+    return out
+
+
+def _model_parts(part: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    """The per-choice summaries of one chunk's reduction: ``"<column>.<code>"`` -> a part
+    :func:`_merge_summaries` folds (with the chunk's pressures, thresholds and lower bound)."""
+    out: dict[str, dict[str, Any]] = {}
+    for key, v in part.items():
+        if key.startswith(BY_MODEL):
+            col, code, name = key[len(BY_MODEL):].split(".", 2)
+            sub = out.setdefault(f"{col}.{code}", {
+                k: part[k] for k in ("pressures", "thresholds", "lower_bound")})
+            sub[name] = v
+    return out
+
+
+def _merge_summaries(parts) -> dict[str, Any]:
+    """Fold the per-chunk summaries of :meth:`Spread.reduce` (or those of one model choice's
+    rows, :func:`_summaries_by_model`), given in chunk order, into one state."""
+    state: dict[str, Any] | None = None
+    values, groups, codes, replicates = [], [], [], []
+    forms: dict[str, list] = {}
+    for p in parts:
+        for k in p:
+            if k.startswith("model."):
+                forms.setdefault(k, []).append(p[k])
+        hist = LogHistogram.from_arrays(p, "hist")
+        mom = {"count": p["moments.count"], "mean": p["moments.mean"],
+               "m2": p["moments.m2"]}
+        if "values" in p:
+            values.append(p["values"])
+            groups.append(p["groups"])
+            codes.append(p["binding_codes"])
+            if "replicate" in p:
+                replicates.append(p["replicate"])
+        rep = None
+        if "rep.n" in p:
+            rep = {"n": p["rep.n"], "below": p["rep.below"],
+                   "moments": {"count": p["rep.moments.count"],
+                               "mean": p["rep.moments.mean"], "m2": p["rep.moments.m2"]},
+                   "hist": LogHistogram.from_arrays(p, "rep.hist")}
+        if rep is not None:
+            rep_hist, rep["hist"] = rep["hist"], None
+        if state is None:
+            state = {"pressures": np.asarray(p["pressures"], dtype=float), "n": p["n"],
+                     "binding": p["binding"], "moments": mom, "hist": HistogramSum(),
+                     "thresholds": np.asarray(p["thresholds"]), "below": p["below"],
+                     "rep": rep, "lower_bound": float(p["lower_bound"]),
+                     "censored_below": p["censored_below"]}
+            state["hist"].add(hist)
+            if rep is not None:
+                rep["hist"] = HistogramSum()
+                rep["hist"].add(rep_hist)
+            continue
+        state["below"] = state["below"] + p["below"]
+        state["censored_below"] = state["censored_below"] + p["censored_below"]
+        if rep is not None:
+            r0 = state["rep"]
+            r0["hist"].add(rep_hist)
+            state["rep"] = {"n": r0["n"] + rep["n"], "below": r0["below"] + rep["below"],
+                            "moments": chan_merge(r0["moments"], rep["moments"]),
+                            "hist": r0["hist"]}
+        if not np.array_equal(state["pressures"], p["pressures"]):
+            raise SfuqError("ceiling reductions of different pressure grids cannot merge")
+        state["n"] = state["n"] + p["n"]
+        state["binding"] = state["binding"] + p["binding"]
+        state["moments"] = chan_merge(state["moments"], mom)
+        state["hist"].add(hist)
+    if state is None:
+        raise SfuqError("ceiling run: no chunk to merge")
+    state["hist"] = state["hist"].result()
+    if state["rep"] is not None:
+        state["rep"]["hist"] = state["rep"]["hist"].result()
+    if values and sum(v.size for v in values) == int(state["n"].sum()):
+        state["values"] = np.concatenate(values)
+        state["groups"] = np.concatenate(groups)
+        state["binding_codes"] = np.concatenate(codes)
+        if replicates:
+            state["replicate"] = np.concatenate(replicates)
+        for k, v in forms.items():
+            if len(v) == len(values):
+                state[k] = np.concatenate(v)
+    return state
 
 
 def model_columns(info: dict[str, Any]) -> list[str]:
@@ -468,10 +575,10 @@ def spread_by_model(data: pd.DataFrame, info: dict[str, Any], *, n_boot: int,
     return pd.concat(out, ignore_index=True) if out else pd.DataFrame()
 
 
-def _by_model(rep, ctx: ReportContext, data: pd.DataFrame, state, opts, cl: str) -> None:
-    """The spread table split by the uncertain model choices."""
-    s = spread_by_model(data, ctx.info, n_boot=opts["n_boot"], conf_level=opts["conf_level"],
-                        rng=ctx.rng, lower_bound=state.get("lower_bound"))
+def _by_model(rep, ctx: ReportContext, s: pd.DataFrame) -> None:
+    """The spread table split by the uncertain model choices (``s``: from
+    :func:`spread_by_model` or :meth:`Spread.spread_by_model`)."""
+    cl = f"{100 * ctx.opts['conf_level']:g}%"
     if s.empty:
         return
     shown = pd.DataFrame({"choice": s["choice"], "value": s["model_value"],

@@ -39,6 +39,7 @@ __all__ = [
     "INDEX_BLOCK",
     "SobolConvergence",
     "SobolResult",
+    "conditional_design",
     "salib_sobol_analyze",
     "sobol_convergence",
     "sobol_indices",
@@ -382,6 +383,78 @@ def sobol_indices(
                 )
         s2 = pd.DataFrame(rows, columns=["output", "parameter_1", "parameter_2", "S2", "S2_conf"])
     return SobolResult(output_name, indices, s2, n_base, float(conf_level), record, constant)
+
+
+# --------------------------------------------------------------------------------------------
+# The design conditional on a discrete factor's value
+
+
+def conditional_design(codes, code: int, *, problem: dict, n_base: int, second_order: bool,
+                       factor: str, others: bool = False) -> tuple[np.ndarray, dict, int]:
+    """The rows of a Saltelli design that form a Saltelli design of the model conditional on a
+    discrete factor taking one value, and that design's problem and base size.
+
+    In base sample j the rows are A_j, AB_j^(i) (A with factor i taken from B) for each factor,
+    with second order BA_j^(i), and B_j (SALib's layout). When the discrete factor's code in
+    A_j and in B_j both equal ``code``, every row of the block has that code (AB_j^(i) takes
+    A's for every other factor i, B's for the discrete factor itself), and A_j and B_j are
+    independent draws of the other factors: the blocks of those j, restricted to A_j, the
+    AB_j^(i) of the other factors and B_j, are a first-order Saltelli design of N' = their
+    number of base samples for the model conditional on the code (A_j and B_j being
+    independent of each other, so are the selected pairs).
+
+    Parameters
+    ----------
+    codes : array_like, shape (n_base * step,)
+        The discrete factor's code in every design row, in design order.
+    code : int
+        The value conditioned on.
+    problem : dict
+        The design's SALib-style problem (``names``, ``num_vars``, optional ``groups``).
+    n_base, second_order
+        The design's record.
+    factor : str
+        The factor (parameter or group) that carries the code.
+    others : bool
+        The factor holds other uncertain columns too (e.g. a model-form group of several
+        choices): it stays a factor of the conditional design, standing for those. False:
+        it is dropped (conditioned on, it no longer varies).
+
+    Returns
+    -------
+    (rows, problem, n_base)
+        Indices of the selected rows in the order of the conditional design (SALib's layout
+        without second order), its problem and its base size N' (0 when no block qualifies).
+    """
+    factors = _factors(problem)
+    if factor not in factors:
+        raise SfuqError(f"conditional design: {factor!r} is not a factor of the design "
+                        f"({factors})")
+    step = _step(problem, bool(second_order))
+    c = np.asarray(codes)
+    if c.size != int(n_base) * step:
+        raise SfuqError(f"conditional design: {c.size} codes for {int(n_base) * step} rows")
+    c = c.reshape(int(n_base), step)
+    base = np.flatnonzero((c[:, 0] == code) & (c[:, -1] == code))
+    keep = [i for i, f in enumerate(factors) if others or f != factor]
+    cols = np.array([0] + [1 + i for i in keep] + [step - 1], dtype=np.int64)
+    rows = (base[:, None] * step + cols[None, :]).ravel()
+    if not np.all(c.ravel()[rows] == code):
+        raise SfuqError("conditional design: a selected row has another code (the codes do "
+                        "not follow the design's layout)")
+    names = list(problem["names"])
+    labels = _salib_problem(problem).get("groups")
+    if others:
+        sub = _salib_problem(problem)
+    else:
+        members = [k for k, n in enumerate(names)
+                   if (labels[k] if labels else n) != factor]
+        sub = {"names": [names[k] for k in members], "num_vars": len(members)}
+        if labels:
+            kept = [labels[k] for k in members]
+            if kept != sub["names"]:  # some group of several parameters remains
+                sub["groups"] = kept
+    return rows, sub, int(base.size)
 
 
 # --------------------------------------------------------------------------------------------

@@ -1,0 +1,242 @@
+"""Sobol' indices conditional on a model choice: the blocks of a Saltelli design whose A and B
+rows drew the same choice are a Saltelli design of the model under that choice.
+
+Closed form: an Ishigami function f(x, c) = sin x1 + a_c sin^2 x2 + b_c x3^4 sin x1 on
+U(-pi, pi)^3 with other (a, b) under each code c, whose indices are known exactly; and SALib's
+own analysis run on the selected rows."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from sfuq.errors import SfuqError
+from sfuq.sampling import SaltelliDesign, choice_codes, unit_saltelli
+from sfuq.stats.sobol import conditional_design
+
+COEF = {0: (7.0, 0.1), 1: (2.0, 0.0)}
+"""(a, b) of the Ishigami function under each code."""
+
+WEIGHTS = (0.4, 0.6)
+NAMES = ("x1", "x2", "x3", "model_ascent")
+GROUPS = {"model_form": ("model_ascent",)}
+
+
+def ishigami_indices(a: float, b: float) -> dict[str, tuple[float, float]]:
+    """Exact (S1, ST) of x1, x2, x3 of the Ishigami function (Sobol' and Levitan 1999)."""
+    pi4 = math.pi ** 4
+    v1 = 0.5 * (1 + b * pi4 / 5) ** 2
+    v2 = a * a / 8
+    v13 = b * b * pi4 * pi4 * (1 / 18 - 1 / 50)
+    v = v1 + v2 + v13
+    return {"x1": (v1 / v, (v1 + v13) / v), "x2": (v2 / v, v2 / v), "x3": (0.0, v13 / v)}
+
+
+def toy(n_base: int, seed: int):
+    """The design (unit columns, the last one the model choice's), its codes and outputs."""
+    u = unit_saltelli(n_base, len(NAMES), rng=seed, names=NAMES, groups=GROUPS)
+    x = -math.pi + 2 * math.pi * u[:, :3]
+    codes = choice_codes(u[:, 3], WEIGHTS).astype(np.int8)
+    a = np.where(codes == 0, COEF[0][0], COEF[1][0])
+    b = np.where(codes == 0, COEF[0][1], COEF[1][1])
+    y = np.sin(x[:, 0]) + a * np.sin(x[:, 1]) ** 2 + b * x[:, 2] ** 4 * np.sin(x[:, 0])
+    design = SaltelliDesign(NAMES, n_base, False, GROUPS)
+    return design, codes, y
+
+
+INFO = {"model": {"ascent": {"choices": ["budget", "integrated"], "weights": list(WEIGHTS),
+                             "column": "model_ascent", "index": 3}}}
+
+
+def conditional(n_base: int, seed: int, num_resamples: int = 200) -> pd.DataFrame:
+    from sfuq.analyses.sobol import sobol_by_model
+
+    design, codes, y = toy(n_base, seed)
+    outs = pd.DataFrame({"f": y}, index=pd.Index(np.arange(y.size), name="sample"))
+    outs.attrs["model_codes"] = {"model_ascent": codes.tobytes()}
+    return sobol_by_model(design, outs, INFO, {}, {"num_resamples": num_resamples,
+                                                   "conf_level": 0.95}, seed)
+
+
+def test_every_selected_row_has_the_code_and_the_blocks_follow_salibs_layout():
+    design, codes, _ = toy(256, 3)
+    problem = {"names": list(NAMES), "num_vars": 4, "groups": ["x1", "x2", "x3", "model_form"]}
+    total = 0
+    for code in (0, 1):
+        rows, sub, n = conditional_design(codes, code, problem=problem, n_base=256,
+                                          second_order=False, factor="model_form")
+        assert sub == {"names": ["x1", "x2", "x3"], "num_vars": 3}
+        assert rows.size == n * 5 and np.all(codes[rows] == code)
+        blocks = rows.reshape(n, 5)
+        assert np.all(blocks % 6 == np.array([0, 1, 2, 3, 5]))  # A, AB_1..3, B (not AB_model)
+        total += n
+    # P(A and B draw the same code) = sum w^2
+    p = sum(w * w for w in WEIGHTS)
+    assert abs(total / 256 - p) <= 4 * math.sqrt(p * (1 - p) / 256)
+    with pytest.raises(SfuqError, match="not a factor"):
+        conditional_design(codes, 0, problem=problem, n_base=256, second_order=False,
+                           factor="x9")
+
+
+def test_conditional_indices_recover_each_choices_closed_form():
+    by = conditional(4096, 1)
+    assert set(by["model_value"]) == {"budget", "integrated"}
+    assert set(by["parameter"]) == {"x1", "x2", "x3"}  # the model form is conditioned on
+    for code, (a, b) in COEF.items():
+        exact = ishigami_indices(a, b)
+        g = by[by["model_code"] == code].set_index("parameter")
+        assert (g["choice"] == "ascent").all()
+        for name, (s1, st) in exact.items():
+            # tolerance from the bootstrap's 95% half-width (4 standard errors), at least 0.01
+            for est, conf, true in ((g.loc[name, "S1"], g.loc[name, "S1_conf"], s1),
+                                    (g.loc[name, "ST"], g.loc[name, "ST_conf"], st)):
+                assert abs(est - true) <= max(4 * conf / 1.96, 0.01), (code, name, est, true)
+    # the choices differ: x3 acts only through b, which is zero under code 1
+    g0 = by[by["model_code"] == 0].set_index("parameter")
+    g1 = by[by["model_code"] == 1].set_index("parameter")
+    assert g1.loc["x3", "ST"] < 0.01 < g0.loc["x3", "ST"]
+
+
+def test_conditional_indices_are_salibs_analysis_of_the_selected_rows():
+    from SALib.analyze import sobol as salib_sobol
+
+    from sfuq.stats.sobol import _salib_seed
+
+    design, codes, y = toy(512, 5)
+    by = conditional(512, 5, num_resamples=50)
+    problem = {"names": list(NAMES), "num_vars": 4, "groups": ["x1", "x2", "x3", "model_form"]}
+    gens = np.random.default_rng(5).spawn(2)  # one child per (value, output), in that order
+    for code in (0, 1):
+        rows, sub, n = conditional_design(codes, code, problem=problem, n_base=512,
+                                          second_order=False, factor="model_form")
+        seed = _salib_seed(np.random.default_rng(gens[code]))
+        ref = salib_sobol.analyze(dict(sub), y[rows], calc_second_order=False,
+                                  num_resamples=50, conf_level=0.95, seed=seed)
+        g = by[by["model_code"] == code]
+        np.testing.assert_array_equal(g["n_base"], n)
+        for k in ("S1", "S1_conf", "ST", "ST_conf"):
+            np.testing.assert_allclose(g[k].to_numpy(), ref[k], rtol=1e-12, atol=1e-15)
+
+
+def test_without_codes_there_is_no_split():
+    from sfuq.analyses.sobol import sobol_by_model
+
+    design, _, y = toy(64, 2)
+    outs = pd.DataFrame({"f": y}, index=pd.Index(np.arange(y.size), name="sample"))
+    assert sobol_by_model(design, outs, INFO, {}, {"num_resamples": 10, "conf_level": 0.95},
+                          0) is None
+
+
+STUDY = """priors = "{priors}"
+seed = 5
+{model}
+[sobol]
+samples = 64
+second_order = false
+groups = {{}}
+[[sobol.outputs]]
+quantity = "launch_mass"
+planet_mass = 1.0
+surface_pressure = 1.0
+transform = "log10"
+[sensitivity_map]
+samples = 32
+planet_mass = [0.5, 4.0]
+surface_pressure = [1.0]
+output = "engine_demand"
+[execution]
+chunk_size = 200
+"""
+
+MODEL = """[model]
+staging = {choices = ["reliability", "idealized"], weights = [0.5, 0.5]}"""
+
+
+@pytest.fixture(scope="module", params=["model", "none"])
+def reported(request, tmp_path_factory):
+    from pathlib import Path
+
+    from sfuq.report import build_report
+    from sfuq.runner import run_study
+    from sfuq.study import load_study
+
+    priors = Path(__file__).resolve().parents[1] / "priors" / "default.toml"
+    base = tmp_path_factory.mktemp("sobol_by_model")
+    path = base / "s.toml"
+    path.write_text(STUDY.format(priors=priors, model=MODEL if request.param == "model"
+                                 else ""))
+    run_study(load_study(path), base / "out", n_jobs=2, backend="threads", quiet=True)
+    res = build_report(base / "out", figures=False, n_jobs=1, num_resamples=20)
+    assert not res["failures"]
+    return request.param == "model", base / "out"
+
+
+def _conditional_reference(out, run, design, values, code, factor):
+    """S1 and ST from SALib's estimators on the stored rows of one choice: the codes read
+    from the run's sample table, the outputs from its points."""
+    from SALib.analyze import sobol as salib_sobol
+
+    from sfuq.analyses.sobol import analysis_problem
+    from sfuq.results import load_samples
+
+    codes = load_samples(out, run)["model_staging"].to_numpy()
+    rows, sub, n = conditional_design(codes, code, problem=analysis_problem(design),
+                                      n_base=design.n_base, second_order=False, factor=factor)
+    ref = salib_sobol.analyze(dict(sub), values[rows], calc_second_order=False,
+                              num_resamples=2, conf_level=0.95, seed=1)
+    return ref, sub, n
+
+
+def test_a_runs_sobol_indices_by_model_are_salibs_on_each_choices_stored_rows(reported):
+    from sfuq.analyses.sobol import design_of
+    from sfuq.results import load_manifest, load_run
+
+    model, out = reported
+    path = out / "tables" / "sobol_indices_by_model.csv"
+    assert path.exists() == model
+    if not model:
+        return
+    by = pd.read_csv(path)
+    pts = load_run(out, "sobol", "points")
+    y = np.log10(pts.sort_values("sample")["launch_mass"].to_numpy())
+    design, _ = design_of(load_manifest(out))
+    assert "model_form" in design.factors
+    for code, value in enumerate(["reliability", "idealized"]):
+        ref, sub, n = _conditional_reference(out, "sobol", design, y, code, "model_form")
+        g = by[by["model_code"] == code]
+        assert (g["model_value"] == value).all() and (g["n_base"] == n).all()
+        assert list(g["parameter"]) == sub["names"]  # the model form conditioned away
+        np.testing.assert_allclose(g["S1"], ref["S1"], rtol=1e-9)
+        np.testing.assert_allclose(g["ST"], ref["ST"], rtol=1e-9)
+
+
+def test_a_runs_sensitivity_map_by_model_names_each_choices_dominant_parameter(reported):
+    from sfuq.analyses.sobol import design_of
+    from sfuq.results import load_manifest, load_run
+
+    model, out = reported
+    path = out / "tables" / "sensitivity_map_by_model.csv"
+    assert path.exists() == model
+    if not model:
+        return
+    by = pd.read_csv(path)
+    pts = load_run(out, "sensitivity_map", "points")
+    design, _ = design_of(load_manifest(out), "sensitivity_map")
+    assert "model_staging" in design.factors
+    for code in (0, 1):
+        for (mass, pressure), cell in pts.groupby(["planet_mass", "surface_pressure"]):
+            y = np.log10(np.minimum(cell.sort_values("sample")["engine_demand"].to_numpy(),
+                                    1e6))
+            ref, sub, n = _conditional_reference(out, "sensitivity_map", design, y, code,
+                                                 "model_staging")
+            assert "model_staging" not in sub["names"]
+            row = by[(by["model_code"] == code) & (by["planet_mass"] == mass)
+                     & (by["surface_pressure"] == pressure)]
+            assert len(row) == 1 and int(row["n_base"].iloc[0]) == n
+            st = np.asarray(ref["ST"], dtype=float)
+            if np.isfinite(st).any():
+                assert row["dominant"].iloc[0] == sub["names"][int(np.nanargmax(st))]
+                assert row["dominant_index"].iloc[0] == pytest.approx(np.nanmax(st), rel=1e-9)

@@ -24,7 +24,7 @@ from ..errors import SfuqError
 from ..figstyle import margins
 from ..outputs import QUANTITIES, as_float
 from ..sampling import group_names
-from ..stats.sobol import sobol_indices
+from ..stats.sobol import conditional_design, sobol_indices
 from .base import Analysis, ReportContext, chunk_is_empty, nonempty_parts
 from .common import fmt, out_of_range, side_by_side, sig
 from .maps import (
@@ -508,8 +508,6 @@ def sensitivity_by_model(state, info, manifest, opts, rng, parallel=None
         its index and the runner-up's [-]), ``out_of_range`` (an index of the cell outside
         [-CI, 1 + CI]) and ``n_base``; None when the state holds no codes.
     """
-    from ..stats.sobol import conditional_design
-
     keys = [(k, c) for k, c in ((info or {}).get("model") or {}).items()
             if isinstance(c, dict) and f"model.{c.get('column')}" in state]
     if not keys:

@@ -297,20 +297,19 @@ def sobol_by_model(design, outs: pd.DataFrame, info: dict[str, Any], rules: dict
         None without codes. A factor ``model_form`` remains only when the study has other
         uncertain choices, which it then stands for.
     """
-    from ..runs.sobol import MODEL_GROUP
-
     codes = design_codes(outs)
-    if not codes or MODEL_GROUP not in design.factors:
+    if not codes:
         return None
     problem = analysis_problem(design)
     keys = [(k, c) for k, c in ((info or {}).get("model") or {}).items()
             if isinstance(c, dict) and c.get("column") in codes]
     tasks, heads = [], []
     for key, c in keys:
+        factor, members = _factor_of(design, c["column"])
         for code, value in enumerate(c["choices"]):
             rows, sub, n = conditional_design(
                 codes[c["column"]], code, problem=problem, n_base=design.n_base,
-                second_order=design.second_order, factor=MODEL_GROUP, others=len(keys) > 1)
+                second_order=design.second_order, factor=factor, others=len(members) > 1)
             if n < MIN_CONDITIONAL_BASE:
                 continue
             for name in outs.columns:
@@ -334,6 +333,15 @@ def sobol_by_model(design, outs: pd.DataFrame, info: dict[str, Any], rules: dict
         res.insert(0, "choice", key)
         out.append(res)
     return pd.concat(out, ignore_index=True) if out else pd.DataFrame()
+
+
+def _factor_of(design, column: str) -> tuple[str, tuple[str, ...]]:
+    """The factor of a design that holds ``column`` (its group, e.g. the model form, or the
+    column itself) and that factor's columns."""
+    for g, members in (design.groups or {}).items():
+        if column in members:
+            return g, tuple(members)
+    return column, (column,)
 
 
 def _by_model_section(rep, by: pd.DataFrame, labels: dict[str, str], info) -> None:

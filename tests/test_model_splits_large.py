@@ -166,3 +166,26 @@ def test_a_large_run_without_model_choices_stores_no_split(tmp_path, monkeypatch
     out = _run(tmp_path, False, "mc")
     for arrays in iter_reductions(out, "ceiling"):
         assert arrays and not any("by_model." in k or "/model." in k for k in arrays)
+
+
+def test_the_per_choice_summaries_do_not_depend_on_the_workers(large, tmp_path, monkeypatch):
+    """The same study on two worker threads stores the same reductions, per-choice summaries
+    included, bit for bit."""
+    import sfuq.analyses.common as acommon
+    from sfuq.results import iter_reductions
+    from sfuq.runner import run_study
+
+    out, _ = large
+    monkeypatch.setattr(acommon, "EXACT_LIMIT", LIMIT)
+    again = tmp_path / "again"
+    text = (out.parent / "s.toml").read_text()
+    (tmp_path / "s.toml").write_text(text)
+    run_study(load_study(tmp_path / "s.toml"), again, n_jobs=2, backend="threads", quiet=True)
+    for run in ("ceiling", "map"):
+        a, b = list(iter_reductions(out, run)), list(iter_reductions(again, run))
+        assert len(a) == len(b)
+        assert any(k.startswith("spread/by_model.") for k in a[0]) or run == "map"
+        for x, y in zip(a, b, strict=True):
+            assert set(x) == set(y)
+            for k in x:
+                np.testing.assert_array_equal(x[k], y[k], err_msg=k)

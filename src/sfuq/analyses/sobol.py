@@ -359,7 +359,7 @@ def _by_model_section(rep, by: pd.DataFrame, labels: dict[str, str], info) -> No
     fig_ind = by.assign(output=[f"{o} | {k} = {v}" for o, k, v in
                                 zip(by["output"], by["choice"], by["model_value"],
                                     strict=True)])
-    titles = {o: f"{labels.get(o.split(' | ')[0], o.split(' | ')[0])}, "
+    titles = {o: f"{labels.get(o.split(' | ')[0], o.split(' | ')[0])}\n"
                  f"{o.split(' | ')[1]}" for o in fig_ind["output"].unique()}
     rep.figure("sobol_indices_by_model", plot_sobol_bars,
                (fig_ind[["output", "parameter", "S1", "S1_conf", "ST", "ST_conf"]],),

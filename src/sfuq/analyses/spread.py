@@ -193,16 +193,39 @@ class Spread(Analysis):
         c = check_values(np.asarray(columns["ceiling"], dtype=float), "ceiling")
         g = grid_index(columns["surface_pressure"], pressures, "ceilings table surface_pressure")
         b = binding_codes(columns["ceiling_binding"]).astype(np.int64)
-        reps = int(info.get("replicates") or 1)
-        rep = replicate_of(columns["sample"], info) if reps > 1 else None
+        nb = len(BINDING_NAMES)
+        fin = np.isfinite(c)
+        mom = group_moments(c[fin], g[fin], k)
+        hist = LogHistogram.from_values(c, g, k, ALPHA, what="ceiling")
         out: dict[str, Any] = {
-            "pressures": pressures, "thresholds": thresholds, "lower_bound": np.array(lower),
-            **_group_summary(c, g, b, rep, k, reps, thresholds, lower),
+            "pressures": pressures,
+            "n": np.bincount(g, minlength=k).astype(np.int64),
+            "binding": np.bincount(g * nb + b, minlength=k * nb).reshape(k, nb).astype(np.int64),
+            "moments.count": mom["count"], "moments.mean": mom["mean"], "moments.m2": mom["m2"],
+            "thresholds": thresholds,
+            "below": np.stack([np.bincount(g[c < t], minlength=k) for t in thresholds],
+                              axis=1).astype(np.int64),
+            "lower_bound": np.array(lower),
+            "censored_below": np.bincount(g[c <= lower], minlength=k).astype(np.int64),
+            **hist.to_arrays("hist"),
         }
+        reps = int(info.get("replicates") or 1)
+        if reps > 1:  # independent replicates: their spread gives the error bars
+            rep = replicate_of(columns["sample"], info)
+            rg = rep * k + g
+            rmom = group_moments(c[fin], rg[fin], reps * k)
+            out.update({
+                "rep.n": np.bincount(rg, minlength=reps * k).astype(np.int64),
+                "rep.below": np.stack([np.bincount(rg[c < t], minlength=reps * k)
+                                       for t in thresholds], axis=1).astype(np.int64),
+                "rep.moments.count": rmom["count"], "rep.moments.mean": rmom["mean"],
+                "rep.moments.m2": rmom["m2"],
+                **LogHistogram.from_values(c, rg, reps * k, ALPHA, what="ceiling"
+                                           ).to_arrays("rep.hist"),
+            })
         exact = exact_run(info, c.size)
-        if not exact:  # the values are not kept: a summary per value of each model choice
-            out.update(_summaries_by_model(columns, info, c, g, b, rep, k, reps, thresholds,
-                                           lower))
+        if not exact and model_columns(info):  # a summary per value of each model choice
+            out.update(self._by_model(columns, info))
         if exact:
             out["values"] = c
             out["groups"] = g.astype(np.int32)
@@ -214,22 +237,122 @@ class Spread(Analysis):
                     out[f"model.{col}"] = np.asarray(columns[col]).astype(np.int8)
         return out
 
+    def _by_model(self, columns, info) -> dict[str, Any]:
+        """The reduction of the rows of each value (code) of each uncertain model choice
+        whose column the chunk holds (a run too large to keep its ceilings), under
+        ``by_model.<column>.<code>.``; ``by_model.<column>`` marks the choices the chunk
+        split (a code without a row in the chunk contributes nothing, as an empty chunk)."""
+        out: dict[str, Any] = {}
+        plain = {k: v for k, v in info.items() if k != "model"}
+        for c in ((info or {}).get("model") or {}).values():
+            if not isinstance(c, dict) or c.get("column") not in columns:
+                continue
+            col = c["column"]
+            codes = np.asarray(columns[col], dtype=np.int64)
+            out[f"{BY_MODEL}{col}"] = np.array(len(c["choices"]))
+            for code in range(len(c["choices"])):
+                m = codes == code
+                if m.any():
+                    sub = {k: np.asarray(v)[m] for k, v in columns.items()}
+                    part = self.reduce({"ceilings": sub}, plain)
+                    out.update({f"{BY_MODEL}{col}.{code}.{k}": v for k, v in part.items()})
+        return out
+
     def merge(self, parts, info):
         split: dict[str, list] = {}
-        count = [0]
+        marked: dict[str, int] = {}
+        count = 0
 
         def pooled():
+            nonlocal count
             for p in nonempty_parts(parts):
-                count[0] += 1
-                for key, sub in _model_parts(p).items():
-                    split.setdefault(key, []).append(sub)
+                count += 1
+                subs: dict[str, dict] = {}
+                for key, v in p.items():
+                    if key.startswith(BY_MODEL):
+                        col, *rest = key[len(BY_MODEL):].split(".", 2)
+                        if not rest:  # the chunk split this choice
+                            marked[col] = marked.get(col, 0) + 1
+                        else:
+                            subs.setdefault(f"{col}.{rest[0]}", {})[rest[1]] = v
+                for k, sub in subs.items():
+                    split.setdefault(k, []).append(sub)
                 yield p
 
-        state = _merge_summaries(pooled())
-        # a model choice's summary counts only if every chunk kept one
-        split = {k: v for k, v in split.items() if len(v) == count[0]}
-        if split:
-            state["by_model"] = {k: _merge_summaries(iter(v)) for k, v in split.items()}
+        state = self._fold(pooled())
+        # a choice's summaries stand for its rows only if every chunk split that choice
+        by_model = {k: self._fold(iter(v)) for k, v in sorted(split.items())
+                    if marked.get(k.split(".")[0]) == count}
+        if by_model:
+            state["by_model"] = by_model
+        return state
+
+    def _fold(self, parts):
+        """The state of the parts of :meth:`reduce`, given in chunk order."""
+        parts = nonempty_parts(parts)
+        state: dict[str, Any] | None = None
+        values, groups, codes, replicates = [], [], [], []
+        forms: dict[str, list] = {}
+        for p in parts:
+            for k in p:
+                if k.startswith("model."):
+                    forms.setdefault(k, []).append(p[k])
+            hist = LogHistogram.from_arrays(p, "hist")
+            mom = {"count": p["moments.count"], "mean": p["moments.mean"],
+                   "m2": p["moments.m2"]}
+            if "values" in p:
+                values.append(p["values"])
+                groups.append(p["groups"])
+                codes.append(p["binding_codes"])
+                if "replicate" in p:
+                    replicates.append(p["replicate"])
+            rep = None
+            if "rep.n" in p:
+                rep = {"n": p["rep.n"], "below": p["rep.below"],
+                       "moments": {"count": p["rep.moments.count"],
+                                   "mean": p["rep.moments.mean"], "m2": p["rep.moments.m2"]},
+                       "hist": LogHistogram.from_arrays(p, "rep.hist")}
+            if rep is not None:
+                rep_hist, rep["hist"] = rep["hist"], None
+            if state is None:
+                state = {"pressures": np.asarray(p["pressures"], dtype=float), "n": p["n"],
+                         "binding": p["binding"], "moments": mom, "hist": HistogramSum(),
+                         "thresholds": np.asarray(p["thresholds"]), "below": p["below"],
+                         "rep": rep, "lower_bound": float(p["lower_bound"]),
+                         "censored_below": p["censored_below"]}
+                state["hist"].add(hist)
+                if rep is not None:
+                    rep["hist"] = HistogramSum()
+                    rep["hist"].add(rep_hist)
+                continue
+            state["below"] = state["below"] + p["below"]
+            state["censored_below"] = state["censored_below"] + p["censored_below"]
+            if rep is not None:
+                r0 = state["rep"]
+                r0["hist"].add(rep_hist)
+                state["rep"] = {"n": r0["n"] + rep["n"], "below": r0["below"] + rep["below"],
+                                "moments": chan_merge(r0["moments"], rep["moments"]),
+                                "hist": r0["hist"]}
+            if not np.array_equal(state["pressures"], p["pressures"]):
+                raise SfuqError("ceiling reductions of different pressure grids cannot merge")
+            state["n"] = state["n"] + p["n"]
+            state["binding"] = state["binding"] + p["binding"]
+            state["moments"] = chan_merge(state["moments"], mom)
+            state["hist"].add(hist)
+        if state is None:
+            raise SfuqError("ceiling run: no chunk to merge")
+        state["hist"] = state["hist"].result()
+        if state["rep"] is not None:
+            state["rep"]["hist"] = state["rep"]["hist"].result()
+        if values and sum(v.size for v in values) == int(state["n"].sum()):
+            state["values"] = np.concatenate(values)
+            state["groups"] = np.concatenate(groups)
+            state["binding_codes"] = np.concatenate(codes)
+            if replicates:
+                state["replicate"] = np.concatenate(replicates)
+            for k, v in forms.items():
+                if len(v) == len(values):
+                    state[k] = np.concatenate(v)
         return state
 
     # ------------------------------------------------------------------------------------
@@ -382,145 +505,9 @@ class Spread(Analysis):
             + " is kept as inf in the quantiles and left out of mean and std")
 
 
-def _group_summary(c, g, b, rep, k: int, reps: int, thresholds, lower: float
-                   ) -> dict[str, Any]:
-    """The summaries of one chunk's ceilings ``c`` [Earth masses] per pressure ``g`` (of
-    ``k``), binding code ``b`` and, with ``reps`` > 1, replicate ``rep``: counts, moments of
-    the uncensored ceilings, counts below each threshold and at the search's ``lower`` bound,
-    and the log-bucket histograms (per pressure, and per replicate and pressure)."""
-    nb = len(BINDING_NAMES)
-    fin = np.isfinite(c)
-    mom = group_moments(c[fin], g[fin], k)
-    out: dict[str, Any] = {
-        "n": np.bincount(g, minlength=k).astype(np.int64),
-        "binding": np.bincount(g * nb + b, minlength=k * nb).reshape(k, nb).astype(np.int64),
-        "moments.count": mom["count"], "moments.mean": mom["mean"], "moments.m2": mom["m2"],
-        "below": np.stack([np.bincount(g[c < t], minlength=k) for t in thresholds],
-                          axis=1).astype(np.int64),
-        "censored_below": np.bincount(g[c <= lower], minlength=k).astype(np.int64),
-        **LogHistogram.from_values(c, g, k, ALPHA, what="ceiling").to_arrays("hist"),
-    }
-    if reps > 1:  # independent replicates: their spread gives the error bars
-        rg = rep * k + g
-        rmom = group_moments(c[fin], rg[fin], reps * k)
-        out.update({
-            "rep.n": np.bincount(rg, minlength=reps * k).astype(np.int64),
-            "rep.below": np.stack([np.bincount(rg[c < t], minlength=reps * k)
-                                   for t in thresholds], axis=1).astype(np.int64),
-            "rep.moments.count": rmom["count"], "rep.moments.mean": rmom["mean"],
-            "rep.moments.m2": rmom["m2"],
-            **LogHistogram.from_values(c, rg, reps * k, ALPHA, what="ceiling"
-                                       ).to_arrays("rep.hist"),
-        })
-    return out
-
-
 BY_MODEL = "by_model."
 """Prefix of the reductions of the rows of one value of one uncertain model choice:
 ``by_model.<column>.<code>.<name>``, ``<name>`` one of the pooled reduction's."""
-
-
-def _summaries_by_model(columns, info, c, g, b, rep, k: int, reps: int, thresholds,
-                        lower: float) -> dict[str, Any]:
-    """:func:`_group_summary` of the rows of each value (code) of each uncertain model choice
-    of the run's record whose column the chunk holds, under ``by_model.<column>.<code>.``;
-    every code of the record gets its summary (zero counts where the chunk has no row of it),
-    so every chunk stores the same keys."""
-    out: dict[str, Any] = {}
-    rec = (info or {}).get("model") or {}
-    for c_rec in rec.values():
-        if not isinstance(c_rec, dict) or c_rec.get("column") not in columns:
-            continue
-        codes = np.asarray(columns[c_rec["column"]], dtype=np.int64)
-        for code in range(len(c_rec["choices"])):
-            m = codes == code
-            sub = _group_summary(c[m], g[m], b[m], None if rep is None else rep[m], k, reps,
-                                 thresholds, lower)
-            out.update({f"{BY_MODEL}{c_rec['column']}.{code}.{key}": v
-                        for key, v in sub.items()})
-    return out
-
-
-def _model_parts(part: dict[str, Any]) -> dict[str, dict[str, Any]]:
-    """The per-choice summaries of one chunk's reduction: ``"<column>.<code>"`` -> a part
-    :func:`_merge_summaries` folds (with the chunk's pressures, thresholds and lower bound)."""
-    out: dict[str, dict[str, Any]] = {}
-    for key, v in part.items():
-        if key.startswith(BY_MODEL):
-            col, code, name = key[len(BY_MODEL):].split(".", 2)
-            sub = out.setdefault(f"{col}.{code}", {
-                k: part[k] for k in ("pressures", "thresholds", "lower_bound")})
-            sub[name] = v
-    return out
-
-
-def _merge_summaries(parts) -> dict[str, Any]:
-    """Fold the per-chunk summaries of :meth:`Spread.reduce` (or those of one model choice's
-    rows, :func:`_summaries_by_model`), given in chunk order, into one state."""
-    state: dict[str, Any] | None = None
-    values, groups, codes, replicates = [], [], [], []
-    forms: dict[str, list] = {}
-    for p in parts:
-        for k in p:
-            if k.startswith("model."):
-                forms.setdefault(k, []).append(p[k])
-        hist = LogHistogram.from_arrays(p, "hist")
-        mom = {"count": p["moments.count"], "mean": p["moments.mean"],
-               "m2": p["moments.m2"]}
-        if "values" in p:
-            values.append(p["values"])
-            groups.append(p["groups"])
-            codes.append(p["binding_codes"])
-            if "replicate" in p:
-                replicates.append(p["replicate"])
-        rep = None
-        if "rep.n" in p:
-            rep = {"n": p["rep.n"], "below": p["rep.below"],
-                   "moments": {"count": p["rep.moments.count"],
-                               "mean": p["rep.moments.mean"], "m2": p["rep.moments.m2"]},
-                   "hist": LogHistogram.from_arrays(p, "rep.hist")}
-        if rep is not None:
-            rep_hist, rep["hist"] = rep["hist"], None
-        if state is None:
-            state = {"pressures": np.asarray(p["pressures"], dtype=float), "n": p["n"],
-                     "binding": p["binding"], "moments": mom, "hist": HistogramSum(),
-                     "thresholds": np.asarray(p["thresholds"]), "below": p["below"],
-                     "rep": rep, "lower_bound": float(p["lower_bound"]),
-                     "censored_below": p["censored_below"]}
-            state["hist"].add(hist)
-            if rep is not None:
-                rep["hist"] = HistogramSum()
-                rep["hist"].add(rep_hist)
-            continue
-        state["below"] = state["below"] + p["below"]
-        state["censored_below"] = state["censored_below"] + p["censored_below"]
-        if rep is not None:
-            r0 = state["rep"]
-            r0["hist"].add(rep_hist)
-            state["rep"] = {"n": r0["n"] + rep["n"], "below": r0["below"] + rep["below"],
-                            "moments": chan_merge(r0["moments"], rep["moments"]),
-                            "hist": r0["hist"]}
-        if not np.array_equal(state["pressures"], p["pressures"]):
-            raise SfuqError("ceiling reductions of different pressure grids cannot merge")
-        state["n"] = state["n"] + p["n"]
-        state["binding"] = state["binding"] + p["binding"]
-        state["moments"] = chan_merge(state["moments"], mom)
-        state["hist"].add(hist)
-    if state is None:
-        raise SfuqError("ceiling run: no chunk to merge")
-    state["hist"] = state["hist"].result()
-    if state["rep"] is not None:
-        state["rep"]["hist"] = state["rep"]["hist"].result()
-    if values and sum(v.size for v in values) == int(state["n"].sum()):
-        state["values"] = np.concatenate(values)
-        state["groups"] = np.concatenate(groups)
-        state["binding_codes"] = np.concatenate(codes)
-        if replicates:
-            state["replicate"] = np.concatenate(replicates)
-        for k, v in forms.items():
-            if len(v) == len(values):
-                state[k] = np.concatenate(v)
-    return state
 
 
 def model_columns(info: dict[str, Any]) -> list[str]:

@@ -240,3 +240,21 @@ def test_a_runs_sensitivity_map_by_model_names_each_choices_dominant_parameter(r
             if np.isfinite(st).any():
                 assert row["dominant"].iloc[0] == sub["names"][int(np.nanargmax(st))]
                 assert row["dominant_index"].iloc[0] == pytest.approx(np.nanmax(st), rel=1e-9)
+
+
+def test_a_second_order_design_gives_the_first_order_rows_of_each_block():
+    """With second order the block is A, AB_1..D, BA_1..D, B: the conditional design skips the
+    BA rows and the model form's AB row."""
+    u = unit_saltelli(64, len(NAMES), rng=4, second_order=True, names=NAMES, groups=GROUPS)
+    codes = choice_codes(u[:, 3], WEIGHTS).astype(np.int8)
+    problem = {"names": list(NAMES), "num_vars": 4, "groups": ["x1", "x2", "x3", "model_form"]}
+    rows, sub, n = conditional_design(codes, 1, problem=problem, n_base=64, second_order=True,
+                                      factor="model_form")
+    assert n > 0 and np.all(rows.reshape(n, 5) % 10 == np.array([0, 1, 2, 3, 9]))
+    blocks = rows.reshape(n, 5) // 10
+    # the parameters of AB_i are B's in column i and A's elsewhere
+    a, b = u[blocks[:, 0] * 10], u[blocks[:, 0] * 10 + 9]
+    for i in range(3):
+        ab = u[rows.reshape(n, 5)[:, 1 + i]]
+        np.testing.assert_array_equal(ab[:, i], b[:, i])
+        np.testing.assert_array_equal(np.delete(ab, i, axis=1), np.delete(a, i, axis=1))

@@ -37,7 +37,7 @@ from .maps import (
     to_grid,
 )
 from .registry import register
-from .sobol import analysis_problem, design_of
+from .sobol import MIN_CONDITIONAL_BASE, analysis_problem, design_of
 from .spread import model_columns
 
 _MASS = "planet_mass"
@@ -487,10 +487,6 @@ def _analysed(raw: np.ndarray, cap: float | None, log10: bool) -> np.ndarray:
         with np.errstate(divide="ignore", invalid="ignore"):
             y = np.log10(y)
     return y
-
-
-MIN_CONDITIONAL_BASE = 4
-"""Fewest base samples of a conditional design whose indices are computed."""
 
 
 def sensitivity_by_model(state, info, manifest, opts, rng, parallel=None

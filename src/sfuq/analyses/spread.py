@@ -9,6 +9,11 @@ the report is then exactly :func:`ceiling_spread` of the stored table (percentil
 :data:`BOOTSTRAP_LIMIT` samples per pressure, order-statistic intervals above).
 Above that limit the quantiles come from the histogram (within a relative
 :data:`ALPHA`) with order-statistic intervals, in bounded memory whatever the number of samples.
+A run with uncertain model choices (its record's ``model``) then also keeps the same summaries
+of the rows of each value of each choice (keys ``by_model.<column>.<code>.<name>``), from which
+``ceiling_spread_by_model`` is built as the pooled table is; a run that keeps its ceilings
+splits them by the stored codes instead, and a run without uncertain choices stores nothing
+more.
 
 The in-memory functions on a "ceilings" table (:func:`ceiling_spread`, :func:`ceiling_quantiles`)
 and the figures (:func:`plot_ceiling_distribution`, :func:`plot_ceiling_ecdf`) live here too; the
@@ -155,7 +160,8 @@ class Spread(Analysis):
     seed_index = 0
     cost_rank = 4
     rounded = (("moments", "mean"), ("moments", "m2"), ("rep", "moments", "mean"),
-               ("rep", "moments", "m2"))  # Chan's update: exact to rounding only
+               ("rep", "moments", "m2"),  # Chan's update: exact to rounding only
+               ("by_model",))  # the same per model choice (with their counts)
     tables = ("ceilings",)
     version = 1
     columns = {"ceilings": ("sample", "surface_pressure", "ceiling", "ceiling_binding",
@@ -219,7 +225,10 @@ class Spread(Analysis):
                 **LogHistogram.from_values(c, rg, reps * k, ALPHA, what="ceiling"
                                            ).to_arrays("rep.hist"),
             })
-        if exact_run(info, c.size):
+        exact = exact_run(info, c.size)
+        if not exact and model_columns(info):  # a summary per value of each model choice
+            out.update(self._by_model(columns, info))
+        if exact:
             out["values"] = c
             out["groups"] = g.astype(np.int32)
             out["binding_codes"] = b.astype(np.int8)
@@ -230,7 +239,58 @@ class Spread(Analysis):
                     out[f"model.{col}"] = np.asarray(columns[col]).astype(np.int8)
         return out
 
+    def _by_model(self, columns, info) -> dict[str, Any]:
+        """The reduction of the rows of each value (code) of each uncertain model choice
+        whose column the chunk holds (a run too large to keep its ceilings), under
+        ``by_model.<column>.<code>.``; ``by_model.<column>`` marks the choices the chunk
+        split (a code without a row in the chunk contributes nothing, as an empty chunk)."""
+        out: dict[str, Any] = {}
+        plain = {k: v for k, v in info.items() if k != "model"}
+        for c in ((info or {}).get("model") or {}).values():
+            if not isinstance(c, dict) or c.get("column") not in columns:
+                continue
+            col = c["column"]
+            codes = np.asarray(columns[col], dtype=np.int64)
+            out[f"{BY_MODEL}{col}"] = np.array(len(c["choices"]))
+            for code in range(len(c["choices"])):
+                m = codes == code
+                if m.any():
+                    sub = {k: np.asarray(v)[m] for k, v in columns.items()}
+                    part = self.reduce({"ceilings": sub}, plain)
+                    out.update({f"{BY_MODEL}{col}.{code}.{k}": v for k, v in part.items()})
+        return out
+
     def merge(self, parts, info):
+        split: dict[str, list] = {}
+        marked: dict[str, int] = {}
+        count = 0
+
+        def pooled():
+            nonlocal count
+            for p in nonempty_parts(parts):
+                count += 1
+                subs: dict[str, dict] = {}
+                for key, v in p.items():
+                    if key.startswith(BY_MODEL):
+                        col, *rest = key[len(BY_MODEL):].split(".", 2)
+                        if not rest:  # the chunk split this choice
+                            marked[col] = marked.get(col, 0) + 1
+                        else:
+                            subs.setdefault(f"{col}.{rest[0]}", {})[rest[1]] = v
+                for k, sub in subs.items():
+                    split.setdefault(k, []).append(sub)
+                yield p
+
+        state = self._fold(pooled())
+        # a choice's summaries stand for its rows only if every chunk split that choice
+        by_model = {k: self._fold(iter(v)) for k, v in sorted(split.items())
+                    if marked.get(k.split(".")[0]) == count}
+        if by_model:
+            state["by_model"] = by_model
+        return state
+
+    def _fold(self, parts):
+        """The state of the parts of :meth:`reduce`, given in chunk order."""
         parts = nonempty_parts(parts)
         state: dict[str, Any] | None = None
         values, groups, codes, replicates = [], [], [], []
@@ -334,6 +394,26 @@ class Spread(Analysis):
             _replicate_errors(s, state, opts["conf_level"])
         return s
 
+    def spread_by_model(self, state, info, conf_level: float) -> pd.DataFrame:
+        """:meth:`spread_table` of the merged summaries of each value of each uncertain model
+        choice (a run too large to keep its ceilings: quantiles from each choice's
+        histogram), the columns of :func:`spread_by_model`; empty when the state holds
+        none."""
+        out = []
+        for key, c in ((info or {}).get("model") or {}).items():
+            if not isinstance(c, dict) or "column" not in c:
+                continue
+            for code, value in enumerate(c["choices"]):
+                sub = (state.get("by_model") or {}).get(f"{c['column']}.{code}")
+                if sub is None or not int(np.sum(sub["n"])):
+                    continue
+                t = self.spread_table(sub, {"conf_level": conf_level, "n_boot": 0}, None)
+                t.insert(0, "model_value", value)
+                t.insert(0, "model_code", code)
+                t.insert(0, "choice", key)
+                out.append(t)
+        return pd.concat(out, ignore_index=True) if out else pd.DataFrame()
+
     def section(self, rep, state, ctx: ReportContext) -> None:
 
         opts = ctx.opts
@@ -393,7 +473,11 @@ class Spread(Analysis):
                   "in the CSV: all quantiles with intervals, Wilson limits).", shown=shown)
         data = self.table_of(state)
         if data is not None and model_columns(ctx.info):
-            _by_model(rep, ctx, data, state, opts, cl)
+            _by_model(rep, ctx, spread_by_model(
+                data, ctx.info, n_boot=opts["n_boot"], conf_level=opts["conf_level"],
+                rng=ctx.rng, lower_bound=state.get("lower_bound")))
+        elif data is None and state.get("by_model"):
+            _by_model(rep, ctx, self.spread_by_model(state, ctx.info, opts["conf_level"]))
         if data is None:
             data = histogram_frame(state["hist"], state["pressures"])
         rep.figure("ceiling_distribution", plot_ceiling_distribution, (data,),
@@ -421,6 +505,11 @@ class Spread(Analysis):
             "ceiling spread: a ceiling above the search bound"
             + (f" ({fmt(hi)} Earth masses)" if hi else "")
             + " is kept as inf in the quantiles and left out of mean and std")
+
+
+BY_MODEL = "by_model."
+"""Prefix of the reductions of the rows of one value of one uncertain model choice:
+``by_model.<column>.<code>.<name>``, ``<name>`` one of the pooled reduction's."""
 
 
 def model_columns(info: dict[str, Any]) -> list[str]:
@@ -475,10 +564,10 @@ def spread_by_model(data: pd.DataFrame, info: dict[str, Any], *, n_boot: int,
     return pd.concat(out, ignore_index=True) if out else pd.DataFrame()
 
 
-def _by_model(rep, ctx: ReportContext, data: pd.DataFrame, state, opts, cl: str) -> None:
-    """The spread table split by the uncertain model choices."""
-    s = spread_by_model(data, ctx.info, n_boot=opts["n_boot"], conf_level=opts["conf_level"],
-                        rng=ctx.rng, lower_bound=state.get("lower_bound"))
+def _by_model(rep, ctx: ReportContext, s: pd.DataFrame) -> None:
+    """The spread table split by the uncertain model choices (``s``: from
+    :func:`spread_by_model` or :meth:`Spread.spread_by_model`)."""
+    cl = f"{100 * ctx.opts['conf_level']:g}%"
     if s.empty:
         return
     shown = pd.DataFrame({"choice": s["choice"], "value": s["model_value"],

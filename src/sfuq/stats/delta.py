@@ -195,43 +195,87 @@ def _bandwidth(a: np.ndarray) -> float:
     return math.sqrt(cov) * factor
 
 
-def _segments(y, idx, x, m):
-    """The kernel sums' inputs of SALib's ``calc_delta(Y[idx], Ygrid, X[idx], m)``."""
-    yr = y[idx]
-    n = yr.size
-    rank = np.empty(n, dtype=np.int64)
-    rank[np.argsort(x[idx], kind="stable")] = np.arange(1, n + 1)
-    cls = np.searchsorted(m, rank, side="left") - 1
-    order = np.argsort(cls, kind="stable")
-    counts = np.bincount(cls, minlength=m.size - 1)
-    vals, keys = [yr], [idx]
-    lens, bands = [n], [_bandwidth(yr)]
-    start = 0
-    for c in counts:
-        pos = order[start:start + c]
-        start += c
-        if c == 0:
+@numba.njit(cache=True)
+def _segments(y, idx, rank_x, n_ranks, m):  # pragma: no cover - compiled
+    """The kernel sums' inputs of SALib's ``calc_delta(Y[idx], Ygrid, X[idx], m)``: the
+    values and keys (indices into ``y``) of the whole resample, then of each of its classes
+    of ranks of ``X[idx]`` (empty and constant ones left out), in class order, and each
+    segment's length.
+
+    ``rank_x`` holds the dense rank (0 to ``n_ranks - 1``) of each value of X, so that the
+    stable counting sorts below give the permutations of numpy's stable ``argsort`` of
+    ``X[idx]`` and of the class of each sample."""
+    n = idx.size
+    n_cls = m.size - 1
+    # ranks 1..n of X[idx], ties in sample order (numpy's stable argsort)
+    first = np.zeros(n_ranks + 1, dtype=np.int64)
+    for i in range(n):
+        first[rank_x[idx[i]] + 1] += 1
+    for r in range(n_ranks):
+        first[r + 1] += first[r]
+    cls = np.empty(n, dtype=np.int64)
+    counts = np.zeros(n_cls + 1, dtype=np.int64)
+    for i in range(n):
+        r = rank_x[idx[i]]
+        rank = first[r] + 1
+        first[r] += 1
+        # numpy's searchsorted(m, rank, side="left") - 1
+        lo, hi = 0, m.size
+        while lo < hi:
+            mid = (lo + hi) // 2
+            if m[mid] < rank:
+                lo = mid + 1
+            else:
+                hi = mid
+        c = lo - 1
+        cls[i] = c
+        counts[c + 1] += 1
+    for c in range(n_cls):
+        counts[c + 1] += counts[c]
+    order = np.empty(n, dtype=np.int64)
+    for i in range(n):  # a stable sort by class
+        c = cls[i]
+        order[counts[c]] = i
+        counts[c] += 1
+    vals = np.empty(2 * n)
+    keys = np.empty(2 * n, dtype=np.int64)
+    lens = np.empty(n_cls + 1, dtype=np.int64)
+    for i in range(n):
+        vals[i] = y[idx[i]]
+        keys[i] = idx[i]
+    lens[0] = n
+    used, kept, start = n, 1, 0
+    for c in range(n_cls):
+        stop = counts[c]  # the end of class c after the sort
+        if stop == start:
             continue
-        seg = yr[pos]
-        if np.ptp(seg) == 0.0:
-            continue
-        vals.append(seg)
-        keys.append(idx[pos])
-        lens.append(int(c))
-        bands.append(_bandwidth(seg))
-    return vals, keys, lens, bands
+        lo_v = hi_v = vals[order[start]]
+        for k in range(start, stop):
+            v = vals[order[k]]
+            lo_v = min(lo_v, v)
+            hi_v = max(hi_v, v)
+        if hi_v - lo_v != 0.0:  # numpy's ptp
+            for k in range(start, stop):
+                vals[used + k - start] = vals[order[k]]
+                keys[used + k - start] = idx[order[k]]
+            used += stop - start
+            lens[kept] = stop - start
+            kept += 1
+        start = stop
+    return vals[:used], keys[:used], lens[:kept]
 
 
-def _calc_delta(y, idx, x, m, grid, dgrid) -> float:
-    vals, keys, lens, bands = _segments(y, idx, x, m)
-    lens_a = np.asarray(lens, dtype=np.int64)
+def _calc_delta(y, idx, rank_x, m, grid, dgrid) -> float:
+    vals, keys, lens_a = _segments(y, np.asarray(idx, dtype=np.int64), rank_x[0], rank_x[1], m)
     starts = np.concatenate([[0], np.cumsum(lens_a)[:-1]]).astype(np.int64)
-    bands_a = np.asarray(bands, dtype=np.float64)
+    bands_a = np.array([_bandwidth(vals[a:a + n]) for a, n in zip(starts.tolist(),
+                                                                  lens_a.tolist(),
+                                                                  strict=True)],
+                       dtype=np.float64)
     inv = 1.0 / bands_a
     norm = _NORM / bands_a
     w = 1.0 / lens_a.astype(np.float64)  # np.ones(n) / n
-    return float(_d_hat(np.concatenate(vals), np.concatenate(keys).astype(np.int64), starts,
-                        lens_a, inv, norm, w, grid, dgrid, y.size))
+    return float(_d_hat(vals, keys, starts, lens_a, inv, norm, w, grid, dgrid, y.size))
 
 
 def _bias_reduced(y, x, m, grid, dgrid, resamples, conf_level, mode, bin_edges, name, mcs):
@@ -239,13 +283,16 @@ def _bias_reduced(y, x, m, grid, dgrid, resamples, conf_level, mode, bin_edges, 
     from SALib.analyze.delta import obtain_resampled_subset
     from scipy.stats import norm
 
+    _, inverse = np.unique(x, return_inverse=True)  # the dense ranks of x
+    rank_x = (np.ascontiguousarray(inverse, dtype=np.int64).reshape(-1),
+              int(inverse.max()) + 1)
     ind = obtain_resampled_subset(x, y.size, mode, bin_edges, name, mcs, warn_print=True)
-    d_hat = _calc_delta(y, ind, x, m, grid, dgrid)
+    d_hat = _calc_delta(y, ind, rank_x, m, grid, dgrid)
     r = [obtain_resampled_subset(x, y.size, mode, bin_edges, name, mcs, warn_print=False)
          for _ in range(resamples)]
     d = np.empty(resamples)
     for i, r_i in enumerate(r):
-        d[i] = _calc_delta(y, r_i, x, m, grid, dgrid)
+        d[i] = _calc_delta(y, r_i, rank_x, m, grid, dgrid)
     d = 2.0 * d_hat - d
     return d.mean(), norm.ppf(0.5 + conf_level / 2) * d.std(ddof=1)
 

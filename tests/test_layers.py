@@ -106,6 +106,8 @@ DEFERRED: dict[tuple[str, str], str] = {
     ("analyses.planets", "model"): "the compiled kernel stays out of the report",
     ("analyses.regional", "stats.delta"): "the compiled delta estimator (numba) stays out of "
                                            "the report's imports",
+    ("stats.sobol", "stats.sobol_sums"): "the compiled Sobol' bootstrap sums (numba) stay out "
+                                         "of the report's imports",
     ("storage", "analyses.base"): "the analyses (and matplotlib) stay out of the readers that "
                                   "unpack no reduction (sfuq verify)",
     ("commands.reproduce_command", "figures_paper"): "seaborn and the paper's figures only "

@@ -23,7 +23,8 @@ them, each for one of these reasons, and only these:
   ``sfuq.analyses.frontier``, ``sfuq.analyses.maps``, ``sfuq.analyses.model_form``,
   ``sfuq.analyses.planets``) import it in the function that needs it, and
   ``sfuq.analyses.regional`` imports the compiled delta estimator (``sfuq.stats.delta``,
-  numba) in the tasks that run it;
+  numba) in the tasks that run it, and ``sfuq.stats.sobol`` the compiled bootstrap sums
+  (``sfuq.stats.sobol_sums``) in the analysis that adds them;
 * the analyses package (and matplotlib, which its figures use) stays out of the study parser
   and of the readers that need no reduction: ``sfuq.study`` imports the analyses' options in
   ``analysis_options`` and ``_parse_analyses``, ``sfuq.storage`` the reductions' unpacking in

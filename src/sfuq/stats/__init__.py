@@ -11,10 +11,11 @@ plain arrays and tables, each with its statistical reference in the docstring.
 * :mod:`sfuq.stats.shapley` - Shapley effects under dependent priors (design and estimator);
 * :mod:`sfuq.stats.modelform` - the share of the variance a discrete model choice explains
   (paired design, law of total variance, bootstrap interval);
-* :mod:`sfuq.stats.delta` - SALib's delta of one parameter, bit for bit, compiled.
+* :mod:`sfuq.stats.delta` - SALib's delta of one parameter, bit for bit, compiled;
+* :mod:`sfuq.stats.sobol_sums` - the bootstrap sums of SALib's Sobol' estimators, compiled.
 
-These modules import numpy, scipy, pandas, SALib (numba: :mod:`sfuq.stats.delta`) and, where
-an estimator needs a distribution or a design, :mod:`sfuq.priors`, :mod:`sfuq.priors.copula`
-and :mod:`sfuq.sampling`; never a module that reads a study, a run or a report. Units are those
+These modules import numpy, scipy, pandas, SALib (numba: :mod:`sfuq.stats.delta`,
+:mod:`sfuq.stats.sobol_sums`) and, where an estimator needs a distribution or a design,
+:mod:`sfuq.priors`, :mod:`sfuq.priors.copula` and :mod:`sfuq.sampling`; never a module that reads a study, a run or a report. Units are those
 of the values passed in.
 """

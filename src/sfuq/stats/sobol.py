@@ -108,15 +108,17 @@ def salib_sobol_analyze(problem: dict, Y, *, calc_second_order: bool, num_resamp
     ``SALib.analyze.sobol.analyze(problem, Y, calc_second_order, num_resamples, conf_level,
     seed=seed)`` (checked by the tests): the point estimates are SALib's own estimator
     functions (``first_order``, ``total_order``, ``second_order``: Saltelli et al. 2010 and
-    Saltelli 2002); the bootstrap draws SALib's resampling indices from the same seed, but the
-    resampled arrays are built a batch of resamples at a time (at most
-    :data:`BATCH_ELEMENTS` values per array) and the pieces that do not depend on the parameter
-    (the resampled A and B and their variance) are built once per batch instead of once per
-    parameter. With N x num_resamples <= :data:`BATCH_ELEMENTS` there is one batch and every
-    number is SALib's to the last bit; with more, the half-widths agree to a few units in the
-    last place (numpy rounds a reduction over a narrower array differently). SALib's own
-    analysis holds N x num_resamples values several times per parameter (1.7 GiB at N = 2^18
-    with eight parameters); this holds the index array and a few batches.
+    Saltelli 2002); the bootstrap draws SALib's resampling indices from the same seed. The
+    first- and total-order bootstrap sums are added in one compiled pass over the indices
+    (:func:`sfuq.stats.sobol_sums.first_total_sums`, numpy's sums to the last bit, without
+    the resampled copies); the second-order ones are built a batch of resamples at a time (at
+    most :data:`BATCH_ELEMENTS` values per array), the pieces that do not depend on the
+    parameter once per batch. With N x num_resamples <= :data:`BATCH_ELEMENTS` there is one
+    batch and every number is SALib's to the last bit; with more, the second-order
+    half-widths agree to a few units in the last place (numpy rounds a reduction over a
+    narrower array differently). SALib's own analysis holds N x num_resamples values several
+    times per parameter (1.7 GiB at N = 2^18 with eight parameters); this holds the index
+    array and, for the second order, a few batches.
 
     Parameters
     ----------
@@ -155,42 +157,43 @@ def salib_sobol_analyze(problem: dict, Y, *, calc_second_order: bool, num_resamp
     Z = norm.ppf(0.5 + conf_level / 2)
     eps = np.finfo(float).eps
     R = int(num_resamples)
-    s1_all = np.empty((R, D))
-    st_all = np.empty((R, D))
+    # S1 and ST: the bootstrap sums in one compiled pass (numpy's sums, bit for bit), divided
+    # as numpy's mean and var divide them
+    from .sobol_sums import first_total_sums
+
+    var, s1_sum, st_sum, lo, hi = first_total_sums(
+        np.ascontiguousarray(A, dtype=np.float64), np.ascontiguousarray(B, dtype=np.float64),
+        np.ascontiguousarray(AB, dtype=np.float64), np.ascontiguousarray(r))
+    ok = var > eps
+
+    def ratio(num, y_var=var, ok=ok):
+        return np.divide(num, y_var, out=np.zeros_like(num, dtype=np.float64), where=ok)
+
+    s1_all = np.ascontiguousarray(ratio(s1_sum / N).T)  # (R, D), as SALib holds them
+    st_all = np.ascontiguousarray(ratio(0.5 * (st_sum / N)).T)
+    lo_hi = [float(lo), float(hi)]
     s2_all = np.empty((R, D, D)) if calc_second_order else None
-    # one batch when it fits (then bit-identical to SALib); else whole multiples of 16
-    # resamples, for which numpy's vectorized column reductions round as for the full width
+    # S2: a batch of resamples at a time; one batch when it fits (then bit-identical to
+    # SALib); else whole multiples of 16 resamples, for which numpy's vectorized column
+    # reductions round as for the full width
     batch = BATCH_ELEMENTS // max(N, 1)
     batch = R if batch >= R else max(16, batch - batch % 16)
-    lo_hi = [np.inf, -np.inf]
     # one contiguous column per parameter: the resampling gathers read N values, not N rows
-    ab_cols = np.ascontiguousarray(AB.T)
+    ab_cols = np.ascontiguousarray(AB.T) if calc_second_order else None
     ba_cols = np.ascontiguousarray(BA.T) if calc_second_order else None
-    for start in range(0, R, batch):
+    for start in range(0, R if calc_second_order else 0, batch):
         rb = r[:, start:start + batch]
         Ar, Br = A[rb], B[rb]
-        yr = np.r_[Ar, Br]
-        lo_hi = [min(lo_hi[0], float(yr.min())), max(lo_hi[1], float(yr.max()))]
-        y_var = np.var(yr, axis=0)
-        del yr
-        ok = y_var > eps
-
-        def ratio(num, y_var=y_var, ok=ok):
-            return np.divide(num, y_var, out=np.zeros_like(y_var, dtype=np.float64), where=ok)
-
-        s1_b = []
+        y_var = np.var(np.r_[Ar, Br], axis=0)
+        ok_b = y_var > eps
+        s1_b = s1_all[start:start + rb.shape[1]]
         for j in range(D):
-            ABj = ab_cols[j][rb]
-            s1_b.append(ratio(np.mean(Br * (ABj - Ar), axis=0)))
-            s1_all[start:start + rb.shape[1], j] = s1_b[-1]
-            st_all[start:start + rb.shape[1], j] = ratio(0.5 * np.mean((Ar - ABj) ** 2, axis=0))
-        if calc_second_order:
-            for j in range(D):
-                BAj = ba_cols[j][rb]
-                for k in range(j + 1, D):
-                    ABk = ab_cols[k][rb]
-                    vjk = ratio(np.mean(BAj * ABk - Ar * Br, axis=0))
-                    s2_all[start:start + rb.shape[1], j, k] = vjk - s1_b[j] - s1_b[k]
+            BAj = ba_cols[j][rb]
+            for k in range(j + 1, D):
+                ABk = ab_cols[k][rb]
+                vjk = np.divide(np.mean(BAj * ABk - Ar * Br, axis=0), y_var,
+                                out=np.zeros_like(y_var, dtype=np.float64), where=ok_b)
+                s2_all[start:start + rb.shape[1], j, k] = vjk - s1_b[:, j] - s1_b[:, k]
     constant_resamples = (lo_hi[1] - lo_hi[0]) <= eps  # SALib's estimators then return 0
     if constant_resamples:
         s1_all[:] = 0.0

@@ -16,6 +16,6 @@ plain arrays and tables, each with its statistical reference in the docstring.
 
 These modules import numpy, scipy, pandas, SALib (numba: :mod:`sfuq.stats.delta`,
 :mod:`sfuq.stats.sobol_sums`) and, where an estimator needs a distribution or a design,
-:mod:`sfuq.priors`, :mod:`sfuq.priors.copula` and :mod:`sfuq.sampling`; never a module that reads a study, a run or a report. Units are those
-of the values passed in.
+:mod:`sfuq.priors`, :mod:`sfuq.priors.copula` and :mod:`sfuq.sampling`; never a module that
+reads a study, a run or a report. Units are those of the values passed in.
 """

@@ -1075,14 +1075,16 @@ def transition_curves(state: dict[str, Any], pressures, *, conf_level: float = 0
         cj, fj = c[at], (np.zeros(at.sum()) if f is None else f[at])
         rj = None if rep is None else rep[at]
         inside = (fj[None, :] <= masses[:, None]) & (masses[:, None] < cj[None, :])
+        r = None if rj is None else np.unique(rj)
+        if r is None or r.size < 2:
+            hits_at, n_at = inside.sum(axis=1), int(cj.size)
+        else:  # per replicate: its hits at every mass, its samples
+            members = [rj == x for x in r]
+            hits_at = np.stack([inside[:, mk].sum(axis=1) for mk in members], axis=1)
+            n_at = np.array([mk.sum() for mk in members])
         for i, m in enumerate(masses):
-            if rj is None or np.unique(rj).size < 2:
-                hits, n = int(inside[i].sum()), int(cj.size)
-            else:
-                r = np.unique(rj)
-                hits = np.array([inside[i, rj == x].sum() for x in r])
-                n = np.array([(rj == x).sum() for x in r])
-            pi = probability_interval(hits, n, conf_level, iid=iid)
+            hits = int(hits_at[i]) if np.ndim(n_at) == 0 else hits_at[i]
+            pi = probability_interval(hits, n_at, conf_level, iid=iid)
             rows.append({"surface_pressure": float(pressures[j]), "planet_mass": float(m),
                          "probability": pi["p"], "low": pi["low"], "high": pi["high"]})
     out = pd.DataFrame(rows)

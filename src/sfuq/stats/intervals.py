@@ -35,6 +35,7 @@ passed in (Earth masses for the ceilings and floors of sfuq).
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -42,6 +43,25 @@ from scipy.stats import beta, binom, norm
 from scipy.stats import t as student_t
 
 from ..errors import SfuqError
+
+
+@lru_cache(maxsize=1024)
+def _normal_quantile(q: float):
+    """``scipy.stats.norm.ppf(q)``, once per level (the same value each time; scipy's call
+    costs far more than the arithmetic of the intervals that read it)."""
+    return norm.ppf(q)
+
+
+@lru_cache(maxsize=1024)
+def _student_quantile(q: float, dof):
+    """``scipy.stats.t.ppf(q, dof)``, once per level and degrees of freedom."""
+    return student_t.ppf(q, dof)
+
+
+@lru_cache(maxsize=4096)
+def _binomial_quantile(q: float, n, p: float):
+    """``scipy.stats.binom.ppf(q, n, p)``, once per level, size and probability."""
+    return binom.ppf(q, n, p)
 
 __all__ = [
     "BINOMIAL_METHODS",
@@ -91,8 +111,8 @@ def order_statistic_interval(n: int, p: float, conf_level: float = 0.95) -> tupl
     r with F(r) >= (1 + conf)/2.
     """
     a = 1.0 - conf_level
-    lo = int(binom.ppf(a / 2.0, n, p))
-    hi = int(binom.ppf(1.0 - a / 2.0, n, p)) + 1
+    lo = int(_binomial_quantile(a / 2.0, n, p))
+    hi = int(_binomial_quantile(1.0 - a / 2.0, n, p)) + 1
     return max(lo, 1), min(hi, n + 1)
 
 
@@ -297,7 +317,7 @@ def binomial_proportion(successes, n, *, conf_level: float = 0.95,
         p = k / n
         se = np.sqrt(p * (1.0 - p) / n)
         if method == "wilson":
-            z = norm.ppf(0.5 + conf_level / 2.0)
+            z = _normal_quantile(0.5 + conf_level / 2.0)
             denom = 1.0 + z**2 / n
             centre = (p + z**2 / (2.0 * n)) / denom
             half = z * np.sqrt(p * (1.0 - p) / n + z**2 / (4.0 * n**2)) / denom
@@ -342,7 +362,7 @@ def replicate_interval(estimates, conf_level: float = 0.95) -> tuple[float, floa
         return math.nan, math.nan, math.nan
     mean = float(e.mean())
     se = float(e.std(ddof=1) / math.sqrt(r))
-    half = float(student_t.ppf(0.5 + conf_level / 2.0, r - 1)) * se
+    half = float(_student_quantile(0.5 + conf_level / 2.0, r - 1)) * se
     return se, mean - half, mean + half
 
 
@@ -414,7 +434,7 @@ def probability_interval(hits, n, conf_level: float = 0.95, *, iid: bool = True,
         else:  # the same formula, reduced along the replicates' axis for every column at once
             with np.errstate(invalid="ignore"):
                 s_r = pr.std(axis=0, ddof=1) / np.sqrt(r)
-                half = float(student_t.ppf(0.5 + conf_level / 2.0, r - 1)) * s_r
+                half = float(_student_quantile(0.5 + conf_level / 2.0, r - 1)) * s_r
                 mean = pr.mean(axis=0)
             a, b = mean - half, mean + half
         spread = np.isfinite(s_r) & (s_r > 0)

@@ -478,3 +478,17 @@ def test_filtering_under_correlated_priors_says_dependence_confounds_it():
     reg = {"ks": ks, "requirements": req, "reference": 1.0, "targets": TARGETS}
     assert "confounds" in rg.summary_lines({"regional": dict(reg, correlated=True)})[0]
     assert "confounds" not in rg.summary_lines({"regional": reg})[0]
+
+
+@pytest.mark.parametrize(("na", "nb"), [(12000, 20768), (30000, 2768), (40, 900), (5, 10001)])
+def test_ks_of_sorted_samples_is_scipys(na, nb):
+    """The KS distance and p-value of two sorted samples: scipy's ks_2samp, bit for bit (the
+    asymptotic p-value above scipy's exact limit, scipy itself below it), ties included."""
+    from scipy import stats
+
+
+    rng = np.random.default_rng(na + nb)
+    a = np.sort(np.round(rng.normal(0.0, 1.0, na), 2))
+    b = np.sort(np.round(rng.normal(0.05, 1.1, nb), 2))
+    ref = stats.ks_2samp(a, b)
+    assert rg.ks_2samp_sorted(a, b) == (float(ref.statistic), float(ref.pvalue))

@@ -552,6 +552,11 @@ def filtering(state: dict[str, Any], targets, conf_level: float = 0.95):
         recorded = [float(v) for v in state["targets"]]
     ks_rows, req_rows, curves = [], [], []
     x = state["x"]
+    if exact:  # per parameter, once: its sorted values, quantiles and ECDF grid
+        orders = [np.argsort(x[:, i], kind="stable") for i in range(len(names))]
+        x_sorted = [x[o, i] for i, o in enumerate(orders)]
+        q_alls = [np.quantile(x[:, i], _PROBS) for i in range(len(names))]
+        grids = [np.linspace(x[:, i].min(), x[:, i].max(), 256) for i in range(len(names))]
     for j, p in enumerate(pressures):
         c = state["ceiling"][:, j]
         for target in targets:
@@ -566,17 +571,18 @@ def filtering(state: dict[str, Any], targets, conf_level: float = 0.95):
             for i, name in enumerate(names):
                 row = {"surface_pressure": float(p), "target": float(target), "parameter": name}
                 if exact:
-                    xa, xb = x[reach, i], x[~reach, i]
-                    if xa.size and xb.size:
-                        r = stats.ks_2samp(xa, xb)
-                        d, d_hi, pv = float(r.statistic), float(r.statistic), float(r.pvalue)
+                    xa = x[reach, i]
+                    at = reach[orders[i]]
+                    sa, sb = x_sorted[i][at], x_sorted[i][~at]  # the two samples, sorted
+                    if sa.size and sb.size:
+                        d, pv = ks_2samp_sorted(sa, sb)
+                        d_hi = d
                     else:
                         d = d_hi = pv = math.nan
                     q = (np.quantile(xa, _PROBS) if xa.size else np.full(3, np.nan))
-                    q_all = np.quantile(x[:, i], _PROBS)
-                    grid = np.linspace(x[:, i].min(), x[:, i].max(), 256)
-                    fa = np.searchsorted(np.sort(xa), grid, side="right") / max(xa.size, 1)
-                    fb = np.searchsorted(np.sort(xb), grid, side="right") / max(xb.size, 1)
+                    q_all, grid = q_alls[i], grids[i]
+                    fa = np.searchsorted(sa, grid, side="right") / max(sa.size, 1)
+                    fb = np.searchsorted(sb, grid, side="right") / max(sb.size, 1)
                 else:
                     ha = state["hist_reach"][j, ti, i]
                     hb = state["hist_all"][i] - ha
@@ -613,6 +619,37 @@ def filtering(state: dict[str, Any], targets, conf_level: float = 0.95):
                                "miss": fb, "ks": d, "n_reach": n_reach, "n_miss": n - n_reach,
                                "skipped": thin})
     return pd.DataFrame(ks_rows), pd.DataFrame(req_rows), curves
+
+
+KS_EXACT_LIMIT = 10000
+"""Largest sample on either side for which scipy's ``ks_2samp`` (method "auto") computes an
+exact p-value; above it, the asymptotic one that :func:`ks_2samp_sorted` computes itself."""
+
+
+def ks_2samp_sorted(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
+    """``scipy.stats.ks_2samp(a, b)`` (two-sided, method "auto") of two sorted samples: the
+    distance D and its p-value, the same numbers.
+
+    With more than :data:`KS_EXACT_LIMIT` values on one side scipy's p-value is the
+    asymptotic one, the Kolmogorov distribution's survival function at D for
+    ``round(m n / (m + n))`` samples: computed here from the same operations on the sorted
+    samples, without scipy's argument handling and sorts; else (or with a non-finite value)
+    scipy's own function."""
+    from scipy import stats
+
+    n1, n2 = a.size, b.size
+    if max(n1, n2) <= KS_EXACT_LIMIT or not (np.isfinite(a).all() and np.isfinite(b).all()):
+        r = stats.ks_2samp(a, b)
+        return float(r.statistic), float(r.pvalue)
+    both = np.concatenate([a, b])
+    cddiffs = (np.searchsorted(a, both, side="right") / n1
+               - np.searchsorted(b, both, side="right") / n2)
+    low = np.clip(-cddiffs[np.argmin(cddiffs)], 0, 1)
+    high = cddiffs[np.argmax(cddiffs)]
+    d = low if low > high else high
+    m, n = sorted([float(n1), float(n2)], reverse=True)
+    en = m * n / (m + n)
+    return float(d), float(np.clip(stats.kstwo.sf(d, np.round(en)), 0, 1))
 
 
 def _shown_requirements(r: pd.DataFrame) -> pd.DataFrame:

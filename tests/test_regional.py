@@ -484,9 +484,6 @@ def test_filtering_under_correlated_priors_says_dependence_confounds_it():
 def test_ks_of_sorted_samples_is_scipys(na, nb):
     """The KS distance and p-value of two sorted samples: scipy's ks_2samp, bit for bit (the
     asymptotic p-value above scipy's exact limit, scipy itself below it), ties included."""
-    from scipy import stats
-
-
     rng = np.random.default_rng(na + nb)
     a = np.sort(np.round(rng.normal(0.0, 1.0, na), 2))
     b = np.sort(np.round(rng.normal(0.05, 1.1, nb), 2))

@@ -33,6 +33,7 @@ import base64
 import html
 import io
 import json
+import math
 import re
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -488,8 +489,80 @@ def make_parallel(n_jobs: int | None) -> Workers:
     return Workers(n_jobs)
 
 
+SHARED_REDUCTIONS_BYTES = 64 << 20
+"""Largest run (its stored reduction files, bytes) whose files the report reads once for all
+the analyses that read them (:class:`SharedReductions`); a larger one is read by each analysis
+in turn, one file at a time."""
+
+
+class SharedReductions:
+    """The reduction files of the runs that several analyses read: each file is checked and
+    decoded once, its arrays handed to every analysis that reads the run (each gets only its
+    own), and let go once the last of them has them.
+
+    Parameters
+    ----------
+    study_dir : pathlib.Path
+        The results directory.
+    manifest : dict
+        Its manifest.
+    analyses : iterable of sfuq.analyses.base.Analysis
+        The analyses the report merges.
+    verified : bool
+        The files were checked against the manifest already.
+    """
+
+    def __init__(self, study_dir: Path, manifest: dict, analyses, verified: bool):
+        import threading
+
+        self.study_dir, self.verified = study_dir, verified
+        runs = manifest.get("runs") or {}
+        users: dict[str, int] = {}
+        for a in analyses:
+            rec = runs.get(a.run) or {}
+            if (rec.get("status", "complete") == "complete"
+                    and (rec.get("reductions") or {}).get(a.name) == a.version):
+                users[a.run] = users.get(a.run, 0) + 1
+        self._users = {r: n for r, n in users.items()
+                       if n > 1 and _reduction_bytes(runs.get(r) or {}) <= SHARED_REDUCTIONS_BYTES}
+        self._files: dict[str, list] = {}
+        self._locks = {r: threading.Lock() for r in self._users}
+
+    def parts(self, run: str, name: str):
+        """The arrays of analysis ``name`` in each reduction file of ``run`` (keys without the
+        prefix), or None where the run is not shared (the caller reads it itself)."""
+        if run not in self._locks:
+            return None
+        with self._locks[run]:
+            if run not in self._files:
+                self._files[run] = list(iter_reductions(self.study_dir, run,
+                                                        verify=not self.verified))
+            files = self._files[run]
+            self._users[run] -= 1
+            if not self._users[run]:
+                del self._files[run]
+        return [unprefixed(name, arrays) for arrays in files]
+
+
+def _reduction_bytes(rec: dict) -> float:
+    """The bytes of a run's stored reduction files (from its manifest record; inf where a
+    record gives none)."""
+    from .storage import MERGED, REDUCTIONS
+
+    files = [c.get("files", {}).get(REDUCTIONS) for c in (rec.get("chunks") or {}).values()]
+    if rec.get(MERGED) is not None:
+        files.append(rec[MERGED])
+    total = 0.0
+    for f in files:
+        size = (f or {}).get("bytes")
+        if not isinstance(size, int):
+            return math.inf
+        total += size
+    return total
+
+
 def merged_state(study_dir: Path, manifest: dict, analysis, loader=None, injected: bool = False,
-                 verified: bool = False):
+                 verified: bool = False, shared: SharedReductions | None = None):
     """The merged reductions of one analysis of a stored study (as the report and
     ``sfuq compare`` read them): from the stored reduction files when they are of this
     analysis's version, else computed from the stored points chunk by chunk.
@@ -509,6 +582,8 @@ def merged_state(study_dir: Path, manifest: dict, analysis, loader=None, injecte
         Read the tables through ``loader``.
     verified : bool
         The files were checked against the manifest already (not checked again).
+    shared : SharedReductions, optional
+        The reduction files read once for the analyses of a run (None: read here).
 
     Returns
     -------
@@ -524,10 +599,12 @@ def merged_state(study_dir: Path, manifest: dict, analysis, loader=None, injecte
     info = run_info(manifest, analysis.run)
     stored = (rec or {}).get("reductions") or {}
     if not injected and stored.get(analysis.name) == analysis.version:
-        parts = (unprefixed(analysis.name, arrays)
-                 for arrays in iter_reductions(study_dir, analysis.run, verify=not verified,
-                                               analysis=analysis.name))
-        return analysis.merge(parts, info), "reductions"
+        parts = None if shared is None else shared.parts(analysis.run, analysis.name)
+        if parts is None:
+            parts = (unprefixed(analysis.name, arrays)
+                     for arrays in iter_reductions(study_dir, analysis.run, verify=not verified,
+                                                   analysis=analysis.name))
+        return analysis.merge(iter(parts), info), "reductions"
     have = (rec or {}).get("tables") if rec is not None else list(analysis.tables)
     need = [t for t in analysis.tables if have is None or t in have]
     if not need:
@@ -875,6 +952,8 @@ def _build_report(study_dir: Path, out, banner: str | None, *, verified: bool, l
     unread = [r for r in (recorded or {}) if r not in runs_present]
     notes += _unread_notes(unread)
 
+    shared = None if injected else SharedReductions(study_dir, manifest, present, verified)
+
     def one(analysis) -> _SectionResult:
         """Merge one analysis's reductions and write its section, into its own body, notes
         and summary entries (assembled in report order afterwards)."""
@@ -898,7 +977,7 @@ def _build_report(study_dir: Path, out, banner: str | None, *, verified: bool, l
 
         try:
             state, res.source = merged_state(study_dir, manifest, analysis, load_run,
-                                              injected, verified)
+                                              injected, verified, shared)
         except StoredFileError:  # a stored file that cannot be loaded: refuse the study
             raise
         except (SfuqError, OSError, KeyError) as exc:

@@ -76,20 +76,21 @@ def first_total_sums(a, b, ab, r):  # pragma: no cover - compiled
             x = b[r[i, c]] - mean[c]
             sq[c] += x * x
     var = sq / (2 * n)
-    s1 = np.empty((d, m))
-    st = np.empty((d, m))
-    for i in range(n):
+    s1 = np.empty((m, d))  # one resample's sums side by side
+    st = np.empty((m, d))
+    for c in range(m):
+        k = r[0, c]
+        for j in range(d):
+            w = a[k] - ab[k, j]
+            s1[c, j] = b[k] * (ab[k, j] - a[k])
+            st[c, j] = w * w
+    for i in range(1, n):
         for c in range(m):
             k = r[i, c]
             ak, bk = a[k], b[k]
             for j in range(d):
                 abj = ab[k, j]
-                u = bk * (abj - ak)
                 w = ak - abj
-                if i:
-                    s1[j, c] += u
-                    st[j, c] += w * w
-                else:
-                    s1[j, c] = u
-                    st[j, c] = w * w
-    return var, s1, st, lo, hi
+                s1[c, j] += bk * (abj - ak)
+                st[c, j] += w * w
+    return var, s1.T, st.T, lo, hi

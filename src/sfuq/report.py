@@ -547,11 +547,10 @@ class SharedReductions:
 def _reduction_bytes(rec: dict) -> float:
     """The bytes of a run's stored reduction files (from its manifest record; inf where a
     record gives none)."""
-    from .storage import MERGED, REDUCTIONS
-
-    files = [c.get("files", {}).get(REDUCTIONS) for c in (rec.get("chunks") or {}).values()]
-    if rec.get(MERGED) is not None:
-        files.append(rec[MERGED])
+    files = [c.get("files", {}).get(storage.REDUCTIONS)
+             for c in (rec.get("chunks") or {}).values()]
+    if rec.get(storage.MERGED) is not None:
+        files.append(rec[storage.MERGED])
     total = 0.0
     for f in files:
         size = (f or {}).get("bytes")

@@ -22,9 +22,10 @@ them, each for one of these reasons, and only these:
   results against the model (``sfuq.analyses.base``, ``sfuq.analyses.common``,
   ``sfuq.analyses.frontier``, ``sfuq.analyses.maps``, ``sfuq.analyses.model_form``,
   ``sfuq.analyses.planets``, ``sfuq.analyses.spread``) import it in the function that needs
-  it, and
+  it;
   ``sfuq.analyses.regional`` imports the compiled delta estimator (``sfuq.stats.delta``,
-  numba) in the tasks that run it;
+  numba) in the tasks that run it, and ``sfuq.stats.sobol`` the compiled bootstrap sums
+  (``sfuq.stats.sobol_sums``) in the analysis that adds them;
 * one vehicle of ``sfuq solve`` runs the compiled kernel's own source in the interpreter
   (``sfuq._jit.interpreted``), without numba, whose import and start-up take far longer than
   that vehicle: ``sfuq.model`` imports the compiled kernel in ``kernel_module`` only, when

@@ -1,14 +1,91 @@
-"""Fixed figure layouts: margins in inches instead of a layout engine.
+"""Shared figure settings: fixed layouts, log axes, PNG output.
 
 Matplotlib's constrained layout measures every text of a figure in an extra drawing pass,
 which is a third of a report figure's drawing time. The report's figures have known contents
 (axis labels, a title, a colour bar or a legend beside the axes), so they are laid out with
 margins given in inches, which keep their size when the figure's size changes.
+
+Log axes (:func:`log_axis`) label their ticks with plain text (``10⁻¹``, ``2×10²``,
+``2¹⁰``) instead of math text, whose parser costs tens of milliseconds per new label, and
+make only the ticks inside the view. Figures are written by :func:`save_png`.
 """
 
 from __future__ import annotations
 
+import math
+
 from matplotlib.figure import Figure
+from matplotlib.scale import LogScale
+from matplotlib.ticker import LogFormatterSciNotation, LogLocator
+
+#: PNG compression (zlib level, 1-9): level 1 writes a report figure about twice as fast as
+#: the default 6, for files about 5 % larger
+PNG_COMPRESS_LEVEL = 1
+
+_SUPERSCRIPT = str.maketrans("0123456789-", "⁰¹²³⁴⁵⁶⁷⁸⁹⁻")
+
+
+class _PlainLogFormatter(LogFormatterSciNotation):
+    """Matplotlib's log tick labels (math text ``10^{-1}``) as plain text with
+    Unicode superscripts (``10⁻¹``, ``2×10²``)."""
+
+    def __call__(self, x, pos=None):
+        s = super().__call__(x, pos)
+        head, tail = r"$\mathdefault{", "}$"
+        if not (s.startswith(head) and s.endswith(tail)):
+            return s
+        body = s[len(head):-len(tail)].replace(r"\times", "\N{THIN SPACE}×\N{THIN SPACE}")
+        mantissa, sep, exponent = body.partition("^{")
+        if sep:
+            if not exponent.endswith("}") or not exponent[:-1].lstrip("-").isdigit():
+                return s  # a fractional exponent: keep the math text
+            mantissa += exponent[:-1].translate(_SUPERSCRIPT)
+        return mantissa.replace("-", "\N{MINUS SIGN}")
+
+
+class _InViewLogLocator(LogLocator):
+    """A :class:`~matplotlib.ticker.LogLocator` returning only the ticks inside the view
+    (matplotlib makes a tick object for every location, then draws those in the view)."""
+
+    def __call__(self):
+        locs = super().__call__()
+        lo, hi = sorted(self.axis.get_view_interval())
+        if not (lo > 0 and math.isfinite(hi)):
+            return locs
+        a, b = math.log(lo), math.log(hi)
+        tol = 1e-6 * max(b - a, 1e-12)
+        return [v for v in locs if v > 0 and a - tol <= math.log(v) <= b + tol]
+
+
+class _LogScale(LogScale):
+    def set_default_locators_and_formatters(self, axis):
+        axis.set_major_locator(_InViewLogLocator(self.base))
+        axis.set_major_formatter(_PlainLogFormatter(self.base))
+        axis.set_minor_locator(_InViewLogLocator(self.base, self.subs))
+        axis.set_minor_formatter(_PlainLogFormatter(self.base,
+                                                    labelOnlyBase=self.subs is not None))
+
+
+def log_axis(ax, which: str = "x", base: float = 10) -> None:
+    """Put ``ax``'s x (``which="x"``) or y axis on a log scale of ``base``: matplotlib's
+    log scale with its tick locations and labels, the labels as plain text."""
+    scale = _LogScale(None, base=base)
+    (ax.set_xscale if which == "x" else ax.set_yscale)(scale)
+
+
+def save_png(fig: Figure, file, dpi: float) -> None:
+    """Write ``fig`` as an opaque (RGB) PNG of ``dpi`` dots per inch to ``file`` (a path or
+    a binary file object), compressed at :data:`PNG_COMPRESS_LEVEL`."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from PIL import Image
+
+    canvas = FigureCanvasAgg(fig)
+    fig.set_dpi(dpi)
+    canvas.draw()
+    image = Image.frombuffer("RGBA", canvas.get_width_height(), canvas.buffer_rgba(),
+                             "raw", "RGBA", 0, 1).convert("RGB")
+    image.save(file, format="png", compress_level=PNG_COMPRESS_LEVEL,
+               dpi=(round(dpi), round(dpi)))
 
 
 def margins(fig: Figure, *, left: float = 0.8, right: float = 0.25, bottom: float = 0.6,

@@ -53,6 +53,7 @@ from .analyses.sobol import convergence_blocks, rules_lines
 from .conventions import ANALYSIS_DEFAULTS as _DEFAULTS
 from .conventions import resolve_jobs
 from .errors import SfuqError
+from .figstyle import save_png
 from .integrity import results_directory, verified_studies
 from .results import iter_chunk_tables, iter_reductions, load_run, numpy_columns
 from .scenario import priors_blocks
@@ -272,7 +273,7 @@ def _draw(job: tuple) -> str:
     path, fn, args, kwargs, dpi = job
     fig = fn(*args, **kwargs)
     buf = io.BytesIO()
-    fig.savefig(buf, dpi=dpi, format="png")
+    save_png(fig, buf, dpi)
     storage.write_file(path, buf.getvalue(), fsync=False)
     return path
 

@@ -36,7 +36,7 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from ..errors import SfuqError
-from ..figstyle import margins
+from ..figstyle import log_axis, margins
 from ..params import PARAMETERS
 from ..stats.intervals import censored_quantile, check_values
 from .base import (
@@ -412,7 +412,7 @@ def plot_frontier(table: pd.DataFrame, spec: dict[str, Any], bound: float) -> Fi
                 ls="none", label="paper's nominal point")
         for axis, spacing in ((ax.xaxis, spec["x"]["spacing"]), (ax.yaxis, spec["y"]["spacing"])):
             if spacing == "log":
-                (ax.set_xscale if axis is ax.xaxis else ax.set_yscale)("log")
+                log_axis(ax, "x" if axis is ax.xaxis else "y")
         ax.set_xlim(xv[0], xv[-1])
         ax.set_ylim(yv[0], yv[-1])
         ax.set_xlabel(f"{xn} [{_unit(xn)}]")

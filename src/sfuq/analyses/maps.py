@@ -37,7 +37,7 @@ from matplotlib.figure import Figure
 
 from ..constants import TONNE
 from ..errors import SfuqError
-from ..figstyle import margins
+from ..figstyle import log_axis, margins
 from ..params import PARAMETERS
 from ..stats.differences import mover_difference
 from ..stats.intervals import probability_interval
@@ -846,9 +846,9 @@ def grid_axes_labels(ax, mlog: bool, plog: bool) -> None:
     """Label a map's axes (planet mass [Earth masses], surface pressure [bar]) and set their
     scales (log where ``mlog``/``plog``)."""
     if mlog:
-        ax.set_xscale("log")
+        log_axis(ax, "x")
     if plog:
-        ax.set_yscale("log")
+        log_axis(ax, "y")
     ax.set_xlabel("planet mass [Earth masses]")
     ax.set_ylabel("surface pressure [bar]")
 

@@ -35,6 +35,7 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from ..errors import SfuqError
+from ..figstyle import log_axis
 from ..params import Params
 from ..stats.intervals import bootstrap_quantiles, censored_quantile, probability_interval
 from ..stats.modelform import form_variance_share
@@ -206,7 +207,7 @@ def plot_form_maps(t: pd.DataFrame, labels: list[str]) -> Figure:
                             color=line.get_color(), alpha=0.15, lw=0)
         ax.plot(m, g["P averaged over forms [-]"], color="k", ls="--", lw=1.5,
                 label="weighted average")
-        ax.set_xscale("log")
+        log_axis(ax, "x")
         ax.set_ylim(-0.02, 1.02)
         ax.set_xlabel("planet mass [Earth masses]")
         ax.set_ylabel("P(spacefaring) [-]")

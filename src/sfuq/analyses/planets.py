@@ -36,7 +36,7 @@ from matplotlib.figure import Figure
 from ..catalog import FLAGS
 from ..constants import TONNE
 from ..errors import SfuqError
-from ..figstyle import margins
+from ..figstyle import log_axis, margins
 from ..massradius import ZENG2016_MASS_RANGE, earthlike_radius, silicate_radius
 from ..outputs import as_float
 from ..sampling import SaltelliDesign, spawn
@@ -922,7 +922,7 @@ def plot_planets_map(planets: pd.DataFrame, map_table: pd.DataFrame | None = Non
                                 linewidths=1.2, linestyles=[":", "-", "--"])
             ax_map.clabel(cs, fmt=lambda v: f"{v:g}", fontsize="small")
         xmin, xmax = min(xmin, float(gm.min())), max(xmax, float(gm.max()))
-        ax_map.set_yscale("log")
+        log_axis(ax_map, "y")
         ax_map.set_ylim(float(gp.min()), float(gp.max()))
         ax_map.set_ylabel("surface pressure [bar]")
         _pressure_lines(ax_map, pressure_quantiles, pressure_fixed)
@@ -946,7 +946,7 @@ def plot_planets_map(planets: pd.DataFrame, map_table: pd.DataFrame | None = Non
         ax.annotate(label, (hi[i] if right else lo[i], y), xytext=(4 if right else -4, 0),
                     textcoords="offset points", ha="left" if right else "right",
                     va="center", fontsize=7)
-    ax.set_xscale("log")
+    log_axis(ax, "x")
     ax.set_xlim(xmin, xmax)
     ax.set_ylim(-0.7, k - 0.3 + (head if labelled else 0.12 * k + 3.0))
     ax.set_yticks([])
@@ -1034,7 +1034,7 @@ def plot_planets_mass_radius(planets: pd.DataFrame) -> Figure:
                    facecolors="none" if _hollow(row) else [colour],
                    edgecolors=[colour] if _hollow(row) else "k",
                    linewidths=2.0 if _hollow(row) else 0.8)
-    ax.set_xscale("log")
+    log_axis(ax, "x")
     ax.set_xlim(xmin, xmax)
     top = float(np.nanmax(y + ye[1])) * 1.08
     ax.set_ylim(0.0, max(top, float(silicate_radius(xmax)) * 1.05))

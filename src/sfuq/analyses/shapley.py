@@ -40,7 +40,7 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from ..errors import SfuqError
-from ..figstyle import per_output_panels, two_panels
+from ..figstyle import log_axis, per_output_panels, two_panels
 from ..outputs import SOBOL_OUTPUTS, OutputSpec
 from ..runs.shapley import design_layout
 from ..stats.shapley import (
@@ -791,7 +791,7 @@ def plot_shapley_convergence(conv: pd.DataFrame, *, title: str | None = None) ->
     unit = str(conv["unit"].iloc[0]) if len(conv) else "permutations"
     xlabel = "random orderings [-]" if unit == "permutations" else "outer draws per subset [-]"
     for ax in (ax1, ax2):
-        ax.set_xscale("log", base=2)
+        log_axis(ax, "x", base=2)
         ax.set_xlabel(xlabel)
     ax1.set_ylabel("Shapley effect Sh [-]")
     ax1.set_title("effects with bootstrap intervals", fontsize="medium")
@@ -801,7 +801,7 @@ def plot_shapley_convergence(conv: pd.DataFrame, *, title: str | None = None) ->
     if len(half) and np.isfinite(half.iloc[-1]) and half.iloc[-1] > 0:
         k = half.index.to_numpy(dtype=float)
         ax2.plot(k, half.iloc[-1] * np.sqrt(k[-1] / k), "k--", lw=1, label=r"$\propto 1/\sqrt{k}$")
-        ax2.set_yscale("log")
+        log_axis(ax2, "y")
     ax2.set_ylabel("interval half-width [-]")
     ax2.set_title("widest interval", fontsize="medium")
     ax2.legend(fontsize="small")

@@ -23,7 +23,7 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from ..errors import SfuqError
-from ..figstyle import per_output_panels, two_panels
+from ..figstyle import log_axis, per_output_panels, two_panels
 from ..outputs import QUANTITIES, sobol_rule, spec_from_config
 from ..sampling import SaltelliDesign
 from ..stats.sobol import SobolConvergence, SobolResult, sobol_convergence, sobol_indices
@@ -522,7 +522,7 @@ def plot_convergence(conv: SobolConvergence, *, title: str | None = None) -> Fig
         ax1.fill_between(g["n_base"], g["ST"] - g["ST_conf"], g["ST"] + g["ST_conf"],
                          color=c, alpha=0.15, lw=0)
         ax1.plot(g["n_base"], g["S1"], "--", color=c, lw=1)
-    ax1.set_xscale("log", base=2)
+    log_axis(ax1, "x", base=2)
     ax1.set_xlabel("base samples N [-]")
     ax1.set_ylabel("Sobol' index [-] (solid $S_T$, dashed $S_1$)")
     ax1.set_ylim(-0.2, 1.2)
@@ -532,10 +532,10 @@ def plot_convergence(conv: SobolConvergence, *, title: str | None = None) -> Fig
     ax2.plot(worst.index, worst["S1_conf"], "-o", ms=3, label="largest $S_1$ half-width")
     ax2.plot(worst.index, worst["ST_conf"], "-s", ms=3, label="largest $S_T$ half-width")
     ax2.axhline(conv.target, color="k", ls="--", lw=1, label=f"target {conv.target:g}")
-    ax2.set_xscale("log", base=2)
+    log_axis(ax2, "x", base=2)
     finite = worst.to_numpy(dtype=float)
     if (np.isfinite(finite) & (finite > 0)).any():
-        ax2.set_yscale("log")
+        log_axis(ax2, "y")
     else:
         ax2.text(0.5, 0.5, "indices undefined\n(constant output)", transform=ax2.transAxes,
                  ha="center", va="center", color="0.4")

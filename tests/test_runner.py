@@ -547,3 +547,99 @@ def test_missing_values_are_bit_identical_across_workers(no_vehicle, tmp_path):
     m2 = run_study(study, tmp_path / "out", n_jobs=2, quiet=True)
     assert m2["backend"]["name"] == "loky"
     assert chunk_hashes(m2) == chunk_hashes(load_manifest(out))
+
+
+# --- the sampled parameters are stored once per sample (format 4) ------------------------------
+
+
+def _rewrite_chunks(out: Path, run: str, table: str, edit) -> None:
+    """Replace every ``table`` chunk of ``run`` by ``edit(pyarrow table)`` and record the new
+    files' sizes and hashes, as a writer of that data would have."""
+    import hashlib
+    import io
+
+    import pyarrow.parquet as pq
+
+    mpath = out / runner.MANIFEST_NAME
+    m = json.loads(mpath.read_text())
+    for c in m["runs"][run]["chunks"].values():
+        f = c["files"][table]
+        path = out / "runs" / run / f["file"]
+        buf = io.BytesIO()
+        pq.write_table(edit(pq.read_table(path)), buf)
+        data = buf.getvalue()
+        path.write_bytes(data)
+        f.update(bytes=len(data), sha256=hashlib.sha256(data).hexdigest())
+    mpath.write_text(json.dumps(m))
+
+
+def test_chunks_store_the_parameters_once_in_the_sample_table(reference):
+    import pyarrow.parquet as pq
+
+    from sfuq.results import iter_chunk_tables
+
+    path, out, m = reference
+    names = list(load_study(path).priors.sampled)
+    assert m["format"] == 4
+    for run, rec in m["runs"].items():
+        assert rec["joined_columns"] == names
+        for c in rec["chunks"].values():
+            for t in ("points", "ceilings"):
+                if t in c["files"]:
+                    cols = pq.read_schema(out / "runs" / run / c["files"][t]["file"]).names
+                    assert cols[0] == "sample" and not set(cols) & set(names), (run, t)
+    smp = load_samples(out, "map")
+    # a reader asking for some columns gets the sample's parameters on every row, in its order
+    want = ["isp_lower", "launch_mass", "structural_fraction"]
+    got = [ch["points"] for ch in iter_chunk_tables(out, "map", ["points"], {"points": want})]
+    assert all(list(g) == want for g in got)
+    pts = load_run(out, "map", "points", columns=["sample", *want])
+    for name in ("isp_lower", "structural_fraction"):
+        expect = smp[name].to_numpy()[pts["sample"].to_numpy()]
+        np.testing.assert_array_equal(np.concatenate([g[name] for g in got]), expect)
+        np.testing.assert_array_equal(pts[name].to_numpy(), expect)
+
+
+def test_results_that_store_the_parameters_in_every_chunk_still_read(reference, tmp_path):
+    """A directory of format 3 (the parameters in every chunk, no joined_columns) reads the
+    same tables."""
+    _, out = copy_results(reference, tmp_path)
+    before = all_tables(out)
+    smp = {run: load_samples(out, run) for run in load_manifest(out)["runs"]}
+    for run, rec in load_manifest(out)["runs"].items():
+        for t in rec["tables"]:
+            def inline(table, run=run, joined=tuple(rec["joined_columns"])):
+                at = table.column_names.index("surface_pressure") + 1
+                ids = table.column("sample").to_numpy()
+                for k, name in enumerate(joined):
+                    table = table.add_column(at + k, name,
+                                             [smp[run][name].to_numpy()[ids]])
+                return table
+            _rewrite_chunks(out, run, t, inline)
+    m = json.loads((out / runner.MANIFEST_NAME).read_text())
+    m["format"] = 3
+    for rec in m["runs"].values():
+        rec.pop("joined_columns")
+    (out / runner.MANIFEST_NAME).write_text(json.dumps(m))
+    after = all_tables(out)
+    assert before.keys() == after.keys()
+    for k in before:
+        pd.testing.assert_frame_equal(before[k], after[k], check_exact=True)
+
+
+def test_a_chunk_pointing_outside_the_sample_table_is_refused(reference, tmp_path):
+    import pyarrow as pa
+
+    _, out = copy_results(reference, tmp_path)
+    rows = load_manifest(out)["runs"]["map"]["rows"]
+
+    def shift(table):
+        ids = pa.array(table.column("sample").to_numpy() + rows)
+        return table.set_column(0, "sample", ids)
+
+    _rewrite_chunks(out, "map", "points", shift)
+    with pytest.raises(InputFileError, match=r"chunk-00000\.points\.parquet.*sample indices "
+                       rf"outside the sample table's rows 0 to {rows - 1}"):
+        load_run(out, "map", "points")
+    # a reader that asks only for stored columns does not need the sample table
+    assert len(load_run(out, "map", "points", columns=["launch_mass"])) == 8 * 8

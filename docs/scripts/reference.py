@@ -293,6 +293,10 @@ def _unit(name: str) -> str:
     return UNITS.get(name, "-")
 
 
+JOINED_MEANING = ("the sample's value; not in the chunk file (results format 4): stored once "
+                  "per sample in `samples.parquet`, joined by `sample` when read")
+
+
 def output_columns() -> str:
     from sfuq.runner import CEILING_OUTPUTS, POINT_OUTPUTS, UNITS
 
@@ -305,12 +309,12 @@ def output_columns() -> str:
             raise DocsDrift(f"unit of {k}: the code says {UNITS[k]}, this reference {u}")
     points = _table(("column", "unit", "meaning"),
                     [(f"`{k}`", u, m) for k, (u, m) in KEY_COLUMNS.items()]
-                    + [("(each sampled parameter)", "its unit", "the sample's value")]
+                    + [("(each sampled parameter)", "its unit", JOINED_MEANING)]
                     + [(f"`{k}`", _unit(k), OUTPUT_MEANINGS[k]) for k in POINT_OUTPUTS])
     ceilings = _table(("column", "unit", "meaning"),
                       [(f"`{k}`", u, m) for k, (u, m) in KEY_COLUMNS.items()
                        if k != "planet_mass"]
-                      + [("(each sampled parameter)", "its unit", "the sample's value")]
+                      + [("(each sampled parameter)", "its unit", JOINED_MEANING)]
                       + [(f"`{k}`", _unit(k), OUTPUT_MEANINGS[k]) for k in CEILING_OUTPUTS])
     planets = _table(("column", "unit", "meaning"),
                      [(f"`{k}`", u, m) for k, (u, m) in PLANET_COLUMNS.items()]
@@ -410,6 +414,10 @@ RUN_RECORD_KEYS = {
     "ceilings_per_sample": "ceilings searched per sample",
     "tables": "tables stored (empty with keep_points = false)",
     "evaluated_tables": "tables evaluated (and reduced) per chunk",
+    "joined_columns": "columns of the points and ceilings tables stored once per sample, in "
+                      "samples.parquet, instead of on every row of the chunk files (the "
+                      "sampled parameters and model codes; sfuq.results joins them back by "
+                      "sample)",
     "n_chunks": "number of chunks",
     "reductions": "analysis -> version of its per-chunk reduction",
     "merged_reductions": "[map]: merged-NNNNN.reductions.npz, the reductions of the first "

@@ -16,6 +16,7 @@ import hashlib
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
@@ -40,6 +41,8 @@ __all__ = [
 ]
 
 TABLES = ("points", "ceilings", "planets")
+JOINED_TABLES = ("points", "ceilings")
+"""Tables whose sampled-parameter columns a run of format 4 stores in its sample table."""
 
 
 def load_manifest(study_dir: str | Path) -> dict[str, Any]:
@@ -105,14 +108,15 @@ def _verified_bytes(path: Path, record: dict[str, Any], key: str,
 
 
 def _read_verified(path: Path, record: dict[str, Any], key: str,
-                   columns: list[str] | None = None) -> pa.Table:
+                   columns: list[str] | None = None, joined: _Joined | None = None
+                   ) -> pa.Table:
     data = _verified_bytes(path, record, key, what="chunk")
     parquet = storage.parquet_file(data, path, key)
     rows = parquet.metadata.num_rows
     if rows != record.get("rows"):
         raise InputFileError(path, key, f"{rows} rows, the manifest records "
                              f"{record.get('rows')}")
-    return _read_columns(parquet, path, key, columns)
+    return _read_joined(parquet, path, key, columns, joined)
 
 
 def _read_columns(parquet: pq.ParquetFile, path: Path, key: str,
@@ -129,6 +133,96 @@ def _read_columns(parquet: pq.ParquetFile, path: Path, key: str,
     else:
         table = storage.read_parquet(parquet, path, key)
     return table.replace_schema_metadata(None)
+
+
+JOINED = "joined_columns"
+"""Key of a run record (format 4) listing the columns of its ``points`` and ``ceilings``
+tables that the chunk files do not hold: the sampled parameters and model codes, stored once
+per sample in ``samples.parquet`` and joined here by ``sample`` (placed after
+``surface_pressure``, where the chunks of format 3 held them)."""
+
+
+class _Joined:
+    """The columns a run's chunk tables take from its sample table (:data:`JOINED`), read
+    (and checked against the manifest) once, when a chunk first needs them."""
+
+    def __init__(self, study_dir: Path, run: str, rec: dict[str, Any], verify: bool):
+        self.study_dir, self.run, self.rec, self.verify = study_dir, run, rec, verify
+        self.names = list(rec.get(JOINED) or ())
+        self.table: pa.Table | None = None
+
+    def missing(self, schema: list[str]) -> list[str]:
+        """The joined columns a chunk with these stored columns lacks."""
+        return [c for c in self.names if c not in schema]
+
+    def _samples(self) -> pa.Table:
+        if self.table is not None:
+            return self.table
+        key = f"runs.{self.run}.samples_file"
+        srec = self.rec.get("samples_file")
+        if srec is None:
+            raise InputFileError(self.study_dir / MANIFEST_NAME, key,
+                                 f"no sample table recorded, and the chunks take "
+                                 f"{', '.join(self.names)} from it")
+        path = _stored_path(self.study_dir, self.run, srec, key)
+        if self.verify:
+            table = _read_verified(path, srec, key)
+        else:
+            table = _read_columns(storage.parquet_file(path, path, key), path, key, None)
+        absent = [c for c in ("sample", *self.names) if c not in table.column_names]
+        if absent:
+            raise InputFileError(path, key, f"no column(s) {absent}, which the manifest's "
+                                 f"runs.{self.run}.{JOINED} lists")
+        sample = table.column("sample")
+        if (not pa.types.is_integer(sample.type) or sample.null_count
+                or not (sample.to_numpy() == np.arange(table.num_rows)).all()):
+            raise InputFileError(path, key, "the sample column is not 0, 1, 2, ... (the "
+                                 "row numbers the chunks refer to)")
+        self.table = table.select(self.names)
+        return self.table
+
+    def join(self, table: pa.Table, path: Path, key: str, names: list[str]) -> pa.Table:
+        """``table`` (a chunk's stored columns, ``sample`` among them) with the columns
+        ``names`` of the sample table, at each row's sample, after ``surface_pressure`` (or
+        ``sample``)."""
+        if not names:
+            return table
+        samples = self._samples()
+        ids = table.column("sample")
+        if not pa.types.is_integer(ids.type) or ids.null_count:
+            raise InputFileError(path, key, "the sample column is not an integer column "
+                                 "without nulls")
+        idx = ids.to_numpy()
+        if idx.size and (idx.min() < 0 or idx.max() >= samples.num_rows):
+            raise InputFileError(path, key, f"sample indices outside the sample table's rows "
+                                 f"0 to {samples.num_rows - 1}")
+        taken = samples.select(names).take(pa.array(idx))
+        cols = table.column_names
+        at = (cols.index("surface_pressure") if "surface_pressure" in cols
+              else cols.index("sample")) + 1
+        order = [*cols[:at], *names, *cols[at:]]
+        arrays = {c: table.column(c) for c in cols}
+        arrays.update({c: taken.column(c) for c in names})
+        return pa.table({c: arrays[c] for c in order})
+
+
+def _read_joined(parquet: pq.ParquetFile, path: Path, key: str, columns: list[str] | None,
+                 joined: _Joined | None) -> pa.Table:
+    """The columns asked for of a stored chunk (all when None), those the chunk does not hold
+    joined from the run's sample table (:data:`JOINED`)."""
+    if joined is None or not joined.names:
+        return _read_columns(parquet, path, key, columns)
+    schema = parquet.schema_arrow.names
+    lacks = joined.missing(schema)
+    if columns is None:
+        return joined.join(_read_columns(parquet, path, key, None), path, key, lacks)
+    want = [c for c in columns if c in lacks]
+    if not want:
+        return _read_columns(parquet, path, key, columns)
+    stored = [c for c in columns if c not in want]
+    read = stored if "sample" in stored else [*stored, "sample"]
+    table = joined.join(_read_columns(parquet, path, key, read), path, key, want)
+    return table.select(columns)
 
 
 def _to_pandas(table: pa.Table) -> pd.DataFrame:
@@ -215,16 +309,17 @@ def load_run(
     chunks = rec["chunks"]
     if not allow_incomplete:
         _all_chunks(study_dir, run, rec)
+    joined = _Joined(study_dir, run, rec, verify) if table in JOINED_TABLES else None
     parts = []
     for key in sorted(chunks, key=int):
         frec = chunks[key]["files"][table]
         ckey = f"runs.{run}.chunks[{key}].{table}"
         path = _stored_path(study_dir, run, frec, ckey)
         if verify:
-            parts.append(_read_verified(path, frec, ckey, columns))
+            parts.append(_read_verified(path, frec, ckey, columns, joined))
         else:
-            parts.append(_read_columns(storage.parquet_file(path, path, ckey), path, ckey,
-                                       columns))
+            parts.append(_read_joined(storage.parquet_file(path, path, ckey), path, ckey,
+                                      columns, joined))
     if not parts:
         return pd.DataFrame(columns=columns or [])
     return _to_pandas(pa.concat_tables(parts))
@@ -320,6 +415,10 @@ def iter_chunk_tables(study_dir: str | Path, run: str, tables, columns=None, *,
     study_dir = Path(study_dir)
     rec, chunks = _chunk_records(study_dir, run)
     have = [t for t in tables if t in rec["tables"]]
+    joined = {t: _Joined(study_dir, run, rec, verify) for t in have if t in JOINED_TABLES}
+    if len(joined) > 1:  # one sample table, read once
+        first = next(iter(joined.values()))
+        joined = dict.fromkeys(joined, first)
     for index, c in chunks:
         out = {}
         for t in have:
@@ -338,10 +437,12 @@ def iter_chunk_tables(study_dir: str | Path, run: str, tables, columns=None, *,
                                          f"manifest records {frec.get('rows')}")
             else:
                 parquet = storage.parquet_file(path, path, key)
+            j = joined.get(t)
             if cols is not None:
                 schema = parquet.schema_arrow.names
-                cols = [x for x in cols if x in schema]
-            out[t] = numpy_columns(_to_pandas(_read_columns(parquet, path, key, cols)))
+                lacks = j.missing(schema) if j is not None else []
+                cols = [x for x in cols if x in schema or x in lacks]
+            out[t] = numpy_columns(_to_pandas(_read_joined(parquet, path, key, cols, j)))
         yield out
 
 

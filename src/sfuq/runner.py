@@ -23,7 +23,11 @@ refused unless ``overwrite=True``, and the old results are removed only after th
 has replaced theirs. The manifest records the model's fingerprint
 (:func:`sfuq.fingerprint.model_fingerprint`), and a resume by a different model is refused.
 
-Tables (units: planet mass [Earth masses], pressure [bar], masses [kg], speeds [m s^-1]):
+Tables (units: planet mass [Earth masses], pressure [bar], masses [kg], speeds [m s^-1]), as
+:mod:`sfuq.results` reads them back. The chunk files of ``points`` and ``ceilings`` do not
+repeat the sampled parameters on every row (results format 4): each run stores them once per
+sample, in ``samples.parquet``, and its record's ``joined_columns`` lists the columns that the
+readers join back by ``sample`` (:data:`JOINED_TABLES`).
 
 ``points``
     sample, planet_mass, surface_pressure, the sampled parameters, then :data:`POINT_OUTPUTS`
@@ -79,7 +83,13 @@ from .analyses import for_run
 from .analyses.base import pack, prefixed, unprefixed
 from .analyses.registry import ensure_registered, get
 from .columns import CEILING_OUTPUTS, POINT_OUTPUTS, UNITS, point_columns
-from .conventions import BINDING_NAMES, NO_VEHICLE_MASKED, check_jobs, resolve_jobs
+from .conventions import (
+    BINDING_NAMES,
+    MODEL_CHOICES,
+    NO_VEHICLE_MASKED,
+    check_jobs,
+    resolve_jobs,
+)
 from .errors import SfuqError
 from .fingerprint import fingerprint_difference, model_fingerprint
 from .integrity import resume_command_of
@@ -179,6 +189,11 @@ class ChunkTask:
         The run keeps its reductions merged (:class:`_Merger`): the worker returns them as
         arrays, which the calling process folds (or, waiting for their group, stores packed
         without compression: they are read back once and removed).
+    joined : tuple of str
+        Columns of the ``points`` and ``ceilings`` tables that are not stored in the chunk's
+        Parquet file: the sampled parameters (and model codes), stored once per sample in
+        ``samples.parquet`` and joined by ``sample`` when read (the run record's
+        ``joined_columns``, :func:`sfuq.results.load_run`). The reductions still see them.
     """
 
     run: str
@@ -198,6 +213,12 @@ class ChunkTask:
     row_inputs: tuple[str, ...] = ()
     reducer_modules: tuple[str, ...] = ()
     merged: bool = False
+    joined: tuple[str, ...] = ()
+
+
+JOINED_TABLES = ("points", "ceilings")
+"""Tables whose sampled-parameter columns are stored once per sample, in ``samples.parquet``
+(format 4): a chunk of a map repeated them for every cell."""
 
 
 def ceiling_search() -> dict[str, Any]:
@@ -323,9 +344,12 @@ def evaluate_chunk(task: ChunkTask) -> dict[str, Any]:
         raw["ceilings"] = cols
 
     if task.keep_points:
+        joined = set(task.joined)
         for table, cols in raw.items():
             binding = "ceiling_binding" if table == "ceilings" else "binding"
             out = dict(cols, **{binding: _binding_array(cols[binding])})
+            if joined and table in JOINED_TABLES:  # stored once, in samples.parquet
+                out = {k: v for k, v in out.items() if k not in joined}
             if table == "planets":
                 out = _with_planet_names(out, task.info)
             meta = NO_VEHICLE_METADATA if table in ("points", "planets") else None
@@ -411,6 +435,19 @@ def _samples_bytes(plan: RunPlan, names: tuple[str, ...]) -> bytes:
         if p.startswith("model_"):  # a model choice's code (sfuq.forms)
             cols[p] = cols[p].astype(np.int8)
     return _parquet_bytes(cols)
+
+
+def _joined_columns(plan: RunPlan, names: tuple[str, ...]) -> list[str]:
+    """The columns of a run's ``points`` and ``ceilings`` tables that are stored once per
+    sample, in ``samples.parquet``, with the same values and dtype: the sampled parameters
+    (float64) and the uncertain model choices' codes (``model_<choice>``, int8), in the
+    tables' column order."""
+    stored = set(plan.columns or names)
+    model = plan.info.get("model") or {}
+    codes = [rec["column"] for key in MODEL_CHOICES
+             if isinstance(rec := model.get(key) or {}, dict) and "column" in rec]
+    return [c for c in (*[p for p in names if not p.startswith("model_")], *codes)
+            if c in stored and c != "sample"]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -851,7 +888,11 @@ def _run_record(study: Study, manifest: dict[str, Any], name: str, plan: RunPlan
         )
     if rec is None:
         keep = run_kind(name).keep_points(study.runs[name])
-        rec = {**plan.info, "tables": plan.tables() if keep else [],
+        tables = plan.tables() if keep else []
+        joined = (_joined_columns(plan, plan.names or study.priors.sampled)
+                  if any(t in JOINED_TABLES for t in tables) else [])
+        rec = {**plan.info, "tables": tables,
+               **({"joined_columns": joined} if joined else {}),
                "evaluated_tables": plan.tables(), "n_chunks": plan.n_chunks,
                "reductions": {a.name: a.version for a in _reducers(name)},
                "samples_file": samples_file, "status": "running", "chunks": {}}
@@ -878,7 +919,8 @@ def _chunks_to_do(study: Study, name: str, plan: RunPlan, rec: dict[str, Any], r
                               reducers=tuple(rec.get("reductions") or ()),
                               info=_reducer_info(rec), row_inputs=plan.row_inputs,
                               reducer_modules=_reducer_modules(name),
-                              merged=_merges(name)))
+                              merged=_merges(name),
+                              joined=tuple(rec.get("joined_columns") or ())))
     return todo
 
 
@@ -1221,4 +1263,7 @@ def iter_chunk_tasks(study: Study) -> Iterable[ChunkTask]:
                             keep_points=run_kind(name).keep_points(study.runs[name]),
                             reducers=tuple(a.name for a in _reducers(name)),
                             info=_reducer_info(plan.info), row_inputs=plan.row_inputs,
-                            reducer_modules=_reducer_modules(name), merged=_merges(name))
+                            reducer_modules=_reducer_modules(name), merged=_merges(name),
+                            joined=tuple(_joined_columns(
+                                plan, study.priors.sampled if plan.names is None
+                                else plan.names)))

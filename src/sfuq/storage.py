@@ -72,15 +72,18 @@ REPORT_MD, REPORT_HTML = "report.md", "report.html"
 TABLES_DIR, FIGURES_DIR = "tables", "figures"
 """The report's directories of CSV tables and PNG figures."""
 MANIFEST_KIND = "sfuq-study-results"
-MANIFEST_FORMAT = 3
+MANIFEST_FORMAT = 4
 """Format of the results layout this sfuq writes (the manifest's ``format``). A manifest of a
 format not in :data:`READ_FORMATS`, or without one, is refused with a one-line message saying
 how to regenerate the results (:func:`validate_manifest`).
 Format 2: reductions stored for every chunk, nulls where no vehicle exists, the resolved priors
 and each run's design recorded in the manifest. Format 3: as 2, and the run whose analyses
 combine their reductions (the map) keeps them merged in one file (:data:`MERGED`), so that they
-grow with the map's cells, not with its chunks."""
-READ_FORMATS = (2, 3)
+grow with the map's cells, not with its chunks. Format 4: as 3, and the ``points`` and
+``ceilings`` chunk files no longer repeat the sampled parameters (and model codes) on every
+row: a run record's ``joined_columns`` lists them, stored once per sample in
+``samples.parquet``, and :mod:`sfuq.results` joins them back by ``sample``."""
+READ_FORMATS = (2, 3, 4)
 """Formats this sfuq reads (a format-2 directory reads as it was written; it is not resumed)."""
 MERGED = "merged_reductions"
 """Key of a run record holding its merged reduction file: ``file``, ``bytes``, ``sha256``,
@@ -613,6 +616,9 @@ def _run(s: _Schema, rec, key: str) -> None:
     tables = s.names(rec["tables"], f"{key}.tables")
     if "evaluated_tables" in rec:
         s.names(rec["evaluated_tables"], f"{key}.evaluated_tables")
+    if "joined_columns" in rec:  # format 4: columns stored in samples.parquet
+        for i, x in enumerate(s.list(rec["joined_columns"], f"{key}.joined_columns", 10**4)):
+            s.name(x, f"{key}.joined_columns[{i}]")
     for k, (low, high) in _RUN_COUNTS.items():
         if k in rec:
             s.int(rec[k], f"{key}.{k}", low, high)

@@ -300,3 +300,31 @@ def test_the_spearman_conversion_is_resolved(method):
     assert abs(np.arctanh(got) - np.arctanh(0.8)) < tol
     unconverted = pearson_to_spearman(0.8)
     assert abs(np.arctanh(unconverted) - np.arctanh(0.8)) > 2 * tol
+
+
+@pytest.mark.parametrize("second_order", [False, True])
+@pytest.mark.parametrize(("d", "groups"), [
+    (1, None), (3, None), (8, None), (4, {"g": ["x1", "x3"]}),
+    (5, {"a": ["x4", "x0"], "b": ["x1", "x2"]}), (3, {"all": ["x0", "x1", "x2"]})])
+def test_saltelli_design_is_salibs_own(d, groups, second_order):
+    """The design's rows are those of SALib.sample.sobol.sample for the same seed and problem,
+    bit for bit (sfuq lays them out with array operations instead of SALib's loop)."""
+    from SALib.sample import sobol as salib_sobol
+
+    from sfuq.sampling import SaltelliDesign, _int_seed
+
+    names = [f"x{j}" for j in range(d)]
+    for n, seed in ((4, 0), (64, 3), (1024, 11)):
+        u = unit_saltelli(n, d, rng=seed, second_order=second_order, names=names,
+                          groups=groups)
+        problem = SaltelliDesign(tuple(names), n, second_order,
+                                 {k: tuple(v) for k, v in (groups or {}).items()}
+                                 ).salib_problem()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)
+            warnings.simplefilter("ignore", DeprecationWarning)
+            expect = salib_sobol.sample(problem, n, calc_second_order=second_order,
+                                        scramble=True,
+                                        seed=_int_seed(np.random.default_rng(seed)))
+        assert u.dtype == expect.dtype and u.shape == expect.shape
+        np.testing.assert_array_equal(u, expect)

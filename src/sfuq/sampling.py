@@ -296,7 +296,7 @@ def unit_saltelli(
     names: Sequence[str] | None = None,
     groups: Mapping[str, Sequence[str]] | None = None,
 ) -> np.ndarray:
-    """Saltelli's design on [0, 1]^d from :func:`SALib.sample.sobol.sample`.
+    """Saltelli's design on [0, 1]^d, the rows of :func:`SALib.sample.sobol.sample`.
 
     Parameters
     ----------
@@ -318,8 +318,6 @@ def unit_saltelli(
     -------
     numpy.ndarray, shape (saltelli_rows(n, factors, second_order), d)
     """
-    from SALib.sample import sobol as salib_sobol
-
     n = _check_size(n)
     if d < 1:
         raise DomainError(f"d: a Saltelli design needs at least one sampled parameter (d >= 1), "
@@ -335,10 +333,36 @@ def unit_saltelli(
         # deprecates SALib's `seed=` keyword; neither is actionable here.
         warnings.simplefilter("ignore", UserWarning)
         warnings.simplefilter("ignore", DeprecationWarning)
-        x = salib_sobol.sample(
-            problem, n, calc_second_order=bool(second_order), scramble=True, seed=seed
-        )
-    return np.asarray(x, dtype=float)
+        base = qmc.Sobol(d=2 * d, scramble=True, seed=seed).random(n)
+    return _saltelli_rows(base, problem, bool(second_order))
+
+
+def _saltelli_rows(base: np.ndarray, problem: Mapping[str, Any], second_order: bool
+                   ) -> np.ndarray:
+    """The rows of Saltelli's design built from the base sequence (N, 2 d) [-] as
+    :func:`SALib.sample.sobol.sample` lays them out, with array operations instead of its loop
+    over every element (seconds for N = 2^14), the same numbers: per base row, A (the first
+    d columns); for each factor k, A with factor k's columns taken from B (the last d columns);
+    with ``second_order``, B with factor k's columns from A; then B. The factors are the
+    ``groups`` labels in order of first appearance, or the variables themselves. Scaled by
+    SALib's own :func:`SALib.util.scale_samples` (the unit hypercube: unchanged)."""
+    from SALib.util import scale_samples
+
+    d = base.shape[1] // 2
+    labels = problem.get("groups")
+    if not labels or list(labels) == list(problem["names"]) or len(set(labels)) == 1:
+        members = np.eye(d, dtype=bool)  # one factor per variable (as SALib's _check_groups)
+    else:
+        factors = list(dict.fromkeys(labels))
+        members = np.array([[g == f for g in labels] for f in factors], dtype=bool)
+    a, b = base[:, :d], base[:, d:]
+    blocks = [a]
+    blocks += [np.where(m, b, a) for m in members]
+    if second_order:
+        blocks += [np.where(m, a, b) for m in members]
+    blocks.append(b)
+    rows = np.stack(blocks, axis=1).reshape(-1, d)
+    return np.asarray(scale_samples(rows, dict(problem)), dtype=float)
 
 
 UNIT_SAMPLERS: dict[str, Callable[..., np.ndarray]] = {

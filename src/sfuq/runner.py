@@ -539,6 +539,11 @@ def _machine() -> dict[str, Any]:
     from importlib.metadata import PackageNotFoundError, version
 
     def ver(dist: str) -> str | None:
+        # a module already imported says its version (reading the distribution's metadata of
+        # numpy and scipy parses their license texts: about 20 ms per run)
+        known = getattr(sys.modules.get(dist), "__version__", None)
+        if isinstance(known, str) and known:
+            return known
         try:
             return version(dist)
         except PackageNotFoundError:

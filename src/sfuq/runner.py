@@ -247,17 +247,28 @@ def _arrow_column(name: str, values: Any) -> Any:
     return pa.array(np.asarray(values), from_pandas=True)  # NaN -> null
 
 
-def _parquet_bytes(columns: dict[str, Any], metadata: dict[bytes, bytes] | None = None
-                   ) -> bytes:
+PLAIN_COLUMNS = frozenset({"launch_mass", "expected_mass", "first_stage_mass", "engine_demand",
+                           "delta_v", "drag_loss", "drag_fraction", "ceiling"})
+"""Float columns of the chunk tables stored without compression: every vehicle's own value
+(zstd saves 4 % of their bytes at a third of a chunk's encoding time). The columns that
+repeat along a grid or a sample (masses, pressures, gravity, floors) stay compressed."""
+
+
+def _parquet_bytes(columns: dict[str, Any], metadata: dict[bytes, bytes] | None = None,
+                   plain: Any = PLAIN_COLUMNS) -> bytes:
+    """A table's Parquet bytes: zstd, but for the float columns in ``plain`` (stored as they
+    are); dictionary pages only for the columns that are not floats."""
     table = pa.table({k: _arrow_column(k, v) for k, v in columns.items()})
     if metadata:
         table = table.replace_schema_metadata(metadata)
     # dictionary pages pay off only for the low-cardinality columns (binding, flags, counts);
     # for float columns they cost 3x the encoding time and make the file larger
     dictionary = [f.name for f in table.schema if not pa.types.is_floating(f.type)]
+    compression = {f.name: "none" if f.name in plain and pa.types.is_floating(f.type)
+                   else "zstd" for f in table.schema}
     buf = io.BytesIO()
     # no column statistics (min/max per page): sfuq reads whole columns, never filters on them
-    pq.write_table(table, buf, compression="zstd", use_dictionary=dictionary,
+    pq.write_table(table, buf, compression=compression, use_dictionary=dictionary,
                    write_statistics=False)
     return buf.getvalue()
 
@@ -434,7 +445,7 @@ def _samples_bytes(plan: RunPlan, names: tuple[str, ...]) -> bytes:
         cols[p] = plan.values[:, j]
         if p.startswith("model_"):  # a model choice's code (sfuq.forms)
             cols[p] = cols[p].astype(np.int8)
-    return _parquet_bytes(cols)
+    return _parquet_bytes(cols, plain=())  # (a Saltelli design repeats its values: zstd)
 
 
 def _joined_columns(plan: RunPlan, names: tuple[str, ...]) -> list[str]:
@@ -1147,12 +1158,11 @@ def _run_locked(study: Study, out: Path, hashes: dict[str, str], be: dict[str, A
     plans = _plans(study, ahead=be["name"] != "sequential")
     try:
         for name in study.runs:  # in seed order; each run draws from its own generator
-            plan, t_sample = next(plans)
+            plan, t_sample, sbytes, sdigest = next(plans)
             run_dir = make_directory(out / RUNS_DIR / name, root=out)
             pnames = names if plan.names is None else plan.names
             pfixed = fixed if plan.fixed is None else plan.fixed
-            sbytes = _samples_bytes(plan, pnames)
-            srec = {"file": SAMPLES_NAME, "sha256": _sha256(sbytes), "bytes": len(sbytes),
+            srec = {"file": SAMPLES_NAME, "sha256": sdigest, "bytes": len(sbytes),
                     "rows": plan.info["rows"]}
             rec = _run_record(study, manifest, name, plan, run_dir, srec)
             if not _file_ok(run_dir / SAMPLES_NAME, srec):
@@ -1223,14 +1233,18 @@ def _run_locked(study: Study, out: Path, hashes: dict[str, str], be: dict[str, A
     return manifest
 
 
-def _timed_plan(study: Study, name: str) -> tuple[RunPlan, float]:
+def _timed_plan(study: Study, name: str) -> tuple[RunPlan, float, bytes, str]:
+    """A run's plan, the seconds it took to draw, and its sample table's Parquet bytes and
+    their SHA-256 (encoded with the plan: ahead, in the planning thread, when plans are)."""
     t0 = time.perf_counter()
     plan = _plan(study, name, run_kind(name).generator(study.seed))
-    return plan, time.perf_counter() - t0
+    t_sample = time.perf_counter() - t0
+    sbytes = _samples_bytes(plan, study.priors.sampled if plan.names is None else plan.names)
+    return plan, t_sample, sbytes, _sha256(sbytes)
 
 
-def _plans(study: Study, ahead: bool) -> Iterator[tuple[RunPlan, float]]:
-    """The plans of a study's runs in order, with the seconds each took to draw. ``ahead``:
+def _plans(study: Study, ahead: bool) -> Iterator[tuple[RunPlan, float, bytes, str]]:
+    """The plans of a study's runs in order (:func:`_timed_plan`). ``ahead``:
     each next run is planned in a thread while the current one is evaluated (its workers
     would otherwise wait for the sampling); a plan is a function of the study and the run's
     own generator only, so it does not depend on when or where it is drawn. At most one plan

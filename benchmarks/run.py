@@ -485,6 +485,7 @@ class _KernelClock:
 
     def __init__(self):
         self.seconds = 0.0
+        self.cpu_seconds = 0.0  # CPU time of the same calls (1 job: one thread)
 
     def __enter__(self):
         import sfuq.envelope
@@ -494,11 +495,12 @@ class _KernelClock:
 
         def timed(fn):
             def inner(*a, **k):
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), time.process_time()
                 try:
                     return fn(*a, **k)
                 finally:
                     self.seconds += time.perf_counter() - t0
+                    self.cpu_seconds += time.process_time() - c0
             return inner
 
         sfuq.model.solve = timed(self._saved[0])
@@ -537,14 +539,16 @@ def bench_overhead(cfg: dict) -> tuple[list[Figure], dict]:
             recs = []
             for _ in range(reps):
                 with _KernelClock() as clock:
-                    t0 = time.perf_counter()
+                    t0, c0 = time.perf_counter(), time.process_time()
                     manifest = run_study(study, tmp / label, n_jobs=1, overwrite=True,
                                          quiet=True)
                     wall = time.perf_counter() - t0
+                    cpu = time.process_time() - c0
                 direct = _kernel_time_of(study)
                 run = next(iter(manifest["runs"].values()))
                 recs.append({
                     "wall_s": wall, "kernel_in_run_s": clock.seconds, "kernel_direct_s": direct,
+                    "cpu_s": cpu, "kernel_cpu_s": clock.cpu_seconds,
                     "chunk_s": sum(c["seconds"] for c in run["chunks"].values()),
                     "evaluation_s": run["timings"]["evaluation_seconds"],
                     "sampling_s": run["timings"]["sampling_seconds"],
@@ -571,6 +575,13 @@ def bench_overhead(cfg: dict) -> tuple[list[Figure], dict]:
                                          f"direct kernel {med['kernel_direct_s']:.1f} s"))
             figs.append(Figure(f"engine overhead share, {label}", 100 * (wall - kern) / wall,
                                "%", 15.0, better="lower"))
+            # the same share in CPU time (the process's and the kernel calls'): on a loaded
+            # machine the wall time also holds the time the process waited for a core
+            cpu, kcpu = med["cpu_s"], med["kernel_cpu_s"]
+            detail[label]["overhead_cpu_share"] = (cpu - kcpu) / cpu
+            figs.append(Figure(f"engine overhead share of CPU time, {label}",
+                               100 * (cpu - kcpu) / cpu, "%", note=f"{cpu:.2f} s of CPU, "
+                               f"kernel {kcpu:.2f} s"))
     return figs, detail
 
 

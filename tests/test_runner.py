@@ -603,7 +603,7 @@ def test_chunks_store_the_parameters_once_in_the_sample_table(reference):
 def test_results_that_store_the_parameters_in_every_chunk_still_read(reference, tmp_path):
     """A directory of format 3 (the parameters in every chunk, no joined_columns) reads the
     same tables."""
-    _, out = copy_results(reference, tmp_path)
+    path, out = copy_results(reference, tmp_path)
     before = all_tables(out)
     smp = {run: load_samples(out, run) for run in load_manifest(out)["runs"]}
     for run, rec in load_manifest(out)["runs"].items():
@@ -625,6 +625,9 @@ def test_results_that_store_the_parameters_in_every_chunk_still_read(reference, 
     assert before.keys() == after.keys()
     for k in before:
         pd.testing.assert_frame_equal(before[k], after[k], check_exact=True)
+    # read, but not resumed: this sfuq writes format 4 only
+    with pytest.raises(SfuqError, match="results of format 3, written by an older sfuq"):
+        run_study(load_study(path), out, resume=True, quiet=True)
 
 
 def test_a_chunk_pointing_outside_the_sample_table_is_refused(reference, tmp_path):

@@ -148,7 +148,7 @@ class _Joined:
 
     def __init__(self, study_dir: Path, run: str, rec: dict[str, Any], verify: bool):
         self.study_dir, self.run, self.rec, self.verify = study_dir, run, rec, verify
-        self.names = list(rec.get(JOINED) or ())
+        self.names = list(dict.fromkeys(rec.get(JOINED) or ()))  # (each once)
         self.table: pa.Table | None = None
 
     def missing(self, schema: list[str]) -> list[str]:

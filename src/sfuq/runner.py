@@ -23,7 +23,11 @@ refused unless ``overwrite=True``, and the old results are removed only after th
 has replaced theirs. The manifest records the model's fingerprint
 (:func:`sfuq.fingerprint.model_fingerprint`), and a resume by a different model is refused.
 
-Tables (units: planet mass [Earth masses], pressure [bar], masses [kg], speeds [m s^-1]):
+Tables (units: planet mass [Earth masses], pressure [bar], masses [kg], speeds [m s^-1]), as
+:mod:`sfuq.results` reads them back. The chunk files of ``points`` and ``ceilings`` do not
+repeat the sampled parameters on every row (results format 4): each run stores them once per
+sample, in ``samples.parquet``, and its record's ``joined_columns`` lists the columns that the
+readers join back by ``sample`` (:data:`JOINED_TABLES`).
 
 ``points``
     sample, planet_mass, surface_pressure, the sampled parameters, then :data:`POINT_OUTPUTS`
@@ -79,7 +83,13 @@ from .analyses import for_run
 from .analyses.base import pack, prefixed, unprefixed
 from .analyses.registry import ensure_registered, get
 from .columns import CEILING_OUTPUTS, POINT_OUTPUTS, UNITS, point_columns
-from .conventions import BINDING_NAMES, NO_VEHICLE_MASKED, check_jobs, resolve_jobs
+from .conventions import (
+    BINDING_NAMES,
+    MODEL_CHOICES,
+    NO_VEHICLE_MASKED,
+    check_jobs,
+    resolve_jobs,
+)
 from .errors import SfuqError
 from .fingerprint import fingerprint_difference, model_fingerprint
 from .integrity import resume_command_of
@@ -179,6 +189,11 @@ class ChunkTask:
         The run keeps its reductions merged (:class:`_Merger`): the worker returns them as
         arrays, which the calling process folds (or, waiting for their group, stores packed
         without compression: they are read back once and removed).
+    joined : tuple of str
+        Columns of the ``points`` and ``ceilings`` tables that are not stored in the chunk's
+        Parquet file: the sampled parameters (and model codes), stored once per sample in
+        ``samples.parquet`` and joined by ``sample`` when read (the run record's
+        ``joined_columns``, :func:`sfuq.results.load_run`). The reductions still see them.
     """
 
     run: str
@@ -198,6 +213,12 @@ class ChunkTask:
     row_inputs: tuple[str, ...] = ()
     reducer_modules: tuple[str, ...] = ()
     merged: bool = False
+    joined: tuple[str, ...] = ()
+
+
+JOINED_TABLES = ("points", "ceilings")
+"""Tables whose sampled-parameter columns are stored once per sample, in ``samples.parquet``
+(format 4): a chunk of a map repeated them for every cell."""
 
 
 def ceiling_search() -> dict[str, Any]:
@@ -226,17 +247,28 @@ def _arrow_column(name: str, values: Any) -> Any:
     return pa.array(np.asarray(values), from_pandas=True)  # NaN -> null
 
 
-def _parquet_bytes(columns: dict[str, Any], metadata: dict[bytes, bytes] | None = None
-                   ) -> bytes:
+PLAIN_COLUMNS = frozenset({"launch_mass", "expected_mass", "first_stage_mass", "engine_demand",
+                           "delta_v", "drag_loss", "drag_fraction", "ceiling"})
+"""Float columns of the chunk tables stored without compression: every vehicle's own value
+(zstd saves 4 % of their bytes at a third of a chunk's encoding time). The columns that
+repeat along a grid or a sample (masses, pressures, gravity, floors) stay compressed."""
+
+
+def _parquet_bytes(columns: dict[str, Any], metadata: dict[bytes, bytes] | None = None,
+                   plain: Any = PLAIN_COLUMNS) -> bytes:
+    """A table's Parquet bytes: zstd, but for the float columns in ``plain`` (stored as they
+    are); dictionary pages only for the columns that are not floats."""
     table = pa.table({k: _arrow_column(k, v) for k, v in columns.items()})
     if metadata:
         table = table.replace_schema_metadata(metadata)
     # dictionary pages pay off only for the low-cardinality columns (binding, flags, counts);
     # for float columns they cost 3x the encoding time and make the file larger
     dictionary = [f.name for f in table.schema if not pa.types.is_floating(f.type)]
+    compression = {f.name: "none" if f.name in plain and pa.types.is_floating(f.type)
+                   else "zstd" for f in table.schema}
     buf = io.BytesIO()
     # no column statistics (min/max per page): sfuq reads whole columns, never filters on them
-    pq.write_table(table, buf, compression="zstd", use_dictionary=dictionary,
+    pq.write_table(table, buf, compression=compression, use_dictionary=dictionary,
                    write_statistics=False)
     return buf.getvalue()
 
@@ -323,9 +355,12 @@ def evaluate_chunk(task: ChunkTask) -> dict[str, Any]:
         raw["ceilings"] = cols
 
     if task.keep_points:
+        joined = set(task.joined)
         for table, cols in raw.items():
             binding = "ceiling_binding" if table == "ceilings" else "binding"
             out = dict(cols, **{binding: _binding_array(cols[binding])})
+            if joined and table in JOINED_TABLES:  # stored once, in samples.parquet
+                out = {k: v for k, v in out.items() if k not in joined}
             if table == "planets":
                 out = _with_planet_names(out, task.info)
             meta = NO_VEHICLE_METADATA if table in ("points", "planets") else None
@@ -410,7 +445,20 @@ def _samples_bytes(plan: RunPlan, names: tuple[str, ...]) -> bytes:
         cols[p] = plan.values[:, j]
         if p.startswith("model_"):  # a model choice's code (sfuq.forms)
             cols[p] = cols[p].astype(np.int8)
-    return _parquet_bytes(cols)
+    return _parquet_bytes(cols, plain=())  # (a Saltelli design repeats its values: zstd)
+
+
+def _joined_columns(plan: RunPlan, names: tuple[str, ...]) -> list[str]:
+    """The columns of a run's ``points`` and ``ceilings`` tables that are stored once per
+    sample, in ``samples.parquet``, with the same values and dtype: the sampled parameters
+    (float64) and the uncertain model choices' codes (``model_<choice>``, int8), in the
+    tables' column order."""
+    stored = set(plan.columns or names)
+    model = plan.info.get("model") or {}
+    codes = [rec["column"] for key in MODEL_CHOICES
+             if isinstance(rec := model.get(key) or {}, dict) and "column" in rec]
+    return [c for c in (*[p for p in names if not p.startswith("model_")], *codes)
+            if c in stored and c != "sample"]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -502,6 +550,11 @@ def _machine() -> dict[str, Any]:
     from importlib.metadata import PackageNotFoundError, version
 
     def ver(dist: str) -> str | None:
+        # a module already imported says its version (reading the distribution's metadata of
+        # numpy and scipy parses their license texts: about 20 ms per run)
+        known = getattr(sys.modules.get(dist), "__version__", None)
+        if isinstance(known, str) and known:
+            return known
         try:
             return version(dist)
         except PackageNotFoundError:
@@ -851,7 +904,11 @@ def _run_record(study: Study, manifest: dict[str, Any], name: str, plan: RunPlan
         )
     if rec is None:
         keep = run_kind(name).keep_points(study.runs[name])
-        rec = {**plan.info, "tables": plan.tables() if keep else [],
+        tables = plan.tables() if keep else []
+        joined = (_joined_columns(plan, plan.names or study.priors.sampled)
+                  if any(t in JOINED_TABLES for t in tables) else [])
+        rec = {**plan.info, "tables": tables,
+               **({"joined_columns": joined} if joined else {}),
                "evaluated_tables": plan.tables(), "n_chunks": plan.n_chunks,
                "reductions": {a.name: a.version for a in _reducers(name)},
                "samples_file": samples_file, "status": "running", "chunks": {}}
@@ -878,7 +935,8 @@ def _chunks_to_do(study: Study, name: str, plan: RunPlan, rec: dict[str, Any], r
                               reducers=tuple(rec.get("reductions") or ()),
                               info=_reducer_info(rec), row_inputs=plan.row_inputs,
                               reducer_modules=_reducer_modules(name),
-                              merged=_merges(name)))
+                              merged=_merges(name),
+                              joined=tuple(rec.get("joined_columns") or ())))
     return todo
 
 
@@ -1100,12 +1158,11 @@ def _run_locked(study: Study, out: Path, hashes: dict[str, str], be: dict[str, A
     plans = _plans(study, ahead=be["name"] != "sequential")
     try:
         for name in study.runs:  # in seed order; each run draws from its own generator
-            plan, t_sample = next(plans)
+            plan, t_sample, sbytes, sdigest = next(plans)
             run_dir = make_directory(out / RUNS_DIR / name, root=out)
             pnames = names if plan.names is None else plan.names
             pfixed = fixed if plan.fixed is None else plan.fixed
-            sbytes = _samples_bytes(plan, pnames)
-            srec = {"file": SAMPLES_NAME, "sha256": _sha256(sbytes), "bytes": len(sbytes),
+            srec = {"file": SAMPLES_NAME, "sha256": sdigest, "bytes": len(sbytes),
                     "rows": plan.info["rows"]}
             rec = _run_record(study, manifest, name, plan, run_dir, srec)
             if not _file_ok(run_dir / SAMPLES_NAME, srec):
@@ -1176,14 +1233,18 @@ def _run_locked(study: Study, out: Path, hashes: dict[str, str], be: dict[str, A
     return manifest
 
 
-def _timed_plan(study: Study, name: str) -> tuple[RunPlan, float]:
+def _timed_plan(study: Study, name: str) -> tuple[RunPlan, float, bytes, str]:
+    """A run's plan, the seconds it took to draw, and its sample table's Parquet bytes and
+    their SHA-256 (encoded with the plan: ahead, in the planning thread, when plans are)."""
     t0 = time.perf_counter()
     plan = _plan(study, name, run_kind(name).generator(study.seed))
-    return plan, time.perf_counter() - t0
+    t_sample = time.perf_counter() - t0
+    sbytes = _samples_bytes(plan, study.priors.sampled if plan.names is None else plan.names)
+    return plan, t_sample, sbytes, _sha256(sbytes)
 
 
-def _plans(study: Study, ahead: bool) -> Iterator[tuple[RunPlan, float]]:
-    """The plans of a study's runs in order, with the seconds each took to draw. ``ahead``:
+def _plans(study: Study, ahead: bool) -> Iterator[tuple[RunPlan, float, bytes, str]]:
+    """The plans of a study's runs in order (:func:`_timed_plan`). ``ahead``:
     each next run is planned in a thread while the current one is evaluated (its workers
     would otherwise wait for the sampling); a plan is a function of the study and the run's
     own generator only, so it does not depend on when or where it is drawn. At most one plan
@@ -1221,4 +1282,7 @@ def iter_chunk_tasks(study: Study) -> Iterable[ChunkTask]:
                             keep_points=run_kind(name).keep_points(study.runs[name]),
                             reducers=tuple(a.name for a in _reducers(name)),
                             info=_reducer_info(plan.info), row_inputs=plan.row_inputs,
-                            reducer_modules=_reducer_modules(name), merged=_merges(name))
+                            reducer_modules=_reducer_modules(name), merged=_merges(name),
+                            joined=tuple(_joined_columns(
+                                plan, study.priors.sampled if plan.names is None
+                                else plan.names)))

@@ -494,6 +494,18 @@ def test_the_deferrals_hold_the_study_parser_and_the_report_stay_light():
     assert out.split() == ["False", "False"], out
 
 
+def test_the_engine_and_the_analyses_load_no_matplotlib_until_a_figure_is_drawn():
+    """A run evaluates the analyses' reductions in its chunks, so the engine imports every
+    analysis module; their plot functions import matplotlib when they draw, so that a run (and
+    a report without figures) does not pay for its import."""
+    code = ("import sys, sfuq.runner, sfuq.runs, sfuq.analyses, sfuq.figstyle; "
+            "print(sorted(m for m in sys.modules if m.split('.')[0] in "
+            "('matplotlib', 'seaborn')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         env={**os.environ, "PYTHONPATH": str(SRC)}, check=True).stdout
+    assert out.strip() == "[]", out
+
+
 HEAVY = ("numpy", "pandas", "scipy", "numba", "matplotlib", "pyarrow", "seaborn")
 """Third-party packages that the command line's parsers do not load."""
 

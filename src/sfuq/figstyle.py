@@ -13,10 +13,11 @@ make only the ticks inside the view. Figures are written by :func:`save_png`.
 from __future__ import annotations
 
 import math
+from functools import cache
+from typing import TYPE_CHECKING
 
-from matplotlib.figure import Figure
-from matplotlib.scale import LogScale
-from matplotlib.ticker import LogFormatterSciNotation, LogLocator
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 #: PNG compression (zlib level, 1-9): level 1 writes a report figure about twice as fast as
 #: the default 6, for files about 5 % larger
@@ -25,51 +26,58 @@ PNG_COMPRESS_LEVEL = 1
 _SUPERSCRIPT = str.maketrans("0123456789-", "⁰¹²³⁴⁵⁶⁷⁸⁹⁻")
 
 
-class _PlainLogFormatter(LogFormatterSciNotation):
-    """Matplotlib's log tick labels (math text ``10^{-1}``) as plain text with
-    Unicode superscripts (``10⁻¹``, ``2×10²``)."""
+@cache
+def _log_scale():
+    """The log scale class of :func:`log_axis` (built on first use, so that importing this
+    module, which the analyses' modules do, imports no matplotlib)."""
+    from matplotlib.scale import LogScale
+    from matplotlib.ticker import LogFormatterSciNotation, LogLocator
 
-    def __call__(self, x, pos=None):
-        s = super().__call__(x, pos)
-        head, tail = r"$\mathdefault{", "}$"
-        if not (s.startswith(head) and s.endswith(tail)):
-            return s
-        body = s[len(head):-len(tail)].replace(r"\times", "\N{THIN SPACE}×\N{THIN SPACE}")
-        mantissa, sep, exponent = body.partition("^{")
-        if sep:
-            if not exponent.endswith("}") or not exponent[:-1].lstrip("-").isdigit():
-                return s  # a fractional exponent: keep the math text
-            mantissa += exponent[:-1].translate(_SUPERSCRIPT)
-        return mantissa.replace("-", "\N{MINUS SIGN}")
+    class _PlainLogFormatter(LogFormatterSciNotation):
+        """Matplotlib's log tick labels (math text ``10^{-1}``) as plain text with
+        Unicode superscripts (``10⁻¹``, ``2×10²``)."""
 
+        def __call__(self, x, pos=None):
+            s = super().__call__(x, pos)
+            head, tail = r"$\mathdefault{", "}$"
+            if not (s.startswith(head) and s.endswith(tail)):
+                return s
+            body = s[len(head):-len(tail)].replace(r"\times", "\N{THIN SPACE}×\N{THIN SPACE}")
+            mantissa, sep, exponent = body.partition("^{")
+            if sep:
+                if not exponent.endswith("}") or not exponent[:-1].lstrip("-").isdigit():
+                    return s  # a fractional exponent: keep the math text
+                mantissa += exponent[:-1].translate(_SUPERSCRIPT)
+            return mantissa.replace("-", "\N{MINUS SIGN}")
 
-class _InViewLogLocator(LogLocator):
-    """A :class:`~matplotlib.ticker.LogLocator` returning only the ticks inside the view
-    (matplotlib makes a tick object for every location, then draws those in the view)."""
+    class _InViewLogLocator(LogLocator):
+        """A :class:`~matplotlib.ticker.LogLocator` returning only the ticks inside the view
+        (matplotlib makes a tick object for every location, then draws those in the view)."""
 
-    def __call__(self):
-        locs = super().__call__()
-        lo, hi = sorted(self.axis.get_view_interval())
-        if not (lo > 0 and math.isfinite(hi)):
-            return locs
-        a, b = math.log(lo), math.log(hi)
-        tol = 1e-6 * max(b - a, 1e-12)
-        return [v for v in locs if v > 0 and a - tol <= math.log(v) <= b + tol]
+        def __call__(self):
+            locs = super().__call__()
+            lo, hi = sorted(self.axis.get_view_interval())
+            if not (lo > 0 and math.isfinite(hi)):
+                return locs
+            a, b = math.log(lo), math.log(hi)
+            tol = 1e-6 * max(b - a, 1e-12)
+            return [v for v in locs if v > 0 and a - tol <= math.log(v) <= b + tol]
 
+    class _LogScale(LogScale):
+        def set_default_locators_and_formatters(self, axis):
+            axis.set_major_locator(_InViewLogLocator(self.base))
+            axis.set_major_formatter(_PlainLogFormatter(self.base))
+            axis.set_minor_locator(_InViewLogLocator(self.base, self.subs))
+            axis.set_minor_formatter(_PlainLogFormatter(self.base,
+                                                        labelOnlyBase=self.subs is not None))
 
-class _LogScale(LogScale):
-    def set_default_locators_and_formatters(self, axis):
-        axis.set_major_locator(_InViewLogLocator(self.base))
-        axis.set_major_formatter(_PlainLogFormatter(self.base))
-        axis.set_minor_locator(_InViewLogLocator(self.base, self.subs))
-        axis.set_minor_formatter(_PlainLogFormatter(self.base,
-                                                    labelOnlyBase=self.subs is not None))
+    return _LogScale
 
 
 def log_axis(ax, which: str = "x", base: float = 10) -> None:
     """Put ``ax``'s x (``which="x"``) or y axis on a log scale of ``base``: matplotlib's
     log scale with its tick locations and labels, the labels as plain text."""
-    scale = _LogScale(None, base=base)
+    scale = _log_scale()(None, base=base)
     (ax.set_xscale if which == "x" else ax.set_yscale)(scale)
 
 
@@ -131,9 +139,8 @@ def bar_panels(n: int, ncols: int, width: float, height: float):
     (Figure, numpy.ndarray of Axes)
         The axes in reading order.
     """
-    import math
-
     import numpy as np
+    from matplotlib.figure import Figure
 
     ncols = max(1, min(ncols, n))
     nrows = math.ceil(n / ncols)
@@ -156,6 +163,8 @@ def two_panels(width: float = 11.0, height: float = 4.2):
     -------
     (Figure, Axes, Axes)
     """
+    from matplotlib.figure import Figure
+
     fig = Figure(figsize=(width, height))
     margins(fig, left=0.75, right=0.15, bottom=0.6, top=0.7, wspace=0.22)
     ax1, ax2 = fig.subplots(1, 2)

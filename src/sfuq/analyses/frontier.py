@@ -36,11 +36,10 @@ use the bound instead, which lies above every level below it.
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
-from matplotlib.figure import Figure
 
 from ..errors import SfuqError
 from ..figstyle import log_axis, margins
@@ -57,6 +56,9 @@ from .base import (
 from .common import ceiling_search, fmt, nearest_1_bar, run_pressures, side_by_side, sig
 from .registry import register
 from .spread import MODEL_CODE_COLUMNS, model_columns
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 __all__ = ["Frontier", "frontier_by_model", "frontier_tables", "requirement", "plot_frontier",
            "summary_lines"]
@@ -501,6 +503,7 @@ def plot_frontier(table: pd.DataFrame, spec: dict[str, Any], bound: float) -> Fi
     -------
     matplotlib.figure.Figure
     """
+    from matplotlib.figure import Figure
     from matplotlib.patches import Rectangle
 
     xn, yn = spec["x"]["parameter"], spec["y"]["parameter"]

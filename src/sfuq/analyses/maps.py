@@ -28,12 +28,10 @@ pressures in bar and launch masses in tonnes in the tables (kg in the stored poi
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
-from matplotlib.colors import LogNorm
-from matplotlib.figure import Figure
 
 from ..constants import TONNE
 from ..errors import SfuqError
@@ -66,6 +64,9 @@ from .boundaries import (
 from .common import exact_run, fmt, nearest_1_bar, shared_values, side_by_side, sig
 from .registry import register
 from .spread import MODEL_CODE_COLUMNS, replicate_of
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 ALPHA = 5.0e-3
 """Relative accuracy of the per-cell median launch mass (0.5%)."""
@@ -921,6 +922,7 @@ def plot_probability_map(
     -------
     matplotlib.figure.Figure
     """
+    from matplotlib.figure import Figure
     m, p, z = to_grid(table, value)
     mlog, plog = log_spaced(m), log_spaced(p)
     fig = Figure(figsize=(7.5, 5))
@@ -983,6 +985,7 @@ def plot_probability_map_by_model(table: pd.DataFrame, by_model: pd.DataFrame, *
     -------
     matplotlib.figure.Figure
     """
+    from matplotlib.figure import Figure
     key = by_model["choice"].iloc[0]
     first = by_model[by_model["choice"] == key]
     values = first.drop_duplicates("model_code").sort_values("model_code")
@@ -1038,6 +1041,8 @@ def plot_median_map(
     matplotlib.figure.Figure
         Cells with no feasible sample are left blank (grey).
     """
+    from matplotlib.colors import LogNorm
+    from matplotlib.figure import Figure
     m, p, z = to_grid(table, value)
     mlog, plog = log_spaced(m), log_spaced(p)
     fig = Figure(figsize=(7.5, 5))
@@ -1223,6 +1228,7 @@ def plot_transition_by_model(curves: pd.DataFrame, *, levels=DEFAULT_LEVELS,
     matplotlib.figure.Figure
     """
     from matplotlib import colormaps
+    from matplotlib.figure import Figure
 
     key = curves["choice"].iloc[0]
     first = curves[curves["choice"] == key]
@@ -1265,6 +1271,7 @@ def plot_transition(curves: pd.DataFrame, *, levels=DEFAULT_LEVELS,
     matplotlib.figure.Figure
     """
     from matplotlib import colormaps
+    from matplotlib.figure import Figure
 
     fig = Figure(figsize=(7.5, 4.2))
     margins(fig, left=0.8, right=0.25, bottom=0.6, top=0.4)

@@ -28,11 +28,10 @@ count of spacefaring vehicles. Planet mass in Earth masses, pressure in bar.
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
-from matplotlib.figure import Figure
 
 from ..errors import SfuqError
 from ..figstyle import log_axis
@@ -43,6 +42,9 @@ from .base import Analysis, ReportContext, chunk_is_empty, grid_index, nonempty_
 from .common import ceiling_clip, ceiling_search, fmt, nearest_1_bar, side_by_side, sig
 from .registry import register
 from .spread import REFERENCE_MASSES
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 __all__ = ["ModelFormAnalysis", "paper_ceilings", "plot_form_maps", "shift_table",
            "spread_table", "variance_share_table"]
@@ -195,6 +197,7 @@ def map_table(state: dict[str, Any], info: dict[str, Any], conf_level: float) ->
 def plot_form_maps(t: pd.DataFrame, labels: list[str]) -> Figure:
     """P(spacefaring) against planet mass, one panel per grid pressure: a line per form (with
     its interval) and the weighted average (black, dashed)."""
+    from matplotlib.figure import Figure
     pressures = sorted(set(t["surface_pressure [bar]"]))
     fig = Figure(figsize=(max(6.4, 4.4 * len(pressures)), 4.0), layout="constrained")
     axes = np.atleast_1d(fig.subplots(1, len(pressures), squeeze=False)).ravel()

@@ -27,11 +27,10 @@ plot of P(spacefaring) with its interval, and the Sobol' shares.
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
-from matplotlib.figure import Figure
 
 from ..catalog import FLAGS
 from ..constants import TONNE
@@ -48,6 +47,9 @@ from .base import Analysis, ReportContext, binding_codes, chunk_is_empty, nonemp
 from .common import fmt, pm, side_by_side
 from .maps import cell_edges, to_grid
 from .registry import register
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 ALPHA_LAUNCH_MASS = 5.0e-3
 """Relative accuracy of the launch-mass quantiles (0.5%, as the map's medians)."""
@@ -893,6 +895,7 @@ def plot_planets_map(planets: pd.DataFrame, map_table: pd.DataFrame | None = Non
     from matplotlib import colormaps
     from matplotlib.cm import ScalarMappable
     from matplotlib.colors import Normalize
+    from matplotlib.figure import Figure
 
     k = len(planets)
     has_map = map_table is not None and len(map_table)
@@ -999,6 +1002,7 @@ def plot_planets_mass_radius(planets: pd.DataFrame) -> Figure:
     """
     from matplotlib import colormaps
     from matplotlib.colors import Normalize
+    from matplotlib.figure import Figure
 
     k = len(planets)
     fig = Figure(figsize=(10, 6.5))
@@ -1108,6 +1112,7 @@ def plot_planets_forest(planets: pd.DataFrame, conf_level: float = 0.95) -> Figu
     ``_high``) [-], catalog order top to bottom; P(feasible vehicle) as hollow markers and
     P(rocky) as crosses; minimum masses as triangles, planets flagged probably volatile-rich in
     orange."""
+    from matplotlib.figure import Figure
     k = len(planets)
     fig = Figure(figsize=(8, 1.3 + 0.32 * k))
     margins(fig, left=_name_margin(planets["pl_name"]), right=0.55, bottom=1.0, top=0.3)
@@ -1151,6 +1156,7 @@ def plot_planets_forest(planets: pd.DataFrame, conf_level: float = 0.95) -> Figu
 def plot_planets_sobol(sobol: pd.DataFrame) -> Figure:
     """Total-order Sobol' index S_T [-] of each group (planet, pressure, technology) per
     planet, with confidence half-widths, for one output."""
+    from matplotlib.figure import Figure
     names = list(dict.fromkeys(sobol["pl_name"]))
     groups = [g for g in ("planet", "pressure", "technology") if (sobol["factor"] == g).any()]
     k = len(names)

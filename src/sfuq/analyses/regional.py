@@ -69,11 +69,10 @@ from __future__ import annotations
 import math
 import warnings
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
-from matplotlib.figure import Figure
 from scipy.stats import t as student_t
 
 from ..errors import InputFileError, SfuqError
@@ -95,6 +94,9 @@ from .common import (
 )
 from .registry import register
 from .spread import model_columns
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 __all__ = ["OPTIONS", "Regional", "check_options", "ks_from_histograms", "moments_by_model",
            "regional_by_model", "summary_lines"]
@@ -1248,6 +1250,7 @@ def plot_regional_ecdfs(curves: list[dict], target: float, pressure: float) -> F
     -------
     matplotlib.figure.Figure
     """
+    from matplotlib.figure import Figure
     ncols = min(4, max(1, len(curves)))
     nrows = math.ceil(len(curves) / ncols)
     # a fixed layout (the panels are alike): constrained layout would double the drawing time
@@ -1283,6 +1286,7 @@ def plot_moment_independent(table: pd.DataFrame, pressure: float,
     """Grouped bars of delta, PAWN median and (where present) Sobol' S_T per parameter, with
     delta's limits, and a dotted line at ``null_upper`` (what a parameter without effect may
     score on delta, :func:`null_threshold`) [-]."""
+    from matplotlib.figure import Figure
     cols = [c for c in ("delta", "pawn_median", "ST") if c in table]
     labels = {"delta": "delta (Borgonovo)", "pawn_median": "PAWN (median KS)",
               "ST": "Sobol' S_T"}

@@ -15,10 +15,10 @@ and pressures in bar.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 import pandas as pd
-from matplotlib.colors import BoundaryNorm, ListedColormap
-from matplotlib.figure import Figure
 
 from ..errors import SfuqError
 from ..figstyle import margins
@@ -39,6 +39,9 @@ from .maps import (
 from .registry import register
 from .sobol import MIN_CONDITIONAL_BASE, analysis_problem, design_of
 from .spread import model_columns
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 _MASS = "planet_mass"
 _PRESSURE = "surface_pressure"
@@ -612,6 +615,7 @@ def plot_sensitivity_maps(smap: pd.DataFrame, *, index: str = "ST", ncols: int =
     -------
     matplotlib.figure.Figure
     """
+    from matplotlib.figure import Figure
     names = list(dict.fromkeys(smap["parameter"]))
     ncols = max(1, min(ncols, len(names)))
     nrows = -(-len(names) // ncols)
@@ -660,6 +664,8 @@ def plot_dominant_map(dom: pd.DataFrame, *, index: str = "ST",
         Each cell is annotated with the dominant index value.
     """
     import seaborn as sns
+    from matplotlib.colors import BoundaryNorm, ListedColormap
+    from matplotlib.figure import Figure
 
     names = sorted(dom["dominant"].unique())
     code = {n: k for k, n in enumerate(names)}

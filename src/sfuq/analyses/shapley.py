@@ -33,11 +33,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
-from matplotlib.figure import Figure
 
 from ..errors import SfuqError
 from ..figstyle import log_axis, per_output_panels, two_panels
@@ -59,6 +58,9 @@ from .common import (
     slug,
 )
 from .registry import register
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 _METHOD = {"spearman": "Spearman", "kendall": "Kendall"}
 
@@ -746,6 +748,7 @@ def plot_correlation(names, used: np.ndarray, realized: np.ndarray, n: int) -> F
     matplotlib.figure.Figure
     """
     import seaborn as sns
+    from matplotlib.figure import Figure
 
     labels = [s.replace("_", " ") for s in names]
     k = len(labels)

@@ -16,11 +16,10 @@ from the stored tables by :func:`sfuq.analyses.common.sobol_outputs`, and the es
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
-from matplotlib.figure import Figure
 
 from ..errors import SfuqError
 from ..figstyle import log_axis, per_output_panels, two_panels
@@ -48,6 +47,9 @@ from .common import (
 )
 from .registry import register
 from .spread import MODEL_CODE_COLUMNS, model_columns
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 
 def specs_of(info: dict[str, Any]) -> tuple:
@@ -653,6 +655,7 @@ def plot_s2_heatmap(result: SobolResult) -> Figure:
     matplotlib.figure.Figure
     """
     import seaborn as sns
+    from matplotlib.figure import Figure
 
     m = result.s2_matrix()
     labels = [n.replace("_", " ") for n in m.index]

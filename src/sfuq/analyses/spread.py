@@ -36,11 +36,10 @@ bar, as in the stored tables.
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
-from matplotlib.figure import Figure
 
 from ..conventions import BINDING_NAMES, MODEL_CHOICES
 from ..errors import SfuqError
@@ -87,6 +86,9 @@ from .common import (
     sig,
 )
 from .registry import register
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 ALPHA = 1.0e-4
 """Relative accuracy of the sketched ceiling quantiles (0.001 Earth masses at 10 Earth masses,
@@ -1509,6 +1511,7 @@ def plot_ceiling_distribution(
         vertical line at that value.
     """
     import seaborn as sns
+    from matplotlib.figure import Figure
 
     marks = REFERENCE_MASSES if marks is None else marks
     fig = Figure(figsize=(7.5, 4.5))
@@ -1557,6 +1560,7 @@ def plot_ceiling_shift(rows: pd.DataFrame, pressure: float,
     ``ceiling_shift`` table at one pressure [bar]): per step the ceiling after the moves so far
     (filled, joined) and with that parameter moved alone (open) [Earth masses], and the sampled
     ceilings' 5, 50 and 95% quantiles ``band`` (the 90% range shaded, the median dashed)."""
+    from matplotlib.figure import Figure
     rows = rows.reset_index(drop=True)
     labels = ["paper's values" if not isinstance(n, str) or not n else
               f"{n}: {fmt(a)} to {fmt(b)}" + ("" if u in ("-", "") else f" {u}")
@@ -1590,6 +1594,7 @@ def plot_ceiling_shift_by_model(rows: pd.DataFrame, pressure: float,
     moved alone (open) [Earth masses] in the choice's colour, and its sampled ceilings' median
     (dashed) and 5-95% range (a bar above the steps) from ``bands`` ({(choice, code): (q05,
     q50, q95)})."""
+    from matplotlib.figure import Figure
     groups = list(rows.groupby(["choice", "model_code", "model_value"], sort=False))
     first = groups[0][1].reset_index(drop=True)
     labels = ["paper's values" if not isinstance(n, str) or not n else
@@ -1663,6 +1668,7 @@ def plot_ceiling_ecdf(
     -------
     matplotlib.figure.Figure
     """
+    from matplotlib.figure import Figure
     marks = REFERENCE_MASSES if marks is None else marks
     # the choices' legend goes right of the axes, which keep their size
     fig = Figure(figsize=(7.5 + 2.0 * bool(splits), 4.5))
@@ -1963,6 +1969,7 @@ def plot_ecdf_overlay(data: dict[str, pd.DataFrame], pressures) -> Figure:
     matplotlib.figure.Figure
         Censored samples count in the denominator, so a line ends at 1 - censored share.
     """
+    from matplotlib.figure import Figure
     pressures = list(pressures)
     fig = Figure(figsize=(4.6 * len(pressures), 4.2), layout="constrained")
     axes = np.atleast_1d(fig.subplots(1, len(pressures), squeeze=False)).ravel()

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import pytest
 from matplotlib.colors import to_rgba
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -239,3 +240,26 @@ def test_a_study_with_every_choice_fixed_has_no_frontier_split(tmp_path):
     assert not list((r / "tables").glob("*_by_model.csv"))
     t = pd.read_csv(r / "tables" / "frontier.csv")
     assert len(t[t["frontier"] == "nom"]) == 6
+
+
+def test_the_size_check_counts_a_nominal_frontiers_model_forms(tmp_path, monkeypatch):
+    """A nominal frontier with an uncertain choice solves each grid point under every form, so
+    its sample matrix is the grid times the forms: the refusal counts them and names ``model``."""
+    import sfuq.runs.frontier as frontier
+    from sfuq.errors import InputFileError
+    from sfuq.runs.common import model_factors
+    from sfuq.study import check_size, load_study
+
+    path = tmp_path / "f.toml"
+    text = FRONTIER_STUDY.format(priors=ROOT / "priors" / "default.toml", model=STAGING_MODEL)
+    path.write_text(text.split('[[frontier]]\nname = "pri"')[0])  # the nominal frontier alone
+    study = load_study(path)
+    run = frontier.with_forms(study.runs["frontier"], model_factors(study))
+    assert run.samples == 12  # 3 x 2 grid points, under 2 forms
+    d = study.priors.dimension + 1
+    monkeypatch.setattr(frontier, "MAX_SAMPLE_BYTES", 8 * d * 8)  # room for 8 rows, not 12
+    with pytest.raises(InputFileError, match=r"3 \(frontier\[0\]\.x\.values\) x 2 "
+                       r"\(frontier\[0\]\.y\.values\) x 2 \(model\) = 12 rows"):
+        check_size(study)
+    monkeypatch.setattr(frontier, "MAX_SAMPLE_BYTES", 12 * d * 8)
+    check_size(study)

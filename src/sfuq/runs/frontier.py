@@ -213,18 +213,23 @@ class FrontierRun:
         return {"sampler": self.sampler, "samples": self.samples,
                 "frontiers": [f.config() for f in self.frontiers]}
 
-    def check_size(self, path: Path, columns: int) -> None:
+    def check_size(self, path: Path, columns: int, study=None) -> None:
         """Refuse a sample matrix too large to hold (:data:`sfuq.conventions.MAX_SAMPLE_BYTES`),
-        naming the keys of the file that set its rows: the largest frontier's axes and samples
-        per point, or ``frontier`` when only the frontiers together are too large."""
-        big = max(self.frontiers, key=lambda f: f.rows)
+        naming the keys of the file that set its rows: the largest frontier's axes, samples
+        per point and model forms (``model``), or ``frontier`` when only the frontiers together
+        are too large."""
+        # a nominal frontier solves every grid point under each model form (set at plan time)
+        run = self if study is None else with_forms(self, model_factors(study))
+        big = max(run.frontiers, key=lambda f: f.rows)
         factors = _frontier_factors(
             big.key, len(big.x.values), f"{big.key}.x.{_axis_count_key(big.x)}",
             len(big.y.values), f"{big.key}.y.{_axis_count_key(big.y)}",
             big.samples_per_point, big.others)
-        others = self.samples - big.rows
+        if big.forms > 1:
+            factors.append((big.forms, "model"))
+        others = run.samples - big.rows
         if others:  # the other frontiers' rows
-            factors = [(self.samples, "frontier")]
+            factors = [(run.samples, "frontier")]
         _check_rows(path, factors, columns, lower="the frontiers' grids" if others else None)
 
 

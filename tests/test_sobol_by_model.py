@@ -258,3 +258,47 @@ def test_a_second_order_design_gives_the_first_order_rows_of_each_block():
         ab = u[rows.reshape(n, 5)[:, 1 + i]]
         np.testing.assert_array_equal(ab[:, i], b[:, i])
         np.testing.assert_array_equal(np.delete(ab, i, axis=1), np.delete(a, i, axis=1))
+
+
+def test_the_sensitivity_map_by_model_figure_is_drawn_with_its_table(reported, tmp_path):
+    """The figure of the dominant parameter per choice is written when the table is, listed
+    in the report right after it, and not without uncertain choices."""
+    from sfuq.report import build_report
+
+    model, out = reported
+    res = build_report(out, tmp_path, figures=True, n_jobs=1, num_resamples=20)
+    assert not res["failures"]
+    fig = tmp_path / "figures" / "sensitivity_map_by_model.png"
+    assert fig.exists() == model == (tmp_path / "tables" / "sensitivity_map_by_model.csv"
+                                     ).exists()
+    text = (tmp_path / "report.md").read_text()
+    if model:
+        assert fig.stat().st_size > 0
+        lines = [ln for ln in text.splitlines() if ln.strip()]
+        at = next(i for i, ln in enumerate(lines) if "sensitivity_map_by_model.csv" in ln)
+        assert "(figures/sensitivity_map_by_model.png)" in lines[at + 1]  # next to the table
+    else:
+        assert "sensitivity_map_by_model" not in text
+
+
+def test_the_by_model_panels_are_the_first_choices_values_in_shared_colours():
+    from sfuq.analyses.sensitivity_map import plot_dominant_by_model
+
+    rows = []
+    for choice, values in (("staging", ("reliability", "idealized")), ("ascent", ("a", "b"))):
+        for code, value in enumerate(values):
+            for mass in (0.5, 4.0):
+                rows.append({"choice": choice, "model_code": code, "model_value": value,
+                             "planet_mass": mass, "surface_pressure": 1.0,
+                             "dominant": "x1" if (code, mass) == (0, 0.5) else "x2",
+                             "dominant_index": 0.5, "runner_up_index": 0.2, "n_base": 10})
+    fig = plot_dominant_by_model(pd.DataFrame(rows), output_label="y")
+    shown = [ax for ax in fig.axes if ax.get_visible()]
+    assert [ax.get_title() for ax in shown] == ["staging = reliability (N = 10)",
+                                               "staging = idealized (N = 10)"]
+    # one colour per parameter across the panels: x1 in the first panel only
+    colours = [m.to_rgba(np.asarray(m.get_array()).ravel())
+               for m in (ax.collections[0] for ax in shown)]
+    assert not np.array_equal(colours[0][0], colours[0][1])
+    np.testing.assert_array_equal(colours[0][1], colours[1][0])
+    np.testing.assert_array_equal(colours[1][0], colours[1][1])

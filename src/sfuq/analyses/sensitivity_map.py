@@ -255,6 +255,11 @@ class SensitivityMap(Analysis):
                       f"(largest ST of {label}) under each value of each uncertain model "
                       "choice, with the runner-up index and the conditional design's base "
                       "size.", shown=False)
+            first = by_model["choice"].iloc[0]
+            rep.figure("sensitivity_map_by_model", plot_dominant_by_model, (by_model,),
+                       f"Parameter with the largest S_T of {label} in each cell under each "
+                       f"value of the model choice `{first}` (value printed; the CSV has "
+                       "every choice).", output_label=label)
             ctx.summary["sensitivity_map_by_model"] = by_model
         counts = dom["dominant"].value_counts()
         ctx.summary["sensitivity_map"] = {"dominant": dom, "counts": counts, "label": label,
@@ -663,22 +668,81 @@ def plot_dominant_map(dom: pd.DataFrame, *, index: str = "ST",
     matplotlib.figure.Figure
         Each cell is annotated with the dominant index value.
     """
-    import seaborn as sns
-    from matplotlib.colors import BoundaryNorm, ListedColormap
     from matplotlib.figure import Figure
 
-    names = sorted(dom["dominant"].unique())
+    names, cmap, norm, colours = _dominant_colours(dom["dominant"])
+    fig = Figure(figsize=(8, 5))
+    margins(fig, left=0.8, right=2.3, bottom=0.6, top=0.4)  # the legend beside the axes
+    ax = fig.subplots()
+    _dominant_panel(ax, dom, names, cmap, norm)
+    _dominant_legend(ax, names, colours)
+    ax.set_title(f"Parameter with the largest {index} for {output_label} (value in cell)")
+    return fig
+
+
+def plot_dominant_by_model(by_model: pd.DataFrame, *, index: str = "ST",
+                           output_label: str = "log10 engine demand") -> Figure:
+    """The map of :func:`plot_dominant_map` under each value of the first uncertain model
+    choice of ``by_model``, one panel per value, the colours shared by the panels.
+
+    Parameters
+    ----------
+    by_model : pandas.DataFrame
+        From :func:`sensitivity_by_model` (planet mass [Earth masses], pressure [bar]).
+    index : str
+        Name of the index that decided (for the title).
+    output_label : str
+        Name of the analysed output.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        One panel per value (titled with the choice, the value and the conditional design's
+        base size); each cell annotated with the dominant index value.
+    """
+    from matplotlib.figure import Figure
+
+    choice = by_model["choice"].iloc[0]
+    t = by_model[by_model["choice"] == choice]
+    names, cmap, norm, colours = _dominant_colours(t["dominant"])
+    panels = list(t.groupby("model_code", sort=True))
+    n = len(panels)
+    width = 5.2 * n + 2.3
+    fig = Figure(figsize=(width, 4.6))
+    margins(fig, left=1.0, right=2.3, bottom=0.6, top=0.7, wspace=0.12)
+    axes = np.atleast_1d(fig.subplots(1, n, squeeze=False, sharex=True, sharey=True)).ravel()
+    for ax, (_, g) in zip(axes, panels, strict=True):
+        _dominant_panel(ax, g, names, cmap, norm)
+        ax.set_title(f"{choice} = {g['model_value'].iloc[0]} (N = {int(g['n_base'].iloc[0])})",
+                     fontsize="medium")
+    for ax in axes[1:]:
+        ax.set_ylabel("")
+    _dominant_legend(axes[-1], names, colours)
+    fig.suptitle(f"Parameter with the largest {index} for {output_label} under each "
+                 f"{choice.replace('_', ' ')} (value in cell)")
+    return fig
+
+
+def _dominant_colours(dominant: pd.Series):
+    """The sorted parameter names of ``dominant``, a categorical colour map and norm over
+    them, and their colours."""
+    import seaborn as sns
+    from matplotlib.colors import BoundaryNorm, ListedColormap
+
+    names = sorted(dominant.unique())
+    colours = sns.color_palette("tab10", len(names))
+    norm = BoundaryNorm(np.arange(len(names) + 1) - 0.5, len(names))
+    return names, ListedColormap(colours), norm, colours
+
+
+def _dominant_panel(ax, dom: pd.DataFrame, names, cmap, norm) -> None:
+    """Draw the cells of ``dom`` (from :func:`dominant_parameter`) coloured by their dominant
+    parameter on ``ax``, each annotated with the dominant index value."""
     code = {n: k for k, n in enumerate(names)}
     t = dom.assign(_code=dom["dominant"].map(code).astype(float))
     m, p, z = to_grid(t, "_code")
     _, _, val = to_grid(t, "dominant_index")
     mlog, plog = log_spaced(m), log_spaced(p)
-    colours = sns.color_palette("tab10", len(names))
-    cmap = ListedColormap(colours)
-    norm = BoundaryNorm(np.arange(len(names) + 1) - 0.5, len(names))
-    fig = Figure(figsize=(8, 5))
-    margins(fig, left=0.8, right=2.3, bottom=0.6, top=0.4)  # the legend beside the axes
-    ax = fig.subplots()
     ax.pcolormesh(cell_edges(m, mlog), cell_edges(p, plog), z, cmap=cmap, norm=norm, shading="flat")
     if m.size * p.size <= 400:
         for j, pj in enumerate(p):
@@ -686,13 +750,15 @@ def plot_dominant_map(dom: pd.DataFrame, *, index: str = "ST",
                 if np.isfinite(val[j, i]):
                     ax.text(mi, pj, f"{val[j, i]:.2f}", ha="center", va="center",
                             fontsize="x-small", color="w")
+    grid_axes_labels(ax, mlog, plog)
+
+
+def _dominant_legend(ax, names, colours) -> None:
+    """The legend of the dominant parameters, beside ``ax``."""
     handles = [ax.fill_between([], [], color=c, label=n.replace("_", " "))
                for n, c in zip(names, colours, strict=True)]
     ax.legend(handles=handles, title="dominant parameter", loc="upper left",
               bbox_to_anchor=(1.01, 1.0), fontsize="small")
-    grid_axes_labels(ax, mlog, plog)
-    ax.set_title(f"Parameter with the largest {index} for {output_label} (value in cell)")
-    return fig
 
 
 # ------------------------------------------------------------------------------------------

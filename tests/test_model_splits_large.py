@@ -189,3 +189,51 @@ def test_the_per_choice_summaries_do_not_depend_on_the_workers(large, tmp_path, 
             assert set(x) == set(y)
             for k in x:
                 np.testing.assert_array_equal(x[k], y[k], err_msg=k)
+
+
+def _curve_quantile(line, q: float) -> float:
+    """The smallest x at which an ECDF step line reaches ``q`` (inf if it never does)."""
+    x, y = line.get_xdata(), line.get_ydata()
+    at = np.flatnonzero(y >= q - 1e-12)
+    return float(x[at[0]]) if at.size else np.inf
+
+
+def test_the_ceiling_ecdf_of_a_large_run_draws_each_choice_from_its_histogram(
+        large, tmp_path, monkeypatch):
+    """The report's ECDF of a run above the exact limit has one curve per choice beside the
+    pooled one at each pressure, each within the sketch's relative accuracy of the exact
+    ECDF quantiles of that choice's stored ceilings."""
+    import sfuq.analyses.common as acommon
+    import sfuq.report as report
+    from sfuq.analyses import spread
+    from sfuq.results import load_run
+
+    out, _ = large
+    jobs = []
+    monkeypatch.setattr(acommon, "EXACT_LIMIT", LIMIT)
+    draw = report._draw
+    monkeypatch.setattr(report, "_draw", lambda job: jobs.append(job) or draw(job))
+    res = report.build_report(out, tmp_path, figures=True, n_jobs=1, n_boot=20)
+    assert not res["failures"]
+    (job,) = [j for j in jobs if j[0].endswith("ceiling_ecdf.png")]
+    _, fn, args, kwargs, _ = job
+    assert kwargs["splits"] == [("staging = reliability", "model_staging", 0),
+                                ("staging = idealized", "model_staging", 1)]
+    assert set(kwargs["by_choice"]) == {"model_staging.0", "model_staging.1"}
+    assert "model_staging" not in args[0]  # the pooled curve is the pooled histogram's
+    lines = fn(*args, **kwargs).axes[0].get_lines()
+    steps = [ln for ln in lines if ln.get_drawstyle() == "steps-post"]
+    t = load_run(out, "ceiling", "ceilings")
+    groups = list(t.groupby("surface_pressure"))
+    assert len(steps) == 3 * len(groups)  # per pressure: all samples, then each choice
+    for k, (_, g) in enumerate(groups):
+        pooled, *parts = steps[3 * k: 3 * k + 3]
+        assert parts[0].get_linestyle() != parts[1].get_linestyle()
+        for ln, x in [(pooled, g["ceiling"].to_numpy())] + [
+                (ln, g[g["model_staging"] == code]["ceiling"].to_numpy())
+                for code, ln in enumerate(parts)]:
+            assert ln.get_ydata()[-1] == pytest.approx(np.isfinite(x).mean(), abs=1e-12)
+            for q in (0.05, 0.25, 0.5, 0.75, 0.95):
+                exact = np.quantile(x, q, method="inverted_cdf")
+                _within_alpha([_curve_quantile(ln, q)], [exact], spread.ALPHA)
+    assert "each from that choice's own histogram" in (tmp_path / "report.md").read_text()

@@ -361,7 +361,8 @@ class Spread(Analysis):
 
     # ------------------------------------------------------------------------------------
 
-    def table_of(self, state) -> pd.DataFrame | None:
+    @staticmethod
+    def table_of(state) -> pd.DataFrame | None:
         """The ceilings table (surface_pressure, ceiling, ceiling_binding) when kept exactly."""
 
         if "values" not in state:
@@ -480,19 +481,21 @@ class Spread(Analysis):
                 rng=ctx.rng, lower_bound=state.get("lower_bound")))
         elif data is None and state.get("by_model"):
             _by_model(rep, ctx, self.spread_by_model(state, ctx.info, opts["conf_level"]))
-        if data is None:
-            data = histogram_frame(state["hist"], state["pressures"])
+        exact = data is not None
+        data, splits, by_choice = ecdf_inputs(state, ctx.info, data)
         rep.figure("ceiling_distribution", plot_ceiling_distribution, (data,),
                    "Histogram and kernel density of the ceiling per pressure (uncensored "
                    "samples), with Hippke's 10 and the paper's 11.5 Earth masses marked.")
-        splits = ecdf_splits(data, ctx.info)
         rep.figure("ceiling_ecdf", plot_ceiling_ecdf, (data,),
                    "Empirical distribution of the ceiling; a line ending below 1 has censored "
                    "samples."
                    + (" Thick lines: all samples (the choices mixed by their weights); thin "
                       "lines of the same colour: the samples of each model choice, one line "
-                      "style per choice." if splits else ""),
-                   **({"splits": splits} if splits else {}))
+                      "style per choice"
+                      + ("." if exact else ", each from that choice's own histogram.")
+                      if splits else ""),
+                   **({"splits": splits} if splits else {}),
+                   **({"by_choice": by_choice} if by_choice else {}))
         p = s["surface_pressure"].to_numpy()
         i = nearest_1_bar(p)
         shift_section(rep, ctx, data, p, spread=s)
@@ -521,15 +524,36 @@ def model_columns(info: dict[str, Any]) -> list[str]:
     return [c["column"] for c in rec.values() if isinstance(c, dict) and "column" in c]
 
 
-def ecdf_splits(data: pd.DataFrame, info: dict[str, Any]) -> list[tuple[str, str, int]]:
+def ecdf_splits(data, info: dict[str, Any]) -> list[tuple[str, str, int]]:
     """The curves of each model choice for :func:`plot_ceiling_ecdf`: ``(label, column,
-    code)`` per value of each uncertain choice whose column ``data`` holds (e.g.
+    code)`` per value of each uncertain choice whose column ``data`` (a table or a set of
+    column names) holds (e.g.
     ``("ascent = integrated", "model_ascent", 1)``); empty without one."""
     out = []
     for key, c in ((info or {}).get("model") or {}).items():
         if isinstance(c, dict) and c.get("column") in data:
             out += [(f"{key} = {v}", c["column"], j) for j, v in enumerate(c["choices"])]
     return out
+
+
+def ecdf_inputs(state: dict[str, Any], info: dict[str, Any],
+                table: pd.DataFrame | None = None):
+    """What :func:`plot_ceiling_ecdf` draws of a merged state: ``(ceilings, splits,
+    by_choice)``. A run that keeps its ceilings gives its table (:meth:`Spread.table_of`), the
+    splits of its code columns and no ``by_choice``; a larger one the weighted rows of its
+    histogram (:func:`histogram_frame`) and, where it kept a summary per model choice, the
+    splits of those choices with the weighted rows of each value's own histogram, keyed
+    ``<column>.<code>``. ``table``: the state's table when already built."""
+    data = table if table is not None else Spread.table_of(state)
+    if data is not None:
+        return data, ecdf_splits(data, info), None
+    pressures = state["pressures"]
+    data = histogram_frame(state["hist"], pressures)
+    subs = state.get("by_model") or {}
+    splits = ecdf_splits({k.split(".")[0] for k in subs}, info)
+    by_choice = {f"{col}.{code}": histogram_frame(subs[f"{col}.{code}"]["hist"], pressures)
+                 for _, col, code in splits if f"{col}.{code}" in subs}
+    return data, splits, by_choice
 
 
 def spread_by_model(data: pd.DataFrame, info: dict[str, Any], *, n_boot: int,
@@ -1642,6 +1666,7 @@ def plot_ceiling_ecdf(
     pressure_col: str = "surface_pressure",
     ceiling_col: str = "ceiling",
     splits: list[tuple[str, str, int]] | None = None,
+    by_choice: dict[str, pd.DataFrame] | None = None,
 ) -> Figure:
     """Empirical distribution function of the ceiling, one line per surface pressure.
 
@@ -1663,6 +1688,10 @@ def plot_ceiling_ecdf(
         Column names.
     splits : list of (str, str, int), optional
         ``(label, code column, code)`` of each model choice (:func:`ecdf_splits`).
+    by_choice : dict, optional
+        The ceilings of each model choice, keyed ``<code column>.<code>`` (e.g. weighted rows
+        of that choice's histogram, :func:`ecdf_inputs`); default the rows of ``ceilings``
+        whose code column holds the code.
 
     Returns
     -------
@@ -1679,7 +1708,11 @@ def plot_ceiling_ecdf(
     for p, g in groups:
         _ecdf_step(ax, g, ceiling_col, color=colours[p], lw=2, label=f"{p:g} bar")
         for j, (_, column, code) in enumerate(splits or ()):
-            part = g[g[column] == code]
+            if by_choice is None:
+                part = g[g[column] == code]
+            else:
+                part = by_choice.get(f"{column}.{code}", g.iloc[:0])
+                part = part[part[pressure_col] == p]
             if len(part):
                 _ecdf_step(ax, part, ceiling_col, color=colours[p], lw=1.1,
                            ls=_SPLIT_STYLES[j % len(_SPLIT_STYLES)])

@@ -396,8 +396,11 @@ chunk_size = 120
 
 
 def _tables(out: Path, run: str, table: str) -> pd.DataFrame:
-    files = sorted((out / "runs" / run).glob(f"chunk-*.{table}.parquet"))
-    return pd.concat([pd.read_parquet(f) for f in files], ignore_index=True)
+    """A run's stored table as its readers see it (the chunks joined with the run's samples,
+    which hold the sampled parameters and the choices' codes once per sample)."""
+    from sfuq.results import load_run
+
+    return load_run(out, run, table)
 
 
 @pytest.fixture(scope="module")

@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
+import importlib.util
 import io
 import json
+import os
 import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -50,6 +54,72 @@ LONGEST_FIRST = (
     "tests/test_shapley.py",
     "tests/test_reproduce.py",
 )
+
+
+# The compiled models (numba, cached on disk next to their sources): on a clean clone, every
+# process that calls one first compiles it: about a minute of CPU for the kernel, most of one
+# for the optimal split and the integrated ascent. In a parallel run the test processes
+# would each compile the same functions at the same time (and so would every worker process a
+# test starts before the caches exist). So the main process of a parallel run compiles them
+# once, before the test processes start, in two processes side by side (one per group of
+# entry points below), and every later process loads them. Groups whose caches are already
+# there are skipped. Only the time changes: a test process still compiles whatever is missing.
+WARM_UP = (
+    # (the compiled functions the code compiles, as module.function of sfuq; the code)
+    (("_kernel.solve_flat", "_kernel.ceiling_flat"),
+     "from sfuq import envelope, model\n"
+     "model.solve(1.0, 1.0)\n"
+     "envelope.ceiling(1.0)\n"),
+    (("_dvsplit.solve_flat", "_dvsplit.ceiling_flat", "_dvsplit.split_terms",
+      "_ascent.solve_many", "_ascent.flight"),
+     "from sfuq import ascent, dvsplit\n"
+     "dvsplit.solve_optimal(1.0, 1.0)\n"
+     "dvsplit.ceiling_optimal(1.0)\n"
+     "dvsplit.optimal_split(9000.0, 2)\n"
+     "ascent.solve_integrated(1.0, 1.0)\n"
+     "ascent.fly(1.0, 1.0, 9000.0, 2)\n"),
+)
+
+
+def _compiled(package: Path, functions) -> bool:
+    """Whether numba's cache holds each of ``functions`` (``module.function``) of the package
+    in ``package``, written after its source (an approximation of numba's own check, which
+    compares the source's time stamp: a wrong guess only costs time). With
+    ``NUMBA_CACHE_DIR`` set (the caches are elsewhere), never."""
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        return False
+    for entry in functions:
+        module, name = entry.split(".")
+        try:
+            source = (package / f"{module}.py").stat().st_mtime
+        except OSError:
+            return False
+        index = list((package / "__pycache__").glob(f"{module}.{name}-*.nbi"))
+        if not index or max(p.stat().st_mtime for p in index) < source:
+            return False
+    return True
+
+
+def pytest_sessionstart(session):
+    """In the main process of a parallel run (pytest-xdist, before it starts the test
+    processes), compile the models that numba has not cached yet: see :data:`WARM_UP`."""
+    config = session.config
+    if hasattr(config, "workerinput") or not getattr(config.option, "numprocesses", None):
+        return
+    spec = importlib.util.find_spec("sfuq")  # finds the package without importing it
+    if spec is None or not spec.submodule_search_locations:
+        return
+    package = Path(list(spec.submodule_search_locations)[0])
+    procs = [subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.DEVNULL,
+                              stderr=subprocess.PIPE, text=True)
+             for functions, code in WARM_UP if not _compiled(package, functions)]
+    terminal = config.pluginmanager.get_plugin("terminalreporter")
+    for proc in procs:
+        _, err = proc.communicate()
+        if proc.returncode and terminal is not None:  # the tests will show what fails
+            lines = err.strip().splitlines()
+            terminal.write_line("compiling the models before the tests failed: "
+                                + (lines[-1] if lines else f"status {proc.returncode}"))
 
 
 def pytest_collection_modifyitems(config, items):

@@ -23,36 +23,41 @@ collect_ignore = ["conftest.py", "heavy_ceilings.py"]
 # wall times mislead on a loaded machine): `make test` runs them first, so that with whole
 # files per test process (`--dist loadfile --no-loadscope-reorder`) no long file starts last
 # while the other process sits idle. Only the order changes: every test runs, and within a
-# file in its own order. A file not listed (each under 4 CPU seconds) runs after these, in
-# collection order.
+# file in its own order. A file not listed (each under 3 CPU seconds) runs after these, in
+# collection order. The compile time of the numba models is not counted (see WARM_UP).
 LONGEST_FIRST = (
     "tests/test_reductions.py",
     "tests/test_report.py",
-    "tests/test_locks.py",
-    "tests/test_planets_run.py",
-    "tests/test_faults.py",
     "tests/test_envelope.py",
+    "tests/test_planets_run.py",
+    "tests/test_locks.py",
     "tests/test_shapley_run.py",
-    "tests/test_determinism.py",
     "tests/test_boundaries.py",
-    "tests/test_model.py",
-    "tests/test_conformance.py",
-    "tests/test_compare.py",
+    "tests/test_faults.py",
     "tests/test_runner.py",
-    "tests/test_ascent.py",
-    "tests/test_docs.py",
-    "tests/test_properties.py",
+    "tests/test_determinism.py",
+    "tests/test_model.py",
     "tests/test_hostile_results.py",
+    "tests/test_model_form_run.py",
+    "tests/test_model_splits.py",
+    "tests/test_docs.py",
+    "tests/test_compare.py",
+    "tests/test_conformance.py",
+    "tests/test_properties.py",
     "tests/test_analyses_registry.py",
-    "tests/test_merged_reductions.py",
-    "tests/test_cli_solve_ascent.py",
-    "tests/test_regional.py",
+    "tests/test_modelform.py",
     "tests/test_layers.py",
     "tests/test_priors.py",
+    "tests/test_ascent.py",
+    "tests/test_dvsplit.py",
+    "docs/python.md",
+    "tests/test_summary.py",
+    "tests/test_delta_fast.py",
     "tests/test_cli_solve_radius.py",
-    "tests/test_flagship.py",
     "tests/test_shapley.py",
     "tests/test_reproduce.py",
+    "tests/test_maps.py",
+    "docs/tutorial.md",
 )
 
 

@@ -423,6 +423,19 @@ def test_results_of_another_format_are_refused_with_the_command_that_regenerates
         load_run(out, "ceiling", "ceilings")
 
 
+@pytest.mark.parametrize("staging", [["reliability"], "optimistic", 3, {"x": "idealized"}])
+def test_a_staging_rule_that_is_not_one_is_refused_before_any_analysis(study, sfuq_cli,
+                                                                        staging):
+    """The analyses solve vehicles under the manifest's staging rule: one that is not a rule
+    is refused when the manifest is read (status 2, naming the key), not reported as a failed
+    section."""
+    out, _, _ = study
+    edit_manifest(out, lambda m: m.update(staging=staging))
+    for argv in (["verify", out], ["report", out, *REPORT]):
+        refused(sfuq_cli, argv, out / "manifest.json", "staging: ",
+                "is not a staging rule; one of reliability, idealized expected")
+
+
 @pytest.mark.parametrize("study_path", ["/tmp/a b.toml", "x; rm -rf ~", 7, None, "-x.toml"])
 def test_a_study_path_that_is_not_plain_gives_a_generic_hint(study, sfuq_cli, study_path):
     out, _, _ = study

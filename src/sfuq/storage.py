@@ -43,6 +43,7 @@ import zipfile
 from pathlib import Path
 from typing import Any
 
+from .conventions import STAGING_RULES
 from .errors import InputFileError
 
 __all__ = [
@@ -739,6 +740,9 @@ def validate_manifest(manifest: Any, path: str | Path) -> None:
             s.str(study["path"], "study.path")
     if m.get("seed") is not None:
         s.int(m["seed"], "seed", 0, _MAX_INT)
+    if m.get("staging") is not None and m["staging"] not in STAGING_RULES:  # the analyses' rule
+        s.fail("staging", f"{_short(m['staging'])} is not a staging rule; one of "
+               f"{', '.join(STAGING_RULES)} expected")
     for k in ("config", "analyses", "priors", "units", "backend"):
         if m.get(k) is not None:
             s.dict(m[k], k)

@@ -62,7 +62,7 @@ LONGEST_FIRST = (
 # for the optimal split and the integrated ascent. In a parallel run the test processes
 # would each compile the same functions at the same time (and so would every worker process a
 # test starts before the caches exist). So the main process of a parallel run compiles them
-# once, before the test processes start, in two processes side by side (one per group of
+# once, before the test processes start, in processes side by side (one per group of
 # entry points below), and every later process loads them. Groups whose caches are already
 # there are skipped. Only the time changes: a test process still compiles whatever is missing.
 WARM_UP = (
@@ -79,6 +79,13 @@ WARM_UP = (
      "dvsplit.optimal_split(9000.0, 2)\n"
      "ascent.solve_integrated(1.0, 1.0)\n"
      "ascent.fly(1.0, 1.0, 9000.0, 2)\n"),
+    (("stats.delta._segments", "stats.delta._d_hat", "stats.sobol_sums.first_total_sums"),
+     "import numpy as np\n"
+     "from sfuq.stats import delta, sobol\n"
+     "delta.fast_path_holds()\n"
+     "sobol.salib_sobol_analyze({'num_vars': 2, 'names': ['a', 'b'], "
+     "'bounds': [[0, 1], [0, 1]]}, np.random.default_rng(1).random(8 * 4), "
+     "calc_second_order=False, num_resamples=10, conf_level=0.95, seed=1)\n"),
 )
 
 
@@ -90,12 +97,13 @@ def _compiled(package: Path, functions) -> bool:
     if os.environ.get("NUMBA_CACHE_DIR"):
         return False
     for entry in functions:
-        module, name = entry.split(".")
+        *path, module, name = entry.split(".")
+        folder = package.joinpath(*path)
         try:
-            source = (package / f"{module}.py").stat().st_mtime
+            source = (folder / f"{module}.py").stat().st_mtime
         except OSError:
             return False
-        index = list((package / "__pycache__").glob(f"{module}.{name}-*.nbi"))
+        index = list((folder / "__pycache__").glob(f"{module}.{name}-*.nbi"))
         if not index or max(p.stat().st_mtime for p in index) < source:
             return False
     return True

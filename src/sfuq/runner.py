@@ -905,7 +905,8 @@ def _run_record(study: Study, manifest: dict[str, Any], name: str, plan: RunPlan
     if rec is None:
         keep = run_kind(name).keep_points(study.runs[name])
         tables = plan.tables() if keep else []
-        joined = (_joined_columns(plan, plan.names or study.priors.sampled)
+        joined = (_joined_columns(plan, study.priors.sampled if plan.names is None
+                                  else plan.names)
                   if any(t in JOINED_TABLES for t in tables) else [])
         rec = {**plan.info, "tables": tables,
                **({"joined_columns": joined} if joined else {}),

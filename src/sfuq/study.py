@@ -330,8 +330,10 @@ def check_size(study: Study, option: str | None = None) -> None:
     d = max(1, study.priors.dimension + k)
     for name, run in study.runs.items():
         size_check = getattr(run, "check_size", None)
-        if size_check is not None:  # a run whose rows its own keys set (the frontiers' grids)
-            size_check(study.path, d, study)
+        # a run whose rows its own keys set (the frontiers' grids): its configuration's
+        # check_size(path, columns, study=None) refuses it, naming those keys
+        if size_check is not None:
+            size_check(study.path, d, study=study)
             continue
         # a shapley run makes two or more model choices one player
         players = 1 if k >= 2 and getattr(run, "sampler", None) == "shapley" else k

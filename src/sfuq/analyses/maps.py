@@ -923,6 +923,7 @@ def plot_probability_map(
     matplotlib.figure.Figure
     """
     from matplotlib.figure import Figure
+
     m, p, z = to_grid(table, value)
     mlog, plog = log_spaced(m), log_spaced(p)
     fig = Figure(figsize=(7.5, 5))
@@ -986,6 +987,7 @@ def plot_probability_map_by_model(table: pd.DataFrame, by_model: pd.DataFrame, *
     matplotlib.figure.Figure
     """
     from matplotlib.figure import Figure
+
     key = by_model["choice"].iloc[0]
     first = by_model[by_model["choice"] == key]
     values = first.drop_duplicates("model_code").sort_values("model_code")
@@ -1043,6 +1045,7 @@ def plot_median_map(
     """
     from matplotlib.colors import LogNorm
     from matplotlib.figure import Figure
+
     m, p, z = to_grid(table, value)
     mlog, plog = log_spaced(m), log_spaced(p)
     fig = Figure(figsize=(7.5, 5))

@@ -198,6 +198,7 @@ def plot_form_maps(t: pd.DataFrame, labels: list[str]) -> Figure:
     """P(spacefaring) against planet mass, one panel per grid pressure: a line per form (with
     its interval) and the weighted average (black, dashed)."""
     from matplotlib.figure import Figure
+
     pressures = sorted(set(t["surface_pressure [bar]"]))
     fig = Figure(figsize=(max(6.4, 4.4 * len(pressures)), 4.0), layout="constrained")
     axes = np.atleast_1d(fig.subplots(1, len(pressures), squeeze=False)).ravel()

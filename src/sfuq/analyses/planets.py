@@ -1113,6 +1113,7 @@ def plot_planets_forest(planets: pd.DataFrame, conf_level: float = 0.95) -> Figu
     P(rocky) as crosses; minimum masses as triangles, planets flagged probably volatile-rich in
     orange."""
     from matplotlib.figure import Figure
+
     k = len(planets)
     fig = Figure(figsize=(8, 1.3 + 0.32 * k))
     margins(fig, left=_name_margin(planets["pl_name"]), right=0.55, bottom=1.0, top=0.3)
@@ -1157,6 +1158,7 @@ def plot_planets_sobol(sobol: pd.DataFrame) -> Figure:
     """Total-order Sobol' index S_T [-] of each group (planet, pressure, technology) per
     planet, with confidence half-widths, for one output."""
     from matplotlib.figure import Figure
+
     names = list(dict.fromkeys(sobol["pl_name"]))
     groups = [g for g in ("planet", "pressure", "technology") if (sobol["factor"] == g).any()]
     k = len(names)

@@ -1251,6 +1251,7 @@ def plot_regional_ecdfs(curves: list[dict], target: float, pressure: float) -> F
     matplotlib.figure.Figure
     """
     from matplotlib.figure import Figure
+
     ncols = min(4, max(1, len(curves)))
     nrows = math.ceil(len(curves) / ncols)
     # a fixed layout (the panels are alike): constrained layout would double the drawing time
@@ -1287,6 +1288,7 @@ def plot_moment_independent(table: pd.DataFrame, pressure: float,
     delta's limits, and a dotted line at ``null_upper`` (what a parameter without effect may
     score on delta, :func:`null_threshold`) [-]."""
     from matplotlib.figure import Figure
+
     cols = [c for c in ("delta", "pawn_median", "ST") if c in table]
     labels = {"delta": "delta (Borgonovo)", "pawn_median": "PAWN (median KS)",
               "ST": "Sobol' S_T"}

@@ -621,6 +621,7 @@ def plot_sensitivity_maps(smap: pd.DataFrame, *, index: str = "ST", ncols: int =
     matplotlib.figure.Figure
     """
     from matplotlib.figure import Figure
+
     names = list(dict.fromkeys(smap["parameter"]))
     ncols = max(1, min(ncols, len(names)))
     nrows = -(-len(names) // ncols)

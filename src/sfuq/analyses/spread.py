@@ -1585,12 +1585,9 @@ def plot_ceiling_shift(rows: pd.DataFrame, pressure: float,
     (filled, joined) and with that parameter moved alone (open) [Earth masses], and the sampled
     ceilings' 5, 50 and 95% quantiles ``band`` (the 90% range shaded, the median dashed)."""
     from matplotlib.figure import Figure
+
     rows = rows.reset_index(drop=True)
-    labels = ["paper's values" if not isinstance(n, str) or not n else
-              f"{n}: {fmt(a)} to {fmt(b)}" + ("" if u in ("-", "") else f" {u}")
-              for n, a, b, u in zip(rows["parameter"], rows["paper_value"],
-                                    rows["prior_median"], rows["unit"].fillna(""),
-                                    strict=True)]
+    labels = _shift_labels(rows)
     y = np.arange(len(rows))
     fig = Figure(figsize=(7.5, 1.4 + 0.42 * len(rows)))
     margins(fig, left=2.9, right=0.2, bottom=0.6, top=0.4)
@@ -1611,6 +1608,15 @@ def plot_ceiling_shift(rows: pd.DataFrame, pressure: float,
     return fig
 
 
+def _shift_labels(rows: pd.DataFrame) -> list[str]:
+    """The y labels of a shift figure: each move's parameter with its paper's value, its
+    priors' median and its unit (``paper's values`` for the first row)."""
+    return ["paper's values" if not isinstance(n, str) or not n else
+            f"{n}: {fmt(a)} to {fmt(b)}" + ("" if u in ("-", "") else f" {u}")
+            for n, a, b, u in zip(rows["parameter"], rows["paper_value"],
+                                  rows["prior_median"], rows["unit"].fillna(""), strict=True)]
+
+
 def plot_ceiling_shift_by_model(rows: pd.DataFrame, pressure: float,
                                 bands: dict | None = None) -> Figure:
     """The one-at-a-time moves under each model choice (rows of ``ceiling_shift_by_model`` at
@@ -1619,13 +1625,10 @@ def plot_ceiling_shift_by_model(rows: pd.DataFrame, pressure: float,
     (dashed) and 5-95% range (a bar above the steps) from ``bands`` ({(choice, code): (q05,
     q50, q95)})."""
     from matplotlib.figure import Figure
+
     groups = list(rows.groupby(["choice", "model_code", "model_value"], sort=False))
     first = groups[0][1].reset_index(drop=True)
-    labels = ["paper's values" if not isinstance(n, str) or not n else
-              f"{n}: {fmt(a)} to {fmt(b)}" + ("" if u in ("-", "") else f" {u}")
-              for n, a, b, u in zip(first["parameter"], first["paper_value"],
-                                    first["prior_median"], first["unit"].fillna(""),
-                                    strict=True)]
+    labels = _shift_labels(first)
     y = np.arange(len(first))
     fig = Figure(figsize=(7.5, 2.4 + 0.42 * len(first)))
     margins(fig, left=2.9, right=0.2, bottom=1.2, top=0.4)
@@ -1698,6 +1701,7 @@ def plot_ceiling_ecdf(
     matplotlib.figure.Figure
     """
     from matplotlib.figure import Figure
+
     marks = REFERENCE_MASSES if marks is None else marks
     # the choices' legend goes right of the axes, which keep their size
     fig = Figure(figsize=(7.5 + 2.0 * bool(splits), 4.5))
@@ -2003,6 +2007,7 @@ def plot_ecdf_overlay(data: dict[str, pd.DataFrame], pressures) -> Figure:
         Censored samples count in the denominator, so a line ends at 1 - censored share.
     """
     from matplotlib.figure import Figure
+
     pressures = list(pressures)
     fig = Figure(figsize=(4.6 * len(pressures), 4.2), layout="constrained")
     axes = np.atleast_1d(fig.subplots(1, len(pressures), squeeze=False)).ravel()

@@ -185,3 +185,53 @@ def test_the_shift_table_by_model_is_written_only_with_an_uncertain_choice(repor
         pd.testing.assert_frame_equal(got.reset_index(drop=True), pd.read_csv(
             pd.io.common.StringIO(ref.to_csv(index=False))), check_dtype=False)
     assert "ceiling_shift_by_model" in (r / "report.md").read_text()
+
+
+@pytest.fixture(scope="module")
+def replicated(tmp_path_factory):
+    """A run with an uncertain choice whose map has 4 independent replicates, and its report."""
+    from sfuq.report import build_report
+    from sfuq.runner import run_study
+
+    base = tmp_path_factory.mktemp("splits_reps")
+    path = base / "s.toml"
+    path.write_text(STUDY.format(priors=DEFAULT_PRIORS, model=MODEL).replace(
+        "[map]\nsampler = \"mc\"\nsamples = 24\n", "[map]\nsampler = \"mc\"\nsamples = 48\n"
+        "replicates = 4\n"))
+    run_study(load_study(path), base / "out", n_jobs=1, quiet=True)
+    res = build_report(base / "out", base / "r", figures=False, n_jobs=1, n_boot=20)
+    assert not res["failures"]
+    return base / "out", base / "r"
+
+
+def test_the_transition_by_model_with_replicates_is_each_choices_replicate_counts(replicated):
+    """With replicates, each row's interval is that of the replicates' counts of the choice's
+    samples with floor <= M < ceiling at the row's pressure, from the stored ceilings."""
+    from sfuq.analyses.spread import replicate_of
+    from sfuq.results import load_run
+    from sfuq.stats.intervals import probability_interval
+
+    out, r = replicated
+    info = json.loads((out / "manifest.json").read_text())["runs"]["map"]
+    assert info["replicates"] == 4
+    by = pd.read_csv(r / "tables" / "map_transition_by_model.csv")
+    t = load_run(out, "map", "ceilings")
+    t = t.assign(rep=replicate_of(t["sample"], info))
+    assert set(by["model_value"]) == {"reliability", "idealized"}
+    methods = set()
+    for (code, p), g in by.groupby(["model_code", "surface_pressure"]):
+        sub = t[(t["model_staging"] == code) & (t["surface_pressure"] == p)]
+        reps = np.unique(sub["rep"])
+        assert reps.size >= 2 and 0 < len(sub) < len(t[t["surface_pressure"] == p])
+        assert (g["n"] == len(sub)).all()
+        for m, row in zip(g["planet_mass"], g.itertuples(), strict=True):
+            hits = np.array([((s["floor"] <= m) & (m < s["ceiling"])).sum()
+                             for _, s in sub.groupby("rep")])
+            n = sub.groupby("rep").size().to_numpy()
+            assert row.probability == hits.sum() / n.sum()
+            iv = probability_interval(hits, n, 0.95, iid=True)
+            methods.add(iv["method"])
+            np.testing.assert_allclose([row.low, row.high], [iv["low"], iv["high"]],
+                                       rtol=0, atol=1e-15)
+    # the replicates' spread is used where they differ (inside the transition)
+    assert any("agree" not in x for x in methods) and len(methods) > 1

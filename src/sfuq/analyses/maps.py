@@ -1112,27 +1112,7 @@ def transition_curves(state: dict[str, Any], pressures, *, conf_level: float = 0
     lo, hi = np.quantile(c[fin], [0.005, 0.995])
     pad = 0.05 * max(hi - lo, 1e-3 * max(abs(hi), 1.0))
     masses = np.linspace(max(lo - pad, 0.0), hi + pad, n_masses)
-    rows = []
-    for j in pick:
-        at = g == j
-        cj, fj = c[at], (np.zeros(at.sum()) if f is None else f[at])
-        rj = None if rep is None else rep[at]
-        inside = (fj[None, :] <= masses[:, None]) & (masses[:, None] < cj[None, :])
-        r = None if rj is None else np.unique(rj)
-        if r is None or r.size < 2:
-            hits_at, n_at = inside.sum(axis=1), int(cj.size)
-        else:  # per replicate: its hits at every mass, its samples
-            members = [rj == x for x in r]
-            hits_at = np.stack([inside[:, mk].sum(axis=1) for mk in members], axis=1)
-            n_at = np.array([mk.sum() for mk in members])
-        for i, m in enumerate(masses):
-            hits = int(hits_at[i]) if np.ndim(n_at) == 0 else hits_at[i]
-            pi = probability_interval(hits, n_at, conf_level, iid=iid)
-            rows.append({"surface_pressure": float(pressures[j]), "planet_mass": float(m),
-                         "probability": pi["p"], "low": pi["low"], "high": pi["high"]})
-    out = pd.DataFrame(rows)
-    out.attrs["method"] = pi["method"]
-    return out
+    return _curves_at(c, f, g, rep, pressures, pick, masses, conf_level, iid)
 
 
 CROSSING_CODES = "crossings.model."
@@ -1180,9 +1160,9 @@ def transition_by_model(state: dict[str, Any] | None, pressures, info: dict[str,
             keep = codes[col] == code
             if not keep.any():
                 continue
-            sub = {"values": (c[keep], None if f is None else f[keep], g[keep]),
-                   "replicate": None if rep is None else rep[keep]}
-            t = _curves_at(sub, pressures, pick, masses, conf_level, iid)
+            t = _curves_at(c[keep], None if f is None else f[keep], g[keep],
+                           None if rep is None else rep[keep], pressures, pick, masses,
+                           conf_level, iid, with_n=True)
             t.insert(0, "model_value", value)
             t.insert(0, "model_code", code)
             t.insert(0, "choice", key)
@@ -1190,31 +1170,45 @@ def transition_by_model(state: dict[str, Any] | None, pressures, info: dict[str,
     return pd.concat(out, ignore_index=True) if out else None
 
 
-def _curves_at(state, pressures, pick, masses, conf_level: float, iid: bool) -> pd.DataFrame:
-    """P(floor <= M < ceiling) of the samples of ``state`` at the pressures ``pick`` and the
-    planet masses ``masses``, as :func:`transition_curves` computes it."""
-    c, f, g = state["values"]
-    rep = state.get("replicate")
-    rows = []
+def _curves_at(c, f, g, rep, pressures, pick, masses, conf_level: float, iid: bool, *,
+               with_n: bool = False) -> pd.DataFrame:
+    """P(floor <= M < ceiling) of the samples ``c`` (ceilings), ``f`` (floors, None: zero) and
+    ``g`` (pressure groups) [Earth masses] at the pressures ``pick`` (indices into
+    ``pressures`` [bar]) and the planet masses ``masses`` [Earth masses], the rule of
+    :func:`transition_curves`.
+
+    With replicates ``rep`` (None: one) and at least two of them at a pressure, the interval of
+    the replicates' counts, else of the pooled count (:func:`probability_interval`). With
+    ``with_n``, a column ``n`` (the samples at the pressure) and no rows for a pressure without
+    samples; without it such a pressure gives rows of NaN. The frame's ``attrs["method"]`` holds
+    the interval's method (of the last row).
+    """
+    rows, method = [], None
     for j in pick:
         at = g == j
         cj, fj = c[at], (np.zeros(at.sum()) if f is None else f[at])
+        if with_n and cj.size == 0:
+            continue
         rj = None if rep is None else rep[at]
         inside = (fj[None, :] <= masses[:, None]) & (masses[:, None] < cj[None, :])
+        r = None if rj is None else np.unique(rj)
+        if r is None or r.size < 2:
+            hits_at, n_at = inside.sum(axis=1), int(cj.size)
+        else:  # per replicate: its hits at every mass, its samples
+            members = [rj == x for x in r]
+            hits_at = np.stack([inside[:, mk].sum(axis=1) for mk in members], axis=1)
+            n_at = np.array([mk.sum() for mk in members])
         for i, m in enumerate(masses):
-            if rj is None or np.unique(rj).size < 2:
-                hits, n = int(inside[i].sum()), int(cj.size)
-            else:
-                r = np.unique(rj)
-                hits = np.array([inside[i, rj == x].sum() for x in r])
-                n = np.array([(rj == x).sum() for x in r])
-            if np.all(np.asarray(n) == 0):
-                continue
-            pi = probability_interval(hits, n, conf_level, iid=iid)
-            rows.append({"surface_pressure": float(pressures[j]), "planet_mass": float(m),
-                         "n": int(np.sum(n)), "probability": pi["p"], "low": pi["low"],
-                         "high": pi["high"]})
-    return pd.DataFrame(rows)
+            hits = int(hits_at[i]) if np.ndim(n_at) == 0 else hits_at[i]
+            pi = probability_interval(hits, n_at, conf_level, iid=iid)
+            row = {"surface_pressure": float(pressures[j]), "planet_mass": float(m)}
+            if with_n:
+                row["n"] = int(np.sum(n_at))
+            rows.append({**row, "probability": pi["p"], "low": pi["low"], "high": pi["high"]})
+            method = pi["method"]
+    out = pd.DataFrame(rows)
+    out.attrs["method"] = method
+    return out
 
 
 def plot_transition_by_model(curves: pd.DataFrame, *, levels=DEFAULT_LEVELS,

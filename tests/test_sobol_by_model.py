@@ -121,6 +121,92 @@ def test_conditional_indices_are_salibs_analysis_of_the_selected_rows():
             np.testing.assert_allclose(g[k].to_numpy(), ref[k], rtol=1e-12, atol=1e-15)
 
 
+def _blocks_codes(n_small: int, n_mixed: int, n_base: int = 64) -> np.ndarray:
+    """Codes of the toy's rows block by block (A, AB_x1..x3, AB_model, B): the first
+    ``n_small`` blocks all 0, the next ``n_mixed`` with A on 0 and B on 1 (in neither
+    conditional design), the rest all 1."""
+    codes = np.ones((n_base, 6), dtype=np.int8)
+    codes[:n_small] = 0
+    codes[n_small:n_small + n_mixed, :4] = 0
+    return codes.ravel()
+
+
+def _by_model_of(codes: np.ndarray, y: np.ndarray, outputs: dict | None = None):
+    from sfuq.analyses.sobol import sobol_by_model
+
+    design = SaltelliDesign(NAMES, codes.size // 6, False, GROUPS)
+    outs = pd.DataFrame(outputs or {"f": y},
+                        index=pd.Index(np.arange(y.size), name="sample"))
+    outs.attrs["model_codes"] = {"model_ascent": codes.tobytes()}
+    return sobol_by_model(design, outs, INFO, {}, {"num_resamples": 20, "conf_level": 0.95},
+                          7)
+
+
+class _Rep:
+    """Records what a report section writes."""
+
+    def __init__(self):
+        self.paras, self.tables = [], {}
+
+    def para(self, text):
+        self.paras.append(text)
+
+    def table(self, name, df, caption, **kw):
+        self.tables[name] = df
+
+    def figure(self, *a, **kw):
+        pass
+
+
+def test_a_choice_with_too_few_base_samples_is_named_in_the_report_not_dropped_silently():
+    from sfuq.analyses.sobol import MIN_CONDITIONAL_BASE, _by_model_section
+
+    _, _, y = toy(64, 2)
+    small = MIN_CONDITIONAL_BASE - 2
+    by = _by_model_of(_blocks_codes(small, 10 - small), y)
+    assert set(by["model_value"]) == {"integrated"}
+    assert by.attrs["left_out"] == [f"ascent = budget (N' = {small} base samples, fewer "
+                                    f"than {MIN_CONDITIONAL_BASE})"]
+    rep = _Rep()
+    _by_model_section(rep, by, {}, INFO)
+    assert f"Left out (no indices): ascent = budget (N' = {small} base samples" in rep.paras[0]
+    assert "sobol_indices_by_model" in rep.tables
+    # every (value, output) has rows or is named
+    full = _by_model_of(_blocks_codes(10, 0), y)
+    assert set(full["model_value"]) == {"budget", "integrated"} and not full.attrs["left_out"]
+    rep = _Rep()
+    _by_model_section(rep, full, {}, INFO)
+    assert "Left out" not in rep.paras[0]
+
+
+def test_a_failed_output_under_a_choice_is_named_with_its_error():
+    from sfuq.analyses.sobol import _by_model_section
+
+    _, _, y = toy(64, 2)
+    codes = _blocks_codes(10, 0)
+    g = y.copy()
+    g[np.flatnonzero(codes == 1)[0]] = np.nan  # non-finite and no rule for it: an error
+    by = _by_model_of(codes, y, {"f": y, "g": g})
+    assert set(zip(by["output"], by["model_value"], strict=True)) == {
+        ("f", "budget"), ("f", "integrated"), ("g", "budget")}
+    (left,) = by.attrs["left_out"]
+    assert left.startswith("g under ascent = integrated (N' = 54: ")
+    rep = _Rep()
+    _by_model_section(rep, by, {}, INFO)
+    assert "g under ascent = integrated (N' = 54: " in rep.paras[0]
+
+
+def test_a_choices_seeds_do_not_depend_on_another_choice_being_left_out():
+    _, _, y = toy(64, 2)
+    skipped = _by_model_of(_blocks_codes(2, 8), y)  # budget: 2 base samples, left out
+    kept = _by_model_of(_blocks_codes(10, 0), y)  # budget: 10 base samples
+    assert set(skipped["model_value"]) == {"integrated"}
+    a = skipped[skipped["model_value"] == "integrated"].reset_index(drop=True)
+    b = kept[kept["model_value"] == "integrated"].reset_index(drop=True)
+    assert (a["n_base"] == 54).all()
+    pd.testing.assert_frame_equal(a, b)  # the same rows and the same bootstrap seeds
+
+
 def test_without_codes_there_is_no_split():
     from sfuq.analyses.sobol import sobol_by_model
 
@@ -199,6 +285,13 @@ def test_a_runs_sobol_indices_by_model_are_salibs_on_each_choices_stored_rows(re
     assert path.exists() == model
     if not model:
         return
+    by = pd.read_csv(path, keep_default_na=False)
+    pooled = pd.read_csv(out / "tables" / "sobol_indices.csv", keep_default_na=False)
+    # the pooled table's columns, three in front
+    assert list(by.columns[:3]) == ["choice", "model_code", "model_value"]
+    assert list(by.columns[3:]) == list(pooled.columns)
+    assert (by["description"] == by["output"].map(
+        dict(zip(pooled["output"], pooled["description"], strict=False)))).all()
     by = pd.read_csv(path)
     pts = load_run(out, "sobol", "points")
     y = np.log10(pts.sort_values("sample")["launch_mass"].to_numpy())

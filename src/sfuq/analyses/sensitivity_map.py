@@ -244,13 +244,16 @@ class SensitivityMap(Analysis):
                    output_label=label)
         by_model = sensitivity_by_model(state, ctx.info, ctx.manifest, opts, ctx.rng,
                                         ctx.parallel)
-        if by_model is not None and len(by_model):
+        left = [] if by_model is None else by_model.attrs.get("left_out") or []
+        if by_model is not None and (len(by_model) or left):
             rep.para("The model's form is uncertain in this study, and each uncertain choice is "
                      "a factor of the design above. Conditional on each of its values, the "
                      "blocks of the design whose A and B rows both drew it form a Saltelli "
                      "design of the model under that choice: `sensitivity_map_by_model` gives "
                      "each cell's dominant parameter under each choice from those blocks alone "
-                     "(`n_base` of them; the choice itself is then not a factor).")
+                     "(`n_base` of them; the choice itself is then not a factor)."
+                     + (" Left out (no indices): " + "; ".join(left) + "." if left else ""))
+        if by_model is not None and len(by_model):
             rep.table("sensitivity_map_by_model", by_model, "Dominant parameter per cell "
                       f"(largest ST of {label}) under each value of each uncertain model "
                       "choice, with the runner-up index and the conditional design's base "
@@ -511,6 +514,11 @@ def sensitivity_by_model(state, info, manifest, opts, rng, parallel=None
         :func:`dominant_parameter` (planet mass [Earth masses], pressure [bar], dominant,
         its index and the runner-up's [-]), ``out_of_range`` (an index of the cell outside
         [-CI, 1 + CI]) and ``n_base``; None when the state holds no codes.
+        ``attrs["left_out"]`` names the choices' values with fewer than
+        :data:`MIN_CONDITIONAL_BASE` base samples, with their base size N'. ``rng`` gives one
+        child per (choice, value), spawned in that order for all of them (then one per cell
+        inside :func:`sensitivity_map`), so a value's seeds do not depend on which others
+        are left out; a cell whose indices fail has NaN indices.
     """
     keys = [(k, c) for k, c in ((info or {}).get("model") or {}).items()
             if isinstance(c, dict) and f"model.{c.get('column')}" in state]
@@ -527,17 +535,22 @@ def sensitivity_by_model(state, info, manifest, opts, rng, parallel=None
     y = _analysed(raw, cap, log10)
     m, p = m[om], p[op]
     problem = analysis_problem(design)
-    todo = []
+    n_parts = sum(len(c["choices"]) for _, c in keys)
+    gens = iter(np.random.default_rng(rng).spawn(n_parts))
+    todo, left_out = [], []
     for key, c in keys:
         for code, value in enumerate(c["choices"]):
             rows, sub, n = conditional_design(
                 state[f"model.{c['column']}"], code, problem=problem, n_base=design.n_base,
                 second_order=design.second_order, factor=c["column"])
+            child = next(gens)
             if n >= MIN_CONDITIONAL_BASE:
-                todo.append((key, code, value, rows, sub, n))
-    children = np.random.default_rng(rng).spawn(len(todo)) if todo else []
+                todo.append((key, code, value, rows, sub, n, child))
+            else:
+                left_out.append(f"{key} = {value} (N' = {n} base samples, fewer than "
+                                f"{MIN_CONDITIONAL_BASE})")
     out = []
-    for (key, code, value, rows, sub, n), child in zip(todo, children, strict=True):
+    for key, code, value, rows, sub, n, child in todo:
         smap = sensitivity_map(
             sub, y[rows], m, p, n_base=n, num_resamples=opts["num_resamples"],
             conf_level=opts["conf_level"], rng=child,
@@ -554,7 +567,9 @@ def sensitivity_by_model(state, info, manifest, opts, rng, parallel=None
         dom.insert(0, "model_code", code)
         dom.insert(0, "choice", key)
         out.append(dom)
-    return pd.concat(out, ignore_index=True) if out else pd.DataFrame()
+    by = pd.concat(out, ignore_index=True) if out else pd.DataFrame()
+    by.attrs["left_out"] = left_out
+    return by
 
 
 def _cell_task(kw):

@@ -217,7 +217,9 @@ class Sobol(Analysis):
         conv_rows = [c.summary() for _, c in convs]
         flag = (out_of_range(ind["S1"], ind["S1_conf"]) | out_of_range(ind["ST"], ind["ST_conf"]))
         by_model = sobol_by_model(design, outs, ctx.info, rules, opts, ctx.rng, ctx.parallel)
-        if by_model is not None and len(by_model):
+        if by_model is not None and (len(by_model) or by_model.attrs.get("left_out")):
+            if len(by_model):
+                by_model.insert(4, "description", by_model["output"].map(labels).fillna(""))
             _by_model_section(rep, by_model, labels, ctx.info)
             ctx.summary["sobol_by_model"] = by_model
         ctx.summary["sobol_out_of_range"] = ind[flag]
@@ -288,7 +290,8 @@ def sobol_by_model(design, outs: pd.DataFrame, info: dict[str, Any], rules: dict
     opts : dict
         ``num_resamples`` and ``conf_level``.
     rng : numpy.random.Generator
-        One child per (choice, value, output), spawned in that order.
+        One child per (choice, value, output), spawned in that order for every one of them
+        (also those left out), so a part's seed does not depend on which others are left out.
 
     Returns
     -------
@@ -297,7 +300,9 @@ def sobol_by_model(design, outs: pd.DataFrame, info: dict[str, Any], rules: dict
         :attr:`sfuq.stats.sobol.SobolResult.indices` (``output``, ``parameter``, ``S1``,
         ``S1_conf``, ``ST``, ``ST_conf``, ``n_base``: the conditional design's base size);
         None without codes. A factor ``model_form`` remains only when the study has other
-        uncertain choices, which it then stands for.
+        uncertain choices, which it then stands for. ``attrs["left_out"]`` lists, one
+        phrase each, the choices' values with fewer than :data:`MIN_CONDITIONAL_BASE` base
+        samples and the (value, output) pairs whose indices failed, with their base size N'.
     """
     codes = design_codes(outs)
     if not codes:
@@ -305,36 +310,41 @@ def sobol_by_model(design, outs: pd.DataFrame, info: dict[str, Any], rules: dict
     problem = analysis_problem(design)
     keys = [(k, c) for k, c in ((info or {}).get("model") or {}).items()
             if isinstance(c, dict) and c.get("column") in codes]
-    tasks, heads = [], []
+    n_parts = sum(len(c["choices"]) for _, c in keys) * len(outs.columns)
+    gens = iter(np.random.default_rng(rng).spawn(n_parts) if n_parts else [])
+    tasks, heads, left_out = [], [], []
     for key, c in keys:
         factor, members = _factor_of(design, c["column"])
         for code, value in enumerate(c["choices"]):
             rows, sub, n = conditional_design(
                 codes[c["column"]], code, problem=problem, n_base=design.n_base,
                 second_order=design.second_order, factor=factor, others=len(members) > 1)
+            children = [next(gens) for _ in outs.columns]
             if n < MIN_CONDITIONAL_BASE:
+                left_out.append(f"{key} = {value} (N' = {n} base samples, fewer than "
+                                f"{MIN_CONDITIONAL_BASE})")
                 continue
-            for name in outs.columns:
+            for name, child in zip(outs.columns, children, strict=True):
                 tasks.append(dict(problem=sub, Y=outs[name].to_numpy()[rows], n_base=n,
                                   second_order=False, num_resamples=opts["num_resamples"],
                                   conf_level=opts["conf_level"], output_name=name,
                                   nonfinite=rules.get(name, "error"),
-                                  labels=outs.index.to_numpy()[rows]))
-                heads.append((key, code, value))
-    children = np.random.default_rng(rng).spawn(len(tasks)) if tasks else []
-    for t, child in zip(tasks, children, strict=True):
-        t["rng"] = child
+                                  labels=outs.index.to_numpy()[rows], rng=child))
+                heads.append((key, code, value, name, n))
     done = (parallel or _serial)(_conditional_task, tasks)
     out = []
-    for (key, code, value), res in zip(heads, done, strict=True):
+    for (key, code, value, name, n), res in zip(heads, done, strict=True):
         if isinstance(res, SfuqError):
+            left_out.append(f"{name} under {key} = {value} (N' = {n}: {res})")
             continue
         res = res.copy()
         res.insert(0, "model_value", value)
         res.insert(0, "model_code", code)
         res.insert(0, "choice", key)
         out.append(res)
-    return pd.concat(out, ignore_index=True) if out else pd.DataFrame()
+    by = pd.concat(out, ignore_index=True) if out else pd.DataFrame()
+    by.attrs["left_out"] = left_out
+    return by
 
 
 def _factor_of(design, column: str) -> tuple[str, tuple[str, ...]]:
@@ -346,6 +356,13 @@ def _factor_of(design, column: str) -> tuple[str, tuple[str, ...]]:
     return column, (column,)
 
 
+def _left_out_sentence(by: pd.DataFrame) -> str:
+    """The sentence naming the parts of a split by model choice that have no rows (empty
+    when none is left out)."""
+    left = by.attrs.get("left_out") or []
+    return (" Left out (no indices): " + "; ".join(left) + ".") if left else ""
+
+
 def _by_model_section(rep, by: pd.DataFrame, labels: dict[str, str], info) -> None:
     """The conditional indices' table and figure."""
     rep.para("The model's form is uncertain in this study. Conditional on each model choice, "
@@ -354,7 +371,10 @@ def _by_model_section(rep, by: pd.DataFrame, labels: dict[str, str], info) -> No
              "below gives the parameters' S1 and ST under each choice from those blocks alone "
              "(`n_base` of them), with SALib's estimators and bootstrap half-widths. They "
              "answer which parameter matters once the model is known; the `model_form` row "
-             "above is the share of the choice itself.")
+             "above is the share of the choice itself."
+             + _left_out_sentence(by))
+    if not len(by):
+        return
     rep.table("sobol_indices_by_model", by, "First- and total-order Sobol' indices of the "
               "parameters conditional on each value of each uncertain model choice, with "
               "confidence half-widths (n_base: base samples of the conditional design).")

@@ -100,6 +100,15 @@ def test_the_probability_map_by_model_is_drawn_only_with_an_uncertain_choice(run
     assert ("map_probability_by_model" in text) == model
     assert png.exists() == model
     assert (tmp_path / "r" / "figures" / "map_probability.png").exists()
+    mass = tmp_path / "r" / "figures" / "map_launch_mass_by_model.png"
+    table = tmp_path / "r" / "tables" / "map_cells_by_model.csv"
+    assert mass.exists() == table.exists() == model
+    if model:  # next to its table
+        lines = text.splitlines()
+        at = next(i for i, ln in enumerate(lines) if "map_cells_by_model.csv" in ln)
+        assert "(figures/map_launch_mass_by_model.png)" in lines[at + 1]
+    else:
+        assert "map_launch_mass_by_model" not in text
 
 
 def test_the_transition_by_model_is_the_transition_of_each_choices_samples(report):

@@ -156,6 +156,50 @@ def test_map_cells_by_model_of_a_large_run_counts_every_choice(large):
         np.testing.assert_allclose(got["p_spacefaring"], ref["mean"], rtol=1e-12)
 
 
+def test_map_cells_by_model_adds_the_pooled_columns_of_each_choices_rows(large):
+    """The feasible probability, its limits, n_feasible and the medians of each choice are
+    the pooled map table's computation (reduction, merge, table) run on that choice's stored
+    points as one replicate; the launch-mass median within the sketch's accuracy of the exact
+    median of the rows, the feasible probability the rows' share."""
+    from sfuq.analyses.maps import ALPHA, SPLIT_COLUMNS, Map, map_table
+    from sfuq.report import run_info
+    from sfuq.results import load_manifest, load_run
+
+    out, _ = large
+    by = pd.read_csv(out / "tables" / "map_cells_by_model.csv")
+    pooled = pd.read_csv(out / "tables" / "map_cells.csv")
+    assert list(by.columns[:10]) == [
+        "choice", "model_code", "model_value", "planet_mass", "surface_pressure", "n",
+        "p_spacefaring", "p_spacefaring_se", "p_spacefaring_low", "p_spacefaring_high"]
+    assert list(by.columns[10:]) == list(SPLIT_COLUMNS)
+    assert set(SPLIT_COLUMNS) <= set(pooled.columns)
+    pts = load_run(out, "map", "points")
+    info = {k: v for k, v in run_info(load_manifest(out), "map").items()
+            if k not in ("model", "replicates")}
+    maps = Map()
+    keys = ["planet_mass", "surface_pressure"]
+    for code in (0, 1):
+        part = pts[pts["model_staging"] == code]
+        assert 0 < len(part) < len(pts)
+        cols = {c: part[c].to_numpy() for c in part.columns}
+        ref = maps.map_table(maps.merge(iter([maps.reduce({"points": cols}, info)]), info))
+        got = by[by["model_code"] == code].merge(ref[keys], on=keys)
+        ref = got[keys].merge(ref, on=keys, how="left")
+        assert len(got) == len(by[by["model_code"] == code]) == len(ref)
+        pd.testing.assert_frame_equal(got[list(SPLIT_COLUMNS)].reset_index(drop=True),
+                                      ref[list(SPLIT_COLUMNS)].reset_index(drop=True),
+                                      check_dtype=False, rtol=1e-12)
+        exact = got[keys].merge(map_table(part), on=keys, how="left")
+        np.testing.assert_array_equal(got["n_feasible"], exact["n_feasible"])
+        np.testing.assert_allclose(got["feasible_probability"], exact["feasible_probability"],
+                                   rtol=1e-12)
+        lm = exact["median_launch_mass_t"].to_numpy()
+        np.testing.assert_array_equal(np.isnan(got["median_launch_mass_t"]), np.isnan(lm))
+        ok = ~np.isnan(lm)
+        assert np.all(np.abs(got["median_launch_mass_t"].to_numpy()[ok] - lm[ok])
+                      <= ALPHA * lm[ok] * (1 + 1e-9))
+
+
 def test_a_large_run_without_model_choices_stores_no_split(tmp_path, monkeypatch):
     """With every choice fixed the reductions are those of today: no per-choice keys, the
     same tables."""

@@ -155,7 +155,7 @@ class Map(Analysis):
     seed_index = 3
     cost_rank = 3
     tables = ("points", "ceilings")
-    version = 3
+    version = 4
     columns = {"points": ("sample", "planet_mass", "surface_pressure", "spacefaring", "feasible",
                           "launch_mass", "engines", *MODEL_CODE_COLUMNS),
                # the parameters, which the check keeps for its unexplained examples (those
@@ -219,7 +219,7 @@ class Map(Analysis):
             "engines.group": g, "engines.value": v, "engines.count": k,
             **hist.to_arrays("launch_mass"),
         }
-        out.update(_model_counts(columns, info, c, sf, n_cells))
+        out.update(_model_counts(columns, info, c, sf, n_cells, feas))
         if ceilings is not None and "floor" in ceilings:
 
             j = grid_index(ceilings["surface_pressure"], pressures,
@@ -247,6 +247,7 @@ class Map(Analysis):
         counts, examples, checked = None, {f: [] for f in EXAMPLE_FIELDS}, []
         params: dict[str, list] = {}
         by_model: dict[str, Any] = {}
+        pieces: dict[str, tuple[HistogramSum, PairSum]] = {}
         crossing_codes: dict[str, list] = {}
         for p in parts:
             checked.append("consistency.counts" in p)
@@ -268,6 +269,12 @@ class Map(Analysis):
             for k in p:
                 if k.startswith("model."):  # per model choice: summed like the counts
                     by_model[k] = np.asarray(p[k], dtype=np.int64) + by_model.get(k, 0)
+                elif k.startswith(BY_MODEL) and k.endswith(".engines.group"):
+                    col = k[len(BY_MODEL):-len(".engines.group")]
+                    h, e = pieces.setdefault(col, (HistogramSum(), PairSum()))
+                    h.add(LogHistogram.from_arrays(p, f"{BY_MODEL}{col}.launch_mass"))
+                    e.add(*(p[f"{BY_MODEL}{col}.engines.{f}"] for f in ("group", "value",
+                                                                        "count")))
             if state is None:
                 state = {k: np.asarray(p[k]) for k in ("planet_mass", "surface_pressure", "n",
                                                        "spacefaring", "feasible")}
@@ -292,6 +299,7 @@ class Map(Analysis):
             raise SfuqError("map run: no chunk to merge")
         state["hist"], state["engines"] = state["hist"].result(), state["engines"].result()
         state.update(by_model)
+        state["model_pieces"] = {col: (h.result(), e.result()) for col, (h, e) in pieces.items()}
         if all(checked):  # the check and the contours need every chunk's crossings
             state["consistency"] = counts
             state["examples"] = {f: np.concatenate(v) for f, v in examples.items()}
@@ -320,6 +328,11 @@ class Map(Analysis):
         out = {k: state[k] for k in ("planet_mass", "surface_pressure", "n", "spacefaring",
                                      "feasible", *_REP_KEYS) if k in state}
         out.update({k: v for k, v in state.items() if k.startswith("model.")})
+        for col, (h, (g, v, k)) in state.get("model_pieces", {}).items():
+            out.update({**h.to_arrays(f"{BY_MODEL}{col}.launch_mass"),
+                        f"{BY_MODEL}{col}.engines.group": g,
+                        f"{BY_MODEL}{col}.engines.value": v,
+                        f"{BY_MODEL}{col}.engines.count": k})
         g, v, k = state["engines"]
         out.update({"engines.group": g, "engines.value": v, "engines.count": k,
                     **state["hist"].to_arrays("launch_mass")})
@@ -334,7 +347,8 @@ class Map(Analysis):
         return out
 
 
-    def map_table(self, state, conf_level: float = 0.95, iid: bool = True) -> pd.DataFrame:
+    @staticmethod
+    def map_table(state, conf_level: float = 0.95, iid: bool = True) -> pd.DataFrame:
         """The table of :func:`map_table` from the merged state (the same columns, from the
         same counts by the same formula, :func:`cell_intervals`)."""
 
@@ -426,10 +440,22 @@ class Map(Analysis):
             rep.para("The model's form is uncertain in this study: the map above averages the "
                      "choices by their weights (every sample drew its own); the table "
                      "`map_cells_by_model` gives each cell's probabilities among the samples "
-                     "of each choice (binomial standard errors and Wilson limits).")
+                     "of each choice (binomial standard errors and Wilson limits of the "
+                     "choice's pooled counts), its feasible samples and their median launch "
+                     "mass and engine count (computed as for the map, from per-choice "
+                     f"histograms: engine medians exact, launch-mass medians within "
+                     f"{100 * ALPHA:g}%).")
             rep.table("map_cells_by_model", by_model, "Per-cell probabilities per model "
-                      "choice (planet mass [Earth masses], pressure [bar], probabilities [-]).",
+                      "choice (planet mass [Earth masses], pressure [bar], probabilities [-], "
+                      "median launch mass [t], median engines [-]).",
                       shown=False)
+            if len(t) > 1 and "median_launch_mass_t" in by_model:
+                key = str(by_model["choice"].iloc[0])
+                rep.figure("map_launch_mass_by_model", plot_median_map_by_model,
+                           (t, by_model, "median_launch_mass_t"),
+                           f"Median launch mass over the feasible samples of each cell and "
+                           f"{key} choice (one panel per choice, one colour scale).",
+                           label="median launch mass [t]")
             ctx.summary["map_by_model"] = by_model
         rep.table("map_cells", t, "Per-cell statistics (planet mass [Earth masses], pressure "
                   "[bar], probabilities with standard errors and "
@@ -1059,6 +1085,59 @@ def plot_median_map(
     return fig
 
 
+def plot_median_map_by_model(table: pd.DataFrame, by_model: pd.DataFrame, value: str, *,
+                             label: str) -> Figure:
+    """A per-cell median among the feasible samples of each value of the first uncertain model
+    choice: one panel per value, as :func:`plot_median_map` with one logarithmic colour scale
+    shared by the panels.
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        From :func:`map_table` (its cells: ``planet_mass`` [Earth masses] and
+        ``surface_pressure`` [bar]).
+    by_model : pandas.DataFrame
+        From :func:`map_by_model` (``choice``, ``model_code``, ``model_value``, the cell and
+        ``value``); a cell with no feasible sample of a value is left blank (grey).
+    value : str
+        Column, e.g. ``median_launch_mass_t``.
+    label : str
+        Colour-bar label with unit, e.g. "median launch mass [t]".
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    from matplotlib.colors import LogNorm
+    from matplotlib.figure import Figure
+    key = by_model["choice"].iloc[0]
+    first = by_model[by_model["choice"] == key]
+    values = first.drop_duplicates("model_code").sort_values("model_code")
+    cells = table[[_MASS, _PRESSURE]].drop_duplicates()
+    z_all = first[value].to_numpy(dtype=float)
+    finite = z_all[np.isfinite(z_all) & (z_all > 0)]
+    norm = LogNorm(finite.min(), finite.max()) if finite.size else None
+    k = len(values)
+    fig = Figure(figsize=(4.2 * k + 1.2, 4.6))
+    margins(fig, left=1.0, right=0.3, bottom=0.6, top=0.4, wspace=0.08)
+    axes = np.atleast_1d(fig.subplots(1, k, sharey=True))
+    mesh = None
+    for ax, (code, val) in zip(axes, zip(values["model_code"], values["model_value"],
+                                         strict=True), strict=True):
+        sub = first[first["model_code"] == code][[_MASS, _PRESSURE, value]]
+        m, p, z = to_grid(cells.merge(sub, how="left", on=[_MASS, _PRESSURE]), value)
+        mlog, plog = log_spaced(m), log_spaced(p)
+        ax.set_facecolor("0.85")
+        mesh = ax.pcolormesh(cell_edges(m, mlog), cell_edges(p, plog), np.ma.masked_invalid(z),
+                             cmap="magma", norm=norm, shading="flat")
+        grid_axes_labels(ax, mlog, plog)
+        if ax is not axes[0]:
+            ax.set_ylabel("")
+        ax.set_title(f"{key} = {val}")
+    fig.colorbar(mesh, ax=list(axes), label=label)
+    return fig
+
+
 # --------------------------------------------------------------------------------------------
 # The transition from the samples' crossing masses (no grid)
 
@@ -1461,9 +1540,22 @@ def _model_columns(info: dict[str, Any]) -> list[tuple[str, str, list]]:
             if isinstance(c, dict) and "column" in c]
 
 
-def _model_counts(columns, info, cells_of, sf, n_cells: int) -> dict[str, np.ndarray]:
-    """Per uncertain model choice, the samples and the spacefaring ones of each (code, cell),
-    shape (codes * cells,): ``model.<column>.n`` and ``model.<column>.spacefaring``."""
+SPLIT_COLUMNS = ("feasible_probability", "feasible_probability_se", "feasible_probability_low",
+                 "feasible_probability_high", "n_feasible", "median_launch_mass_t",
+                 "median_engines")
+"""The columns of :meth:`Map.map_table` that :func:`map_by_model` adds per choice."""
+
+BY_MODEL = "by_model."
+"""Prefix of the per-choice launch-mass histograms and engine pairs of the reduction."""
+
+
+def _model_counts(columns, info, cells_of, sf, n_cells: int, feas) -> dict[str, np.ndarray]:
+    """Per uncertain model choice, the samples, the spacefaring ones and the feasible ones of
+    each (code, cell), shape (codes * cells,): ``model.<column>.n``,
+    ``model.<column>.spacefaring`` and ``model.<column>.feasible``; and the pieces of the
+    pooled medians with the groups code * cells + cell: the feasible launch masses' histogram
+    (``by_model.<column>.launch_mass.*``, accuracy :data:`ALPHA`) and the engine pairs
+    (``by_model.<column>.engines.*``)."""
     out = {}
     for _, col, choices in _model_columns(info):
         if col not in columns:
@@ -1473,14 +1565,45 @@ def _model_counts(columns, info, cells_of, sf, n_cells: int) -> dict[str, np.nda
         out[f"model.{col}.n"] = np.bincount(g, minlength=k * n_cells).astype(np.int64)
         out[f"model.{col}.spacefaring"] = np.bincount(g[sf], minlength=k * n_cells
                                                       ).astype(np.int64)
+        out[f"model.{col}.feasible"] = np.bincount(g[feas], minlength=k * n_cells
+                                                   ).astype(np.int64)
+        out.update(LogHistogram.from_values(
+            np.asarray(columns["launch_mass"], dtype=float)[feas], g[feas], k * n_cells, ALPHA,
+            what="feasible launch mass").to_arrays(f"{BY_MODEL}{col}.launch_mass"))
+        eng = np.asarray(columns["engines"][feas], dtype=np.int64)
+        for f, x in zip(("group", "value", "count"),
+                        unique_pairs(g[feas], eng, np.ones(eng.size, dtype=np.int64)),
+                        strict=True):
+            out[f"{BY_MODEL}{col}.engines.{f}"] = x
     return out
+
+
+def _code_state(state, col: str, code: int, n_cells: int) -> dict[str, Any] | None:
+    """The merged state of the samples of one code of choice ``col``, in the form
+    :meth:`Map.map_table` reads (pooled counts, launch-mass histogram and engine pairs of its
+    cells); None when the reductions hold no per-choice pieces."""
+    if f"model.{col}.feasible" not in state or col not in state.get("model_pieces", {}):
+        return None
+    lo, hi = code * n_cells, (code + 1) * n_cells
+    hist, (g, v, k) = state["model_pieces"][col]
+    sel = (hist.group >= lo) & (hist.group < hi)
+    sub = LogHistogram(hist.alpha, n_cells, hist.group[sel] - lo, hist.bucket[sel],
+                       hist.count[sel], hist.n_inf[lo:hi])
+    at = (g >= lo) & (g < hi)
+    return {"planet_mass": state["planet_mass"], "surface_pressure": state["surface_pressure"],
+            **{f: np.asarray(state[f"model.{col}.{f}"])[lo:hi]
+               for f in ("n", "spacefaring", "feasible")},
+            "hist": sub, "engines": (g[at] - lo, v[at], k[at])}
 
 
 def map_by_model(state, info, conf_level: float = 0.95) -> pd.DataFrame | None:
     """P(spacefaring) per cell and model choice: one row per (choice, value, cell), with the
     standard error and limits of :func:`sfuq.stats.intervals.probability_interval` on the
-    pooled count [-] (binomial, Wilson); None when the run has no uncertain choice (or kept
-    no codes)."""
+    pooled count [-] (binomial, Wilson); then the columns ``feasible_probability`` (with
+    ``_se``, ``_low``, ``_high`` [-]), ``n_feasible``, ``median_launch_mass_t`` [t] and
+    ``median_engines`` [-] of :meth:`Map.map_table` on the state of that choice's samples
+    (pooled counts: binomial, Wilson; the launch-mass median within :data:`ALPHA`, the engine
+    median exact). None when the run has no uncertain choice (or kept no codes)."""
     masses, pressures = np.asarray(state["planet_mass"]), np.asarray(state["surface_pressure"])
     n_cells = masses.size * pressures.size
     mm, pp = np.meshgrid(masses, pressures, indexing="ij")
@@ -1498,4 +1621,9 @@ def map_by_model(state, info, conf_level: float = 0.95) -> pd.DataFrame | None:
                 "planet_mass": mm.ravel()[ok], "surface_pressure": pp.ravel()[ok],
                 "n": n[code][ok], "p_spacefaring": iv["p"], "p_spacefaring_se": iv["se"],
                 "p_spacefaring_low": iv["low"], "p_spacefaring_high": iv["high"]}))
+            sub = _code_state(state, col, code, n_cells)
+            if sub is not None:
+                t = Map.map_table(sub, conf_level)
+                keep = [_MASS, _PRESSURE, *SPLIT_COLUMNS]
+                rows[-1] = rows[-1].merge(t[keep], how="left", on=[_MASS, _PRESSURE])
     return pd.concat(rows, ignore_index=True) if rows else None

@@ -550,7 +550,7 @@ def test_the_ceiling_ecdf_draws_one_curve_per_choice_beside_the_pooled_one():
 
 
 def test_the_map_counts_each_cell_per_choice_and_sums_them_across_chunks():
-    from sfuq.analyses.maps import map_by_model
+    from sfuq.analyses.maps import ALPHA, map_by_model
     from sfuq.analyses.registry import get
 
     rng = np.random.default_rng(3)
@@ -574,6 +574,13 @@ def test_the_map_counts_each_cell_per_choice_and_sums_them_across_chunks():
             assert row["p_spacefaring"] == np.mean(sf[code == c, j])
     combined = maps.combine(iter([maps.reduce({"points": h}, info) for h in half]), info)
     assert np.array_equal(combined["model.model_ascent.n"], state["model.model_ascent.n"])
+    # the per-choice pieces written back give the same table, medians included
+    pd.testing.assert_frame_equal(map_by_model(maps.merge(iter([combined]), info), info), table)
+    for c in (0, 1):
+        row = table[table["model_code"] == c].iloc[0]
+        assert row["n_feasible"] == np.sum(sf[code == c, 0])
+        assert row["n_feasible"] > 0 and row["median_engines"] == 1.0
+        assert abs(row["median_launch_mass_t"] - 100.0) <= ALPHA * 100.0
     plain = maps.reduce({"points": {k: v for k, v in cols.items() if k != "model_ascent"}},
                         {k: v for k, v in info.items() if k != "model"})
     assert not any(k.startswith("model.") for k in plain)

@@ -803,3 +803,60 @@ def test_report_and_verify_open_nothing_outside_the_results_and_output(tmp_path,
     assert [row.split(",")[-1] for row in chain[1:]] == [
         c["sha256"] for c in m["priors"]["chain"]]
     assert "430" in (report_out / "tables" / "priors.csv").read_text()
+
+
+# --- the joins of format 4: the sample table and the chunks' sample ids ------------------------
+
+
+def _parquet_bytes(table) -> bytes:
+    import pyarrow.parquet as pq
+
+    sink = io.BytesIO()
+    pq.write_table(table, sink)
+    return sink.getvalue()
+
+
+def test_a_sample_table_without_a_joined_column_is_refused_by_verify_and_report(study,
+                                                                                 sfuq_cli):
+    import pyarrow.parquet as pq
+
+    out, _, _ = study
+    m = json.loads((out / "manifest.json").read_text())
+    rec = m["runs"]["ceiling"]
+    dropped = rec["joined_columns"][0]
+    path = out / "runs" / "ceiling" / rec["samples_file"]["file"]
+    data = _parquet_bytes(pq.read_table(path).drop_columns([dropped]))
+
+    def change(m):  # a consistent forgery: only the join is wrong
+        srec = m["runs"]["ceiling"]["samples_file"]
+        srec["bytes"], srec["sha256"] = len(data), hashlib.sha256(data).hexdigest()
+        path.write_bytes(data)
+    edit_manifest(out, change)
+    for argv in (["verify", out], ["report", out, *REPORT]):
+        refused(sfuq_cli, argv, path, "runs.ceiling.samples_file", f"no column(s) "
+                f"['{dropped}']", "runs.ceiling.joined_columns")
+    assert not (out / "report.md").exists()
+
+
+def test_a_chunk_sample_id_past_the_sample_table_is_refused_by_verify_and_report(study,
+                                                                                  sfuq_cli):
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    out, _, _ = study
+    m = json.loads((out / "manifest.json").read_text())
+    n = m["runs"]["ceiling"]["samples_file"]["rows"]
+    crec = m["runs"]["ceiling"]["chunks"]["1"]["files"]["ceilings"]
+    chunk = out / "runs" / "ceiling" / crec["file"]
+    table = pq.read_table(chunk)
+    ids = table.column("sample").to_numpy().copy()
+    assert ids.max() < n
+    ids[-1] = n  # one past the last row
+    at = table.column_names.index("sample")
+    table = table.set_column(at, "sample", pa.array(ids, table.schema.field("sample").type))
+    path = rehash(out, "ceiling", "1", "ceilings", _parquet_bytes(table))
+    assert path == chunk
+    for argv in (["verify", out], ["report", out, *REPORT]):
+        refused(sfuq_cli, argv, path, "runs.ceiling.chunks[1].ceilings",
+                f"sample indices outside the sample table's rows 0 to {n - 1}")
+    assert not (out / "report.md").exists()

@@ -6,7 +6,11 @@ file listed under each chunk's ``files``, whatever its table name (Parquet table
 ...). Each file must exist and match the recorded size and
 SHA-256, and a Parquet file the recorded number of rows. It also checks that each run has the
 chunks it should, that every chunk holds each of the run's tables, and lists the files of
-``runs/`` that the manifest does not record (they are never read).
+``runs/`` that the manifest does not record (they are never read). For a run of format 4,
+whose chunk tables take the columns of ``joined_columns`` from the sample table, it checks the
+join as :mod:`sfuq.results` makes it (:func:`check_sample_table`, :func:`check_sample_ids`):
+the sample table holds ``sample`` = 0, 1, 2, ... and every joined column, and each chunk's
+sample ids are rows of it (only the ``sample`` columns are read).
 
 :func:`verified_for_report` is the gate of ``sfuq report``: under the directory's shared lock
 (:mod:`sfuq.lock`) it refuses a study that fails the checks (naming the first bad file) or that
@@ -30,9 +34,9 @@ from .lock import shared
 from .storage import MANIFEST_NAME, RUNS_DIR
 from .study import sha256_file
 
-__all__ = ["FileCheck", "RunCheck", "StudyCheck", "check_file", "check_study",
-           "results_directory", "resume_command", "resume_command_of", "verified_for_report",
-           "verified_studies"]
+__all__ = ["FileCheck", "RunCheck", "StudyCheck", "check_columns", "check_file",
+           "check_sample_ids", "check_sample_table", "check_study", "results_directory",
+           "resume_command", "resume_command_of", "verified_for_report", "verified_studies"]
 
 
 
@@ -52,6 +56,10 @@ class FileCheck:
         Rows of a Parquet file (None for other files or when not read).
     problem : sfuq.errors.InputFileError or None
         What is wrong, naming the file and key; None if the file matches.
+    columns : list of str or None
+        The columns of a Parquet table whose ``sample`` column was asked for.
+    ids : pyarrow.ChunkedArray or None
+        That ``sample`` column (None if it has none or it was not asked for).
     """
 
     path: Path
@@ -59,6 +67,8 @@ class FileCheck:
     bytes: int | None = None
     rows: int | None = None
     problem: InputFileError | None = None
+    columns: list[str] | None = None
+    ids: Any = None
 
 
 @dataclass
@@ -171,7 +181,7 @@ def _sha256(path: Path) -> str:
 
 
 def check_file(path: Path, record: Any, key: str, manifest_path: Path,
-               what: str = "chunk") -> FileCheck:
+               what: str = "chunk", sample: bool = False) -> FileCheck:
     """Check one stored file against its record (``file``, ``bytes``, ``sha256``, ``rows``).
 
     Parameters
@@ -186,6 +196,9 @@ def check_file(path: Path, record: Any, key: str, manifest_path: Path,
         The manifest, named when the record itself is bad.
     what : str
         What the file is, for messages (``"chunk"``, ``"sample table"``).
+    sample : bool
+        Also read a Parquet file's column names and ``sample`` column (only that column is
+        decoded), for :func:`check_sample_table` and :func:`check_sample_ids`.
 
     Returns
     -------
@@ -210,18 +223,122 @@ def check_file(path: Path, record: Any, key: str, manifest_path: Path,
         fc.problem = InputFileError(path, key, f"{what} was altered: sha256 {digest[:12]}... "
                                     f"does not match the manifest's {record['sha256'][:12]}...")
         return fc
-    if path.suffix == ".parquet" and "rows" in record:
-        import pyarrow.parquet as pq
-
+    if path.suffix == ".parquet" and ("rows" in record or sample):
         try:
-            fc.rows = pq.read_metadata(path).num_rows
-        except Exception as exc:  # noqa: BLE001 - pyarrow raises several kinds
-            fc.problem = InputFileError(path, key, f"not a readable Parquet file ({exc})")
+            parquet = storage.parquet_file(path, path, key)
+        except InputFileError as exc:
+            fc.problem = exc
             return fc
-        if fc.rows != record["rows"]:
+        fc.rows = parquet.metadata.num_rows
+        if "rows" in record and fc.rows != record["rows"]:
             fc.problem = InputFileError(path, key, f"{fc.rows} rows, the manifest records "
                                         f"{record['rows']}")
+            return fc
+        if sample:
+            fc.columns = parquet.schema_arrow.names
+            if "sample" in fc.columns:
+                try:
+                    fc.ids = storage.read_parquet(parquet, path, key, ["sample"],
+                                                  use_threads=False).column("sample")
+                except InputFileError as exc:
+                    fc.problem = exc
     return fc
+
+
+JOINED = "joined_columns"
+"""The key of a run record (format 4) listing the columns its chunk tables take from its
+sample table by ``sample``."""
+JOINED_TABLES = ("points", "ceilings")
+"""Tables whose sampled-parameter columns a run of format 4 stores in its sample table."""
+
+
+def check_columns(path: Path, key: str, wanted: list[str], have: list[str]) -> None:
+    """Refuse a chunk that lacks any of the columns ``wanted`` (it has ``have``).
+
+    Raises
+    ------
+    sfuq.errors.InputFileError
+    """
+    unknown = [c for c in wanted if c not in have]
+    if unknown:
+        raise InputFileError(path, key, f"no column(s) {unknown}; the chunk has: "
+                             f"{', '.join(have)}")
+
+
+def check_sample_table(path: Path, key: str, run: str, names: list[str], have: list[str],
+                       sample) -> None:
+    """Refuse a sample table that cannot serve the joins of a run's chunks.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The sample table (``runs/<run>/samples.parquet``).
+    key : str
+        Its manifest key (``runs.<run>.samples_file``).
+    run : str
+        The run.
+    names : list of str
+        The run's joined columns (its record's ``joined_columns``).
+    have : list of str
+        The table's columns.
+    sample : pyarrow.Array or pyarrow.ChunkedArray
+        Its ``sample`` column (ignored if it has none).
+
+    Raises
+    ------
+    sfuq.errors.InputFileError
+        If a column is absent or ``sample`` is not 0, 1, 2, ... (the row numbers).
+    """
+    import numpy as np
+    import pyarrow as pa
+
+    absent = [c for c in ("sample", *names) if c not in have]
+    if absent:
+        raise InputFileError(path, key, f"no column(s) {absent}, which the manifest's "
+                             f"runs.{run}.{JOINED} lists")
+    if (not pa.types.is_integer(sample.type) or sample.null_count
+            or not (sample.to_numpy() == np.arange(len(sample))).all()):
+        raise InputFileError(path, key, "the sample column is not 0, 1, 2, ... (the "
+                             "row numbers the chunks refer to)")
+
+
+def check_sample_ids(path: Path, key: str, ids, n_samples: int) -> None:
+    """Refuse a chunk whose ``sample`` column (``ids``) is not rows of a sample table of
+    ``n_samples`` rows.
+
+    Raises
+    ------
+    sfuq.errors.InputFileError
+    """
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    if not pa.types.is_integer(ids.type) or ids.null_count:
+        raise InputFileError(path, key, "the sample column is not an integer column "
+                             "without nulls")
+    if len(ids):
+        span = pc.min_max(ids)
+        if span["min"].as_py() < 0 or span["max"].as_py() >= n_samples:
+            raise InputFileError(path, key, f"sample indices outside the sample table's rows "
+                                 f"0 to {n_samples - 1}")
+
+
+def _check_joins(run: str, names: list[str], table: FileCheck,
+                 chunks: list[FileCheck]) -> list[InputFileError]:
+    """The joins of a run of format 4, as :mod:`sfuq.results` makes them: the chunk files
+    (``chunks``) that lack a joined column must hold ``sample`` ids that are rows of the
+    sample table (``table``), which must hold ``sample`` and every joined column."""
+    needed = [fc for fc in chunks if [c for c in names if c not in fc.columns]]
+    try:
+        for fc in needed:
+            check_columns(fc.path, fc.key, ["sample"], fc.columns)
+        if needed:
+            check_sample_table(table.path, table.key, run, names, table.columns, table.ids)
+        for fc in needed:
+            check_sample_ids(fc.path, fc.key, fc.ids, len(table.ids))
+    except InputFileError as exc:
+        return [exc]
+    return []
 
 
 def _confined(directory: Path, run: str, name: str, key: str, mpath: Path,
@@ -245,15 +362,19 @@ def _check_run(directory: Path, mpath: Path, name: str, rec: dict[str, Any],
     check.runs[name] = rc
 
     srec = rec.get("samples_file")
+    names = list(dict.fromkeys(rec.get(JOINED) or ()))
+    sample_table = None  # the sample table's check (a future), when chunks join from it
     if srec is None:
         check.problems.append(InputFileError(mpath, f"{prefix}.samples_file",
                                              "no sample table recorded"))
     else:
         key = f"{prefix}.samples_file"
-        path = _confined(directory, name, srec["file"], key, mpath, check)
-        if path is not None:
-            rc.files.append(pool.submit(check_file, path, srec, key, mpath, "sample table"))
-            recorded.add(path)
+        spath = _confined(directory, name, srec["file"], key, mpath, check)
+        if spath is not None:
+            sample_table = pool.submit(check_file, spath, srec, key, mpath, "sample table",
+                                       bool(names))
+            rc.files.append(sample_table)
+            recorded.add(spath)
 
     mrec = rec.get(storage.MERGED)
     if mrec is not None:  # the merged reductions of the run's first chunks (format 3)
@@ -264,6 +385,7 @@ def _check_run(directory: Path, mpath: Path, name: str, rec: dict[str, Any],
                                          "merged reduction"))
             recorded.add(path)
 
+    joined = []  # the checks of the chunk files that may take joined columns
     for key in sorted(chunks, key=int):
         ckey = f"{prefix}.chunks[{key}]"
         files = chunks[key]["files"]
@@ -273,9 +395,16 @@ def _check_run(directory: Path, mpath: Path, name: str, rec: dict[str, Any],
             path = _confined(directory, name, frec["file"], f"{ckey}.{table}", mpath, check)
             if path is None:
                 continue
-            rc.files.append(pool.submit(check_file, path, frec, f"{ckey}.{table}", mpath))
+            join = bool(names) and table in JOINED_TABLES and frec["file"].endswith(".parquet")
+            rc.files.append(pool.submit(check_file, path, frec, f"{ckey}.{table}", mpath,
+                                        "chunk", join))
+            if join:
+                joined.append(rc.files[-1])
             recorded.add(path)
     rc.files = [f.result() for f in rc.files]  # in the order the files were listed
+    if sample_table is not None and joined and not any(fc.problem for fc in rc.files):
+        check.problems += _check_joins(name, names, sample_table.result(),
+                                       [f.result() for f in joined])
     if len(chunks) != n:
         rc.missing = [i for i in range(n) if str(i) not in chunks]  # n <= storage.MAX_CHUNKS
     if rc.status == "complete":

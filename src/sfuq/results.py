@@ -16,7 +16,6 @@ import hashlib
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
@@ -24,7 +23,13 @@ import pyarrow.parquet as pq
 from . import storage
 from .conventions import NO_VEHICLE_MASKED
 from .errors import DomainError, InputFileError, SfuqError
-from .integrity import check_study
+from .integrity import (
+    JOINED_TABLES,
+    check_columns,
+    check_sample_ids,
+    check_sample_table,
+    check_study,
+)
 from .lock import shared
 from .storage import MANIFEST_NAME, REDUCTIONS, RUNS_DIR
 
@@ -41,8 +46,6 @@ __all__ = [
 ]
 
 TABLES = ("points", "ceilings", "planets")
-JOINED_TABLES = ("points", "ceilings")
-"""Tables whose sampled-parameter columns a run of format 4 stores in its sample table."""
 
 
 def load_manifest(study_dir: str | Path) -> dict[str, Any]:
@@ -125,10 +128,7 @@ def _read_columns(parquet: pq.ParquetFile, path: Path, key: str,
     Where no vehicle exists the outputs of :data:`sfuq.model.NO_VEHICLE_MASKED` are null, as
     the engine stores them."""
     if columns is not None:
-        unknown = [c for c in columns if c not in parquet.schema_arrow.names]
-        if unknown:
-            raise InputFileError(path, key, f"no column(s) {unknown}; the chunk has: "
-                                 f"{', '.join(parquet.schema_arrow.names)}")
+        check_columns(path, key, columns, parquet.schema_arrow.names)
         table = storage.read_parquet(parquet, path, key, columns).select(columns)
     else:
         table = storage.read_parquet(parquet, path, key)
@@ -169,15 +169,9 @@ class _Joined:
             table = _read_verified(path, srec, key)
         else:
             table = _read_columns(storage.parquet_file(path, path, key), path, key, None)
-        absent = [c for c in ("sample", *self.names) if c not in table.column_names]
-        if absent:
-            raise InputFileError(path, key, f"no column(s) {absent}, which the manifest's "
-                                 f"runs.{self.run}.{JOINED} lists")
-        sample = table.column("sample")
-        if (not pa.types.is_integer(sample.type) or sample.null_count
-                or not (sample.to_numpy() == np.arange(table.num_rows)).all()):
-            raise InputFileError(path, key, "the sample column is not 0, 1, 2, ... (the "
-                                 "row numbers the chunks refer to)")
+        have = table.column_names
+        check_sample_table(path, key, self.run, self.names, have,
+                           table.column("sample") if "sample" in have else None)
         self.table = table.select(self.names)
         return self.table
 
@@ -189,14 +183,8 @@ class _Joined:
             return table
         samples = self._samples()
         ids = table.column("sample")
-        if not pa.types.is_integer(ids.type) or ids.null_count:
-            raise InputFileError(path, key, "the sample column is not an integer column "
-                                 "without nulls")
-        idx = ids.to_numpy()
-        if idx.size and (idx.min() < 0 or idx.max() >= samples.num_rows):
-            raise InputFileError(path, key, f"sample indices outside the sample table's rows "
-                                 f"0 to {samples.num_rows - 1}")
-        taken = samples.select(names).take(pa.array(idx))
+        check_sample_ids(path, key, ids, samples.num_rows)
+        taken = samples.select(names).take(pa.array(ids.to_numpy()))
         cols = table.column_names
         at = (cols.index("surface_pressure") if "surface_pressure" in cols
               else cols.index("sample")) + 1

@@ -353,8 +353,10 @@ def parquet_file(source, path: str | Path, key: str | None = None):
                               ) from None
 
 
-def read_parquet(parquet, path: str | Path, key: str | None = None, columns=None):
-    """``parquet.read(columns=...)``, refusing a file whose data cannot be decoded.
+def read_parquet(parquet, path: str | Path, key: str | None = None, columns=None,
+                 use_threads: bool = True):
+    """``parquet.read(columns=..., use_threads=...)``, refusing a file whose data cannot be
+    decoded (``use_threads=False`` is quicker for one small column).
 
     Raises
     ------
@@ -362,7 +364,7 @@ def read_parquet(parquet, path: str | Path, key: str | None = None, columns=None
         Naming the file.
     """
     try:
-        return parquet.read(columns=columns)
+        return parquet.read(columns=columns, use_threads=use_threads)
     except MemoryError:
         raise
     except Exception as exc:  # noqa: BLE001 - pyarrow raises several kinds

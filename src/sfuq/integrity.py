@@ -59,7 +59,8 @@ class FileCheck:
     columns : list of str or None
         The columns of a Parquet table whose ``sample`` column was asked for.
     ids : pyarrow.ChunkedArray or None
-        That ``sample`` column (None if it has none or it was not asked for).
+        That ``sample`` column while the run is checked (None if it has none, if it was not
+        asked for, and once :func:`check_study` has checked the run).
     """
 
     path: Path
@@ -405,6 +406,8 @@ def _check_run(directory: Path, mpath: Path, name: str, rec: dict[str, Any],
     if sample_table is not None and joined and not any(fc.problem for fc in rc.files):
         check.problems += _check_joins(name, names, sample_table.result(),
                                        [f.result() for f in joined])
+    for fc in rc.files:
+        fc.ids = None  # (checked: 8 bytes a row not kept for the whole check)
     if len(chunks) != n:
         rc.missing = [i for i in range(n) if str(i) not in chunks]  # n <= storage.MAX_CHUNKS
     if rc.status == "complete":

@@ -104,7 +104,7 @@ def test_the_probability_map_by_model_is_drawn_only_with_an_uncertain_choice(run
     table = tmp_path / "r" / "tables" / "map_cells_by_model.csv"
     assert mass.exists() == table.exists() == model
     if model:  # next to its table
-        lines = text.splitlines()
+        lines = [ln for ln in text.splitlines() if ln.strip()]
         at = next(i for i, ln in enumerate(lines) if "map_cells_by_model.csv" in ln)
         assert "(figures/map_launch_mass_by_model.png)" in lines[at + 1]
     else:

@@ -991,6 +991,14 @@ def plot_probability_map(
     return fig
 
 
+def _first_choice(by_model: pd.DataFrame):
+    """The first uncertain choice of a per-choice table (what the per-choice figures draw, a
+    panel per value): its key, its rows and its values in code order (one row per code)."""
+    key = by_model["choice"].iloc[0]
+    first = by_model[by_model["choice"] == key]
+    return key, first, first.drop_duplicates("model_code").sort_values("model_code")
+
+
 def plot_probability_map_by_model(table: pd.DataFrame, by_model: pd.DataFrame, *,
                                   levels=DEFAULT_LEVELS) -> Figure:
     """P(spacefaring) per cell among the samples of each value of the first uncertain model
@@ -1014,9 +1022,7 @@ def plot_probability_map_by_model(table: pd.DataFrame, by_model: pd.DataFrame, *
     """
     from matplotlib.figure import Figure
 
-    key = by_model["choice"].iloc[0]
-    first = by_model[by_model["choice"] == key]
-    values = first.drop_duplicates("model_code").sort_values("model_code")
+    key, first, values = _first_choice(by_model)
     cells = table[[_MASS, _PRESSURE]].drop_duplicates()
     lv = sorted(float(v) for v in levels)
     styles = [("--", "-", ":")[k % 3] for k in range(len(lv))]
@@ -1113,9 +1119,7 @@ def plot_median_map_by_model(table: pd.DataFrame, by_model: pd.DataFrame, value:
     """
     from matplotlib.colors import LogNorm
     from matplotlib.figure import Figure
-    key = by_model["choice"].iloc[0]
-    first = by_model[by_model["choice"] == key]
-    values = first.drop_duplicates("model_code").sort_values("model_code")
+    key, first, values = _first_choice(by_model)
     cells = table[[_MASS, _PRESSURE]].drop_duplicates()
     z_all = first[value].to_numpy(dtype=float)
     finite = z_all[np.isfinite(z_all) & (z_all > 0)]

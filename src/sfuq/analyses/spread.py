@@ -1630,8 +1630,9 @@ def plot_ceiling_shift_by_model(rows: pd.DataFrame, pressure: float,
     first = groups[0][1].reset_index(drop=True)
     labels = _shift_labels(first)
     y = np.arange(len(first))
-    fig = Figure(figsize=(7.5, 2.4 + 0.42 * len(first)))
-    margins(fig, left=2.9, right=0.2, bottom=1.2, top=0.4)
+    height, bottom, top = 2.4 + 0.42 * len(first), 1.2, 0.4  # [inch]
+    fig = Figure(figsize=(7.5, height))
+    margins(fig, left=2.9, right=0.2, bottom=bottom, top=top)
     ax = fig.subplots()
     colours = ["tab:blue", "tab:red", "tab:green", "tab:purple", "tab:brown"]
     for i, ((key, code, value), g) in enumerate(groups):
@@ -1658,7 +1659,8 @@ def plot_ceiling_shift_by_model(rows: pd.DataFrame, pressure: float,
                 Line2D([], [], color="0.4", ls="--", lw=1.0, label="sampled median"),
                 Line2D([], [], color="0.4", lw=4, alpha=0.5, label="sampled 5-95% (top)")]
     ax.legend(handles=handles, fontsize="x-small", loc="upper center", ncol=3,
-              bbox_to_anchor=(0.5, -0.6 / (2.4 + 0.42 * len(first))), borderaxespad=0.0)
+              # 0.6 inch under the axes, below the tick labels and the axis label
+              bbox_to_anchor=(0.5, -0.6 / (height - bottom - top)), borderaxespad=0.0)
     return fig
 
 

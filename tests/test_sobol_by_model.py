@@ -364,6 +364,9 @@ def test_the_sensitivity_map_by_model_figure_is_drawn_with_its_table(reported, t
     fig = tmp_path / "figures" / "sensitivity_map_by_model.png"
     assert fig.exists() == model == (tmp_path / "tables" / "sensitivity_map_by_model.csv"
                                      ).exists()
+    conv = sorted(p.name for p in (tmp_path / "figures").glob("sobol_convergence_by_model_*"))
+    assert conv == ([f"sobol_convergence_by_model_log10_launch_mass_1ME_1bar_staging_{v}.png"
+                     for v in ("idealized", "reliability")] if model else [])
     text = (tmp_path / "report.md").read_text()
     if model:
         assert fig.stat().st_size > 0
@@ -395,3 +398,126 @@ def test_the_by_model_panels_are_the_first_choices_values_in_shared_colours():
     assert not np.array_equal(colours[0][0], colours[0][1])
     np.testing.assert_array_equal(colours[0][1], colours[1][0])
     np.testing.assert_array_equal(colours[1][0], colours[1][1])
+
+
+# --------------------------------------------------------------------------------------------
+# Convergence per choice
+
+
+def _convergence(n_base: int, seed: int, num_resamples: int = 50):
+    from sfuq.analyses.sobol import sobol_by_model_convergence
+
+    design, codes, y = toy(n_base, seed)
+    outs = pd.DataFrame({"f": y}, index=pd.Index(np.arange(y.size), name="sample"))
+    outs.attrs["model_codes"] = {"model_ascent": codes.tobytes()}
+    opts = {"num_resamples": num_resamples, "conf_level": 0.95, "convergence_target": 0.05}
+    return sobol_by_model_convergence(design, outs, INFO, {}, opts, seed), (design, codes, y)
+
+
+def test_convergence_per_choice_is_the_pooled_convergence_of_the_choices_blocks():
+    """Each choice's convergence is :func:`sobol_convergence` run on its conditional design
+    (bit for bit, with the part's generators), its last prefix the table's indices, and
+    computing it leaves the indices unchanged."""
+    from sfuq.stats.sobol import sobol_convergence, sobol_indices
+
+    (by, convs), (design, codes, y) = _convergence(512, 5)
+    pd.testing.assert_frame_equal(by, conditional(512, 5, num_resamples=50))
+    problem = {"names": list(NAMES), "num_vars": 4, "groups": ["x1", "x2", "x3", "model_form"]}
+    gens = np.random.default_rng(5).spawn(2)  # one child per (value, output), in that order
+    assert [(k, code, v) for k, code, v, _ in convs] == [("ascent", 0, "budget"),
+                                                        ("ascent", 1, "integrated")]
+    for (_, code, _, conv), gen in zip(convs, gens, strict=True):
+        rows, sub, n = conditional_design(codes, code, problem=problem, n_base=512,
+                                          second_order=False, factor="model_form")
+        kw = dict(n_base=n, second_order=False, num_resamples=50, conf_level=0.95,
+                  output_name="f")
+        conv_gen = gen.spawn(1)[0]
+        full = sobol_indices(sub, y[rows], rng=gen, **kw)
+        ref = sobol_convergence(sub, y[rows], rng=conv_gen, target=0.05, min_base=8,
+                                full=full, **kw)
+        pd.testing.assert_frame_equal(conv.table, ref.table)
+        assert (conv.met, conv.worst_half_width) == (ref.met, ref.worst_half_width)
+        sizes = sorted(set(conv.table["n_base"]))
+        assert sizes[0] == 8 and sizes[-1] == n and all(b == 2 * a for a, b in
+                                                       zip(sizes[:-2], sizes[1:-1], strict=True))
+        last = conv.table[conv.table["n_base"] == n].reset_index(drop=True)
+        g = by[by["model_code"] == code].reset_index(drop=True)
+        for k in ("parameter", "S1", "S1_conf", "ST", "ST_conf"):
+            np.testing.assert_array_equal(last[k].to_numpy(), g[k].to_numpy())
+
+
+def test_convergence_per_choice_follows_each_choices_closed_form():
+    """Ishigami under each code: under code 1 (b = 0) x3 has no effect, so its S1 and ST are
+    exactly 0 on every prefix; under code 0 it interacts with x1. At the full N' every index
+    is within its sampling error of the exact value, and the largest half-width shrinks from
+    the smallest prefix to the full N'."""
+    from sfuq.analyses.sobol import convergence_by_model_tables
+
+    (by, convs), _ = _convergence(4096, 1, num_resamples=200)
+    full, short = convergence_by_model_tables(convs)
+    assert list(full.columns[:3]) == ["choice", "model_code", "model_value"]
+    assert list(full.columns[3:]) == list(convs[0][3].table.columns)
+    assert list(short.columns) == ["choice", "model_code", "model_value", "output", "n_base",
+                                   "worst_half_width", "target", "met"]
+    for _, code, value, conv in convs:
+        t = conv.table
+        exact = ishigami_indices(*COEF[code])
+        n = int(t["n_base"].max())
+        assert n == int(by.loc[by["model_code"] == code, "n_base"].iloc[0])
+        at = t[t["n_base"] == n].set_index("parameter")
+        for name, (s1, st) in exact.items():
+            for k, true in (("S1", s1), ("ST", st)):
+                est, conf = at.loc[name, k], at.loc[name, f"{k}_conf"]
+                assert abs(est - true) <= max(4 * conf / 1.96, 0.01), (value, name, k)
+        x3 = t[t["parameter"] == "x3"]
+        if code == 1:
+            assert (x3["ST"] == 0).all() and (x3["S1"] == 0).all()
+        else:
+            assert (x3.loc[x3["n_base"] >= 64, "ST"] > 0.1).all()
+        worst = t.groupby("n_base")[["S1_conf", "ST_conf"]].max().max(axis=1)
+        assert worst.iloc[-1] < worst.iloc[0]
+        row = short[short["model_code"] == code].iloc[0]
+        assert row["n_base"] == n and row["worst_half_width"] == conv.worst_half_width
+        assert row["met"] == (conv.worst_half_width <= 0.05)
+
+
+def test_the_convergence_blocks_per_choice_only_with_an_uncertain_choice():
+    from sfuq.analyses.sobol import convergence_by_model_blocks
+
+    (_, convs), _ = _convergence(64, 2)
+    rep = _Rep()
+    figures = []
+    rep.figure = lambda name, *a, **kw: figures.append(name)
+    convergence_by_model_blocks(rep, {"sobol_convergence_by_model": convs})
+    assert set(rep.tables) == {"sobol_convergence_by_model",
+                               "sobol_convergence_by_model_summary"}
+    assert figures == ["sobol_convergence_by_model_f_ascent_budget",
+                       "sobol_convergence_by_model_f_ascent_integrated"]
+    rep = _Rep()
+    convergence_by_model_blocks(rep, {})
+    assert not rep.tables and not rep.paras
+
+
+def test_a_runs_convergence_by_model_ends_at_its_indices_by_model(reported):
+    """The report's per-choice convergence tables exist with the split only, and the full N'
+    rows of each choice are the rows of ``sobol_indices_by_model.csv``."""
+    model, out = reported
+    tables = out / "tables"
+    for name in ("sobol_convergence_by_model", "sobol_convergence_by_model_summary"):
+        assert (tables / f"{name}.csv").exists() == model
+    if not model:
+        return
+    conv = pd.read_csv(tables / "sobol_convergence_by_model.csv")
+    short = pd.read_csv(tables / "sobol_convergence_by_model_summary.csv")
+    by = pd.read_csv(tables / "sobol_indices_by_model.csv")
+    pooled = pd.read_csv(tables / "sobol_convergence.csv")
+    assert list(conv.columns[3:]) == list(pooled.columns)
+    keys = ["choice", "model_code", "model_value", "output", "parameter"]
+    last = conv[conv["n_base"] == conv.groupby(keys[:4])["n_base"].transform("max")]
+    m = last.merge(by, on=keys, suffixes=("", "_by"), validate="one_to_one")
+    assert len(m) == len(by)
+    for k in ("n_base", "S1", "S1_conf", "ST", "ST_conf"):
+        np.testing.assert_array_equal(m[k], m[f"{k}_by"])
+    worst = last.groupby(keys[:4])[["S1_conf", "ST_conf"]].max().max(axis=1)
+    np.testing.assert_array_equal(
+        short.set_index(keys[:4])["worst_half_width"].loc[worst.index], worst)

@@ -216,12 +216,16 @@ class Sobol(Analysis):
                            f"Second-order indices of {labels.get(r.output, r.output)}.")
         conv_rows = [c.summary() for _, c in convs]
         flag = (out_of_range(ind["S1"], ind["S1_conf"]) | out_of_range(ind["ST"], ind["ST_conf"]))
-        by_model = sobol_by_model(design, outs, ctx.info, rules, opts, ctx.rng, ctx.parallel)
+        got = sobol_by_model_convergence(design, outs, ctx.info, rules, opts, ctx.rng,
+                                         ctx.parallel)
+        by_model = None if got is None else got[0]
         if by_model is not None and (len(by_model) or by_model.attrs.get("left_out")):
             if len(by_model):
                 by_model.insert(4, "description", by_model["output"].map(labels).fillna(""))
             _by_model_section(rep, by_model, labels, ctx.info)
             ctx.summary["sobol_by_model"] = by_model
+            if got[1]:
+                ctx.summary["sobol_convergence_by_model"] = got[1]
         ctx.summary["sobol_out_of_range"] = ind[flag]
         ctx.summary["sobol"] = ind
         ctx.summary["sobol_rules"] = pd.DataFrame(rule_rows)
@@ -259,8 +263,18 @@ def design_codes(outs: pd.DataFrame) -> dict[str, np.ndarray]:
 
 
 def _conditional_task(task):
+    """One (choice, value, output) of :func:`sobol_by_model`: its indices, and with a
+    ``convergence`` entry (the keywords of :func:`sobol_convergence` beyond the indices') also
+    their convergence on nested prefixes of the conditional design, whose last row is those
+    indices. Returns the indices table, (table, SobolConvergence), or the SfuqError."""
+    task = dict(task)
+    conv = task.pop("convergence", None)
     try:
-        return sobol_indices(**task).indices
+        res = sobol_indices(**task)
+        if conv is None:
+            return res.indices
+        kw = {k: v for k, v in task.items() if k != "rng"}
+        return res.indices, sobol_convergence(**kw, **conv, full=res)
     except SfuqError as exc:
         return exc
 
@@ -272,6 +286,17 @@ whose indices are computed; below it the choice's rows are left out."""
 
 def sobol_by_model(design, outs: pd.DataFrame, info: dict[str, Any], rules: dict[str, str],
                    opts: dict, rng, parallel=None) -> pd.DataFrame | None:
+    """The table of :func:`sobol_by_model_convergence` alone (its indices per choice), without
+    the convergence."""
+    got = sobol_by_model_convergence(design, outs, info, rules, opts, rng, parallel,
+                                     convergence=False)
+    return None if got is None else got[0]
+
+
+def sobol_by_model_convergence(design, outs: pd.DataFrame, info: dict[str, Any],
+                               rules: dict[str, str], opts: dict, rng, parallel=None, *,
+                               convergence: bool = True, min_base: int = 8
+                               ) -> tuple[pd.DataFrame, list] | None:
     """Sobol' indices of the parameters conditional on each value of each uncertain model
     choice: S1, ST and their confidence half-widths from the design's blocks whose A and B rows
     both drew that value (:func:`sfuq.stats.sobol.conditional_design`), SALib's estimators on
@@ -303,6 +328,14 @@ def sobol_by_model(design, outs: pd.DataFrame, info: dict[str, Any], rules: dict
         uncertain choices, which it then stands for. ``attrs["left_out"]`` lists, one
         phrase each, the choices' values with fewer than :data:`MIN_CONDITIONAL_BASE` base
         samples and the (value, output) pairs whose indices failed, with their base size N'.
+
+    With ``convergence`` (:func:`sobol_by_model_convergence`) the result is the pair
+    (table, convergences): the second a list of (choice, code, value, SobolConvergence), one
+    per row block of the table, the indices followed on nested prefixes of the conditional
+    design (its first 2^k base samples, k from log2(``min_base``), then all N'), their target
+    ``opts["convergence_target"]``, the last prefix being the table's indices themselves.
+    Each part's bootstrap generators for the smaller prefixes are the children of its
+    indices' generator, so the indices do not depend on whether the convergence is computed.
     """
     codes = design_codes(outs)
     if not codes:
@@ -325,18 +358,25 @@ def sobol_by_model(design, outs: pd.DataFrame, info: dict[str, Any], rules: dict
                                 f"{MIN_CONDITIONAL_BASE})")
                 continue
             for name, child in zip(outs.columns, children, strict=True):
-                tasks.append(dict(problem=sub, Y=outs[name].to_numpy()[rows], n_base=n,
-                                  second_order=False, num_resamples=opts["num_resamples"],
-                                  conf_level=opts["conf_level"], output_name=name,
-                                  nonfinite=rules.get(name, "error"),
-                                  labels=outs.index.to_numpy()[rows], rng=child))
+                task = dict(problem=sub, Y=outs[name].to_numpy()[rows], n_base=n,
+                            second_order=False, num_resamples=opts["num_resamples"],
+                            conf_level=opts["conf_level"], output_name=name,
+                            nonfinite=rules.get(name, "error"),
+                            labels=outs.index.to_numpy()[rows], rng=child)
+                if convergence:  # spawning leaves the child's own draws unchanged
+                    task["convergence"] = dict(rng=child.spawn(1)[0], min_base=min_base,
+                                               target=opts["convergence_target"])
+                tasks.append(task)
                 heads.append((key, code, value, name, n))
     done = (parallel or _serial)(_conditional_task, tasks)
-    out = []
+    out, convs = [], []
     for (key, code, value, name, n), res in zip(heads, done, strict=True):
         if isinstance(res, SfuqError):
             left_out.append(f"{name} under {key} = {value} (N' = {n}: {res})")
             continue
+        if convergence:
+            res, conv = res
+            convs.append((key, code, value, conv))
         res = res.copy()
         res.insert(0, "model_value", value)
         res.insert(0, "model_code", code)
@@ -344,7 +384,26 @@ def sobol_by_model(design, outs: pd.DataFrame, info: dict[str, Any], rules: dict
         out.append(res)
     by = pd.concat(out, ignore_index=True) if out else pd.DataFrame()
     by.attrs["left_out"] = left_out
-    return by
+    return by, convs
+
+
+def convergence_by_model_tables(convs: list) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """The tables ``sobol_convergence_by_model`` (the indices on each nested prefix of each
+    choice's conditional design) and ``sobol_convergence_by_model_summary`` (the largest
+    half-width at each one's full N' against the target), with ``choice``, ``model_code`` and
+    ``model_value`` in front of the pooled tables' columns, from the convergences of
+    :func:`sobol_by_model_convergence`."""
+    def head(t, key, code, value):
+        t = t.copy()
+        t.insert(0, "model_value", value)
+        t.insert(0, "model_code", code)
+        t.insert(0, "choice", key)
+        return t
+
+    full = pd.concat([head(c.table, k, code, v) for k, code, v, c in convs], ignore_index=True)
+    summary = pd.DataFrame([{"choice": k, "model_code": code, "model_value": v, **c.summary()}
+                            for k, code, v, c in convs])
+    return full, summary
 
 
 def _factor_of(design, column: str) -> tuple[str, tuple[str, ...]]:
@@ -534,6 +593,38 @@ def convergence_blocks(rep, summary: dict) -> None:
                    f"Convergence of the Sobol' indices of the {prose(title or c.output)} "
                    f"(`{c.output}`) as the base sample grows; right: the largest half-width "
                    "against the target.", title=title)
+    convergence_by_model_blocks(rep, summary)
+
+
+def convergence_by_model_blocks(rep, summary: dict) -> None:
+    """The convergence of the indices per model choice (:func:`convergence_by_model_tables`)
+    and a figure per output and choice, when the study has an uncertain choice."""
+    convs = summary.get("sobol_convergence_by_model")
+    if not convs:
+        return
+    full, short = convergence_by_model_tables(convs)
+    rep.para("The model's form is uncertain in this study: the indices conditional on each "
+             "model choice (table `sobol_indices_by_model`) come from the blocks of the design "
+             "whose A and B rows both drew it, N' base samples of a Saltelli design of the "
+             "model under that choice. Their convergence is followed on nested prefixes of "
+             "those blocks (the first 2^k of them in design order, then all N'), as the pooled "
+             "indices' on prefixes of the design; the last prefix is the table's indices.")
+    rep.table("sobol_convergence_by_model_summary", short,
+              "Largest S1/ST confidence half-width per model choice at its full N' against the "
+              "target.")
+    rep.table("sobol_convergence_by_model", full, "Sobol' indices per model choice on nested "
+              "prefixes of its conditional design (first N base samples).", shown=False)
+    labels = summary.get("sobol_labels", {})
+    for key, _, value, c in convs:
+        if not np.isfinite(c.table[["S1", "ST"]].to_numpy(dtype=float)).any():
+            continue  # undefined indices (a constant output under the choice)
+        label = labels.get(c.output) or c.output
+        name = f"sobol_convergence_by_model_{slug(c.output)}_{slug(key)}_{slug(str(value))}"
+        rep.figure(name, plot_convergence, (c,),
+                   f"Convergence of the Sobol' indices of the {prose(label)} (`{c.output}`) "
+                   f"under {key} = {value}, as its conditional design's base sample grows; "
+                   "right: the largest half-width against the target.",
+                   title=f"{label}, {key} = {value}")
 
 
 # --------------------------------------------------------------------------------------------

@@ -95,7 +95,15 @@ from ..stats.intervals import (
 )
 from ..stats.sketch import HistogramSum, LogHistogram
 from .base import Analysis, ReportContext, chunk_is_empty, grid_index, nonempty_parts
-from .common import exact_run, fmt, nearest_1_bar, run_pressures, shared_values, sig
+from .common import (
+    compare_by_model,
+    exact_run,
+    fmt,
+    nearest_1_bar,
+    run_pressures,
+    shared_values,
+    sig,
+)
 from .registry import register
 from .spread import BY_MODEL, MODEL_CODE_COLUMNS, model_columns, replicate_of
 
@@ -1183,8 +1191,27 @@ def compare_boundaries(ctx) -> bool:
     cl = float(ctx.opts["conf_level"])
     tables = {s.label: crossing_table(s.states["boundaries"], s.states["boundaries"]["pressures"],
                                       conf_level=cl) for s in usable}
-    return write_boundary_comparison(ctx, usable, tables, name="envelope_boundaries",
+    done = write_boundary_comparison(ctx, usable, tables, name="envelope_boundaries",
                                      source="the ceiling runs")
+    if done:
+        pressures = shared_values([np.asarray(t[_PRESSURE], dtype=float)
+                                   for t in tables.values()])
+        split = {s.label: boundaries_by_model(s.states["boundaries"], s.info("ceiling"),
+                                              conf_level=cl) for s in usable}
+        ests = [f"{c}_{v:g}" for c in ("mass_at", "lower_mass_at") for v in DEFAULT_LEVELS]
+        compare_by_model(
+            ctx, {k: t[t[_PRESSURE].isin(pressures)] if len(t) else None
+                  for k, t in split.items()},
+            name="envelope_boundaries_by_model_comparison",
+            what="the envelope boundaries of the ceiling runs", keys=[_PRESSURE],
+            values=["n", *(f"{c}{x}" for c in ests for x in ("", "_low", "_high"))],
+            differences=ests, movers=tuple((c, f"{c}_low", f"{c}_high") for c in ests),
+            intro="Per surface pressure [bar], the planet masses [Earth masses] where "
+                  "P(spacefaring) falls through each level going up in mass (`mass_at_<p>`, "
+                  "quantiles of the ceiling) and rises through it at the low end "
+                  "(`lower_mass_at_<p>`, of the floor), with their limits (inf = censored "
+                  "above the search range, NaN differences then).")
+    return done
 
 
 register(Boundaries())

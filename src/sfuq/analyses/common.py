@@ -15,7 +15,7 @@ from .base import Option
 
 __all__ = ["fmt", "pm", "sig", "slug", "prose", "ceiling_search", "deterministic_ceilings",
            "ceiling_clip", "out_of_range", "nonfinite_option", "shared_values", "leader_lines",
-           "side_by_side"]
+           "side_by_side", "compare_by_model"]
 
 
 def nonfinite_option(key: str, run: str, outputs_of, meaning: str):
@@ -493,3 +493,156 @@ def side_by_side(ctx, tables: dict[str, pd.DataFrame], keys: list[str], values: 
             with np.errstate(invalid="ignore"):
                 t[f"{lab} - {base} {v}"] = t[f"{lab} {v}"] - t[f"{base} {v}"]
     return t.reset_index(drop=True)
+
+
+# --------------------------------------------------------------------------------------------
+# Comparison of the tables split by model choice (sfuq compare)
+
+CHOICE_KEYS = ["choice", "model_value"]
+"""The columns that name a block of a ``*_by_model`` table: the choice's key and its value
+(the code may differ between studies that list the values in another order)."""
+
+
+def _choice_values(t: pd.DataFrame) -> list[tuple[str, str]]:
+    """The (choice, value) blocks of a ``*_by_model`` table, in its order."""
+    return list(dict.fromkeys(zip(t["choice"].astype(str), t["model_value"].astype(str),
+                                  strict=True)))
+
+
+def compare_by_model(ctx, tables: dict[str, pd.DataFrame | None], *, name: str, what: str,
+                     keys: list[str], values: list[str], differences: list[str],
+                     movers: tuple = (), intro: str = "", max_shown: int | None = None
+                     ) -> bool:
+    """The comparison of one table split by model choice (a ``*_by_model`` table of each
+    study's report), under a level-3 heading: for every (choice, value) that every study
+    splits by, its rows side by side (:func:`side_by_side` on the keys ``choice``,
+    ``model_value`` and ``keys``), the differences to the baseline of ``differences`` and,
+    for each ``(estimate, low, high)`` of ``movers``, the MOVER interval of the estimate's
+    difference from the two studies' limits (``<label> - <baseline> <low>``, ``... <high>``).
+
+    Parameters
+    ----------
+    ctx : sfuq.analyses.base.CompareContext
+    tables : dict
+        Study label -> its ``*_by_model`` table (None or empty: the study has no split), the
+        baseline first.
+    name : str
+        The comparison's table name (``<name>.csv``).
+    what : str
+        What is split, for the text ("the ceiling spread").
+    keys, values, differences : list of str
+        As for :func:`side_by_side` (the choice columns are added to ``keys``).
+    movers : tuple of (str, str, str)
+        Estimates with their limits whose differences get a MOVER interval.
+    intro : str
+        The paragraph's description of the columns (units).
+    max_shown : int, optional
+        Show only the rows where the first difference changes most (the CSV has all).
+
+    Returns
+    -------
+    bool
+        Whether a table was written. Nothing is written when no study has a split; when only
+        one has, or when the studies split by different choices, the text says so and the
+        left-out list names what is not compared.
+    """
+    from ..stats.differences import mover_difference
+
+    rep = ctx.rep
+    split = {k: t for k, t in tables.items() if t is not None and len(t)}
+    if not split:
+        return False
+    rep.heading(f"{what[0].upper()}{what[1:]} per model choice", 3)
+    if len(split) < 2:
+        (only,) = split
+        rest = ", ".join(k for k in tables if k != only)
+        rep.para(f"Only {only} splits {what} by model choice (its uncertain choices: "
+                 + _blocks_text(split[only]) + f"); {rest} fixes every choice of its model, so "
+                 "the split is not compared (the pooled table above mixes the choices of "
+                 f"{only} by their weights).")
+        ctx.left_out.append(f"{what} per model choice (a split in {only} only)")
+        return False
+    blocks = {k: _choice_values(t) for k, t in split.items()}
+    shared = [b for b in next(iter(blocks.values())) if all(b in v for v in blocks.values())]
+    labels = list(split)
+    differ = any(set(v) != set(shared) for v in blocks.values())
+    missing = [k for k in tables if k not in split]
+    note = ""
+    if missing:
+        note += (" " + ", ".join(missing) + " fixes every choice of its model: it is left out "
+                 "of this table.")
+        ctx.left_out.append(f"{', '.join(missing)}: {what} per model choice (no uncertain "
+                            "choice)")
+    if differ:
+        note += (" The studies split by different model choices ("
+                 + "; ".join(f"{k}: {_blocks_text(split[k])}" for k in labels) + "): "
+                 + ("only the values every study splits by are compared, "
+                    + ", ".join(f"{c} = {v}" for c, v in shared) + "." if shared else
+                    "they share no choice value, so nothing is compared."))
+        for k in labels:
+            extra = [f"{c} = {v}" for c, v in blocks[k] if (c, v) not in shared]
+            if extra:
+                ctx.left_out.append(f"{k}: {what} under " + ", ".join(extra)
+                                    + " (a choice value not split by every study)")
+    if not shared:
+        rep.para(note.strip())
+        return False
+    keep = {k: t[[b in shared for b in zip(t["choice"].astype(str),
+                                             t["model_value"].astype(str), strict=True)]]
+            for k, t in split.items()}
+    t = side_by_side(ctx, keep, CHOICE_KEYS + list(keys), list(values), list(differences),
+                     f"{what} row(s) per model choice")
+    if t.empty:
+        rep.para(f"The studies share no row of {what} under any choice value." + note)
+        return False
+    base = labels[0]
+    cl = f"{100 * float(ctx.opts['conf_level']):g}%"
+    for lab in labels[1:]:
+        d = f"{lab} - {base}"
+        for est, lo, hi in movers:
+            mv = [mover_difference(*r) for r in zip(
+                *(t[f"{base} {c}"] for c in (est, lo, hi)),
+                *(t[f"{lab} {c}"] for c in (est, lo, hi)), strict=True)]
+            t[f"{d} {lo}"] = [v[1] for v in mv]
+            t[f"{d} {hi}"] = [v[2] for v in mv]
+    limits = {est: (lo, hi) for est, lo, hi in movers}
+    shown_rows = t
+    if max_shown is not None and len(t) > max_shown and len(labels) > 1 and differences:
+        order = t[f"{labels[1]} - {base} {differences[0]}"].abs().to_numpy(dtype=float)
+        shown_rows = t.iloc[np.argsort(-np.nan_to_num(order, nan=-1.0),
+                                       kind="stable")[:max_shown]]
+    shown = shown_rows[CHOICE_KEYS + list(keys)].rename(columns={"model_value": "value"})
+
+    def cell(frame, col, est):
+        if est not in limits:
+            return list(frame[col])
+        lo, hi = limits[est]
+        pre = col[: -len(est)]
+        return [f"{fmt(v)} [{fmt(a)}, {fmt(b)}]" for v, a, b in
+                zip(frame[col], frame[pre + lo], frame[pre + hi], strict=True)]
+
+    for est in differences:
+        for lab in labels:
+            shown[f"{lab} {est}"] = cell(shown_rows, f"{lab} {est}", est)
+        for lab in labels[1:]:
+            shown[f"{lab} - {base} {est}"] = cell(shown_rows, f"{lab} - {base} {est}", est)
+    rep.para(
+        f"{what[0].upper()}{what[1:]} under each value of each uncertain model choice, from the "
+        "samples of that value alone (the `*_by_model` table of each study's own report: the "
+        "same samples, options and seeds), side by side for every choice value the studies "
+        f"share, with the difference to {base}"
+        + (f" and its {cl} MOVER interval built from the two studies' limits" if movers
+           else "") + ". " + intro + note
+        + (f" Shown: the {len(shown_rows)} rows where it changes most; the CSV has all "
+           f"{len(t)}." if len(shown_rows) < len(t) else ""))
+    rep.table(name, t, f"{what[0].upper()}{what[1:]} per model choice side by side.",
+              shown=shown)
+    return True
+
+
+def _blocks_text(t: pd.DataFrame) -> str:
+    """``ascent (budget, integrated)``: the choices and values of a ``*_by_model`` table."""
+    by: dict[str, list[str]] = {}
+    for c, v in _choice_values(t):
+        by.setdefault(c, []).append(v)
+    return "; ".join(f"{c} ({', '.join(v)})" for c, v in by.items())

@@ -53,7 +53,15 @@ from .base import (
     grid_index,
     nonempty_parts,
 )
-from .common import ceiling_search, fmt, nearest_1_bar, run_pressures, side_by_side, sig
+from .common import (
+    ceiling_search,
+    compare_by_model,
+    fmt,
+    nearest_1_bar,
+    run_pressures,
+    side_by_side,
+    sig,
+)
 from .registry import register
 from .spread import MODEL_CODE_COLUMNS, model_columns
 
@@ -600,12 +608,18 @@ def summary_lines(summary: dict) -> list[str]:
 def _grid_table(state, info) -> pd.DataFrame:
     """The table ``frontier`` of a study's report with each row's grid point as ``x``, ``x
     value``, ``y`` and ``y value`` (parameter names and values in their units)."""
-    table = frontier_tables(state, info)[0]
+    return _grid_rows(frontier_tables(state, info)[0], info)
+
+
+def _grid_rows(table: pd.DataFrame, info, front: tuple[str, ...] = ()) -> pd.DataFrame:
+    """:func:`_grid_table` of a frontier table (``front``: its columns kept in front, e.g. the
+    model choice's)."""
     parts = []
     for spec in info["frontiers"]:
         sub = table[table["frontier"] == spec["name"]]
         xn, yn = spec["x"]["parameter"], spec["y"]["parameter"]
-        parts.append(pd.DataFrame({"frontier": sub["frontier"], "x": xn, "x value": sub[xn],
+        parts.append(pd.DataFrame({**{c: sub[c] for c in front},
+                                   "frontier": sub["frontier"], "x": xn, "x value": sub[xn],
                                    "y": yn, "y value": sub[yn],
                                    "surface_pressure": sub["surface_pressure"],
                                    "ceiling": sub["ceiling"]}))
@@ -642,6 +656,19 @@ def compare_frontier(ctx) -> bool:
             ctx.summary.append(
                 f"Frontier ceilings of {s.label} differ from {base} by {fmt(fin.min())} to "
                 f"{fmt(fin.max())} Earth masses over {fin.size} shared grid point(s).")
+    split = {}
+    for s in have:
+        got = frontier_by_model(s.states["frontier"], s.info("frontier"))
+        split[s.label] = None if got is None else _grid_rows(
+            got[0], s.info("frontier"), ("choice", "model_code", "model_value"))
+    compare_by_model(
+        ctx, split, name="frontier_by_model_comparison", what="the frontier ceilings",
+        keys=keys, values=["ceiling"], differences=["ceiling"],
+        intro="The ceiling [Earth masses] at every frontier grid point (parameters in their "
+              "units) and surface pressure [bar] under the choice, as in `frontier_by_model` "
+              "(with `others = priors` the median over the draws of that choice; a nominal "
+              "frontier solved under that choice's form). The pooled comparison gives no "
+              "interval for these differences, nor does this one.", max_shown=60)
     return True
 
 

@@ -61,7 +61,15 @@ from .boundaries import (
     replicates_of,
     write_boundary_comparison,
 )
-from .common import exact_run, fmt, nearest_1_bar, shared_values, side_by_side, sig
+from .common import (
+    compare_by_model,
+    exact_run,
+    fmt,
+    nearest_1_bar,
+    shared_values,
+    side_by_side,
+    sig,
+)
 from .registry import register
 from .spread import MODEL_CODE_COLUMNS, replicate_of
 
@@ -1477,6 +1485,18 @@ def _compare_cells(ctx, have) -> bool:
                 f"{fmt(r[f'{s.label} - {base} probability'])}, {100 * cl:g}% interval "
                 f"{fmt(r[f'{s.label} - {base} probability_low'])} to "
                 f"{fmt(r[f'{s.label} - {base} probability_high'])}).")
+    split = {s.label: map_by_model(s.states["map"], s.info("map"), cl) for s in have}
+    ests = [c for c in ("p_spacefaring", "feasible_probability")
+            if all(v is None or c in v for v in split.values())]
+    compare_by_model(
+        ctx, split,
+        name="map_cells_by_model_comparison", what="the map cells",
+        keys=[_MASS, _PRESSURE],
+        values=["n", *(f"{c}{x}" for c in ests for x in ("", "_low", "_high"))],
+        differences=list(ests), movers=tuple((c, f"{c}_low", f"{c}_high") for c in ests),
+        intro="Per cell (planet mass [Earth masses], surface pressure [bar]): P(spacefaring) "
+              "and P(feasible) [-] among the choice's samples (`n` of them) with their Wilson "
+              "limits.", max_shown=10)
     return True
 
 

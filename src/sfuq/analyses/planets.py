@@ -44,7 +44,7 @@ from ..stats.intervals import binomial_proportion, probability_interval
 from ..stats.sketch import HistogramSum, LogHistogram, PairSum, unique_pairs
 from ..stats.sobol import sobol_indices
 from .base import Analysis, ReportContext, binding_codes, chunk_is_empty, nonempty_parts
-from .common import fmt, pm, side_by_side
+from .common import compare_by_model, fmt, pm, side_by_side
 from .maps import cell_edges, to_grid
 from .registry import register
 
@@ -1298,6 +1298,15 @@ def compare_planets(ctx) -> bool:
                 f"P(spacefaring) changes most for {t['pl_name'].iloc[i]}: "
                 f"{fmt(t[f'{base} p_spacefaring'].iloc[i])} in {base}, "
                 f"{fmt(t[f'{s.label} p_spacefaring'].iloc[i])} in {s.label}.")
+    ests = ("p_spacefaring", "p_feasible")
+    compare_by_model(
+        ctx, {s.label: planets_by_model(s.states["planets"], s.info("planets"), cl)
+              for s in have},
+        name="planets_by_model_comparison", what="the known planets", keys=["pl_name"],
+        values=["n", *(f"{c}{x}" for c in ests for x in ("", "_low", "_high"))],
+        differences=list(ests), movers=tuple((c, f"{c}_low", f"{c}_high") for c in ests),
+        intro="Per planet: P(spacefaring) and P(feasible vehicle) [-] among the draws of the "
+              "choice (`n` of them) with their limits (as in `planets_by_model`).")
     return True
 
 

@@ -84,6 +84,7 @@ from ..stats.sketch import unique_pairs
 from .base import Analysis, Option, ReportContext, chunk_is_empty, grid_index, nonempty_parts
 from .common import (
     ceiling_clip,
+    compare_by_model,
     exact_run,
     fmt,
     nearest_1_bar,
@@ -1529,7 +1530,86 @@ def compare_regional(ctx) -> bool:
                 f"{fmt(r[f'{base} ks'])} in {base}, {fmt(r[f'{s.label} ks'])} in {s.label}.")
     _compare_requirements(ctx, have)
     _compare_moments(ctx, have)
+    _compare_by_model(ctx, have)
     return True
+
+
+def study_regional_by_model(study, conf_level: float, parallel=None) -> dict[str, Any]:
+    """The regional tables per model choice of a study's own report: ``ks`` and
+    ``requirements`` (:func:`regional_by_model`) and ``moments``
+    (:func:`moments_by_model`, the table ``moment_independent_by_model``, with its report's
+    generator after the pooled delta's two draws of :func:`delta_and_pawn`), each None when
+    the study has no split; and ``reference``, the pressure of the moments [bar]."""
+    state, info = study.states["regional"], study.info(REGIONAL.run)
+    out: dict[str, Any] = {"ks": None, "requirements": None, "moments": None,
+                           "reference": None}
+    if not state["names"] or not choice_parts(state, info):
+        return out
+    analyses = dict(study.manifest.get("analyses") or {})
+    targets = (targets_of(analyses) if state["exact"]
+               else tuple(float(v) for v in state["targets"]))
+    filt = regional_by_model(state, info, targets, conf_level)
+    if filt is not None:
+        out["ks"], out["requirements"] = filt
+    pressures = state["pressures"]
+    ref = _reference(pressures)
+    clip = ceiling_clip(analyses, study.manifest)
+    y = np.minimum(state["ceiling"][:, int(np.flatnonzero(pressures == ref)[0])], clip)
+    gen = study.report_rng(REGIONAL)
+    gen.integers(1, 2**31 - 1, size=len(state["names"]))  # the pooled delta's seeds
+    gen.integers(1, 2**63 - 1)
+    mom = moments_by_model(state, info, analyses, y, ref, conf_level, gen, parallel)
+    if mom is not None and len(mom[1]):
+        out["moments"] = mom[1]
+    out["reference"] = ref
+    return out
+
+
+def _compare_by_model(ctx, have) -> None:
+    """The regional tables per model choice side by side (part of :func:`compare_regional`):
+    ``regional_ks_by_model``, ``regional_requirements_by_model`` and
+    ``moment_independent_by_model`` of each study's report."""
+    cl = float(ctx.opts["conf_level"])
+    got = {s.label: study_regional_by_model(s, cl, ctx.parallel) for s in have}
+    keys = ["surface_pressure", "target", "parameter"]
+    compare_by_model(
+        ctx, {k: g["ks"] for k, g in got.items()}, name="regional_ks_by_model_comparison",
+        what="the KS distances of the regional sensitivity", keys=keys,
+        values=["n_reach", "ks", "ks_upper", "p_value"], differences=["ks"],
+        intro="Per surface pressure [bar], target [Earth masses] and parameter: the "
+              "Kolmogorov-Smirnov distance D [-] between the parameter's distributions in the "
+              "choice's samples that reach the target and in its others (NaN where a target "
+              f"is skipped: fewer than {MIN_SIDE} samples on one side). The pooled "
+              "comparison gives no interval for a difference of distances, nor does this one.")
+    compare_by_model(
+        ctx, {k: g["requirements"] for k, g in got.items()},
+        name="regional_requirements_by_model_comparison",
+        what="the requirements of the regional sensitivity", keys=keys,
+        values=["n", "p_reach", "p_reach_low", "p_reach_high", "q50", "q50_all"],
+        differences=["p_reach", "q50"], movers=(("p_reach", "p_reach_low", "p_reach_high"),),
+        intro="Per surface pressure [bar], target [Earth masses] and parameter: P(ceiling > "
+              "target) [-] among the choice's samples with its Wilson limits, and the median "
+              "of the parameter [its unit] among those that reach the target (`q50`; "
+              "`q50_all` over all of the choice's samples).")
+    moments = {k: g["moments"] for k, g in got.items()}
+    refs = {g["reference"] for k, g in got.items() if moments[k] is not None}
+    if len(refs) > 1:
+        ctx.rep.heading("The moment-independent indices per model choice", 3)
+        ctx.rep.para("The studies compute their moment-independent indices at different "
+                     "pressures: their splits by model choice are not compared.")
+        ctx.left_out.append("the moment-independent indices per model choice (computed at "
+                            "different pressures)")
+        return
+    compare_by_model(
+        ctx, moments, name="moment_independent_by_model_comparison",
+        what="the moment-independent indices", keys=["parameter"],
+        values=["n_delta", "n_pawn", "delta", "delta_low", "delta_high", "pawn_median",
+                "above_null"],
+        differences=["delta", "pawn_median"], movers=(("delta", "delta_low", "delta_high"),),
+        intro=(f"Borgonovo's delta [-] of the ceiling at {fmt(next(iter(refs)))} bar with its "
+               "limits, PAWN (`pawn_median` [-]) and `above_null` of every parameter and the "
+               f"null baseline row `{DUMMY}`, on the choice's samples (`n_delta`, `n_pawn` "
+               "of them)." if refs else ""))
 
 
 def _requirements_table(study) -> pd.DataFrame:

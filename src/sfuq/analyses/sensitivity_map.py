@@ -26,7 +26,7 @@ from ..outputs import QUANTITIES, as_float
 from ..sampling import group_names
 from ..stats.sobol import conditional_design, sobol_indices
 from .base import Analysis, ReportContext, chunk_is_empty, nonempty_parts
-from .common import fmt, out_of_range, side_by_side, sig
+from .common import compare_by_model, fmt, out_of_range, side_by_side, sig
 from .maps import (
     cell_edges,
     cells,
@@ -830,7 +830,31 @@ def compare_sensitivity_map(ctx) -> bool:
         same = int((t[f"{s.label} dominant"] == t[f"{base} dominant"]).sum())
         ctx.summary.append(f"Sensitivity map: the dominant parameter of {s.label} is that of "
                            f"{base} in {same} of {len(t)} shared cell(s).")
+    compare_by_model(
+        ctx, {s.label: study_sensitivity_by_model(s, opts, ctx.parallel) for s in have},
+        name="sensitivity_map_by_model_comparison",
+        what="the dominant parameters of the sensitivity maps", keys=cell,
+        values=["n_base", "dominant", "dominant_index", "runner_up_index"],
+        differences=["dominant_index"],
+        intro="Per grid cell (planet mass [Earth masses], surface pressure [bar]): the "
+              "parameter with the largest S_T [-] under the choice (from the design's blocks "
+              "whose A and B rows drew it, `n_base` of them), that S_T and the runner-up's. "
+              "The pooled comparison gives no interval for a difference of indices, nor does "
+              "this one.")
     return True
+
+
+def study_sensitivity_by_model(study, opts: dict, parallel=None) -> pd.DataFrame | None:
+    """The table ``sensitivity_map_by_model`` of a study's own report
+    (:func:`sensitivity_by_model` with its report's generator, after the children the pooled
+    map spawns from it, one per cell); None without a split. ``opts``: ``num_resamples``
+    and ``conf_level``."""
+    state = study.states["sensitivity_map"]
+    gen = study.report_rng(SensitivityMap)
+    gen.spawn(len(state["planet_mass"]) * len(state["surface_pressure"]))  # the pooled map's
+    by = sensitivity_by_model(state, study.info("sensitivity_map"), study.manifest, opts, gen,
+                              parallel)
+    return by if by is not None and len(by) else None
 
 
 register(SensitivityMap())

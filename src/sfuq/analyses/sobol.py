@@ -36,6 +36,7 @@ from .base import Analysis, ReportContext, chunk_is_empty, nonempty_parts
 from .common import (
     OutputFold,
     ceiling_clip,
+    compare_by_model,
     fmt,
     leader_lines,
     nonfinite_option,
@@ -958,7 +959,50 @@ def compare_sobol(ctx) -> bool:
             lambda v: "-" if not np.isfinite(v) else str(int(v)))
     rep.table("sobol_rankings", t, "Sobol' rankings side by side.", shown=shown)
     ctx.summary.extend(leader_lines(t, [s.label for s in ctx.studies], "S_T"))
+    _compare_by_model(ctx, have, shared)
     return True
+
+
+def study_sobol_by_model(study, opts: dict, parallel=None) -> pd.DataFrame | None:
+    """The table ``sobol_indices_by_model`` of a study's own report (:func:`sobol_by_model`
+    of its merged outputs with its non-finite rules and its report's generator, after the
+    children the pooled indices spawn from it), with ``rank`` (1 = largest S_T of the output
+    under the choice value) added; None without a split. ``opts``: ``num_resamples`` and
+    ``conf_level``."""
+    design, _ = design_of(study.manifest)
+    frame = study.states["sobol"]
+    specs = {sp.name: sp for sp in specs_of(study.info("sobol"))}
+    analyses = dict(study.manifest.get("analyses") or {})
+    clip = ceiling_clip(analyses, study.manifest)
+    rules = {n: sobol_rule(sp, clip) for n, sp in specs.items()}
+    rules.update(analyses.get("sobol_nonfinite") or {})
+    gen = study.report_rng(Sobol)
+    gen.spawn(len(frame.columns))  # the pooled indices' children (sobol_study), first
+    by = sobol_by_model(design, frame, study.info("sobol"), rules, opts, gen, parallel)
+    if by is None or not len(by):
+        return None
+    by = by.copy()
+    by["rank"] = by.groupby(["choice", "model_value", "output"], sort=False)["ST"].rank(
+        ascending=False, method="min")
+    return by
+
+
+def _compare_by_model(ctx, have, shared) -> bool:
+    """The Sobol' indices per model choice (``sobol_indices_by_model`` of each study's report)
+    of the shared outputs, side by side (part of :func:`compare_sobol`)."""
+    tables = {}
+    for s in have:
+        by = study_sobol_by_model(s, ctx.opts, ctx.parallel)
+        tables[s.label] = None if by is None else by[by["output"].isin(shared)]
+    return compare_by_model(
+        ctx, tables, name="sobol_indices_by_model_comparison",
+        what="the Sobol' indices", keys=["output", "parameter"],
+        values=["n_base", "S1", "S1_conf", "ST", "ST_conf", "rank"], differences=["ST", "S1"],
+        intro="S1 and ST [-] with their confidence half-widths (`_conf`, SALib's bootstrap), "
+              "`n_base` the base samples of the choice's conditional design (blocks whose A "
+              "and B rows drew it), `rank` 1 for the largest ST of the output under the "
+              "choice. The pooled comparison above gives no interval for a difference of "
+              "indices, nor does this one.")
 
 
 register(Sobol())

@@ -76,6 +76,7 @@ from .base import (
 )
 from .common import (
     ceiling_search,
+    compare_by_model,
     deterministic_ceilings,
     exact_run,
     fmt,
@@ -1964,7 +1965,52 @@ def compare_spread(ctx) -> bool:
                "Empirical distribution functions of the ceiling, one line per study, one panel "
                "per shared pressure (a line ending below 1 has censored samples).")
     ctx.summary.extend(_compare_summary(studies[0].label, q, pr, opts["conf_level"]))
+    _compare_by_model(ctx, have, pressures)
     return True
+
+
+def study_spread_by_model(study, opts: dict) -> pd.DataFrame | None:
+    """The table ``ceiling_spread_by_model`` of a study's own report: :func:`spread_by_model`
+    of its stored ceilings with its report's generator after the pooled table's children
+    (:meth:`Spread.spread_table` spawns one per pressure whatever ``n_boot``), or
+    :meth:`Spread.spread_by_model` of its histograms; None without a split. ``opts``:
+    ``n_boot`` and ``conf_level``."""
+    state, info = study.states["spread"], study.info("ceiling")
+    data = Spread.table_of(state)
+    if data is not None and model_columns(info):
+        gen = study.report_rng(Spread)
+        Spread().spread_table(state, dict(opts, n_boot=0), gen)  # the pooled table's draws
+        t = spread_by_model(data, info, n_boot=opts["n_boot"], conf_level=opts["conf_level"],
+                            rng=gen, lower_bound=state.get("lower_bound"))
+    elif data is None and state.get("by_model"):
+        t = Spread().spread_by_model(state, info, opts["conf_level"])
+    else:
+        return None
+    return t if len(t) else None
+
+
+def _compare_by_model(ctx, have, pressures) -> bool:
+    """The ceiling spread per model choice (``ceiling_spread_by_model`` of each study's
+    report) at the shared pressures, side by side (part of :func:`compare_spread`)."""
+    tables = {}
+    for s in have:
+        t = study_spread_by_model(s, ctx.opts)
+        tables[s.label] = None if t is None else t[t["surface_pressure"].isin(pressures)]
+    qs = [c for c in ("q05", "q50", "q95") if all(
+        t is None or c in t for t in tables.values())]
+    ps = [c for c in ("p_below_10", "p_below_11.5") if all(
+        t is None or c in t for t in tables.values())]
+    ests = [qs[len(qs) // 2], *(c for c in qs if c != qs[len(qs) // 2]), *ps] if qs else ps
+    return compare_by_model(
+        ctx, tables, name="ceiling_spread_by_model_comparison", what="the ceiling spread",
+        keys=["surface_pressure"],
+        values=["n", "censored_share", "mean_uncensored",
+                *(f"{c}{x}" for c in ests for x in ("", "_low", "_high"))],
+        differences=ests, movers=tuple((c, f"{c}_low", f"{c}_high") for c in ests),
+        intro="Per surface pressure [bar]: the quantiles of the ceiling [Earth masses] with "
+              "their limits and P(ceiling < 10) and P(ceiling < 11.5) [-] with their Wilson "
+              "(or replicate) limits, `n` the choice's samples (inf = above the search bound, "
+              "NaN differences then).")
 
 
 def _compare_summary(base: str, q, pr, conf_level: float) -> list[str]:

@@ -69,8 +69,12 @@ samples = 64
 sampler = "mc"
 sobol = false
 
+[analyses]
+delta_resamples = 4
+pawn_slides = 4
+
 [execution]
-chunk_size = 100
+chunk_size = 100000
 """
 
 OPTIONS = {"n_boot": 200, "num_resamples": 20}
@@ -190,7 +194,7 @@ def test_a_study_without_a_split_is_named_and_nothing_is_compared_per_choice(stu
     assert not list(ac["tables"].glob("*_by_model_comparison.csv"))
     text = ac["markdown"].read_text()
     assert "Only a splits the ceiling spread by model choice" in text
-    assert "c fixes every choice of its model" in text
+    assert "c has none (every choice of its model fixed" in text
     assert any("per model choice (a split in a only)" in x for x in ac["left_out"])
 
 

@@ -1206,6 +1206,7 @@ def compare_boundaries(ctx) -> bool:
             what="the envelope boundaries of the ceiling runs", keys=[_PRESSURE],
             values=["n", *(f"{c}{x}" for c in ests for x in ("", "_low", "_high"))],
             differences=ests, movers=tuple((c, f"{c}_low", f"{c}_high") for c in ests),
+            shown=[c for c in ests if c.startswith("mass_at")],
             intro="Per surface pressure [bar], the planet masses [Earth masses] where "
                   "P(spacefaring) falls through each level going up in mass (`mass_at_<p>`, "
                   "quantiles of the ceiling) and rises through it at the low end "

@@ -511,8 +511,9 @@ def _choice_values(t: pd.DataFrame) -> list[tuple[str, str]]:
 
 def compare_by_model(ctx, tables: dict[str, pd.DataFrame | None], *, name: str, what: str,
                      keys: list[str], values: list[str], differences: list[str],
-                     movers: tuple = (), intro: str = "", max_shown: int | None = None
-                     ) -> bool:
+                     movers: tuple = (), intro: str = "", max_shown: int | None = None,
+                     own: str = "", shown: list[str] | None = None,
+                     also: list[str] = ()) -> bool:
     """The comparison of one table split by model choice (a ``*_by_model`` table of each
     study's report), under a level-3 heading: for every (choice, value) that every study
     splits by, its rows side by side (:func:`side_by_side` on the keys ``choice``,
@@ -538,6 +539,14 @@ def compare_by_model(ctx, tables: dict[str, pd.DataFrame | None], *, name: str, 
         The paragraph's description of the columns (units).
     max_shown : int, optional
         Show only the rows where the first difference changes most (the CSV has all).
+    own : str
+        The name of the studies' own table, for the text (default ``name`` without
+        ``_comparison``).
+    shown : list of str, optional
+        The estimates of ``differences`` shown in the report (default all; the CSV has all).
+    also : list of str
+        Columns of ``values`` shown per study before them, without a difference (e.g. the
+        dominant parameter's name).
 
     Returns
     -------
@@ -557,9 +566,9 @@ def compare_by_model(ctx, tables: dict[str, pd.DataFrame | None], *, name: str, 
         (only,) = split
         rest = ", ".join(k for k in tables if k != only)
         rep.para(f"Only {only} splits {what} by model choice (its uncertain choices: "
-                 + _blocks_text(split[only]) + f"); {rest} fixes every choice of its model, so "
-                 "the split is not compared (the pooled table above mixes the choices of "
-                 f"{only} by their weights).")
+                 + _blocks_text(split[only]) + f"); {rest} has none (every choice of its "
+                 "model fixed, or no split stored), so the split is not compared (the pooled "
+                 f"table above mixes the choices of {only} by their weights).")
         ctx.left_out.append(f"{what} per model choice (a split in {only} only)")
         return False
     blocks = {k: _choice_values(t) for k, t in split.items()}
@@ -569,8 +578,8 @@ def compare_by_model(ctx, tables: dict[str, pd.DataFrame | None], *, name: str, 
     missing = [k for k in tables if k not in split]
     note = ""
     if missing:
-        note += (" " + ", ".join(missing) + " fixes every choice of its model: it is left out "
-                 "of this table.")
+        note += (" " + ", ".join(missing) + " has no split by model choice (every choice of "
+                 "its model fixed, or no split stored): it is left out of this table.")
         ctx.left_out.append(f"{', '.join(missing)}: {what} per model choice (no uncertain "
                             "choice)")
     if differ:
@@ -611,7 +620,7 @@ def compare_by_model(ctx, tables: dict[str, pd.DataFrame | None], *, name: str, 
         order = t[f"{labels[1]} - {base} {differences[0]}"].abs().to_numpy(dtype=float)
         shown_rows = t.iloc[np.argsort(-np.nan_to_num(order, nan=-1.0),
                                        kind="stable")[:max_shown]]
-    shown = shown_rows[CHOICE_KEYS + list(keys)].rename(columns={"model_value": "value"})
+    shown_t = shown_rows[CHOICE_KEYS + list(keys)].rename(columns={"model_value": "value"})
 
     def cell(frame, col, est):
         if est not in limits:
@@ -621,22 +630,26 @@ def compare_by_model(ctx, tables: dict[str, pd.DataFrame | None], *, name: str, 
         return [f"{fmt(v)} [{fmt(a)}, {fmt(b)}]" for v, a, b in
                 zip(frame[col], frame[pre + lo], frame[pre + hi], strict=True)]
 
-    for est in differences:
+    for col in also:
         for lab in labels:
-            shown[f"{lab} {est}"] = cell(shown_rows, f"{lab} {est}", est)
+            shown_t[f"{lab} {col}"] = list(shown_rows[f"{lab} {col}"])
+    for est in (differences if shown is None else shown):
+        for lab in labels:
+            shown_t[f"{lab} {est}"] = cell(shown_rows, f"{lab} {est}", est)
         for lab in labels[1:]:
-            shown[f"{lab} - {base} {est}"] = cell(shown_rows, f"{lab} - {base} {est}", est)
+            shown_t[f"{lab} - {base} {est}"] = cell(shown_rows, f"{lab} - {base} {est}", est)
+    own = own or name.removesuffix("_comparison")
     rep.para(
-        f"{what[0].upper()}{what[1:]} under each value of each uncertain model choice, from the "
-        "samples of that value alone (the `*_by_model` table of each study's own report: the "
-        "same samples, options and seeds), side by side for every choice value the studies "
-        f"share, with the difference to {base}"
+        f"{what[0].upper()}{what[1:]} under each value of each uncertain model choice, as each "
+        f"study's own report gives them (its table `{own}`: the same samples, options and "
+        "seeds), side by side for every choice value the studies split by, with the difference "
+        f"to {base}"
         + (f" and its {cl} MOVER interval built from the two studies' limits" if movers
            else "") + ". " + intro + note
         + (f" Shown: the {len(shown_rows)} rows where it changes most; the CSV has all "
            f"{len(t)}." if len(shown_rows) < len(t) else ""))
     rep.table(name, t, f"{what[0].upper()}{what[1:]} per model choice side by side.",
-              shown=shown)
+              shown=shown_t)
     return True
 
 

@@ -1575,7 +1575,7 @@ def _compare_by_model(ctx, have) -> None:
     compare_by_model(
         ctx, {k: g["ks"] for k, g in got.items()}, name="regional_ks_by_model_comparison",
         what="the KS distances of the regional sensitivity", keys=keys,
-        values=["n_reach", "ks", "ks_upper", "p_value"], differences=["ks"],
+        values=["n_reach", "ks", "ks_upper", "p_value"], differences=["ks"], max_shown=24,
         intro="Per surface pressure [bar], target [Earth masses] and parameter: the "
               "Kolmogorov-Smirnov distance D [-] between the parameter's distributions in the "
               "choice's samples that reach the target and in its others (NaN where a target "
@@ -1587,6 +1587,7 @@ def _compare_by_model(ctx, have) -> None:
         what="the requirements of the regional sensitivity", keys=keys,
         values=["n", "p_reach", "p_reach_low", "p_reach_high", "q50", "q50_all"],
         differences=["p_reach", "q50"], movers=(("p_reach", "p_reach_low", "p_reach_high"),),
+        max_shown=24,
         intro="Per surface pressure [bar], target [Earth masses] and parameter: P(ceiling > "
               "target) [-] among the choice's samples with its Wilson limits, and the median "
               "of the parameter [its unit] among those that reach the target (`q50`; "

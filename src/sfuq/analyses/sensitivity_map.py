@@ -835,7 +835,7 @@ def compare_sensitivity_map(ctx) -> bool:
         name="sensitivity_map_by_model_comparison",
         what="the dominant parameters of the sensitivity maps", keys=cell,
         values=["n_base", "dominant", "dominant_index", "runner_up_index"],
-        differences=["dominant_index"],
+        differences=["dominant_index"], also=["dominant"],
         intro="Per grid cell (planet mass [Earth masses], surface pressure [bar]): the "
               "parameter with the largest S_T [-] under the choice (from the design's blocks "
               "whose A and B rows drew it, `n_base` of them), that S_T and the runner-up's. "

@@ -998,6 +998,7 @@ def _compare_by_model(ctx, have, shared) -> bool:
         ctx, tables, name="sobol_indices_by_model_comparison",
         what="the Sobol' indices", keys=["output", "parameter"],
         values=["n_base", "S1", "S1_conf", "ST", "ST_conf", "rank"], differences=["ST", "S1"],
+        also=["rank"],
         intro="S1 and ST [-] with their confidence half-widths (`_conf`, SALib's bootstrap), "
               "`n_base` the base samples of the choice's conditional design (blocks whose A "
               "and B rows drew it), `rank` 1 for the largest ST of the output under the "

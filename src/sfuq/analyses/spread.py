@@ -2007,6 +2007,7 @@ def _compare_by_model(ctx, have, pressures) -> bool:
         values=["n", "censored_share", "mean_uncensored",
                 *(f"{c}{x}" for c in ests for x in ("", "_low", "_high"))],
         differences=ests, movers=tuple((c, f"{c}_low", f"{c}_high") for c in ests),
+        shown=[c for c in ests if c != "p_below_11.5"],
         intro="Per surface pressure [bar]: the quantiles of the ceiling [Earth masses] with "
               "their limits and P(ceiling < 10) and P(ceiling < 11.5) [-] with their Wilson "
               "(or replicate) limits, `n` the choice's samples (inf = above the search bound, "

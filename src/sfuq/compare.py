@@ -40,6 +40,14 @@ order. The built-in hooks compare
   difference with the MOVER interval built from the two studies' limits
   (:func:`sfuq.analyses.planets.compare_planets`).
 
+Where the studies' model form is uncertain (an uncertain ``[model]`` choice), each of these
+hooks also sets the matching ``*_by_model`` tables side by side, per choice value every study
+splits by (:func:`sfuq.analyses.common.compare_by_model`): each study's numbers as its own
+report computes them (its samples, seed and non-finite rules; the comparison's options), the
+differences to the baseline and, where the pooled comparison has intervals, the MOVER interval
+from the two studies' limits. A split only one study has, or choice values not every study
+splits by, are said so and listed as left out.
+
 What the studies do not share (runs, pressures, outputs), and the analyses that define no
 comparison, are listed as left out.
 

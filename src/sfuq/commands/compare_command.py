@@ -17,6 +17,8 @@ def register(subparsers) -> None:
             "11.5) with the change, the Sobol' rankings, the Shapley effects, the envelope "
             "boundaries of the maps and of the ceiling runs (exact quantiles with each study's "
             "own intervals, as in its report), the ceiling's distribution functions overlaid, "
+            "the tables split by model choice (per choice value every study splits by, where "
+            "the model form is uncertain), "
             "and the prior differences that explain them. Studies are compared on what they "
             "share; the report lists what was left out (and the analyses that define no "
             "comparison). Reads the merged per-chunk reductions, so studies that kept no points "

@@ -11,6 +11,7 @@ import pandas as pd
 from ..errors import SfuqError
 from ..outputs import SOBOL_OUTPUTS, OutputSpec, as_float
 from ..params import Params
+from ..stats.differences import mover_difference
 from .base import Option
 
 __all__ = ["fmt", "pm", "sig", "slug", "prose", "ceiling_search", "deterministic_ceilings",
@@ -555,8 +556,6 @@ def compare_by_model(ctx, tables: dict[str, pd.DataFrame | None], *, name: str, 
         one has, or when the studies split by different choices, the text says so and the
         left-out list names what is not compared.
     """
-    from ..stats.differences import mover_difference
-
     rep = ctx.rep
     split = {k: t for k, t in tables.items() if t is not None and len(t)}
     if not split:
@@ -571,28 +570,7 @@ def compare_by_model(ctx, tables: dict[str, pd.DataFrame | None], *, name: str, 
                  f"table above mixes the choices of {only} by their weights).")
         ctx.left_out.append(f"{what} per model choice (a split in {only} only)")
         return False
-    blocks = {k: _choice_values(t) for k, t in split.items()}
-    shared = [b for b in next(iter(blocks.values())) if all(b in v for v in blocks.values())]
-    labels = list(split)
-    differ = any(set(v) != set(shared) for v in blocks.values())
-    missing = [k for k in tables if k not in split]
-    note = ""
-    if missing:
-        note += (" " + ", ".join(missing) + " has no split by model choice (every choice of "
-                 "its model fixed, or no split stored): it is left out of this table.")
-        ctx.left_out.append(f"{', '.join(missing)}: {what} per model choice (no uncertain "
-                            "choice)")
-    if differ:
-        note += (" The studies split by different model choices ("
-                 + "; ".join(f"{k}: {_blocks_text(split[k])}" for k in labels) + "): "
-                 + ("only the values every study splits by are compared, "
-                    + ", ".join(f"{c} = {v}" for c, v in shared) + "." if shared else
-                    "they share no choice value, so nothing is compared."))
-        for k in labels:
-            extra = [f"{c} = {v}" for c, v in blocks[k] if (c, v) not in shared]
-            if extra:
-                ctx.left_out.append(f"{k}: {what} under " + ", ".join(extra)
-                                    + " (a choice value not split by every study)")
+    shared, note = _shared_blocks(ctx, tables, split, what)
     if not shared:
         rep.para(note.strip())
         return False
@@ -604,41 +582,18 @@ def compare_by_model(ctx, tables: dict[str, pd.DataFrame | None], *, name: str, 
     if t.empty:
         rep.para(f"The studies share no row of {what} under any choice value." + note)
         return False
+    labels = list(split)
     base = labels[0]
-    cl = f"{100 * float(ctx.opts['conf_level']):g}%"
-    for lab in labels[1:]:
-        d = f"{lab} - {base}"
-        for est, lo, hi in movers:
-            mv = [mover_difference(*r) for r in zip(
-                *(t[f"{base} {c}"] for c in (est, lo, hi)),
-                *(t[f"{lab} {c}"] for c in (est, lo, hi)), strict=True)]
-            t[f"{d} {lo}"] = [v[1] for v in mv]
-            t[f"{d} {hi}"] = [v[2] for v in mv]
-    limits = {est: (lo, hi) for est, lo, hi in movers}
+    _add_movers(t, labels, movers)
     shown_rows = t
-    if max_shown is not None and len(t) > max_shown and len(labels) > 1 and differences:
+    if max_shown is not None and len(t) > max_shown and differences:
         order = t[f"{labels[1]} - {base} {differences[0]}"].abs().to_numpy(dtype=float)
         shown_rows = t.iloc[np.argsort(-np.nan_to_num(order, nan=-1.0),
                                        kind="stable")[:max_shown]]
-    shown_t = shown_rows[CHOICE_KEYS + list(keys)].rename(columns={"model_value": "value"})
-
-    def cell(frame, col, est):
-        if est not in limits:
-            return list(frame[col])
-        lo, hi = limits[est]
-        pre = col[: -len(est)]
-        return [f"{fmt(v)} [{fmt(a)}, {fmt(b)}]" for v, a, b in
-                zip(frame[col], frame[pre + lo], frame[pre + hi], strict=True)]
-
-    for col in also:
-        for lab in labels:
-            shown_t[f"{lab} {col}"] = list(shown_rows[f"{lab} {col}"])
-    for est in (differences if shown is None else shown):
-        for lab in labels:
-            shown_t[f"{lab} {est}"] = cell(shown_rows, f"{lab} {est}", est)
-        for lab in labels[1:]:
-            shown_t[f"{lab} - {base} {est}"] = cell(shown_rows, f"{lab} - {base} {est}", est)
+    shown_t = _shown_by_model(shown_rows, labels, keys, movers, also,
+                              differences if shown is None else shown)
     own = own or name.removesuffix("_comparison")
+    cl = f"{100 * float(ctx.opts['conf_level']):g}%"
     rep.para(
         f"{what[0].upper()}{what[1:]} under each value of each uncertain model choice, as each "
         f"study's own report gives them (its table `{own}`: the same samples, options and "
@@ -651,6 +606,75 @@ def compare_by_model(ctx, tables: dict[str, pd.DataFrame | None], *, name: str, 
     rep.table(name, t, f"{what[0].upper()}{what[1:]} per model choice side by side.",
               shown=shown_t)
     return True
+
+
+def _shared_blocks(ctx, tables: dict, split: dict, what: str
+                   ) -> tuple[list[tuple[str, str]], str]:
+    """The (choice, value) blocks every study of ``split`` has, and the text on the studies
+    without a split and on the blocks not every study has (both also listed as left out)."""
+    blocks = {k: _choice_values(t) for k, t in split.items()}
+    shared = [b for b in next(iter(blocks.values())) if all(b in v for v in blocks.values())]
+    missing = [k for k in tables if k not in split]
+    note = ""
+    if missing:
+        note += (" " + ", ".join(missing) + " has no split by model choice (every choice of "
+                 "its model fixed, or no split stored): it is left out of this table.")
+        ctx.left_out.append(f"{', '.join(missing)}: {what} per model choice (no uncertain "
+                            "choice)")
+    if any(set(v) != set(shared) for v in blocks.values()):
+        note += (" The studies split by different model choices ("
+                 + "; ".join(f"{k}: {_blocks_text(t)}" for k, t in split.items()) + "): "
+                 + ("only the values every study splits by are compared, "
+                    + ", ".join(f"{c} = {v}" for c, v in shared) + "." if shared else
+                    "they share no choice value, so nothing is compared."))
+        for k, bl in blocks.items():
+            extra = [f"{c} = {v}" for c, v in bl if (c, v) not in shared]
+            if extra:
+                ctx.left_out.append(f"{k}: {what} under " + ", ".join(extra)
+                                    + " (a choice value not split by every study)")
+    return shared, note
+
+
+def _add_movers(t: pd.DataFrame, labels: list[str], movers) -> None:
+    """Add to a comparison table ``t`` the MOVER limits ``<label> - <baseline> <low>`` and
+    ``... <high>`` of the difference of each ``(estimate, low, high)`` of ``movers``."""
+    base = labels[0]
+    for lab in labels[1:]:
+        d = f"{lab} - {base}"
+        for est, lo, hi in movers:
+            mv = [mover_difference(*r) for r in zip(
+                *(t[f"{base} {c}"] for c in (est, lo, hi)),
+                *(t[f"{lab} {c}"] for c in (est, lo, hi)), strict=True)]
+            t[f"{d} {lo}"] = [v[1] for v in mv]
+            t[f"{d} {hi}"] = [v[2] for v in mv]
+
+
+def _shown_by_model(rows: pd.DataFrame, labels: list[str], keys, movers, also,
+                    estimates) -> pd.DataFrame:
+    """The report's view of a per-choice comparison: the keys, the ``also`` columns of each
+    study, then per estimate each study's value and each difference, with its limits where
+    ``movers`` has them."""
+    base = labels[0]
+    limits = {est: (lo, hi) for est, lo, hi in movers}
+    out = rows[CHOICE_KEYS + list(keys)].rename(columns={"model_value": "value"})
+
+    def cell(col, est):
+        if est not in limits:
+            return list(rows[col])
+        lo, hi = limits[est]
+        pre = col[: -len(est)]
+        return [f"{fmt(v)} [{fmt(a)}, {fmt(b)}]" for v, a, b in
+                zip(rows[col], rows[pre + lo], rows[pre + hi], strict=True)]
+
+    for col in also:
+        for lab in labels:
+            out[f"{lab} {col}"] = list(rows[f"{lab} {col}"])
+    for est in estimates:
+        for lab in labels:
+            out[f"{lab} {est}"] = cell(f"{lab} {est}", est)
+        for lab in labels[1:]:
+            out[f"{lab} - {base} {est}"] = cell(f"{lab} - {base} {est}", est)
+    return out
 
 
 def _blocks_text(t: pd.DataFrame) -> str:

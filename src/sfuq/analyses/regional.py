@@ -1543,7 +1543,7 @@ def study_regional_by_model(study, conf_level: float, parallel=None) -> dict[str
     state, info = study.states["regional"], study.info(REGIONAL.run)
     out: dict[str, Any] = {"ks": None, "requirements": None, "moments": None,
                            "reference": None}
-    if not state["names"] or not choice_parts(state, info):
+    if not state.get("names") or not choice_parts(state, info):
         return out
     analyses = dict(study.manifest.get("analyses") or {})
     targets = (targets_of(analyses) if state["exact"]

@@ -619,8 +619,8 @@ def _shared_blocks(ctx, tables: dict, split: dict, what: str
     if missing:
         note += (" " + ", ".join(missing) + " has no split by model choice (every choice of "
                  "its model fixed, or no split stored): it is left out of this table.")
-        ctx.left_out.append(f"{', '.join(missing)}: {what} per model choice (no uncertain "
-                            "choice)")
+        ctx.left_out.append(f"{', '.join(missing)}: {what} per model choice (no split by "
+                            "model choice)")
     if any(set(v) != set(shared) for v in blocks.values()):
         note += (" The studies split by different model choices ("
                  + "; ".join(f"{k}: {_blocks_text(t)}" for k, t in split.items()) + "): "

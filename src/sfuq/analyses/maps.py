@@ -422,10 +422,18 @@ class Map(Analysis):
             f"are exact, the launch-mass medians within {100 * ALPHA:g}% of the exact median "
             "(a mergeable log-bucket histogram per cell)."
         )
+        by_model = map_by_model(state, ctx.info, ctx.opts.get("conf_level", 0.95))
         if n_masses >= 2:
             rep.table("envelope_boundaries_grid", grid_b, "Envelope boundaries interpolated on "
                       "the map grid [Earth masses] per surface pressure [bar], a cross-check of "
                       "the exact boundaries.")
+            grid_by = envelope_boundaries_by_model(by_model)
+            if grid_by is not None:
+                rep.table("envelope_boundaries_grid_by_model", grid_by, "Envelope boundaries "
+                          "interpolated on the map grid [Earth masses] per model choice and "
+                          "surface pressure [bar], from the cell probabilities of that "
+                          "choice's samples (`map_cells_by_model`), as the table above from "
+                          "all samples.")
         else:
             rep.para("The grid has a single planet mass, so no boundary can be interpolated "
                      "between grid masses: the probabilities of that planet are in the table "
@@ -435,7 +443,6 @@ class Map(Analysis):
                       "[bar] from the map samples' ceilings and floors [Earth masses], with "
                       f"limits ({exact_b.attrs.get('interval', '')}; the contours of the map).",
                       shown=False)
-        by_model = map_by_model(state, ctx.info, ctx.opts.get("conf_level", 0.95))
         if by_model is not None:
             rep.para("The model's form is uncertain in this study: the map above averages the "
                      "choices by their weights (every sample drew its own); the table "
@@ -466,7 +473,7 @@ class Map(Analysis):
         if single:
             rep.para("One grid cell: no map is drawn (it would be a single square).")
         else:
-            self._figures(rep, t, exact_b)
+            self._figures(rep, t, exact_b, by_model)
             if by_model is not None:
                 key = str(by_model["choice"].iloc[0])
                 rep.figure("map_probability_by_model", plot_probability_map_by_model,
@@ -485,7 +492,7 @@ class Map(Analysis):
         self._summary(ctx, state, t, grid_b, exact_b, n_masses)
         self._consistency(rep, state, ctx, t)
 
-    def _figures(self, rep, t, exact_b) -> None:
+    def _figures(self, rep, t, exact_b, by_model=None) -> None:
 
         rep.figure("map_probability", plot_probability_map, (t,),
                    "Probability of being spacefaring, with its 0.05, 0.5 and 0.95 "
@@ -495,12 +502,28 @@ class Map(Analysis):
                    "Probability that the optimized vehicle satisfies the engine and launch-mass "
                    "limits.", value="feasible_probability",
                    title="Probability that the vehicle is feasible")
+        key = None if by_model is None else str(by_model["choice"].iloc[0])
+        if key is not None and "feasible_probability" in by_model:
+            rep.figure("map_feasible_by_model", plot_probability_map_by_model, (t, by_model),
+                       f"Probability [-] that the optimized vehicle satisfies the engine and "
+                       f"launch-mass limits among the samples of each {key} choice (one panel "
+                       "per choice, the colour scale of the map above), with its 0.05, 0.5 and "
+                       "0.95 contours interpolated on the grid; planet mass in Earth masses, "
+                       "pressure in bar.", value="feasible_probability",
+                       title="Probability that the vehicle is feasible, per model choice")
         rep.figure("map_launch_mass", plot_median_map, (t, "median_launch_mass_t"),
                    "Median launch mass over the feasible samples of each cell.",
                    label="median launch mass [t]")
         rep.figure("map_engines", plot_median_map, (t, "median_engines"),
                    "Median engine count over the feasible samples of each cell.",
                    label="median first-stage engines [-]")
+        if key is not None and "median_engines" in by_model:
+            rep.figure("map_engines_by_model", plot_median_map_by_model,
+                       (t, by_model, "median_engines"),
+                       f"Median engine count [-] over the feasible samples of each cell and "
+                       f"{key} choice (one panel per choice, one colour scale; grey: no "
+                       "feasible sample); planet mass in Earth masses, pressure in bar.",
+                       label="median first-stage engines [-]")
 
     def _summary(self, ctx, state, t, grid_b, exact_b, n_masses: int) -> None:
         se = t["probability_se"].to_numpy()
@@ -1000,10 +1023,11 @@ def _first_choice(by_model: pd.DataFrame):
 
 
 def plot_probability_map_by_model(table: pd.DataFrame, by_model: pd.DataFrame, *,
-                                  levels=DEFAULT_LEVELS) -> Figure:
-    """P(spacefaring) per cell among the samples of each value of the first uncertain model
-    choice: one panel per value, the colour scale and contour style of
-    :func:`plot_probability_map` (contours interpolated on the grid).
+                                  levels=DEFAULT_LEVELS, value: str = "p_spacefaring",
+                                  title: str = "") -> Figure:
+    """P(spacefaring) (or another probability, ``value``) per cell among the samples of each
+    value of the first uncertain model choice: one panel per value, the colour scale and
+    contour style of :func:`plot_probability_map` (contours interpolated on the grid).
 
     Parameters
     ----------
@@ -1012,9 +1036,13 @@ def plot_probability_map_by_model(table: pd.DataFrame, by_model: pd.DataFrame, *
         ``surface_pressure`` [bar]).
     by_model : pandas.DataFrame
         From :func:`map_by_model` (``choice``, ``model_code``, ``model_value``, the cell and
-        ``p_spacefaring`` [-]); a cell no sample of a value reached is left blank.
+        ``value`` [-]); a cell no sample of a value reached is left blank.
     levels : sequence of float
         Contour levels [-].
+    value : str
+        Probability column of ``by_model``: ``p_spacefaring`` or ``feasible_probability``.
+    title : str
+        Figure title (above the panels); default none.
 
     Returns
     -------
@@ -1028,15 +1056,15 @@ def plot_probability_map_by_model(table: pd.DataFrame, by_model: pd.DataFrame, *
     styles = [("--", "-", ":")[k % 3] for k in range(len(lv))]
     colours = ["k" if v > 0.7 else "w" for v in lv]
     k = len(values)
-    fig = Figure(figsize=(4.2 * k + 1.2, 4.6))
-    margins(fig, left=1.0, right=0.3, bottom=0.6, top=0.4, wspace=0.08)
+    top = 0.75 if title else 0.4  # [inch]: the title above the panels' own
+    fig = Figure(figsize=(4.2 * k + 1.2, 4.2 + top))
+    margins(fig, left=1.0, right=0.3, bottom=0.6, top=top, wspace=0.08)
     axes = np.atleast_1d(fig.subplots(1, k, sharey=True))
     mesh = None
-    for ax, (code, value) in zip(axes, zip(values["model_code"], values["model_value"],
-                                           strict=True), strict=True):
-        sub = first[first["model_code"] == code][[_MASS, _PRESSURE, "p_spacefaring"]]
-        m, p, z = to_grid(cells.merge(sub, how="left", on=[_MASS, _PRESSURE]),
-                          "p_spacefaring")
+    for ax, (code, val) in zip(axes, zip(values["model_code"], values["model_value"],
+                                         strict=True), strict=True):
+        sub = first[first["model_code"] == code][[_MASS, _PRESSURE, value]]
+        m, p, z = to_grid(cells.merge(sub, how="left", on=[_MASS, _PRESSURE]), value)
         mlog, plog = log_spaced(m), log_spaced(p)
         mesh = ax.pcolormesh(cell_edges(m, mlog), cell_edges(p, plog), z, cmap="viridis",
                              vmin=0, vmax=1, shading="flat")
@@ -1047,8 +1075,11 @@ def plot_probability_map_by_model(table: pd.DataFrame, by_model: pd.DataFrame, *
         grid_axes_labels(ax, mlog, plog)
         if ax is not axes[0]:
             ax.set_ylabel("")
-        ax.set_title(f"{key} = {value}")
-    fig.colorbar(mesh, ax=list(axes), label="P(spacefaring) [-]")
+        ax.set_title(f"{key} = {val}")
+    names = {"p_spacefaring": "P(spacefaring)", "feasible_probability": "P(feasible vehicle)"}
+    fig.colorbar(mesh, ax=list(axes), label=f"{names.get(value, value.replace('_', ' '))} [-]")
+    if title:
+        fig.suptitle(title)
     return fig
 
 
@@ -1628,3 +1659,27 @@ def map_by_model(state, info, conf_level: float = 0.95) -> pd.DataFrame | None:
                 keep = [_MASS, _PRESSURE, *SPLIT_COLUMNS]
                 rows[-1] = rows[-1].merge(t[keep], how="left", on=[_MASS, _PRESSURE])
     return pd.concat(rows, ignore_index=True) if rows else None
+
+
+def envelope_boundaries_by_model(by_model: pd.DataFrame | None, levels=DEFAULT_LEVELS
+                                 ) -> pd.DataFrame | None:
+    """The grid-interpolated envelope boundaries (:func:`envelope_boundaries`) of each value of
+    each uncertain model choice, from its cells' P(spacefaring) (``p_spacefaring`` of
+    :func:`map_by_model`): one row per (choice, value, pressure) with ``choice``,
+    ``model_code`` and ``model_value`` first, then ``surface_pressure`` [bar] and
+    ``mass_at_<level>`` [Earth masses] as in ``envelope_boundaries_grid``. None without a
+    per-choice table, or when no value has two planet masses at a pressure."""
+    if by_model is None or not len(by_model):
+        return None
+    out = []
+    for (key, code, value), g in by_model.groupby(["choice", "model_code", "model_value"],
+                                                  sort=False):
+        if g.groupby(_PRESSURE)[_MASS].nunique().max() < 2:
+            continue
+        b = envelope_boundaries(g[[_MASS, _PRESSURE, "p_spacefaring"]], levels,
+                                value="p_spacefaring")
+        b.insert(0, "model_value", value)
+        b.insert(0, "model_code", code)
+        b.insert(0, "choice", key)
+        out.append(b)
+    return pd.concat(out, ignore_index=True) if out else None

@@ -76,7 +76,7 @@ import pandas as pd
 from scipy.stats import t as student_t
 
 from ..errors import InputFileError, SfuqError
-from ..figstyle import margins
+from ..figstyle import bar_panels, margins
 from ..params import PARAMETERS
 from ..stats.differences import mover_difference
 from ..stats.intervals import binomial_proportion, check_values
@@ -93,7 +93,7 @@ from .common import (
     sig,
 )
 from .registry import register
-from .spread import model_columns
+from .spread import CHOICE_COLOURS, model_columns
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -458,12 +458,28 @@ class Regional(Analysis):
                   "binomial standard error and Wilson interval) and the 5/50/95% points of the "
                   "parameter [its unit] among the samples that reach it, beside those of all "
                   "samples.", shown=_shown_requirements(reqs[reqs["surface_pressure"] == ref]))
+        split = bool(choice_parts(state, ctx.info))  # an uncertain model choice
+        parts = (filtering_by_model(state, ctx.info, targets, ctx.opts["conf_level"])
+                 if split else [])
         for target in targets:
+            name = f"regional_ecdf_{fmt(target).replace('.', 'p')}"
             c = [cv for cv in curves if cv["pressure"] == ref and cv["target"] == target]
-            rep.figure(f"regional_ecdf_{fmt(target).replace('.', 'p')}", plot_regional_ecdfs,
-                       (c, target, ref),
+            rep.figure(name, plot_regional_ecdfs, (c, target, ref),
                        f"Distribution of each parameter in the samples whose ceiling exceeds "
                        f"{fmt(target)} Earth masses and in the others, at {fmt(ref)} bar.")
+            if parts:
+                by = [(f"{key} = {value}", [cv for cv in cvs if cv["pressure"] == ref
+                                            and cv["target"] == target])
+                      for key, _, value, (_, _, cvs) in parts]
+                rep.figure(f"{name}_by_model", plot_regional_ecdfs_by_model,
+                           (by, target, ref),
+                           f"The same split among the samples of each model choice (one colour "
+                           f"per choice): each parameter's distribution [its unit] in the "
+                           f"choice's samples whose ceiling exceeds {fmt(target)} Earth masses "
+                           f"(solid) and in its others (dashed), at {fmt(ref)} bar, with each "
+                           "choice's KS distance D [-] above the panel"
+                           + ("." if state["exact"] else
+                              ", from the histograms of each choice's samples."))
         ctx.summary["regional"] = {"ks": ks, "requirements": reqs, "reference": ref,
                                    "targets": targets,
                                    "correlated": bool(correlated_pairs(ctx.manifest))}
@@ -482,6 +498,8 @@ class Regional(Analysis):
             _option(ctx.analyses, "pawn_slides"), ctx.opts["conf_level"], ctx.rng,
             ctx.parallel, replicates=int(ctx.info.get("replicates") or 1),
             samples=int(ctx.info.get("samples") or y.size), first=tasks)
+        mom = (moments_by_model(state, ctx.info, ctx.analyses, y, ref, ctx.opts["conf_level"],
+                                ctx.rng, ctx.parallel) if split else None)
         rep.para(
             f"SALib's regional sensitivity analysis in output space, at {fmt(ref)} bar: the "
             f"ceiling is cut into {RSA_BINS} bins at its quantiles (censored ceilings at "
@@ -523,8 +541,19 @@ class Regional(Analysis):
                    "null baseline: the independent dummy column's row and what a parameter "
                    "without effect may score on delta (dotted).",
                    null_upper=mi.attrs.get("null_upper"))
+        if mom is not None and len(mom[1]):
+            rep.figure("moment_independent_by_model", plot_moment_independent_by_model,
+                       (mom[1], ref),
+                       "Delta and PAWN (median) [-] of the ceiling per parameter among the "
+                       f"samples of each model choice (one panel per choice, at {fmt(ref)} "
+                       "bar), with that choice's null baseline: its dummy column's row and "
+                       "what a parameter without effect may score on delta (dotted); no "
+                       "Sobol' index (not split here).",
+                       null_upper=mom[1].attrs.get("null_upper"))
         ctx.summary["moment_independent"] = mi
-        _by_model_section(rep, state, ctx, targets, y, ref)
+        if split:
+            _by_model_section(rep, state, ctx, regional_by_model(
+                state, ctx.info, targets, ctx.opts["conf_level"], parts=parts), mom, ref)
         ctx.summary.setdefault("diagnostics", []).append(
             f"Regional sensitivity: {state['n']} samples"
             + ("" if state["exact"] else " (histograms; KS bracketed by ks and ks_upper)")
@@ -574,17 +603,12 @@ def _with_choice(t: pd.DataFrame, key: str, code: int, value: str) -> pd.DataFra
     return t
 
 
-def regional_by_model(state: dict[str, Any], info: dict[str, Any], targets,
-                      conf_level: float = 0.95) -> tuple[pd.DataFrame, pd.DataFrame] | None:
-    """The tables ``regional_ks`` and ``regional_requirements`` (:func:`filtering`) of the
-    samples of each value of each uncertain model choice, each with ``choice`` (the key),
-    ``model_code`` and ``model_value`` first: one block per (choice, value).
-
-    Above :data:`sfuq.analyses.common.EXACT_LIMIT` samples they come from the histograms of
-    each choice's samples (:func:`histogram_subset`), bracketing the distances as the pooled
-    tables do. None when the run has no uncertain choice (or its reductions hold no codes).
-    """
-    ks, reqs = [], []
+def filtering_by_model(state: dict[str, Any], info: dict[str, Any], targets,
+                       conf_level: float = 0.95) -> list[tuple[str, int, str, tuple]]:
+    """:func:`filtering` of the samples of each value of each uncertain model choice:
+    ``(key, code, value, (ks, requirements, curves))`` per value, in the record's order (from
+    the histograms of each choice's samples above the exact limit, :func:`histogram_subset`);
+    empty when the run has no uncertain choice (or its reductions hold no codes)."""
     if state["exact"]:
         parts = [(key, code, value, subset_state(state, mask))
                  for key, code, value, mask in choice_parts(state, info)]
@@ -594,12 +618,28 @@ def regional_by_model(state: dict[str, Any], info: dict[str, Any], targets,
                  if isinstance(rec, dict) and "column" in rec
                  for code, value in enumerate(rec["choices"])]
         parts = [p for p in parts if p[3] is not None]
-    for key, code, value, sub in parts:
-        k, r, _ = filtering(sub, targets, conf_level)
-        ks.append(_with_choice(k, key, code, value))
-        reqs.append(_with_choice(r, key, code, value))
-    if not ks:
+    return [(key, code, value, filtering(sub, targets, conf_level))
+            for key, code, value, sub in parts]
+
+
+def regional_by_model(state: dict[str, Any], info: dict[str, Any], targets,
+                      conf_level: float = 0.95, *, parts=None
+                      ) -> tuple[pd.DataFrame, pd.DataFrame] | None:
+    """The tables ``regional_ks`` and ``regional_requirements`` (:func:`filtering`) of the
+    samples of each value of each uncertain model choice, each with ``choice`` (the key),
+    ``model_code`` and ``model_value`` first: one block per (choice, value).
+
+    Above :data:`sfuq.analyses.common.EXACT_LIMIT` samples they come from the histograms of
+    each choice's samples (:func:`histogram_subset`), bracketing the distances as the pooled
+    tables do. None when the run has no uncertain choice (or its reductions hold no codes).
+    ``parts``: the result of :func:`filtering_by_model` when already computed.
+    """
+    if parts is None:
+        parts = filtering_by_model(state, info, targets, conf_level)
+    if not parts:
         return None
+    ks = [_with_choice(k, key, code, value) for key, code, value, (k, _, _) in parts]
+    reqs = [_with_choice(r, key, code, value) for key, code, value, (_, r, _) in parts]
     return pd.concat(ks, ignore_index=True), pd.concat(reqs, ignore_index=True)
 
 
@@ -648,7 +688,8 @@ def moments_by_model(state: dict[str, Any], info: dict[str, Any], analyses: dict
     (pandas.DataFrame, pandas.DataFrame, list of str) or None
         The RSA and moment tables with ``choice``, ``model_code``, ``model_value`` first, and
         the parts left out (fewer than :data:`MIN_CHOICE` samples); None without an uncertain
-        choice.
+        choice. The moment table's ``attrs["null_upper"]`` holds each part's bound on the delta
+        of a parameter without effect [-] (:func:`null_threshold`), keyed ``(key, code)``.
     """
     parts = choice_parts(state, info)
     if not parts:
@@ -657,6 +698,7 @@ def moments_by_model(state: dict[str, Any], info: dict[str, Any], analyses: dict
     children = np.random.default_rng(rng).spawn(len(parts))
     slides = _option(analyses, "pawn_slides")
     rsa_out, mi_out, skipped = [], [], []
+    null_upper: dict[tuple[str, int], float] = {}
     for (key, code, value, mask), child in zip(parts, children, strict=True):
         xs, ys = state["x"][mask], y[mask]
         if ys.size < MIN_CHOICE:
@@ -670,23 +712,21 @@ def moments_by_model(state: dict[str, Any], info: dict[str, Any], analyses: dict
             names, xs, ys, n_delta, n_pawn, _option(analyses, "delta_resamples"), slides,
             conf_level, child, parallel, replicates=1, samples=ys.size, first=tasks)
         mi = _moment_table(names, deltas, pawn, None, ref, null, conf_level)
+        null_upper[(key, code)] = float(mi.attrs.get("null_upper", math.nan))
         mi = _with_choice(mi, key, code, value).assign(n_delta=n_delta, n_pawn=n_pawn)
         rsa_out.append(_with_choice(rsa, key, code, value))
         mi_out.append(mi)
     if not mi_out:
         return pd.DataFrame(), pd.DataFrame(), skipped
-    return pd.concat(rsa_out, ignore_index=True), pd.concat(mi_out, ignore_index=True), skipped
+    mi = pd.concat(mi_out, ignore_index=True)
+    mi.attrs = {"null_upper": null_upper}  # [-] per (key, code), for the figure
+    return pd.concat(rsa_out, ignore_index=True), mi, skipped
 
 
-def _by_model_section(rep, state, ctx: ReportContext, targets, y: np.ndarray, ref: float
-                      ) -> None:
-    """The regional tables per model choice (:func:`regional_by_model`,
-    :func:`moments_by_model`), when the run has an uncertain choice."""
-    if not choice_parts(state, ctx.info):
-        return
-    cl = ctx.opts["conf_level"]
-    filt = regional_by_model(state, ctx.info, targets, cl)
-    mom = moments_by_model(state, ctx.info, ctx.analyses, y, ref, cl, ctx.rng, ctx.parallel)
+def _by_model_section(rep, state, ctx: ReportContext, filt, mom, ref: float) -> None:
+    """The regional tables per model choice, when the run has an uncertain choice: ``filt``
+    from :func:`regional_by_model`, ``mom`` from :func:`moments_by_model`; ``ref`` the
+    reference pressure [bar]."""
     choices = ", ".join(f"{k} ({' or '.join(c['choices'])})" for k, c in
                         (ctx.info.get("model") or {}).items() if "column" in c)
     rep.para(
@@ -1289,15 +1329,100 @@ def plot_moment_independent(table: pd.DataFrame, pressure: float,
     score on delta, :func:`null_threshold`) [-]."""
     from matplotlib.figure import Figure
 
+    fig = Figure(figsize=(max(5.0, 0.8 * len(table) + 2.0), 3.8))
+    margins(fig, left=0.7, right=0.15, bottom=1.3, top=0.4)  # room for the slanted names
+    ax = fig.subplots()
+    _moment_bars(ax, table, null_upper)
+    ax.set_title(f"Sensitivity of the ceiling at {pressure:g} bar, with and without variance")
+    ax.legend(fontsize="small")
+    return fig
+def plot_regional_ecdfs_by_model(parts: list[tuple[str, list[dict]]], target: float,
+                                 pressure: float) -> Figure:
+    """The ECDFs of :func:`plot_regional_ecdfs` among the samples of each model choice: per
+    parameter a panel, in it per choice (a colour each) the ECDF of the parameter in the
+    choice's samples that reach the target (solid) and in its others (dashed), with each
+    choice's KS distance above the panel.
+
+    Parameters
+    ----------
+    parts : list of (str, list of dict)
+        ``(label, curves)`` per choice value (e.g. ``"ascent = budget"``), the curves those of
+        :func:`filtering` on that value's samples at ``target`` and ``pressure``, one per
+        parameter in the same order for every value.
+    target : float
+        [Earth masses].
+    pressure : float
+        [bar].
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The legend under the panels names each choice's lines with its numbers of samples
+        on each side.
+    """
+    from matplotlib.figure import Figure
+
+    n_par = max((len(c) for _, c in parts), default=0)
+    ncols = min(4, max(1, n_par))
+    nrows = max(1, math.ceil(n_par / ncols))
+    panel_w, panel_h = 3.4, 2.3  # [inch]
+    title_h = 0.17 * len(parts) + 0.1  # a line of D per choice
+    gap = title_h + 0.55  # the x label and the next row's title
+    legend_h = 0.35 + 0.19 * 2  # two lines per choice, the choices side by side
+    top, bottom = 0.45 + title_h, 0.55 + legend_h
+    fig = Figure(figsize=(0.65 + ncols * panel_w + (ncols - 1) * 0.35 + 0.15,
+                          top + bottom + nrows * panel_h + (nrows - 1) * gap))
+    margins(fig, left=0.65, right=0.15, bottom=bottom, top=top, wspace=0.35 / panel_w,
+            hspace=gap / panel_h)
+    axes = np.atleast_1d(fig.subplots(nrows, ncols, squeeze=False, sharey=True)).ravel()
+    for i, ax in enumerate(axes[:n_par]):
+        lines = []
+        for j, (label, curves) in enumerate(parts):
+            col = CHOICE_COLOURS[j % len(CHOICE_COLOURS)]
+            cv = curves[i]
+            value = label.partition(" = ")[2] or label
+            if cv["n_reach"]:
+                ax.step(cv["grid"], cv["reach"], where="post", color=col, lw=1.4,
+                        gid=f"reach:{label}")
+            if cv["n_miss"]:
+                ax.step(cv["grid"], cv["miss"], where="post", color=col, ls="--", lw=1.4,
+                        gid=f"miss:{label}")
+            lines.append(f"{value}: D = {cv['ks']:.3f}" if math.isfinite(cv["ks"]) else
+                         f"{value}: skipped" if cv.get("skipped") else f"{value}: D undefined")
+            unit = "" if cv["unit"] == "-" else f" [{cv['unit']}]"
+            ax.set_xlabel(cv["parameter"] + unit)
+        ax.set_ylim(-0.02, 1.02)
+        ax.set_title("\n".join(lines), fontsize="small")
+    for ax in axes[n_par:]:
+        ax.set_visible(False)
+    for ax in axes[::ncols]:
+        ax.set_ylabel("empirical CDF [-]")
+    from matplotlib.lines import Line2D
+
+    handles = []  # the counts are a choice's, the same in every panel
+    for j, (label, curves) in enumerate(parts):
+        col = CHOICE_COLOURS[j % len(CHOICE_COLOURS)]
+        cv = curves[0] if curves else {"n_reach": 0, "n_miss": 0}
+        handles += [Line2D([], [], color=col, lw=1.4,
+                           label=f"{label}: ceiling > {target:g} (n = {cv['n_reach']})"),
+                    Line2D([], [], color=col, lw=1.4, ls="--",
+                           label=f"{label}: ceiling <= {target:g} (n = {cv['n_miss']})")]
+    if handles:
+        fig.legend(handles=handles, loc="lower center", ncol=len(parts), fontsize="x-small",
+                   bbox_to_anchor=(0.5, 0.1 / fig.get_figheight()), borderaxespad=0.0)
+    fig.suptitle(f"Monte Carlo filtering at {target:g} Earth masses, {pressure:g} bar, per "
+                 "model choice")
+    return fig
+
+
+def _moment_bars(ax, table: pd.DataFrame, null_upper: float | None) -> None:
+    """The grouped bars of :func:`plot_moment_independent` on ``ax``."""
     cols = [c for c in ("delta", "pawn_median", "ST") if c in table]
     labels = {"delta": "delta (Borgonovo)", "pawn_median": "PAWN (median KS)",
               "ST": "Sobol' S_T"}
     errs = {"delta": "delta_conf", "ST": "ST_conf"}
     x = np.arange(len(table))
     w = 0.8 / len(cols)
-    fig = Figure(figsize=(max(5.0, 0.8 * len(table) + 2.0), 3.8))
-    margins(fig, left=0.7, right=0.15, bottom=1.3, top=0.4)  # room for the slanted names
-    ax = fig.subplots()
     for k, c in enumerate(cols):
         v = table[c].to_numpy(dtype=float)
         if c == "delta" and "delta_low" in table:  # its limits (from the blocks' spread)
@@ -1311,8 +1436,28 @@ def plot_moment_independent(table: pd.DataFrame, pressure: float,
                    label="delta of no effect (null baseline)")
     ax.set_xticks(x, table["parameter"], rotation=30, ha="right")
     ax.set_ylabel("index [-]")
-    ax.set_title(f"Sensitivity of the ceiling at {pressure:g} bar, with and without variance")
-    ax.legend(fontsize="small")
+
+
+def plot_moment_independent_by_model(table: pd.DataFrame, pressure: float,
+                                     null_upper: dict | None = None) -> Figure:
+    """The bars of :func:`plot_moment_independent` per model choice (rows of
+    ``moment_independent_by_model``): a panel per (choice, value), delta with its limits and
+    PAWN's median per parameter and the dummy's row [-], with the dotted bound of that
+    choice's null baseline ``null_upper[(key, code)]`` [-] (:func:`moments_by_model`)."""
+    groups = list(table.groupby(["choice", "model_code", "model_value"], sort=False))
+    n_names = max(len(g) for _, g in groups)
+    ncols = 1 if n_names > 10 else min(2, len(groups))
+    fig, axes = bar_panels(len(groups), ncols, max(5.0, 0.55 * n_names + 1.6), 4.4)
+    top = float(np.nanmax([np.nanmax(g[["delta_high" if "delta_high" in g else "delta",
+                                        "pawn_median"]].to_numpy(dtype=float))
+                           for _, g in groups] + [0.0]))
+    for ax, ((key, code, value), g) in zip(axes, groups, strict=False):
+        _moment_bars(ax, g.reset_index(drop=True), (null_upper or {}).get((key, int(code))))
+        ax.set_ylim(0, 1.45 * top if top > 0 else 1.0)  # the top quarter for the legend
+        ax.set_title(f"{key} = {value} (delta on {int(g['n_delta'].iloc[0])} samples)"
+                     if "n_delta" in g else f"{key} = {value}", fontsize="medium")
+    axes[0].legend(fontsize="x-small", loc="upper right")
+    fig.suptitle(f"Sensitivity of the ceiling at {pressure:g} bar per model choice")
     return fig
 
 

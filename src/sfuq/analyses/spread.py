@@ -486,6 +486,15 @@ class Spread(Analysis):
         rep.figure("ceiling_distribution", plot_ceiling_distribution, (data,),
                    "Histogram and kernel density of the ceiling per pressure (uncensored "
                    "samples), with Hippke's 10 and the paper's 11.5 Earth masses marked.")
+        if splits:
+            rep.figure("ceiling_distribution_by_model", plot_ceiling_distribution_by_model,
+                       (data, splits),
+                       "Histogram and kernel density of the ceiling [Earth masses] among the "
+                       "samples of each model choice (one colour per choice, each normalized "
+                       "to its own uncensored samples) beside that of all samples (grey), one "
+                       "panel per surface pressure [bar]; density in 1 / Earth mass"
+                       + ("." if exact else ", each choice from its own histogram."),
+                       **({"by_choice": by_choice} if by_choice else {}))
         rep.figure("ceiling_ecdf", plot_ceiling_ecdf, (data,),
                    "Empirical distribution of the ceiling; a line ending below 1 has censored "
                    "samples."
@@ -1575,6 +1584,200 @@ def plot_ceiling_distribution(
         ax.set_ylabel("probability density [1 / Earth mass]")
     ax.set_title("Spread of the spacefaring ceiling (uncensored samples)")
     ax.legend(fontsize="small", title="surface pressure")
+    return fig
+
+
+DENSITY_POINTS = 200
+"""Points of a kernel density curve (:func:`density_curve`)."""
+
+DENSITY_BINS = 2000
+"""Above this many ceilings a density curve is the kernel estimate of their histogram on as
+many equal bins (each bin's weight at its centre): a bin is then much narrower than the
+kernel's bandwidth, and the cost of a curve does not grow with the number of samples."""
+
+CHOICE_COLOURS = ["tab:blue", "tab:red", "tab:green", "tab:purple", "tab:brown", "tab:olive"]
+"""Colours of the values of a model choice in the per-choice figures (all samples: grey)."""
+
+
+def _weighted(g: pd.DataFrame, ceiling_col: str) -> tuple[np.ndarray, np.ndarray]:
+    """(ceilings, weights) of the rows ``g`` (weights 1 without a ``weight`` column)."""
+    x = g[ceiling_col].to_numpy(dtype=float)
+    w = g["weight"].to_numpy(dtype=float) if "weight" in g else np.ones(x.size)
+    return x, w
+
+
+def density_curve(x, w=None, *, points: int = DENSITY_POINTS
+                  ) -> tuple[np.ndarray, np.ndarray] | None:
+    """A Gaussian kernel density estimate of the finite values ``x`` [Earth masses] with
+    weights ``w`` (default 1; Scott's bandwidth, :class:`scipy.stats.gaussian_kde`).
+
+    Returns
+    -------
+    (numpy.ndarray, numpy.ndarray) or None
+        ``points`` masses [Earth masses] from three bandwidths below the smallest value to
+        three above the largest, and the density there [1 / Earth mass], which integrates to
+        1 over the masses up to the tails beyond three bandwidths. None with fewer than three
+        values or all of them equal (no density). Above :data:`DENSITY_BINS` values, the
+        estimate of their histogram on as many equal bins.
+    """
+    from scipy.stats import gaussian_kde
+
+    x = np.asarray(x, dtype=float)
+    w = np.ones(x.size) if w is None else np.asarray(w, dtype=float)
+    if x.size < 3 or np.ptp(x) == 0:
+        return None
+    if x.size > DENSITY_BINS:
+        counts, edges = np.histogram(x, bins=DENSITY_BINS, weights=w)
+        keep = counts > 0
+        x, w = (0.5 * (edges[:-1] + edges[1:]))[keep], counts[keep]
+    kde = gaussian_kde(x, weights=w)
+    bw = float(np.sqrt(kde.covariance[0, 0]))
+    grid = np.linspace(x.min() - 3 * bw, x.max() + 3 * bw, points)
+    return grid, kde(grid)
+
+
+def _choice_groups(splits) -> list[tuple[str, list[tuple[str, str, int]]]]:
+    """The splits of :func:`ecdf_splits` grouped by choice, in order: ``(key, [(value, code
+    column, code), ...])``."""
+    out: dict[str, list] = {}
+    for label, col, code in splits:
+        key, _, value = label.partition(" = ")
+        out.setdefault(key, []).append((value, col, code))
+    return list(out.items())
+
+
+DISTRIBUTION_BINS = 40
+"""Most bins of a panel's histograms in :func:`plot_ceiling_distribution_by_model` (numpy's
+"auto" rule on all the panel's samples, at most this many; equal bins for weighted rows)."""
+
+
+def _panel_edges(g: pd.DataFrame, ceiling_col: str) -> np.ndarray | None:
+    """The bin edges [Earth masses] of the histograms of one panel: from its finite ceilings,
+    common to the curves so that the steps compare; None without two distinct values."""
+    x, _ = _weighted(g, ceiling_col)
+    x = x[np.isfinite(x)]
+    if x.size < 2 or np.ptp(x) == 0:
+        return None
+    if "weight" not in g:
+        edges = np.histogram_bin_edges(x, bins="auto")
+        if edges.size - 1 <= DISTRIBUTION_BINS:
+            return edges
+    return np.linspace(x.min(), x.max(), DISTRIBUTION_BINS + 1)
+
+
+def _density_panel(ax, curves, edges) -> None:
+    """Draw the curves ``(label, colour, ceilings, weights, line width, histogram)`` of one
+    panel of :func:`plot_ceiling_distribution_by_model`, each labelled with its samples and
+    censored share; the density line's ``gid`` is ``density:<label>``, the histogram's
+    ``histogram:<label>``."""
+    for label, colour, x, w, lw, steps in curves:
+        total = float(w.sum())
+        fin = np.isfinite(x)
+        text = (f"{label} (n = {total:.0f}, "
+                f"{(w[~fin].sum() / total if total else 0.0):.0%} censored)")
+        if not fin.any():
+            ax.plot([], [], color=colour, lw=lw,
+                    label=text + (": all censored" if total else ": no sample"))
+            continue
+        if np.ptp(x[fin]) == 0:  # a point mass: no density to draw
+            ax.axvline(x[fin][0], color=colour, lw=lw, gid=f"density:{label}",
+                       label=f"{text}: all at {x[fin][0]:.4g}")
+            continue
+        if steps and edges is not None:
+            h, _ = np.histogram(x[fin], bins=edges, weights=w[fin], density=True)
+            ax.stairs(h, edges, color=colour, lw=0.8, alpha=0.6, gid=f"histogram:{label}")
+        d = density_curve(x[fin], w[fin])
+        if d is None:
+            ax.plot([], [], color=colour, lw=lw, label=text + ": too few for a density")
+        else:
+            ax.plot(*d, color=colour, lw=lw, label=text, gid=f"density:{label}")
+
+
+def plot_ceiling_distribution_by_model(
+    ceilings: pd.DataFrame,
+    splits: list[tuple[str, str, int]],
+    *,
+    by_choice: dict[str, pd.DataFrame] | None = None,
+    marks: dict[float, str] | None = None,
+    pressure_col: str = "surface_pressure",
+    ceiling_col: str = "ceiling",
+) -> Figure:
+    """The density of the ceiling among the samples of each value of each uncertain model
+    choice: one panel per surface pressure (a row of at most three panels, and rows per
+    choice), in each a histogram (thin steps, on the panel's common bins) and a kernel density
+    (:func:`density_curve`) per value in a colour of its own, beside the density of all
+    samples (grey, thick), each normalized to its own uncensored samples; the published
+    ceilings are marked.
+
+    Parameters
+    ----------
+    ceilings : pandas.DataFrame
+        ``surface_pressure`` [bar] and ``ceiling`` [Earth masses] of all samples, optionally
+        ``weight`` (rows of a histogram, :func:`histogram_frame`) and the code columns.
+    splits : list of (str, str, int)
+        ``(label, code column, code)`` of each value of each uncertain choice
+        (:func:`ecdf_splits`).
+    by_choice : dict, optional
+        The ceilings of each value, keyed ``<code column>.<code>`` (weighted rows of that
+        value's histogram, :func:`ecdf_inputs`); default the rows of ``ceilings`` whose code
+        column holds the code.
+    marks : dict, optional
+        Reference masses [Earth masses] to mark; default :data:`REFERENCE_MASSES`.
+    pressure_col, ceiling_col : str
+        Column names.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The legend under each panel gives each curve's samples and censored share (a
+        censored ceiling, above the search bound, is in no density); a curve whose ceilings
+        at a pressure are all equal is a vertical line at that value.
+    """
+    from matplotlib.figure import Figure
+
+    marks = REFERENCE_MASSES if marks is None else marks
+    groups = list(_groups(ceilings, pressure_col, ceiling_col))
+    choices = _choice_groups(splits) or [("", [])]
+    ncols = min(3, max(1, len(groups)))
+    per_choice = max(1, math.ceil(len(groups) / ncols))
+    nrows = per_choice * len(choices)
+    n_values = max(len(v) for _, v in choices)
+    panel_w, panel_h, gap = 3.7, 2.6, 0.6  # [inch]
+    legend_h = 0.95 + 0.19 * (1 + n_values + len(marks))  # tick labels, x label, legend
+    fig = Figure(figsize=(0.8 + ncols * panel_w + (ncols - 1) * gap + 0.2,
+                          0.8 + nrows * (panel_h + legend_h)))
+    margins(fig, left=0.8, right=0.2, bottom=legend_h, top=0.8, wspace=gap / panel_w,
+            hspace=legend_h / panel_h)
+    axes = fig.subplots(nrows, ncols, squeeze=False)
+    styles = ["--", ":", "-."]
+    for r, (key, values) in enumerate(choices):
+        for k, (p, g) in enumerate(groups):
+            ax = axes[r * per_choice + k // ncols, k % ncols]
+            x_all, w_all = _weighted(g, ceiling_col)
+            curves = [("all samples", "0.55", x_all, w_all, 2.6, False)]
+            for j, (value, col, code) in enumerate(values):
+                if by_choice is None:
+                    part = g[g[col] == code] if col in g else g.iloc[:0]
+                else:
+                    part = by_choice.get(f"{col}.{code}", g.iloc[:0])
+                    part = part[part[pressure_col] == p]
+                curves.append((value, CHOICE_COLOURS[j % len(CHOICE_COLOURS)],
+                               *_weighted(part, ceiling_col), 1.6, True))
+            _density_panel(ax, curves, _panel_edges(g, ceiling_col))
+            for i, (m, mark) in enumerate(sorted(marks.items())):
+                ax.axvline(m, color="0.2", ls=styles[i % len(styles)], lw=1.0, label=mark)
+            ax.set_ylim(bottom=0)
+            ax.set_title(f"{p:g} bar" + (f", by {key}" if key else ""), fontsize="medium")
+            ax.set_xlabel("ceiling [Earth masses]")
+            if k % ncols == 0:
+                ax.set_ylabel("density [1 / Earth mass]")
+            # under the tick labels and the axis label
+            ax.legend(fontsize="x-small", loc="upper center", borderaxespad=0.0,
+                      bbox_to_anchor=(0.5, -0.62 / panel_h), title=key or None,
+                      title_fontsize="x-small")
+        for k in range(len(groups), per_choice * ncols):
+            axes[r * per_choice + k // ncols, k % ncols].set_visible(False)
+    fig.suptitle("Spread of the ceiling per model choice (uncensored samples)")
     return fig
 
 

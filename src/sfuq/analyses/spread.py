@@ -1608,32 +1608,36 @@ def _weighted(g: pd.DataFrame, ceiling_col: str) -> tuple[np.ndarray, np.ndarray
 
 def density_curve(x, w=None, *, points: int = DENSITY_POINTS
                   ) -> tuple[np.ndarray, np.ndarray] | None:
-    """A Gaussian kernel density estimate of the finite values ``x`` [Earth masses] with
-    weights ``w`` (default 1; Scott's bandwidth, :class:`scipy.stats.gaussian_kde`).
+    """A Gaussian kernel density estimate of the finite values ``x`` [Earth masses], each
+    counted ``w`` times (default once; frequency weights, as the counts of a histogram's
+    buckets), with Scott's bandwidth h = s n^(-1/5) (n the total count, s the values'
+    standard deviation with n - 1): with unit weights :class:`scipy.stats.gaussian_kde`'s
+    default estimate.
 
     Returns
     -------
     (numpy.ndarray, numpy.ndarray) or None
         ``points`` masses [Earth masses] from three bandwidths below the smallest value to
         three above the largest, and the density there [1 / Earth mass], which integrates to
-        1 over the masses up to the tails beyond three bandwidths. None with fewer than three
-        values or all of them equal (no density). Above :data:`DENSITY_BINS` values, the
-        estimate of their histogram on as many equal bins.
+        1 over the masses up to the kernels' tails beyond three bandwidths. None with fewer
+        than three values or all of them equal (no density). Above :data:`DENSITY_BINS`
+        values, the estimate of their histogram on as many equal bins (each bin's count at its
+        centre), with the bandwidth of the values themselves.
     """
-    from scipy.stats import gaussian_kde
-
     x = np.asarray(x, dtype=float)
     w = np.ones(x.size) if w is None else np.asarray(w, dtype=float)
-    if x.size < 3 or np.ptp(x) == 0:
+    n = float(w.sum())
+    if x.size < 3 or np.ptp(x) == 0 or n < 3:
         return None
+    mean = float(w @ x) / n
+    h = math.sqrt(float(w @ (x - mean) ** 2) / (n - 1.0)) * n ** -0.2
+    grid = np.linspace(x.min() - 3.0 * h, x.max() + 3.0 * h, points)
     if x.size > DENSITY_BINS:
         counts, edges = np.histogram(x, bins=DENSITY_BINS, weights=w)
         keep = counts > 0
         x, w = (0.5 * (edges[:-1] + edges[1:]))[keep], counts[keep]
-    kde = gaussian_kde(x, weights=w)
-    bw = float(np.sqrt(kde.covariance[0, 0]))
-    grid = np.linspace(x.min() - 3 * bw, x.max() + 3 * bw, points)
-    return grid, kde(grid)
+    z = (grid[:, None] - x[None, :]) / h
+    return grid, np.exp(-0.5 * z * z) @ w / (n * h * math.sqrt(2.0 * math.pi))
 
 
 def _choice_groups(splits) -> list[tuple[str, list[tuple[str, str, int]]]]:

@@ -1388,7 +1388,8 @@ def plot_regional_ecdfs_by_model(parts: list[tuple[str, list[dict]]], target: fl
                 ax.step(cv["grid"], cv["miss"], where="post", color=col, ls="--", lw=1.4,
                         gid=f"miss:{label}")
             lines.append(f"{value}: D = {cv['ks']:.3f}" if math.isfinite(cv["ks"]) else
-                         f"{value}: skipped" if cv.get("skipped") else f"{value}: D undefined")
+                         f"{value}: skipped (< {MIN_SIDE} on a side)" if cv.get("skipped")
+                         else f"{value}: D undefined")
             unit = "" if cv["unit"] == "-" else f" [{cv['unit']}]"
             ax.set_xlabel(cv["parameter"] + unit)
         ax.set_ylim(-0.02, 1.02)

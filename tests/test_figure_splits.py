@@ -229,6 +229,47 @@ def test_the_regional_ecdfs_per_choice_are_the_filtering_of_each_choices_samples
     assert max(ks["idealized"], key=ks["idealized"].get) == "structural_fraction"
 
 
+def test_above_the_exact_limit_the_regional_ecdfs_per_choice_are_those_of_its_histograms(
+        monkeypatch):
+    """A run recorded with 10^9 samples keeps histograms: each choice's curves (on the bin
+    edges) are those of a run of that choice's samples alone, and the figure draws them."""
+    monkeypatch.setattr(rg, "SUBSAMPLE", 100)
+    x, code, c, merged, info = _regional_state(500, seed=8)
+    big = {**info(), "samples": 10**9,
+           "regional": {"targets": [15.0], "bins": 64, "grid": {n: [0.0, 1.0] for n in NAMES}}}
+    a = rg.Regional()
+
+    def cols(rows, keep_code=True):
+        out = {"sample": np.repeat(np.arange(rows.size), 2),
+               "surface_pressure": np.tile([1.0, 10.0], rows.size)}
+        for j, name in enumerate(NAMES):
+            out[name] = np.repeat(x[rows, j], 2)
+        out["ceiling"] = c[rows].ravel()
+        out["ceiling_binding"] = np.ones(2 * rows.size, dtype=np.int8)
+        if keep_code:
+            out["model_staging"] = np.repeat(code[rows], 2)
+        return {"ceilings": out}
+
+    state = a.merge(iter([a.reduce(cols(np.arange(500)), big)]), big)
+    assert not state["exact"]
+    parts = rg.filtering_by_model(state, big, (15.0,))
+    plain = {k: v for k, v in big.items() if k != "model"}
+    for _, k, _, (_, _, curves) in parts:
+        rows = np.flatnonzero(code == k)
+        alone = a.merge(iter([a.reduce(cols(rows, False), plain)]), plain)
+        _, _, ref = rg.filtering(alone, (15.0,))
+        assert len(curves) == len(ref)
+        for cv, want in zip(curves, ref, strict=True):
+            for f in ("grid", "reach", "miss"):
+                np.testing.assert_array_equal(cv[f], want[f])
+            assert cv["n_reach"] == want["n_reach"] and cv["ks"] == want["ks"]
+    by = [(f"staging = {v}", [cv for cv in cvs if cv["pressure"] == 1.0])
+          for _, _, v, (_, _, cvs) in parts]
+    ax = rg.plot_regional_ecdfs_by_model(by, 15.0, 1.0).axes[0]
+    line = _by_gid(ax, "reach:")["staging = idealized"]
+    np.testing.assert_array_equal(line.get_ydata(), by[1][1][0]["reach"])
+
+
 def _serial(fn, tasks):
     return [fn(t) for t in tasks]
 

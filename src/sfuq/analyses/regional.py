@@ -461,25 +461,7 @@ class Regional(Analysis):
         split = bool(choice_parts(state, ctx.info))  # an uncertain model choice
         parts = (filtering_by_model(state, ctx.info, targets, ctx.opts["conf_level"])
                  if split else [])
-        for target in targets:
-            name = f"regional_ecdf_{fmt(target).replace('.', 'p')}"
-            c = [cv for cv in curves if cv["pressure"] == ref and cv["target"] == target]
-            rep.figure(name, plot_regional_ecdfs, (c, target, ref),
-                       f"Distribution of each parameter in the samples whose ceiling exceeds "
-                       f"{fmt(target)} Earth masses and in the others, at {fmt(ref)} bar.")
-            if parts:
-                by = [(f"{key} = {value}", [cv for cv in cvs if cv["pressure"] == ref
-                                            and cv["target"] == target])
-                      for key, _, value, (_, _, cvs) in parts]
-                rep.figure(f"{name}_by_model", plot_regional_ecdfs_by_model,
-                           (by, target, ref),
-                           f"The same split among the samples of each model choice (one colour "
-                           f"per choice): each parameter's distribution [its unit] in the "
-                           f"choice's samples whose ceiling exceeds {fmt(target)} Earth masses "
-                           f"(solid) and in its others (dashed), at {fmt(ref)} bar, with each "
-                           "choice's KS distance D [-] above the panel"
-                           + ("." if state["exact"] else
-                              ", from the histograms of each choice's samples."))
+        _ecdf_figures(rep, state, curves, parts, targets, ref)
         ctx.summary["regional"] = {"ks": ks, "requirements": reqs, "reference": ref,
                                    "targets": targets,
                                    "correlated": bool(correlated_pairs(ctx.manifest))}
@@ -542,14 +524,7 @@ class Regional(Analysis):
                    "without effect may score on delta (dotted).",
                    null_upper=mi.attrs.get("null_upper"))
         if mom is not None and len(mom[1]):
-            rep.figure("moment_independent_by_model", plot_moment_independent_by_model,
-                       (mom[1], ref),
-                       "Delta and PAWN (median) [-] of the ceiling per parameter among the "
-                       f"samples of each model choice (one panel per choice, at {fmt(ref)} "
-                       "bar), with that choice's null baseline: its dummy column's row and "
-                       "what a parameter without effect may score on delta (dotted); no "
-                       "Sobol' index (not split here).",
-                       null_upper=mom[1].attrs.get("null_upper"))
+            _moment_figure_by_model(rep, mom[1], ref)
         ctx.summary["moment_independent"] = mi
         if split:
             _by_model_section(rep, state, ctx, regional_by_model(
@@ -558,6 +533,42 @@ class Regional(Analysis):
             f"Regional sensitivity: {state['n']} samples"
             + ("" if state["exact"] else " (histograms; KS bracketed by ks and ks_upper)")
             + f"; delta on {n_delta} samples, PAWN on {n_pawn}.")
+
+
+def _ecdf_figures(rep, state, curves, parts, targets, ref: float) -> None:
+    """The filtering's ECDF figures at the reference pressure ``ref`` [bar], one per target
+    [Earth masses], each followed by its split by model choice when ``parts`` (from
+    :func:`filtering_by_model`) holds one."""
+    for target in targets:
+        name = f"regional_ecdf_{fmt(target).replace('.', 'p')}"
+        c = [cv for cv in curves if cv["pressure"] == ref and cv["target"] == target]
+        rep.figure(name, plot_regional_ecdfs, (c, target, ref),
+                   f"Distribution of each parameter in the samples whose ceiling exceeds "
+                   f"{fmt(target)} Earth masses and in the others, at {fmt(ref)} bar.")
+        if not parts:
+            continue
+        by = [(f"{key} = {value}", [cv for cv in cvs if cv["pressure"] == ref
+                                    and cv["target"] == target])
+              for key, _, value, (_, _, cvs) in parts]
+        rep.figure(f"{name}_by_model", plot_regional_ecdfs_by_model, (by, target, ref),
+                   "The same split among the samples of each model choice (one colour per "
+                   "choice): each parameter's distribution [its unit] in the choice's samples "
+                   f"whose ceiling exceeds {fmt(target)} Earth masses (solid) and in its "
+                   f"others (dashed), at {fmt(ref)} bar, with each choice's KS distance D [-] "
+                   "above the panel"
+                   + ("." if state["exact"] else
+                      ", from the histograms of each choice's samples."))
+
+
+def _moment_figure_by_model(rep, mi: pd.DataFrame, ref: float) -> None:
+    """The figure of ``moment_independent_by_model`` (``mi``, from :func:`moments_by_model`)
+    at the reference pressure ``ref`` [bar]."""
+    rep.figure("moment_independent_by_model", plot_moment_independent_by_model, (mi, ref),
+               "Delta and PAWN (median) [-] of the ceiling per parameter among the samples "
+               f"of each model choice (one panel per choice, at {fmt(ref)} bar), with that "
+               "choice's null baseline: its dummy column's row and what a parameter without "
+               "effect may score on delta (dotted); no Sobol' index (not split here).",
+               null_upper=mi.attrs.get("null_upper"))
 
 
 # --------------------------------------------------------------------------------------------

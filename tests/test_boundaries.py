@@ -156,14 +156,15 @@ def test_boundary_intervals_cover_the_true_boundary(n):
     mu, sigma = math.log(9.0), 0.15
     fm, fs = 0.082, 0.0005
     hits = {(side, lv): 0 for side in ("upper", "lower") for lv in LEVELS}
+    # the true boundaries, per level: the ceilings' (1 - level) and the floors' level quantile
+    true = [(math.exp(mu + sigma * norm.ppf(1 - lv)), fm + fs * norm.ppf(lv)) for lv in LEVELS]
     for _ in range(reps):
         c = np.exp(rng.normal(mu, sigma, n))
         f = rng.normal(fm, fs, n)
         _, clo, chi = crossing_quantiles(c, [1 - v for v in LEVELS], conf)
         _, flo, fhi = crossing_quantiles(f, LEVELS, conf)
         for i, lv in enumerate(LEVELS):
-            true_c = math.exp(mu + sigma * norm.ppf(1 - lv))
-            true_f = fm + fs * norm.ppf(lv)
+            true_c, true_f = true[i]
             hits[("upper", lv)] += clo[i] <= true_c <= chi[i]
             hits[("lower", lv)] += flo[i] <= true_f <= fhi[i]
     for (side, lv), k in hits.items():
@@ -257,7 +258,14 @@ def flagship_map(tmp_path_factory):
     return out
 
 
-def test_consistency_count_on_the_flagship_map(flagship_map, tmp_path):
+@pytest.fixture(scope="module")
+def flagship_map_report(flagship_map, tmp_path_factory):
+    """The report of the flagship map run, without figures: (its result, its folder)."""
+    rep = tmp_path_factory.mktemp("flagship_report") / "rep"
+    return build_report(flagship_map, rep, figures=False, n_jobs=1), rep
+
+
+def test_consistency_count_on_the_flagship_map(flagship_map, flagship_map_report):
     out = flagship_map
     m = json.loads((out / "manifest.json").read_text())
     info = m["runs"]["map"]
@@ -283,20 +291,20 @@ def test_consistency_count_on_the_flagship_map(flagship_map, tmp_path):
     # the envelope's reading of each cell differs from the stored share by the disagreements
     pred = (j["planet_mass"] >= j["floor"]) & (j["planet_mass"] < j["ceiling"])
     assert int((pred != j["spacefaring"]).sum()) == 2048 * 600 - by["agree"]
-    rep = build_report(out, tmp_path / "rep", figures=False, n_jobs=1)
+    rep, folder = flagship_map_report
     assert not rep["failures"]
     md = rep["markdown"].read_text()
     assert (f"Envelope check on the map run: {2048 * 600 - by['agree']} of {2048 * 600} "
             "(sample, cell) pairs disagree") in md
-    tab = pd.read_csv(tmp_path / "rep" / "tables" / "map_consistency.csv").set_index("kind")
+    tab = pd.read_csv(folder / "tables" / "map_consistency.csv").set_index("kind")
     assert tab["pairs"].to_dict() == by
     print("flagship map consistency:", by)
 
 
-def test_map_contours_are_the_quantiles_of_the_map_samples(flagship_map, tmp_path):
+def test_map_contours_are_the_quantiles_of_the_map_samples(flagship_map, flagship_map_report):
     out = flagship_map
-    rep = build_report(out, tmp_path / "rep", figures=False, n_jobs=1)
-    mb = pd.read_csv(tmp_path / "rep" / "tables" / "map_boundaries.csv")
+    rep, folder = flagship_map_report
+    mb = pd.read_csv(folder / "tables" / "map_boundaries.csv")
     cei = load_run(out, "map", "ceilings")
     info = json.loads((out / "manifest.json").read_text())["runs"]["map"]
     assert info["replicates"] == 8  # the sobol sampler's default: randomized QMC replicates
@@ -420,11 +428,14 @@ def test_replicate_intervals_cover_the_true_boundary():
     qs = np.array([1 - v for v in LEVELS])
     truth = np.exp(mu + sigma * norm.ppf(qs))
     hits = np.zeros(qs.size)
-    for _ in range(reps):
-        x = np.exp(rng.normal(mu, sigma, (R, m)))
-        est = np.quantile(x.ravel(), qs)
-        lo, hi = replicate_limits(est, np.quantile(x, qs, axis=1).T, conf)
-        hits += (lo <= truth) & (truth <= hi)
+    block = 250  # replications drawn and summarised together (the same draws as one by one)
+    for _ in range(reps // block):
+        x = np.exp(rng.normal(mu, sigma, (block, R, m)))
+        pooled = np.quantile(x.reshape(block, R * m), qs, axis=1).T  # (block, levels)
+        each = np.quantile(x, qs, axis=2).transpose(1, 2, 0)  # (block, R, levels)
+        for est, per_replicate in zip(pooled, each, strict=True):
+            lo, hi = replicate_limits(est, per_replicate, conf)
+            hits += (lo <= truth) & (truth <= hi)
     se = math.sqrt(conf * (1 - conf) / reps)
     assert np.all(np.abs(hits / reps - conf) <= 4 * se), hits / reps
 

@@ -88,7 +88,7 @@ def test_paper_study_gives_the_deterministic_ceilings(paper_run):
 
 
 def test_report_of_the_paper_study_is_degenerate_and_graceful(paper_run, tmp_path):
-    paths = build_report(paper_run, tmp_path / "rep", n_boot=50)
+    paths = build_report(paper_run, tmp_path / "rep", n_boot=50, n_jobs=1)
     md = paths["markdown"].read_text()
     assert "At 1 bar the ceiling is 11.58 Earth masses in all 4 samples (a degenerate " in md
     assert "11.56 at 10 bar" in md
@@ -117,7 +117,7 @@ def test_sobol_indices_of_a_constant_output_are_undefined(tmp_path):
     )
     out = tmp_path / "out"
     assert cli.main(["run", str(study), "--out", str(out), "--quiet"]) == 0
-    paths = build_report(out, num_resamples=10)
+    paths = build_report(out, num_resamples=10, n_jobs=1)
     nf = pd.read_csv(out / "tables" / "sobol_nonfinite.csv")
     assert len(nf) == 6
     assert (nf["status"] == "constant output: indices undefined").all()

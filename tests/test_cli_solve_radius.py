@@ -84,19 +84,13 @@ def test_bad_options_are_one_line_errors(capsys, argv, words):
     assert words in err and err.count("\n") == 1
 
 
-def test_radius_refuses_the_integrated_ascent_and_warns_of_a_pressure_in_pa(tmp_path):
+def test_radius_refuses_the_integrated_ascent_and_warns_of_a_pressure_in_pa(capsys):
     """--radius solves the measured planet under the budget model only (the integrated ascent
     is refused by name), and a pressure that looks like pascals gets its one warning line."""
-    import subprocess
-    import sys
-
-    def solve(*extra):
-        return subprocess.run([sys.executable, "-m", "sfuq.cli", "solve", "--mass", "1",
-                               "--radius", "1", *extra], capture_output=True, text=True)
-
-    r = solve("--pressure", "1", "--ascent", "integrated")
-    assert r.returncode == 2 and "--ascent integrated" in r.stderr and "--radius" in r.stderr
-    assert "Traceback" not in r.stderr
-    r = solve("--pressure", "101325")
-    warned = [x for x in r.stderr.splitlines() if "surface_pressure" in x]
-    assert len(warned) == 1 and "bar" in warned[0], r.stderr
+    status, _, err = run(capsys, "--mass", "1", "--radius", "1", "--pressure", "1",
+                         "--ascent", "integrated")
+    assert status == 2 and "--ascent integrated" in err and "--radius" in err
+    assert "Traceback" not in err
+    _, _, err = run(capsys, "--mass", "1", "--radius", "1", "--pressure", "101325")
+    warned = [x for x in err.splitlines() if "surface_pressure" in x]
+    assert len(warned) == 1 and "bar" in warned[0], err

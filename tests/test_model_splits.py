@@ -50,11 +50,13 @@ def run(request, tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def report(run, tmp_path_factory):
+    """The run's report, figures drawn (the tests of its figures and of its tables read the
+    same report)."""
     from sfuq.report import build_report
 
     model, out = run
     r = tmp_path_factory.mktemp("report")
-    res = build_report(out, r, figures=False, n_jobs=1, n_boot=20)
+    res = build_report(out, r, figures=True, n_jobs=1, n_boot=20)
     assert not res["failures"]
     return model, out, r
 
@@ -89,19 +91,15 @@ def test_envelope_boundaries_by_model_are_the_pooled_estimator_on_each_choices_r
                                   pooled["n"].to_numpy())
 
 
-def test_the_probability_map_by_model_is_drawn_only_with_an_uncertain_choice(run, tmp_path):
-    from sfuq.report import build_report
-
-    model, out = run
-    res = build_report(out, tmp_path / "r", figures=True, n_jobs=1, n_boot=20)
-    assert not res["failures"]
-    text = res["markdown"].read_text()
-    png = tmp_path / "r" / "figures" / "map_probability_by_model.png"
+def test_the_probability_map_by_model_is_drawn_only_with_an_uncertain_choice(report):
+    model, out, r = report
+    text = (r / "report.md").read_text()
+    png = r / "figures" / "map_probability_by_model.png"
     assert ("map_probability_by_model" in text) == model
     assert png.exists() == model
-    assert (tmp_path / "r" / "figures" / "map_probability.png").exists()
-    mass = tmp_path / "r" / "figures" / "map_launch_mass_by_model.png"
-    table = tmp_path / "r" / "tables" / "map_cells_by_model.csv"
+    assert (r / "figures" / "map_probability.png").exists()
+    mass = r / "figures" / "map_launch_mass_by_model.png"
+    table = r / "tables" / "map_cells_by_model.csv"
     assert mass.exists() == table.exists() == model
     if model:  # next to its table
         lines = [ln for ln in text.splitlines() if ln.strip()]

@@ -50,21 +50,30 @@ def _run(base: Path, model: bool, sampler: str) -> Path:
     return base / "out"
 
 
+DRAWN: dict[str, list] = {}
+"""The figure jobs of each report of :func:`large` (its results folder -> the jobs)."""
+
+
 @pytest.fixture(scope="module", params=["mc", "sobol"])
 def large(request, tmp_path_factory):
     """A study with an uncertain staging run and reported with the exact limit lowered
-    (``mc``: one replicate, order-statistic intervals; ``sobol``: 8 replicates)."""
+    (``mc``: one replicate, order-statistic intervals; ``sobol``: 8 replicates); the report's
+    figures are drawn, their jobs kept in :data:`DRAWN`."""
     import sfuq.analyses.common as acommon
-    from sfuq.report import build_report
+    import sfuq.report as report
 
     mp = pytest.MonkeyPatch()
     mp.setattr(acommon, "EXACT_LIMIT", LIMIT)
+    jobs = []
+    draw = report._draw
+    mp.setattr(report, "_draw", lambda job: jobs.append(job) or draw(job))
     try:
         out = _run(tmp_path_factory.mktemp("large"), True, request.param)
-        res = build_report(out, figures=False, n_jobs=1, n_boot=20)
+        res = report.build_report(out, figures=True, n_jobs=1, n_boot=20)
     finally:
         mp.undo()
     assert not res["failures"]
+    DRAWN[str(out)] = jobs
     return out, res
 
 
@@ -242,24 +251,16 @@ def _curve_quantile(line, q: float) -> float:
     return float(x[at[0]]) if at.size else np.inf
 
 
-def test_the_ceiling_ecdf_of_a_large_run_draws_each_choice_from_its_histogram(
-        large, tmp_path, monkeypatch):
+def test_the_ceiling_ecdf_of_a_large_run_draws_each_choice_from_its_histogram(large):
     """The report's ECDF of a run above the exact limit has one curve per choice beside the
     pooled one at each pressure, each within the sketch's relative accuracy of the exact
     ECDF quantiles of that choice's stored ceilings."""
-    import sfuq.analyses.common as acommon
-    import sfuq.report as report
     from sfuq.analyses import spread
     from sfuq.results import load_run
 
-    out, _ = large
-    jobs = []
-    monkeypatch.setattr(acommon, "EXACT_LIMIT", LIMIT)
-    draw = report._draw
-    monkeypatch.setattr(report, "_draw", lambda job: jobs.append(job) or draw(job))
-    res = report.build_report(out, tmp_path, figures=True, n_jobs=1, n_boot=20)
+    out, res = large
     assert not res["failures"]
-    (job,) = [j for j in jobs if j[0].endswith("ceiling_ecdf.png")]
+    (job,) = [j for j in DRAWN[str(out)] if j[0].endswith("ceiling_ecdf.png")]
     _, fn, args, kwargs, _ = job
     assert kwargs["splits"] == [("staging = reliability", "model_staging", 0),
                                 ("staging = idealized", "model_staging", 1)]
@@ -280,4 +281,4 @@ def test_the_ceiling_ecdf_of_a_large_run_draws_each_choice_from_its_histogram(
             for q in (0.05, 0.25, 0.5, 0.75, 0.95):
                 exact = np.quantile(x, q, method="inverted_cdf")
                 _within_alpha([_curve_quantile(ln, q)], [exact], spread.ALPHA)
-    assert "each from that choice's own histogram" in (tmp_path / "report.md").read_text()
+    assert "each from that choice's own histogram" in res["markdown"].read_text()

@@ -231,10 +231,12 @@ def test_the_transition_by_model_with_replicates_is_each_choices_replicate_count
         reps = np.unique(sub["rep"])
         assert reps.size >= 2 and 0 < len(sub) < len(t[t["surface_pressure"] == p])
         assert (g["n"] == len(sub)).all()
+        # each replicate's floors and ceilings, in the order of the replicates
+        per_rep = [(s["floor"].to_numpy(), s["ceiling"].to_numpy())
+                   for _, s in sub.groupby("rep")]
+        n = sub.groupby("rep").size().to_numpy()
         for m, row in zip(g["planet_mass"], g.itertuples(), strict=True):
-            hits = np.array([((s["floor"] <= m) & (m < s["ceiling"])).sum()
-                             for _, s in sub.groupby("rep")])
-            n = sub.groupby("rep").size().to_numpy()
+            hits = np.array([((f <= m) & (m < c)).sum() for f, c in per_rep])
             assert row.probability == hits.sum() / n.sum()
             iv = probability_interval(hits, n, 0.95, iid=True)
             methods.add(iv["method"])

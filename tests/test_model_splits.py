@@ -50,11 +50,13 @@ def run(request, tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def report(run, tmp_path_factory):
+    """The run's report, figures drawn (the tests of its figures and of its tables read the
+    same report)."""
     from sfuq.report import build_report
 
     model, out = run
     r = tmp_path_factory.mktemp("report")
-    res = build_report(out, r, figures=False, n_jobs=1, n_boot=20)
+    res = build_report(out, r, figures=True, n_jobs=1, n_boot=20)
     assert not res["failures"]
     return model, out, r
 
@@ -89,19 +91,15 @@ def test_envelope_boundaries_by_model_are_the_pooled_estimator_on_each_choices_r
                                   pooled["n"].to_numpy())
 
 
-def test_the_probability_map_by_model_is_drawn_only_with_an_uncertain_choice(run, tmp_path):
-    from sfuq.report import build_report
-
-    model, out = run
-    res = build_report(out, tmp_path / "r", figures=True, n_jobs=1, n_boot=20)
-    assert not res["failures"]
-    text = res["markdown"].read_text()
-    png = tmp_path / "r" / "figures" / "map_probability_by_model.png"
+def test_the_probability_map_by_model_is_drawn_only_with_an_uncertain_choice(report):
+    model, out, r = report
+    text = (r / "report.md").read_text()
+    png = r / "figures" / "map_probability_by_model.png"
     assert ("map_probability_by_model" in text) == model
     assert png.exists() == model
-    assert (tmp_path / "r" / "figures" / "map_probability.png").exists()
-    mass = tmp_path / "r" / "figures" / "map_launch_mass_by_model.png"
-    table = tmp_path / "r" / "tables" / "map_cells_by_model.csv"
+    assert (r / "figures" / "map_probability.png").exists()
+    mass = r / "figures" / "map_launch_mass_by_model.png"
+    table = r / "tables" / "map_cells_by_model.csv"
     assert mass.exists() == table.exists() == model
     if model:  # next to its table
         lines = [ln for ln in text.splitlines() if ln.strip()]
@@ -233,10 +231,12 @@ def test_the_transition_by_model_with_replicates_is_each_choices_replicate_count
         reps = np.unique(sub["rep"])
         assert reps.size >= 2 and 0 < len(sub) < len(t[t["surface_pressure"] == p])
         assert (g["n"] == len(sub)).all()
+        # each replicate's floors and ceilings, in the order of the replicates
+        per_rep = [(s["floor"].to_numpy(), s["ceiling"].to_numpy())
+                   for _, s in sub.groupby("rep")]
+        n = sub.groupby("rep").size().to_numpy()
         for m, row in zip(g["planet_mass"], g.itertuples(), strict=True):
-            hits = np.array([((s["floor"] <= m) & (m < s["ceiling"])).sum()
-                             for _, s in sub.groupby("rep")])
-            n = sub.groupby("rep").size().to_numpy()
+            hits = np.array([((f <= m) & (m < c)).sum() for f, c in per_rep])
             assert row.probability == hits.sum() / n.sum()
             iv = probability_interval(hits, n, 0.95, iid=True)
             methods.add(iv["method"])

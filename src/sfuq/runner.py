@@ -477,11 +477,16 @@ FLUSH_THREADS = 8
 """Threads that flush a completed run's files to disk (:func:`_flush`)."""
 
 
-def _flush(run_dir: Path, rec: dict[str, Any]) -> None:
-    """Flush every file a run's record lists to disk (the chunks' files, the merged reductions,
-    the sample table): once, when the run completes, instead of after every chunk."""
+def _flushed_files(rec: dict[str, Any]) -> list[str]:
+    """The files a run's record lists (the chunks' files, the merged reductions, the sample
+    table), which :func:`_flush` flushes."""
     names = [f["file"] for c in rec["chunks"].values() for f in c["files"].values()]
-    names += [r["file"] for r in (rec.get(MERGED), rec.get("samples_file")) if r]
+    return names + [r["file"] for r in (rec.get(MERGED), rec.get("samples_file")) if r]
+
+
+def _flush(run_dir: Path, names: list[str]) -> None:
+    """Flush the files ``names`` of a run to disk: once, when the run's chunks are all stored,
+    instead of after every chunk."""
 
     def flush(name: str) -> None:
         try:
@@ -506,6 +511,45 @@ def _flush(run_dir: Path, rec: dict[str, Any]) -> None:
             f.result()
 
 
+class _Completions:
+    """The flushes of the runs whose chunks are all stored (:func:`_flush`), each in a thread
+    while the next run is evaluated: a run's record says ``complete`` only once its files are
+    on disk (:meth:`settle`), so a run cut short before then is resumed as an unfinished one
+    (its chunks, checked against their SHA-256, are kept)."""
+
+    def __init__(self) -> None:
+        self.pool = None
+        self.pending: list[tuple[dict[str, Any], Any]] = []
+
+    def submit(self, run_dir: Path, rec: dict[str, Any]) -> None:
+        """Flush the files of a run whose chunks are all stored (its record stays
+        ``running``)."""
+        if self.pool is None:
+            from concurrent.futures import ThreadPoolExecutor
+
+            self.pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="sfuq-flush")
+        self.pending.append((rec, self.pool.submit(_flush, run_dir, _flushed_files(rec))))
+
+    def settle(self, wait: bool = False, errors: bool = True) -> None:
+        """Mark ``complete`` the records of the runs whose files are flushed (with ``wait``,
+        every run submitted, once flushed); a flush's error is raised here (with ``errors``;
+        else that run stays ``running``)."""
+        while self.pending and (wait or self.pending[0][1].done()):
+            rec, flushed = self.pending.pop(0)
+            try:
+                flushed.result()
+            except BaseException:
+                if errors:
+                    raise
+                continue
+            rec["status"] = "complete"
+
+    def close(self) -> None:
+        """Wait for the flushes under way."""
+        if self.pool is not None:
+            self.pool.shutdown(wait=True)
+
+
 def _sha256(data: bytes) -> str:
     import hashlib
 
@@ -522,10 +566,12 @@ def _save_manifest(out: Path, manifest: dict[str, Any], final: bool = False,
                    chunk: bool = False) -> None:
     """Write the manifest atomically. Saves after each chunk are compact (json's C encoder,
     about 10x faster than the indented one, whose cost grows with the number of chunks); the
-    last save of a run, complete or not, is indented for people to read. Every save is renamed
-    into place (a kill leaves the last one whole); a save after a chunk (``chunk``) is flushed
-    to disk only if the last flush is :data:`MANIFEST_FLUSH_SECONDS` old, every other save
-    always."""
+    last save of a study, complete or not, is indented for people to read. Every save is
+    renamed into place (a kill leaves the last one whole); a save during the study (``chunk``:
+    after a chunk, at the start and at the end of a run) is flushed to disk only if the last
+    flush is :data:`MANIFEST_FLUSH_SECONDS` old, the first and the last save always (a power
+    cut loses at most the records of the last second, whose files are then checked against
+    the older records and computed again)."""
     manifest["updated"] = _now()
     now = time.monotonic()
     flush = not chunk or now - _last_flush[0] >= MANIFEST_FLUSH_SECONDS
@@ -670,11 +716,25 @@ def _execute_threads(fn: Callable[[ChunkTask], dict[str, Any]], tasks: list[Chun
         pool.shutdown(wait=True)
 
 
+class _NoProgress:
+    """The progress bar of a run without one (tqdm not even imported: it imports asyncio)."""
+
+    def __enter__(self) -> _NoProgress:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        return None
+
+    def update(self, n: int = 1) -> None:
+        return None
+
+
 def _progress(total: int, desc: str, quiet: bool):
+    if quiet or not (hasattr(sys.stderr, "isatty") and sys.stderr.isatty()):
+        return _NoProgress()
     from tqdm.auto import tqdm
 
-    disable = quiet or not (hasattr(sys.stderr, "isatty") and sys.stderr.isatty())
-    return tqdm(total=total, desc=desc, unit="chunk", disable=disable, leave=False)
+    return tqdm(total=total, desc=desc, unit="chunk", leave=False)
 
 
 def _fresh_manifest(study: Study, hashes: dict[str, str], backend: dict[str, Any]) -> dict:
@@ -882,8 +942,19 @@ def run_study(
     except OSError as exc:
         raise SfuqError(f"{out}: cannot create the results directory "
                         f"({exc.strerror or exc})") from None
-    with exclusive(out, study=study.name):  # one writer per directory, for the whole run
-        return _run_locked(study, out, hashes, be, resume, overwrite, quiet, log, t_start)
+    import gc
+
+    # the objects alive before the run (the imported modules: most of the process's) are left
+    # out of the collector's full passes while it runs, and given back to it afterwards
+    freeze = gc.isenabled() and gc.get_freeze_count() == 0
+    if freeze:
+        gc.freeze()
+    try:
+        with exclusive(out, study=study.name):  # one writer per directory, for the whole run
+            return _run_locked(study, out, hashes, be, resume, overwrite, quiet, log, t_start)
+    finally:
+        if freeze:
+            gc.unfreeze()
 
 
 def _run_record(study: Study, manifest: dict[str, Any], name: str, plan: RunPlan,
@@ -1157,6 +1228,7 @@ def _run_locked(study: Study, out: Path, hashes: dict[str, str], be: dict[str, A
     names = study.priors.sampled
     fixed = study.priors.fixed
     plans = _plans(study, ahead=be["name"] != "sequential")
+    flushes = _Completions()
     try:
         for name in study.runs:  # in seed order; each run draws from its own generator
             plan, t_sample, sbytes, sdigest = next(plans)
@@ -1182,7 +1254,7 @@ def _run_locked(study: Study, out: Path, hashes: dict[str, str], be: dict[str, A
             if merger is not None:
                 merger.present &= {int(k) for k in rec["chunks"]}
                 merger.commit()
-            _save_manifest(out, manifest)
+            _save_manifest(out, manifest, chunk=True)
             if merger is not None:
                 merger.clean()
             say(f"{name}: {plan.info['rows']} {run_kind(name).label}, {plan.n_chunks} chunk(s)"
@@ -1197,6 +1269,7 @@ def _run_locked(study: Study, out: Path, hashes: dict[str, str], be: dict[str, A
                     if merger is not None:
                         merger.commit_or_forget()
                     session["computed"] += 1
+                    flushes.settle()
                     _save_manifest(out, manifest, chunk=True)
                     if merger is not None:
                         merger.clean()
@@ -1209,12 +1282,16 @@ def _run_locked(study: Study, out: Path, hashes: dict[str, str], be: dict[str, A
             }
             rec["timings"] = {"sampling_seconds": round(t_sample, 6),
                               "evaluation_seconds": round(time.perf_counter() - t1, 6)}
-            _flush(run_dir, rec)
-            rec["status"] = "complete"
-            _save_manifest(out, manifest)
+            flushes.submit(run_dir, rec)  # complete once flushed, while the next run goes on
+            flushes.settle()
+            _save_manifest(out, manifest, chunk=True)
         plans.close()
+        flushes.settle(wait=True)
+        flushes.close()
     except BaseException as exc:
         plans.close()
+        flushes.settle(wait=True, errors=False)  # the runs already on disk say so
+        flushes.close()
         manifest["status"] = "interrupted" if isinstance(exc, KeyboardInterrupt) else "failed"
         manifest["error"] = f"{type(exc).__name__}: {exc}"
         session["finished"] = _now()

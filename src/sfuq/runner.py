@@ -467,14 +467,14 @@ def _joined_columns(plan: RunPlan, names: tuple[str, ...]) -> list[str]:
 
 def _atomic_write(path: Path, data: bytes) -> None:
     """A new file, renamed into place (:func:`sfuq.storage.write_file`), not flushed to disk
-    yet: a kill leaves either the whole file or none, and the files of a run are flushed
-    together before its record says it is complete (:func:`_flush`). A file that a power cut
+    yet: a kill leaves either the whole file or none, and the files of a run are flushed in a
+    thread (:class:`_Completions`) before its record says it is complete. A file that a power cut
     loses before then fails its SHA-256 on ``--resume`` and is computed again."""
     write_file(path, data, fsync=False)
 
 
 FLUSH_THREADS = 8
-"""Threads that flush a completed run's files to disk (:func:`_flush`)."""
+"""Threads that flush many files of a run at once (:func:`_flush`)."""
 
 
 def _flushed_files(rec: dict[str, Any]) -> list[str]:
@@ -485,8 +485,8 @@ def _flushed_files(rec: dict[str, Any]) -> list[str]:
 
 
 def _flush(run_dir: Path, names: list[str]) -> None:
-    """Flush the files ``names`` of a run to disk: once, when the run's chunks are all stored,
-    instead of after every chunk."""
+    """Flush the files ``names`` of a run to disk (in a thread of :class:`_Completions`, while
+    the engine goes on: not before each file's rename)."""
 
     def flush(name: str) -> None:
         try:
@@ -512,28 +512,44 @@ def _flush(run_dir: Path, names: list[str]) -> None:
 
 
 class _Completions:
-    """The flushes of the runs whose chunks are all stored (:func:`_flush`), each in a thread
-    while the next run is evaluated: a run's record says ``complete`` only once its files are
-    on disk (:meth:`settle`), so a run cut short before then is resumed as an unfinished one
-    (its chunks, checked against their SHA-256, are kept)."""
+    """Flushes to disk (:func:`_flush`) in a thread while the engine goes on: each chunk's
+    files as soon as they are stored, and the rest of a run's files (the merged reductions,
+    the sample table, chunks of an earlier session) once its chunks are all stored. A run's
+    record says ``complete`` only once every file it lists is on disk (:meth:`settle`), so a
+    run cut short before then is resumed as an unfinished one (its chunks, checked against
+    their SHA-256, are kept). The flushes run in order in one thread: a run's last flush done
+    means all of its files are."""
 
     def __init__(self) -> None:
         self.pool = None
-        self.pending: list[tuple[dict[str, Any], Any]] = []
+        self.pending: list[tuple[dict[str, Any] | None, Any]] = []
+        self.sent: dict[Path, set[str]] = {}  # files of a run already flushed or on their way
 
-    def submit(self, run_dir: Path, rec: dict[str, Any]) -> None:
-        """Flush the files of a run whose chunks are all stored (its record stays
-        ``running``)."""
+    def _submit(self, rec: dict[str, Any] | None, run_dir: Path, names: list[str]) -> None:
         if self.pool is None:
             from concurrent.futures import ThreadPoolExecutor
 
             self.pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="sfuq-flush")
-        self.pending.append((rec, self.pool.submit(_flush, run_dir, _flushed_files(rec))))
+        sent = self.sent.setdefault(run_dir, set())
+        names = [n for n in names if n not in sent]
+        sent.update(names)
+        self.pending.append((rec, self.pool.submit(_flush, run_dir, names)))
+
+    def chunk(self, run_dir: Path, files: dict[str, Any]) -> None:
+        """Flush the files of a chunk just stored (``files``: its record's)."""
+        self._submit(None, run_dir, [f["file"] for f in files.values()])
+
+    def run(self, run_dir: Path, rec: dict[str, Any]) -> None:
+        """Flush the files of a run whose chunks are all stored that are not flushed yet (its
+        record stays ``running`` until :meth:`settle` finds them flushed)."""
+        self._submit(rec, run_dir, _flushed_files(rec))
+        self.sent.pop(run_dir, None)
 
     def settle(self, wait: bool = False, errors: bool = True) -> None:
         """Mark ``complete`` the records of the runs whose files are flushed (with ``wait``,
-        every run submitted, once flushed); a flush's error is raised here (with ``errors``;
-        else that run stays ``running``)."""
+        once every flush submitted is done); a flush's error is raised here (with ``errors``;
+        else the run of that flush stays ``running``)."""
+        failed = False
         while self.pending and (wait or self.pending[0][1].done()):
             rec, flushed = self.pending.pop(0)
             try:
@@ -541,8 +557,10 @@ class _Completions:
             except BaseException:
                 if errors:
                     raise
+                failed = True
                 continue
-            rec["status"] = "complete"
+            if rec is not None and not failed:
+                rec["status"] = "complete"
 
     def close(self) -> None:
         """Wait for the flushes under way."""
@@ -1220,14 +1238,18 @@ def _run_locked(study: Study, out: Path, hashes: dict[str, str], be: dict[str, A
     session = {"started": _now(), "resume": bool(resume), "backend": be, "computed": 0,
                "reused": 0}
     manifest.setdefault("sessions", []).append(session)
-    _save_manifest(out, manifest)
-    if not resume:  # the new manifest no longer records them: stale chunks must not survive
-        _remove_old_results(out)
+    plans = _Plans(study, ahead=be["name"] != "sequential")
+    try:
+        _save_manifest(out, manifest)
+        if not resume:  # the new manifest no longer records them: stale chunks must not survive
+            _remove_old_results(out)
+    except BaseException:
+        plans.close()
+        raise
     say = log or (lambda msg: None)
 
     names = study.priors.sampled
     fixed = study.priors.fixed
-    plans = _plans(study, ahead=be["name"] != "sequential")
     flushes = _Completions()
     try:
         for name in study.runs:  # in seed order; each run draws from its own generator
@@ -1266,6 +1288,7 @@ def _run_locked(study: Study, out: Path, hashes: dict[str, str], be: dict[str, A
                     if merger is not None:
                         merger.accept(res)
                     _store_chunk(res, plan, rec, run_dir)
+                    flushes.chunk(run_dir, rec["chunks"][str(res["index"])]["files"])
                     if merger is not None:
                         merger.commit_or_forget()
                     session["computed"] += 1
@@ -1282,7 +1305,7 @@ def _run_locked(study: Study, out: Path, hashes: dict[str, str], be: dict[str, A
             }
             rec["timings"] = {"sampling_seconds": round(t_sample, 6),
                               "evaluation_seconds": round(time.perf_counter() - t1, 6)}
-            flushes.submit(run_dir, rec)  # complete once flushed, while the next run goes on
+            flushes.run(run_dir, rec)  # complete once flushed, while the next run goes on
             flushes.settle()
             _save_manifest(out, manifest, chunk=True)
         plans.close()
@@ -1321,29 +1344,41 @@ def _timed_plan(study: Study, name: str) -> tuple[RunPlan, float, bytes, str]:
     return plan, t_sample, sbytes, _sha256(sbytes)
 
 
-def _plans(study: Study, ahead: bool) -> Iterator[tuple[RunPlan, float, bytes, str]]:
-    """The plans of a study's runs in order (:func:`_timed_plan`). ``ahead``:
-    each next run is planned in a thread while the current one is evaluated (its workers
-    would otherwise wait for the sampling); a plan is a function of the study and the run's
-    own generator only, so it does not depend on when or where it is drawn. At most one plan
-    is drawn ahead (a run's sample matrix may be large)."""
-    names = list(study.runs)
-    if not ahead or len(names) < 2:
-        for name in names:
-            yield _timed_plan(study, name)
-        return
-    from concurrent.futures import ThreadPoolExecutor
+class _Plans:
+    """The plans of a study's runs in order (:func:`_timed_plan`), as an iterator. ``ahead``:
+    drawn in a thread, the first from the start (while the manifest is written), each next one
+    while the current run is evaluated (its workers would otherwise wait for the sampling); a
+    plan is a function of the study and the run's own generator only, so it does not depend on
+    when or where it is drawn. At most one plan is drawn ahead (a run's sample matrix may be
+    large). :meth:`close` stops the thread."""
 
-    pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="sfuq-plan")
-    try:
-        nxt = pool.submit(_timed_plan, study, names[0])
-        for k in range(len(names)):
-            current = nxt.result()
-            if k + 1 < len(names):
-                nxt = pool.submit(_timed_plan, study, names[k + 1])
-            yield current
-    finally:
-        pool.shutdown(wait=True, cancel_futures=True)
+    def __init__(self, study: Study, ahead: bool):
+        self.study, self.names, self.k = study, list(study.runs), 0
+        self.pool = self.next_plan = None
+        if ahead and self.names:
+            from concurrent.futures import ThreadPoolExecutor
+
+            self.pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="sfuq-plan")
+            self.next_plan = self.pool.submit(_timed_plan, study, self.names[0])
+
+    def __iter__(self) -> _Plans:
+        return self
+
+    def __next__(self) -> tuple[RunPlan, float, bytes, str]:
+        if self.k >= len(self.names):
+            raise StopIteration
+        name = self.names[self.k]
+        self.k += 1
+        if self.pool is None:
+            return _timed_plan(self.study, name)
+        current = self.next_plan.result()
+        if self.k < len(self.names):
+            self.next_plan = self.pool.submit(_timed_plan, self.study, self.names[self.k])
+        return current
+
+    def close(self) -> None:
+        if self.pool is not None:
+            self.pool.shutdown(wait=True, cancel_futures=True)
 
 
 def iter_chunk_tasks(study: Study) -> Iterable[ChunkTask]:

@@ -345,9 +345,8 @@ def _saltelli_rows(base: np.ndarray, problem: Mapping[str, Any], second_order: b
     d columns); for each factor k, A with factor k's columns taken from B (the last d columns);
     with ``second_order``, B with factor k's columns from A; then B. The factors are the
     ``groups`` labels in order of first appearance, or the variables themselves. Scaled by
-    SALib's own :func:`SALib.util.scale_samples` (the unit hypercube: unchanged)."""
-    from SALib.util import scale_samples
-
+    SALib's own :func:`SALib.util.scale_samples` but on the unit hypercube, which it leaves
+    unchanged (x 1.0 + 0.0 on values in [0, 1)): then SALib is not imported."""
     d = base.shape[1] // 2
     labels = problem.get("groups")
     if not labels or list(labels) == list(problem["names"]) or len(set(labels)) == 1:
@@ -362,6 +361,10 @@ def _saltelli_rows(base: np.ndarray, problem: Mapping[str, Any], second_order: b
         blocks += [np.where(m, a, b) for m in members]
     blocks.append(b)
     rows = np.stack(blocks, axis=1).reshape(-1, d)
+    if "dists" not in problem and all(list(b) == [0.0, 1.0] for b in problem["bounds"]):
+        return np.asarray(rows, dtype=float)
+    from SALib.util import scale_samples
+
     return np.asarray(scale_samples(rows, dict(problem)), dtype=float)
 
 

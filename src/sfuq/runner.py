@@ -467,21 +467,26 @@ def _joined_columns(plan: RunPlan, names: tuple[str, ...]) -> list[str]:
 
 def _atomic_write(path: Path, data: bytes) -> None:
     """A new file, renamed into place (:func:`sfuq.storage.write_file`), not flushed to disk
-    yet: a kill leaves either the whole file or none, and the files of a run are flushed
-    together before its record says it is complete (:func:`_flush`). A file that a power cut
+    yet: a kill leaves either the whole file or none, and the files of a run are flushed in a
+    thread (:class:`_Completions`) before its record says it is complete. A file that a power cut
     loses before then fails its SHA-256 on ``--resume`` and is computed again."""
     write_file(path, data, fsync=False)
 
 
 FLUSH_THREADS = 8
-"""Threads that flush a completed run's files to disk (:func:`_flush`)."""
+"""Threads that flush many files of a run at once (:func:`_flush`)."""
 
 
-def _flush(run_dir: Path, rec: dict[str, Any]) -> None:
-    """Flush every file a run's record lists to disk (the chunks' files, the merged reductions,
-    the sample table): once, when the run completes, instead of after every chunk."""
+def _flushed_files(rec: dict[str, Any]) -> list[str]:
+    """The files a run's record lists (the chunks' files, the merged reductions, the sample
+    table), which :func:`_flush` flushes."""
     names = [f["file"] for c in rec["chunks"].values() for f in c["files"].values()]
-    names += [r["file"] for r in (rec.get(MERGED), rec.get("samples_file")) if r]
+    return names + [r["file"] for r in (rec.get(MERGED), rec.get("samples_file")) if r]
+
+
+def _flush(run_dir: Path, names: list[str]) -> None:
+    """Flush the files ``names`` of a run to disk (in a thread of :class:`_Completions`, while
+    the engine goes on: not before each file's rename)."""
 
     def flush(name: str) -> None:
         try:
@@ -506,6 +511,63 @@ def _flush(run_dir: Path, rec: dict[str, Any]) -> None:
             f.result()
 
 
+class _Completions:
+    """Flushes to disk (:func:`_flush`) in a thread while the engine goes on: each chunk's
+    files as soon as they are stored, and the rest of a run's files (the merged reductions,
+    the sample table, chunks of an earlier session) once its chunks are all stored. A run's
+    record says ``complete`` only once every file it lists is on disk (:meth:`settle`), so a
+    run cut short before then is resumed as an unfinished one (its chunks, checked against
+    their SHA-256, are kept). The flushes run in order in one thread: a run's last flush done
+    means all of its files are."""
+
+    def __init__(self) -> None:
+        self.pool = None
+        self.pending: list[tuple[dict[str, Any] | None, Any]] = []
+        self.sent: dict[Path, set[str]] = {}  # files of a run already flushed or on their way
+
+    def _submit(self, rec: dict[str, Any] | None, run_dir: Path, names: list[str]) -> None:
+        if self.pool is None:
+            from concurrent.futures import ThreadPoolExecutor
+
+            self.pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="sfuq-flush")
+        sent = self.sent.setdefault(run_dir, set())
+        names = [n for n in names if n not in sent]
+        sent.update(names)
+        self.pending.append((rec, self.pool.submit(_flush, run_dir, names)))
+
+    def chunk(self, run_dir: Path, files: dict[str, Any]) -> None:
+        """Flush the files of a chunk just stored (``files``: its record's)."""
+        self._submit(None, run_dir, [f["file"] for f in files.values()])
+
+    def run(self, run_dir: Path, rec: dict[str, Any]) -> None:
+        """Flush the files of a run whose chunks are all stored that are not flushed yet (its
+        record stays ``running`` until :meth:`settle` finds them flushed)."""
+        self._submit(rec, run_dir, _flushed_files(rec))
+        self.sent.pop(run_dir, None)
+
+    def settle(self, wait: bool = False, errors: bool = True) -> None:
+        """Mark ``complete`` the records of the runs whose files are flushed (with ``wait``,
+        once every flush submitted is done); a flush's error is raised here (with ``errors``;
+        else the run of that flush stays ``running``)."""
+        failed = False
+        while self.pending and (wait or self.pending[0][1].done()):
+            rec, flushed = self.pending.pop(0)
+            try:
+                flushed.result()
+            except BaseException:
+                if errors:
+                    raise
+                failed = True
+                continue
+            if rec is not None and not failed:
+                rec["status"] = "complete"
+
+    def close(self) -> None:
+        """Wait for the flushes under way."""
+        if self.pool is not None:
+            self.pool.shutdown(wait=True)
+
+
 def _sha256(data: bytes) -> str:
     import hashlib
 
@@ -522,10 +584,12 @@ def _save_manifest(out: Path, manifest: dict[str, Any], final: bool = False,
                    chunk: bool = False) -> None:
     """Write the manifest atomically. Saves after each chunk are compact (json's C encoder,
     about 10x faster than the indented one, whose cost grows with the number of chunks); the
-    last save of a run, complete or not, is indented for people to read. Every save is renamed
-    into place (a kill leaves the last one whole); a save after a chunk (``chunk``) is flushed
-    to disk only if the last flush is :data:`MANIFEST_FLUSH_SECONDS` old, every other save
-    always."""
+    last save of a study, complete or not, is indented for people to read. Every save is
+    renamed into place (a kill leaves the last one whole); a save during the study (``chunk``:
+    after a chunk, at the start and at the end of a run) is flushed to disk only if the last
+    flush is :data:`MANIFEST_FLUSH_SECONDS` old, the first and the last save always (a power
+    cut loses at most the records of the last second, whose files are then checked against
+    the older records and computed again)."""
     manifest["updated"] = _now()
     now = time.monotonic()
     flush = not chunk or now - _last_flush[0] >= MANIFEST_FLUSH_SECONDS
@@ -670,11 +734,25 @@ def _execute_threads(fn: Callable[[ChunkTask], dict[str, Any]], tasks: list[Chun
         pool.shutdown(wait=True)
 
 
+class _NoProgress:
+    """The progress bar of a run without one (tqdm not even imported: it imports asyncio)."""
+
+    def __enter__(self) -> _NoProgress:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        return None
+
+    def update(self, n: int = 1) -> None:
+        return None
+
+
 def _progress(total: int, desc: str, quiet: bool):
+    if quiet or not (hasattr(sys.stderr, "isatty") and sys.stderr.isatty()):
+        return _NoProgress()
     from tqdm.auto import tqdm
 
-    disable = quiet or not (hasattr(sys.stderr, "isatty") and sys.stderr.isatty())
-    return tqdm(total=total, desc=desc, unit="chunk", disable=disable, leave=False)
+    return tqdm(total=total, desc=desc, unit="chunk", leave=False)
 
 
 def _fresh_manifest(study: Study, hashes: dict[str, str], backend: dict[str, Any]) -> dict:
@@ -882,8 +960,19 @@ def run_study(
     except OSError as exc:
         raise SfuqError(f"{out}: cannot create the results directory "
                         f"({exc.strerror or exc})") from None
-    with exclusive(out, study=study.name):  # one writer per directory, for the whole run
-        return _run_locked(study, out, hashes, be, resume, overwrite, quiet, log, t_start)
+    import gc
+
+    # the objects alive before the run (the imported modules: most of the process's) are left
+    # out of the collector's full passes while it runs, and given back to it afterwards
+    freeze = gc.isenabled() and gc.get_freeze_count() == 0
+    if freeze:
+        gc.freeze()
+    try:
+        with exclusive(out, study=study.name):  # one writer per directory, for the whole run
+            return _run_locked(study, out, hashes, be, resume, overwrite, quiet, log, t_start)
+    finally:
+        if freeze:
+            gc.unfreeze()
 
 
 def _run_record(study: Study, manifest: dict[str, Any], name: str, plan: RunPlan,
@@ -1149,14 +1238,19 @@ def _run_locked(study: Study, out: Path, hashes: dict[str, str], be: dict[str, A
     session = {"started": _now(), "resume": bool(resume), "backend": be, "computed": 0,
                "reused": 0}
     manifest.setdefault("sessions", []).append(session)
-    _save_manifest(out, manifest)
-    if not resume:  # the new manifest no longer records them: stale chunks must not survive
-        _remove_old_results(out)
+    plans = _Plans(study, ahead=be["name"] != "sequential")
+    try:
+        _save_manifest(out, manifest)
+        if not resume:  # the new manifest no longer records them: stale chunks must not survive
+            _remove_old_results(out)
+    except BaseException:
+        plans.close()
+        raise
     say = log or (lambda msg: None)
 
     names = study.priors.sampled
     fixed = study.priors.fixed
-    plans = _plans(study, ahead=be["name"] != "sequential")
+    flushes = _Completions()
     try:
         for name in study.runs:  # in seed order; each run draws from its own generator
             plan, t_sample, sbytes, sdigest = next(plans)
@@ -1182,7 +1276,7 @@ def _run_locked(study: Study, out: Path, hashes: dict[str, str], be: dict[str, A
             if merger is not None:
                 merger.present &= {int(k) for k in rec["chunks"]}
                 merger.commit()
-            _save_manifest(out, manifest)
+            _save_manifest(out, manifest, chunk=True)
             if merger is not None:
                 merger.clean()
             say(f"{name}: {plan.info['rows']} {run_kind(name).label}, {plan.n_chunks} chunk(s)"
@@ -1194,9 +1288,11 @@ def _run_locked(study: Study, out: Path, hashes: dict[str, str], be: dict[str, A
                     if merger is not None:
                         merger.accept(res)
                     _store_chunk(res, plan, rec, run_dir)
+                    flushes.chunk(run_dir, rec["chunks"][str(res["index"])]["files"])
                     if merger is not None:
                         merger.commit_or_forget()
                     session["computed"] += 1
+                    flushes.settle()
                     _save_manifest(out, manifest, chunk=True)
                     if merger is not None:
                         merger.clean()
@@ -1209,12 +1305,16 @@ def _run_locked(study: Study, out: Path, hashes: dict[str, str], be: dict[str, A
             }
             rec["timings"] = {"sampling_seconds": round(t_sample, 6),
                               "evaluation_seconds": round(time.perf_counter() - t1, 6)}
-            _flush(run_dir, rec)
-            rec["status"] = "complete"
-            _save_manifest(out, manifest)
+            flushes.run(run_dir, rec)  # complete once flushed, while the next run goes on
+            flushes.settle()
+            _save_manifest(out, manifest, chunk=True)
         plans.close()
+        flushes.settle(wait=True)
+        flushes.close()
     except BaseException as exc:
         plans.close()
+        flushes.settle(wait=True, errors=False)  # the runs already on disk say so
+        flushes.close()
         manifest["status"] = "interrupted" if isinstance(exc, KeyboardInterrupt) else "failed"
         manifest["error"] = f"{type(exc).__name__}: {exc}"
         session["finished"] = _now()
@@ -1244,29 +1344,41 @@ def _timed_plan(study: Study, name: str) -> tuple[RunPlan, float, bytes, str]:
     return plan, t_sample, sbytes, _sha256(sbytes)
 
 
-def _plans(study: Study, ahead: bool) -> Iterator[tuple[RunPlan, float, bytes, str]]:
-    """The plans of a study's runs in order (:func:`_timed_plan`). ``ahead``:
-    each next run is planned in a thread while the current one is evaluated (its workers
-    would otherwise wait for the sampling); a plan is a function of the study and the run's
-    own generator only, so it does not depend on when or where it is drawn. At most one plan
-    is drawn ahead (a run's sample matrix may be large)."""
-    names = list(study.runs)
-    if not ahead or len(names) < 2:
-        for name in names:
-            yield _timed_plan(study, name)
-        return
-    from concurrent.futures import ThreadPoolExecutor
+class _Plans:
+    """The plans of a study's runs in order (:func:`_timed_plan`), as an iterator. ``ahead``:
+    drawn in a thread, the first from the start (while the manifest is written), each next one
+    while the current run is evaluated (its workers would otherwise wait for the sampling); a
+    plan is a function of the study and the run's own generator only, so it does not depend on
+    when or where it is drawn. At most one plan is drawn ahead (a run's sample matrix may be
+    large). :meth:`close` stops the thread."""
 
-    pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="sfuq-plan")
-    try:
-        nxt = pool.submit(_timed_plan, study, names[0])
-        for k in range(len(names)):
-            current = nxt.result()
-            if k + 1 < len(names):
-                nxt = pool.submit(_timed_plan, study, names[k + 1])
-            yield current
-    finally:
-        pool.shutdown(wait=True, cancel_futures=True)
+    def __init__(self, study: Study, ahead: bool):
+        self.study, self.names, self.k = study, list(study.runs), 0
+        self.pool = self.next_plan = None
+        if ahead and self.names:
+            from concurrent.futures import ThreadPoolExecutor
+
+            self.pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="sfuq-plan")
+            self.next_plan = self.pool.submit(_timed_plan, study, self.names[0])
+
+    def __iter__(self) -> _Plans:
+        return self
+
+    def __next__(self) -> tuple[RunPlan, float, bytes, str]:
+        if self.k >= len(self.names):
+            raise StopIteration
+        name = self.names[self.k]
+        self.k += 1
+        if self.pool is None:
+            return _timed_plan(self.study, name)
+        current = self.next_plan.result()
+        if self.k < len(self.names):
+            self.next_plan = self.pool.submit(_timed_plan, self.study, self.names[self.k])
+        return current
+
+    def close(self) -> None:
+        if self.pool is not None:
+            self.pool.shutdown(wait=True, cancel_futures=True)
 
 
 def iter_chunk_tasks(study: Study) -> Iterable[ChunkTask]:

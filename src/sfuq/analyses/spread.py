@@ -43,7 +43,7 @@ import pandas as pd
 
 from ..conventions import BINDING_NAMES, MODEL_CHOICES
 from ..errors import SfuqError
-from ..figstyle import margins
+from ..figstyle import density_curve, margins
 from ..params import PARAMETERS
 from ..priors import parse_priors
 from ..stats.differences import (
@@ -1560,12 +1560,15 @@ def plot_ceiling_distribution(
                        label=f"{label}: all at {fin[0]:.4g}")
             n_point_masses += 1
             continue
-        kde = fin.size > 2 and np.ptp(fin) > 0
         sns.histplot(
-            x=fin, weights=None if "weight" not in g else wfin, stat="density", kde=kde,
+            x=fin, weights=None if "weight" not in g else wfin, stat="density", kde=False,
             element="step", fill=False, color=colours[p], label=label, ax=ax,
-            line_kws={"lw": 2}, bins="auto" if "weight" not in g else 60,
+            bins="auto" if "weight" not in g else 60,
         )
+        if fin.size > 2:  # the density curve histplot's kde draws, on a binned sample
+            line, = ax.plot(*density_curve(fin, None if "weight" not in g else wfin),
+                            color=colours[p], lw=2)
+            line.sticky_edges.y[:] = (0, np.inf)
     _mark_references(ax, marks)
     ax.set_xlabel("ceiling: smallest infeasible planet mass [Earth masses]")
     if n_point_masses == len(groups):

@@ -13,6 +13,7 @@ make only the ticks inside the view. Figures are written by :func:`save_png`.
 from __future__ import annotations
 
 import math
+import weakref
 from functools import cache
 from typing import TYPE_CHECKING
 
@@ -30,6 +31,8 @@ _SUPERSCRIPT = str.maketrans("0123456789-", "⁰¹²³⁴⁵⁶⁷⁸⁹⁻")
 def _log_scale():
     """The log scale class of :func:`log_axis` (built on first use, so that importing this
     module, which the analyses' modules do, imports no matplotlib)."""
+    from matplotlib.artist import Artist
+    from matplotlib.lines import Line2D
     from matplotlib.scale import LogScale
     from matplotlib.ticker import LogFormatterSciNotation, LogLocator
 
@@ -54,7 +57,24 @@ def _log_scale():
         """A :class:`~matplotlib.ticker.LogLocator` returning only the ticks inside the view
         (matplotlib makes a tick object for every location, then draws those in the view)."""
 
+        _last = (None, None)  # (key, locations) of the latest call
+
+        def _key(self):
+            """What the ticks depend on: the view and, for an automatic number of decades
+            between ticks, the room for tick labels."""
+            auto = self.numticks == "auto" and self.axis is not None
+            return (*self.axis.get_view_interval(), self.axis.get_tick_space() if auto else 0,
+                    self._base, repr(self._subs), self.numticks)
+
         def __call__(self):
+            # matplotlib asks for the ticks several times a draw (tick label sizes for the
+            # title's, the axis label's and the figure's places, then the draw)
+            key = self._key()
+            if self._last[0] != key:
+                self._last = (key, self._in_view())
+            return list(self._last[1])
+
+        def _in_view(self):
             locs = super().__call__()
             lo, hi = sorted(self.axis.get_view_interval())
             if not (lo > 0 and math.isfinite(hi)):
@@ -63,13 +83,94 @@ def _log_scale():
             tol = 1e-6 * max(b - a, 1e-12)
             return [v for v in locs if v > 0 and a - tol <= math.log(v) <= b + tol]
 
+    class _MinorLocator(_InViewLogLocator):
+        """The minor ticks of :class:`_InViewLogLocator`, none when none of them is labelled:
+        those are drawn by the axis' :class:`_MinorMarks` instead."""
+
+        full = False  # while set, the locator gives every minor tick
+
+        def __call__(self):
+            locs = super().__call__()
+            return locs if self.full or not self.marks() else []
+
+        _last_marks = (None, None)
+
+        def marks(self):
+            """The minor ticks' locations in view [data units] when none is labelled (what
+            :class:`_MinorMarks` draws), else an empty list."""
+            axis = self.axis
+            key = (self._key(), id(axis.minor.formatter), id(axis.get_major_locator()),
+                   axis.remove_overlapping_locs)
+            if self._last_marks[0] != key:
+                self._last_marks = (key, self._marks())
+            return list(self._last_marks[1])
+
+        def _marks(self):
+            axis = self.axis
+            self.full = True
+            try:  # the minor ticks matplotlib would draw: those not on a major tick
+                locs = axis.get_minorticklocs()
+            finally:
+                self.full = False
+            if len(locs) == 0 or any(axis.minor.formatter.format_ticks(locs)):
+                return []
+            lo, hi = sorted(axis.get_view_interval())  # as matplotlib keeps ticks in view
+            a, b = sorted(axis.get_transform().transform([lo, hi]))
+            tol = (b - a) * 1e-10
+            return [v for v, t in zip(locs, axis.get_transform().transform(locs), strict=True)
+                    if a - tol <= t <= b + tol]
+
+    class _MinorMarks(Artist):
+        """The unlabelled minor ticks of a log axis as one line of tick markers.
+
+        Matplotlib makes an object of two lines and two texts for every tick, which is most
+        of the drawing time of a log axis with its eight minor ticks a decade. These are drawn
+        with the marker, size, width, colour and place of the axis' first minor tick (which
+        follows :meth:`~matplotlib.axes.Axes.tick_params`), at the same stage of the axes'
+        drawing as the axis, so the pixels are those of matplotlib's ticks.
+        """
+
+        def __init__(self, axis):
+            super().__init__()
+            self._axis = axis
+            self._line = Line2D([], [])
+            self.set_in_layout(False)  # as tick lines: not in the tight bounding box
+            self.set_label("_minor_ticks")
+
+        def draw(self, renderer):
+            axis, ax = self._axis, self._axis.axes
+            locator = axis.get_minor_locator()
+            if not (self.get_visible() and ax.axison and axis.get_visible()
+                    and isinstance(locator, _MinorLocator)):
+                return
+            self.set_zorder(axis.get_zorder())
+            locs = locator.marks()
+            if not locs:
+                return
+            tick = axis.minorTicks[0]
+            for src in (tick.tick1line, tick.tick2line):
+                if src.get_visible():
+                    self._line.update_from(src)
+                    self._line.set_figure(ax.get_figure(root=False))
+                    if axis.axis_name == "x":  # the other coordinate: the side [axes]
+                        self._line.set_data(locs, [src.get_ydata()[0]] * len(locs))
+                    else:
+                        self._line.set_data([src.get_xdata()[0]] * len(locs), locs)
+                    self._line.draw(renderer)
+
+    marks_of: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
     class _LogScale(LogScale):
         def set_default_locators_and_formatters(self, axis):
             axis.set_major_locator(_InViewLogLocator(self.base))
             axis.set_major_formatter(_PlainLogFormatter(self.base))
-            axis.set_minor_locator(_InViewLogLocator(self.base, self.subs))
+            axis.set_minor_locator(_MinorLocator(self.base, self.subs))
             axis.set_minor_formatter(_PlainLogFormatter(self.base,
                                                         labelOnlyBase=self.subs is not None))
+            marks = marks_of.get(axis)
+            if marks is None or marks not in axis.axes.artists:
+                marks_of[axis] = marks = _MinorMarks(axis)
+                axis.axes.add_artist(marks)
 
     return _LogScale
 

@@ -6,8 +6,10 @@ which is a third of a report figure's drawing time. The report's figures have kn
 margins given in inches, which keep their size when the figure's size changes.
 
 Log axes (:func:`log_axis`) label their ticks with plain text (``10⁻¹``, ``2×10²``,
-``2¹⁰``) instead of math text, whose parser costs tens of milliseconds per new label, and
-make only the ticks inside the view. Figures are written by :func:`save_png`.
+``2¹⁰``) instead of math text, whose parser costs tens of milliseconds per new label,
+make only the ticks inside the view, and draw the unlabelled minor ticks as one line of tick
+markers instead of one tick object each (the same pixels). Figures are written by
+:func:`save_png`; :func:`density_curve` is the kernel density curve of a histogram.
 """
 
 from __future__ import annotations
@@ -31,8 +33,6 @@ _SUPERSCRIPT = str.maketrans("0123456789-", "⁰¹²³⁴⁵⁶⁷⁸⁹⁻")
 def _log_scale():
     """The log scale class of :func:`log_axis` (built on first use, so that importing this
     module, which the analyses' modules do, imports no matplotlib)."""
-    from matplotlib.artist import Artist
-    from matplotlib.lines import Line2D
     from matplotlib.scale import LogScale
     from matplotlib.ticker import LogFormatterSciNotation, LogLocator
 
@@ -83,7 +83,32 @@ def _log_scale():
             tol = 1e-6 * max(b - a, 1e-12)
             return [v for v in locs if v > 0 and a - tol <= math.log(v) <= b + tol]
 
-    class _MinorLocator(_InViewLogLocator):
+    _MinorLocator, _MinorMarks = _minor_ticks(_InViewLogLocator)
+
+    marks_of: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+    class _LogScale(LogScale):
+        def set_default_locators_and_formatters(self, axis):
+            axis.set_major_locator(_InViewLogLocator(self.base))
+            axis.set_major_formatter(_PlainLogFormatter(self.base))
+            axis.set_minor_locator(_MinorLocator(self.base, self.subs))
+            axis.set_minor_formatter(_PlainLogFormatter(self.base,
+                                                        labelOnlyBase=self.subs is not None))
+            marks = marks_of.get(axis)
+            if marks is None or marks not in axis.axes.artists:
+                marks_of[axis] = marks = _MinorMarks(axis)
+                axis.axes.add_artist(marks)
+
+    return _LogScale
+
+
+def _minor_ticks(in_view_locator):
+    """The minor tick classes of :func:`_log_scale`: a locator giving no ticks when none is
+    labelled, and the artist that draws those as one line of markers."""
+    from matplotlib.artist import Artist
+    from matplotlib.lines import Line2D
+
+    class _MinorLocator(in_view_locator):
         """The minor ticks of :class:`_InViewLogLocator`, none when none of them is labelled:
         those are drawn by the axis' :class:`_MinorMarks` instead."""
 
@@ -158,21 +183,7 @@ def _log_scale():
                         self._line.set_data([src.get_xdata()[0]] * len(locs), locs)
                     self._line.draw(renderer)
 
-    marks_of: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
-
-    class _LogScale(LogScale):
-        def set_default_locators_and_formatters(self, axis):
-            axis.set_major_locator(_InViewLogLocator(self.base))
-            axis.set_major_formatter(_PlainLogFormatter(self.base))
-            axis.set_minor_locator(_MinorLocator(self.base, self.subs))
-            axis.set_minor_formatter(_PlainLogFormatter(self.base,
-                                                        labelOnlyBase=self.subs is not None))
-            marks = marks_of.get(axis)
-            if marks is None or marks not in axis.axes.artists:
-                marks_of[axis] = marks = _MinorMarks(axis)
-                axis.axes.add_artist(marks)
-
-    return _LogScale
+    return _MinorLocator, _MinorMarks
 
 
 def log_axis(ax, which: str = "x", base: float = 10) -> None:

@@ -9,7 +9,7 @@ Log axes (:func:`log_axis`) label their ticks with plain text (``10⁻¹``, ``2�
 ``2¹⁰``) instead of math text, whose parser costs tens of milliseconds per new label,
 make only the ticks inside the view, and draw the unlabelled minor ticks as one line of tick
 markers instead of one tick object each (the same pixels). Figures are written by
-:func:`save_png`; :func:`density_curve` is the kernel density curve of a histogram.
+:func:`save_png`.
 """
 
 from __future__ import annotations
@@ -319,57 +319,3 @@ def per_output_panels(table, ncols: int, *, per_name: float = 0.55, min_width: f
         panels.append((ax, out, table[table["output"] == out].set_index("parameter")
                        .reindex(names)))
     return fig, panels, x
-
-
-def density_curve(x, weights=None, gridsize: int = 200, bins: int = 4096):
-    """The Gaussian kernel density estimate of a sample on ``gridsize`` points from its
-    smallest to its largest value, as seaborn's ``histplot(kde=True)`` draws it.
-
-    The bandwidth is Scott's rule, ``n_eff ** (-1/5)`` times the sample's standard deviation
-    (weighted, unbiased: :func:`numpy.cov` with ``aweights``), with the effective sample size
-    ``n_eff = (sum w)**2 / sum w**2`` (:class:`scipy.stats.gaussian_kde`'s rule). The sample is
-    first shared between ``bins`` equal bins by linear binning (each point's weight split
-    between the two nearest bin centres), then the kernels of the bins are summed: for a bin
-    width ``d`` and a bandwidth ``h`` the density's relative error is about ``d**2 / (8 h**2)``
-    where it is not small, far below a pixel of a figure, for a cost of ``O(n + gridsize *
-    bins)`` instead of ``O(n * gridsize)``.
-
-    Parameters
-    ----------
-    x : array_like
-        Finite sample values, at least two of them distinct [any unit].
-    weights : array_like, optional
-        Non-negative weights of the values (default equal).
-    gridsize : int
-        Points of the curve.
-    bins : int
-        Bins of the linear binning.
-
-    Returns
-    -------
-    (numpy.ndarray, numpy.ndarray)
-        The points [unit of ``x``] and the density there [1 / unit of ``x``], which integrates
-        to one over the whole line.
-    """
-    import numpy as np
-
-    x = np.asarray(x, dtype=float)
-    w = np.ones(x.size) if weights is None else np.asarray(weights, dtype=float)
-    w = w / w.sum()
-    n_eff = 1.0 / np.sum(w ** 2)
-    mean = np.sum(w * x)
-    var = np.sum(w * (x - mean) ** 2) / (1.0 - np.sum(w ** 2))  # numpy.cov's aweights, ddof 1
-    h = math.sqrt(var) * n_eff ** (-1.0 / 5.0)
-    lo, hi = float(x.min()), float(x.max())
-    grid = np.linspace(lo, hi, gridsize)
-    d = (hi - lo) / (bins - 1)
-    pos = (x - lo) / d  # in [0, bins - 1]
-    left = np.minimum(np.floor(pos).astype(np.int64), bins - 2)
-    frac = pos - left
-    mass = (np.bincount(left, w * (1.0 - frac), minlength=bins)
-            + np.bincount(left + 1, w * frac, minlength=bins))
-    centres = lo + d * np.arange(bins)
-    keep = mass > 0
-    z = (grid[:, None] - centres[keep][None, :]) / h
-    density = np.exp(-0.5 * z * z) @ mass[keep] / (h * math.sqrt(2.0 * math.pi))
-    return grid, density

@@ -43,7 +43,7 @@ import pandas as pd
 
 from ..conventions import BINDING_NAMES, MODEL_CHOICES
 from ..errors import SfuqError
-from ..figstyle import density_curve, margins
+from ..figstyle import margins
 from ..params import PARAMETERS
 from ..priors import parse_priors
 from ..stats.differences import (
@@ -1575,9 +1575,9 @@ def plot_ceiling_distribution(
             element="step", fill=False, color=colours[p], label=label, ax=ax,
             bins="auto" if "weight" not in g else 60,
         )
-        if fin.size > 2:  # the density curve histplot's kde draws, on a binned sample
-            line, = ax.plot(*density_curve(fin, None if "weight" not in g else wfin),
-                            color=colours[p], lw=2)
+        curve = density_curve(fin, wfin)  # weights: a large run's histogram counts
+        if curve is not None:
+            line, = ax.plot(*curve, color=colours[p], lw=2)
             line.sticky_edges.y[:] = (0, np.inf)
     _mark_references(ax, marks)
     ax.set_xlabel("ceiling: smallest infeasible planet mass [Earth masses]")

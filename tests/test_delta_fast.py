@@ -82,3 +82,22 @@ def test_pairwise_sum_is_numpys(n):
     rng = np.random.default_rng(n)
     a = rng.standard_normal(n + 5) * 10.0 ** rng.uniform(-4, 4, n + 5)
     assert _pairwise_sum(a, 5, n) == np.sum(a[5:5 + n])
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_without_the_comparison_the_raw_variant_keeps_its_bits(case):
+    """``compare=False`` leaves out the balanced variant's kernel sums but takes its draws:
+    the raw estimate and half-width are SALib's, and the generator ends where SALib's does."""
+    rng = np.random.default_rng(40 + len(case))
+    x, clip = CASES[case](rng, 400)
+    y = np.sin(5.0 * x) + 0.4 * rng.standard_normal(400)
+    if clip is not None:
+        y = np.minimum(y, clip)
+    ref = _salib(x, y, 4, 13)
+    after_salib = np.random.random()  # noqa: NPY002
+    with warnings.catch_warnings(record=True):
+        ours = delta_analyze(x, y, 4, 0.95, 13, compare=False)
+    assert np.random.random() == after_salib  # noqa: NPY002
+    assert ours["delta_raw"].tobytes() == np.asarray(ref["delta_raw"]).tobytes()
+    assert ours["delta_raw_conf"].tobytes() == np.asarray(ref["delta_raw_conf"]).tobytes()
+    assert ours["notes"] == [n.split(" Raw delta differs")[0] for n in ref["notes"]]

@@ -938,7 +938,9 @@ def _shown_requirements(r: pd.DataFrame) -> pd.DataFrame:
 
 
 def _salib_task(task):
-    """One SALib analysis: ``("rsa" | "pawn" | "delta", names, X, Y, options)``."""
+    """One SALib analysis: ``("rsa" | "pawn" | "delta", names, X, Y, options)``; delta's
+    options are ``(resamples, conf_level, seed)``, and a fourth, False, where only its value
+    and half-width are read (its note then leaves out the balanced variant's comparison)."""
     kind, names, x, y, opt = task
     problem = {"num_vars": len(names), "names": list(names),
                "bounds": [[float(np.min(x[:, i])), float(np.max(x[:, i]))]
@@ -973,10 +975,12 @@ def _salib_task(task):
 
             from ..stats import delta as fast
 
-            resamples, conf, seed = opt
+            resamples, conf, seed, *noted = opt
             # SALib's numbers, bit for bit, without its per-class overhead where the faster
-            # path is known to give them in this process (else SALib itself)
-            res = (fast.delta_analyze(x, y, resamples, conf, seed, names[0])
+            # path is known to give them in this process (else SALib itself); without the note
+            # (a block's estimate) its balanced variant is drawn but not computed
+            res = (fast.delta_analyze(x, y, resamples, conf, seed, names[0],
+                                      compare=bool(noted[0]) if noted else True)
                    if fast.fast_path_holds() else None)
             try:
                 if res is None:
@@ -1111,9 +1115,10 @@ def delta_and_pawn(names, x, y, n_delta: int, n_pawn: int, resamples: int, slide
     tasks += [("delta", [DUMMY], u[:n_delta, None], y[:n_delta], (*opt, dummy_seed)),
               ("pawn", [DUMMY], u[:n_pawn, None], y[:n_pawn], slides)]
     cols = [x[:, [i]] for i in range(d)] + [u[:, None]]
-    for b, st in enumerate(starts[1:]):
+    for b, st in enumerate(starts[1:]):  # only their estimates are read (no note)
         tasks += [("delta", [n], cols[i][st:st + n_delta], y[st:st + n_delta],
-                   (*opt, int(block_seeds[b, i]))) for i, n in enumerate([*names, DUMMY])]
+                   (*opt, int(block_seeds[b, i]), False))
+                  for i, n in enumerate([*names, DUMMY])]
     res = parallel(_salib_task, tasks)
     k = len(first)
     head, deltas = res[:k], res[k:k + d]

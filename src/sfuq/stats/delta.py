@@ -265,21 +265,27 @@ def _segments(y, idx, rank_x, n_ranks, m):  # pragma: no cover - compiled
     return vals[:used], keys[:used], lens[:kept]
 
 
-def _calc_delta(y, idx, rank_x, m, grid, dgrid) -> float:
+def _calc_delta(y, idx, rank_x, m, grid, dgrid, value: bool = True) -> float:
+    """SALib's ``calc_delta`` of the resample ``idx``; ``value`` False: its segments and
+    bandwidths only (raising where SALib's would fail), no kernel sums (returns NaN)."""
     vals, keys, lens_a = _segments(y, np.asarray(idx, dtype=np.int64), rank_x[0], rank_x[1], m)
     starts = np.concatenate([[0], np.cumsum(lens_a)[:-1]]).astype(np.int64)
     bands_a = np.array([_bandwidth(vals[a:a + n]) for a, n in zip(starts.tolist(),
                                                                   lens_a.tolist(),
                                                                   strict=True)],
                        dtype=np.float64)
+    if not value:
+        return math.nan
     inv = 1.0 / bands_a
     norm = _NORM / bands_a
     w = 1.0 / lens_a.astype(np.float64)  # np.ones(n) / n
     return float(_d_hat(vals, keys, starts, lens_a, inv, norm, w, grid, dgrid, y.size))
 
 
-def _bias_reduced(y, x, m, grid, dgrid, resamples, conf_level, mode, bin_edges, name, mcs):
-    """SALib's ``bias_reduced_delta``: the estimate and its bootstrap half-width."""
+def _bias_reduced(y, x, m, grid, dgrid, resamples, conf_level, mode, bin_edges, name, mcs,
+                  value: bool = True):
+    """SALib's ``bias_reduced_delta``: the estimate and its bootstrap half-width; ``value``
+    False: the same draws and checks without the kernel sums (NaN, NaN)."""
     from SALib.analyze.delta import obtain_resampled_subset
     from scipy.stats import norm
 
@@ -287,18 +293,18 @@ def _bias_reduced(y, x, m, grid, dgrid, resamples, conf_level, mode, bin_edges, 
     rank_x = (np.ascontiguousarray(inverse, dtype=np.int64).reshape(-1),
               int(inverse.max()) + 1)
     ind = obtain_resampled_subset(x, y.size, mode, bin_edges, name, mcs, warn_print=True)
-    d_hat = _calc_delta(y, ind, rank_x, m, grid, dgrid)
+    d_hat = _calc_delta(y, ind, rank_x, m, grid, dgrid, value)
     r = [obtain_resampled_subset(x, y.size, mode, bin_edges, name, mcs, warn_print=False)
          for _ in range(resamples)]
     d = np.empty(resamples)
     for i, r_i in enumerate(r):
-        d[i] = _calc_delta(y, r_i, rank_x, m, grid, dgrid)
+        d[i] = _calc_delta(y, r_i, rank_x, m, grid, dgrid, value)
     d = 2.0 * d_hat - d
     return d.mean(), norm.ppf(0.5 + conf_level / 2) * d.std(ddof=1)
 
 
 def delta_analyze(x, y, num_resamples: int, conf_level: float, seed: int,
-                  name: str = "x") -> dict | None:
+                  name: str = "x", compare: bool = True) -> dict | None:
     """``SALib.analyze.delta.analyze`` of one parameter with ``method="delta"``: its
     ``delta_raw``, ``delta_raw_conf`` and ``notes`` (one-element lists), or None where this
     module does not follow SALib (run SALib then).
@@ -313,6 +319,12 @@ def delta_analyze(x, y, num_resamples: int, conf_level: float, seed: int,
         ``seed`` (>= 1) seeds numpy's global generator, as SALib does; the caller restores it.
     name : str
         The parameter's name (SALib's messages).
+    compare : bool
+        Compute SALib's "balanced" variant too, for the note comparing it with the raw one
+        (default). False: its draws are taken all the same (so that the raw variant's are
+        SALib's) and it is checked as SALib would build it, but its kernel sums, nearly half
+        of the time, are left out, and so is that note (``delta_raw`` and ``delta_raw_conf``
+        are the same bits).
     """
     from SALib.analyze.delta import check_specified_bininfo
 
@@ -335,12 +347,13 @@ def delta_analyze(x, y, num_resamples: int, conf_level: float, seed: int,
         return None  # SALib's "step" variant would run
     try:
         out = {mode: _bias_reduced(y, x, m, grid, dgrid, num_resamples, conf_level, mode,
-                                   bin_edges, name, mcs) for mode in ("balanced", "raw")}
+                                   bin_edges, name, mcs, compare or mode == "raw")
+               for mode in ("balanced", "raw")}
     except Exception:  # noqa: BLE001 - any case SALib handles its own way (its notes)
         return None
     note += f"Step: too few samples. {zeroes} (<=0),   {nonzeroes} (>0); "
     diff = abs(out["balanced"][0] - out["raw"][0])
-    if diff > 0.1:
+    if compare and diff > 0.1:
         note += f"Raw delta differs from balanced by {diff:.2f}; "
     return {"delta_raw": np.array([out["raw"][0]]), "delta_raw_conf": np.array([out["raw"][1]]),
             "notes": [note.strip() if note else ""]}

@@ -66,6 +66,7 @@ code, and the report repeats every table on the samples of each choice alone
 
 from __future__ import annotations
 
+import functools
 import math
 import warnings
 from pathlib import Path
@@ -945,19 +946,23 @@ def _salib_task(task):
     problem = {"num_vars": len(names), "names": list(names),
                "bounds": [[float(np.min(x[:, i])), float(np.max(x[:, i]))]
                           for i in range(len(names))]}
-    from threadpoolctl import threadpool_limits
-
     # SALib's delta seeds numpy's global generator: leave it as it was found
     fmt_before, state = warnings.formatwarning, np.random.get_state()  # noqa: NPY002
     try:
         # SALib resets the warning filters and prints; one BLAS thread, because the tiny
         # triangular solves of scipy's gaussian_kde in delta run twenty times slower with
         # OpenBLAS's threads on a busy machine
-        with warnings.catch_warnings(record=True), threadpool_limits(limits=1):
+        with warnings.catch_warnings(record=True), _one_blas_thread():
             if kind == "rsa":
                 from SALib.analyze import rsa
 
-                res = rsa.analyze(problem, x, y, bins=opt, target="Y")
+                from ..stats import rsa_pawn
+
+                # SALib's statistics, bit for bit, each part ranked once where the faster path
+                # is known to give them in this process (else SALib itself)
+                fast = rsa_pawn.rsa_statistics(x, y, opt) if rsa_pawn.fast_path_holds() else None
+                res = (rsa.analyze(problem, x, y, bins=opt, target="Y") if fast is None
+                       else {n: fast[:, i] for i, n in enumerate(names)})
                 edges = np.round(np.linspace(0.0, 1.0, opt + 1), 6)
                 out = pd.DataFrame({"ceiling_quantiles": [f"{a:g}-{b:g}" for a, b in
                                                           zip(edges[:-1], edges[1:],
@@ -968,7 +973,11 @@ def _salib_task(task):
             if kind == "pawn":
                 from SALib.analyze import pawn
 
-                res = pawn.analyze(problem, x, y, S=opt)
+                from ..stats import rsa_pawn
+
+                res = rsa_pawn.pawn_statistics(x, y, opt) if rsa_pawn.fast_path_holds() else None
+                if res is None:
+                    res = pawn.analyze(problem, x, y, S=opt)
                 return {k: np.asarray(res[k], dtype=float) for k in ("median", "minimum",
                                                                       "maximum")}
             from SALib.analyze import delta
@@ -998,15 +1007,30 @@ def _salib_task(task):
         np.random.set_state(state)  # noqa: NPY002
 
 
+@functools.cache
+def _blas_controller():
+    """threadpoolctl's view of the process's BLAS libraries (finding them reads every loaded
+    library: once per process, not once per task)."""
+    from threadpoolctl import ThreadpoolController
+
+    return ThreadpoolController()
+
+
+def _one_blas_thread():
+    """A context in which BLAS runs one thread (``threadpool_limits(limits=1)``)."""
+    return _blas_controller().limit(limits=1)
+
+
 def warm_delta() -> None:
-    """Load the compiled delta estimator and check it against SALib in this process (a
-    report's worker processes forked afterwards inherit both)."""
-    from threadpoolctl import threadpool_limits
-
+    """Load the compiled delta estimator and check it, and the faster RSA and PAWN
+    statistics, against SALib in this process (a report's worker processes forked afterwards
+    inherit the checks)."""
     from ..stats import delta as fast
+    from ..stats import rsa_pawn
 
-    with threadpool_limits(limits=1):
+    with _one_blas_thread():
         fast.fast_path_holds()
+        rsa_pawn.fast_path_holds()
 
 
 def correlated_pairs(manifest: dict) -> list[tuple[str, str, float]]:

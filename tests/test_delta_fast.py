@@ -101,3 +101,28 @@ def test_without_the_comparison_the_raw_variant_keeps_its_bits(case):
     assert ours["delta_raw"].tobytes() == np.asarray(ref["delta_raw"]).tobytes()
     assert ours["delta_raw_conf"].tobytes() == np.asarray(ref["delta_raw_conf"]).tobytes()
     assert ours["notes"] == [n.split(" Raw delta differs")[0] for n in ref["notes"]]
+
+
+
+def test_the_checks_without_kernel_sums_fail_where_the_bandwidths_do():
+    """Without the kernel sums (the balanced variant drawn but not computed) a resample still
+    fails where a bandwidth of SALib's would: a constant resample of a regular output (one
+    whose mean is exact, so that SALib's covariance is 0 too), with or without the shortcut.
+    (Where a constant's mean rounds, SALib's covariance is not 0 and it does not fail; failing
+    there is safe: SALib then runs and gives its own numbers.)"""
+    from sfuq.stats.delta import _calc_delta, _regular, _Unlike
+
+    y = np.arange(64) / 64.0
+    assert _regular(y)
+    assert not _regular(np.array([0.0, 1e-120, 1.0]))  # distinct values too close
+    assert not _regular(np.array([0.0, 1e120]))
+    rank_x = (np.arange(64, dtype=np.int64), 64)
+    m = np.linspace(0, 64, 5)
+    grid = np.linspace(0.0, 1.0, 100)
+    dgrid = np.diff(grid)
+    same = np.full(64, 32, dtype=np.int64)  # y = 0.5
+    for regular in (True, False):
+        with pytest.raises(_Unlike):
+            _calc_delta(y, same, rank_x, m, grid, dgrid, value=False, regular=regular)
+        assert np.isnan(_calc_delta(y, np.arange(64), rank_x, m, grid, dgrid, value=False,
+                                    regular=regular))

@@ -265,9 +265,18 @@ def _segments(y, idx, rank_x, n_ranks, m):  # pragma: no cover - compiled
     return vals[:used], keys[:used], lens[:kept]
 
 
-def _calc_delta(y, idx, rank_x, m, grid, dgrid, value: bool = True) -> float:
-    """SALib's ``calc_delta`` of the resample ``idx``; ``value`` False: its segments and
-    bandwidths only (raising where SALib's would fail), no kernel sums (returns NaN)."""
+def _calc_delta(y, idx, rank_x, m, grid, dgrid, value: bool = True,
+                regular: bool = False) -> float:
+    """SALib's ``calc_delta`` of the resample ``idx``; ``value`` False: only the checks of its
+    segments' bandwidths (raising where SALib's would fail), no kernel sums (returns NaN).
+    ``regular``: ``y`` is :func:`_regular`, so that no bandwidth of a resample with two
+    distinct values fails; a constant resample is refused (then SALib runs, whatever its own
+    bandwidth gives)."""
+    if not value and regular:
+        yi = y[idx]
+        if yi.min() == yi.max():
+            raise _Unlike("constant resample")
+        return math.nan
     vals, keys, lens_a = _segments(y, np.asarray(idx, dtype=np.int64), rank_x[0], rank_x[1], m)
     starts = np.concatenate([[0], np.cumsum(lens_a)[:-1]]).astype(np.int64)
     bands_a = np.array([_bandwidth(vals[a:a + n]) for a, n in zip(starts.tolist(),
@@ -282,6 +291,15 @@ def _calc_delta(y, idx, rank_x, m, grid, dgrid, value: bool = True) -> float:
     return float(_d_hat(vals, keys, starts, lens_a, inv, norm, w, grid, dgrid, y.size))
 
 
+def _regular(y: np.ndarray) -> bool:
+    """Whether every part of ``y`` with two distinct values has a positive, finite bandwidth
+    (:func:`_bandwidth` does not fail): its values are at most 1e100 in magnitude (no
+    overflow) and distinct ones at least 1e-100 apart (then a part's largest deviation from
+    its mean is at least 5e-101, and its squares do not underflow)."""
+    u = np.unique(y)
+    return bool(np.abs(u).max() <= 1e100 and (u.size < 2 or np.diff(u).min() >= 1e-100))
+
+
 def _bias_reduced(y, x, m, grid, dgrid, resamples, conf_level, mode, bin_edges, name, mcs,
                   value: bool = True):
     """SALib's ``bias_reduced_delta``: the estimate and its bootstrap half-width; ``value``
@@ -289,16 +307,18 @@ def _bias_reduced(y, x, m, grid, dgrid, resamples, conf_level, mode, bin_edges, 
     from SALib.analyze.delta import obtain_resampled_subset
     from scipy.stats import norm
 
+    regular = not value and _regular(y)
+
     _, inverse = np.unique(x, return_inverse=True)  # the dense ranks of x
     rank_x = (np.ascontiguousarray(inverse, dtype=np.int64).reshape(-1),
               int(inverse.max()) + 1)
     ind = obtain_resampled_subset(x, y.size, mode, bin_edges, name, mcs, warn_print=True)
-    d_hat = _calc_delta(y, ind, rank_x, m, grid, dgrid, value)
+    d_hat = _calc_delta(y, ind, rank_x, m, grid, dgrid, value, regular)
     r = [obtain_resampled_subset(x, y.size, mode, bin_edges, name, mcs, warn_print=False)
          for _ in range(resamples)]
     d = np.empty(resamples)
     for i, r_i in enumerate(r):
-        d[i] = _calc_delta(y, r_i, rank_x, m, grid, dgrid, value)
+        d[i] = _calc_delta(y, r_i, rank_x, m, grid, dgrid, value, regular)
     d = 2.0 * d_hat - d
     return d.mean(), norm.ppf(0.5 + conf_level / 2) * d.std(ddof=1)
 

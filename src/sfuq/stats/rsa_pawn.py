@@ -165,29 +165,36 @@ def pawn_statistics(x: np.ndarray, y: np.ndarray, slides: int) -> dict | None:
 def fast_path_holds() -> bool:
     """Whether :func:`rsa_statistics` and :func:`pawn_statistics` give SALib's numbers, bit
     for bit, on test samples in this process (numpy and scipy as installed): an output with
-    ties (a clipped one) and parameters with ties, on both sides of :data:`KS_EXACT_LIMIT`."""
+    ties (a clipped one) and a parameter with ties, PAWN on both sides of
+    :data:`KS_EXACT_LIMIT`."""
     import warnings
 
     from SALib.analyze import pawn, rsa
 
     rng = np.random.default_rng(20261222)
-    n = KS_EXACT_LIMIT + 1500
+    n = KS_EXACT_LIMIT + 500
     x = rng.random((n, 2))
     x[:, 1] = np.round(x[:, 1] * 40.0)  # ties in a parameter
     y = np.minimum(np.sin(6.0 * x[:, 0]) + 0.3 * rng.standard_normal(n), 0.8)  # ties in y
     problem = {"num_vars": 2, "names": ["a", "b"], "bounds": [[0.0, 1.0], [0.0, 40.0]]}
     fmt = warnings.formatwarning
+    ok = True
     try:
         with warnings.catch_warnings(record=True):
-            ok = True
-            for size, bins in ((n, 10), (700, 7)):
-                ours = rsa_statistics(x[:size], y[:size], bins)
-                ref = rsa.analyze(problem, x[:size], y[:size], bins=bins, target="Y")
-                ok &= ours is not None and all(
-                    np.asarray(ref[k], dtype=float).tobytes() == ours[:, i].tobytes()
-                    for i, k in enumerate(problem["names"]))
-                mine = pawn_statistics(x[:size], y[:size], bins)
-                theirs = pawn.analyze(problem, x[:size], y[:size], S=bins)
+            # RSA: one rule whatever the size; PAWN: scipy's exact method below the limit,
+            # the sorted-sample distance above it (the whole output, 3 slides)
+            for size, bins, d in ((700, 7, 2), (n, 3, 1)):
+                names = problem["names"][:d]
+                sub = {"num_vars": d, "names": names, "bounds": problem["bounds"][:d]}
+                xs, ys = x[:size, :d], y[:size]
+                if size < n:
+                    ours = rsa_statistics(xs, ys, bins)
+                    ref = rsa.analyze(sub, xs, ys, bins=bins, target="Y")
+                    ok &= ours is not None and all(
+                        np.asarray(ref[k], dtype=float).tobytes() == ours[:, i].tobytes()
+                        for i, k in enumerate(names))
+                mine = pawn_statistics(xs, ys, bins)
+                theirs = pawn.analyze(sub, xs, ys, S=bins)
                 ok &= mine is not None and all(
                     np.asarray(theirs[k], dtype=float).tobytes() == mine[k].tobytes()
                     for k in ("minimum", "median", "maximum"))

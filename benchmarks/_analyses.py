@@ -322,6 +322,64 @@ def bench_flagship_vs_baseline(cfg: dict, jobs: int) -> tuple[list[Figure], dict
                   else None}
 
 
+def bench_report_sections(cfg: dict) -> tuple[list[Figure], dict]:
+    """Where the flagship report's analyses spend their CPU time: ``_sections_child.py`` (one
+    process, no figures) on one run of studies/default.toml (smaller with --quick), this tree
+    and the baseline (:data:`BASELINE_ENV`) in turn on the same results, ``repeats`` rounds
+    (1 with --quick, else 3); medians of the CPU seconds. The baseline reads this tree's
+    results (a tree of the same results format: the previous commit, not bc7c1be). Without a
+    baseline, this tree's seconds only."""
+    base = baseline_src()
+    study = ROOT / "studies" / "default.toml"
+    rounds = 1 if cfg["quick"] else 3
+    sides = {"this": None, **({"baseline": base} if base else {})}
+    recs: dict[str, list[dict]] = {k: [] for k in sides}
+    with tempfile.TemporaryDirectory(prefix="sfuq-bench-") as d:
+        tmp = Path(d)
+        text = study.read_text().replace('priors = "../priors/default.toml"',
+                                         f'priors = "{ROOT / "priors" / "default.toml"}"')
+        if cfg["quick"]:
+            text = text.replace("samples = 32768", "samples = 2048") \
+                .replace("samples = 16384", "samples = 1024")
+        study = tmp / "default.toml"
+        study.write_text(text)
+        out = tmp / "default"
+        _child("_study_child.py", str(study), str(out), "--n-jobs", "2")
+        for r in range(rounds):
+            for side, src in sides.items():
+                rec = _child("_sections_child.py", str(out), str(tmp / f"{side}{r}"), src=src)
+                if rec["failures"]:
+                    raise RuntimeError(f"{side} report failed: {rec['failures']}")
+                recs[side].append(rec)
+
+    def med(side: str) -> dict[str, float]:
+        rs = recs[side]
+        keys = {k for r in rs for k in r["sections_cpu_s"]}
+        out = {k: float(np.median([r["sections_cpu_s"].get(k, 0.0) for r in rs])) for k in keys}
+        out["import"] = float(np.median([r["import_cpu_s"] for r in rs]))
+        out["build"] = float(np.median([r["build_cpu_s"] for r in rs]))
+        for kind in ("rsa", "pawn", "delta"):
+            out[f"salib {kind}"] = float(np.median([r["salib_tasks"].get(kind, {}).get(
+                "cpu_s", 0.0) for r in rs]))
+        return out
+
+    this = med("this")
+    top = sorted((k for k in this if k.endswith(".section")), key=lambda k: -this[k])[:4]
+    figs = [Figure("report analyses: CPU of one process, imports + build (no figures)",
+                   this["import"] + this["build"], "s",
+                   note=", ".join(f"{k.removesuffix('.section')} {this[k]:.2f}" for k in top)
+                   + f"; delta {this['salib delta']:.2f}, rsa {this['salib rsa']:.2f}, "
+                   f"pawn {this['salib pawn']:.2f}")]
+    if "baseline" in recs:
+        old = med("baseline")
+        figs.append(Figure("report analyses: CPU / baseline's (same results, interleaved)",
+                           (this["import"] + this["build"]) / (old["import"] + old["build"]),
+                           "x", better="lower",
+                           note=f"baseline {old['import'] + old['build']:.2f} s"))
+    return figs, {"medians_cpu_s": {k: med(k) for k in recs}, "runs": recs,
+                  "baseline_src": str(base) if base else None}
+
+
 def bench_sketch(cfg: dict) -> tuple[list[Figure], dict]:
     """sfuq.stats.sketch.LogHistogram against Apache DataSketches' KLL and the ddsketch package on
     10^6 log-normal values: update time, relative error of the 5/50/95% quantiles, and
@@ -402,6 +460,7 @@ def register(benchmarks: dict, jobs: int) -> None:
     benchmarks["report"] = lambda cfg: bench_report_flagship(cfg, jobs)
     benchmarks["report_big_map"] = lambda cfg: bench_report_big_map(cfg, jobs)
     benchmarks["report_memory"] = lambda cfg: bench_report_memory(cfg, jobs)
+    benchmarks["report_sections"] = bench_report_sections
     benchmarks["sketch"] = bench_sketch
     benchmarks["reductions"] = lambda cfg: bench_reductions(cfg, jobs)
     benchmarks["flagship"] = lambda cfg: bench_flagship_vs_baseline(cfg, jobs)

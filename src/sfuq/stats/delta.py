@@ -291,6 +291,24 @@ def _calc_delta(y, idx, rank_x, m, grid, dgrid, value: bool = True,
     return float(_d_hat(vals, keys, starts, lens_a, inv, norm, w, grid, dgrid, y.size))
 
 
+def _more_resamples(x, n, mode, bin_edges, name, mcs, resamples) -> list:
+    """SALib's further resamples, ``obtain_resampled_subset(..., warn_print=False)`` drawn
+    ``resamples`` times, after a first draw that passed its checks (they do not depend on
+    the draw): the balanced variant's bins of ``x`` are found once, and each resample draws
+    the same numbers from each bin in turn (``np.random.choice``, as SALib does)."""
+    from SALib.analyze.delta import obtain_bins_indices, obtain_resampled_subset
+
+    if mode != "balanced":
+        return [obtain_resampled_subset(x, n, mode, bin_edges, name, mcs, warn_print=False)
+                for _ in range(resamples)]
+    _, final = obtain_bins_indices(bin_edges, x, mcs)
+    per_bin = n // len(final)
+    remaining = n - per_bin * len(final)
+    sizes = [(b, per_bin + (1 if i < remaining else 0)) for i, b in enumerate(final) if len(b)]
+    return [np.concatenate([np.random.choice(b, size=k, replace=True)  # noqa: NPY002
+                            for b, k in sizes]) for _ in range(resamples)]
+
+
 def _regular(y: np.ndarray) -> bool:
     """Whether every part of ``y`` with two distinct values has a positive, finite bandwidth
     (:func:`_bandwidth` does not fail): its values are at most 1e100 in magnitude (no
@@ -314,8 +332,7 @@ def _bias_reduced(y, x, m, grid, dgrid, resamples, conf_level, mode, bin_edges, 
               int(inverse.max()) + 1)
     ind = obtain_resampled_subset(x, y.size, mode, bin_edges, name, mcs, warn_print=True)
     d_hat = _calc_delta(y, ind, rank_x, m, grid, dgrid, value, regular)
-    r = [obtain_resampled_subset(x, y.size, mode, bin_edges, name, mcs, warn_print=False)
-         for _ in range(resamples)]
+    r = _more_resamples(x, y.size, mode, bin_edges, name, mcs, resamples)
     d = np.empty(resamples)
     for i, r_i in enumerate(r):
         d[i] = _calc_delta(y, r_i, rank_x, m, grid, dgrid, value, regular)

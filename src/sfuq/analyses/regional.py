@@ -79,6 +79,7 @@ from scipy.stats import t as student_t
 from ..errors import InputFileError, SfuqError
 from ..figstyle import margins
 from ..params import PARAMETERS
+from ..stats import rsa_pawn
 from ..stats.differences import mover_difference
 from ..stats.intervals import binomial_proportion, check_values
 from ..stats.sketch import unique_pairs
@@ -956,8 +957,6 @@ def _salib_task(task):
             if kind == "rsa":
                 from SALib.analyze import rsa
 
-                from ..stats import rsa_pawn
-
                 # SALib's statistics, bit for bit, each part ranked once where the faster path
                 # is known to give them in this process (else SALib itself)
                 fast = rsa_pawn.rsa_statistics(x, y, opt) if rsa_pawn.fast_path_holds() else None
@@ -972,8 +971,6 @@ def _salib_task(task):
                 return out
             if kind == "pawn":
                 from SALib.analyze import pawn
-
-                from ..stats import rsa_pawn
 
                 res = rsa_pawn.pawn_statistics(x, y, opt) if rsa_pawn.fast_path_holds() else None
                 if res is None:
@@ -1026,7 +1023,6 @@ def warm_delta() -> None:
     statistics, against SALib in this process (a report's worker processes forked afterwards
     inherit the checks)."""
     from ..stats import delta as fast
-    from ..stats import rsa_pawn
 
     with _one_blas_thread():
         fast.fast_path_holds()

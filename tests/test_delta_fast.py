@@ -82,3 +82,47 @@ def test_pairwise_sum_is_numpys(n):
     rng = np.random.default_rng(n)
     a = rng.standard_normal(n + 5) * 10.0 ** rng.uniform(-4, 4, n + 5)
     assert _pairwise_sum(a, 5, n) == np.sum(a[5:5 + n])
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_without_the_comparison_the_raw_variant_keeps_its_bits(case):
+    """``compare=False`` leaves out the balanced variant's kernel sums but takes its draws:
+    the raw estimate and half-width are SALib's, and the generator ends where SALib's does."""
+    rng = np.random.default_rng(40 + len(case))
+    x, clip = CASES[case](rng, 400)
+    y = np.sin(5.0 * x) + 0.4 * rng.standard_normal(400)
+    if clip is not None:
+        y = np.minimum(y, clip)
+    ref = _salib(x, y, 4, 13)
+    after_salib = np.random.random()  # noqa: NPY002
+    with warnings.catch_warnings(record=True):
+        ours = delta_analyze(x, y, 4, 0.95, 13, compare=False)
+    assert np.random.random() == after_salib  # noqa: NPY002
+    assert ours["delta_raw"].tobytes() == np.asarray(ref["delta_raw"]).tobytes()
+    assert ours["delta_raw_conf"].tobytes() == np.asarray(ref["delta_raw_conf"]).tobytes()
+    assert ours["notes"] == [n.split(" Raw delta differs")[0] for n in ref["notes"]]
+
+
+
+def test_the_checks_without_kernel_sums_fail_where_the_bandwidths_do():
+    """Without the kernel sums (the balanced variant drawn but not computed) a resample still
+    fails where a bandwidth of SALib's would: a constant resample of a regular output (one
+    whose mean is exact, so that SALib's covariance is 0 too), with or without the shortcut.
+    (Where a constant's mean rounds, SALib's covariance is not 0 and it does not fail; failing
+    there is safe: SALib then runs and gives its own numbers.)"""
+    from sfuq.stats.delta import _calc_delta, _regular, _Unlike
+
+    y = np.arange(64) / 64.0
+    assert _regular(y)
+    assert not _regular(np.array([0.0, 1e-120, 1.0]))  # distinct values too close
+    assert not _regular(np.array([0.0, 1e120]))
+    rank_x = (np.arange(64, dtype=np.int64), 64)
+    m = np.linspace(0, 64, 5)
+    grid = np.linspace(0.0, 1.0, 100)
+    dgrid = np.diff(grid)
+    same = np.full(64, 32, dtype=np.int64)  # y = 0.5
+    for regular in (True, False):
+        with pytest.raises(_Unlike):
+            _calc_delta(y, same, rank_x, m, grid, dgrid, value=False, regular=regular)
+        assert np.isnan(_calc_delta(y, np.arange(64), rank_x, m, grid, dgrid, value=False,
+                                    regular=regular))

@@ -66,6 +66,7 @@ code, and the report repeats every table on the samples of each choice alone
 
 from __future__ import annotations
 
+import functools
 import math
 import warnings
 from pathlib import Path
@@ -78,6 +79,7 @@ from scipy.stats import t as student_t
 from ..errors import InputFileError, SfuqError
 from ..figstyle import bar_panels, margins
 from ..params import PARAMETERS
+from ..stats import rsa_pawn
 from ..stats.differences import mover_difference
 from ..stats.intervals import binomial_proportion, check_values
 from ..stats.sketch import unique_pairs
@@ -990,24 +992,28 @@ def _shown_requirements(r: pd.DataFrame) -> pd.DataFrame:
 
 
 def _salib_task(task):
-    """One SALib analysis: ``("rsa" | "pawn" | "delta", names, X, Y, options)``."""
+    """One SALib analysis: ``("rsa" | "pawn" | "delta", names, X, Y, options)``; delta's
+    options are ``(resamples, conf_level, seed)``, and a fourth, False, where only its value
+    and half-width are read (its note then leaves out the balanced variant's comparison)."""
     kind, names, x, y, opt = task
     problem = {"num_vars": len(names), "names": list(names),
                "bounds": [[float(np.min(x[:, i])), float(np.max(x[:, i]))]
                           for i in range(len(names))]}
-    from threadpoolctl import threadpool_limits
-
     # SALib's delta seeds numpy's global generator: leave it as it was found
     fmt_before, state = warnings.formatwarning, np.random.get_state()  # noqa: NPY002
     try:
         # SALib resets the warning filters and prints; one BLAS thread, because the tiny
         # triangular solves of scipy's gaussian_kde in delta run twenty times slower with
         # OpenBLAS's threads on a busy machine
-        with warnings.catch_warnings(record=True), threadpool_limits(limits=1):
+        with warnings.catch_warnings(record=True), _one_blas_thread():
             if kind == "rsa":
                 from SALib.analyze import rsa
 
-                res = rsa.analyze(problem, x, y, bins=opt, target="Y")
+                # SALib's statistics, bit for bit, each part ranked once where the faster path
+                # is known to give them in this process (else SALib itself)
+                fast = rsa_pawn.rsa_statistics(x, y, opt) if rsa_pawn.fast_path_holds() else None
+                res = (rsa.analyze(problem, x, y, bins=opt, target="Y") if fast is None
+                       else {n: fast[:, i] for i, n in enumerate(names)})
                 edges = np.round(np.linspace(0.0, 1.0, opt + 1), 6)
                 out = pd.DataFrame({"ceiling_quantiles": [f"{a:g}-{b:g}" for a, b in
                                                           zip(edges[:-1], edges[1:],
@@ -1018,17 +1024,21 @@ def _salib_task(task):
             if kind == "pawn":
                 from SALib.analyze import pawn
 
-                res = pawn.analyze(problem, x, y, S=opt)
+                res = rsa_pawn.pawn_statistics(x, y, opt) if rsa_pawn.fast_path_holds() else None
+                if res is None:
+                    res = pawn.analyze(problem, x, y, S=opt)
                 return {k: np.asarray(res[k], dtype=float) for k in ("median", "minimum",
                                                                       "maximum")}
             from SALib.analyze import delta
 
             from ..stats import delta as fast
 
-            resamples, conf, seed = opt
+            resamples, conf, seed, *noted = opt
             # SALib's numbers, bit for bit, without its per-class overhead where the faster
-            # path is known to give them in this process (else SALib itself)
-            res = (fast.delta_analyze(x, y, resamples, conf, seed, names[0])
+            # path is known to give them in this process (else SALib itself); without the note
+            # (a block's estimate) its balanced variant is drawn but not computed
+            res = (fast.delta_analyze(x, y, resamples, conf, seed, names[0],
+                                      compare=bool(noted[0]) if noted else True)
                    if fast.fast_path_holds() else None)
             try:
                 if res is None:
@@ -1046,15 +1056,29 @@ def _salib_task(task):
         np.random.set_state(state)  # noqa: NPY002
 
 
-def warm_delta() -> None:
-    """Load the compiled delta estimator and check it against SALib in this process (a
-    report's worker processes forked afterwards inherit both)."""
-    from threadpoolctl import threadpool_limits
+@functools.cache
+def _blas_controller():
+    """threadpoolctl's view of the process's BLAS libraries (finding them reads every loaded
+    library: once per process, not once per task)."""
+    from threadpoolctl import ThreadpoolController
 
+    return ThreadpoolController()
+
+
+def _one_blas_thread():
+    """A context in which BLAS runs one thread (``threadpool_limits(limits=1)``)."""
+    return _blas_controller().limit(limits=1)
+
+
+def warm_delta() -> None:
+    """Load the compiled delta estimator and check it, and the faster RSA and PAWN
+    statistics, against SALib in this process (a report's worker processes forked afterwards
+    inherit the checks)."""
     from ..stats import delta as fast
 
-    with threadpool_limits(limits=1):
+    with _one_blas_thread():
         fast.fast_path_holds()
+        rsa_pawn.fast_path_holds()
 
 
 def correlated_pairs(manifest: dict) -> list[tuple[str, str, float]]:
@@ -1163,9 +1187,10 @@ def delta_and_pawn(names, x, y, n_delta: int, n_pawn: int, resamples: int, slide
     tasks += [("delta", [DUMMY], u[:n_delta, None], y[:n_delta], (*opt, dummy_seed)),
               ("pawn", [DUMMY], u[:n_pawn, None], y[:n_pawn], slides)]
     cols = [x[:, [i]] for i in range(d)] + [u[:, None]]
-    for b, st in enumerate(starts[1:]):
+    for b, st in enumerate(starts[1:]):  # only their estimates are read (no note)
         tasks += [("delta", [n], cols[i][st:st + n_delta], y[st:st + n_delta],
-                   (*opt, int(block_seeds[b, i]))) for i, n in enumerate([*names, DUMMY])]
+                   (*opt, int(block_seeds[b, i]), False))
+                  for i, n in enumerate([*names, DUMMY])]
     res = parallel(_salib_task, tasks)
     k = len(first)
     head, deltas = res[:k], res[k:k + d]

@@ -128,6 +128,61 @@ def studies(tmp_path_factory):
     return out, ab, ac
 
 
+@pytest.fixture(scope="module")
+def own_options(tmp_path_factory):
+    """A study (d) whose ``[analyses]`` sets ``n_boot``, its report (no option given), run a
+    (staging uncertain, no ``n_boot`` in its ``[analyses]``) and the comparisons a vs d with no
+    option given and with d's ``n_boot``."""
+    from sfuq.compare import compare_studies
+    from sfuq.report import build_report
+    from sfuq.runner import run_study
+    from sfuq.study import load_study
+
+    base = tmp_path_factory.mktemp("compare_own_options")
+    head, tail = STUDY.split("[map]")[0], "[execution]" + STUDY.split("[execution]")[1]
+    out = {}
+    for name, seed, analyses in (("a", 3, ""), ("d", 4, "[analyses]\nn_boot = 150\n")):
+        path = base / f"{name}.toml"
+        path.write_text((head + analyses + tail).format(
+            name=name, priors=ROOT / "priors" / "default.toml", seed=seed, model=STAGING))
+        run_study(load_study(path), base / name, n_jobs=1, quiet=True)
+        out[name] = base / name
+    res = build_report(out["d"], figures=False, n_jobs=1)
+    assert not res["failures"], res["failures"]
+    plain = compare_studies([out["a"], out["d"]], base / "plain", figures=False, n_jobs=1)
+    given = compare_studies([out["a"], out["d"]], base / "given", figures=False, n_jobs=1,
+                            n_boot=150)
+    return out, plain, given
+
+
+def _own_rows(out, cmp, lab):
+    """The ceiling spread per choice of study ``lab`` in comparison ``cmp`` and in its own
+    report, row by row."""
+    t = _csv(cmp["tables"] / "ceiling_spread_by_model_comparison.csv")
+    mine = _csv(out[lab] / "tables" / "ceiling_spread_by_model.csv")
+    return t.merge(mine, on=["choice", "model_value", "surface_pressure"], how="inner",
+                   validate="one_to_one")
+
+
+def test_a_comparison_says_when_a_studys_report_takes_other_options(own_options):
+    out, plain, given = own_options
+    text = plain["markdown"].read_text()
+    assert "d: n_boot = 150 there, 1000 here" in text
+    assert any(x.startswith("d: the numbers repeated from its report") and "n_boot = 150"
+               in x for x in plain["left_out"]), plain["left_out"]
+    assert not any(x.startswith("a: the numbers repeated") for x in plain["left_out"])
+    assert "the same options except for d, whose report" in text
+    assert "the same samples, options and" not in text
+    m = _own_rows(out, plain, "d")  # other bootstrap sizes: other limits
+    assert len(m) and (m["d q50_low"] != m["q50_low"]).any()
+    # given d's n_boot, d's numbers are its report's and a is the one named
+    text = given["markdown"].read_text()
+    assert "d: n_boot" not in text and "a: n_boot = 1000 there, 150 here" in text
+    m = _own_rows(out, given, "d")
+    for c in ("q50", "q50_low", "q50_high", "q05_low", "q95_high"):
+        np.testing.assert_array_equal(m[f"d {c}"], m[c])
+
+
 def _csv(path: Path) -> pd.DataFrame:
     return pd.read_csv(path, keep_default_na=False, na_values=[""])
 

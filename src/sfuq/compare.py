@@ -73,7 +73,7 @@ from .analyses.spread import plot_ecdf_overlay
 from .conventions import ANALYSIS_DEFAULTS
 from .errors import SfuqError
 from .integrity import verified_studies
-from .report import Report, make_parallel, merged_state, run_info, study_seed
+from .report import Report, make_parallel, merged_state, report_options, run_info, study_seed
 from .runs import run_kind, run_names
 from .scenario import prior_differences, priors_of
 from .stats.differences import PROBS, mover_difference, proportion_difference, quantile_difference
@@ -97,6 +97,9 @@ class StudyView:
         self.label = self.name
         self.states: dict[str, Any] = {}
         self.errors: dict[str, str] = {}
+        # the options of the study's own report where they differ from the comparison's
+        # (option -> (the report's, the comparison's)); set by :func:`compare_studies`
+        self.option_differences: dict[str, tuple[Any, Any]] = {}
 
     def info(self, run: str) -> dict:
         """The run's record (:func:`sfuq.report.run_info`)."""
@@ -230,7 +233,9 @@ def compare_studies(study_dirs, out=None, *, labels: list[str] | None = None, rn
     n_boot, num_resamples, conf_level : optional
         Bootstrap resamples of the quantile differences and of the Sobol' half-widths, and the
         coverage of every interval; default those of :func:`sfuq.report.build_report` (1000,
-        100 and 0.95; a comparison does not read the studies' ``[analyses]`` tables).
+        100 and 0.95; a comparison does not read the studies' ``[analyses]`` tables: where a
+        study's own report takes other options from it, the comparison says so and lists the
+        study under "Left out", as its per-choice numbers then differ from its report's).
     figures, dpi, n_jobs
         As for :func:`sfuq.report.build_report`.
     partial : bool
@@ -265,6 +270,7 @@ def compare_studies(study_dirs, out=None, *, labels: list[str] | None = None, rn
     try:
         with verified_studies(dirs, partial=partial) as banners:
             studies, out = _read_studies(dirs, labels, out)
+            _option_differences(studies, opts)
             out.mkdir(parents=True, exist_ok=True)
             for target in (REPORT_MD, REPORT_HTML, storage.TABLES_DIR, storage.FIGURES_DIR):
                 storage.refuse_link(out / target)  # before writing any
@@ -300,6 +306,34 @@ def _read_studies(dirs: list[Path], labels, out) -> tuple[list[StudyView], Path]
     return studies, out
 
 
+def _option_differences(studies: list[StudyView], opts: dict) -> None:
+    """Set each study's :attr:`StudyView.option_differences`: the options (``n_boot``,
+    ``num_resamples``, ``conf_level``) its own report takes (its ``[analyses]`` table, else the
+    defaults) that differ from the comparison's ``opts``."""
+    for s in studies:
+        try:
+            own = report_options(dict(s.manifest.get("analyses") or {}), n_boot=None,
+                                  num_resamples=None, conf_level=None,
+                                  convergence_target=None)
+        except (TypeError, ValueError):  # an [analyses] table its own report refuses too
+            continue
+        s.option_differences = {k: (own[k], v) for k, v in opts.items() if own[k] != v}
+
+
+def _options_text(study: StudyView) -> str:
+    """``"n_boot = 500 there, 1000 here"``-style text of a study's option differences."""
+    return ", ".join(f"{k} = {a:g} there, {b:g} here"
+                     for k, (a, b) in study.option_differences.items())
+
+
+def _options_left_out(studies: list[StudyView]) -> list[str]:
+    """The "Left out" lines of the studies whose report takes other options."""
+    return [f"{s.label}: the numbers repeated from its report (the `*_by_model` tables among "
+            "them) are not bit-identical to its report's, whose `[analyses]` options differ ("
+            f"{_options_text(s)}; give them with --n-boot, --num-resamples, --conf-level)"
+            for s in studies if s.option_differences]
+
+
 def _run_hooks(ctx: CompareContext, gen: np.random.Generator) -> list[str]:
     """Call the compare hook of every analysis that defines one and whose run some study
     holds, each with its own generator (child ``seed_index`` of ``gen``); return the
@@ -315,6 +349,7 @@ def _run_hooks(ctx: CompareContext, gen: np.random.Generator) -> list[str]:
     runs = _compared_runs()
     ctx.left_out += _runs_left_out(ctx.studies, runs)
     ctx.left_out += _not_comparing(ctx.studies, runs)
+    ctx.left_out += _options_left_out(ctx.studies)
     failures = [f"{s.label}: {name} not read: {err}" for s in ctx.studies
                 for name, err in s.errors.items()]
     if not compared:
@@ -335,6 +370,13 @@ def _write_head(rep, studies: list[StudyView], banners, ctx: CompareContext,
     rep.para(f"Built {generated} by sfuq {__version__} from the stored results of "
              + ", ".join(f"{s.label} (`{s.dir}`)" for s in studies)
              + f" (no model run); baseline: {studies[0].label}.")
+    differing = [s for s in studies if s.option_differences]
+    if differing:
+        rep.para("The options of this comparison differ from those some studies' own reports "
+                 "take from their `[analyses]` tables ("
+                 + "; ".join(f"{s.label}: {_options_text(s)}" for s in differing)
+                 + "): the intervals and the per-choice numbers below are this comparison's, "
+                 "not bit-identical to those reports' tables.")
     rep.heading("Summary")
     rep.bullets(ctx.summary or ["Nothing could be compared; see what was left out."])
     if ctx.left_out or failures:

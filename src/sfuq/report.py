@@ -778,7 +778,7 @@ def _unread_notes(unread: list[str]) -> list[str]:
             "`sfuq verify`) but not analysed" for r in unread]
 
 
-def _report_options(analyses: dict, **given) -> dict[str, Any]:
+def report_options(analyses: dict, **given) -> dict[str, Any]:
     """The analysis options of a report: those given, else the study's ``[analyses]``, else
     :data:`sfuq.conventions.ANALYSIS_DEFAULTS`."""
     casts = {"n_boot": int, "num_resamples": int, "conf_level": float,
@@ -927,7 +927,7 @@ def _build_report(study_dir: Path, out, banner: str | None, *, verified: bool, l
     injected = load_run is not None
     manifest, manifest_note = _read_manifest(study_dir)
     analyses = dict(manifest.get("analyses") or {})
-    opts = _report_options(analyses, n_boot=n_boot, num_resamples=num_resamples,
+    opts = report_options(analyses, n_boot=n_boot, num_resamples=num_resamples,
                            conf_level=conf_level, convergence_target=convergence_target)
     opts["strict"] = bool(strict)  # fail on a model edge case instead of warning
     rng = study_seed(manifest) if rng is None else rng

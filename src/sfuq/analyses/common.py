@@ -596,8 +596,9 @@ def compare_by_model(ctx, tables: dict[str, pd.DataFrame | None], *, name: str, 
     cl = f"{100 * float(ctx.opts['conf_level']):g}%"
     rep.para(
         f"{what[0].upper()}{what[1:]} under each value of each uncertain model choice, as each "
-        f"study's own report gives them (its table `{own}`: the same samples, options and "
-        "seeds), side by side for every choice value the studies split by, with the difference "
+        f"study's own report gives them (its table `{own}`: the same samples and seeds"
+        + same_options_text(ctx) + "), side by side for every choice value the studies split "
+        "by, with the difference "
         f"to {base}"
         + (f" and its {cl} MOVER interval built from the two studies' limits" if movers
            else "") + ". " + intro + note
@@ -606,6 +607,18 @@ def compare_by_model(ctx, tables: dict[str, pd.DataFrame | None], *, name: str, 
     rep.table(name, t, f"{what[0].upper()}{what[1:]} per model choice side by side.",
               shown=shown_t)
     return True
+
+
+def same_options_text(ctx) -> str:
+    """How far a per-choice comparison repeats the studies' reports: the options too, unless
+    some study's report takes others from its ``[analyses]`` table."""
+    differing = [s.label for s in getattr(ctx, "studies", ())
+                 if getattr(s, "option_differences", None)]
+    if not differing:
+        return ", and the same options"
+    return (", and the same options except for " + ", ".join(differing) + ", whose report "
+            "takes other options from its `[analyses]` table (see above): its numbers here "
+            "are this comparison's")
 
 
 def _shared_blocks(ctx, tables: dict, split: dict, what: str

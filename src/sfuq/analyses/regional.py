@@ -90,6 +90,7 @@ from .common import (
     nearest_1_bar,
     pm,
     run_pressures,
+    same_options_text,
     side_by_side,
     sig,
 )
@@ -1619,9 +1620,9 @@ def _compare_moments(ctx, have) -> bool:
         f"{100 * cl:g}% limits, PAWN (median KS distance over the slides [-]) and `above_null` "
         "(delta above what a parameter without effect may score) of every parameter the "
         "studies share, and the null baseline row `" + DUMMY + "`, as in each study's own "
-        "report (table `moment_independent`: the same samples, options and random seeds), "
-        f"with the difference to {base}; delta's difference with the MOVER interval built from "
-        "the two studies' limits.")
+        "report (table `moment_independent`: the same samples and random seeds"
+        + same_options_text(ctx) + f"), with the difference to {base}; delta's difference "
+        "with the MOVER interval built from the two studies' limits.")
     rep.table("moment_independent_comparison", t, "Delta and PAWN of the ceiling side by "
               "side.", shown=shown)
     real = t["parameter"] != DUMMY

@@ -446,6 +446,23 @@ def test_convergence_per_choice_is_the_pooled_convergence_of_the_choices_blocks(
             np.testing.assert_array_equal(last[k].to_numpy(), g[k].to_numpy())
 
 
+def test_a_failed_convergence_keeps_the_choices_indices_and_names_only_the_convergence(
+        monkeypatch):
+    import sfuq.analyses.sobol as sobol_mod
+    from sfuq.errors import SfuqError
+
+    def fails(*args, **kwargs):
+        raise SfuqError("no prefix")
+
+    monkeypatch.setattr(sobol_mod, "sobol_convergence", fails)
+    (by, convs), _ = _convergence(512, 5)
+    pd.testing.assert_frame_equal(by, conditional(512, 5, num_resamples=50))
+    assert convs == []
+    assert by.attrs["left_out"] == [
+        f"the convergence of f under ascent = {v} (N' = {n}: no prefix)"
+        for v, n in by.groupby("model_value", sort=False)["n_base"].first().items()]
+
+
 def test_convergence_per_choice_follows_each_choices_closed_form():
     """Ishigami under each code: under code 1 (b = 0) x3 has no effect, so its S1 and ST are
     exactly 0 on every prefix; under code 0 it interacts with x1. At the full N' every index

@@ -267,17 +267,22 @@ def _conditional_task(task):
     """One (choice, value, output) of :func:`sobol_by_model`: its indices, and with a
     ``convergence`` entry (the keywords of :func:`sobol_convergence` beyond the indices') also
     their convergence on nested prefixes of the conditional design, whose last row is those
-    indices. Returns the indices table, (table, SobolConvergence), or the SfuqError."""
+    indices. Returns the indices table, (table, SobolConvergence or the convergence's
+    SfuqError: the indices are kept when only the convergence fails), or the indices'
+    SfuqError."""
     task = dict(task)
     conv = task.pop("convergence", None)
     try:
         res = sobol_indices(**task)
-        if conv is None:
-            return res.indices
-        kw = {k: v for k, v in task.items() if k != "rng"}
-        return res.indices, sobol_convergence(**kw, **conv, full=res)
     except SfuqError as exc:
         return exc
+    if conv is None:
+        return res.indices
+    kw = {k: v for k, v in task.items() if k != "rng"}
+    try:
+        return res.indices, sobol_convergence(**kw, **conv, full=res)
+    except SfuqError as exc:
+        return res.indices, exc
 
 
 MIN_CONDITIONAL_BASE = 4
@@ -377,7 +382,11 @@ def sobol_by_model_convergence(design, outs: pd.DataFrame, info: dict[str, Any],
             continue
         if convergence:
             res, conv = res
-            convs.append((key, code, value, conv))
+            if isinstance(conv, SfuqError):  # the indices stand without their convergence
+                left_out.append(f"the convergence of {name} under {key} = {value} (N' = {n}: "
+                                f"{conv})")
+            else:
+                convs.append((key, code, value, conv))
         res = res.copy()
         res.insert(0, "model_value", value)
         res.insert(0, "model_code", code)

@@ -388,7 +388,9 @@ def test_the_grid_boundaries_per_choice_are_those_of_each_choices_map(study):
         return
     by = pd.read_csv(path)
     pooled = pd.read_csv(r / "tables" / "envelope_boundaries_grid.csv")
-    assert list(by.columns) == ["choice", "model_code", "model_value", *pooled.columns]
+    assert list(pooled.columns[:1]) == ["surface_pressure"]
+    assert list(by.columns) == ["choice", "model_code", "model_value", "surface_pressure",
+                                "n_min", *pooled.columns[1:]]
     pts = load_run(out, "map", "points")
     for code, value in enumerate(("reliability", "idealized")):
         part = pts[pts["model_staging"] == code]
@@ -398,6 +400,9 @@ def test_the_grid_boundaries_per_choice_are_those_of_each_choices_map(study):
         assert (got["choice"] == "staging").all() and (got["model_value"] == value).all()
         pd.testing.assert_frame_equal(got[list(ref.columns)], ref, check_dtype=False,
                                       rtol=1e-12)
+        cells = map_table(part)  # the fewest samples of the choice in a cell per pressure
+        fewest = cells.groupby("surface_pressure")["n"].min()
+        np.testing.assert_array_equal(got["n_min"], fewest.loc[got["surface_pressure"]])
     # the pooled and the reliability boundaries differ: the split says something
     assert not np.allclose(by[by["model_code"] == 0]["mass_at_0.5"],
                            by[by["model_code"] == 1]["mass_at_0.5"], equal_nan=True)

@@ -441,7 +441,10 @@ class Map(Analysis):
                           "interpolated on the map grid [Earth masses] per model choice and "
                           "surface pressure [bar], from the cell probabilities of that "
                           "choice's samples (`map_cells_by_model`), as the table above from "
-                          "all samples.")
+                          "all samples; `n_min [-]`: the fewest samples of the choice in a "
+                          "cell at that pressure.",
+                          shown=grid_by.drop(columns="model_code").rename(
+                              columns={"n_min": "n_min [-]"}))
         else:
             rep.para("The grid has a single planet mass, so no boundary can be interpolated "
                      "between grid masses: the probabilities of that planet are in the table "
@@ -1686,9 +1689,10 @@ def envelope_boundaries_by_model(by_model: pd.DataFrame | None, levels=DEFAULT_L
     """The grid-interpolated envelope boundaries (:func:`envelope_boundaries`) of each value of
     each uncertain model choice, from its cells' P(spacefaring) (``p_spacefaring`` of
     :func:`map_by_model`): one row per (choice, value, pressure) with ``choice``,
-    ``model_code`` and ``model_value`` first, then ``surface_pressure`` [bar] and
-    ``mass_at_<level>`` [Earth masses] as in ``envelope_boundaries_grid``. None without a
-    per-choice table, or when no value has two planet masses at a pressure."""
+    ``model_code`` and ``model_value`` first, then ``surface_pressure`` [bar], ``n_min`` (the
+    fewest samples [-] of that value in a cell at that pressure) and ``mass_at_<level>``
+    [Earth masses] as in ``envelope_boundaries_grid``. None without a per-choice table, or
+    when no value has two planet masses at a pressure."""
     if by_model is None or not len(by_model):
         return None
     out = []
@@ -1698,6 +1702,9 @@ def envelope_boundaries_by_model(by_model: pd.DataFrame | None, levels=DEFAULT_L
             continue
         b = envelope_boundaries(g[[_MASS, _PRESSURE, "p_spacefaring"]], levels,
                                 value="p_spacefaring")
+        fewest = g.groupby(_PRESSURE)["n"].min()
+        b.insert(b.columns.get_loc(_PRESSURE) + 1, "n_min",
+                 fewest.reindex(b[_PRESSURE]).to_numpy(dtype=np.int64))
         b.insert(0, "model_value", value)
         b.insert(0, "model_code", code)
         b.insert(0, "choice", key)

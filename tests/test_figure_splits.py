@@ -339,8 +339,8 @@ chunk_size = 60
 
 UNCERTAIN = '[model]\nstaging = {choices = ["reliability", "idealized"], weights = [0.5, 0.5]}'
 
-FIGURES = ("ceiling_distribution", "map_feasible", "map_engines", "regional_ecdf_9",
-           "regional_ecdf_11p5", "moment_independent")
+FIGURES = ("ceiling_distribution", "map_probability", "map_feasible", "map_launch_mass",
+           "map_engines", "regional_ecdf_9", "regional_ecdf_11p5", "moment_independent")
 
 
 @pytest.fixture(scope="module", params=["uncertain", "fixed"])
@@ -407,8 +407,11 @@ def test_the_grid_boundaries_per_choice_are_those_of_each_choices_map(study):
     assert not np.allclose(by[by["model_code"] == 0]["mass_at_0.5"],
                            by[by["model_code"] == 1]["mass_at_0.5"], equal_nan=True)
     text = res["markdown"].read_text()
-    assert text.index("envelope_boundaries_grid.csv") < text.index(
-        "envelope_boundaries_grid_by_model.csv")
+    # after the pooled table, and after the paragraph and the table its caption cites
+    at = text.index("envelope_boundaries_grid_by_model.csv")
+    assert text.index("envelope_boundaries_grid.csv") < at
+    assert text.index("the table `map_cells_by_model` gives each cell's") < at
+    assert text.index("map_cells_by_model.csv") < at
 
 
 def test_the_feasible_and_engine_maps_per_choice_are_each_choices_cells(study, texts_inside):

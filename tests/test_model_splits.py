@@ -101,10 +101,11 @@ def test_the_probability_map_by_model_is_drawn_only_with_an_uncertain_choice(rep
     mass = r / "figures" / "map_launch_mass_by_model.png"
     table = r / "tables" / "map_cells_by_model.csv"
     assert mass.exists() == table.exists() == model
-    if model:  # next to its table
-        lines = [ln for ln in text.splitlines() if ln.strip()]
-        at = next(i for i, ln in enumerate(lines) if "map_cells_by_model.csv" in ln)
-        assert "(figures/map_launch_mass_by_model.png)" in lines[at + 1]
+    if model:  # each the next figure after its pooled one
+        images = [ln for ln in text.splitlines() if ln.startswith("![")]
+        for name in ("map_probability", "map_launch_mass"):
+            at = next(i for i, ln in enumerate(images) if f"(figures/{name}.png)" in ln)
+            assert f"(figures/{name}_by_model.png)" in images[at + 1], name
     else:
         assert "map_launch_mass_by_model" not in text
 

@@ -435,16 +435,6 @@ class Map(Analysis):
             rep.table("envelope_boundaries_grid", grid_b, "Envelope boundaries interpolated on "
                       "the map grid [Earth masses] per surface pressure [bar], a cross-check of "
                       "the exact boundaries.")
-            grid_by = envelope_boundaries_by_model(by_model)
-            if grid_by is not None:
-                rep.table("envelope_boundaries_grid_by_model", grid_by, "Envelope boundaries "
-                          "interpolated on the map grid [Earth masses] per model choice and "
-                          "surface pressure [bar], from the cell probabilities of that "
-                          "choice's samples (`map_cells_by_model`), as the table above from "
-                          "all samples; `n_min [-]`: the fewest samples of the choice in a "
-                          "cell at that pressure.",
-                          shown=grid_by.drop(columns="model_code").rename(
-                              columns={"n_min": "n_min [-]"}))
         else:
             rep.para("The grid has a single planet mass, so no boundary can be interpolated "
                      "between grid masses: the probabilities of that planet are in the table "
@@ -467,13 +457,16 @@ class Map(Analysis):
                       "choice (planet mass [Earth masses], pressure [bar], probabilities [-], "
                       "median launch mass [t], median engines [-]).",
                       shown=False)
-            if len(t) > 1 and "median_launch_mass_t" in by_model:
-                key = str(by_model["choice"].iloc[0])
-                rep.figure("map_launch_mass_by_model", plot_median_map_by_model,
-                           (t, by_model, "median_launch_mass_t"),
-                           f"Median launch mass over the feasible samples of each cell and "
-                           f"{key} choice (one panel per choice, one colour scale).",
-                           label="median launch mass [t]")
+            grid_by = envelope_boundaries_by_model(by_model) if n_masses >= 2 else None
+            if grid_by is not None:
+                rep.table("envelope_boundaries_grid_by_model", grid_by, "Envelope boundaries "
+                          "interpolated on the map grid [Earth masses] per model choice and "
+                          "surface pressure [bar], from the cell probabilities of that "
+                          "choice's samples (`map_cells_by_model`), as the table "
+                          "`envelope_boundaries_grid` from all samples; `n_min [-]`: the "
+                          "fewest samples of the choice in a cell at that pressure.",
+                          shown=grid_by.drop(columns="model_code").rename(
+                              columns={"n_min": "n_min [-]"}))
             ctx.summary["map_by_model"] = by_model
         rep.table("map_cells", t, "Per-cell statistics (planet mass [Earth masses], pressure "
                   "[bar], probabilities with standard errors and "
@@ -485,13 +478,6 @@ class Map(Analysis):
             rep.para("One grid cell: no map is drawn (it would be a single square).")
         else:
             self._figures(rep, t, exact_b, by_model)
-            if by_model is not None:
-                key = str(by_model["choice"].iloc[0])
-                rep.figure("map_probability_by_model", plot_probability_map_by_model,
-                           (t, by_model), f"Probability of being spacefaring among the samples "
-                           f"of each {key} choice (one panel per choice, the same colour scale "
-                           "as the map above), with its 0.05, 0.5 and 0.95 contours "
-                           "interpolated on the grid.")
             self._transition(rep, state, ctx)
         if "sensitivity_map" not in ctx.extras.get("runs_present", ()):
             rep.para(
@@ -509,11 +495,17 @@ class Map(Analysis):
                    "Probability of being spacefaring, with its 0.05, 0.5 and 0.95 "
                    + ("boundaries from the samples' crossing masses." if exact_b is not None
                       else "contours interpolated on the grid."), boundaries=exact_b)
+        key = None if by_model is None else str(by_model["choice"].iloc[0])
+        if key is not None:
+            rep.figure("map_probability_by_model", plot_probability_map_by_model,
+                       (t, by_model), f"Probability of being spacefaring among the samples "
+                       f"of each {key} choice (one panel per choice, the same colour scale "
+                       "as the map above), with its 0.05, 0.5 and 0.95 contours "
+                       "interpolated on the grid.")
         rep.figure("map_feasible", plot_probability_map, (t,),
                    "Probability that the optimized vehicle satisfies the engine and launch-mass "
                    "limits.", value="feasible_probability",
                    title="Probability that the vehicle is feasible")
-        key = None if by_model is None else str(by_model["choice"].iloc[0])
         if key is not None and "feasible_probability" in by_model:
             rep.figure("map_feasible_by_model", plot_probability_map_by_model, (t, by_model),
                        f"Probability [-] that the optimized vehicle satisfies the engine and "
@@ -525,6 +517,12 @@ class Map(Analysis):
         rep.figure("map_launch_mass", plot_median_map, (t, "median_launch_mass_t"),
                    "Median launch mass over the feasible samples of each cell.",
                    label="median launch mass [t]")
+        if key is not None and "median_launch_mass_t" in by_model:
+            rep.figure("map_launch_mass_by_model", plot_median_map_by_model,
+                       (t, by_model, "median_launch_mass_t"),
+                       f"Median launch mass over the feasible samples of each cell and "
+                       f"{key} choice (one panel per choice, one colour scale).",
+                       label="median launch mass [t]")
         rep.figure("map_engines", plot_median_map, (t, "median_engines"),
                    "Median engine count over the feasible samples of each cell.",
                    label="median first-stage engines [-]")

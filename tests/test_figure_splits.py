@@ -114,12 +114,11 @@ def test_a_density_curve_is_the_kernel_estimate_and_that_of_its_histogram_when_l
     # half a bin, so the density moves by at most the kernel's largest slope times that
     monkeypatch.setattr(spread, "DENSITY_BINS", 100)
     bx, by = spread.density_curve(x)
-    n, h = x.size, np.std(x, ddof=1) * x.size ** -0.2
+    h = np.std(x, ddof=1) * x.size ** -0.2
     half = np.ptp(x) / 100 / 2
     slope = np.exp(-0.5) / (h * h * np.sqrt(2 * np.pi))  # of one kernel / h, the most
     np.testing.assert_allclose(bx, gx, rtol=0, atol=1e-12)
     assert np.max(np.abs(by - gy)) <= slope * half * (1 + 1e-9)
-    assert n == 500
 
 
 def test_the_density_per_choice_of_a_large_run_reads_each_choices_histogram(texts_inside):
@@ -403,7 +402,7 @@ def test_the_grid_boundaries_per_choice_are_those_of_each_choices_map(study):
         cells = map_table(part)  # the fewest samples of the choice in a cell per pressure
         fewest = cells.groupby("surface_pressure")["n"].min()
         np.testing.assert_array_equal(got["n_min"], fewest.loc[got["surface_pressure"]])
-    # the pooled and the reliability boundaries differ: the split says something
+    # the two choices' boundaries differ: the split says something
     assert not np.allclose(by[by["model_code"] == 0]["mass_at_0.5"],
                            by[by["model_code"] == 1]["mass_at_0.5"], equal_nan=True)
     text = res["markdown"].read_text()
@@ -457,14 +456,41 @@ def test_the_feasible_and_engine_maps_per_choice_are_each_choices_cells(study, t
     assert (f[0] != f[1]).any()
 
 
-def test_the_report_draws_the_moment_figure_per_choice_from_its_table(study):
+def test_the_report_draws_the_moment_figure_per_choice_from_its_table(study, tmp_path,
+                                                                       monkeypatch):
+    """The bars the report draws per choice are the deltas and PAWN medians of its table
+    ``moment_independent_by_model``, a panel per choice value."""
+    import sfuq.report as report
+
     uncertain, out, r, res, _, _ = study
     if not uncertain:
+        assert not (r / "tables" / "moment_independent_by_model.csv").exists()
         return
-    mi = pd.read_csv(r / "tables" / "moment_independent_by_model.csv")
-    assert set(mi["model_value"]) == {"reliability", "idealized"}
     info = json.loads((out / "manifest.json").read_text())["runs"]["ceiling"]
     assert info["model"]["staging"]["column"] == "model_staging"
-    text = res["markdown"].read_text()
-    assert "Figure (moment_independent_by_model)" in text
-    assert "Figure (regional_ecdf_9_by_model)" in text
+    assert "Figure (regional_ecdf_9_by_model)" in res["markdown"].read_text()
+    figs = {}
+
+    def draw(job):  # draw only the figure read here, in this process
+        path, fn, args, kwargs, _ = job
+        if Path(path).stem == "moment_independent_by_model":
+            figs["mi"] = fn(*args, **kwargs)
+        return path
+
+    monkeypatch.setattr(report, "_draw", draw)
+    monkeypatch.setattr(report.Report, "html", lambda self, title: "")
+    report.build_report(out, tmp_path / "r", n_jobs=1, figures=True, n_boot=20)
+    mi = pd.read_csv(tmp_path / "r" / "tables" / "moment_independent_by_model.csv")
+    pd.testing.assert_frame_equal(mi, pd.read_csv(r / "tables" /
+                                                  "moment_independent_by_model.csv"))
+    axes = [ax for ax in figs["mi"].axes if ax.get_visible()]
+    assert len(axes) == 2
+    for ax, value in zip(axes, ("reliability", "idealized"), strict=True):
+        assert ax.get_title().startswith(f"staging = {value}")
+        g = mi[mi["model_value"] == value].set_index("parameter")
+        names = [t.get_text() for t in ax.get_xticklabels()]
+        assert sorted(names) == sorted(g.index)
+        bars = [p for p in ax.patches if type(p).__name__ == "Rectangle"]
+        heights = np.array([b.get_height() for b in bars])
+        np.testing.assert_allclose(heights, np.r_[g.loc[names, "delta"],
+                                                  g.loc[names, "pawn_median"]], rtol=1e-12)

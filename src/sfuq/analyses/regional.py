@@ -1349,6 +1349,8 @@ def plot_moment_independent(table: pd.DataFrame, pressure: float,
     ax.set_title(f"Sensitivity of the ceiling at {pressure:g} bar, with and without variance")
     ax.legend(fontsize="small")
     return fig
+
+
 def plot_regional_ecdfs_by_model(parts: list[tuple[str, list[dict]]], target: float,
                                  pressure: float) -> Figure:
     """The ECDFs of :func:`plot_regional_ecdfs` among the samples of each model choice: per

@@ -591,7 +591,8 @@ def convergence_blocks(rep, summary: dict) -> None:
     if "convergence" not in summary:
         return
     rep.table("sobol_convergence_summary", summary["convergence"],
-              "Largest S1/ST confidence half-width at the full N against the target.")
+              "Largest S1/ST confidence half-width [-] at the full N against the target "
+              "[-].")
     full = pd.concat([c.table for _, c in summary["sobol_convergence"]], ignore_index=True)
     rep.table("sobol_convergence", full, "Sobol' indices on nested prefixes of the design "
               "(first N base samples).", shown=False)
@@ -620,8 +621,8 @@ def convergence_by_model_blocks(rep, summary: dict) -> None:
              "those blocks (the first 2^k of them in design order, then all N'), as the pooled "
              "indices' on prefixes of the design; the last prefix is the table's indices.")
     rep.table("sobol_convergence_by_model_summary", short,
-              "Largest S1/ST confidence half-width per model choice at its full N' against the "
-              "target.")
+              "Largest S1/ST confidence half-width [-] per model choice at its full N' "
+              "against the target [-].")
     rep.table("sobol_convergence_by_model", full, "Sobol' indices per model choice on nested "
               "prefixes of its conditional design (first N base samples).", shown=False)
     labels = summary.get("sobol_labels", {})

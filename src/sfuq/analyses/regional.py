@@ -66,6 +66,7 @@ code, and the report repeats every table on the samples of each choice alone
 
 from __future__ import annotations
 
+import copy
 import math
 import warnings
 from pathlib import Path
@@ -477,13 +478,14 @@ class Regional(Analysis):
         n_pawn = min(_option(ctx.analyses, "pawn_samples"), y.size)
         tasks = [("rsa", names, x[:SUBSAMPLE], y[:SUBSAMPLE], RSA_BINS),
                  ("pawn", names, x[:n_pawn], y[:n_pawn], _option(ctx.analyses, "pawn_slides"))]
+        by_rng = moments_by_model_rng(ctx.rng, len(names))  # before the pooled draws
         (rsa, pawn), deltas, null = delta_and_pawn(
             names, x, y, n_delta, n_pawn, _option(ctx.analyses, "delta_resamples"),
             _option(ctx.analyses, "pawn_slides"), ctx.opts["conf_level"], ctx.rng,
             ctx.parallel, replicates=int(ctx.info.get("replicates") or 1),
             samples=int(ctx.info.get("samples") or y.size), first=tasks)
         mom = (moments_by_model(state, ctx.info, ctx.analyses, y, ref, ctx.opts["conf_level"],
-                                ctx.rng, ctx.parallel) if split else None)
+                                by_rng, ctx.parallel) if split else None)
         rep.para(
             f"SALib's regional sensitivity analysis in output space, at {fmt(ref)} bar: the "
             f"ceiling is cut into {RSA_BINS} bins at its quantiles (censored ceilings at "
@@ -1112,6 +1114,17 @@ def delta_blocks(n_delta: int, n_kept: int, replicates: int, samples: int
     return [0], ""
 
 
+def moments_by_model_rng(rng, n_names: int) -> np.random.Generator:
+    """The generator the moment-independent indices per choice (:func:`moments_by_model`) of a
+    report's regional section receive: a copy of the section's generator ``rng`` past the
+    pooled indices' draws (:func:`delta_and_pawn` of ``n_names`` parameters: their seeds,
+    then one draw). ``rng`` itself is left as it is."""
+    gen = copy.deepcopy(np.random.default_rng(rng))
+    gen.integers(1, 2**31 - 1, size=n_names)
+    gen.integers(1, 2**63 - 1)
+    return gen
+
+
 def delta_and_pawn(names, x, y, n_delta: int, n_pawn: int, resamples: int, slides: int,
                    conf_level: float, rng, parallel, *, replicates: int = 1,
                    samples: int | None = None, first=()):
@@ -1697,8 +1710,8 @@ def compare_regional(ctx) -> bool:
 def study_regional_by_model(study, conf_level: float, parallel=None) -> dict[str, Any]:
     """The regional tables per model choice of a study's own report: ``ks`` and
     ``requirements`` (:func:`regional_by_model`) and ``moments``
-    (:func:`moments_by_model`, the table ``moment_independent_by_model``, with its report's
-    generator after the pooled delta's two draws of :func:`delta_and_pawn`), each None when
+    (:func:`moments_by_model`, the table ``moment_independent_by_model``, with the generator its
+    report gives it, :func:`moments_by_model_rng`), each None when
     the study has no split; and ``reference``, the pressure of the moments [bar]."""
     state, info = study.states["regional"], study.info(REGIONAL.run)
     out: dict[str, Any] = {"ks": None, "requirements": None, "moments": None,
@@ -1715,9 +1728,7 @@ def study_regional_by_model(study, conf_level: float, parallel=None) -> dict[str
     ref = _reference(pressures)
     clip = ceiling_clip(analyses, study.manifest)
     y = np.minimum(state["ceiling"][:, int(np.flatnonzero(pressures == ref)[0])], clip)
-    gen = study.report_rng(REGIONAL)
-    gen.integers(1, 2**31 - 1, size=len(state["names"]))  # the pooled delta's seeds
-    gen.integers(1, 2**63 - 1)
+    gen = moments_by_model_rng(study.report_rng(REGIONAL), len(state["names"]))
     mom = moments_by_model(state, info, analyses, y, ref, conf_level, gen, parallel)
     if mom is not None and len(mom[1]):
         out["moments"] = mom[1]

@@ -15,6 +15,7 @@ and pressures in bar.
 
 from __future__ import annotations
 
+import copy
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -161,6 +162,7 @@ class SensitivityMap(Analysis):
         column, log10, cap = _settings(ctx.info, ctx.manifest)
         what, unit = OUTPUT_LABELS.get(column, (column.replace("_", " "), "-"))
         label = f"log10 {what}" if log10 else what
+        by_rng = sensitivity_by_model_rng(ctx.rng, state)  # before the pooled map's draws
         smap, raw, m, p, design = _indices(state, ctx.info, ctx.manifest, opts, ctx.rng,
                                            ctx.parallel)
         n_inf = int(np.isposinf(raw).sum())
@@ -242,7 +244,7 @@ class SensitivityMap(Analysis):
         rep.figure("sensitivity_dominant", plot_dominant_map, (dom,),
                    f"Parameter with the largest S_T of {label} in each cell (value printed).",
                    output_label=label)
-        by_model = sensitivity_by_model(state, ctx.info, ctx.manifest, opts, ctx.rng,
+        by_model = sensitivity_by_model(state, ctx.info, ctx.manifest, opts, by_rng,
                                         ctx.parallel)
         left = [] if by_model is None else by_model.attrs.get("left_out") or []
         if by_model is not None and (len(by_model) or left):
@@ -273,6 +275,16 @@ class SensitivityMap(Analysis):
                                           "n_flagged": n_flag, "n_flagged_cells": n_flag_cells}
         ctx.summary.setdefault("rules", []).append(
             f"sensitivity map: {rule} ({n_inf + n_cap} of {raw.size} values)")
+
+
+def sensitivity_by_model_rng(rng, state) -> np.random.Generator:
+    """The generator the map per choice (:func:`sensitivity_by_model`) of a report's
+    sensitivity-map section receives: a copy of the section's generator ``rng`` past the draws
+    of the pooled map (:func:`_indices` of ``state`` spawns one child per cell). ``rng`` itself
+    is left as it is."""
+    gen = copy.deepcopy(np.random.default_rng(rng))
+    gen.spawn(len(state["planet_mass"]) * len(state["surface_pressure"]))
+    return gen
 
 
 def _indices(state, info, manifest, opts, rng, parallel):
@@ -846,12 +858,11 @@ def compare_sensitivity_map(ctx) -> bool:
 
 def study_sensitivity_by_model(study, opts: dict, parallel=None) -> pd.DataFrame | None:
     """The table ``sensitivity_map_by_model`` of a study's own report
-    (:func:`sensitivity_by_model` with its report's generator, after the children the pooled
-    map spawns from it, one per cell); None without a split. ``opts``: ``num_resamples``
+    (:func:`sensitivity_by_model` with the generator its report gives it,
+    :func:`sensitivity_by_model_rng`); None without a split. ``opts``: ``num_resamples``
     and ``conf_level``."""
     state = study.states["sensitivity_map"]
-    gen = study.report_rng(SensitivityMap)
-    gen.spawn(len(state["planet_mass"]) * len(state["surface_pressure"]))  # the pooled map's
+    gen = sensitivity_by_model_rng(study.report_rng(SensitivityMap), state)
     by = sensitivity_by_model(state, study.info("sensitivity_map"), study.manifest, opts, gen,
                               parallel)
     return by if by is not None and len(by) else None

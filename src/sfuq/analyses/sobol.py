@@ -16,6 +16,7 @@ from the stored tables by :func:`sfuq.analyses.common.sobol_outputs`, and the es
 
 from __future__ import annotations
 
+import copy
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -172,6 +173,7 @@ class Sobol(Analysis):
             ctx.failures.append("Sobol' analysis: no output could be built from the stored "
                                 "tables")
             return
+        by_rng = sobol_by_model_rng(ctx.rng, outs)  # before the pooled indices' draws
         results = sobol_study(
             problem, outs, n_base=design.n_base, second_order=second, nonfinite=rules,
             num_resamples=opts["num_resamples"], conf_level=opts["conf_level"],
@@ -217,7 +219,7 @@ class Sobol(Analysis):
                            f"Second-order indices of {labels.get(r.output, r.output)}.")
         conv_rows = [c.summary() for _, c in convs]
         flag = (out_of_range(ind["S1"], ind["S1_conf"]) | out_of_range(ind["ST"], ind["ST_conf"]))
-        got = sobol_by_model_convergence(design, outs, ctx.info, rules, opts, ctx.rng,
+        got = sobol_by_model_convergence(design, outs, ctx.info, rules, opts, by_rng,
                                          ctx.parallel)
         by_model = None if got is None else got[0]
         if by_model is not None and (len(by_model) or by_model.attrs.get("left_out")):
@@ -288,6 +290,16 @@ def _conditional_task(task):
 MIN_CONDITIONAL_BASE = 4
 """Fewest base samples of a conditional design (blocks whose A and B rows share the choice)
 whose indices are computed; below it the choice's rows are left out."""
+
+
+def sobol_by_model_rng(rng, outs: pd.DataFrame) -> np.random.Generator:
+    """The generator the indices per choice (:func:`sobol_by_model_convergence`) of a report's
+    Sobol' section receive: a copy of the section's generator ``rng`` past the draws of the
+    pooled indices (:func:`sobol_study` of ``outs`` spawns one child per output). ``rng``
+    itself is left as it is."""
+    gen = copy.deepcopy(np.random.default_rng(rng))
+    gen.spawn(len(outs.columns))
+    return gen
 
 
 def sobol_by_model(design, outs: pd.DataFrame, info: dict[str, Any], rules: dict[str, str],
@@ -975,8 +987,8 @@ def compare_sobol(ctx) -> bool:
 
 def study_sobol_by_model(study, opts: dict, parallel=None) -> pd.DataFrame | None:
     """The table ``sobol_indices_by_model`` of a study's own report (:func:`sobol_by_model`
-    of its merged outputs with its non-finite rules and its report's generator, after the
-    children the pooled indices spawn from it), with ``rank`` (1 = largest S_T of the output
+    of its merged outputs with its non-finite rules and the generator its report gives it,
+    :func:`sobol_by_model_rng`), with ``rank`` (1 = largest S_T of the output
     under the choice value) added; None without a split. ``opts``: ``num_resamples`` and
     ``conf_level``."""
     design, _ = design_of(study.manifest)
@@ -986,9 +998,8 @@ def study_sobol_by_model(study, opts: dict, parallel=None) -> pd.DataFrame | Non
     clip = ceiling_clip(analyses, study.manifest)
     rules = {n: sobol_rule(sp, clip) for n, sp in specs.items()}
     rules.update(analyses.get("sobol_nonfinite") or {})
-    gen = study.report_rng(Sobol)
-    gen.spawn(len(frame.columns))  # the pooled indices' children (sobol_study), first
-    by = sobol_by_model(design, frame, study.info("sobol"), rules, opts, gen, parallel)
+    by = sobol_by_model(design, frame, study.info("sobol"), rules, opts,
+                        sobol_by_model_rng(study.report_rng(Sobol), frame), parallel)
     if by is None or not len(by):
         return None
     by = by.copy()

@@ -35,6 +35,7 @@ bar, as in the stored tables.
 
 from __future__ import annotations
 
+import copy
 import math
 from typing import TYPE_CHECKING, Any
 
@@ -422,6 +423,8 @@ class Spread(Analysis):
 
         opts = ctx.opts
         rep.heading("Spread of the ceiling (run `ceiling`)")
+        by_rng = (spread_by_model_rng(ctx.rng, state)  # before the pooled table's draws
+                  if model_columns(ctx.info) else None)
         s = self.spread_table(state, opts, ctx.rng, parallel=ctx.parallel)
         cl = f"{100 * opts['conf_level']:g}%"
         (lo, hi), tol, source = ceiling_search(ctx.manifest)
@@ -479,7 +482,7 @@ class Spread(Analysis):
         if data is not None and model_columns(ctx.info):
             _by_model(rep, ctx, spread_by_model(
                 data, ctx.info, n_boot=opts["n_boot"], conf_level=opts["conf_level"],
-                rng=ctx.rng, lower_bound=state.get("lower_bound")))
+                rng=by_rng, lower_bound=state.get("lower_bound")))
         elif data is None and state.get("by_model"):
             _by_model(rep, ctx, self.spread_by_model(state, ctx.info, opts["conf_level"]))
         exact = data is not None
@@ -564,6 +567,19 @@ def ecdf_inputs(state: dict[str, Any], info: dict[str, Any],
     by_choice = {f"{col}.{code}": histogram_frame(subs[f"{col}.{code}"]["hist"], pressures)
                  for _, col, code in splits if f"{col}.{code}" in subs}
     return data, splits, by_choice
+
+
+def spread_by_model_rng(rng, state) -> np.random.Generator:
+    """The generator the per-choice table (:func:`spread_by_model`) of a report's spread
+    section receives: a copy of the section's generator ``rng`` past the draws of the pooled
+    table (:meth:`Spread.spread_table` of ``state``: :func:`ceiling_spread` spawns one child
+    per pressure of the stored ceilings, whatever ``n_boot``; the histograms draw nothing).
+    ``rng`` itself is left as it is."""
+    gen = copy.deepcopy(np.random.default_rng(rng))
+    t = Spread.table_of(state)
+    if t is not None:
+        gen.spawn(len(list(_groups(t, "surface_pressure", "ceiling"))))
+    return gen
 
 
 def spread_by_model(data: pd.DataFrame, info: dict[str, Any], *, n_boot: int,
@@ -2178,17 +2194,16 @@ def compare_spread(ctx) -> bool:
 
 def study_spread_by_model(study, opts: dict) -> pd.DataFrame | None:
     """The table ``ceiling_spread_by_model`` of a study's own report: :func:`spread_by_model`
-    of its stored ceilings with its report's generator after the pooled table's children
-    (:meth:`Spread.spread_table` spawns one per pressure whatever ``n_boot``), or
+    of its stored ceilings with the generator its report gives it
+    (:func:`spread_by_model_rng`), or
     :meth:`Spread.spread_by_model` of its histograms; None without a split. ``opts``:
     ``n_boot`` and ``conf_level``."""
     state, info = study.states["spread"], study.info("ceiling")
     data = Spread.table_of(state)
     if data is not None and model_columns(info):
-        gen = study.report_rng(Spread)
-        Spread().spread_table(state, dict(opts, n_boot=0), gen)  # the pooled table's draws
         t = spread_by_model(data, info, n_boot=opts["n_boot"], conf_level=opts["conf_level"],
-                            rng=gen, lower_bound=state.get("lower_bound"))
+                            rng=spread_by_model_rng(study.report_rng(Spread), state),
+                            lower_bound=state.get("lower_bound"))
     elif data is None and state.get("by_model"):
         t = Spread().spread_by_model(state, info, opts["conf_level"])
     else:

@@ -248,9 +248,19 @@ def test_a_study_without_a_split_is_named_and_nothing_is_compared_per_choice(stu
     _, _, ac = studies
     assert not list(ac["tables"].glob("*_by_model_comparison.csv"))
     text = ac["markdown"].read_text()
-    assert "Only a splits the ceiling spread by model choice" in text
+    # one note and one left-out line for every table a splits and c does not
+    assert text.count("Only a splits") == 1
+    assert "Only a splits its tables by model choice (its uncertain choices: staging" in text
     assert "c has none (every choice of its model fixed" in text
-    assert any("per model choice (a split in a only)" in x for x in ac["left_out"])
+    assert "the ceiling spread, " in text.split("Only a splits")[1].split("\n")[0]
+    assert "per model choice" not in "".join(ln for ln in text.splitlines()
+                                             if ln.startswith("#"))
+    lines = [x for x in ac["left_out"] if "per model choice (a split in a only)" in x]
+    assert len(lines) == 1 and lines[0].endswith(": the ceiling spread, the envelope "
+                                                 "boundaries of the ceiling runs, the KS "
+                                                 "distances of the regional sensitivity, the "
+                                                 "requirements of the regional sensitivity, "
+                                                 "the moment-independent indices"), lines
 
 
 class _Rep:

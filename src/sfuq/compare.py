@@ -350,6 +350,8 @@ def _run_hooks(ctx: CompareContext, gen: np.random.Generator) -> list[str]:
     ctx.left_out += _runs_left_out(ctx.studies, runs)
     ctx.left_out += _not_comparing(ctx.studies, runs)
     ctx.left_out += _options_left_out(ctx.studies)
+    ctx.left_out += [f"the tables per model choice (a split in {only} only): {', '.join(whats)}"
+                     for (only, _, _), whats in ctx.unsplit.items()]
     failures = [f"{s.label}: {name} not read: {err}" for s in ctx.studies
                 for name, err in s.errors.items()]
     if not compared:
@@ -392,4 +394,9 @@ def _write_head(rep, studies: list[StudyView], banners, ctx: CompareContext,
     if not diff.empty:
         rep.table("prior_differences", diff, "Prior differences.")
     rep.table("settings", _settings_rows(studies), "Settings of each study.")
+    for (only, rest, blocks), whats in ctx.unsplit.items():
+        rep.para(f"Only {only} splits its tables by model choice (its uncertain choices: "
+                 f"{blocks}); {rest} has none (every choice of its model fixed, or no split "
+                 "stored), so these splits are not compared: " + ", ".join(whats)
+                 + f" (each pooled table mixes the choices of {only} by their weights).")
     return title

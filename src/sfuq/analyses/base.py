@@ -427,6 +427,10 @@ class CompareContext:
         Lines for "Left out": what not every study has.
     summary : list of str
         The comparison's summary sentences (the hook appends its own).
+    unsplit : dict
+        The tables per model choice only one study has: (that study, the others, its choices)
+        -> what each table holds, said once per pair in "What differs" (see
+        :func:`sfuq.analyses.common.compare_by_model`).
     """
 
     rep: Any
@@ -436,6 +440,7 @@ class CompareContext:
     parallel: Callable[[Callable, list], list]
     left_out: list
     summary: list
+    unsplit: dict = field(default_factory=dict)
 
     def holding(self, name: str) -> list:
         """The studies whose merged state of analysis ``name`` was read."""

@@ -553,12 +553,20 @@ def compare_by_model(ctx, tables: dict[str, pd.DataFrame | None], *, name: str, 
     -------
     bool
         Whether a table was written. Nothing is written when no study has a split; when only
-        one has, or when the studies split by different choices, the text says so and the
+        one has, ``what`` is added to ``ctx.unsplit`` (the comparison says so once per pair
+        of studies and lists it as left out; a context without it gets the heading and the
+        note here); when the studies split by different choices, the text says so and the
         left-out list names what is not compared.
     """
     rep = ctx.rep
     split = {k: t for k, t in tables.items() if t is not None and len(t)}
     if not split:
+        return False
+    unsplit = getattr(ctx, "unsplit", None)
+    if len(split) < 2 and unsplit is not None:  # one note per pair of studies, in the head
+        (only,) = split
+        rest = ", ".join(k for k in tables if k != only)
+        unsplit.setdefault((only, rest, _blocks_text(split[only])), []).append(what)
         return False
     rep.heading(f"{what[0].upper()}{what[1:]} per model choice", 3)
     if len(split) < 2:

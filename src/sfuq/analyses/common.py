@@ -553,12 +553,20 @@ def compare_by_model(ctx, tables: dict[str, pd.DataFrame | None], *, name: str, 
     -------
     bool
         Whether a table was written. Nothing is written when no study has a split; when only
-        one has, or when the studies split by different choices, the text says so and the
+        one has, ``what`` is added to ``ctx.unsplit`` (the comparison says so once per pair
+        of studies and lists it as left out; a context without it gets the heading and the
+        note here); when the studies split by different choices, the text says so and the
         left-out list names what is not compared.
     """
     rep = ctx.rep
     split = {k: t for k, t in tables.items() if t is not None and len(t)}
     if not split:
+        return False
+    unsplit = getattr(ctx, "unsplit", None)
+    if len(split) < 2 and unsplit is not None:  # one note per pair of studies, in the head
+        (only,) = split
+        rest = ", ".join(k for k in tables if k != only)
+        unsplit.setdefault((only, rest, _blocks_text(split[only])), []).append(what)
         return False
     rep.heading(f"{what[0].upper()}{what[1:]} per model choice", 3)
     if len(split) < 2:
@@ -596,8 +604,9 @@ def compare_by_model(ctx, tables: dict[str, pd.DataFrame | None], *, name: str, 
     cl = f"{100 * float(ctx.opts['conf_level']):g}%"
     rep.para(
         f"{what[0].upper()}{what[1:]} under each value of each uncertain model choice, as each "
-        f"study's own report gives them (its table `{own}`: the same samples, options and "
-        "seeds), side by side for every choice value the studies split by, with the difference "
+        f"study's own report gives them (its table `{own}`: the same samples and seeds"
+        + same_options_text(ctx) + "), side by side for every choice value the studies split "
+        "by, with the difference "
         f"to {base}"
         + (f" and its {cl} MOVER interval built from the two studies' limits" if movers
            else "") + ". " + intro + note
@@ -606,6 +615,18 @@ def compare_by_model(ctx, tables: dict[str, pd.DataFrame | None], *, name: str, 
     rep.table(name, t, f"{what[0].upper()}{what[1:]} per model choice side by side.",
               shown=shown_t)
     return True
+
+
+def same_options_text(ctx) -> str:
+    """How far a per-choice comparison repeats the studies' reports: the options too, unless
+    some study's report takes others from its ``[analyses]`` table."""
+    differing = [s.label for s in getattr(ctx, "studies", ())
+                 if getattr(s, "option_differences", None)]
+    if not differing:
+        return ", and the same options"
+    return (", and the same options except for " + ", ".join(differing) + ", whose report "
+            "takes other options from its `[analyses]` table (see above): its numbers here "
+            "are this comparison's")
 
 
 def _shared_blocks(ctx, tables: dict, split: dict, what: str

@@ -16,6 +16,7 @@ from the stored tables by :func:`sfuq.analyses.common.sobol_outputs`, and the es
 
 from __future__ import annotations
 
+import copy
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -172,6 +173,7 @@ class Sobol(Analysis):
             ctx.failures.append("Sobol' analysis: no output could be built from the stored "
                                 "tables")
             return
+        by_rng = sobol_by_model_rng(ctx.rng, outs)  # before the pooled indices' draws
         results = sobol_study(
             problem, outs, n_base=design.n_base, second_order=second, nonfinite=rules,
             num_resamples=opts["num_resamples"], conf_level=opts["conf_level"],
@@ -217,7 +219,7 @@ class Sobol(Analysis):
                            f"Second-order indices of {labels.get(r.output, r.output)}.")
         conv_rows = [c.summary() for _, c in convs]
         flag = (out_of_range(ind["S1"], ind["S1_conf"]) | out_of_range(ind["ST"], ind["ST_conf"]))
-        got = sobol_by_model_convergence(design, outs, ctx.info, rules, opts, ctx.rng,
+        got = sobol_by_model_convergence(design, outs, ctx.info, rules, opts, by_rng,
                                          ctx.parallel)
         by_model = None if got is None else got[0]
         if by_model is not None and (len(by_model) or by_model.attrs.get("left_out")):
@@ -267,22 +269,37 @@ def _conditional_task(task):
     """One (choice, value, output) of :func:`sobol_by_model`: its indices, and with a
     ``convergence`` entry (the keywords of :func:`sobol_convergence` beyond the indices') also
     their convergence on nested prefixes of the conditional design, whose last row is those
-    indices. Returns the indices table, (table, SobolConvergence), or the SfuqError."""
+    indices. Returns the indices table, (table, SobolConvergence or the convergence's
+    SfuqError: the indices are kept when only the convergence fails), or the indices'
+    SfuqError."""
     task = dict(task)
     conv = task.pop("convergence", None)
     try:
         res = sobol_indices(**task)
-        if conv is None:
-            return res.indices
-        kw = {k: v for k, v in task.items() if k != "rng"}
-        return res.indices, sobol_convergence(**kw, **conv, full=res)
     except SfuqError as exc:
         return exc
+    if conv is None:
+        return res.indices
+    kw = {k: v for k, v in task.items() if k != "rng"}
+    try:
+        return res.indices, sobol_convergence(**kw, **conv, full=res)
+    except SfuqError as exc:
+        return res.indices, exc
 
 
 MIN_CONDITIONAL_BASE = 4
 """Fewest base samples of a conditional design (blocks whose A and B rows share the choice)
 whose indices are computed; below it the choice's rows are left out."""
+
+
+def sobol_by_model_rng(rng, outs: pd.DataFrame) -> np.random.Generator:
+    """The generator the indices per choice (:func:`sobol_by_model_convergence`) of a report's
+    Sobol' section receive: a copy of the section's generator ``rng`` past the draws of the
+    pooled indices (:func:`sobol_study` of ``outs`` spawns one child per output). ``rng``
+    itself is left as it is."""
+    gen = copy.deepcopy(np.random.default_rng(rng))
+    gen.spawn(len(outs.columns))
+    return gen
 
 
 def sobol_by_model(design, outs: pd.DataFrame, info: dict[str, Any], rules: dict[str, str],
@@ -377,7 +394,11 @@ def sobol_by_model_convergence(design, outs: pd.DataFrame, info: dict[str, Any],
             continue
         if convergence:
             res, conv = res
-            convs.append((key, code, value, conv))
+            if isinstance(conv, SfuqError):  # the indices stand without their convergence
+                left_out.append(f"the convergence of {name} under {key} = {value} (N' = {n}: "
+                                f"{conv})")
+            else:
+                convs.append((key, code, value, conv))
         res = res.copy()
         res.insert(0, "model_value", value)
         res.insert(0, "model_code", code)
@@ -582,7 +603,8 @@ def convergence_blocks(rep, summary: dict) -> None:
     if "convergence" not in summary:
         return
     rep.table("sobol_convergence_summary", summary["convergence"],
-              "Largest S1/ST confidence half-width at the full N against the target.")
+              "Largest S1/ST confidence half-width [-] at the full N against the target "
+              "[-].")
     full = pd.concat([c.table for _, c in summary["sobol_convergence"]], ignore_index=True)
     rep.table("sobol_convergence", full, "Sobol' indices on nested prefixes of the design "
               "(first N base samples).", shown=False)
@@ -611,8 +633,8 @@ def convergence_by_model_blocks(rep, summary: dict) -> None:
              "those blocks (the first 2^k of them in design order, then all N'), as the pooled "
              "indices' on prefixes of the design; the last prefix is the table's indices.")
     rep.table("sobol_convergence_by_model_summary", short,
-              "Largest S1/ST confidence half-width per model choice at its full N' against the "
-              "target.")
+              "Largest S1/ST confidence half-width [-] per model choice at its full N' "
+              "against the target [-].")
     rep.table("sobol_convergence_by_model", full, "Sobol' indices per model choice on nested "
               "prefixes of its conditional design (first N base samples).", shown=False)
     labels = summary.get("sobol_labels", {})
@@ -965,8 +987,8 @@ def compare_sobol(ctx) -> bool:
 
 def study_sobol_by_model(study, opts: dict, parallel=None) -> pd.DataFrame | None:
     """The table ``sobol_indices_by_model`` of a study's own report (:func:`sobol_by_model`
-    of its merged outputs with its non-finite rules and its report's generator, after the
-    children the pooled indices spawn from it), with ``rank`` (1 = largest S_T of the output
+    of its merged outputs with its non-finite rules and the generator its report gives it,
+    :func:`sobol_by_model_rng`), with ``rank`` (1 = largest S_T of the output
     under the choice value) added; None without a split. ``opts``: ``num_resamples`` and
     ``conf_level``."""
     design, _ = design_of(study.manifest)
@@ -976,9 +998,8 @@ def study_sobol_by_model(study, opts: dict, parallel=None) -> pd.DataFrame | Non
     clip = ceiling_clip(analyses, study.manifest)
     rules = {n: sobol_rule(sp, clip) for n, sp in specs.items()}
     rules.update(analyses.get("sobol_nonfinite") or {})
-    gen = study.report_rng(Sobol)
-    gen.spawn(len(frame.columns))  # the pooled indices' children (sobol_study), first
-    by = sobol_by_model(design, frame, study.info("sobol"), rules, opts, gen, parallel)
+    by = sobol_by_model(design, frame, study.info("sobol"), rules, opts,
+                        sobol_by_model_rng(study.report_rng(Sobol), frame), parallel)
     if by is None or not len(by):
         return None
     by = by.copy()

@@ -621,10 +621,19 @@ points = []
     assert design["dimension"] == d + 1
     assert design["columns"][-2:] == ["model_staging", "model_dv_split"]
     assert design["players"][-1] == [d, d + 1]
-    assert info["rows"] == 16 + 3 * d * 3  # n_var + orderings (players - 1) n_inner
+    assert design["rows"] == 16 + 3 * d * 3  # n_var + orderings (players - 1) n_inner
+    # then one design per value of each choice, the other choice a player of its own
+    split = info["design_by_model"]
+    assert [(r["choice"], r["model_value"]) for r in split] == [
+        ("staging", "reliability"), ("staging", "idealized"), ("dv_split", "equal"),
+        ("dv_split", "optimal")]
+    assert [r["design"]["names"][-1] for r in split] == ["model_dv_split"] * 2 + [
+        "model_staging"] * 2
+    assert info["rows"] == 5 * design["rows"]
     # in every block the two choices are resampled together or both kept
     layout = design_layout(design)
     t = _tables(out, "shapley", "ceilings").sort_values("sample")
+    t = t[t["sample"] < design["rows"]]
     x = t[["model_staging", "model_dv_split"]].to_numpy()[16:]
     for mask, blk in zip(layout["subsets"], x.reshape(layout["n_blocks"], 3, 2), strict=True):
         if not mask >> d & 1:
@@ -635,8 +644,21 @@ points = []
     assert list(eff["parameter"]) == list(design["names"])
     y = sobol_outputs(None, load_run(out, "shapley", "ceilings"),
                       outputs=output_specs(info))["ceiling_1bar"].to_numpy()
-    ref = shapley_effects(y, layout, n_boot=2, rng=0, nonfinite="clip:100")
+    ref = shapley_effects(y[: design["rows"]], layout, n_boot=2, rng=0, nonfinite="clip:100")
     np.testing.assert_allclose(eff["Sh"], ref.table["Sh"], rtol=1e-12, atol=1e-14)
+    # each value's effects from its own rows, the held choice's column at its code
+    split_eff = pd.read_csv(tmp_path / "r" / "tables" / "shapley_by_model.csv")
+    for rec in split:
+        rows = slice(rec["offset"], rec["offset"] + rec["design"]["rows"])
+        assert (t_all := _tables(out, "shapley", "ceilings").sort_values("sample")
+                ).iloc[rows][rec["column"]].eq(rec["model_code"]).all()
+        got = split_eff[(split_eff["choice"] == rec["choice"])
+                        & (split_eff["model_value"] == rec["model_value"])]
+        assert list(got["parameter"]) == rec["design"]["names"]
+        ref = shapley_effects(y[rows], design_layout(rec["design"]), n_boot=2, rng=0,
+                              nonfinite="clip:100")
+        np.testing.assert_allclose(got["Sh"], ref.table["Sh"], rtol=1e-12, atol=1e-14)
+        assert len(t_all) == info["rows"]
     assert "are one player, `model_form`" in res["markdown"].read_text()
 
 

@@ -136,11 +136,16 @@ class ShapleyState:
         sampled parameter [units of the parameters].
     skipped : dict
         Output name -> why it could not be built.
+    by_model : list of (dict, pandas.DataFrame)
+        With an uncertain model choice: per (choice, value) design of the run's record
+        ``design_by_model`` (:func:`sfuq.runs.shapley.by_model_designs`) its record and its
+        outputs (index ``sample``, 0 .. its rows - 1, the columns of ``outputs``).
     """
 
     outputs: pd.DataFrame
     draws: pd.DataFrame
     skipped: dict = field(default_factory=dict)
+    by_model: list = field(default_factory=list)
 
 
 class Shapley(Analysis):
@@ -210,24 +215,38 @@ class Shapley(Analysis):
         if not isinstance(design, dict):
             raise SfuqError("shapley run: the run's record holds no design")
         params = list(design.get("columns") or design["names"])
-        fold, dsamples, draws = OutputFold("shapley", int(design["rows"])), [], []
+        splits = list(info.get("design_by_model") or [])
+        rows, n_var = int(design["rows"]), int(design["n_var"])
+        total = rows
+        for rec in splits:
+            if int(rec.get("offset", -1)) != total or not isinstance(rec.get("design"), dict):
+                raise SfuqError("shapley run: the record's per-choice designs do not follow "
+                                "the run's design row after row (run the study again)")
+            total += int(rec["design"]["rows"])
+        fold, dsamples, draws = OutputFold("shapley", total), [], []
         for p in parts:
             fold.add(p)
             dsamples.append(np.asarray(p["draw_sample"], dtype=np.int64))
             draws.append(np.asarray(p["draws"], dtype=float).reshape(-1, len(params)))
         outs = fold.frame()
         names, skipped = fold.names, fold.skipped
-        rows, n_var = int(design["rows"]), int(design["n_var"])
-        if names and not np.array_equal(outs.index.to_numpy(), np.arange(rows)):
+        if names and not np.array_equal(outs.index.to_numpy(), np.arange(total)):
             raise SfuqError(f"shapley run: the chunks hold {len(outs)} distinct rows of a "
-                            f"design of {rows} (rows 0 .. {rows - 1} each once are needed)")
+                            f"design of {total} (rows 0 .. {total - 1} each once are needed)")
+        by_model = []
+        if splits:
+            for rec in splits:
+                start = int(rec["offset"])
+                part = outs.iloc[start: start + int(rec["design"]["rows"])]
+                by_model.append((rec, part.set_index(pd.RangeIndex(len(part), name="sample"))))
+            outs = outs.iloc[:rows]
         x = pd.DataFrame(np.concatenate(draws), index=pd.Index(np.concatenate(dsamples),
                                                                name="sample"),
                          columns=params).sort_index()
         if not np.array_equal(x.index.to_numpy(), np.arange(n_var)):
             raise SfuqError(f"shapley run: the chunks hold {len(x)} of the {n_var} independent "
                             "draws")
-        return ShapleyState(outs, x, skipped)
+        return ShapleyState(outs, x, skipped, by_model)
 
     def section(self, rep, state: ShapleyState, ctx: ReportContext) -> None:
         _section(rep, state, ctx)
@@ -534,6 +553,8 @@ def _section(rep, state: ShapleyState, ctx: ReportContext) -> None:
     rep.figure("shapley_effects", plot_shapley_bars, (eff.drop(columns="description"),),
                f"Shapley effects per output with {100 * conf:g}% bootstrap intervals.",
                titles=labels)
+    if state.by_model:
+        _by_model_block(rep, state, ctx, rules, conf, n_boot, labels)
     sums = pd.DataFrame(sums)
     rep.table("shapley_sums", sums,
               "Sum of the effects per output with its bootstrap interval, and Var(Y) [unit of "
@@ -603,6 +624,92 @@ def _section(rep, state: ShapleyState, ctx: ReportContext) -> None:
     ctx.summary["shapley_labels"] = labels
     ctx.summary["shapley_correlated"] = correlated
     ctx.summary["shapley_rules"] = pd.DataFrame(rule_rows)
+
+
+def shapley_by_model(state: ShapleyState, ctx: ReportContext, rules: dict, conf: float,
+                     n_boot: int) -> tuple[pd.DataFrame, list[str]]:
+    """The Shapley effects of every output under each value of each uncertain model choice.
+
+    Each (choice, value) has a design of its own in the run (:func:`sfuq.runs.shapley.
+    by_model_designs`: the run's orderings count, ``n_outer``, ``n_inner`` and ``n_var``, the
+    choice held at the value); its effects are computed like the pooled ones
+    (:func:`sfuq.stats.shapley.shapley_effects`, same non-finite rules, level and bootstrap
+    replicates), from generators spawned from the report's after the pooled effects', so
+    that those stay what they are without the split.
+
+    Returns
+    -------
+    table : pandas.DataFrame
+        One row per (choice, value, output, player): ``choice``, ``model_code``,
+        ``model_value``, ``output``, ``parameter``, ``Sh``, ``Sh_low``, ``Sh_high``,
+        ``Sh_se`` [-], ``variance`` (Var(Y) under that value [unit of the output squared]),
+        ``rows`` (model evaluations of its design).
+    problems : list of str
+        The (choice, value, output) whose effects could not be computed, with why.
+    """
+    tasks, keys = [], []
+    children = iter(ctx.rng.spawn(len(state.by_model) * state.outputs.shape[1]))
+    for rec, outs in state.by_model:
+        layout = design_layout(rec["design"])
+        for col in state.outputs.columns:
+            tasks.append(("effects", dict(Y=outs[col].to_numpy(), layout=layout,
+                                          conf_level=conf, output_name=col,
+                                          nonfinite=rules.get(col, "error"), n_boot=n_boot,
+                                          rng=next(children))))
+            keys.append((rec, col))
+    frames, problems = [], []
+    for (rec, col), res in zip(keys, ctx.parallel(_task, tasks), strict=True):
+        what = f"{rec['choice']} = {rec['model_value']}, `{col}`"
+        if isinstance(res, SfuqError):
+            problems.append(f"{what}: {res}")
+            continue
+        if res.constant:
+            problems.append(f"{what}: constant output, effects undefined")
+        t = res.table.assign(variance=res.variance, rows=res.rows)
+        t.insert(0, "model_value", rec["model_value"])
+        t.insert(0, "model_code", int(rec["model_code"]))
+        t.insert(0, "choice", rec["choice"])
+        frames.append(t)
+    table = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
+    return table, problems
+
+
+def _by_model_block(rep, state: ShapleyState, ctx: ReportContext, rules: dict, conf: float,
+                    n_boot: int, labels: dict) -> None:
+    """The table (and figure) of the Shapley effects per model choice value."""
+    table, problems = shapley_by_model(state, ctx, rules, conf, n_boot)
+    recs = [rec for rec, _ in state.by_model]
+    lay = recs[0]["design"]
+    rows = sum(int(r["design"]["rows"]) for r in recs)
+    players = list(lay["names"])
+    rep.para(
+        "Per model choice: for every value of every uncertain choice the run also evaluates "
+        "the same Shapley design with the choice held at that value "
+        f"({lay['n_perm']} {'orderings' if lay['variant'] == 'random' else 'exact orderings'}"
+        f", {lay['n_outer']} outer and {lay['n_inner']} inner draw(s), {lay['n_var']} "
+        f"draws for Var(Y)), {len(recs)} designs of {rows} model evaluations in all beside the "
+        f"pooled design's; its players are {', '.join(players)}. The table "
+        "`shapley_by_model` gives the effects of the model under each value, with the "
+        "intervals of the pooled table; unlike the pooled effects they say nothing of the "
+        "model form's own share, only how the parameters share the variance once the form "
+        "is fixed.")
+    for p in problems:
+        ctx.notes.append(f"Shapley effects per model choice, {p}")
+    if table.empty:
+        rep.para("No output's effects could be computed under any value of the choice.")
+        return
+    table = flag_negative(table)
+    table.insert(4, "description", table["output"].map(labels).fillna(""))
+    rep.table("shapley_by_model", table,
+              f"Shapley effects Sh [-] with {100 * conf:g}% bootstrap intervals (Sh_low, "
+              "Sh_high) and bootstrap standard errors under each value of each uncertain "
+              "model choice (its own design, the choice held at the value), per output and "
+              "player; variance: Var(Y) under the value [unit of the output squared]; rows: "
+              "model evaluations of its design; `flag`: an interval that lies below zero.")
+    rep.figure("shapley_by_model", plot_shapley_by_model, (table.drop(columns="description"),),
+               f"Shapley effects per output under each value of each uncertain model choice, "
+               f"with {100 * conf:g}% bootstrap intervals.", titles=labels)
+    ctx.summary["shapley_by_model"] = table
 
 
 NEGATIVE_FLAG = "interval below zero (a Shapley effect cannot be negative)"
@@ -692,6 +799,47 @@ def plot_shapley_bars(effects: pd.DataFrame, *, ncols: int = 2,
             ax.set_ylim(-0.05, 1.05)
         ax.set_title(titles.get(out, out), fontsize="medium")
     fig.suptitle("Shapley effects with bootstrap intervals")
+    return fig
+
+
+def plot_shapley_by_model(table: pd.DataFrame, *, ncols: int = 2,
+                          titles: dict[str, str] | None = None) -> Figure:
+    """Bar chart of the Shapley effects under each model choice value, one panel per output.
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        The :func:`shapley_by_model` table (``choice``, ``model_value``, ``output``,
+        ``parameter``, ``Sh``, ``Sh_low``, ``Sh_high``) [-].
+    ncols : int
+        Panels per row.
+    titles : dict, optional
+        Panel title per output name (default the name).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        One bar per (player, choice value), grouped by player.
+    """
+    import seaborn as sns
+
+    titles = titles or {}
+    blocks = list(dict.fromkeys(zip(table["choice"], table["model_value"], strict=True)))
+    colours = sns.color_palette("tab10", len(blocks))
+    width = 0.8 / max(len(blocks), 1)
+    layout = table.drop_duplicates(["output", "parameter"])
+    fig, panels, x = per_output_panels(layout, ncols, per_name=0.3 + 0.2 * len(blocks))
+    for ax, out, _ in panels:
+        for b, ((choice, value), c) in enumerate(zip(blocks, colours, strict=True)):
+            t = table[(table["output"] == out) & (table["choice"] == choice)
+                      & (table["model_value"] == value)].set_index("parameter")
+            t = t.reindex(list(dict.fromkeys(layout["parameter"])))
+            ax.bar(x + (b - (len(blocks) - 1) / 2) * width, t["Sh"].to_numpy(dtype=float),
+                   width, yerr=_sh_err(t), capsize=2, color=c, label=f"{choice} = {value}")
+        ax.set_ylabel("Shapley effect Sh [-]")
+        ax.set_title(titles.get(out, out), fontsize="medium")
+    panels[0][0].legend(fontsize="small")
+    fig.suptitle("Shapley effects per model choice with bootstrap intervals")
     return fig
 
 

@@ -17,10 +17,11 @@ from typing import Any
 
 import numpy as np
 
-from ..conventions import KeySpec
+from ..conventions import MODEL_CHOICES, KeySpec
 from ..errors import InputFileError, SfuqError
 from ..priors import PriorSet
 from ..reader import TableReader
+from ..sampling import with_factors
 from ..stats.shapley import (
     EXACT_MAX_DIMENSION,
     random_orderings,
@@ -36,12 +37,14 @@ from .common import (
     factor_priors,
     keep,
     model_columns,
+    model_factors,
     sampled_info,
     with_model,
 )
 from .sobol import MODEL_GROUP
 
-__all__ = ["KEYS", "ShapleyKind", "ShapleyRun", "design_layout", "draw_design"]
+__all__ = ["KEYS", "ShapleyKind", "ShapleyRun", "by_model_designs", "design_layout",
+           "draw_design"]
 
 KEYS = {
     "permutations": KeySpec('integer, or "exact"', "required",
@@ -175,6 +178,9 @@ class ShapleyKind(RunKind):
         groups = {MODEL_GROUP: model} if len(model) >= 2 else None
         values, design = draw_design(dist if dist is priors else dist.copula(), config, rng,
                                      groups=groups)
+        splits = by_model_designs(study, config, rng, values.shape[0])
+        if splits:
+            values = np.concatenate([values, *(v for v, _ in splits)])
         pts = np.array(config.points, dtype=float).reshape(-1, 2)
         pressures = np.array(config.ceiling_pressures, dtype=float)
         info.update(
@@ -182,6 +188,8 @@ class ShapleyKind(RunKind):
             points=[[float(m), float(p)] for m, p in pts], correlated=priors.correlated,
             correlation=priors.correlation.config() if priors.correlated else None,
         )
+        if splits:
+            info["design_by_model"] = [rec for _, rec in splits]
         with_model(study, info, priors.dimension)
         return RunPlan(self.name, values, pts, pressures, info,
                        columns=list(dist.sampled) if dist is not priors else None)
@@ -249,6 +257,78 @@ def draw_design(priors, run, rng: np.random.Generator, groups: dict[str, list[st
         "entropy": int(order_seq.entropy), "spawn_key": [int(k) for k in order_seq.spawn_key],
         "sha256": _orderings_hash(orderings)}
     return values, record
+
+
+BY_MODEL_KEY = 2
+"""First spawn key of the seeds of the per-choice designs (:func:`by_model_designs`): the
+run's own design draws from children 0 and 1 of the run's sequence."""
+
+
+def by_model_designs(study, run, rng: np.random.Generator, offset: int
+                     ) -> list[tuple[np.ndarray, dict[str, Any]]]:
+    """The Shapley designs of the study's model under each value of each uncertain choice.
+
+    For every uncertain model choice (in the order of :data:`sfuq.conventions.MODEL_CHOICES`)
+    and every one of its values, the same design as the run's (orderings, ``n_outer``,
+    ``n_inner``, ``n_var``) with that choice held at that value: its players are the sampled
+    parameters and the study's other uncertain choices (two or more of them one player,
+    :data:`MODEL_GROUP`), so that its effects are those of the model conditional on that
+    value. Each design draws from a seed of its own, child (:data:`BY_MODEL_KEY`, choice's
+    index in ``MODEL_CHOICES``, value's code) of the run's sequence, so it depends neither on
+    the run's own design (whose rows stay those of a study without the split) nor on the
+    other choices' designs.
+
+    Parameters
+    ----------
+    study : sfuq.study.Study
+        The study.
+    run : ShapleyRun
+        The run.
+    rng : numpy.random.Generator
+        The run's generator (made from a SeedSequence; only its sequence is used).
+    offset : int
+        Rows of the sample matrix before the first of these designs (the run's own design).
+
+    Returns
+    -------
+    list of (values, record)
+        One entry per (choice, value): the rows (shape (rows, columns), every column of the
+        run's sample matrix, the held choice's column set to the value's code) and a
+        JSON-ready record: ``choice``, ``column``, ``model_code``, ``model_value``,
+        ``offset`` (its first row in the sample matrix) and ``design`` (as in
+        :func:`draw_design`). Empty for a study without an uncertain choice.
+    """
+    model = getattr(study, "model", None)
+    if model is None or not model.uncertain:
+        return []
+    seq = rng.bit_generator.seed_seq
+    if not isinstance(seq, np.random.SeedSequence):
+        raise SfuqError("shapley run: the run's generator must come from a SeedSequence")
+    priors = study.priors
+    factors = model_factors(study)
+    columns = list(priors.sampled) + [c for c, _ in factors]
+    out = []
+    for choice in model.uncertain:
+        others = [(c, w) for c, w in factors if c != choice.column]
+        dist = with_factors(priors, others)
+        rest = [c for c, _ in others]
+        groups = {MODEL_GROUP: rest} if len(rest) >= 2 else None
+        cols = list(dist.sampled)
+        where = [cols.index(c) if c != choice.column else -1 for c in columns]
+        for code, value in enumerate(choice.choices):
+            child = np.random.SeedSequence(
+                seq.entropy, spawn_key=(*seq.spawn_key, BY_MODEL_KEY,
+                                        list(MODEL_CHOICES).index(choice.key), code))
+            sub, record = draw_design(dist if dist is priors else dist.copula(), run,
+                                      np.random.default_rng(child), groups=groups)
+            values = np.empty((sub.shape[0], len(columns)))
+            for j, k in enumerate(where):
+                values[:, j] = float(code) if k < 0 else sub[:, k]
+            out.append((values, {"choice": choice.key, "column": choice.column,
+                                 "model_code": code, "model_value": value,
+                                 "offset": int(offset), "design": record}))
+            offset += sub.shape[0]
+    return out
 
 
 def design_layout(record: dict[str, Any] | None) -> dict[str, Any]:

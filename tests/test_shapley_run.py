@@ -6,6 +6,7 @@ reproducibility for any number of workers, the orderings' seed record, and the f
 from __future__ import annotations
 
 import json
+import math
 import shutil
 import textwrap
 from pathlib import Path
@@ -364,3 +365,125 @@ def test_shipped_correlated_study():
 
     assert {o.name for o in SOBOL_OUTPUTS} <= names
     assert s.shapley.permutations != "exact" and s.shapley.rows(8) <= 2 * 10**5
+
+
+# --- per model choice: a design per value, against closed forms -----------------------------
+
+SPLIT_PRIORS = """\
+[structural_fraction]
+dist = "uniform"
+low = 0.06
+high = 0.14
+unit = "-"
+source = "test"
+
+[isp_upper]
+dist = "uniform"
+low = 420.0
+high = 465.0
+unit = "s"
+source = "test"
+
+[isp_lower]
+dist = "uniform"
+low = 300.0
+high = 360.0
+unit = "s"
+source = "test"
+"""
+
+SPLIT_STUDY = """\
+name = "split"
+priors = "split-priors.toml"
+seed = 5
+
+[model]
+ascent = {choices = ["budget", "integrated"], weights = [0.3, 0.7]}
+
+[shapley]
+permutations = 1500
+n_var = 20000
+ceiling_pressures = [1.0]
+"""
+
+# per value of the ascent, Y is linear in the parameters scaled to [0, 1]: independent
+# uniform inputs, so Sh_i = b_i^2 / sum_j b_j^2 (each U_i has variance 1/12)
+SPLIT_BETA = {0: np.array([1.0, 2.0, 0.5]), 1: np.array([3.0, 0.0, -1.0])}
+SPLIT_RANGE = (np.array([0.06, 420.0, 300.0]), np.array([0.14, 465.0, 360.0]))
+
+
+def _split_model(x: np.ndarray) -> np.ndarray:
+    u = (x[:, :3] - SPLIT_RANGE[0]) / (SPLIT_RANGE[1] - SPLIT_RANGE[0])
+    code = x[:, 3].astype(int)
+    return np.where(code == 0, u @ SPLIT_BETA[0], u @ SPLIT_BETA[1] + 10.0)
+
+
+@pytest.fixture(scope="module")
+def split_plan(folder):
+    from sfuq.runs.base import run_kind
+
+    (folder / "split-priors.toml").write_text(SPLIT_PRIORS)
+    study = load_study(write(folder, SPLIT_STUDY, "split.toml"))
+    kind = run_kind("shapley")
+    config = study.runs["shapley"]
+    return study, kind, config, kind.plan(study, config, kind.generator(study.seed))
+
+
+def test_the_per_choice_designs_leave_the_runs_own_design_as_it_was(split_plan):
+    from sfuq.runs.common import factor_priors
+    from sfuq.runs.shapley import draw_design
+
+    study, kind, config, plan = split_plan
+    # the run's own design, drawn as a study without the split draws it
+    alone, record = draw_design(factor_priors(study).copula(), config,
+                                kind.generator(study.seed))
+    rows = record["rows"]
+    assert plan.info["design"] == record
+    assert np.array_equal(plan.values[:rows], alone)  # bit for bit
+    split = plan.info["design_by_model"]
+    assert [(r["choice"], r["model_code"], r["model_value"]) for r in split] == [
+        ("ascent", 0, "budget"), ("ascent", 1, "integrated")]
+    assert [r["offset"] for r in split] == [rows, rows + split[0]["design"]["rows"]]
+    assert plan.values.shape[0] == rows + sum(r["design"]["rows"] for r in split)
+    for r in split:  # the held choice at its code; the parameters the only players
+        block = plan.values[r["offset"]: r["offset"] + r["design"]["rows"]]
+        assert np.all(block[:, 3] == r["model_code"])
+        assert r["design"]["names"] == list(study.priors.sampled)
+        assert r["design"]["n_perm"] == 1500 and r["design"]["n_var"] == 20000
+    # each value's design has a seed of its own
+    a, b = (plan.values[r["offset"]: r["offset"] + 100, :3] for r in split)
+    assert not np.array_equal(a, b)
+    assert split[0]["design"]["orderings"]["sha256"] != split[1]["design"]["orderings"][
+        "sha256"]
+
+
+def test_the_per_choice_effects_match_each_values_closed_form(split_plan):
+    from types import SimpleNamespace
+
+    from sfuq.analyses.shapley import Shapley, shapley_by_model
+
+    study, _, _, plan = split_plan
+    y = _split_model(plan.values)
+    info = plan.info
+    n_var = info["design"]["n_var"]
+    part = {"names": np.array(["y"]), "skipped_names": np.array([], dtype=str),
+            "skipped_why": np.array([], dtype=str), "sample": np.arange(y.size),
+            "values": y[:, None], "draw_sample": np.arange(n_var),
+            "draws": plan.values[:n_var]}
+    state = Shapley().merge(iter([part]), info)
+    assert np.array_equal(state.outputs["y"].to_numpy(), y[: info["design"]["rows"]])
+    ctx = SimpleNamespace(rng=np.random.default_rng(3),
+                          parallel=lambda f, tasks: [f(t) for t in tasks])
+    table, problems = shapley_by_model(state, ctx, {}, 0.95, 300)
+    assert not problems
+    for code, beta in SPLIT_BETA.items():
+        t = table[table["model_code"] == code]
+        assert list(t["parameter"]) == list(study.priors.sampled)
+        truth = beta**2 / np.sum(beta**2)
+        se = t["Sh_se"].to_numpy()
+        assert np.all(se < 0.03), se  # the test is not vacuous
+        err = np.abs(t["Sh"].to_numpy() - truth)
+        assert np.all(err < 4.0 * se), (t, truth)
+        # Var(Y) under the value: sum b_i^2 / 12, within its sampling error
+        var = float(t["variance"].iloc[0])
+        assert abs(var - np.sum(beta**2) / 12) < 4.0 * var * math.sqrt(2 / (n_var - 1))

@@ -648,17 +648,17 @@ points = []
     np.testing.assert_allclose(eff["Sh"], ref.table["Sh"], rtol=1e-12, atol=1e-14)
     # each value's effects from its own rows, the held choice's column at its code
     split_eff = pd.read_csv(tmp_path / "r" / "tables" / "shapley_by_model.csv")
+    t_all = _tables(out, "shapley", "ceilings").sort_values("sample")
+    assert len(t_all) == info["rows"]
     for rec in split:
         rows = slice(rec["offset"], rec["offset"] + rec["design"]["rows"])
-        assert (t_all := _tables(out, "shapley", "ceilings").sort_values("sample")
-                ).iloc[rows][rec["column"]].eq(rec["model_code"]).all()
+        assert t_all.iloc[rows][rec["column"]].eq(rec["model_code"]).all()
         got = split_eff[(split_eff["choice"] == rec["choice"])
                         & (split_eff["model_value"] == rec["model_value"])]
         assert list(got["parameter"]) == rec["design"]["names"]
         ref = shapley_effects(y[rows], design_layout(rec["design"]), n_boot=2, rng=0,
                               nonfinite="clip:100")
         np.testing.assert_allclose(got["Sh"], ref.table["Sh"], rtol=1e-12, atol=1e-14)
-        assert len(t_all) == info["rows"]
     assert "are one player, `model_form`" in res["markdown"].read_text()
 
 

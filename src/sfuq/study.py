@@ -338,6 +338,10 @@ def check_size(study: Study, option: str | None = None) -> None:
         # a shapley run makes two or more model choices one player
         players = 1 if k >= 2 and getattr(run, "sampler", None) == "shapley" else k
         rows = design_rows(run, study.priors.dimension + players)
+        if k and getattr(run, "sampler", None) == "shapley":
+            # and a design per value of each choice, the others one player (if any)
+            rows += sum(len(c.choices) for c in study.model.uncertain) * design_rows(
+                run, study.priors.dimension + min(k - 1, 1))
         need = rows * (d + getattr(run, "extra_columns", 0)) * 8
         if need > MAX_SAMPLE_BYTES:
             keys = run_kind(name).size_keys

@@ -487,3 +487,51 @@ def test_the_per_choice_effects_match_each_values_closed_form(split_plan):
         # Var(Y) under the value: sum b_i^2 / 12, within its sampling error
         var = float(t["variance"].iloc[0])
         assert abs(var - np.sum(beta**2) / 12) < 4.0 * var * math.sqrt(2 / (n_var - 1))
+
+
+SPLIT_RESUME = """\
+name = "split-resume"
+priors = "priors/default.toml"
+seed = 9
+
+[model]
+staging = {choices = ["reliability", "idealized"], weights = [0.5, 0.5]}
+
+[shapley]
+permutations = 2
+n_var = 16
+ceiling_pressures = [1.0]
+points = [[1.0, 1.0]]
+
+[execution]
+chunk_size = 40
+"""
+
+
+def test_a_run_with_per_choice_designs_resumes_and_merges_them_apart(folder):
+    from sfuq.results import verify_study
+
+    study = load_study(write(folder, SPLIT_RESUME, "split-resume.toml"))
+    out = folder / "split-resume"
+    first = run_study(study, out, quiet=True)
+    info = first["runs"]["shapley"]
+    split = info["design_by_model"]
+    rows = info["design"]["rows"]
+    assert info["rows"] == rows + sum(r["design"]["rows"] for r in split)
+    a, parts = _parts(out)
+    state = a.merge(iter(parts), info)
+    exact = _exact_outputs(out, info)
+    pd.testing.assert_frame_equal(state.outputs, exact.iloc[:rows], check_names=False)
+    for rec, got in state.by_model:
+        want = exact.iloc[rec["offset"]: rec["offset"] + rec["design"]["rows"]]
+        np.testing.assert_array_equal(got.to_numpy(), want.to_numpy())
+    # the last two chunks (rows of the per-choice designs) computed again on resume: the same
+    # files
+    last = sorted((out / "runs" / "shapley").glob("chunk-*.ceilings.parquet"))[-2:]
+    for p in last:
+        p.unlink()
+    again = run_study(study, out, resume=True, quiet=True)
+    assert again["sessions"][-1]["computed"] == 2
+    assert {k: c["files"] for k, c in again["runs"]["shapley"]["chunks"].items()} == {
+        k: c["files"] for k, c in first["runs"]["shapley"]["chunks"].items()}
+    verify_study(out)

@@ -681,14 +681,17 @@ def _by_model_block(rep, state: ShapleyState, ctx: ReportContext, rules: dict, c
     recs = [rec for rec, _ in state.by_model]
     lay = recs[0]["design"]
     rows = sum(int(r["design"]["rows"]) for r in recs)
-    players = list(lay["names"])
+    names = [list(r["design"]["names"]) for r in recs]
+    players = (", ".join(names[0]) if all(n == names[0] for n in names) else
+               "the sampled parameters and the study's other uncertain choices (one "
+               "player of their own, or the model form together)")
     rep.para(
         "Per model choice: for every value of every uncertain choice the run also evaluates "
         "the same Shapley design with the choice held at that value "
         f"({lay['n_perm']} {'orderings' if lay['variant'] == 'random' else 'exact orderings'}"
         f", {lay['n_outer']} outer and {lay['n_inner']} inner draw(s), {lay['n_var']} "
         f"draws for Var(Y)), {len(recs)} designs of {rows} model evaluations in all beside the "
-        f"pooled design's; its players are {', '.join(players)}. The table "
+        f"pooled design's; its players are {players}. The table "
         "`shapley_by_model` gives the effects of the model under each value, with the "
         "intervals of the pooled table; unlike the pooled effects they say nothing of the "
         "model form's own share, only how the parameters share the variance once the form "

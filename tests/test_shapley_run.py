@@ -535,3 +535,18 @@ def test_a_run_with_per_choice_designs_resumes_and_merges_them_apart(folder):
     assert {k: c["files"] for k, c in again["runs"]["shapley"]["chunks"].items()} == {
         k: c["files"] for k, c in first["runs"]["shapley"]["chunks"].items()}
     verify_study(out)
+
+
+def test_the_size_check_counts_the_per_choice_designs(folder, monkeypatch):
+    import sfuq.study as study_module
+    from sfuq.study import check_size
+
+    study = load_study(write(folder, SPLIT_RESUME, "split-size.toml"))
+    d = study.priors.dimension
+    # the run's design (the choice a player) and one per value (the parameters the players)
+    rows = shapley_rows(d + 1, 2, 1, 3, 16) + 2 * shapley_rows(d, 2, 1, 3, 16)
+    monkeypatch.setattr(study_module, "MAX_SAMPLE_BYTES", (rows - 1) * (d + 1) * 8)
+    with pytest.raises(InputFileError, match=rf"sample matrix of {rows} x {d + 1} values"):
+        check_size(study)
+    monkeypatch.setattr(study_module, "MAX_SAMPLE_BYTES", rows * (d + 1) * 8)
+    check_size(study)

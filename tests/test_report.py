@@ -6,6 +6,7 @@ from __future__ import annotations
 import hashlib
 import io
 import json
+import os
 import re
 import shutil
 
@@ -15,7 +16,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
-from sfuq import cli
+from sfuq import cli, report
 from sfuq.errors import SfuqError
 from sfuq.outputs import SOBOL_OUTPUTS, spec_config
 from sfuq.priors import load_priors
@@ -424,6 +425,25 @@ def test_a_report_with_workers_leaves_joblib_usable(smoke8, tmp_path):
     assert not build_report(tmp_path / "a", figures=False, n_jobs=2)["failures"]
     m = run_study(study, tmp_path / "b", n_jobs=2, quiet=True)
     assert m["status"] == "complete" and m["backend"]["name"] == "loky"
+
+
+def test_a_run_and_the_report_share_joblib_loky_workers(smoke8, tmp_path):
+    """The report's loky workers (those of a process with other threads) and the engine's loky
+    backend ask joblib for its reusable pool with the same settings, so that switching between
+    a run and a report keeps the pool instead of starting a new one."""
+    from sfuq.runner import run_study
+    from sfuq.study import load_study
+
+    study = load_study("studies/smoke.toml").with_samples(8)
+    pool = report._loky_executor(2)
+    pid = pool.submit(os.getpid).result()
+    m = run_study(study, tmp_path / "b", n_jobs=2, quiet=True)
+    assert m["status"] == "complete" and m["backend"]["name"] == "loky"
+    again = report._loky_executor(2)
+    assert again is pool and not again._flags.shutdown
+    assert pid != os.getpid()
+    run_study(study, tmp_path / "c", n_jobs=2, quiet=True)
+    assert report._loky_executor(2) is pool
 
 
 def test_the_help_of_report_and_compare_shows_the_defaults_the_analyses_use():

@@ -428,13 +428,7 @@ class Workers:
                     self.n, mp_context=multiprocessing.get_context("fork"))
                 self._owned = True
             else:
-                # joblib's own reusable loky executor (the one joblib.Parallel and the
-                # engine's loky backend share), not a bare loky one, which joblib could not
-                # reuse; max_nbytes=None: arrays travel pickled, no memory-mapped temporary
-                # files (which loky's resource tracker would report as leaked at exit)
-                from joblib.executor import get_memmapping_executor
-
-                self._executor = get_memmapping_executor(self.n, max_nbytes=None)
+                self._executor = _loky_executor(self.n)
         return self._executor
 
     def warm(self) -> None:
@@ -464,6 +458,33 @@ class Workers:
         if self.n <= 1:
             return _Done(fn(task))
         return self._pool().submit(fn, task)
+
+
+def _loky_executor(n: int):
+    """joblib's reusable loky executor with ``n`` workers, obtained the way the engine's loky
+    backend obtains it (:func:`sfuq.runner._execute`: ``joblib.Parallel(n, backend="loky",
+    max_nbytes=None)``), so that a run and a report in one process share one pool of workers:
+    joblib replaces its pool whenever it is asked for one with other settings. Not a bare
+    loky executor, which joblib could not reuse. max_nbytes=None: arrays travel pickled, no
+    memory-mapped temporary files (which loky's resource tracker would report as leaked at
+    exit)."""
+    import multiprocessing
+    import threading
+
+    executor = None
+    # joblib.Parallel runs in the calling process, with a warning, from a thread other than
+    # the main one or from a daemonic process: there, a pool of the report's own
+    if (threading.current_thread() is threading.main_thread()
+            and not multiprocessing.current_process().daemon):
+        from joblib import Parallel
+
+        with Parallel(n_jobs=n, backend="loky", max_nbytes=None) as parallel:
+            executor = getattr(parallel._backend, "_workers", None)
+    if executor is None:
+        from joblib.executor import get_memmapping_executor
+
+        executor = get_memmapping_executor(n, max_nbytes=None)
+    return executor
 
 
 def _warm_worker() -> None:

@@ -613,7 +613,9 @@ def _execute(tasks: list[ChunkTask], backend: dict[str, Any]) -> Iterator[dict[s
     from joblib import Parallel, delayed, parallel_config
 
     if backend["name"] == "loky":
-        yield from Parallel(n_jobs=backend["n_jobs"], backend="loky",
+        # max_nbytes=None: the settings of the report's loky workers (sfuq.report.Workers),
+        # so that joblib keeps one pool for both instead of replacing it at each switch
+        yield from Parallel(n_jobs=backend["n_jobs"], backend="loky", max_nbytes=None,
                             return_as="generator_unordered")(delayed(fn)(t) for t in tasks)
         return
     from distributed import Client, LocalCluster

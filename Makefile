@@ -38,11 +38,13 @@ reproduce: $(STAMP)
 # two test processes (pytest-xdist), each taking whole files: a module's study runs are computed
 # once, the examples of a docs page (one namespace) stay together. The files run longest first
 # (tests/conftest.py: LONGEST_FIRST; --no-loadscope-reorder keeps that order instead of xdist's
-# most-tests-first), so that no long file starts last. TEST_JOBS=0: serially
+# most-tests-first), so that no long file starts last; `make test TEST_ARGS=--cpu-per-file`
+# prints the CPU seconds per file that order is taken from. TEST_JOBS=0: serially
 TEST_JOBS ?= 2
+TEST_ARGS ?=
 
 test: $(STAMP)
-	$(PY) -m pytest -q -n $(TEST_JOBS) --dist loadfile --no-loadscope-reorder
+	$(PY) -m pytest -q -n $(TEST_JOBS) --dist loadfile --no-loadscope-reorder $(TEST_ARGS)
 
 $(STAMP_MIN): pyproject.toml tools/min_requirements.py
 	rm -rf $(VENV_MIN)

@@ -18,41 +18,52 @@ import pytest
 # heavy_ceilings.py: a toy analysis plug-in that registers itself on import (test_analyses_registry)
 collect_ignore = ["conftest.py", "heavy_ceilings.py"]
 
-# The test files that take longest, longest first, as measured in CPU seconds per file (the
-# test process and the processes it starts, summed over the file's tests and fixtures;
-# wall times mislead on a loaded machine): `make test` runs them first, so that with whole
-# files per test process (`--dist loadfile --no-loadscope-reorder`) no long file starts last
-# while the other process sits idle. Only the order changes: every test runs, and within a
-# file in its own order. A file not listed (each under 3 CPU seconds) runs after these, in
-# collection order. Measured with the numba models already compiled (see WARM_UP).
+# The test files that take longest, longest first (the test process and the processes it starts,
+# summed over the file's tests and fixtures; `pytest --cpu-per-file` prints these CPU seconds;
+# wall times mislead on a loaded machine unless every file shares the same load): `make test`
+# runs them first, so that with whole files per test process (`--dist loadfile
+# --no-loadscope-reorder`) no long file starts last while the other process sits idle. Only
+# the order changes: every test runs, and within a file in its own order. A file not listed
+# (each a few CPU seconds at most) runs after these, in collection order. Measured with the
+# numba models already compiled (see WARM_UP).
 LONGEST_FIRST = (
+    "tests/test_model_splits_large.py",
     "tests/test_reductions.py",
-    "tests/test_report.py",
-    "tests/test_shapley_run.py",
-    "tests/test_planets_run.py",
-    "tests/test_determinism.py",
+    "tests/test_envelope.py",
     "tests/test_locks.py",
     "tests/test_faults.py",
-    "tests/test_boundaries.py",
-    "tests/test_model.py",
-    "tests/test_modelform.py",
-    "tests/test_compare.py",
-    "tests/test_model_form_run.py",
     "tests/test_model_splits.py",
-    "tests/test_runner.py",
-    "tests/test_hostile_results.py",
-    "tests/test_docs.py",
-    "tests/test_envelope.py",
-    "tests/test_analyses_registry.py",
-    "tests/test_properties.py",
+    "tests/test_model.py",
+    "tests/test_determinism.py",
+    "tests/test_planets_run.py",
+    "tests/test_boundaries.py",
+    "tests/test_shapley_run.py",
+    "tests/test_modelform.py",
+    "tests/test_model_form_run.py",
     "tests/test_conformance.py",
-    "tests/test_flagship.py",
+    "tests/test_docs.py",
+    "tests/test_compare.py",
+    "tests/test_properties.py",
+    "tests/test_hostile_results.py",
+    "tests/test_runner.py",
+    "tests/test_interpreted.py",
     "tests/test_layers.py",
+    "tests/test_regional.py",
+    "tests/test_analyses_registry.py",
     "tests/test_priors.py",
-    "tests/test_delta_fast.py",
+    "tests/test_report.py",
     "tests/test_summary.py",
+    "tests/test_sobol_by_model.py",
+    "tests/test_flagship.py",
+    "tests/test_choice_splits.py",
     "tests/test_shapley.py",
     "tests/test_cli_solve_radius.py",
+    "tests/test_reproduce.py",
+    "tests/test_delta_fast.py",
+    "docs/tutorial.md",
+    "tests/test_merged_reductions.py",
+    "tests/test_regional_by_model.py",
+    "tests/test_probability.py",
     "tests/test_maps.py",
 )
 
@@ -129,6 +140,81 @@ def pytest_sessionstart(session):
             lines = err.strip().splitlines()
             terminal.write_line("compiling the models before the tests failed: "
                                 + (lines[-1] if lines else f"status {proc.returncode}"))
+
+
+def pytest_addoption(parser):
+    parser.addoption(
+        "--cpu-per-file", action="store_true",
+        help="print the CPU seconds of every test file (the test process and the processes it "
+             "starts; what LONGEST_FIRST is ordered by), most first")
+
+
+def _cpu_seconds() -> float:
+    """CPU seconds of this process, of its children it has waited for, and of the children
+    still running (the reusable worker pools)."""
+    import psutil
+
+    me = psutil.Process()
+    t = me.cpu_times()
+    total = t.user + t.system + t.children_user + t.children_system
+    for child in me.children(recursive=True):
+        try:
+            c = child.cpu_times()
+        except psutil.Error:
+            continue
+        total += c.user + c.system
+    return total
+
+
+class _CpuPerFile:
+    """``--cpu-per-file``: the CPU time between the first tests of consecutive files, summed
+    per file (fixtures and teardowns included) over the test processes."""
+
+    def __init__(self, config):
+        self.config = config
+        self.file, self.start = None, 0.0
+        self.seconds: dict[str, float] = {}
+
+    def _switch(self, name):
+        now = _cpu_seconds()
+        if self.file is not None:
+            self.seconds[self.file] = self.seconds.get(self.file, 0.0) + now - self.start
+        self.file, self.start = name, now
+
+    def pytest_runtest_logstart(self, nodeid, location):
+        if hasattr(self.config, "workerinput") or not _xdist(self.config):
+            name = nodeid.split("::")[0]
+            if name != self.file:
+                self._switch(name)
+
+    def pytest_sessionfinish(self, session):
+        if hasattr(self.config, "workerinput") or not _xdist(self.config):
+            self._switch(None)
+        if hasattr(self.config, "workerinput"):
+            self.config.workeroutput["cpu_per_file"] = json.dumps(self.seconds)
+
+    @pytest.hookimpl(optionalhook=True)
+    def pytest_testnodedown(self, node, error):
+        for name, v in json.loads(getattr(node, "workeroutput", {}).get(
+                "cpu_per_file", "{}")).items():
+            self.seconds[name] = self.seconds.get(name, 0.0) + v
+
+    def pytest_terminal_summary(self, terminalreporter):
+        if hasattr(self.config, "workerinput"):
+            return
+        terminalreporter.section("CPU seconds per test file")
+        for name, v in sorted(self.seconds.items(), key=lambda kv: -kv[1]):
+            terminalreporter.write_line(f"{v:8.1f}  {name}")
+        terminalreporter.write_line(f"{sum(self.seconds.values()):8.1f}  in all")
+
+
+def _xdist(config) -> bool:
+    return bool(getattr(config.option, "numprocesses", None))
+
+
+def pytest_configure(config):
+    if config.getoption("--cpu-per-file", False):
+        config.pluginmanager.register(_CpuPerFile(config), "cpu-per-file")
 
 
 def pytest_collection_modifyitems(config, items):

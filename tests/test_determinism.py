@@ -140,8 +140,8 @@ def runs(tmp_path_factory):
     assert load_manifest(outs["resumed"])["status"] == "failed"
     m = run_study(study, outs["resumed"], n_jobs=2, resume=True, quiet=True)
     assert m["sessions"][-1]["reused"] == 7 and m["status"] == "complete"
-    for out in outs.values():
-        build_report(out, figures=False)
+    for out in outs.values():  # (the report's own workers: test_reductions.py)
+        build_report(out, figures=False, n_jobs=1)
     return outs
 
 
@@ -181,7 +181,7 @@ def test_report_tables_are_identical(runs, variant):
 
 
 def test_rebuilding_a_report_gives_the_same_tables(runs, tmp_path):
-    build_report(runs["one_job"], tmp_path / "again", figures=False)
+    build_report(runs["one_job"], tmp_path / "again", figures=False, n_jobs=1)
     assert _tables(tmp_path / "again") == _tables(runs["one_job"])
 
 

@@ -607,7 +607,7 @@ def test_shipped_planets_study(tmp_path):
     assert len(study.planets.catalog) >= 15
     small = study.with_samples(32)
     run_study(small, tmp_path / "out", quiet=True)
-    res = build_report(tmp_path / "out", figures=False, n_jobs=2)
+    res = build_report(tmp_path / "out", figures=False, n_jobs=1)
     assert not res["failures"]
     t = pd.read_csv(tmp_path / "out" / "tables" / "planets.csv").set_index("pl_name")
     assert t.loc["Earth", "p_spacefaring"] == 1.0

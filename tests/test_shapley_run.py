@@ -550,3 +550,68 @@ def test_the_size_check_counts_the_per_choice_designs(folder, monkeypatch):
         check_size(study)
     monkeypatch.setattr(study_module, "MAX_SAMPLE_BYTES", rows * (d + 1) * 8)
     check_size(study)
+
+
+SPLIT_DIAG = SPLIT_RESUME.replace('name = "split-resume"', 'name = "split-diag"').replace(
+    "[execution]", "[sobol]\nsamples = 32\nceiling_pressures = [1.0]\n"
+    "points = [[1.0, 1.0]]\ngroups = {}\n\n[execution]").replace("chunk_size = 40",
+                                                                 "chunk_size = 400")
+
+
+def _read(path):
+    return pd.read_csv(path, keep_default_na=False, na_values=[""])
+
+
+def test_the_diagnostics_per_choice_are_the_pooled_ones_on_each_design(folder, tmp_path):
+    from sfuq.analyses.shapley import Shapley, rules_of, shapley_by_model_rngs, shapley_outputs
+    from sfuq.report import study_seed
+
+    study = load_study(write(folder, SPLIT_DIAG, "split-diag.toml"))
+    out = tmp_path / "split-diag"
+    manifest = run_study(study, out, quiet=True)
+    res = build_report(out, tmp_path / "r", figures=True, n_jobs=1, n_boot=30,
+                       num_resamples=20)
+    assert not res["failures"]
+    tables = tmp_path / "r" / "tables"
+    info = manifest["runs"]["shapley"]
+    a, parts = _parts(out)
+    state = a.merge(iter(parts), info)
+    # the section's generator, past the pooled effects' children
+    gen = np.random.default_rng(study_seed(manifest)).spawn(Shapley.seed_index + 1)[
+        Shapley.seed_index]
+    gen.spawn(state.outputs.shape[1])
+    gens = shapley_by_model_rngs(gen, len(state.by_model), state.outputs.shape[1])
+    rules = rules_of({}, manifest, output_specs(info))
+    conv = _read(tables / "shapley_convergence_by_model.csv")
+    sums = _read(tables / "shapley_sums_by_model.csv")
+    assert len(state.by_model) == 2
+    for (rec, outs), g in zip(state.by_model, gens, strict=True):
+        _, _, want_sums, want_convs = shapley_outputs(
+            outs, design_layout(rec["design"]), rules, 0.95, 30, g,
+            lambda f, tasks: [f(t) for t in tasks])
+        key = (conv["choice"] == rec["choice"]) & (conv["model_value"] == rec["model_value"])
+        got = conv[key].drop(columns=["choice", "model_code", "model_value"])
+        want = pd.concat([c for _, c in want_convs], ignore_index=True)
+        assert len(want) and set(want["output"]) == set(outs.columns)
+        pd.testing.assert_frame_equal(got.reset_index(drop=True), want, check_exact=True,
+                                      check_dtype=False)
+        key = (sums["choice"] == rec["choice"]) & (sums["model_value"] == rec["model_value"])
+        got = sums[key].drop(columns=["choice", "model_code", "model_value"])
+        pd.testing.assert_frame_equal(got.reset_index(drop=True), pd.DataFrame(want_sums),
+                                      check_exact=True, check_dtype=False)
+        for col in outs.columns:
+            assert (tmp_path / "r" / "figures" / f"shapley_convergence_by_model_{col}_"
+                    f"{rec['choice']}_{rec['model_value']}.png").is_file()
+    # per choice, the last step is the whole design: the effects of shapley_by_model
+    eff = _read(tables / "shapley_by_model.csv")
+    last = conv[conv["units"] == conv["units"].max()]
+    np.testing.assert_array_equal(last["Sh"].to_numpy(), eff["Sh"].to_numpy())
+
+
+def test_no_diagnostics_per_choice_without_an_uncertain_choice(run, tmp_path):
+    _, out = run
+    res = build_report(out, tmp_path / "r", figures=False, n_jobs=1, n_boot=20)
+    assert not res["failures"]
+    tables = {p.name for p in (tmp_path / "r" / "tables").glob("shapley_*.csv")}
+    assert {"shapley_convergence.csv", "shapley_sums.csv"} <= tables
+    assert not {t for t in tables if "by_model" in t}

@@ -456,20 +456,25 @@ def _dependence_block(rep, state: ShapleyState, ctx: ReportContext, layout: dict
                "correlations realized by its independent draws.")
 
 
-def _effects_of(ctx: ReportContext, outs: pd.DataFrame, layout: dict, rules: dict,
-                conf: float, n_boot: int):
-    """The effects and convergence of every output, computed on the report's workers: the
-    rows of the non-finite table, the effects tables, the sums and the convergences."""
-    children = ctx.rng.spawn(outs.shape[1])
+def _output_tasks(outs: pd.DataFrame, layout: dict, rules: dict, conf: float, n_boot: int,
+                  gens) -> list:
+    """The tasks of :func:`_output_results` for the outputs ``outs`` of the design ``layout``:
+    per column its effects and its convergence, from its pair of generators of ``gens``
+    (effects, convergence)."""
     tasks = []
-    for col, child in zip(outs.columns, children, strict=True):
-        a, b = child.spawn(2)
+    for col, (a, b) in zip(outs.columns, gens, strict=True):
         common = dict(Y=outs[col].to_numpy(), layout=layout, conf_level=conf, output_name=col,
                       nonfinite=rules.get(col, "error"))
         tasks.append(("effects", dict(common, n_boot=n_boot, rng=a)))
         tasks.append(("convergence", dict(common, n_boot=min(n_boot, CONVERGENCE_BOOT),
                                           rng=b)))
-    done = ctx.parallel(_task, tasks)
+    return tasks
+
+
+def _output_results(outs: pd.DataFrame, rules: dict, done: list):
+    """The rows of the non-finite table, the effects tables, the rows of the sums and the
+    convergences of the outputs ``outs`` from the results ``done`` of their
+    :func:`_output_tasks`."""
     rule_rows, tables, sums, convs = [], [], [], []
     for k, col in enumerate(outs.columns):
         res, conv = done[2 * k], done[2 * k + 1]
@@ -490,6 +495,39 @@ def _effects_of(ctx: ReportContext, outs: pd.DataFrame, layout: dict, rules: dic
         if not isinstance(conv, SfuqError) and not res.constant:
             convs.append((col, conv))
     return rule_rows, tables, sums, convs
+
+
+def shapley_outputs(outs: pd.DataFrame, layout: dict, rules: dict, conf: float, n_boot: int,
+                    gens, parallel):
+    """The effects and convergence of every output of one design, computed on the report's
+    workers ``parallel``: the rows of the non-finite table, the effects tables, the rows of
+    the sums and the convergences (the pooled section's, and each model choice value's on its
+    own design).
+
+    Parameters
+    ----------
+    outs : pandas.DataFrame
+        The design's outputs, one column per output, index 0 .. rows - 1.
+    layout : dict
+        Its :func:`sfuq.runs.shapley.design_layout`.
+    rules : dict
+        Non-finite rule per output name.
+    conf, n_boot :
+        Interval level and bootstrap replicates (the convergence uses at most
+        ``CONVERGENCE_BOOT``).
+    gens : sequence of (Generator, Generator)
+        Per output the generators of its effects and of its convergence.
+    """
+    return _output_results(outs, rules, parallel(
+        _task, _output_tasks(outs, layout, rules, conf, n_boot, gens)))
+
+
+def _effects_of(ctx: ReportContext, outs: pd.DataFrame, layout: dict, rules: dict,
+                conf: float, n_boot: int):
+    """:func:`shapley_outputs` of the pooled design, each output's two generators spawned
+    from a child of the section's."""
+    gens = [child.spawn(2) for child in ctx.rng.spawn(outs.shape[1])]
+    return shapley_outputs(outs, layout, rules, conf, n_boot, gens, ctx.parallel)
 
 
 def _negative_effects(rep, eff: pd.DataFrame, ctx: ReportContext) -> None:
@@ -553,8 +591,8 @@ def _section(rep, state: ShapleyState, ctx: ReportContext) -> None:
     rep.figure("shapley_effects", plot_shapley_bars, (eff.drop(columns="description"),),
                f"Shapley effects per output with {100 * conf:g}% bootstrap intervals.",
                titles=labels)
-    if state.by_model:
-        _by_model_block(rep, state, ctx, rules, conf, n_boot, labels)
+    parts = (_by_model_block(rep, state, ctx, rules, conf, n_boot, labels) if state.by_model
+             else [])
     sums = pd.DataFrame(sums)
     rep.table("shapley_sums", sums,
               "Sum of the effects per output with its bootstrap interval, and Var(Y) [unit of "
@@ -565,6 +603,8 @@ def _section(rep, state: ShapleyState, ctx: ReportContext) -> None:
              "does every bootstrap replicate: this holds by construction and cannot fail, so "
              "the sum says nothing about how well the effects have converged; the intervals "
              "and the convergence below do.")
+    if parts:
+        _by_model_sums(rep, parts, ctx)
 
     # next to the Sobol' indices
     sobol = ctx.of("sobol").get("sobol")
@@ -602,10 +642,9 @@ def _section(rep, state: ShapleyState, ctx: ReportContext) -> None:
                      f"not hold): {', '.join(unmatched)}.")
 
     # convergence
+    unit = "outer draws per subset (all orderings every time)" if exact else "random orderings"
     if convs:
         full = pd.concat([c for _, c in convs], ignore_index=True)
-        unit = ("outer draws per subset (all orderings every time)" if exact
-                else "random orderings")
         rep.table("shapley_convergence", full,
                   f"Shapley effects on growing prefixes of the design (the first k {unit}; "
                   "the Var(Y) draws always all used).", shown=False)
@@ -619,6 +658,8 @@ def _section(rep, state: ShapleyState, ctx: ReportContext) -> None:
         ctx.summary.setdefault("diagnostics", []).append(
             f"Shapley effects: at the full design ({int(full['units'].max())} {unit}) the "
             f"widest {100 * conf:g}% interval of any effect has a half-width of {fmt(hw)}.")
+    if parts:
+        _by_model_convergence(rep, parts, ctx, unit, labels)
     ctx.summary["shapley"] = eff
     ctx.summary["shapley_sums"] = sums
     ctx.summary["shapley_labels"] = labels
@@ -627,7 +668,7 @@ def _section(rep, state: ShapleyState, ctx: ReportContext) -> None:
 
 
 def shapley_by_model(state: ShapleyState, ctx: ReportContext, rules: dict, conf: float,
-                     n_boot: int) -> tuple[pd.DataFrame, list[str]]:
+                     n_boot: int, parts: list | None = None) -> tuple[pd.DataFrame, list[str]]:
     """The Shapley effects of every output under each value of each uncertain model choice.
 
     Each (choice, value) has a design of its own in the run (:func:`sfuq.runs.shapley.
@@ -646,38 +687,76 @@ def shapley_by_model(state: ShapleyState, ctx: ReportContext, rules: dict, conf:
         ``rows`` (model evaluations of its design).
     problems : list of str
         The (choice, value, output) whose effects could not be computed, with why.
+
+    ``parts``: the designs' :func:`shapley_by_model_parts` if already computed.
     """
-    tasks, keys = [], []
-    children = iter(ctx.rng.spawn(len(state.by_model) * state.outputs.shape[1]))
-    for rec, outs in state.by_model:
-        layout = design_layout(rec["design"])
-        for col in state.outputs.columns:
-            tasks.append(("effects", dict(Y=outs[col].to_numpy(), layout=layout,
-                                          conf_level=conf, output_name=col,
-                                          nonfinite=rules.get(col, "error"), n_boot=n_boot,
-                                          rng=next(children))))
-            keys.append((rec, col))
-    frames, problems = [], []
-    for (rec, col), res in zip(keys, ctx.parallel(_task, tasks), strict=True):
-        what = f"{rec['choice']} = {rec['model_value']}, `{col}`"
-        if isinstance(res, SfuqError):
-            problems.append(f"{what}: {res}")
-            continue
-        if res.constant:
-            problems.append(f"{what}: constant output, effects undefined")
-        t = res.table.assign(variance=res.variance, rows=res.rows)
-        t.insert(0, "model_value", rec["model_value"])
-        t.insert(0, "model_code", int(rec["model_code"]))
-        t.insert(0, "choice", rec["choice"])
-        frames.append(t)
-    table = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
+    table, problems = pd.DataFrame(), []
+    frames = []
+    if parts is None:
+        parts = shapley_by_model_parts(state, ctx, rules, conf, n_boot)
+    for rec, (rule_rows, tables, sums, _) in parts:
+        got = {t["output"].iloc[0]: t for t in tables}
+        for row, summed in zip([r for r in rule_rows if r["output"] in got], sums,
+                               strict=True):
+            if row["status"].startswith("constant"):
+                problems.append(f"{rec['choice']} = {rec['model_value']}, `{row['output']}`: "
+                                "constant output, effects undefined")
+            t = got[row["output"]].assign(variance=summed["variance"], rows=summed["rows"])
+            t.insert(0, "model_value", rec["model_value"])
+            t.insert(0, "model_code", int(rec["model_code"]))
+            t.insert(0, "choice", rec["choice"])
+            frames.append(t)
+        problems.extend(f"{rec['choice']} = {rec['model_value']}, `{r['output']}`: "
+                        f"{r['status'].removeprefix('not analysed: ')}"
+                        for r in rule_rows if r["output"] not in got)
+    if frames:
+        table = pd.concat(frames, ignore_index=True)
     return table, problems
 
 
+def shapley_by_model_rngs(rng, n_designs: int, n_outputs: int) -> list:
+    """The generators of the per-choice designs of a report's Shapley section: from ``rng``
+    (the section's, past the pooled effects' children) one child per (design, output) for the
+    effects, then one per (design, output) for the convergences. Returns per design the list
+    of its outputs' (effects, convergence) pairs. ``rng`` is advanced by the spawns."""
+    effects = rng.spawn(n_designs * n_outputs)
+    convergence = rng.spawn(n_designs * n_outputs)
+    pairs = list(zip(effects, convergence, strict=True))
+    return [pairs[k * n_outputs: (k + 1) * n_outputs] for k in range(n_designs)]
+
+
+def shapley_by_model_parts(state: ShapleyState, ctx: ReportContext, rules: dict, conf: float,
+                           n_boot: int) -> list:
+    """:func:`shapley_outputs` of each per-choice design of ``state.by_model``, on the
+    report's workers at once, with the generators of :func:`shapley_by_model_rngs`.
+
+    Returns
+    -------
+    list of (dict, tuple)
+        Per design its record and the (non-finite rows, effects tables, sums rows,
+        convergences) of :func:`shapley_outputs`.
+    """
+    gens = shapley_by_model_rngs(ctx.rng, len(state.by_model), state.outputs.shape[1])
+    tasks, sizes = [], []
+    for (rec, outs), g in zip(state.by_model, gens, strict=True):
+        outs = outs[state.outputs.columns]
+        tasks.extend(_output_tasks(outs, design_layout(rec["design"]), rules, conf, n_boot, g))
+        sizes.append(2 * outs.shape[1])
+    done = ctx.parallel(_task, tasks)
+    parts, start = [], 0
+    for (rec, outs), size in zip(state.by_model, sizes, strict=True):
+        parts.append((rec, _output_results(outs[state.outputs.columns], rules,
+                                           done[start: start + size])))
+        start += size
+    return parts
+
+
 def _by_model_block(rep, state: ShapleyState, ctx: ReportContext, rules: dict, conf: float,
-                    n_boot: int, labels: dict) -> None:
-    """The table (and figure) of the Shapley effects per model choice value."""
-    table, problems = shapley_by_model(state, ctx, rules, conf, n_boot)
+                    n_boot: int, labels: dict) -> list:
+    """The table (and figure) of the Shapley effects per model choice value; returns the
+    designs' :func:`shapley_by_model_parts` for the diagnostics per choice."""
+    parts = shapley_by_model_parts(state, ctx, rules, conf, n_boot)
+    table, problems = shapley_by_model(state, ctx, rules, conf, n_boot, parts)
     recs = [rec for rec, _ in state.by_model]
     lay = recs[0]["design"]
     rows = sum(int(r["design"]["rows"]) for r in recs)
@@ -700,7 +779,7 @@ def _by_model_block(rep, state: ShapleyState, ctx: ReportContext, rules: dict, c
         ctx.notes.append(f"Shapley effects per model choice, {p}")
     if table.empty:
         rep.para("No output's effects could be computed under any value of the choice.")
-        return
+        return parts
     table = flag_negative(table)
     table.insert(4, "description", table["output"].map(labels).fillna(""))
     rep.table("shapley_by_model", table,
@@ -713,6 +792,65 @@ def _by_model_block(rep, state: ShapleyState, ctx: ReportContext, rules: dict, c
                f"Shapley effects per output under each value of each uncertain model choice, "
                f"with {100 * conf:g}% bootstrap intervals.", titles=labels)
     ctx.summary["shapley_by_model"] = table
+    return parts
+
+
+def _with_choice(rec: dict, frame: pd.DataFrame) -> pd.DataFrame:
+    """``frame`` with the columns ``choice``, ``model_code``, ``model_value`` of the design
+    record ``rec`` in front."""
+    frame = frame.copy()
+    frame.insert(0, "model_value", rec["model_value"])
+    frame.insert(0, "model_code", int(rec["model_code"]))
+    frame.insert(0, "choice", rec["choice"])
+    return frame
+
+
+def shapley_sums_by_model(parts: list) -> pd.DataFrame:
+    """The table ``shapley_sums`` of each per-choice design (:func:`shapley_by_model_parts`),
+    the choice and value in front: sum of the effects [-] and Var(Y) under the value [unit of
+    the output squared], per output."""
+    frames = [_with_choice(rec, pd.DataFrame(sums)) for rec, (_, _, sums, _) in parts if sums]
+    return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
+
+
+def shapley_convergence_by_model(parts: list) -> pd.DataFrame:
+    """The table ``shapley_convergence`` of each per-choice design
+    (:func:`shapley_by_model_parts`), the choice and value in front [-]."""
+    frames = [_with_choice(rec, c) for rec, (_, _, _, convs) in parts for _, c in convs]
+    return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
+
+
+def _by_model_sums(rep, parts: list, ctx: ReportContext) -> None:
+    """The table of the sums per model choice value."""
+    sums = shapley_sums_by_model(parts)
+    if not len(sums):
+        return
+    rep.table("shapley_sums_by_model", sums,
+              "Sum of the effects per output with its bootstrap interval, and Var(Y) [unit of "
+              "the output squared], under each value of each uncertain model choice (its own "
+              "design); one by construction, as the pooled sums.", shown=False)
+    ctx.summary["shapley_sums_by_model"] = sums
+
+
+def _by_model_convergence(rep, parts: list, ctx: ReportContext, unit: str,
+                          labels: dict) -> None:
+    """The table and the figures of the convergence per model choice value."""
+    conv = shapley_convergence_by_model(parts)
+    if not len(conv):
+        return
+    rep.table("shapley_convergence_by_model", conv,
+              f"Shapley effects on growing prefixes of each per-choice design (the first k "
+              f"{unit} of the design of each value of each uncertain model choice; the Var(Y) "
+              "draws always all used).", shown=False)
+    for rec, (_, _, _, convs) in parts:
+        for col, c in convs:
+            what = f"{rec['choice']} = {rec['model_value']}"
+            rep.figure(f"shapley_convergence_by_model_{slug(col)}_{slug(rec['choice'])}_"
+                       f"{slug(str(rec['model_value']))}", plot_shapley_convergence, (c,),
+                       f"Convergence of the Shapley effects of the "
+                       f"{prose(labels.get(col, col))} (`{col}`) under {what} with the number "
+                       f"of {unit} of its design.",
+                       title=f"{labels.get(col, col)}, {what}")
 
 
 NEGATIVE_FLAG = "interval below zero (a Shapley effect cannot be negative)"

@@ -240,6 +240,7 @@ def test_independent_priors_show_s1_sh_and_st_side_by_side(folder, tmp_path):
     np.testing.assert_array_equal(both["ST"], both["ST_sobol"])
     np.testing.assert_array_equal(side["Sh"], eff["Sh"])
     assert (out / "figures" / "shapley_vs_sobol.png").is_file()
+    assert not list(tables.glob("*by_model*"))  # no uncertain model choice
     ranks = pd.read_csv(tables / "shapley_rank_correlations.csv")
     assert (ranks["requested"] == 0).all() and not ranks["listed"].any()
     # without the sobol run the comparison is not shown
@@ -563,7 +564,13 @@ def _read(path):
 
 
 def test_the_diagnostics_per_choice_are_the_pooled_ones_on_each_design(folder, tmp_path):
-    from sfuq.analyses.shapley import Shapley, rules_of, shapley_by_model_rngs, shapley_outputs
+    from sfuq.analyses.shapley import (
+        Shapley,
+        rules_of,
+        shapley_by_model_rngs,
+        shapley_outputs,
+        shapley_vs_sobol,
+    )
     from sfuq.report import study_seed
 
     study = load_study(write(folder, SPLIT_DIAG, "split-diag.toml"))
@@ -606,12 +613,28 @@ def test_the_diagnostics_per_choice_are_the_pooled_ones_on_each_design(folder, t
     eff = _read(tables / "shapley_by_model.csv")
     last = conv[conv["units"] == conv["units"].max()]
     np.testing.assert_array_equal(last["Sh"].to_numpy(), eff["Sh"].to_numpy())
+    # S1, Sh and S_T per choice value: the pooled comparison on each value's rows
+    side = _read(tables / "shapley_vs_sobol_by_model.csv")
+    by_sobol = _read(tables / "sobol_indices_by_model.csv")
+    assert len(side) == len(eff) and side["S1"].notna().all()
+    for (choice, value), want_eff in eff.groupby(["choice", "model_value"]):
+        sob = by_sobol[(by_sobol["choice"] == choice) & (by_sobol["model_value"] == value)]
+        want = shapley_vs_sobol(want_eff.reset_index(drop=True), sob)
+        got = side[(side["choice"] == choice) & (side["model_value"] == value)]
+        pd.testing.assert_frame_equal(
+            got.drop(columns=["choice", "model_code", "model_value"]).reset_index(drop=True),
+            want, check_exact=True, check_dtype=False)
+        assert (tmp_path / "r" / "figures" /
+                f"shapley_vs_sobol_by_model_{choice}_{value}.png").is_file()
 
 
 def test_no_diagnostics_per_choice_without_an_uncertain_choice(run, tmp_path):
     _, out = run
-    res = build_report(out, tmp_path / "r", figures=False, n_jobs=1, n_boot=20)
+    res = build_report(out, tmp_path / "r", figures=True, n_jobs=1, n_boot=20)
     assert not res["failures"]
     tables = {p.name for p in (tmp_path / "r" / "tables").glob("shapley_*.csv")}
     assert {"shapley_convergence.csv", "shapley_sums.csv"} <= tables
     assert not {t for t in tables if "by_model" in t}
+    figures = {p.name for p in (tmp_path / "r").glob("figures/shapley_*.png")}
+    assert "shapley_convergence_ceiling_1bar.png" in figures
+    assert not {f for f in figures if "by_model" in f}

@@ -617,14 +617,8 @@ def _section(rep, state: ShapleyState, ctx: ReportContext) -> None:
                  "`sobol` run, so S1 and S_T are not shown: add a [sobol] run with the same "
                  "ceiling pressures and points to see all three side by side.")
     else:
-        side = eff.merge(sobol[["output", "parameter", "S1", "S1_conf", "ST", "ST_conf"]],
-                         on=["output", "parameter"], how="left")
-        side = side[["output", "description", "parameter", "S1", "S1_conf", "Sh", "Sh_low",
-                     "Sh_high", "ST", "ST_conf"]]
+        side = shapley_vs_sobol(eff, sobol)
         have = side["S1"].notna() & side["ST"].notna() & side["Sh"].notna()
-        side["between"] = np.where(
-            have, (side["Sh_high"] >= side["S1"] - side["S1_conf"])
-            & (side["Sh_low"] <= side["ST"] + side["ST_conf"]), pd.NA)
         rep.table("shapley_vs_sobol", side,
                   "Under independent priors: first-order S1, Shapley Sh and total S_T of each "
                   "parameter, from the `sobol` run (half-widths) and this run (intervals); "
@@ -640,6 +634,10 @@ def _section(rep, state: ShapleyState, ctx: ReportContext) -> None:
         if unmatched:
             rep.para("No Sobol' index for some rows (outputs or factors the `sobol` run does "
                      f"not hold): {', '.join(unmatched)}.")
+        by_sobol = ctx.of("sobol").get("sobol_by_model")
+        by_shapley = ctx.summary.get("shapley_by_model")
+        if parts and by_sobol is not None and by_shapley is not None:
+            _by_model_vs_sobol(rep, by_shapley, by_sobol, ctx, labels)
 
     # convergence
     unit = "outer draws per subset (all orderings every time)" if exact else "random orderings"
@@ -818,6 +816,64 @@ def shapley_convergence_by_model(parts: list) -> pd.DataFrame:
     (:func:`shapley_by_model_parts`), the choice and value in front [-]."""
     frames = [_with_choice(rec, c) for rec, (_, _, _, convs) in parts for _, c in convs]
     return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
+
+
+def shapley_vs_sobol(eff: pd.DataFrame, sobol: pd.DataFrame) -> pd.DataFrame:
+    """The Shapley effects ``eff`` (the ``shapley_effects`` table) next to the Sobol' indices
+    ``sobol`` (the ``sobol_indices`` table) of the same (output, parameter): ``S1``,
+    ``S1_conf``, ``Sh``, ``Sh_low``, ``Sh_high``, ``ST``, ``ST_conf`` [-] and ``between``
+    (whether S1 <= Sh <= S_T holds within the half-widths and the interval; NA where an
+    index is missing)."""
+    side = eff.merge(sobol[["output", "parameter", "S1", "S1_conf", "ST", "ST_conf"]],
+                     on=["output", "parameter"], how="left")
+    side = side[["output", "description", "parameter", "S1", "S1_conf", "Sh", "Sh_low",
+                 "Sh_high", "ST", "ST_conf"]]
+    have = side["S1"].notna() & side["ST"].notna() & side["Sh"].notna()
+    side["between"] = np.where(
+        have, (side["Sh_high"] >= side["S1"] - side["S1_conf"])
+        & (side["Sh_low"] <= side["ST"] + side["ST_conf"]), pd.NA)
+    return side
+
+
+def shapley_vs_sobol_by_model(by_shapley: pd.DataFrame, by_sobol: pd.DataFrame
+                              ) -> pd.DataFrame:
+    """:func:`shapley_vs_sobol` of each (choice, value) of the table ``shapley_by_model``
+    against the rows of the same (choice, value) of ``sobol_indices_by_model``, the choice
+    and value in front [-]; the values the Sobol' table does not hold have S1 and S_T NA."""
+    frames = []
+    for (choice, value), eff in by_shapley.groupby(["choice", "model_value"], sort=False):
+        sob = by_sobol[(by_sobol["choice"] == choice) & (by_sobol["model_value"] == value)]
+        rec = {"choice": choice, "model_value": value, "model_code": eff["model_code"].iloc[0]}
+        frames.append(_with_choice(rec, shapley_vs_sobol(eff.reset_index(drop=True), sob)))
+    return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
+
+
+def _by_model_vs_sobol(rep, by_shapley: pd.DataFrame, by_sobol: pd.DataFrame,
+                       ctx: ReportContext, labels: dict) -> None:
+    """The table and the figures of S1, Sh and S_T per model choice value."""
+    side = shapley_vs_sobol_by_model(by_shapley, by_sobol)
+    if not len(side):
+        return
+    have = side["S1"].notna() & side["ST"].notna() & side["Sh"].notna()
+    rep.table("shapley_vs_sobol_by_model", side,
+              "Under independent priors and each value of each uncertain model choice: S1, "
+              "Sh and S_T of each parameter, from the `sobol` run's indices per choice "
+              "(`sobol_indices_by_model`, half-widths) and this run's design of the value "
+              "(intervals); `between`: whether S1 <= Sh <= S_T holds within them.",
+              shown=False)
+    for (choice, value), g in side[have].groupby(["choice", "model_value"], sort=False):
+        rep.figure(f"shapley_vs_sobol_by_model_{slug(choice)}_{slug(str(value))}",
+                   plot_shapley_sobol, (g.drop(columns=["choice", "model_code",
+                                                        "model_value"]),),
+                   f"S1, Sh and S_T side by side under {choice} = {value} (independent "
+                   "priors).", titles={k: f"{v}, {choice} = {value}" for k, v in
+                                       labels.items()})
+    if have.any():
+        n_ok = int(side.loc[have, "between"].astype(bool).sum())
+        rep.para(f"Per model choice value, S1 <= Sh <= S_T holds within the intervals for "
+                 f"{n_ok} of {int(have.sum())} (choice value, output, parameter) triples "
+                 "(`shapley_vs_sobol_by_model`).")
+    ctx.summary["shapley_vs_sobol_by_model"] = side
 
 
 def _by_model_sums(rep, parts: list, ctx: ReportContext) -> None:

@@ -591,9 +591,10 @@ def test_the_diagnostics_per_choice_are_the_pooled_ones_on_each_design(folder, t
     rules = rules_of({}, manifest, output_specs(info))
     conv = _read(tables / "shapley_convergence_by_model.csv")
     sums = _read(tables / "shapley_sums_by_model.csv")
+    nonf = _read(tables / "shapley_nonfinite_by_model.csv")
     assert len(state.by_model) == 2
     for (rec, outs), g in zip(state.by_model, gens, strict=True):
-        _, _, want_sums, want_convs = shapley_outputs(
+        want_rules, _, want_sums, want_convs = shapley_outputs(
             outs, design_layout(rec["design"]), rules, 0.95, 30, g,
             lambda f, tasks: [f(t) for t in tasks])
         key = (conv["choice"] == rec["choice"]) & (conv["model_value"] == rec["model_value"])
@@ -605,6 +606,10 @@ def test_the_diagnostics_per_choice_are_the_pooled_ones_on_each_design(folder, t
         key = (sums["choice"] == rec["choice"]) & (sums["model_value"] == rec["model_value"])
         got = sums[key].drop(columns=["choice", "model_code", "model_value"])
         pd.testing.assert_frame_equal(got.reset_index(drop=True), pd.DataFrame(want_sums),
+                                      check_exact=True, check_dtype=False)
+        key = (nonf["choice"] == rec["choice"]) & (nonf["model_value"] == rec["model_value"])
+        got = nonf[key].drop(columns=["choice", "model_code", "model_value"])
+        pd.testing.assert_frame_equal(got.reset_index(drop=True), pd.DataFrame(want_rules),
                                       check_exact=True, check_dtype=False)
         for col in outs.columns:
             assert (tmp_path / "r" / "figures" / f"shapley_convergence_by_model_{col}_"

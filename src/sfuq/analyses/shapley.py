@@ -593,6 +593,10 @@ def _section(rep, state: ShapleyState, ctx: ReportContext) -> None:
                titles=labels)
     parts = (_by_model_block(rep, state, ctx, rules, conf, n_boot, labels) if state.by_model
              else [])
+    if parts:
+        rep.table("shapley_nonfinite_by_model", shapley_nonfinite_by_model(parts),
+                  "The rule of each output and the non-finite values it met and replaced in "
+                  "the design of each value of each uncertain model choice.", shown=False)
     sums = pd.DataFrame(sums)
     rep.table("shapley_sums", sums,
               "Sum of the effects per output with its bootstrap interval, and Var(Y) [unit of "
@@ -808,6 +812,14 @@ def shapley_sums_by_model(parts: list) -> pd.DataFrame:
     the choice and value in front: sum of the effects [-] and Var(Y) under the value [unit of
     the output squared], per output."""
     frames = [_with_choice(rec, pd.DataFrame(sums)) for rec, (_, _, sums, _) in parts if sums]
+    return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
+
+
+def shapley_nonfinite_by_model(parts: list) -> pd.DataFrame:
+    """The table ``shapley_nonfinite`` of each per-choice design
+    (:func:`shapley_by_model_parts`), the choice and value in front: the rule and the
+    non-finite values it met and replaced, per output."""
+    frames = [_with_choice(rec, pd.DataFrame(rows)) for rec, (rows, _, _, _) in parts if rows]
     return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
 
 

@@ -240,6 +240,7 @@ def test_independent_priors_show_s1_sh_and_st_side_by_side(folder, tmp_path):
     np.testing.assert_array_equal(both["ST"], both["ST_sobol"])
     np.testing.assert_array_equal(side["Sh"], eff["Sh"])
     assert (out / "figures" / "shapley_vs_sobol.png").is_file()
+    assert not list(tables.glob("*by_model*"))  # no uncertain model choice
     ranks = pd.read_csv(tables / "shapley_rank_correlations.csv")
     assert (ranks["requested"] == 0).all() and not ranks["listed"].any()
     # without the sobol run the comparison is not shown
@@ -550,3 +551,95 @@ def test_the_size_check_counts_the_per_choice_designs(folder, monkeypatch):
         check_size(study)
     monkeypatch.setattr(study_module, "MAX_SAMPLE_BYTES", rows * (d + 1) * 8)
     check_size(study)
+
+
+SPLIT_DIAG = SPLIT_RESUME.replace('name = "split-resume"', 'name = "split-diag"').replace(
+    "[execution]", "[sobol]\nsamples = 32\nceiling_pressures = [1.0]\n"
+    "points = [[1.0, 1.0]]\ngroups = {}\n\n[execution]").replace("chunk_size = 40",
+                                                                 "chunk_size = 400")
+
+
+def _read(path):
+    return pd.read_csv(path, keep_default_na=False, na_values=[""])
+
+
+def test_the_diagnostics_per_choice_are_the_pooled_ones_on_each_design(folder, tmp_path):
+    from sfuq.analyses.shapley import (
+        Shapley,
+        rules_of,
+        shapley_by_model_rngs,
+        shapley_outputs,
+        shapley_vs_sobol,
+    )
+    from sfuq.report import study_seed
+
+    study = load_study(write(folder, SPLIT_DIAG, "split-diag.toml"))
+    out = tmp_path / "split-diag"
+    manifest = run_study(study, out, quiet=True)
+    res = build_report(out, tmp_path / "r", figures=True, n_jobs=1, n_boot=30,
+                       num_resamples=20)
+    assert not res["failures"]
+    tables = tmp_path / "r" / "tables"
+    info = manifest["runs"]["shapley"]
+    a, parts = _parts(out)
+    state = a.merge(iter(parts), info)
+    # the section's generator, past the pooled effects' children
+    gen = np.random.default_rng(study_seed(manifest)).spawn(Shapley.seed_index + 1)[
+        Shapley.seed_index]
+    gen.spawn(state.outputs.shape[1])
+    gens = shapley_by_model_rngs(gen, len(state.by_model), state.outputs.shape[1])
+    rules = rules_of({}, manifest, output_specs(info))
+    conv = _read(tables / "shapley_convergence_by_model.csv")
+    sums = _read(tables / "shapley_sums_by_model.csv")
+    nonf = _read(tables / "shapley_nonfinite_by_model.csv")
+    assert len(state.by_model) == 2
+    for (rec, outs), g in zip(state.by_model, gens, strict=True):
+        want_rules, _, want_sums, want_convs = shapley_outputs(
+            outs, design_layout(rec["design"]), rules, 0.95, 30, g,
+            lambda f, tasks: [f(t) for t in tasks])
+        key = (conv["choice"] == rec["choice"]) & (conv["model_value"] == rec["model_value"])
+        got = conv[key].drop(columns=["choice", "model_code", "model_value"])
+        want = pd.concat([c for _, c in want_convs], ignore_index=True)
+        assert len(want) and set(want["output"]) == set(outs.columns)
+        pd.testing.assert_frame_equal(got.reset_index(drop=True), want, check_exact=True,
+                                      check_dtype=False)
+        key = (sums["choice"] == rec["choice"]) & (sums["model_value"] == rec["model_value"])
+        got = sums[key].drop(columns=["choice", "model_code", "model_value"])
+        pd.testing.assert_frame_equal(got.reset_index(drop=True), pd.DataFrame(want_sums),
+                                      check_exact=True, check_dtype=False)
+        key = (nonf["choice"] == rec["choice"]) & (nonf["model_value"] == rec["model_value"])
+        got = nonf[key].drop(columns=["choice", "model_code", "model_value"])
+        pd.testing.assert_frame_equal(got.reset_index(drop=True), pd.DataFrame(want_rules),
+                                      check_exact=True, check_dtype=False)
+        for col in outs.columns:
+            assert (tmp_path / "r" / "figures" / f"shapley_convergence_by_model_{col}_"
+                    f"{rec['choice']}_{rec['model_value']}.png").is_file()
+    # per choice, the last step is the whole design: the effects of shapley_by_model
+    eff = _read(tables / "shapley_by_model.csv")
+    last = conv[conv["units"] == conv["units"].max()]
+    np.testing.assert_array_equal(last["Sh"].to_numpy(), eff["Sh"].to_numpy())
+    # S1, Sh and S_T per choice value: the pooled comparison on each value's rows
+    side = _read(tables / "shapley_vs_sobol_by_model.csv")
+    by_sobol = _read(tables / "sobol_indices_by_model.csv")
+    assert len(side) == len(eff) and side["S1"].notna().all()
+    for (choice, value), want_eff in eff.groupby(["choice", "model_value"]):
+        sob = by_sobol[(by_sobol["choice"] == choice) & (by_sobol["model_value"] == value)]
+        want = shapley_vs_sobol(want_eff.reset_index(drop=True), sob)
+        got = side[(side["choice"] == choice) & (side["model_value"] == value)]
+        pd.testing.assert_frame_equal(
+            got.drop(columns=["choice", "model_code", "model_value"]).reset_index(drop=True),
+            want, check_exact=True, check_dtype=False)
+        assert (tmp_path / "r" / "figures" /
+                f"shapley_vs_sobol_by_model_{choice}_{value}.png").is_file()
+
+
+def test_no_diagnostics_per_choice_without_an_uncertain_choice(run, tmp_path):
+    _, out = run
+    res = build_report(out, tmp_path / "r", figures=True, n_jobs=1, n_boot=20)
+    assert not res["failures"]
+    tables = {p.name for p in (tmp_path / "r" / "tables").glob("shapley_*.csv")}
+    assert {"shapley_convergence.csv", "shapley_sums.csv"} <= tables
+    assert not {t for t in tables if "by_model" in t}
+    figures = {p.name for p in (tmp_path / "r").glob("figures/shapley_*.png")}
+    assert "shapley_convergence_ceiling_1bar.png" in figures
+    assert not {f for f in figures if "by_model" in f}

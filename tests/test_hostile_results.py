@@ -398,6 +398,68 @@ def test_the_manifest_schema_names_the_key(study, sfuq_cli, change, fragment):
         refused(sfuq_cli, argv, out / "manifest.json", fragment)
 
 
+def _with_designs(m, change) -> None:
+    """A run record with a pooled design and a per-choice one after it (as a ``shapley`` run
+    with an uncertain model choice records them), then ``change`` applied to the record."""
+    rec = m["runs"]["ceiling"]
+    rec["design"] = {"rows": 4, "n_var": 2, "names": ["isp_upper"]}
+    rec["design_by_model"] = [{"choice": "staging", "model_code": 1,
+                               "model_value": "idealized", "offset": 4,
+                               "design": {"rows": 4, "n_var": 2, "names": ["isp_upper"]}}]
+    change(rec)
+
+
+def _split(**kv):
+    return lambda rec: rec["design_by_model"][0].update(kv)
+
+
+@pytest.mark.parametrize(("change", "fragment"), [
+    (lambda rec: rec.update(design_by_model="xy"),
+     "runs.ceiling.design_by_model: expected a list, got a string"),
+    (lambda rec: rec.update(design_by_model={"a": 1}),
+     "runs.ceiling.design_by_model: expected a list, got a table"),
+    (lambda rec: rec.update(design_by_model=5),
+     "runs.ceiling.design_by_model: expected a list, got an integer"),
+    (lambda rec: rec.update(design_by_model=["xy"]),
+     "runs.ceiling.design_by_model[0]: expected a table"),
+    (lambda rec: rec.update(design_by_model=rec["design_by_model"] * 40),
+     "runs.ceiling.design_by_model: 40 entries, at most"),
+    (_split(offset="abc"), "runs.ceiling.design_by_model[0].offset: expected an integer"),
+    (_split(offset=3), "runs.ceiling.design_by_model[0].offset: 3, but the designs before it "
+     "end at row 4"),
+    (_split(choice="colour"), "runs.ceiling.design_by_model[0].choice: \"colour\" is not a "
+     "model choice; one of ascent, staging, dv_split expected"),
+    (_split(model_code=64), "runs.ceiling.design_by_model[0].model_code: 64 is outside [0, 63]"),
+    (_split(model_value=1), "runs.ceiling.design_by_model[0].model_value: expected a string"),
+    (_split(design={"n_var": 2}), "runs.ceiling.design_by_model[0].design.rows: missing"),
+    (_split(design={"rows": 0}), "runs.ceiling.design_by_model[0].design.rows: 0 is outside"),
+    (_split(design={"rows": 4, "names": [1]}),
+     "runs.ceiling.design_by_model[0].design.names[0]: expected a string"),
+    (_split(design={"rows": 5}), "runs.ceiling.design_by_model: the designs hold 9 rows, more "
+     "than the run's 8 rows"),
+    (lambda rec: rec["design_by_model"][0].pop("design"),
+     "runs.ceiling.design_by_model[0].design: missing"),
+    (lambda rec: rec.pop("design"), "runs.ceiling.design: missing"),
+    (lambda rec: rec["design"].pop("rows"), "runs.ceiling.design.rows: missing"),
+    (lambda rec: rec["design"].update(n_var="2"), "runs.ceiling.design.n_var: expected an "
+     "integer"),
+    (lambda rec: rec["design"].update(names="isp_upper"), "runs.ceiling.design.names: "
+     "expected a list"),
+])
+def test_per_choice_designs_are_checked_before_use(study, sfuq_cli, change, fragment):
+    out, _, _ = study
+    edit_manifest(out, lambda m: _with_designs(m, change))
+    for argv in (["verify", out], ["report", out, *REPORT]):
+        refused(sfuq_cli, argv, out / "manifest.json", fragment)
+
+
+def test_well_formed_per_choice_designs_pass_the_schema(study):
+    out, _, _ = study
+    edit_manifest(out, lambda m: _with_designs(m, lambda rec: None))
+    storage.validate_manifest(json.loads((out / "manifest.json").read_text()),
+                              out / "manifest.json")
+
+
 # --- the format of the results ----------------------------------------------------------------
 
 

@@ -550,3 +550,20 @@ def test_the_size_check_counts_the_per_choice_designs(folder, monkeypatch):
         check_size(study)
     monkeypatch.setattr(study_module, "MAX_SAMPLE_BYTES", rows * (d + 1) * 8)
     check_size(study)
+
+
+@pytest.mark.parametrize("splits", [
+    "xy", {"a": 1}, 5, ["xy"],
+    [{"offset": "abc", "design": {"rows": 2}}],
+    [{"offset": 4, "design": {"n_var": 2}}],
+    [{"offset": 4}],
+    [{"offset": 3, "design": {"rows": 2}}],
+])
+def test_the_merge_refuses_per_choice_designs_that_are_not_records(splits):
+    from sfuq.analyses.shapley import Shapley
+    from sfuq.errors import SfuqError
+
+    info = {"design": {"rows": 4, "n_var": 2, "names": ["isp_upper"]},
+            "design_by_model": splits}
+    with pytest.raises(SfuqError, match="design_by_model"):
+        Shapley().merge([], info)

@@ -43,7 +43,7 @@ import zipfile
 from pathlib import Path
 from typing import Any
 
-from .conventions import STAGING_RULES
+from .conventions import MODEL_CHOICES, STAGING_RULES
 from .errors import InputFileError
 
 __all__ = [
@@ -607,6 +607,57 @@ def _search(s: _Schema, v, key) -> None:
         s.fail(f"{key}.tol", f"must be positive, got {rec['tol']}")
 
 
+_MAX_SPLITS = sum(len(v) for v in MODEL_CHOICES.values())
+"""Most per-choice designs of a run (``design_by_model``): one per value of each model choice."""
+
+_MAX_NAMES = 10**4
+"""Most parameter names of a design record."""
+
+
+def _design(s: _Schema, v, key: str) -> int:
+    """A design record (a ``sobol`` or ``shapley`` run's ``design``, or a per-choice one): its
+    ``rows`` (returned), and ``n_var``, ``names``, ``columns`` when present."""
+    d = s.dict(v, key)
+    if "rows" not in d:
+        s.fail(f"{key}.rows", "missing")
+    rows = s.int(d["rows"], f"{key}.rows", 1, MAX_ROWS)
+    if "n_var" in d:
+        s.int(d["n_var"], f"{key}.n_var", 0, MAX_ROWS)
+    for k in ("names", "columns"):
+        if d.get(k) is not None:
+            for i, x in enumerate(s.list(d[k], f"{key}.{k}", _MAX_NAMES)):
+                s.str(x, f"{key}.{k}[{i}]")
+    return rows
+
+
+def _design_by_model(s: _Schema, rec: dict, key: str) -> None:
+    """A run's per-choice designs (:func:`sfuq.runs.shapley.by_model_designs`): their rows
+    follow those of the run's ``design`` one design after the other, within the run's rows."""
+    k = f"{key}.design_by_model"
+    splits = s.list(rec["design_by_model"], k, _MAX_SPLITS)
+    if "design" not in rec:
+        s.fail(f"{key}.design", "missing (the per-choice designs follow its rows)")
+    total = _design(s, rec["design"], f"{key}.design")
+    for i, e in enumerate(splits):
+        ek = f"{k}[{i}]"
+        e = s.dict(e, ek)
+        for f in ("choice", "model_code", "model_value", "offset", "design"):
+            if f not in e:
+                s.fail(f"{ek}.{f}", "missing")
+        if not isinstance(e["choice"], str) or e["choice"] not in MODEL_CHOICES:
+            s.fail(f"{ek}.choice", f"{_short(e['choice'])} is not a model choice; one of "
+                   f"{', '.join(MODEL_CHOICES)} expected")
+        s.int(e["model_code"], f"{ek}.model_code", 0, 63)
+        s.str(e["model_value"], f"{ek}.model_value")
+        offset = s.int(e["offset"], f"{ek}.offset", 0, MAX_ROWS)
+        if offset != total:
+            s.fail(f"{ek}.offset", f"{offset}, but the designs before it end at row {total} "
+                   "(each design's rows follow the previous one's)")
+        total += _design(s, e["design"], f"{ek}.design")
+    if "rows" in rec and total > rec["rows"]:
+        s.fail(k, f"the designs hold {total} rows, more than the run's {rec['rows']} rows")
+
+
 def _run(s: _Schema, rec, key: str) -> None:
     rec = s.dict(rec, key)
     for k in ("status", "n_chunks", "tables", "chunks"):
@@ -639,6 +690,10 @@ def _run(s: _Schema, rec, key: str) -> None:
             s.numbers(v, f"{key}.{k}")
     if "ceiling_search" in rec:
         _search(s, rec["ceiling_search"], f"{key}.ceiling_search")
+    if "design_by_model" in rec:
+        _design_by_model(s, rec, key)
+    elif "design" in rec:
+        _design(s, rec["design"], f"{key}.design")
     if "samples_file" in rec:
         s.file(rec["samples_file"], f"{key}.samples_file")
     for k in ("reductions", "table_rows"):

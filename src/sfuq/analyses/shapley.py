@@ -214,15 +214,33 @@ class Shapley(Analysis):
         design = info.get("design")
         if not isinstance(design, dict):
             raise SfuqError("shapley run: the run's record holds no design")
-        params = list(design.get("columns") or design["names"])
-        splits = list(info.get("design_by_model") or [])
-        rows, n_var = int(design["rows"]), int(design["n_var"])
+        params = design.get("columns") or design.get("names")
+        if not isinstance(params, list) or not all(isinstance(p, str) for p in params):
+            raise SfuqError("shapley run: the run's record design.names is not a list of "
+                            "parameter names (run the study again)")
+        params = list(params)
+        splits = info.get("design_by_model") or []
+        if not isinstance(splits, list):
+            raise SfuqError("shapley run: the run's record design_by_model is not a list of "
+                            "per-choice designs (run the study again)")
+        rows, n_var = (design.get(k) for k in ("rows", "n_var"))
+        for k, v in (("rows", rows), ("n_var", n_var)):
+            if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+                raise SfuqError(f"shapley run: the run's record design.{k} is not a count of "
+                                "rows (run the study again)")
         total = rows
-        for rec in splits:
-            if int(rec.get("offset", -1)) != total or not isinstance(rec.get("design"), dict):
-                raise SfuqError("shapley run: the record's per-choice designs do not follow "
-                                "the run's design row after row (run the study again)")
-            total += int(rec["design"]["rows"])
+        for i, rec in enumerate(splits):
+            sub = rec.get("design") if isinstance(rec, dict) else None
+            n = sub.get("rows") if isinstance(sub, dict) else None
+            if (not isinstance(sub, dict) or isinstance(n, bool) or not isinstance(n, int)
+                    or n < 1):
+                raise SfuqError(f"shapley run: the run's record design_by_model[{i}].design."
+                                "rows is not a count of rows (run the study again)")
+            if rec.get("offset") != total or isinstance(rec.get("offset"), bool):
+                raise SfuqError(f"shapley run: the run's record design_by_model[{i}].offset: "
+                                "the per-choice designs do not follow the run's design row "
+                                "after row (run the study again)")
+            total += n
         fold, dsamples, draws = OutputFold("shapley", total), [], []
         for p in parts:
             fold.add(p)

@@ -496,3 +496,27 @@ print("ok")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                        timeout=300)
     assert r.returncode == 0 and r.stdout.strip().endswith("ok"), r.stderr[-2000:]
+
+
+@pytest.mark.parametrize("broken", ["renamed", "raises"])
+def test_the_report_pool_falls_back_when_joblib_changes_its_private_attributes(monkeypatch,
+                                                                               broken):
+    import joblib
+    import joblib.executor
+
+    class Parallel:
+        def __init__(self, **kwargs):
+            if broken == "raises":
+                raise RuntimeError("another joblib")
+
+        def __enter__(self):
+            return self  # no _backend
+
+        def __exit__(self, *exc):
+            return False
+
+    sentinel = object()
+    monkeypatch.setattr(joblib, "Parallel", Parallel)
+    monkeypatch.setattr(joblib.executor, "get_memmapping_executor",
+                        lambda n, **kwargs: sentinel)
+    assert report._loky_executor(2) is sentinel

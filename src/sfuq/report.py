@@ -478,8 +478,11 @@ def _loky_executor(n: int):
             and not multiprocessing.current_process().daemon):
         from joblib import Parallel
 
-        with Parallel(n_jobs=n, backend="loky", max_nbytes=None) as parallel:
-            executor = getattr(parallel._backend, "_workers", None)
+        try:  # (joblib's private attributes: another version may name them otherwise)
+            with Parallel(n_jobs=n, backend="loky", max_nbytes=None) as parallel:
+                executor = getattr(getattr(parallel, "_backend", None), "_workers", None)
+        except Exception:
+            executor = None
     if executor is None:
         from joblib.executor import get_memmapping_executor
 

@@ -121,6 +121,16 @@ def test_a_density_curve_is_the_kernel_estimate_and_that_of_its_histogram_when_l
     assert np.max(np.abs(by - gy)) <= slope * half * (1 + 1e-9)
 
 
+def test_a_density_curve_leaves_out_the_non_finite_values_and_their_weights():
+    x = np.random.default_rng(3).normal(10.0, 1.0, 40)
+    w = np.arange(1.0, 41.0)
+    bad = np.concatenate([x, [np.nan, np.inf, -np.inf]])
+    fx, fy = spread.density_curve(x, w)
+    gx, gy = spread.density_curve(bad, np.concatenate([w, [5.0, 6.0, 7.0]]))
+    np.testing.assert_array_equal(gx, fx)
+    np.testing.assert_array_equal(gy, fy)
+    assert np.isfinite(spread.density_curve(bad)[1]).all()
+
 def test_the_density_per_choice_of_a_large_run_reads_each_choices_histogram(texts_inside):
     """A run too large to keep its ceilings draws each choice from its own histogram: the
     weighted rows of each value's histogram hold that value's samples (every count exact, the
@@ -399,8 +409,13 @@ def test_the_grid_boundaries_per_choice_are_those_of_each_choices_map(study):
         assert (got["choice"] == "staging").all() and (got["model_value"] == value).all()
         pd.testing.assert_frame_equal(got[list(ref.columns)], ref, check_dtype=False,
                                       rtol=1e-12)
-        cells = map_table(part)  # the fewest samples of the choice in a cell per pressure
-        fewest = cells.groupby("surface_pressure")["n"].min()
+        # the fewest samples of the choice in a cell of the grid per pressure (0 in a cell
+        # none of them reached)
+        cells = map_table(part).set_index(["planet_mass", "surface_pressure"])["n"]
+        grid = pd.MultiIndex.from_product(
+            [np.unique(map_table(pts)["planet_mass"]), np.unique(part["surface_pressure"])],
+            names=cells.index.names)
+        fewest = cells.reindex(grid, fill_value=0).groupby(level="surface_pressure").min()
         np.testing.assert_array_equal(got["n_min"], fewest.loc[got["surface_pressure"]])
     # the two choices' boundaries differ: the split says something
     assert not np.allclose(by[by["model_code"] == 0]["mass_at_0.5"],
@@ -494,3 +509,18 @@ def test_the_report_draws_the_moment_figure_per_choice_from_its_table(study, tmp
         heights = np.array([b.get_height() for b in bars])
         np.testing.assert_allclose(heights, np.r_[g.loc[names, "delta"],
                                                   g.loc[names, "pawn_median"]], rtol=1e-12)
+
+
+def test_n_min_per_choice_counts_a_cell_no_sample_of_the_value_reached_as_zero():
+    from sfuq.analyses.maps import envelope_boundaries_by_model
+
+    rows = []
+    for code, value in enumerate(("a", "b")):
+        for mass in (1.0, 2.0, 4.0):
+            if value == "b" and mass == 4.0:
+                continue  # no sample of "b" in that cell
+            rows.append({"choice": "staging", "model_code": code, "model_value": value,
+                         "planet_mass": mass, "surface_pressure": 1.0,
+                         "p_spacefaring": 1.0 - mass / 5.0, "n": 3 + code})
+    got = envelope_boundaries_by_model(pd.DataFrame(rows))
+    assert got["n_min"].tolist() == [3, 0]

@@ -464,7 +464,8 @@ class Map(Analysis):
                           "surface pressure [bar], from the cell probabilities of that "
                           "choice's samples (`map_cells_by_model`), as the table "
                           "`envelope_boundaries_grid` from all samples; `n_min [-]`: the "
-                          "fewest samples of the choice in a cell at that pressure.",
+                          "fewest samples of the choice in a cell of the grid at that "
+                          "pressure (0 where none reached a cell).",
                           shown=grid_by.drop(columns="model_code").rename(
                               columns={"n_min": "n_min [-]"}))
             ctx.summary["map_by_model"] = by_model
@@ -1688,11 +1689,14 @@ def envelope_boundaries_by_model(by_model: pd.DataFrame | None, levels=DEFAULT_L
     each uncertain model choice, from its cells' P(spacefaring) (``p_spacefaring`` of
     :func:`map_by_model`): one row per (choice, value, pressure) with ``choice``,
     ``model_code`` and ``model_value`` first, then ``surface_pressure`` [bar], ``n_min`` (the
-    fewest samples [-] of that value in a cell at that pressure) and ``mass_at_<level>``
-    [Earth masses] as in ``envelope_boundaries_grid``. None without a per-choice table, or
-    when no value has two planet masses at a pressure."""
+    fewest samples [-] of that value in a cell of the grid at that pressure: 0 where no sample
+    of the value reached a cell, which :func:`map_by_model` leaves out) and
+    ``mass_at_<level>`` [Earth masses] as in ``envelope_boundaries_grid``. The grid: the
+    planet masses [Earth masses] of every cell of ``by_model``. None without a per-choice
+    table, or when no value has two planet masses at a pressure."""
     if by_model is None or not len(by_model):
         return None
+    masses = np.unique(by_model[_MASS].to_numpy())
     out = []
     for (key, code, value), g in by_model.groupby(["choice", "model_code", "model_value"],
                                                   sort=False):
@@ -1700,7 +1704,10 @@ def envelope_boundaries_by_model(by_model: pd.DataFrame | None, levels=DEFAULT_L
             continue
         b = envelope_boundaries(g[[_MASS, _PRESSURE, "p_spacefaring"]], levels,
                                 value="p_spacefaring")
-        fewest = g.groupby(_PRESSURE)["n"].min()
+        grid = pd.MultiIndex.from_product([masses, np.unique(g[_PRESSURE].to_numpy())],
+                                          names=[_MASS, _PRESSURE])
+        n = g.set_index([_MASS, _PRESSURE])["n"].reindex(grid, fill_value=0)
+        fewest = n.groupby(level=_PRESSURE).min()
         b.insert(b.columns.get_loc(_PRESSURE) + 1, "n_min",
                  fewest.reindex(b[_PRESSURE]).to_numpy(dtype=np.int64))
         b.insert(0, "model_value", value)

@@ -1628,11 +1628,11 @@ def _weighted(g: pd.DataFrame, ceiling_col: str) -> tuple[np.ndarray, np.ndarray
 
 def density_curve(x, w=None, *, points: int = DENSITY_POINTS
                   ) -> tuple[np.ndarray, np.ndarray] | None:
-    """A Gaussian kernel density estimate of the finite values ``x`` [Earth masses], each
-    counted ``w`` times (default once; frequency weights, as the counts of a histogram's
-    buckets), with Scott's bandwidth h = s n^(-1/5) (n the total count, s the values'
-    standard deviation with n - 1): with unit weights :class:`scipy.stats.gaussian_kde`'s
-    default estimate.
+    """A Gaussian kernel density estimate of the finite values ``x`` [Earth masses] (the
+    others, with their weights, are left out), each counted ``w`` times (default once;
+    frequency weights, as the counts of a histogram's buckets), with Scott's bandwidth
+    h = s n^(-1/5) (n the total count, s the values' standard deviation with n - 1): with unit
+    weights :class:`scipy.stats.gaussian_kde`'s default estimate.
 
     Returns
     -------
@@ -1646,6 +1646,9 @@ def density_curve(x, w=None, *, points: int = DENSITY_POINTS
     """
     x = np.asarray(x, dtype=float)
     w = np.ones(x.size) if w is None else np.asarray(w, dtype=float)
+    finite = np.isfinite(x)
+    if not finite.all():  # the non-finite values and their weights are left out
+        x, w = x[finite], w[finite]
     n = float(w.sum())
     if x.size < 3 or np.ptp(x) == 0 or n < 3:
         return None

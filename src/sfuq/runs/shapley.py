@@ -261,7 +261,9 @@ def draw_design(priors, run, rng: np.random.Generator, groups: dict[str, list[st
 
 BY_MODEL_KEY = 2
 """First spawn key of the seeds of the per-choice designs (:func:`by_model_designs`): the
-run's own design draws from children 0 and 1 of the run's sequence."""
+run's own design draws from children 0 and 1 of the run's sequence. The run's sequence must
+never spawn a third child: its key would be that of these seeds, built here by hand as
+(..., 2, choice's index, value's code)."""
 
 
 def by_model_designs(study, run, rng: np.random.Generator, offset: int

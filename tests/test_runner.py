@@ -646,3 +646,98 @@ def test_a_chunk_pointing_outside_the_sample_table_is_refused(reference, tmp_pat
         load_run(out, "map", "points")
     # a reader that asks only for stored columns does not need the sample table
     assert len(load_run(out, "map", "points", columns=["launch_mass"])) == 8 * 8
+
+
+# --- flushing a run's files before its record says complete ----------------------------------
+
+
+def _flush_record(tmp_path: Path) -> tuple[Path, dict]:
+    run_dir = tmp_path / "run"
+    run_dir.mkdir()
+    chunks = {}
+    for i in range(2):
+        (run_dir / f"c{i}.npz").write_bytes(b"x")
+        chunks[str(i)] = {"files": {"t": {"file": f"c{i}.npz"}}}
+    return run_dir, {"chunks": chunks, "status": "running"}
+
+
+def _failing_flush(bad: str, exc: BaseException):
+    real = runner._flush
+
+    def flush(run_dir, names, directory=False):
+        if bad in names:
+            raise exc
+        return real(run_dir, names, directory)
+
+    return flush
+
+
+def test_a_run_whose_chunk_failed_to_flush_is_never_marked_complete(tmp_path, monkeypatch):
+    """The last chunk's flush fails: the error is raised by the settle that finds it, and the
+    run's own (later, successful) flush must not mark the run complete afterwards."""
+    import errno
+
+    run_dir, rec = _flush_record(tmp_path)
+    monkeypatch.setattr(runner, "_flush", _failing_flush("c1.npz", OSError(errno.EIO, "EIO")))
+    flushes = runner._Completions()
+    flushes.chunk(run_dir, rec["chunks"]["0"]["files"])
+    flushes.chunk(run_dir, rec["chunks"]["1"]["files"])
+    flushes.run(run_dir, rec)
+    for _, _, job in flushes.pending:
+        job.exception()  # wait: every flush done
+    with pytest.raises(OSError):
+        flushes.settle()
+    flushes.settle(wait=True, errors=False)  # as after a failure of the study
+    flushes.close()
+    assert rec["status"] == "running"
+
+
+def test_a_run_whose_files_flush_is_marked_complete_and_its_directory_flushed(tmp_path,
+                                                                               monkeypatch):
+    run_dir, rec = _flush_record(tmp_path)
+    dirs = []
+    real = runner._flush_directory
+    monkeypatch.setattr(runner, "_flush_directory", lambda p: (dirs.append(p), real(p)))
+    flushes = runner._Completions()
+    flushes.chunk(run_dir, rec["chunks"]["0"]["files"])
+    flushes.run(run_dir, rec)
+    flushes.settle(wait=True)
+    flushes.close()
+    assert rec["status"] == "complete" and dirs == [run_dir]
+
+
+def test_ctrl_c_while_settling_after_a_failure_is_not_swallowed(tmp_path, monkeypatch):
+    run_dir, rec = _flush_record(tmp_path)
+    monkeypatch.setattr(runner, "_flush", _failing_flush("c0.npz", KeyboardInterrupt()))
+    flushes = runner._Completions()
+    flushes.chunk(run_dir, rec["chunks"]["0"]["files"])
+    with pytest.raises(KeyboardInterrupt):
+        flushes.settle(wait=True, errors=False)
+    flushes.close()
+
+
+def test_flush_skips_a_removed_file_but_raises_other_errors(tmp_path, monkeypatch):
+    import errno
+
+    run_dir, _ = _flush_record(tmp_path)
+    runner._flush(run_dir, ["gone.npz", "c0.npz"])  # removed since: skipped
+    real = runner.os.open
+
+    def broken(path, *args, **kwargs):
+        if str(path).endswith("c0.npz"):
+            raise OSError(errno.EIO, "EIO", str(path))
+        return real(path, *args, **kwargs)
+
+    monkeypatch.setattr(runner.os, "open", broken)
+    with pytest.raises(OSError, match="EIO"):
+        runner._flush(run_dir, ["c0.npz"])
+
+
+def test_a_directory_the_file_system_cannot_flush_is_passed_over(tmp_path, monkeypatch):
+    import errno
+
+    def refuse(fd):
+        raise OSError(errno.EINVAL, "EINVAL")
+
+    monkeypatch.setattr(runner.os, "fsync", refuse)
+    runner._flush_directory(tmp_path)  # no error

@@ -59,6 +59,7 @@ no shared file system.
 
 from __future__ import annotations
 
+import errno
 import io
 import os
 import platform
@@ -484,14 +485,16 @@ def _flushed_files(rec: dict[str, Any]) -> list[str]:
     return names + [r["file"] for r in (rec.get(MERGED), rec.get("samples_file")) if r]
 
 
-def _flush(run_dir: Path, names: list[str]) -> None:
+def _flush(run_dir: Path, names: list[str], directory: bool = False) -> None:
     """Flush the files ``names`` of a run to disk (in a thread of :class:`_Completions`, while
-    the engine goes on: not before each file's rename)."""
+    the engine goes on: not before each file's rename), and with ``directory`` the run's
+    directory too (its entries: the renames). A file removed since is skipped (it is checked
+    against its record when read); any other error is raised (the run then stays unfinished)."""
 
     def flush(name: str) -> None:
         try:
             fd = os.open(run_dir / name, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0))
-        except OSError:
+        except FileNotFoundError:
             return  # (checked against its record when read)
         try:
             os.fsync(fd)
@@ -501,14 +504,36 @@ def _flush(run_dir: Path, names: list[str]) -> None:
     if len(names) < 2 * FLUSH_THREADS:
         for name in names:
             flush(name)
-        return
-    from concurrent.futures import ThreadPoolExecutor
+    else:
+        from concurrent.futures import ThreadPoolExecutor
 
-    # several fsyncs in flight: the file system commits them together (about half the time
-    # of one after the other for a run of a few hundred files)
-    with ThreadPoolExecutor(max_workers=FLUSH_THREADS) as pool:
-        for f in [pool.submit(flush, name) for name in names]:
-            f.result()
+        # several fsyncs in flight: the file system commits them together (about half the
+        # time of one after the other for a run of a few hundred files)
+        with ThreadPoolExecutor(max_workers=FLUSH_THREADS) as pool:
+            for f in [pool.submit(flush, name) for name in names]:
+                f.result()
+    if directory:
+        _flush_directory(run_dir)
+
+
+def _flush_directory(path: Path) -> None:
+    """Flush a directory's entries to disk; a file system that cannot flush a directory
+    (EINVAL, ENOTSUP, EBADF, EISDIR, EACCES on open) is left as it is."""
+    refused = {errno.EINVAL, errno.ENOTSUP, errno.EOPNOTSUPP, errno.EBADF, errno.EISDIR,
+               errno.EACCES, errno.EPERM}
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+    except OSError as exc:
+        if exc.errno in refused:
+            return
+        raise
+    try:
+        os.fsync(fd)
+    except OSError as exc:
+        if exc.errno not in refused:
+            raise
+    finally:
+        os.close(fd)
 
 
 class _Completions:
@@ -522,8 +547,10 @@ class _Completions:
 
     def __init__(self) -> None:
         self.pool = None
-        self.pending: list[tuple[dict[str, Any] | None, Any]] = []
+        # (the run's record for its last flush, else None; the run's directory; the flush)
+        self.pending: list[tuple[dict[str, Any] | None, Path, Any]] = []
         self.sent: dict[Path, set[str]] = {}  # files of a run already flushed or on their way
+        self.failed: set[Path] = set()  # runs of which a flush failed: never marked complete
 
     def _submit(self, rec: dict[str, Any] | None, run_dir: Path, names: list[str]) -> None:
         if self.pool is None:
@@ -533,33 +560,34 @@ class _Completions:
         sent = self.sent.setdefault(run_dir, set())
         names = [n for n in names if n not in sent]
         sent.update(names)
-        self.pending.append((rec, self.pool.submit(_flush, run_dir, names)))
+        self.pending.append((rec, run_dir, self.pool.submit(_flush, run_dir, names,
+                                                            rec is not None)))
 
     def chunk(self, run_dir: Path, files: dict[str, Any]) -> None:
         """Flush the files of a chunk just stored (``files``: its record's)."""
         self._submit(None, run_dir, [f["file"] for f in files.values()])
 
     def run(self, run_dir: Path, rec: dict[str, Any]) -> None:
-        """Flush the files of a run whose chunks are all stored that are not flushed yet (its
-        record stays ``running`` until :meth:`settle` finds them flushed)."""
+        """Flush the files of a run whose chunks are all stored that are not flushed yet, and
+        its directory (its record stays ``running`` until :meth:`settle` finds them flushed)."""
         self._submit(rec, run_dir, _flushed_files(rec))
         self.sent.pop(run_dir, None)
 
     def settle(self, wait: bool = False, errors: bool = True) -> None:
         """Mark ``complete`` the records of the runs whose files are flushed (with ``wait``,
         once every flush submitted is done); a flush's error is raised here (with ``errors``;
-        else the run of that flush stays ``running``)."""
-        failed = False
-        while self.pending and (wait or self.pending[0][1].done()):
-            rec, flushed = self.pending.pop(0)
+        else it is passed over). A run of which any flush failed (in this call or an earlier
+        one) stays ``running``."""
+        while self.pending and (wait or self.pending[0][2].done()):
+            rec, run_dir, flushed = self.pending.pop(0)
             try:
                 flushed.result()
-            except BaseException:
+            except Exception:
+                self.failed.add(run_dir)
                 if errors:
                     raise
-                failed = True
                 continue
-            if rec is not None and not failed:
+            if rec is not None and run_dir not in self.failed:
                 rec["status"] = "complete"
 
     def close(self) -> None:
@@ -1315,8 +1343,10 @@ def _run_locked(study: Study, out: Path, hashes: dict[str, str], be: dict[str, A
         flushes.close()
     except BaseException as exc:
         plans.close()
-        flushes.settle(wait=True, errors=False)  # the runs already on disk say so
-        flushes.close()
+        try:
+            flushes.settle(wait=True, errors=False)  # the runs already on disk say so
+        finally:
+            flushes.close()
         manifest["status"] = "interrupted" if isinstance(exc, KeyboardInterrupt) else "failed"
         manifest["error"] = f"{type(exc).__name__}: {exc}"
         session["finished"] = _now()

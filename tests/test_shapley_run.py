@@ -643,3 +643,20 @@ def test_no_diagnostics_per_choice_without_an_uncertain_choice(run, tmp_path):
     figures = {p.name for p in (tmp_path / "r").glob("figures/shapley_*.png")}
     assert "shapley_convergence_ceiling_1bar.png" in figures
     assert not {f for f in figures if "by_model" in f}
+
+
+@pytest.mark.parametrize("splits", [
+    "xy", {"a": 1}, 5, ["xy"],
+    [{"offset": "abc", "design": {"rows": 2}}],
+    [{"offset": 4, "design": {"n_var": 2}}],
+    [{"offset": 4}],
+    [{"offset": 3, "design": {"rows": 2}}],
+])
+def test_the_merge_refuses_per_choice_designs_that_are_not_records(splits):
+    from sfuq.analyses.shapley import Shapley
+    from sfuq.errors import SfuqError
+
+    info = {"design": {"rows": 4, "n_var": 2, "names": ["isp_upper"]},
+            "design_by_model": splits}
+    with pytest.raises(SfuqError, match="design_by_model"):
+        Shapley().merge([], info)

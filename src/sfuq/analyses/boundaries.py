@@ -103,6 +103,7 @@ from .common import (
     run_pressures,
     shared_values,
     sig,
+    with_choice,
 )
 from .registry import register
 from .spread import BY_MODEL, MODEL_CODE_COLUMNS, model_columns, replicate_of
@@ -675,10 +676,7 @@ def boundaries_by_model(state: dict[str, Any], info: dict[str, Any], levels=DEFA
             sub = {"values": (c[keep], None if f is None else f[keep], g[keep]),
                    "replicate": None if reps is None else reps[keep]}
             b = crossing_table(sub, state["pressures"], levels, conf_level=conf_level)
-            b.insert(0, "model_value", value)
-            b.insert(0, "model_code", code)
-            b.insert(0, "choice", key)
-            out.append(b)
+            out.append(with_choice(b, key, code, value))
     return pd.concat(out, ignore_index=True) if out else pd.DataFrame()
 
 
@@ -717,10 +715,7 @@ def _by_model_from_summaries(state: dict[str, Any], info: dict[str, Any], levels
             if sub is None or not int(np.sum(sub["n"])):
                 continue
             b = crossing_table(sub, state["pressures"], levels, conf_level=conf_level)
-            b.insert(0, "model_value", value)
-            b.insert(0, "model_code", code)
-            b.insert(0, "choice", key)
-            out.append(b)
+            out.append(with_choice(b, key, code, value))
     return pd.concat(out, ignore_index=True) if out else pd.DataFrame()
 
 

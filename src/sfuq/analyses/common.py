@@ -510,6 +510,16 @@ def _choice_values(t: pd.DataFrame) -> list[tuple[str, str]]:
                                   strict=True)))
 
 
+def with_choice(table: pd.DataFrame, choice: str, code: int, value: str) -> pd.DataFrame:
+    """A copy of ``table`` with the columns ``choice``, ``model_code`` and ``model_value`` in
+    front: the rows of one value of an uncertain model choice in a ``*_by_model`` table."""
+    t = table.copy()
+    t.insert(0, "model_value", value)
+    t.insert(0, "model_code", code)
+    t.insert(0, "choice", choice)
+    return t
+
+
 def compare_by_model(ctx, tables: dict[str, pd.DataFrame | None], *, name: str, what: str,
                      keys: list[str], values: list[str], differences: list[str],
                      movers: tuple = (), intro: str = "", max_shown: int | None = None,

@@ -61,6 +61,7 @@ from .common import (
     run_pressures,
     side_by_side,
     sig,
+    with_choice,
 )
 from .registry import register
 from .spread import MODEL_CODE_COLUMNS, model_columns
@@ -294,11 +295,7 @@ def frontier_by_model(state: dict[str, Any], info: dict[str, Any]
             got = frontier_tables(state, info, choice=(rec["column"], code))
             for i, t in enumerate(got):
                 if len(t):
-                    t = t.copy()
-                    t.insert(0, "model_value", value)
-                    t.insert(0, "model_code", code)
-                    t.insert(0, "choice", key)
-                    out[i].append(t)
+                    out[i].append(with_choice(t, key, code, value))
     if not out[0]:
         return None
     return tuple(pd.concat(o, ignore_index=True) if o else pd.DataFrame() for o in out)

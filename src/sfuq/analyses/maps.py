@@ -69,6 +69,7 @@ from .common import (
     shared_values,
     side_by_side,
     sig,
+    with_choice,
 )
 from .registry import register
 from .spread import MODEL_CODE_COLUMNS, replicate_of
@@ -1290,10 +1291,7 @@ def transition_by_model(state: dict[str, Any] | None, pressures, info: dict[str,
             t = _curves_at(c[keep], None if f is None else f[keep], g[keep],
                            None if rep is None else rep[keep], pressures, pick, masses,
                            conf_level, iid, with_n=True)
-            t.insert(0, "model_value", value)
-            t.insert(0, "model_code", code)
-            t.insert(0, "choice", key)
-            out.append(t)
+            out.append(with_choice(t, key, code, value))
     return pd.concat(out, ignore_index=True) if out else None
 
 
@@ -1710,8 +1708,5 @@ def envelope_boundaries_by_model(by_model: pd.DataFrame | None, levels=DEFAULT_L
         fewest = n.groupby(level=_PRESSURE).min()
         b.insert(b.columns.get_loc(_PRESSURE) + 1, "n_min",
                  fewest.reindex(b[_PRESSURE]).to_numpy(dtype=np.int64))
-        b.insert(0, "model_value", value)
-        b.insert(0, "model_code", code)
-        b.insert(0, "choice", key)
-        out.append(b)
+        out.append(with_choice(b, key, code, value))
     return pd.concat(out, ignore_index=True) if out else None

@@ -96,6 +96,7 @@ from .common import (
     same_options_text,
     side_by_side,
     sig,
+    with_choice,
 )
 from .registry import register
 from .spread import CHOICE_COLOURS, model_columns
@@ -612,14 +613,6 @@ def subset_state(state: dict[str, Any], mask: np.ndarray) -> dict[str, Any]:
             "model_columns": []}
 
 
-def _with_choice(t: pd.DataFrame, key: str, code: int, value: str) -> pd.DataFrame:
-    t = t.copy()
-    t.insert(0, "model_value", value)
-    t.insert(0, "model_code", code)
-    t.insert(0, "choice", key)
-    return t
-
-
 def filtering_by_model(state: dict[str, Any], info: dict[str, Any], targets,
                        conf_level: float = 0.95) -> list[tuple[str, int, str, tuple]]:
     """:func:`filtering` of the samples of each value of each uncertain model choice:
@@ -655,8 +648,8 @@ def regional_by_model(state: dict[str, Any], info: dict[str, Any], targets,
         parts = filtering_by_model(state, info, targets, conf_level)
     if not parts:
         return None
-    ks = [_with_choice(k, key, code, value) for key, code, value, (k, _, _) in parts]
-    reqs = [_with_choice(r, key, code, value) for key, code, value, (_, r, _) in parts]
+    ks = [with_choice(k, key, code, value) for key, code, value, (k, _, _) in parts]
+    reqs = [with_choice(r, key, code, value) for key, code, value, (_, r, _) in parts]
     return pd.concat(ks, ignore_index=True), pd.concat(reqs, ignore_index=True)
 
 
@@ -730,8 +723,8 @@ def moments_by_model(state: dict[str, Any], info: dict[str, Any], analyses: dict
             conf_level, child, parallel, replicates=1, samples=ys.size, first=tasks)
         mi = _moment_table(names, deltas, pawn, None, ref, null, conf_level)
         null_upper[(key, code)] = float(mi.attrs.get("null_upper", math.nan))
-        mi = _with_choice(mi, key, code, value).assign(n_delta=n_delta, n_pawn=n_pawn)
-        rsa_out.append(_with_choice(rsa, key, code, value))
+        mi = with_choice(mi, key, code, value).assign(n_delta=n_delta, n_pawn=n_pawn)
+        rsa_out.append(with_choice(rsa, key, code, value))
         mi_out.append(mi)
     if not mi_out:
         return pd.DataFrame(), pd.DataFrame(), skipped

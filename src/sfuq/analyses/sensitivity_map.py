@@ -27,7 +27,7 @@ from ..outputs import QUANTITIES, as_float
 from ..sampling import group_names
 from ..stats.sobol import conditional_design, sobol_indices
 from .base import Analysis, ReportContext, chunk_is_empty, nonempty_parts
-from .common import compare_by_model, fmt, out_of_range, side_by_side, sig
+from .common import compare_by_model, fmt, out_of_range, side_by_side, sig, with_choice
 from .maps import (
     cell_edges,
     cells,
@@ -575,10 +575,7 @@ def sensitivity_by_model(state, info, manifest, opts, rng, parallel=None
             ).rename("out_of_range").reset_index()
         dom = dom.merge(flagged, on=[_MASS, _PRESSURE], how="left")
         dom["n_base"] = n
-        dom.insert(0, "model_value", value)
-        dom.insert(0, "model_code", code)
-        dom.insert(0, "choice", key)
-        out.append(dom)
+        out.append(with_choice(dom, key, code, value))
     by = pd.concat(out, ignore_index=True) if out else pd.DataFrame()
     by.attrs["left_out"] = left_out
     return by

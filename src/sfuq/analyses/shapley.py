@@ -56,6 +56,7 @@ from .common import (
     prose,
     reduce_outputs,
     slug,
+    with_choice,
 )
 from .registry import register
 
@@ -722,10 +723,7 @@ def shapley_by_model(state: ShapleyState, ctx: ReportContext, rules: dict, conf:
                 problems.append(f"{rec['choice']} = {rec['model_value']}, `{row['output']}`: "
                                 "constant output, effects undefined")
             t = got[row["output"]].assign(variance=summed["variance"], rows=summed["rows"])
-            t.insert(0, "model_value", rec["model_value"])
-            t.insert(0, "model_code", int(rec["model_code"]))
-            t.insert(0, "choice", rec["choice"])
-            frames.append(t)
+            frames.append(_with_choice(rec, t))
         problems.extend(f"{rec['choice']} = {rec['model_value']}, `{r['output']}`: "
                         f"{r['status'].removeprefix('not analysed: ')}"
                         for r in rule_rows if r["output"] not in got)
@@ -818,11 +816,7 @@ def _by_model_block(rep, state: ShapleyState, ctx: ReportContext, rules: dict, c
 def _with_choice(rec: dict, frame: pd.DataFrame) -> pd.DataFrame:
     """``frame`` with the columns ``choice``, ``model_code``, ``model_value`` of the design
     record ``rec`` in front."""
-    frame = frame.copy()
-    frame.insert(0, "model_value", rec["model_value"])
-    frame.insert(0, "model_code", int(rec["model_code"]))
-    frame.insert(0, "choice", rec["choice"])
-    return frame
+    return with_choice(frame, rec["choice"], int(rec["model_code"]), rec["model_value"])
 
 
 def shapley_sums_by_model(parts: list) -> pd.DataFrame:

@@ -46,6 +46,7 @@ from .common import (
     prose,
     reduce_outputs,
     slug,
+    with_choice,
 )
 from .registry import register
 from .spread import MODEL_CODE_COLUMNS, model_columns
@@ -399,11 +400,7 @@ def sobol_by_model_convergence(design, outs: pd.DataFrame, info: dict[str, Any],
                                 f"{conv})")
             else:
                 convs.append((key, code, value, conv))
-        res = res.copy()
-        res.insert(0, "model_value", value)
-        res.insert(0, "model_code", code)
-        res.insert(0, "choice", key)
-        out.append(res)
+        out.append(with_choice(res, key, code, value))
     by = pd.concat(out, ignore_index=True) if out else pd.DataFrame()
     by.attrs["left_out"] = left_out
     return by, convs
@@ -415,14 +412,8 @@ def convergence_by_model_tables(convs: list) -> tuple[pd.DataFrame, pd.DataFrame
     half-width at each one's full N' against the target), with ``choice``, ``model_code`` and
     ``model_value`` in front of the pooled tables' columns, from the convergences of
     :func:`sobol_by_model_convergence`."""
-    def head(t, key, code, value):
-        t = t.copy()
-        t.insert(0, "model_value", value)
-        t.insert(0, "model_code", code)
-        t.insert(0, "choice", key)
-        return t
-
-    full = pd.concat([head(c.table, k, code, v) for k, code, v, c in convs], ignore_index=True)
+    full = pd.concat([with_choice(c.table, k, code, v) for k, code, v, c in convs],
+                     ignore_index=True)
     summary = pd.DataFrame([{"choice": k, "model_code": code, "model_value": v, **c.summary()}
                             for k, code, v, c in convs])
     return full, summary

@@ -86,6 +86,7 @@ from .common import (
     run_pressures,
     shared_values,
     sig,
+    with_choice,
 )
 from .registry import register
 
@@ -413,10 +414,7 @@ class Spread(Analysis):
                 if sub is None or not int(np.sum(sub["n"])):
                     continue
                 t = self.spread_table(sub, {"conf_level": conf_level, "n_boot": 0}, None)
-                t.insert(0, "model_value", value)
-                t.insert(0, "model_code", code)
-                t.insert(0, "choice", key)
-                out.append(t)
+                out.append(with_choice(t, key, code, value))
         return pd.concat(out, ignore_index=True) if out else pd.DataFrame()
 
     def section(self, rep, state, ctx: ReportContext) -> None:
@@ -609,10 +607,7 @@ def spread_by_model(data: pd.DataFrame, info: dict[str, Any], *, n_boot: int,
                 continue
             s = ceiling_spread(part.reset_index(drop=True), n_boot=n_boot,
                                conf_level=conf_level, rng=gen, lower_bound=lower_bound)
-            s.insert(0, "model_value", value)
-            s.insert(0, "model_code", code)
-            s.insert(0, "choice", key)
-            out.append(s)
+            out.append(with_choice(s, key, code, value))
     return pd.concat(out, ignore_index=True) if out else pd.DataFrame()
 
 
@@ -771,10 +766,7 @@ def shift_by_model(priors, pressures, manifest: dict[str, Any], info: dict[str, 
     out = []
     for key, code, value, form in choice_forms(info, manifest):
         t = shift_table(priors, pressures, manifest, form=form)
-        t.insert(0, "model_value", value)
-        t.insert(0, "model_code", code)
-        t.insert(0, "choice", key)
-        out.append(t)
+        out.append(with_choice(t, key, code, value))
     return pd.concat(out, ignore_index=True) if out else pd.DataFrame()
 
 
